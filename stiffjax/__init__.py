@@ -1,0 +1,50 @@
+"""stiffjax: tactile stiffness estimation with a topographic-map neural estimator, in JAX.
+
+Architecture of "A Neural Tactile Architecture Applied to Real-time Stiffness
+Estimation for a Large Scale of Robotic Grasping Systems":
+
+* displacement neural estimator: :mod:`stiffjax.topomap` (the map),
+  :mod:`stiffjax.sampling` (Eqs. 1-2), :mod:`stiffjax.polynomial` (Eqs. 1, 5),
+  :mod:`stiffjax.estimator` (Eqs. 3-6), :mod:`stiffjax.stream` (actuation
+  phase over many objects);
+* reference object laws and the analytic platform: :mod:`stiffjax.laws`,
+  :mod:`stiffjax.sensor`.
+
+Every function is pure and un-jitted: compose ``jax.jit``/``jax.vmap`` as you
+need.  Importing stiffjax needs JAX and NumPy only (no MuJoCo).
+"""
+
+from . import laws, sensor
+from .estimator import estimate, estimate_unchecked, invert_error, signed_error, umbral_unit
+from .io import load_map, save_map
+from .polynomial import polyfit, polyval
+from .sampling import fit_position_policy, force_levels, next_step, sample_position
+from .sensor import SensorModel, read_force
+from .stream import run_stream, stream_columns
+from .topomap import add_curve, learn_map, read_cell, read_rows, resample_curve
+from .types import (
+    STATUS_CAPACITY_FULL,
+    STATUS_NONFINITE,
+    STATUS_OK,
+    STATUS_SAMPLE_EXTRAPOLATED,
+    STATUS_TARGET_EXTRAPOLATED,
+    Estimate,
+    PositionPolicy,
+    Stream,
+    StreamOut,
+    TopoMap,
+    describe_status,
+)
+from .validate import StiffjaxInputError
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "Estimate", "PositionPolicy", "SensorModel", "Stream", "StreamOut", "TopoMap", "StiffjaxInputError",
+    "STATUS_OK", "STATUS_TARGET_EXTRAPOLATED", "STATUS_SAMPLE_EXTRAPOLATED", "STATUS_NONFINITE",
+    "STATUS_CAPACITY_FULL", "add_curve", "describe_status", "estimate", "estimate_unchecked",
+    "fit_position_policy", "force_levels", "invert_error", "laws", "learn_map", "load_map",
+    "next_step", "polyfit", "polyval", "read_cell", "read_force", "read_rows", "resample_curve",
+    "run_stream", "sample_position", "save_map", "sensor", "signed_error", "stream_columns",
+    "umbral_unit",
+]

@@ -1,0 +1,73 @@
+"""Saving and loading learned maps (a user's map outlives the process)."""
+
+from __future__ import annotations
+
+import os
+import tempfile
+
+import jax.numpy as jnp
+import numpy as np
+
+from . import validate as V
+from .types import TopoMap
+
+FORMAT = "stiffjax.TopoMap"
+VERSION = 1
+
+
+def atomic_write_bytes(path, data: bytes):
+    """Write ``data`` to ``path`` via a temporary file and ``os.replace``.
+
+    A reader never sees a half-written file, and an interrupted write leaves
+    the old file (if any) in place.
+    """
+    path = os.fspath(path)
+    folder = os.path.dirname(os.path.abspath(path))
+    os.makedirs(folder, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=folder, prefix=".tmp-", suffix=os.path.basename(path))
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def save_map(path, tmap: TopoMap):
+    """Save a map to an ``.npz`` file, atomically."""
+    import io
+
+    buf = io.BytesIO()
+    arrays = {name: np.asarray(getattr(tmap, name)) for name in TopoMap._fields}
+    np.savez(buf, __format__=np.asarray(FORMAT), __version__=np.asarray(VERSION), **arrays)
+    atomic_write_bytes(path, buf.getvalue())
+
+
+def load_map(path) -> TopoMap:
+    """Load a map written by :func:`save_map`.
+
+    Raises:
+      StiffjaxInputError: missing file, not a stiffjax map, or a newer format.
+    """
+    path = os.fspath(path)
+    if not os.path.exists(path):
+        V.fail(f"{path}: no such map file (create one with `stiffjax learn` or stiffjax.save_map).")
+    try:
+        with np.load(path, allow_pickle=False) as f:
+            if "__format__" not in f or str(f["__format__"]) != FORMAT:
+                V.fail(f"{path}: not a stiffjax map file.")
+            if int(f["__version__"]) > VERSION:
+                V.fail(f"{path}: map format version {int(f['__version__'])} is newer than this "
+                       f"stiffjax ({VERSION}); upgrade stiffjax.")
+            missing = [n for n in TopoMap._fields if n not in f]
+            if missing:
+                V.fail(f"{path}: map file lacks fields {missing}.")
+            return TopoMap(**{n: jnp.asarray(f[n]) for n in TopoMap._fields})
+    except (OSError, ValueError) as e:  # zip/npz corruption
+        if isinstance(e, V.StiffjaxInputError):
+            raise
+        V.fail(f"{path}: cannot read map file ({e}).")

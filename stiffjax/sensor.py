@@ -1,0 +1,44 @@
+"""Tactile force sensor model: noise, resolution and saturation.
+
+The paper's Fig. 6 keeps a minimal error e_sensor at every U "due to the
+precision characteristics of tactile sensor"; this model is what produces
+that floor in the simulations (analytic and MJX alike).
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+
+class SensorModel(NamedTuple):
+    """A force sensor reading ``clip(round((F + noise) / resolution) * resolution, 0, saturation)``.
+
+    Attributes:
+      noise_std: standard deviation of additive Gaussian noise [N].
+      resolution: quantisation step [N] (0 disables quantisation).
+      saturation: largest force the sensor reports [N].
+    """
+
+    noise_std: float = 0.01
+    resolution: float = 0.005
+    saturation: float = 25.0
+
+
+IDEAL = SensorModel(noise_std=0.0, resolution=0.0, saturation=float("inf"))
+
+
+def read_force(sensor: SensorModel, key, force):
+    """The sensor's reading of a true force (any shape; one key for all)."""
+    force = jnp.asarray(force)
+    noisy = force + sensor.noise_std * jax.random.normal(key, force.shape, force.dtype)
+    res = jnp.asarray(sensor.resolution, force.dtype)
+    q = jnp.where(res > 0, jnp.round(noisy / jnp.where(res > 0, res, 1.0)) * res, noisy)
+    return jnp.clip(q, 0.0, sensor.saturation)
+
+
+def sensor_floor(sensor: SensorModel):
+    """One-sigma force uncertainty of a reading: noise and quantisation combined."""
+    return (sensor.noise_std**2 + sensor.resolution**2 / 12.0) ** 0.5

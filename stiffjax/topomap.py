@@ -1,0 +1,268 @@
+"""The topographic map (Section 3.1, Figs. 2-3): learning, reading, growth.
+
+Rows are a uniform grid of force increments ΔF from first contact; columns
+are learned objects; cell Z_ij is the Δθ that produced row i's ΔF on object
+j.  The map has a fixed ``capacity`` of columns with an ``active`` mask, so
+growth (:func:`add_curve`) keeps every shape static and jits.
+
+Reading between rows is linear interpolation along ΔF.  Above the learned
+range ``row_dF[-1]`` the last row segment is extended linearly; the public
+functions refuse such reads eagerly unless ``extrapolate=True`` and flag
+them with a status bit under ``jit``.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from . import validate as V
+from .types import STATUS_OK, STATUS_SAMPLE_EXTRAPOLATED, TopoMap
+
+
+# ---------------------------------------------------------------- helpers
+def mean_over_rows(v):
+    """Trapezoid mean of ``v`` over the uniform row grid (axis 0).
+
+    With uniform rows the area ∫ v dΔF divided by the span is the trapezoid
+    sum over ``rows - 1`` intervals; no grid spacing is needed.
+    """
+    r = v.shape[0]
+    return (jnp.sum(v, axis=0) - 0.5 * (v[0] + v[-1])) / (r - 1)
+
+
+def curve_distance(za, zb):
+    """Pointwise distance of two columns in the metric of Eq. 3: ``sqrt|za² - zb²|``."""
+    return jnp.sqrt(jnp.abs(za**2 - zb**2))
+
+
+def row_coords(tmap: TopoMap, dF):
+    """Row index ``i`` and fraction ``t`` for reading at ``dF`` (any shape).
+
+    Rows are uniform, so the lookup is arithmetic (no search): this is the
+    estimator's hot path.  ``t > 1`` above the learned range (linear
+    extrapolation of the last segment).
+    """
+    step = tmap.row_dF[1] - tmap.row_dF[0]
+    pos = jnp.asarray(dF, tmap.z.dtype) / step
+    i = jnp.clip(jnp.floor(pos), 0, tmap.rows - 2).astype(jnp.int32)
+    return i, pos - i
+
+
+def read_rows(tmap: TopoMap, dF):
+    """Every column of the map read at force increment(s) ``dF``.
+
+    Args:
+      tmap: the map.
+      dF: array of force increments, any shape ``S``.
+
+    Returns:
+      ``S + [capacity]`` interpolated Z values (zeros in inactive columns).
+    """
+    i, t = row_coords(tmap, dF)
+    t = t[..., None]
+    return tmap.z[i] * (1.0 - t) + tmap.z[i + 1] * t
+
+
+def read_cell(tmap: TopoMap, dF, column):
+    """Z of one column at force increment(s) ``dF`` (broadcasts)."""
+    i, t = row_coords(tmap, dF)
+    return tmap.z[i, column] * (1.0 - t) + tmap.z[i + 1, column] * t
+
+
+def resample_curve(curve_dF, curve_dtheta, row_dF):
+    """Δθ of one pressed curve at the row grid's ΔF values.
+
+    The curve passes through first contact (0, 0) by definition of the
+    increments, so that point is prepended.  A running maximum on ΔF makes
+    a noisy curve monotone before interpolation (a sensor dip must not fold
+    the curve back); above the curve's last point the last segment is
+    extended linearly.
+
+    Args:
+      curve_dF, curve_dtheta: ``[points]`` the press, Δθ increasing.
+      row_dF: ``[rows]`` the map's row grid.
+
+    Returns:
+      ``([rows] column of Z values, bool: rows were extrapolated)``.
+    """
+    dtype = jnp.result_type(curve_dF, curve_dtheta, jnp.float32)
+    xp = jnp.concatenate([jnp.zeros(1, dtype), jax.lax.cummax(jnp.asarray(curve_dF, dtype))])
+    fp = jnp.concatenate([jnp.zeros(1, dtype), jnp.asarray(curve_dtheta, dtype)])
+    z = jnp.interp(row_dF, xp, fp)
+    dx = xp[-1] - xp[-2]
+    slope = jnp.where(dx > 0, (fp[-1] - fp[-2]) / jnp.where(dx > 0, dx, 1.0), 0.0)
+    above = row_dF > xp[-1]
+    z = jnp.where(above, fp[-1] + slope * (row_dF - xp[-1]), z)
+    return z, jnp.any(above)
+
+
+def _validate_curves(curves_dF, curves_dtheta, two_d=True):
+    names = ("curves_dF", "curves_dtheta") if two_d else ("curve_dF", "curve_dtheta")
+    V.check_ndim(names[0], curves_dF, 2 if two_d else 1,
+                 "Pass one curve per row: [n_objects, points]." if two_d else "Pass one curve: [points].")
+    V.check_same_shape(names[0], curves_dF, names[1], curves_dtheta)
+    if np.shape(curves_dF)[-1] < 2:
+        V.fail(f"{names[0]}: a curve needs at least 2 points, got {np.shape(curves_dF)[-1]}.")
+    if V.is_concrete(curves_dF, curves_dtheta):
+        V.check_finite_nonneg(names[0], curves_dF)
+        V.check_finite_nonneg(names[1], curves_dtheta)
+        V.check_increasing_curves(names[0], curves_dF, names[1], curves_dtheta)
+
+
+# ---------------------------------------------------------------- learning
+def learn_map(curves_dF, curves_dtheta, rows: int = 64, capacity: int = 256,
+              dF_max=None) -> TopoMap:
+    """Learning phase: build a map from the pressed curves of training objects.
+
+    Each training object was pressed with small joint increments from first
+    contact (Fig. 2); its (ΔF, Δθ) points are resampled onto a uniform row
+    grid ``0 .. dF_max``.
+
+    Args:
+      curves_dF, curves_dtheta: ``[n_objects, points]`` one press per row,
+        both strictly increasing along the row.
+      rows: R, number of ΔF rows (static).
+      capacity: C, maximum number of columns the map may grow to (static).
+      dF_max: top of the row grid.  Default: the smallest of the curves'
+        maximum ΔF, so no training column is extrapolated.
+
+    Returns:
+      A :class:`TopoMap` whose first ``n_objects`` columns are active and
+      whose ``gap`` (unit of U) is the mean displacement gap between
+      consecutive training curves ordered by stiffness.
+
+    Raises:
+      StiffjaxInputError: wrong shapes, non-finite/negative or non-monotonic
+        curves, fewer than 2 curves, ``capacity`` below the training set.
+    """
+    _validate_curves(curves_dF, curves_dtheta)
+    n = np.shape(curves_dF)[0]
+    if n < 2:
+        V.fail(f"learn_map needs at least 2 training curves (U is measured between consecutive curves), got {n}.")
+    if capacity < n:
+        V.fail(f"capacity={capacity} is smaller than the training set ({n} curves): raise capacity.")
+    if rows < 2:
+        V.fail(f"rows must be >= 2, got {rows}.")
+    curves_dF = jnp.asarray(curves_dF, jnp.float32)
+    curves_dtheta = jnp.asarray(curves_dtheta, jnp.float32)
+    if dF_max is None:
+        dF_max = jnp.min(curves_dF[:, -1])
+    elif V.is_concrete(dF_max):
+        V.check_scalar_range("dF_max", dF_max, lo=0.0, lo_open=True)
+    row_dF = jnp.linspace(0.0, 1.0, rows, dtype=jnp.float32) * dF_max
+    cols, _ = jax.vmap(resample_curve, in_axes=(0, 0, None))(curves_dF, curves_dtheta, row_dF)
+    z = jnp.zeros((rows, capacity), jnp.float32).at[:, :n].set(cols.T)
+    col_mean = jnp.zeros(capacity, jnp.float32).at[:n].set(mean_over_rows(cols.T))
+    # Umbral unit (Fig. 5): mean over consecutive pairs (by stiffness) of the
+    # area between the curves divided by the ΔF span.  DP is a max of Eq. 3
+    # errors, sqrt|Δθ² - Z²|, which for close curves is ~sqrt(2 Z |ΔZ|), far
+    # above |ΔZ|; measuring the area in that same metric is what makes
+    # U = 100 % mean "as far as the next learned curve" (the paper's Fig. 6:
+    # at 100 % an object between learned curves is not added).
+    order = jnp.argsort(col_mean[:n])
+    sorted_cols = cols[order]
+    gap = jnp.mean(mean_over_rows(curve_distance(sorted_cols[1:], sorted_cols[:-1]).T))
+    gap_dtheta = jnp.mean(mean_over_rows(jnp.abs(sorted_cols[1:] - sorted_cols[:-1]).T))
+    return TopoMap(
+        z=z,
+        row_dF=row_dF,
+        active=jnp.arange(capacity) < n,
+        size=jnp.asarray(n, jnp.int32),
+        col_mean=col_mean,
+        gap=gap,
+        gap_dtheta=gap_dtheta,
+        dropped=jnp.asarray(0, jnp.int32),
+    )
+
+
+def empty_like(tmap: TopoMap, keep: int) -> TopoMap:
+    """The map with only its first ``keep`` columns (e.g. the training set)."""
+    mask = jnp.arange(tmap.capacity) < keep
+    return tmap._replace(
+        z=jnp.where(mask[None, :], tmap.z, 0.0),
+        active=mask,
+        size=jnp.asarray(keep, jnp.int32),
+        col_mean=jnp.where(mask, tmap.col_mean, 0.0),
+        dropped=jnp.asarray(0, jnp.int32),
+    )
+
+
+# ---------------------------------------------------------------- growth
+def add_column(tmap: TopoMap, column, do_add=True):
+    """Write a resampled column at index ``size`` when ``do_add`` (jit-safe).
+
+    Only the one column is touched (a dynamic update, in place inside a
+    scan), never a select over the whole map.
+
+    Returns:
+      ``(new map, added: bool, status)``; when the map is full the column is
+      dropped, ``tmap.dropped`` counts it and ``STATUS_CAPACITY_FULL`` is set.
+    """
+    from .types import STATUS_CAPACITY_FULL
+
+    do_add = jnp.asarray(do_add)
+    room = tmap.size < tmap.capacity
+    added = do_add & room
+    j = jnp.minimum(tmap.size, tmap.capacity - 1)
+    old = jax.lax.dynamic_slice_in_dim(tmap.z, j, 1, axis=1)[:, 0]
+    new = jnp.where(added, column.astype(tmap.z.dtype), old)
+    z = jax.lax.dynamic_update_slice_in_dim(tmap.z, new[:, None], j, axis=1)
+    out = tmap._replace(
+        z=z,
+        active=tmap.active.at[j].set(tmap.active[j] | added),
+        size=tmap.size + added.astype(jnp.int32),
+        col_mean=tmap.col_mean.at[j].set(jnp.where(added, mean_over_rows(new), tmap.col_mean[j])),
+        dropped=tmap.dropped + (do_add & ~room).astype(jnp.int32),
+    )
+    status = jnp.where(do_add & ~room, STATUS_CAPACITY_FULL, STATUS_OK).astype(jnp.int32)
+    return out, added, status
+
+
+def add_curve(tmap: TopoMap, curve_dF, curve_dtheta, extrapolate: bool = False) -> TopoMap:
+    """Learn a novel object: its full press becomes a new column (map grows).
+
+    Section 3.1: when DP > U "the system generates a sequence of position
+    increments, in order to add in the cell of the neural net the new
+    obtained values".
+
+    Args:
+      tmap: the map.
+      curve_dF, curve_dtheta: ``[points]`` the object's press from contact.
+      extrapolate: allow a press that stops short of the learned ΔF range
+        (its last segment is extended); otherwise that raises eagerly.
+
+    Returns:
+      The new map; ``size`` is one larger.  Under ``jit`` a full map is left
+      unchanged and ``dropped`` grows by one.
+
+    Raises:
+      StiffjaxInputError: bad curve, curve short of the range, map full.
+    """
+    _validate_curves(curve_dF, curve_dtheta, two_d=False)
+    column, short = resample_curve(curve_dF, curve_dtheta, tmap.row_dF)
+    if V.is_concrete(tmap.size, curve_dF):
+        if int(tmap.size) >= tmap.capacity:
+            V.fail(f"the map is full (capacity {tmap.capacity}): learn it again with a larger capacity "
+                   "or raise the umbral U so fewer objects are added.")
+        if bool(short) and not extrapolate:
+            V.fail(f"curve_dF stops at {float(np.max(curve_dF)):.4g}, short of the learned range "
+                   f"{float(tmap.row_dF[-1]):.4g}: press the object through the whole range, or pass "
+                   "extrapolate=True.")
+    new, _, _ = add_column(tmap, column)
+    return new
+
+
+def validate_map(tmap: TopoMap):
+    """Shape checks of a map passed in by a user (e.g. after :func:`load_map`)."""
+    if not isinstance(tmap, TopoMap):
+        V.fail(f"expected a TopoMap (from stiffjax.learn_map or load_map), got {type(tmap).__name__}.")
+    if np.ndim(tmap.z) != 2 or np.shape(tmap.row_dF) != (np.shape(tmap.z)[0],):
+        V.fail(f"malformed TopoMap: z {np.shape(tmap.z)} and row_dF {np.shape(tmap.row_dF)} disagree.")
+
+
+__all__ = [
+    "learn_map", "add_curve", "add_column", "read_rows", "read_cell", "resample_curve",
+    "mean_over_rows", "empty_like", "validate_map", "STATUS_SAMPLE_EXTRAPOLATED",
+]
