@@ -38,7 +38,7 @@ def signed_error(dtheta, z):
     Positive when the object is softer than the column (more displacement
     for the same force), negative when stiffer.
     """
-    d = dtheta**2 - z**2
+    d = (dtheta - z) * (dtheta + z)  # = Δθ² - Z², without float32 cancellation
     return jnp.sign(d) * jnp.sqrt(jnp.abs(d))
 
 

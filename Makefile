@@ -1,0 +1,31 @@
+# Two commands do everything on a fresh machine (Python >= 3.11 with pip):
+#   make fig6   # the main job: Fig. 6 sweep (analytic objects, CPU) -> results/fig6/
+#   make test   # the test suite
+# Both create .venv and install the project with its dev extra first.
+PY ?= python3
+VENV ?= .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed
+
+.PHONY: fig6 figures test bench clean
+
+$(STAMP): pyproject.toml
+	$(PY) -m venv $(VENV)
+	$(BIN)/python -m pip install -q --upgrade pip
+	$(BIN)/python -m pip install -q -e ".[dev]"
+	touch $(STAMP)
+
+fig6: $(STAMP)
+	$(BIN)/python -m sweeps.umbral --out results/fig6 $(ARGS)
+
+figures: $(STAMP)
+	$(BIN)/python -m sweeps.figures --out results/figures $(ARGS)
+
+test: $(STAMP)
+	$(BIN)/python -m pytest $(ARGS)
+
+bench: $(STAMP)
+	$(BIN)/python -m benchmarks.estimator $(ARGS)
+
+clean:
+	rm -rf $(VENV) results

@@ -1,0 +1,171 @@
+"""Shared plumbing of the sweep scripts: run folders, atomic files, resume, progress.
+
+A run folder holds ``config.json`` (every option, versions, device, seed) and
+one ``.npz`` per finished unit of work.  A rerun with the same options finds
+those files and skips their work; a rerun with other options into the same
+folder is refused (the results would mix).  Every file is written through a
+temporary file and ``os.replace``, so Ctrl-C loses only the unit in flight.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import os
+import platform
+import sys
+from typing import Callable, Iterable
+
+import numpy as np
+
+from stiffjax.io import atomic_write_bytes
+
+
+def enable_compilation_cache(path=None):
+    """Turn on JAX's persistent compilation cache (reruns skip XLA compiles)."""
+    import jax
+
+    path = path or os.environ.get("STIFFJAX_JAX_CACHE", os.path.join(os.path.expanduser("~"), ".cache", "stiffjax-jax"))
+    try:
+        jax.config.update("jax_compilation_cache_dir", path)
+        jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
+    except Exception:  # an older/newer JAX without these options: run uncached
+        pass
+
+
+def versions() -> dict:
+    import jax
+
+    out = {"python": sys.version.split()[0], "platform": platform.platform(), "jax": jax.__version__,
+           "numpy": np.__version__}
+    try:
+        import stiffjax
+
+        out["stiffjax"] = stiffjax.__version__
+    except Exception:
+        pass
+    try:
+        import mujoco
+
+        out["mujoco"] = mujoco.__version__
+    except Exception:
+        out["mujoco"] = None
+    devs = jax.devices()
+    out["devices"] = [str(d) for d in devs]
+    out["device_kind"] = devs[0].device_kind if devs else None
+    return out
+
+
+def atomic_json(path, obj):
+    atomic_write_bytes(path, (json.dumps(obj, indent=2, sort_keys=True, default=_jsonable) + "\n").encode())
+
+
+def _jsonable(x):
+    if isinstance(x, (np.integer,)):
+        return int(x)
+    if isinstance(x, (np.floating,)):
+        return float(x)
+    if isinstance(x, np.ndarray):
+        return x.tolist()
+    return str(x)
+
+
+def atomic_npz(path, **arrays):
+    buf = io.BytesIO()
+    np.savez(buf, **{k: np.asarray(v) for k, v in arrays.items()})
+    atomic_write_bytes(path, buf.getvalue())
+
+
+def load_npz(path) -> dict:
+    with np.load(path, allow_pickle=False) as f:
+        return {k: f[k] for k in f.files}
+
+
+def atomic_csv(path, rows: list[dict], columns: list[str]):
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=columns, extrasaction="ignore", lineterminator="\n")
+    w.writeheader()
+    for r in rows:
+        w.writerow({k: _fmt(r.get(k)) for k in columns})
+    atomic_write_bytes(path, buf.getvalue().encode())
+
+
+def _fmt(v):
+    if isinstance(v, (float, np.floating)):
+        return f"{float(v):.6g}"
+    return v
+
+
+class RunFolder:
+    """A sweep's output folder with resumable, atomically written units.
+
+    Args:
+      out: the folder.
+      config: options that determine the results (compared on resume).
+      extra: information recorded but not compared (versions, device...).
+      fresh: discard a folder's units whose config differs instead of failing.
+    """
+
+    def __init__(self, out: str, config: dict, extra: dict | None = None, fresh: bool = False):
+        self.out = out
+        os.makedirs(out, exist_ok=True)
+        self.config = json.loads(json.dumps(config, default=_jsonable))
+        cfg_path = os.path.join(out, "config.json")
+        if os.path.exists(cfg_path):
+            with open(cfg_path) as f:
+                old = json.load(f).get("options", {})
+            diff = sorted(k for k in set(old) | set(self.config) if old.get(k) != self.config.get(k))
+            if diff and not fresh:
+                raise SystemExit(
+                    f"error: {out} holds a sweep with other options (differs in: {', '.join(diff)}). "
+                    "Use another --out, or --fresh to discard it.")
+            if diff:
+                for name in os.listdir(out):
+                    if name.endswith(".npz"):
+                        os.unlink(os.path.join(out, name))
+        atomic_json(cfg_path, {"options": self.config, **(extra or {})})
+
+    def path(self, name: str) -> str:
+        return os.path.join(self.out, name)
+
+    def unit(self, name: str, compute: Callable[[], dict]) -> dict:
+        """Load unit ``name`` if saved, else compute it and save it atomically."""
+        p = self.path(name + ".npz")
+        if os.path.exists(p):
+            return load_npz(p)
+        result = {k: np.asarray(v) for k, v in compute().items()}
+        atomic_npz(p, **result)
+        return result
+
+    def has(self, name: str) -> bool:
+        return os.path.exists(self.path(name + ".npz"))
+
+
+def progress(iterable: Iterable, total: int | None = None, desc: str = "", enable: bool = True):
+    """tqdm progress bar when available and wanted, else the plain iterable."""
+    if not enable:
+        return iterable
+    try:
+        from tqdm.auto import tqdm
+
+        return tqdm(iterable, total=total, desc=desc, leave=False, dynamic_ncols=True)
+    except ImportError:  # pragma: no cover
+        return iterable
+
+
+def parse_floats(text: str) -> list[float]:
+    try:
+        return [float(x) for x in text.split(",") if x.strip()]
+    except ValueError:
+        raise SystemExit(f"error: expected comma-separated numbers, got {text!r}")
+
+
+def print_table(rows: list[dict], columns: list[str], title: str = ""):
+    """A plain one-screen table (no dependency)."""
+    widths = {c: max(len(c), *(len(str(_fmt(r.get(c)))) for r in rows)) for c in columns}
+    if title:
+        print(title)
+    print("  ".join(c.rjust(widths[c]) for c in columns))
+    for r in rows:
+        print("  ".join(str(_fmt(r.get(c))).rjust(widths[c]) for c in columns))

@@ -1,0 +1,94 @@
+"""Platforms a sweep can run on: the MJX-free analytic laws, or an MJX robot.
+
+Each platform answers the same five questions about a batch of objects, so
+the sweep code is the same for all: learning curves, initial samples (force
+or position control), ground truth Δθ at a target force, and the force
+reached when the joint is driven to an estimated Δθ.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+
+import stiffjax as sj
+from stiffjax import laws
+
+PLATFORMS = ("analytic", "gripper", "finger")
+
+
+@dataclass
+class Platform:
+    name: str
+    units: str  # displacement units of Δθ
+    sim: Any = None  # the sims platform for MJX ones
+
+    # -- objects ---------------------------------------------------------
+    def make_objects(self, key, n, families):
+        if self.sim is None:
+            return laws.sample_objects(key, n, families)
+        import sims
+
+        return sims.make_objects(key, n, families=families)
+
+    def training_objects(self, n, families):
+        return laws.training_objects(n, families)
+
+    # -- physics ---------------------------------------------------------
+    def learning_curves(self, objs, max_force, points, sensor, key):
+        if self.sim is None:
+            return laws.learning_curves(objs, max_force, points, sensor=sensor, key=key)
+        import sims
+
+        return sims.learning_curves(self.sim, objs, max_force=max_force, points=points, sensor=sensor, key=key)
+
+    def samples(self, objs, mode, n, policy, levels, sensor, key):
+        if self.sim is None:
+            if mode == "force":
+                return laws.force_samples(objs, levels, sensor=sensor, key=key)
+            return laws.position_samples(objs, policy, n, sensor=sensor, key=key)
+        import sims
+
+        return sims.acquire_samples(self.sim, objs, mode=mode, n=n, policy=policy, levels=levels,
+                                    sensor=sensor, key=key)
+
+    def ground_truth(self, objs, target_dF):
+        if self.sim is None:
+            return laws.ground_truth(objs, target_dF)
+        import sims
+
+        out = sims.ground_truth(self.sim, objs, target_force=target_dF)
+        return out[0] if isinstance(out, tuple) else out
+
+    def reach(self, objs, dtheta):
+        """Force increment reached at each Δθ; ``dtheta`` may carry leading axes."""
+        if self.sim is None:
+            o = jax.tree_util.tree_map(lambda x: x.reshape((1,) * (dtheta.ndim - 1) + x.shape), objs)
+            return laws.force(o, dtheta)
+        import sims
+
+        lead = dtheta.shape[:-1]
+        flat = dtheta.reshape(-1, dtheta.shape[-1])
+        out = [sims.reach(self.sim, objs, row) for row in flat]
+        out = [o[0] if isinstance(o, tuple) else o for o in out]
+        return jnp.stack(out).reshape(lead + dtheta.shape[-1:])
+
+
+def load(name: str) -> Platform:
+    if name not in PLATFORMS:
+        raise SystemExit(f"error: unknown platform {name!r}; choose from {', '.join(PLATFORMS)}")
+    if name == "analytic":
+        return Platform("analytic", "mm")
+    try:
+        import sims
+    except ImportError as e:  # pragma: no cover
+        raise SystemExit(f"error: platform {name!r} needs MuJoCo MJX ({e}); install with pip install -e '.[sims]'")
+    plat = sims.load(name)
+    return Platform(name, getattr(plat, "units", "joint units"), plat)
+
+
+def sensor_from(noise: float, resolution: float, saturation: float) -> sj.SensorModel:
+    return sj.SensorModel(noise_std=noise, resolution=resolution, saturation=saturation)

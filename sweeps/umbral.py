@@ -1,0 +1,286 @@
+"""Fig. 6: estimation error and map size as functions of the umbral U.
+
+    python -m sweeps.umbral                       # analytic objects, CPU, ~1 min
+    python -m sweeps.umbral --platform gripper --objects 4096 --seeds 3
+
+The expensive part runs once: every object's initial samples, full learning
+curve (needed if it turns out novel) and ground truth are simulated in
+chunks, independent of U.  The cheap part then runs for all U values at once:
+``jax.vmap(stiffjax.run_stream)`` over U, a ``lax.scan`` over the object
+stream.  Each seed draws its own objects, noise and order (error bands).
+
+Outputs in ``--out``: ``umbral.csv`` (one row per U and seed),
+``config.json`` (options, versions, device), ``fig6.png`` (a: error % vs U
+with the seed band and the sensor floor e_sensor; b: map size vs U), and the
+``.npz`` units a rerun resumes from.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import sys
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+import stiffjax as sj
+from stiffjax.estimator import UMBRAL_NORMS
+from stiffjax.sensor import sensor_floor
+
+from . import common, platforms
+
+DEFAULT_UMBRALS = "0,5,10,15,20,30,40,50,60,70,80,90,100,125,150,200,300,500"
+CSV_COLUMNS = [
+    "umbral_percent", "seed", "objects", "error_percent_median", "error_percent_mean", "error_percent_p95",
+    "force_error_percent_median", "force_error_percent_p95", "map_size", "novel_fraction", "dropped",
+    "e_sensor_percent",
+]
+# Options that do not change the numbers (compared on resume without them).
+NON_RESULT = {"out", "fresh", "no_progress", "devices", "chunk", "plot"}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="python -m sweeps.umbral", description=__doc__.split("\n\n")[0],
+                                formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    p.add_argument("--platform", choices=platforms.PLATFORMS, default="analytic",
+                   help="analytic = exact reference laws (no MuJoCo); gripper/finger = MJX robots")
+    p.add_argument("--objects", type=int, default=512, help="unknown objects per seed (the stream length)")
+    p.add_argument("--umbrals", default=DEFAULT_UMBRALS, help="U values in percent, comma-separated")
+    p.add_argument("--seeds", type=int, default=3, help="independent object sets / orders (error band)")
+    p.add_argument("--seed", type=int, default=0, help="base random seed")
+    p.add_argument("--out", default="results/fig6", help="output folder (resumes if it exists)")
+    p.add_argument("--mode", choices=("position", "force"), default="position",
+                   help="sampling mode: position control (Eqs. 1-2) or force control")
+    p.add_argument("--samples", type=int, default=3, help="initial samples per object (the paper: 3)")
+    p.add_argument("--order", type=int, default=2, help="Eq. 5 polynomial's number of coefficients (2 = line)")
+    p.add_argument("--norm", choices=UMBRAL_NORMS,
+                   default="training", help="what U = 100%% stands for (see stiffjax.umbral_unit)")
+    p.add_argument("--noise", type=float, default=0.01, help="sensor noise std [N]")
+    p.add_argument("--resolution", type=float, default=0.005, help="sensor resolution [N]")
+    p.add_argument("--saturation", type=float, default=25.0, help="sensor saturation [N]")
+    p.add_argument("--max-force", type=float, default=10.0, help="top of the learned force range [N]")
+    p.add_argument("--targets", default="0.1,0.95", help="target ΔF_T range as fractions of --max-force")
+    p.add_argument("--train", type=int, default=8, help="training objects of the learning phase")
+    p.add_argument("--families", default="power,exponential", help="object families (power, exponential, linear)")
+    p.add_argument("--rows", type=int, default=64, help="map rows (ΔF grid)")
+    p.add_argument("--points", type=int, default=32, help="points per learning press")
+    p.add_argument("--chunk", type=int, default=0, help="objects per simulation chunk (0 = platform default)")
+    p.add_argument("--devices", default="1", help="'1' (one device) or 'all' local devices (sharded)")
+    p.add_argument("--fresh", action="store_true", help="discard an existing folder's results if options differ")
+    p.add_argument("--no-progress", action="store_true", help="no progress bars")
+    p.add_argument("--no-plot", dest="plot", action="store_false", help="skip fig6.png")
+    return p
+
+
+def _config(args) -> dict:
+    return {k: v for k, v in sorted(vars(args).items()) if k not in NON_RESULT}
+
+
+def _check_args(args):
+    if args.objects < 1 or args.seeds < 1 or args.train < 2:
+        raise SystemExit("error: --objects and --seeds must be >= 1 and --train >= 2")
+    if not 1 <= args.order <= args.samples:
+        raise SystemExit(f"error: --order {args.order} must be between 1 and --samples {args.samples}")
+    lo, hi = common.parse_floats(args.targets)
+    if not 0 < lo < hi <= 1:
+        raise SystemExit("error: --targets must be lo,hi with 0 < lo < hi <= 1")
+    if any(u < 0 for u in common.parse_floats(args.umbrals)):
+        raise SystemExit("error: --umbrals must be >= 0")
+
+
+def draw_objects(plat, args, seed_key):
+    """One seed's unknown objects (in stream order) and their target ΔF_T."""
+    k_obj, k_tgt = jax.random.split(seed_key)
+    objs = plat.make_objects(k_obj, args.objects, tuple(args.families.split(",")))
+    lo, hi = common.parse_floats(args.targets)
+    targets = args.max_force * jax.random.uniform(k_tgt, (args.objects,), minval=lo, maxval=hi)
+    return objs, targets
+
+
+def run(args) -> list[dict]:
+    _check_args(args)
+    common.enable_compilation_cache()
+    t_start = time.time()
+    plat = platforms.load(args.platform)
+    umbrals = np.asarray(common.parse_floats(args.umbrals), np.float32)
+    sensor = platforms.sensor_from(args.noise, args.resolution, args.saturation)
+    families = tuple(args.families.split(","))
+    show = not args.no_progress
+    folder = common.RunFolder(args.out, _config(args), extra={"versions": common.versions(), "argv": sys.argv},
+                              fresh=args.fresh)
+    base = jax.random.PRNGKey(args.seed)
+
+    # Learning phase: training objects pressed on the same platform.
+    def learn():
+        tobj = plat.training_objects(args.train, families)
+        cdF, cdt = plat.learning_curves(tobj, args.max_force, args.points, sensor, jax.random.fold_in(base, 10_000))
+        return {"curves_dF": cdF, "curves_dtheta": cdt}
+
+    tr = folder.unit("train", learn)
+    tmap0 = sj.learn_map(tr["curves_dF"], tr["curves_dtheta"], rows=args.rows, capacity=args.train + args.objects)
+    policy = sj.fit_position_policy(tr["curves_dF"], tr["curves_dtheta"], args.samples)
+    levels = sj.force_levels(tmap0.row_dF[-1], args.samples)
+
+    chunk = args.chunk or (args.objects if plat.sim is None else 256)
+    n_chunks = math.ceil(args.objects / chunk)
+    sims_per_seed = []
+    work = [(s, c) for s in range(args.seeds) for c in range(n_chunks)]
+    t_sim = time.time()
+    for s, c in common.progress(work, total=len(work), desc=f"simulate {args.platform}", enable=show):
+        seed_key = jax.random.fold_in(base, s)
+        objs, targets = draw_objects(plat, args, seed_key)
+        sl = slice(c * chunk, min((c + 1) * chunk, args.objects))
+        part = jax.tree_util.tree_map(lambda x: x[sl], objs)
+
+        def sim_chunk():
+            k = jax.random.fold_in(jax.random.fold_in(seed_key, 1), c)
+            ks, kc = jax.random.split(k)
+            sdF, sdt = plat.samples(part, args.mode, args.samples, policy, levels, sensor, ks)
+            cdF, cdt = plat.learning_curves(part, args.max_force, args.points, sensor, kc)
+            truth = plat.ground_truth(part, targets[sl])
+            return {"samples_dF": sdF, "samples_dtheta": sdt, "curves_dF": cdF, "curves_dtheta": cdt,
+                    "target_dF": targets[sl], "truth": truth}
+
+        unit = folder.unit(f"sim_s{s}_c{c}", sim_chunk)
+        if c == 0:
+            sims_per_seed.append([])
+        sims_per_seed[s].append(unit)
+    t_sim = time.time() - t_sim
+
+    # The cheap part, all U at once per seed.
+    rows, t_est = [], time.time()
+    for s in common.progress(range(args.seeds), total=args.seeds, desc=f"estimate ({len(umbrals)} U)", enable=show):
+        data = {k: np.concatenate([u[k] for u in sims_per_seed[s]]) for k in sims_per_seed[s][0]}
+        stream = sj.Stream(data["samples_dF"], data["samples_dtheta"], data["curves_dF"], data["curves_dtheta"],
+                           data["target_dF"])
+
+        def est():
+            out = _run_sweep(tmap0, stream, umbrals, args)
+            return {"dtheta": out.dtheta, "novel": out.novel, "added": out.added, "map_size": out.map_size,
+                    "status": out.status, "dropped": out.tmap.dropped}
+
+        e = folder.unit(f"est_s{s}", est)
+        seed_key = jax.random.fold_in(base, s)
+        objs, _ = draw_objects(plat, args, seed_key)
+        reach = folder.unit(f"reach_s{s}", lambda: {"force": plat.reach(objs, jnp.asarray(e["dtheta"]))})
+        rows += _stats(s, umbrals, e, reach["force"], data, tmap0, sensor)
+    t_est = time.time() - t_est
+
+    common.atomic_csv(folder.path("umbral.csv"), rows, CSV_COLUMNS)
+    if args.plot:
+        plot_fig6(rows, folder.path("fig6.png"), args)
+    wall = time.time() - t_start
+    common.atomic_json(folder.path("timing.json"), {"wall_s": wall, "simulate_s": t_sim, "estimate_s": t_est,
+                                                    "device": common.versions()["device_kind"]})
+    summary(rows, args, wall)
+    return rows
+
+
+def _run_sweep(tmap0, stream, umbrals, args):
+    if args.devices != "1":
+        from . import sharding
+
+        return sharding.sharded_sweep(tmap0, stream, umbrals, order=args.order, norm=args.norm,
+                                      devices=args.devices)
+    f = jax.jit(jax.vmap(lambda u: sj.run_stream(tmap0, stream, u, order=args.order, norm=args.norm)))
+    return f(jnp.asarray(umbrals))
+
+
+def _stats(seed, umbrals, e, force, data, tmap0, sensor):
+    truth = data["truth"][None, :]
+    err = np.abs(e["dtheta"] - truth) / truth * 100.0
+    tgt = data["target_dF"][None, :]
+    ferr = np.abs(np.asarray(force) - tgt) / tgt * 100.0
+    # Predicted sensor floor: a force error of one sensor sigma moves Δθ_T by
+    # sigma · dΔθ/dF (slope of the object's own curve at the target).
+    cols = np.asarray(sj.stream_columns(tmap0, sj.Stream(*(data[k] for k in (
+        "samples_dF", "samples_dtheta", "curves_dF", "curves_dtheta", "target_dF")))))
+    step = float(tmap0.row_dF[1] - tmap0.row_dF[0])
+    i = np.clip((data["target_dF"] / step).astype(int), 0, cols.shape[1] - 2)
+    slope = (cols[np.arange(len(i)), i + 1] - cols[np.arange(len(i)), i]) / step
+    e_sensor = float(np.median(float(sensor_floor(sensor)) * np.abs(slope) / data["truth"] * 100.0))
+    rows = []
+    for k, u in enumerate(umbrals):
+        rows.append({
+            "umbral_percent": float(u), "seed": seed, "objects": int(truth.shape[1]),
+            "error_percent_median": float(np.median(err[k])), "error_percent_mean": float(np.mean(err[k])),
+            "error_percent_p95": float(np.percentile(err[k], 95)),
+            "force_error_percent_median": float(np.median(ferr[k])),
+            "force_error_percent_p95": float(np.percentile(ferr[k], 95)),
+            "map_size": int(e["map_size"][k, -1]), "novel_fraction": float(np.mean(e["novel"][k])),
+            "dropped": int(np.asarray(e["dropped"]).reshape(-1)[k]), "e_sensor_percent": e_sensor,
+        })
+    return rows
+
+
+def aggregate(rows, key):
+    us = sorted({r["umbral_percent"] for r in rows})
+    vals = [[r[key] for r in rows if r["umbral_percent"] == u] for u in us]
+    return np.array(us), np.array([np.mean(v) for v in vals]), np.array([np.min(v) for v in vals]), \
+        np.array([np.max(v) for v in vals])
+
+
+def plot_fig6(rows, path, args):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from stiffjax.io import atomic_write_bytes
+    import io
+
+    fig, (a, b) = plt.subplots(1, 2, figsize=(11, 4.2))
+    u, m, lo, hi = aggregate(rows, "error_percent_median")
+    a.fill_between(u, lo, hi, alpha=0.25, color="C0", label=f"band over {args.seeds} seeds")
+    a.plot(u, m, "o-", color="C0", label="median |Δθ error| (mean of seeds)")
+    _, fm, _, _ = aggregate(rows, "force_error_percent_median")
+    a.plot(u, fm, "s--", color="C2", ms=4, label="median force error at Δθ_T")
+    es = np.mean([r["e_sensor_percent"] for r in rows])
+    a.axhline(es, color="C3", ls=":", label=f"e_sensor (sensor σ={args.noise} N)")
+    a.set_xlabel("umbral U (% of the gap between consecutive learned curves)")
+    a.set_ylabel("estimation error (%)")
+    a.set_title("(a) Error vs U")
+    a.legend(fontsize=8)
+    a.grid(alpha=0.3)
+    u, m, lo, hi = aggregate(rows, "map_size")
+    b.fill_between(u, lo, hi, alpha=0.25, color="C1")
+    b.plot(u, m, "o-", color="C1", label="columns after the stream")
+    b.axhline(args.train, color="k", ls=":", label=f"training objects ({args.train})")
+    b.set_xlabel("umbral U (%)")
+    b.set_ylabel("map size (learned curves)")
+    b.set_title("(b) Topographic map dimension vs U")
+    b.legend(fontsize=8)
+    b.grid(alpha=0.3)
+    fig.suptitle(f"Fig. 6 — {args.platform}, {args.objects} objects × {args.seeds} seeds, "
+                 f"{args.mode} control, {args.samples} samples")
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=120)
+    plt.close(fig)
+    atomic_write_bytes(path, buf.getvalue())
+
+
+def summary(rows, args, wall):
+    cols = ["umbral_percent", "error_percent_median", "error_percent_p95", "force_error_percent_median",
+            "map_size", "novel_fraction"]
+    u, em, _, _ = aggregate(rows, "error_percent_median")
+    _, ep, _, _ = aggregate(rows, "error_percent_p95")
+    _, fe, _, _ = aggregate(rows, "force_error_percent_median")
+    _, ms, _, _ = aggregate(rows, "map_size")
+    _, nf, _, _ = aggregate(rows, "novel_fraction")
+    table = [dict(zip(cols, vals)) for vals in zip(u, em, ep, fe, ms, nf)]
+    common.print_table(table, cols, title=f"Fig. 6 sweep ({args.platform}, {args.objects} objects, "
+                                           f"mean of {args.seeds} seeds) in {wall:.1f} s -> {args.out}")
+
+
+def main(argv=None):
+    args = build_parser().parse_args(argv)
+    run(args)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,78 @@
+"""Independent NumPy (float64) reference of the estimator, written from the paper.
+
+Loops and plain NumPy on purpose: it shares no code with stiffjax, so
+agreement with it checks the JAX implementation, not itself.
+"""
+
+import numpy as np
+
+
+def resample(cdF, cdt, rows):
+    xp = np.concatenate([[0.0], np.maximum.accumulate(np.asarray(cdF, float))])
+    fp = np.concatenate([[0.0], np.asarray(cdt, float)])
+    z = np.interp(rows, xp, fp)
+    for i, r in enumerate(rows):
+        if r > xp[-1]:
+            z[i] = fp[-1] + (fp[-1] - fp[-2]) / (xp[-1] - xp[-2]) * (r - xp[-1])
+    return z
+
+
+def area_mean(v):
+    # ∫ v dΔF / span on a uniform grid, trapezoid rule.
+    return np.trapezoid(v, dx=1.0) / (len(v) - 1)
+
+
+class Map:
+    def __init__(self, curves_dF, curves_dt, rows=64, capacity=256):
+        n = len(curves_dF)
+        top = min(c[-1] for c in curves_dF)
+        self.rows = np.linspace(0.0, top, rows)
+        self.cols = [resample(a, b, self.rows) for a, b in zip(curves_dF, curves_dt)]
+        self.capacity = capacity
+        order = np.argsort([area_mean(c) for c in self.cols])
+        s = [self.cols[k] for k in order]
+        self.gap = np.mean([area_mean(np.sqrt(np.abs(s[k + 1] ** 2 - s[k] ** 2))) for k in range(n - 1)])
+
+    def read(self, j, dF):
+        r = self.rows
+        step = r[1] - r[0]
+        i = min(max(int(np.floor(dF / step)), 0), len(r) - 2)
+        t = dF / step - i
+        return self.cols[j][i] * (1 - t) + self.cols[j][i + 1] * t
+
+
+def signed_err(dt, z):
+    d = dt * dt - z * z
+    return np.sign(d) * np.sqrt(abs(d))
+
+
+def estimate(m, s_dF, s_dt, target, umbral, order=2):
+    sse = [sum((s_dt[n] - m.read(j, s_dF[n])) ** 2 for n in range(len(s_dF))) for j in range(len(m.cols))]
+    j = int(np.argmin(sse))
+    err = np.array([signed_err(s_dt[n], m.read(j, s_dF[n])) for n in range(len(s_dF))])
+    dp = np.max(np.abs(err))
+    u_abs = umbral / 100.0 * m.gap
+    novel = dp > u_abs or u_abs <= 0
+    b = np.polyfit(s_dF, err, order - 1)  # numpy: degree, highest power first
+    err_t = np.polyval(b, target)
+    z_t = m.read(j, target)
+    dtheta = np.sqrt(max(0.0, np.sign(err_t) * err_t**2 + z_t**2))
+    return dict(dtheta=dtheta, dp=dp, column=j, novel=novel, err=err)
+
+
+def run_stream(m, s_dF, s_dt, c_dF, c_dt, targets, umbral, order=2):
+    out = dict(dtheta=[], novel=[], added=[], map_size=[], column=[])
+    for k in range(len(targets)):
+        e = estimate(m, s_dF[k], s_dt[k], targets[k], umbral, order)
+        added = e["novel"] and len(m.cols) < m.capacity
+        if added:
+            m.cols.append(resample(c_dF[k], c_dt[k], m.rows))
+            d, col = m.read(len(m.cols) - 1, targets[k]), len(m.cols) - 1
+        else:
+            d, col = e["dtheta"], e["column"]
+        out["dtheta"].append(d)
+        out["novel"].append(e["novel"])
+        out["added"].append(added)
+        out["map_size"].append(len(m.cols))
+        out["column"].append(col)
+    return {k: np.array(v) for k, v in out.items()}
