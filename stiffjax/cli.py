@@ -1,0 +1,222 @@
+"""``stiffjax`` command line: learn a map from real force/displacement logs, estimate with it.
+
+    stiffjax learn curves.csv --out map.npz
+    stiffjax estimate map.npz samples.csv --force 5.0 [--json]
+
+CSV files (a header row, comma-separated, ``#`` comment lines allowed):
+
+* ``curves.csv``: the learning presses of the training objects, one row per
+  reading, columns ``object,dF,dtheta``: an object label (any text; rows of
+  one object together, in press order), the force increment from first
+  contact ΔF = F - F_0 [N] and the joint displacement from first contact Δθ
+  (mm, rad... the map keeps your unit).  Each object needs >= 2 readings with
+  Δθ strictly increasing and ΔF not decreasing.
+* ``samples.csv``: the unknown object's initial samples, columns
+  ``dF,dtheta`` (same units), >= 2 rows.
+
+Errors name the file, the row and the fix, exit with status 2 and write
+nothing.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import sys
+
+import numpy as np
+
+EXIT_BAD_INPUT = 2
+
+
+class CliError(Exception):
+    pass
+
+
+def _read_csv(path: str, required: list[str]) -> list[dict]:
+    try:
+        f = open(path, newline="")
+    except OSError as e:
+        raise CliError(f"{path}: cannot open ({e.strerror}).")
+    with f:
+        lines = [(i + 1, line) for i, line in enumerate(f) if line.strip() and not line.lstrip().startswith("#")]
+    if not lines:
+        raise CliError(f"{path}: the file is empty; expected a header row with columns {','.join(required)}.")
+    reader = csv.reader([line for _, line in lines])
+    header = [h.strip() for h in next(reader)]
+    missing = [c for c in required if c not in header]
+    if missing:
+        raise CliError(f"{path}: row {lines[0][0]}: missing column(s) {','.join(missing)} in header "
+                       f"{','.join(header)}; expected columns {','.join(required)}.")
+    rows = []
+    for (lineno, _), values in zip(lines[1:], reader):
+        if len(values) != len(header):
+            raise CliError(f"{path}: row {lineno}: {len(values)} cells for {len(header)} columns.")
+        rows.append({"_row": lineno, **{h: v.strip() for h, v in zip(header, values)}})
+    if not rows:
+        raise CliError(f"{path}: no data rows after the header.")
+    return rows
+
+
+def _number(path, row, col) -> float:
+    text = row[col]
+    try:
+        v = float(text)
+    except ValueError:
+        raise CliError(f"{path}: row {row['_row']}: column {col} is {text!r}, not a number.")
+    if not np.isfinite(v):
+        raise CliError(f"{path}: row {row['_row']}: column {col} is {text!r}; use finite readings.")
+    if v < 0:
+        raise CliError(f"{path}: row {row['_row']}: column {col} is {v}; increments are measured from first "
+                       "contact and must be >= 0.")
+    return v
+
+
+def read_curves(path: str):
+    """Parse ``curves.csv`` -> (labels, list of (dF, dtheta) arrays)."""
+    rows = _read_csv(path, ["object", "dF", "dtheta"])
+    order, curves = [], {}
+    for r in rows:
+        label = r["object"]
+        if label not in curves:
+            order.append(label)
+            curves[label] = []
+        elif order[-1] != label:
+            raise CliError(f"{path}: row {r['_row']}: rows of object {label!r} are not together; "
+                           "sort the file by object, keeping each press in order.")
+        curves[label].append((r["_row"], _number(path, r, "dF"), _number(path, r, "dtheta")))
+    out = []
+    for label in order:
+        pts = curves[label]
+        if len(pts) < 2:
+            raise CliError(f"{path}: row {pts[0][0]}: object {label!r} has a single reading; a press needs >= 2.")
+        for (r0, f0, d0), (r1, f1, d1) in zip(pts, pts[1:]):
+            if d1 <= d0:
+                raise CliError(f"{path}: row {r1}: object {label!r}: dtheta {d1} does not increase from {d0} "
+                               f"(row {r0}); keep readings in press order and drop repeats.")
+            if f1 < f0:
+                raise CliError(f"{path}: row {r1}: object {label!r}: dF falls from {f0} to {f1} while pressing "
+                               "in; a learning curve must be a loading press (drop unloading readings).")
+        dF = np.array([p[1] for p in pts])
+        if dF[-1] <= dF[0]:
+            raise CliError(f"{path}: row {pts[-1][0]}: object {label!r} shows no force increase.")
+        out.append((dF, np.array([p[2] for p in pts])))
+    if len(out) < 2:
+        raise CliError(f"{path}: found {len(out)} object(s); a map needs >= 2 training objects.")
+    return order, out
+
+
+def read_samples(path: str):
+    rows = _read_csv(path, ["dF", "dtheta"])
+    dF = np.array([_number(path, r, "dF") for r in rows])
+    dt = np.array([_number(path, r, "dtheta") for r in rows])
+    if len(rows) < 2:
+        raise CliError(f"{path}: row {rows[0]['_row']}: one sample; the estimator needs >= 2 (the paper uses 3).")
+    return dF, dt
+
+
+def _common_grid(curves, points: int):
+    """Resample presses of any lengths to ``points`` readings each (uniform in Δθ)."""
+    dF = np.empty((len(curves), points))
+    dt = np.empty((len(curves), points))
+    for k, (f, d) in enumerate(curves):
+        grid = np.linspace(d[0], d[-1], points)
+        dt[k] = grid
+        dF[k] = np.interp(grid, d, f)
+    return dF, dt
+
+
+def cmd_learn(args) -> int:
+    import stiffjax as sj
+
+    labels, curves = read_curves(args.curves)
+    points = args.points or max(len(c[0]) for c in curves)
+    dF, dt = _common_grid(curves, points)
+    capacity = args.capacity or max(4 * len(curves), 64)
+    try:
+        tmap = sj.learn_map(dF, dt, rows=args.rows, capacity=capacity, dF_max=args.dF_max)
+    except sj.StiffjaxInputError as e:
+        raise CliError(f"{args.curves}: {e}")
+    sj.save_map(args.out, tmap)
+    info = {"map": args.out, "objects": labels, "rows": args.rows, "capacity": capacity,
+            "dF_max": float(tmap.row_dF[-1]), "umbral_unit": float(tmap.gap)}
+    print(json.dumps(info) if args.json else
+          f"learned {len(labels)} objects over dF 0..{info['dF_max']:.4g} into {args.out} "
+          f"({args.rows} rows, capacity {capacity})")
+    return 0
+
+
+def cmd_estimate(args) -> int:
+    import stiffjax as sj
+
+    try:
+        tmap = sj.load_map(args.map)
+    except sj.StiffjaxInputError as e:
+        raise CliError(str(e))
+    dF, dt = read_samples(args.samples)
+    target = args.force - args.contact_force
+    try:
+        e = sj.estimate(tmap, dF, dt, target, args.umbral, order=args.order, norm=args.norm,
+                        extrapolate=args.extrapolate)
+    except sj.StiffjaxInputError as err:
+        raise CliError(f"{args.samples}: {err}")
+    res = {"dtheta": float(e.dtheta), "dp": float(e.dp), "column": int(e.column), "novel": bool(e.novel),
+           "umbral_percent": args.umbral, "umbral_abs": float(e.umbral_abs), "target_dF": target,
+           "status": sj.describe_status(int(e.status))}
+    if args.json:
+        print(json.dumps(res))
+    else:
+        print(f"dtheta_T = {res['dtheta']:.6g}  (target dF {target:.4g}, nearest column {res['column']}, "
+              f"DP {res['dp']:.4g} vs U_abs {res['umbral_abs']:.4g})")
+        if res["novel"]:
+            print("novel object: DP > U; press it through the whole range and add it to the map")
+        if res["status"] != "ok":
+            print(f"note: {res['status']}")
+    return 0
+
+
+def build_parser():
+    p = argparse.ArgumentParser(prog="stiffjax", description="Tactile stiffness estimation with a topographic map.",
+                                epilog="CSV formats: see `stiffjax --help-csv`.")
+    p.add_argument("--help-csv", action="store_true", help="describe the CSV columns and exit")
+    sub = p.add_subparsers(dest="cmd")
+    a = sub.add_parser("learn", help="learn a map from training presses (curves.csv)")
+    a.add_argument("curves")
+    a.add_argument("--out", required=True, help="map file to write (.npz)")
+    a.add_argument("--rows", type=int, default=64)
+    a.add_argument("--capacity", type=int, default=0, help="max columns (default max(4 x objects, 64))")
+    a.add_argument("--points", type=int, default=0, help="readings per press after resampling")
+    a.add_argument("--dF-max", dest="dF_max", type=float, default=None, help="top of the row grid")
+    a.add_argument("--json", action="store_true")
+    b = sub.add_parser("estimate", help="estimate the displacement for a target force")
+    b.add_argument("map")
+    b.add_argument("samples")
+    b.add_argument("--force", type=float, required=True, help="desired grasp force F_T [N]")
+    b.add_argument("--contact-force", type=float, default=0.0, help="F_0 the samples' dF is measured from")
+    b.add_argument("--umbral", type=float, default=10.0, help="U in percent")
+    b.add_argument("--order", type=int, default=2)
+    b.add_argument("--norm", default="training")
+    b.add_argument("--extrapolate", action="store_true")
+    b.add_argument("--json", action="store_true")
+    return p
+
+
+def main(argv=None) -> int:
+    p = build_parser()
+    args = p.parse_args(argv)
+    if args.help_csv:
+        print(__doc__)
+        return 0
+    if args.cmd is None:
+        p.print_help()
+        return EXIT_BAD_INPUT
+    try:
+        return {"learn": cmd_learn, "estimate": cmd_estimate}[args.cmd](args)
+    except CliError as e:
+        print(f"stiffjax: error: {e}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+
+
+if __name__ == "__main__":
+    sys.exit(main())
