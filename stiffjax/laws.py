@@ -153,6 +153,11 @@ def training_objects(n: int, families: Sequence[str] = ("power", "exponential"),
 
 
 # ------------------------------------------------------- analytic platform
+def object_keys(key, n: int):
+    """One key per object, ``fold_in(key, i)``: object i's noise does not depend
+    on the batch it is simulated in (chunking and device padding keep results)."""
+    return jax.vmap(jax.random.fold_in, in_axes=(None, 0))(key, jnp.arange(n))
+
 def learning_curves(objs: Objects, dF_max: float = 10.0, points: int = 32, *,
                     sensor: SensorModel = IDEAL, key=None):
     """Press each object from contact in equal displacement steps up to ``dF_max``.
@@ -169,7 +174,8 @@ def learning_curves(objs: Objects, dF_max: float = 10.0, points: int = 32, *,
     frac = jnp.arange(1, points + 1, dtype=jnp.float32) / points
     dtheta = top[:, None] * frac[None, :]
     true = force(jax.tree_util.tree_map(lambda x: x[:, None], objs), dtheta)
-    meas = jax.lax.cummax(read_force(sensor, key, true), axis=1)
+    keys = object_keys(key, true.shape[0])
+    meas = jax.lax.cummax(jax.vmap(lambda k, f: read_force(sensor, k, f))(keys, true), axis=1)
     # The last press reaches dF_max by construction; the reading may not.
     return meas, dtheta
 
@@ -191,7 +197,8 @@ def force_samples(objs: Objects, levels, *, sensor: SensorModel = IDEAL, key=Non
     key = jax.random.PRNGKey(0) if key is None else key
     levels = jnp.asarray(levels, jnp.float32)
     n_obj = objs.family.shape[0]
-    noise = sensor.noise_std * jax.random.normal(key, (n_obj, levels.shape[0]))
+    keys = object_keys(key, n_obj)
+    noise = sensor.noise_std * jax.vmap(lambda k: jax.random.normal(k, levels.shape))(keys)
     true = jnp.maximum(levels[None, :] - noise, 1e-6)
     dtheta = displacement(jax.tree_util.tree_map(lambda x: x[:, None], objs), true)
     return jnp.broadcast_to(levels, (n_obj, levels.shape[0])), dtheta
@@ -205,7 +212,7 @@ def position_samples(objs: Objects, policy: PositionPolicy, n: int, *,
       ``(samples_dF [N, n], samples_dtheta [N, n])``.
     """
     key = jax.random.PRNGKey(0) if key is None else key
-    keys = jax.random.split(key, objs.family.shape[0])
+    keys = object_keys(key, objs.family.shape[0])
 
     def one(obj, k):
         return sample_position(policy, lambda kk, d: read_force(sensor, kk, force(obj, d)), n, k)

@@ -40,7 +40,7 @@ CSV_COLUMNS = [
     "e_sensor_percent",
 ]
 # Options that do not change the numbers (compared on resume without them).
-NON_RESULT = {"out", "fresh", "no_progress", "devices", "chunk", "plot"}
+NON_RESULT = {"out", "fresh", "no_progress", "devices", "plot"}
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -103,6 +103,10 @@ def draw_objects(plat, args, seed_key):
 
 def run(args) -> list[dict]:
     _check_args(args)
+    if args.devices != "1":
+        from . import sharding
+
+        sharding.init_distributed()
     common.enable_compilation_cache()
     t_start = time.time()
     plat = platforms.load(args.platform)
@@ -136,16 +140,22 @@ def run(args) -> list[dict]:
         sl = slice(c * chunk, min((c + 1) * chunk, args.objects))
         part = jax.tree_util.tree_map(lambda x: x[sl], objs)
 
-        def sim_chunk():
+        def sim_chunk_of(objs_c, targets_c, c=c, seed_key=seed_key):
             k = jax.random.fold_in(jax.random.fold_in(seed_key, 1), c)
             ks, kc = jax.random.split(k)
-            sdF, sdt = plat.samples(part, args.mode, args.samples, policy, levels, sensor, ks)
-            cdF, cdt = plat.learning_curves(part, args.max_force, args.points, sensor, kc)
-            truth = plat.ground_truth(part, targets[sl])
+            sdF, sdt = plat.samples(objs_c, args.mode, args.samples, policy, levels, sensor, ks)
+            cdF, cdt = plat.learning_curves(objs_c, args.max_force, args.points, sensor, kc)
+            truth = plat.ground_truth(objs_c, targets_c)
             return {"samples_dF": sdF, "samples_dtheta": sdt, "curves_dF": cdF, "curves_dtheta": cdt,
-                    "target_dF": targets[sl], "truth": truth}
+                    "target_dF": targets_c, "truth": truth}
 
-        unit = folder.unit(f"sim_s{s}_c{c}", sim_chunk)
+        if args.devices != "1":  # split the chunk's objects over the devices
+            from . import sharding
+
+            unit = folder.unit(f"sim_s{s}_c{c}", lambda: sharding.sharded_map(
+                lambda tree: sim_chunk_of(*tree), (part, targets[sl]), args.devices))
+        else:
+            unit = folder.unit(f"sim_s{s}_c{c}", lambda: sim_chunk_of(part, targets[sl]))
         if c == 0:
             sims_per_seed.append([])
         sims_per_seed[s].append(unit)
