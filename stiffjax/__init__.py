@@ -15,13 +15,14 @@ need.  Importing stiffjax needs JAX and NumPy only (no MuJoCo).
 """
 
 from . import laws, sensor
-from .estimator import estimate, estimate_unchecked, invert_error, signed_error, umbral_unit
+from .estimator import estimate, estimate_batch, estimate_unchecked, invert_error, signed_error, umbral_unit
 from .io import load_map, save_map
 from .polynomial import polyfit, polyval
+from .realtime import RealtimeEstimator, RealtimeResult
 from .sampling import fit_position_policy, force_levels, next_step, sample_position
 from .sensor import SensorModel, read_force
 from .stream import run_stream, stream_columns
-from .topomap import add_curve, learn_map, read_cell, read_rows, resample_curve
+from .topomap import add_curve, compact_map, learn_map, read_cell, read_rows, resample_curve
 from .types import (
     STATUS_CAPACITY_FULL,
     STATUS_NONFINITE,
@@ -40,9 +41,9 @@ from .validate import StiffjaxInputError
 __version__ = "0.1.0"
 
 __all__ = [
-    "Estimate", "PositionPolicy", "SensorModel", "Stream", "StreamOut", "TopoMap", "StiffjaxInputError",
+    "Estimate", "PositionPolicy", "RealtimeEstimator", "RealtimeResult", "SensorModel", "Stream", "StreamOut", "TopoMap", "StiffjaxInputError",
     "STATUS_OK", "STATUS_TARGET_EXTRAPOLATED", "STATUS_SAMPLE_EXTRAPOLATED", "STATUS_NONFINITE",
-    "STATUS_CAPACITY_FULL", "add_curve", "describe_status", "estimate", "estimate_unchecked",
+    "STATUS_CAPACITY_FULL", "add_curve", "compact_map", "describe_status", "estimate", "estimate_batch", "estimate_unchecked",
     "fit_position_policy", "force_levels", "invert_error", "laws", "learn_map", "load_map",
     "next_step", "polyfit", "polyval", "read_cell", "read_force", "read_rows", "resample_curve",
     "run_stream", "sample_position", "save_map", "sensor", "signed_error", "stream_columns",

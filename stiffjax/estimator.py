@@ -14,6 +14,7 @@ From n initial samples (ΔF_n, Δθ_n) of an unknown object:
 
 from __future__ import annotations
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -194,3 +195,45 @@ def estimate_unchecked(tmap: TopoMap, samples_dF, samples_dtheta, target_dF, umb
         umbral_abs=u_abs,
         status=status,
     )
+
+
+def estimate_batch(tmap: TopoMap, samples_dF, samples_dtheta, target_dF, umbral=10.0, *, order: int = 2,
+                   norm: str = "training", extrapolate: bool = False, chunk: int | None = None) -> Estimate:
+    """:func:`estimate` for a batch ``[objects, n]``, checked once, optionally chunked.
+
+    ``chunk`` bounds the working set: objects are processed ``chunk`` at a
+    time with ``lax.map(..., batch_size=chunk)`` (one vmapped body), so the
+    per-object column scan of a huge batch never materialises
+    ``[objects, n, capacity]`` at once.  Jit the call for speed.
+    """
+    validate_map(tmap)
+    V.check_ndim("samples_dF", samples_dF, 2, "Shape [objects, n]; use estimate() for one object.")
+    V.check_same_shape("samples_dF", samples_dF, "samples_dtheta", samples_dtheta)
+    if np.shape(target_dF) != np.shape(samples_dF)[:1]:
+        V.fail(f"target_dF must have shape [objects] = {np.shape(samples_dF)[:1]}, got {np.shape(target_dF)}.")
+    n = np.shape(samples_dF)[1]
+    if n < 2 or not 1 <= order <= n:
+        V.fail(f"need >= 2 samples and 1 <= order <= samples, got {n} samples and order {order}.")
+    if norm not in UMBRAL_NORMS:
+        V.fail(f"unknown umbral norm {norm!r}: use one of {UMBRAL_NORMS}.")
+    if V.is_concrete(samples_dF, samples_dtheta, target_dF):
+        V.check_finite_nonneg("samples_dF", samples_dF)
+        V.check_finite_nonneg("samples_dtheta", samples_dtheta)
+        t = np.asarray(target_dF)
+        if not np.all(np.isfinite(t)) or np.any(t <= 0):
+            V.fail("target_dF must be positive and finite for every object.")
+        if V.is_concrete(tmap.row_dF) and not extrapolate:
+            top = float(tmap.row_dF[-1])
+            if np.max(samples_dF) > top or np.max(t) > top:
+                V.fail(f"samples or targets above the learned range {top:.4g}: pass extrapolate=True to allow.")
+    if V.is_concrete(umbral):
+        V.check_scalar_range("umbral (percent)", umbral, lo=0.0)
+
+    def one(x):
+        return estimate_unchecked(tmap, x[0], x[1], x[2], umbral, order=order, norm=norm)
+
+    xs = (jnp.asarray(samples_dF, tmap.z.dtype), jnp.asarray(samples_dtheta, tmap.z.dtype),
+          jnp.asarray(target_dF, tmap.z.dtype))
+    if chunk is None:
+        return jax.vmap(one)(xs)
+    return jax.lax.map(one, xs, batch_size=chunk)

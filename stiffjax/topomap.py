@@ -189,6 +189,21 @@ def empty_like(tmap: TopoMap, keep: int) -> TopoMap:
     )
 
 
+def compact_map(tmap: TopoMap, spare: int = 0) -> TopoMap:
+    """The map with its capacity cut to the active columns (+ ``spare`` free ones).
+
+    Estimation scans every column of the capacity (inactive ones masked), so
+    a batch of estimates against a map that is 64 of 256 full does 4x the
+    work it needs; compacting first removes it.  Eager only (the new
+    capacity is a shape).
+    """
+    if not V.is_concrete(tmap.size):
+        V.fail("compact_map needs a concrete map (call it outside jit).")
+    n = int(tmap.size)
+    pad = lambda x, fill: jnp.concatenate([x[..., :n], jnp.full(x.shape[:-1] + (spare,), fill, x.dtype)], axis=-1)
+    return tmap._replace(z=pad(tmap.z, 0), active=pad(tmap.active, False), col_mean=pad(tmap.col_mean, 0))
+
+
 # ---------------------------------------------------------------- growth
 def add_column(tmap: TopoMap, column, do_add=True):
     """Write a resampled column at index ``size`` when ``do_add`` (jit-safe).
@@ -263,6 +278,6 @@ def validate_map(tmap: TopoMap):
 
 
 __all__ = [
-    "learn_map", "add_curve", "add_column", "read_rows", "read_cell", "resample_curve",
+    "learn_map", "compact_map", "add_curve", "add_column", "read_rows", "read_cell", "resample_curve",
     "mean_over_rows", "empty_like", "validate_map", "STATUS_SAMPLE_EXTRAPOLATED",
 ]

@@ -109,6 +109,7 @@ class RunFolder:
 
     def __init__(self, out: str, config: dict, extra: dict | None = None, fresh: bool = False):
         self.out = out
+        self.computed = 0
         os.makedirs(out, exist_ok=True)
         self.config = json.loads(json.dumps(config, default=_jsonable))
         cfg_path = os.path.join(out, "config.json")
@@ -136,6 +137,10 @@ class RunFolder:
             return load_npz(p)
         result = {k: np.asarray(v) for k, v in compute().items()}
         atomic_npz(p, **result)
+        self.computed += 1
+        # Test hook: simulate Ctrl-C after N freshly computed units.
+        if self.computed == int(os.environ.get("STIFFJAX_ABORT_AFTER_UNITS", "0") or 0):
+            raise KeyboardInterrupt(f"STIFFJAX_ABORT_AFTER_UNITS={self.computed}")
         return result
 
     def has(self, name: str) -> bool:

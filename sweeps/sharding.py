@@ -98,8 +98,12 @@ def unpad(tree, n: int):
     return jax.tree_util.tree_map(lambda x: to_host(x)[:n], tree)
 
 
-def sharded_sweep(tmap0, stream, umbrals, *, order=2, norm="training", devices="all"):
-    """``vmap(run_stream)`` over U with the U axis split over the devices.
+def sharded_sweep(tmap0, streams, umbrals, *, order=2, norm="training", devices="all"):
+    """``vmap(run_stream)`` over U (and seeds) with the U axis split over the devices.
+
+    Args:
+      streams: a :class:`stiffjax.Stream` ``[objects, ...]``, or stacked
+        ``[seeds, objects, ...]`` (then the result has axes ``[U, seeds]``).
 
     Returns:
       A host-side :class:`stiffjax.StreamOut` with a leading U axis, equal to
@@ -107,8 +111,11 @@ def sharded_sweep(tmap0, stream, umbrals, *, order=2, norm="training", devices="
     """
     mesh = make_mesh(devices)
     u_sh, n_u = shard_leading(np.asarray(umbrals, np.float32), mesh)
-    f = jax.jit(jax.vmap(lambda u: sj.run_stream(tmap0, stream, u, order=order, norm=norm)),
-                out_shardings=NamedSharding(mesh, P(AXIS)))
+    one = lambda st, u: sj.run_stream(tmap0, st, u, order=order, norm=norm)
+    if np.ndim(streams.target_dF) == 2:
+        inner = jax.vmap(one, in_axes=(0, None))
+        one = inner
+    f = jax.jit(jax.vmap(lambda u: one(streams, u)), out_shardings=NamedSharding(mesh, P(AXIS)))
     return unpad(f(u_sh), n_u)
 
 

@@ -40,7 +40,7 @@ CSV_COLUMNS = [
     "e_sensor_percent",
 ]
 # Options that do not change the numbers (compared on resume without them).
-NON_RESULT = {"out", "fresh", "no_progress", "devices", "plot"}
+NON_RESULT = {"out", "fresh", "no_progress", "devices", "plot", "u_batch"}
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -69,6 +69,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--rows", type=int, default=64, help="map rows (ΔF grid)")
     p.add_argument("--points", type=int, default=32, help="points per learning press")
     p.add_argument("--chunk", type=int, default=0, help="objects per simulation chunk (0 = platform default)")
+    p.add_argument("--u-batch", type=int, default=6, help="U values per estimation call (0 = all at once)")
     p.add_argument("--devices", default="1", help="'1' (one device) or 'all' local devices (sharded)")
     p.add_argument("--fresh", action="store_true", help="discard an existing folder's results if options differ")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
@@ -161,23 +162,34 @@ def run(args) -> list[dict]:
         sims_per_seed[s].append(unit)
     t_sim = time.time() - t_sim
 
-    # The cheap part, all U at once per seed.
-    rows, t_est = [], time.time()
-    for s in common.progress(range(args.seeds), total=args.seeds, desc=f"estimate ({len(umbrals)} U)", enable=show):
-        data = {k: np.concatenate([u[k] for u in sims_per_seed[s]]) for k in sims_per_seed[s][0]}
-        stream = sj.Stream(data["samples_dF"], data["samples_dtheta"], data["curves_dF"], data["curves_dtheta"],
-                           data["target_dF"])
+    # The cheap part: every seed's stream and a group of U values in one
+    # call (vmap over U and seeds of the scan); groups give progress + resume.
+    data = [{k: np.concatenate([u[k] for u in sims_per_seed[s]]) for k in sims_per_seed[s][0]}
+            for s in range(args.seeds)]
+    streams = sj.Stream(*(np.stack([d[k] for d in data]) for k in (
+        "samples_dF", "samples_dtheta", "curves_dF", "curves_dtheta", "target_dF")))
+    group = args.u_batch or len(umbrals)
+    n_groups = math.ceil(len(umbrals) / group)
+    t_est = time.time()
+    parts = []
+    for g in common.progress(range(n_groups), total=n_groups, desc=f"estimate ({len(umbrals)} U)", enable=show):
+        us = umbrals[g * group:(g + 1) * group]
+        us_padded = np.concatenate([us, np.repeat(us[-1:], group - len(us))])  # one compile for all groups
 
-        def est():
-            out = _run_sweep(tmap0, stream, umbrals, args)
+        def est(us=us, us_padded=us_padded):
+            out = _run_sweep(tmap0, streams, us_padded, args)
             return {"dtheta": out.dtheta, "novel": out.novel, "added": out.added, "map_size": out.map_size,
-                    "status": out.status, "dropped": out.tmap.dropped}
+                    "status": out.status, "dropped": out.tmap.dropped, "umbral": us_padded}
 
-        e = folder.unit(f"est_s{s}", est)
-        seed_key = jax.random.fold_in(base, s)
-        objs, _ = draw_objects(plat, args, seed_key)
+        e = folder.unit(f"est_g{g}_of{n_groups}", est)
+        parts.append({k: v[: len(us)] for k, v in e.items()})
+    e_all = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}  # [U, S, ...]
+    rows = []
+    for s in range(args.seeds):
+        objs, _ = draw_objects(plat, args, jax.random.fold_in(base, s))
+        e = {k: v[:, s] for k, v in e_all.items() if k != "umbral"}
         reach = folder.unit(f"reach_s{s}", lambda: {"force": plat.reach(objs, jnp.asarray(e["dtheta"]))})
-        rows += _stats(s, umbrals, e, reach["force"], data, tmap0, sensor)
+        rows += _stats(s, umbrals, e, reach["force"], data[s], tmap0, sensor)
     t_est = time.time() - t_est
 
     common.atomic_csv(folder.path("umbral.csv"), rows, CSV_COLUMNS)
@@ -190,14 +202,21 @@ def run(args) -> list[dict]:
     return rows
 
 
-def _run_sweep(tmap0, stream, umbrals, args):
+def _run_sweep(tmap0, streams, umbrals, args):
+    """StreamOut with leading axes [U, seeds] for stacked ``streams`` [seeds, ...]."""
     if args.devices != "1":
         from . import sharding
 
-        return sharding.sharded_sweep(tmap0, stream, umbrals, order=args.order, norm=args.norm,
+        return sharding.sharded_sweep(tmap0, streams, umbrals, order=args.order, norm=args.norm,
                                       devices=args.devices)
-    f = jax.jit(jax.vmap(lambda u: sj.run_stream(tmap0, stream, u, order=args.order, norm=args.norm)))
-    return f(jnp.asarray(umbrals))
+    return jax.jit(sweep_fn, static_argnames=("order", "norm"))(tmap0, streams, jnp.asarray(umbrals),
+                                                                order=args.order, norm=args.norm)
+
+
+def sweep_fn(tmap0, streams, umbrals, order=2, norm="training"):
+    """vmap over U (outer) and seeds (inner) of :func:`stiffjax.run_stream`."""
+    per_seed = jax.vmap(lambda st, u: sj.run_stream(tmap0, st, u, order=order, norm=norm), in_axes=(0, None))
+    return jax.vmap(per_seed, in_axes=(None, 0))(streams, umbrals)
 
 
 def _stats(seed, umbrals, e, force, data, tmap0, sensor):

@@ -1,0 +1,217 @@
+"""Estimator benchmarks: single-object latency, batch throughput, the U-sweep stream.
+
+    python -m benchmarks.estimator                      # all sections, sizes for this CPU
+    python -m benchmarks.estimator --sections latency
+    python -m benchmarks.estimator --batches 1,1000,1000000,10000000 --out results/bench
+
+Every number is measured in this run, on this machine; the NumPy reference
+loop over objects (tests/npref.py's algorithm, vectorised per object) runs
+in the same call so the ratio is like for like.  Results go to
+``OUT/estimator.json`` and a Markdown table is printed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+import stiffjax as sj
+from stiffjax import laws
+
+
+def _block(x):
+    return jax.block_until_ready(x)
+
+
+def timeit(fn, repeat=50, warmup=3):
+    for _ in range(warmup):
+        _block(fn())
+    ts = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        _block(fn())
+        ts.append(time.perf_counter() - t0)
+    return np.array(ts)
+
+
+def setup(capacity=256, active=64, rows=64, seed=0):
+    train = laws.training_objects(active)
+    cdF, cdt = laws.learning_curves(train, 10.0, 32)
+    return sj.learn_map(cdF, cdt, rows=rows, capacity=capacity)
+
+
+def objects(n, seed=1):
+    objs = laws.sample_objects(jax.random.PRNGKey(seed), n)
+    sdF, sdt = laws.force_samples(objs, sj.force_levels(10.0, 3), sensor=sj.SensorModel(), key=jax.random.PRNGKey(2))
+    tgt = jax.random.uniform(jax.random.PRNGKey(3), (n,), minval=1.0, maxval=9.5)
+    return sdF, sdt, tgt
+
+
+# ------------------------------------------------------------------ latency
+def bench_latency(tmap, calls=2000):
+    sdF, sdt, tgt = (np.asarray(a) for a in objects(1))
+    s_dF, s_dt, t = sdF[0], sdt[0], float(tgt[0])
+    f = jax.jit(sj.estimate_unchecked, static_argnames=("order", "norm"))
+
+    def call():  # host inputs in, host result out: what a control loop pays
+        e = f(tmap, s_dF, s_dt, t, 10.0)
+        return float(e.dtheta), bool(e.novel)
+
+    call()
+    ts = np.array([_timed(call) for _ in range(calls)])
+    aot = f.lower(tmap, s_dF, s_dt, t, 10.0).compile()
+
+    def call_aot():
+        e = aot(tmap, s_dF, s_dt, t, 10.0)
+        return float(e.dtheta), bool(e.novel)
+
+    call_aot()
+    ta = np.array([_timed(call_aot) for _ in range(calls)])
+    # the NumPy reference for one object
+    ref = _np_estimator(tmap)
+    tn = np.array([_timed(lambda: ref(s_dF[None], s_dt[None], np.array([t]))) for _ in range(calls)])
+    return [
+        {"path": "jax.jit(estimate), host in/out", "median_us": np.median(ts) * 1e6, "p99_us": np.percentile(ts, 99) * 1e6},
+        {"path": "AOT .lower().compile(), host in/out", "median_us": np.median(ta) * 1e6, "p99_us": np.percentile(ta, 99) * 1e6},
+        {"path": "NumPy reference, one object", "median_us": np.median(tn) * 1e6, "p99_us": np.percentile(tn, 99) * 1e6},
+    ]
+
+
+def _timed(fn):
+    t0 = time.perf_counter()
+    fn()
+    return time.perf_counter() - t0
+
+
+# ------------------------------------------------------------------ NumPy reference
+def _np_estimator(tmap):
+    """Vectorised-per-object NumPy estimator (float32 like the JAX one), a loop-free baseline."""
+    z = np.asarray(tmap.z)[:, : int(tmap.size)]
+    step = float(tmap.row_dF[1] - tmap.row_dF[0])
+    gap = float(tmap.gap)
+    R = z.shape[0]
+
+    def run(s_dF, s_dt, tgt, umbral=10.0):
+        pos = s_dF / step
+        i = np.clip(np.floor(pos), 0, R - 2).astype(int)
+        t = (pos - i)[..., None]
+        zs = z[i] * (1 - t) + z[i + 1] * t  # [B, n, C]
+        j = np.argmin(((s_dt[..., None] - zs) ** 2).sum(1), axis=1)
+        zn = np.take_along_axis(zs, j[:, None, None], 2)[..., 0]
+        d = s_dt**2 - zn**2
+        err = np.sign(d) * np.sqrt(np.abs(d))
+        dp = np.abs(err).max(1)
+        x, y = s_dF, err
+        xm, ym = x.mean(1, keepdims=True), y.mean(1, keepdims=True)
+        b = ((x - xm) * (y - ym)).sum(1) / np.maximum(((x - xm) ** 2).sum(1), 1e-30)
+        err_t = ym[:, 0] + b * (tgt - xm[:, 0])
+        pt = tgt / step
+        it = np.clip(np.floor(pt), 0, R - 2).astype(int)
+        tt = pt - it
+        zt = z[it, j] * (1 - tt) + z[it + 1, j] * tt
+        return np.sqrt(np.maximum(0, np.sign(err_t) * err_t**2 + zt**2)), dp > umbral / 100 * gap
+
+    return run
+
+
+# ------------------------------------------------------------------ throughput
+def bench_throughput(tmap, batches, repeat=10, chunk=65536):
+    rows = []
+    compact = sj.compact_map(tmap)
+    for b in batches:
+        sdF, sdt, tgt = objects(min(b, 1_000_000))
+        if b > sdF.shape[0]:  # tile a million distinct objects up to the batch
+            reps = -(-b // sdF.shape[0])
+            sdF, sdt, tgt = (jnp.tile(a, (reps,) + (1,) * (a.ndim - 1))[:b] for a in (sdF, sdt, tgt))
+        variants = [("vmap, full capacity", tmap, None), ("vmap, compacted to active", compact, None)]
+        if b >= 4 * chunk:
+            variants.append((f"lax.map chunks of {chunk}, compacted", compact, chunk))
+        for label, m, ch in variants:
+            f = jax.jit(lambda m, a, c, d, ch=ch: sj.estimate_batch(m, a, c, d, 10.0, chunk=ch).dtheta)
+            ts = timeit(lambda: f(m, sdF, sdt, tgt), repeat=repeat)
+            rows.append({"batch": b, "method": label, "capacity": m.capacity, "median_s": float(np.median(ts)),
+                         "estimates_per_s": b / float(np.median(ts))})
+        if b <= 1_000_000:
+            ref = _np_estimator(tmap)
+            a, c, d = (np.asarray(x) for x in (sdF, sdt, tgt))
+            tn = timeit(lambda: ref(a, c, d), repeat=max(1, min(repeat, 3)), warmup=1)
+            rows.append({"batch": b, "method": "NumPy reference (vectorised)", "capacity": int(tmap.size),
+                         "median_s": float(np.median(tn)), "estimates_per_s": b / float(np.median(tn))})
+    return rows
+
+
+# ------------------------------------------------------------------ stream sweep
+def bench_stream(n_u=21, n_seeds=16, n_obj=4096, rows=64, repeat=3):
+    train = laws.training_objects(8)
+    tmap = sj.learn_map(*laws.learning_curves(train, 10.0, 32), rows=rows, capacity=8 + n_obj)
+    streams = []
+    for s in range(n_seeds):
+        objs = laws.sample_objects(jax.random.PRNGKey(100 + s), n_obj)
+        sdF, sdt = laws.force_samples(objs, sj.force_levels(10.0, 3), sensor=sj.SensorModel(),
+                                      key=jax.random.PRNGKey(200 + s))
+        cdF, cdt = laws.learning_curves(objs, 10.0, 32, sensor=sj.SensorModel(), key=jax.random.PRNGKey(300 + s))
+        streams.append(sj.Stream(sdF, sdt, cdF, cdt,
+                                 jax.random.uniform(jax.random.PRNGKey(400 + s), (n_obj,), minval=1, maxval=9.5)))
+    stream = jax.tree_util.tree_map(lambda *x: jnp.stack(x), *streams)
+    us = jnp.linspace(0.0, 200.0, n_u)
+    f = jax.jit(jax.vmap(jax.vmap(lambda st, u: sj.run_stream(tmap, st, u).dtheta, in_axes=(None, 0)),
+                         in_axes=(0, None)))
+    t0 = time.perf_counter()
+    _block(f(stream, us))
+    compile_s = time.perf_counter() - t0
+    ts = timeit(lambda: f(stream, us), repeat=repeat, warmup=1)
+    med = float(np.median(ts))
+    # bytes each step must read: 2 rows x active capacity per sample + one column write
+    return [{"U": n_u, "seeds": n_seeds, "objects": n_obj, "capacity": tmap.capacity, "first_call_s": compile_s,
+             "median_s": med, "object_estimates_per_s": n_u * n_seeds * n_obj / med}]
+
+
+def markdown(title, rows):
+    if not rows:
+        return ""
+    cols = list(rows[0])
+    out = [f"### {title}", "", "| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
+    for r in rows:
+        out.append("| " + " | ".join(f"{v:.4g}" if isinstance(v, float) else str(v) for v in r.values()) + " |")
+    return "\n".join(out) + "\n"
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(prog="python -m benchmarks.estimator", description=__doc__.split("\n\n")[0])
+    p.add_argument("--sections", default="latency,throughput,stream")
+    p.add_argument("--batches", default="1,100,10000,1000000")
+    p.add_argument("--stream", default="21,16,4096", help="U values, seeds, objects for the stream section")
+    p.add_argument("--calls", type=int, default=2000)
+    p.add_argument("--out", default="results/bench")
+    args = p.parse_args(argv)
+    dev = jax.devices()[0]
+    meta = {"date": time.strftime("%Y-%m-%d"), "device": dev.device_kind, "platform": dev.platform,
+            "cpu": platform.processor() or platform.machine(), "cores": os.cpu_count(), "jax": jax.__version__}
+    print(json.dumps(meta))
+    res = {"meta": meta}
+    tmap = setup()
+    sections = args.sections.split(",")
+    if "latency" in sections:
+        res["latency"] = bench_latency(tmap, args.calls)
+        print(markdown("Latency, one object (capacity 256, 64 active)", res["latency"]))
+    if "throughput" in sections:
+        res["throughput"] = bench_throughput(tmap, [int(b) for b in args.batches.split(",")])
+        print(markdown("Throughput, vmap(estimate)", res["throughput"]))
+    if "stream" in sections:
+        u, s, n = (int(x) for x in args.stream.split(","))
+        res["stream"] = bench_stream(u, s, n)
+        print(markdown("Stream sweep, vmap over U and seeds of run_stream", res["stream"]))
+    os.makedirs(args.out, exist_ok=True)
+    with open(os.path.join(args.out, "estimator.json"), "w") as f:
+        json.dump(res, f, indent=2, default=float)
+
+
+if __name__ == "__main__":
+    main()

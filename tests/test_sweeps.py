@@ -1,0 +1,70 @@
+"""The Fig. 6 sweep script: outputs, trends, resume after an interruption, option checks."""
+
+import csv
+import json
+import os
+
+import numpy as np
+import pytest
+
+from sweeps import umbral
+
+SMALL = ["--objects", "60", "--umbrals", "0,20,100,1000", "--seeds", "2", "--u-batch", "2", "--no-progress"]
+
+
+def _rows(path):
+    with open(path) as f:
+        return list(csv.DictReader(f))
+
+
+@pytest.fixture(scope="module")
+def done(tmp_path_factory):
+    out = tmp_path_factory.mktemp("sweep") / "full"
+    umbral.main([*SMALL, "--out", str(out)])
+    return out
+
+
+def test_outputs_and_trends(done):
+    rows = _rows(done / "umbral.csv")
+    assert len(rows) == 8 and set(umbral.CSV_COLUMNS) <= set(rows[0])
+    cfg = json.loads((done / "config.json").read_text())
+    assert cfg["options"]["objects"] == 60 and "jax" in cfg["versions"]
+    assert (done / "fig6.png").stat().st_size > 10_000
+    by_u = {}
+    for r in rows:
+        by_u.setdefault(float(r["umbral_percent"]), []).append(r)
+    size = [np.mean([int(r["map_size"]) for r in by_u[u]]) for u in sorted(by_u)]
+    err = [np.mean([float(r["error_percent_median"]) for r in by_u[u]]) for u in sorted(by_u)]
+    assert size[0] == 8 + 60 and size[-1] == 8 and np.all(np.diff(size) <= 0)
+    assert err[0] < err[-1]
+    # U = 0 learns every object: its error sits near the sensor floor, not the interpolation error
+    assert err[0] < 0.2 * err[-1]
+
+
+def test_resume_after_interrupt_gives_same_csv(done, tmp_path, monkeypatch):
+    out = tmp_path / "resumed"
+    monkeypatch.setenv("STIFFJAX_ABORT_AFTER_UNITS", "3")
+    with pytest.raises(KeyboardInterrupt):
+        umbral.main([*SMALL, "--out", str(out)])
+    saved = {p: os.stat(out / p).st_mtime_ns for p in os.listdir(out) if p.endswith(".npz")}
+    assert len(saved) == 3 and not (out / "umbral.csv").exists()
+    monkeypatch.delenv("STIFFJAX_ABORT_AFTER_UNITS")
+    umbral.main([*SMALL, "--out", str(out)])
+    assert all(os.stat(out / p).st_mtime_ns == t for p, t in saved.items())  # nothing recomputed
+    assert (out / "umbral.csv").read_text() == (done / "umbral.csv").read_text()
+
+
+def test_other_options_into_same_folder_refused(done):
+    with pytest.raises(SystemExit, match="other options"):
+        umbral.main([*SMALL, "--out", str(done), "--noise", "0.05"])
+
+
+@pytest.mark.parametrize("args, match", [
+    (["--order", "4"], "--order"),
+    (["--targets", "0.5,0.2"], "--targets"),
+    (["--umbrals", "0,-5"], "--umbrals"),
+    (["--umbrals", "0,x"], "comma-separated"),
+])
+def test_bad_options(tmp_path, args, match):
+    with pytest.raises(SystemExit, match=match):
+        umbral.main([*SMALL, "--out", str(tmp_path / "x"), *args])
