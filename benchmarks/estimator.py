@@ -135,7 +135,12 @@ def bench_throughput(tmap, batches, repeat=10, chunk=65536):
             variants.append((f"lax.map chunks of {chunk}, compacted", compact, chunk))
         for label, m, ch in variants:
             f = jax.jit(lambda m, a, c, d, ch=ch: sj.estimate_batch(m, a, c, d, 10.0, chunk=ch).dtheta)
-            ts = timeit(lambda: f(m, sdF, sdt, tgt), repeat=repeat)
+            try:
+                ts = timeit(lambda: f(m, sdF, sdt, tgt), repeat=repeat)
+            except Exception as e:  # e.g. out of device memory at the largest batch
+                rows.append({"batch": b, "method": label, "capacity": m.capacity, "median_s": float("nan"),
+                             "estimates_per_s": float("nan"), "error": type(e).__name__})
+                continue
             rows.append({"batch": b, "method": label, "capacity": m.capacity, "median_s": float(np.median(ts)),
                          "estimates_per_s": b / float(np.median(ts))})
         if b <= 1_000_000:
