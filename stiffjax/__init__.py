@@ -14,9 +14,12 @@ Every function is pure and un-jitted: compose ``jax.jit``/``jax.vmap`` as you
 need.  Importing stiffjax needs JAX and NumPy only (no MuJoCo).
 """
 
-from . import laws, sensor
+from . import go, joint, laws, pipeline, sensor, vam
 from .estimator import estimate, estimate_batch, estimate_unchecked, invert_error, signed_error, umbral_unit
+from .go import go_progress, go_signal, go_trajectory
 from .io import load_map, save_map
+from .joint import JointParams
+from .pipeline import GraspOut, grasp, learn_vam, plan_tensions
 from .polynomial import polyfit, polyval
 from .realtime import RealtimeEstimator, RealtimeResult
 from .sampling import fit_position_policy, force_levels, next_step, sample_position
@@ -25,10 +28,14 @@ from .stream import run_stream, stream_columns
 from .topomap import add_curve, compact_map, learn_map, read_cell, read_rows, resample_curve
 from .types import (
     STATUS_CAPACITY_FULL,
+    STATUS_K_RANGE,
     STATUS_NONFINITE,
+    STATUS_NOT_SETTLED,
     STATUS_OK,
     STATUS_SAMPLE_EXTRAPOLATED,
     STATUS_TARGET_EXTRAPOLATED,
+    STATUS_UNREACHABLE,
+    STATUS_VAM_UNSTABLE,
     Estimate,
     PositionPolicy,
     Stream,
@@ -37,13 +44,29 @@ from .types import (
     describe_status,
 )
 from .validate import StiffjaxInputError
+from .vam import (
+    VAM,
+    erg_sample,
+    erg_tensions,
+    vam_adapt,
+    vam_apply,
+    vam_fit,
+    vam_loss,
+    vam_optax,
+    vam_residual,
+    vam_step,
+    vam_step_optax,
+)
 
 __version__ = "0.1.0"
 
 __all__ = [
     "Estimate", "PositionPolicy", "RealtimeEstimator", "RealtimeResult", "SensorModel", "Stream", "StreamOut", "TopoMap", "StiffjaxInputError",
     "STATUS_OK", "STATUS_TARGET_EXTRAPOLATED", "STATUS_SAMPLE_EXTRAPOLATED", "STATUS_NONFINITE",
-    "STATUS_CAPACITY_FULL", "add_curve", "compact_map", "describe_status", "estimate", "estimate_batch", "estimate_unchecked",
+    "STATUS_CAPACITY_FULL", "STATUS_UNREACHABLE", "STATUS_K_RANGE", "STATUS_VAM_UNSTABLE", "STATUS_NOT_SETTLED",
+    "VAM", "GraspOut", "JointParams", "erg_sample", "erg_tensions", "go", "go_progress", "go_signal",
+    "go_trajectory", "grasp", "joint", "learn_vam", "pipeline", "plan_tensions", "vam", "vam_adapt", "vam_apply",
+    "vam_fit", "vam_loss", "vam_optax", "vam_residual", "vam_step", "vam_step_optax", "add_curve", "compact_map", "describe_status", "estimate", "estimate_batch", "estimate_unchecked",
     "fit_position_policy", "force_levels", "invert_error", "laws", "learn_map", "load_map",
     "next_step", "polyfit", "polyval", "read_cell", "read_force", "read_rows", "resample_curve",
     "run_stream", "sample_position", "save_map", "sensor", "signed_error", "stream_columns",

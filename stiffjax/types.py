@@ -29,11 +29,19 @@ STATUS_TARGET_EXTRAPOLATED = 1  # target ΔF outside the learned row range
 STATUS_SAMPLE_EXTRAPOLATED = 2  # a sample ΔF outside the learned row range
 STATUS_NONFINITE = 4  # non-finite or negative input: result set to NaN
 STATUS_CAPACITY_FULL = 8  # novel object not added: map at capacity
+STATUS_UNREACHABLE = 16  # the joint command needs tensions outside [0, 1]: clipped
+STATUS_K_RANGE = 32  # co-contraction K outside (0, 1): clipped
+STATUS_VAM_UNSTABLE = 64  # learning rate past the Eq. 7 stability bound: step clamped
+STATUS_NOT_SETTLED = 128  # the joint had not settled by the end of the run
 STATUS_NAMES = {
     STATUS_TARGET_EXTRAPOLATED: "target outside learned range",
     STATUS_SAMPLE_EXTRAPOLATED: "sample outside learned range",
     STATUS_NONFINITE: "non-finite or negative input",
     STATUS_CAPACITY_FULL: "map full, novel object not added",
+    STATUS_UNREACHABLE: "tensions clipped: target not reachable",
+    STATUS_K_RANGE: "co-contraction K outside (0, 1)",
+    STATUS_VAM_UNSTABLE: "VAM learning rate clamped to its stability bound",
+    STATUS_NOT_SETTLED: "joint not settled",
 }
 
 

@@ -1,0 +1,303 @@
+"""The closed loop on the analytic platform: sample -> estimate -> VAM -> GO -> joint.
+
+One call, :func:`grasp`, takes the inputs of the paper's architecture, the
+target force F_T and the co-contraction K, and a batch of unknown objects
+(:class:`stiffjax.laws.Objects`), and for every object (``vmap``):
+
+1. samples it (force control at n levels, or the Eq. 1 position policy)
+   through the sensor model;
+2. estimates Δθ_T with the topographic map (Eqs. 3-6);
+3. turns ``(K, θ_c)`` into target tensions with the VAM, where
+   ``θ_c = Δθ_T / L + L F_T / κ(K)`` is the angle the compliant joint must
+   aim at to hold F_T at Δθ_T (:func:`stiffjax.joint.virtual_target`);
+4. shapes the move from the rest tensions to the target with GO;
+5. integrates the opponent-muscle joint against the object's law, with an
+   optional external load torque;
+
+and returns the reached force, the trajectories of A1, A2, θ and F, the
+error ``|F - F_T| / F_T``, overshoot and settling time.
+
+:func:`plan_tensions` (steps 3-4) is plant-independent: it gives the
+``[T, 2]`` per-step commands that :func:`stiffjax.joint.simulate` here, or
+the MJX finger of ``sims``, executes.
+
+Units: Δθ_T and object deformation in mm (the estimator's curves),
+joint angle in rad (``θ = δ / L``), force in N, torque in N·mm, time in s.
+"""
+
+from __future__ import annotations
+
+import functools
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from . import joint as J
+from . import laws
+from . import validate as V
+from .estimator import estimate_unchecked
+from .go import go_trajectory
+from .sampling import force_levels
+from .sensor import IDEAL, SensorModel
+from .topomap import learn_map, validate_map
+from .types import STATUS_NONFINITE, STATUS_OK, Estimate, PositionPolicy, TopoMap
+from .vam import VAM, erg_sample, vam_apply, vam_fit
+
+
+class GraspOut(NamedTuple):
+    """Per-object results of :func:`grasp` (leading axis: objects; ``T'`` recorded steps).
+
+    Attributes:
+      force: reached contact force at the end of the run [N].
+      rel_error: ``|force - F_T| / F_T``.
+      target_F: F_T [N].
+      K: co-contraction used (after clipping).
+      dtheta_T: the estimator's Δθ_T [mm].
+      force_at_estimate: the object's true force at Δθ_T [N] (the force a
+        perfect position servo would reach: isolates the estimator's error).
+      theta_cmd: virtual target angle θ_c [rad] sent to the VAM.
+      A_target: ``[2]`` target tensions (A1, A2) after clipping.
+      overshoot_theta, overshoot_F: ``max(0, (max x - x_end) / x_end)``.
+      settle_time: time [s] after which F stays within ``settle_tol`` of its
+        final value (the run's end if it never does, with a status bit).
+      settle_time_theta: the same for θ.
+      t: ``[T']`` recorded times [s] (shared by all objects).
+      A1, A2, theta, F: ``[T']`` trajectories.
+      status: int32 bits: estimator bits | ``STATUS_UNREACHABLE`` (tensions
+        clipped) | ``STATUS_K_RANGE`` | ``STATUS_NOT_SETTLED`` |
+        ``STATUS_NONFINITE``.
+      estimate: the batched :class:`stiffjax.Estimate`.
+    """
+
+    force: jax.Array
+    rel_error: jax.Array
+    target_F: jax.Array
+    K: jax.Array
+    dtheta_T: jax.Array
+    force_at_estimate: jax.Array
+    theta_cmd: jax.Array
+    A_target: jax.Array
+    overshoot_theta: jax.Array
+    overshoot_F: jax.Array
+    settle_time: jax.Array
+    settle_time_theta: jax.Array
+    t: jax.Array
+    A1: jax.Array
+    A2: jax.Array
+    theta: jax.Array
+    F: jax.Array
+    status: jax.Array
+    estimate: Estimate
+
+
+# ----------------------------------------------------------------- setup
+def learn_vam(key, params: J.JointParams = J.JointParams(), n: int = 256, *,
+              K_range=(0.05, 0.95), noise_std: float = 0.0, load=0.0) -> VAM:
+    """VAM learning phase on the free joint: ERG tensions, settled angles, least squares.
+
+    Args:
+      key: ``jax.random`` key.
+      params: the joint the ERG drives (no object in contact).
+      n: number of ERG movements.
+      K_range: co-contraction range explored.
+      noise_std: angle reading noise [rad].
+      load: external load torque during learning [N·mm].
+
+    Returns:
+      The fitted :class:`stiffjax.vam.VAM` mapping ``(K, θ [rad]) -> (A1, A2)``.
+    """
+    s, r = erg_sample(key, n, lambda A: J.equilibrium(params, A, load), K_range=K_range,
+                      noise_std=noise_std)
+    return vam_fit(s, r)
+
+
+def analytic_map(n_train: int = 8, dF_max: float = 10.0, rows: int = 64, capacity: int = 16,
+                 points: int = 32) -> TopoMap:
+    """A topographic map learned on :func:`stiffjax.laws.training_objects` (noise-free presses)."""
+    cdF, cdt = laws.learning_curves(laws.training_objects(n_train), dF_max, points)
+    return learn_map(cdF, cdt, rows=rows, capacity=capacity, dF_max=dF_max)
+
+
+# ------------------------------------------------------------- commands
+def plan_tensions(vam: VAM, params: J.JointParams, K, theta_T, F_T, t, go_A):
+    """Target tensions from the VAM and their GO-shaped trajectory.
+
+    Args:
+      vam: maps ``(K, θ [rad]) -> (A1, A2)``.
+      params: joint parameters (for the force channel's κ(K) and L).
+      K: co-contraction (valid, see :func:`stiffjax.joint.clip_K`).
+      theta_T: target angle [rad].
+      F_T: target force [N].
+      t: ``[T]`` times of the steps [s].
+      go_A: GO coefficient [s].
+
+    Returns:
+      ``(tensions [T, 2], A_start [2], A_target [2], theta_cmd, status)``:
+      ``A_start`` is the VAM's command for θ = 0 (rest on the object);
+      tensions outside [0, 1] are clipped with ``STATUS_UNREACHABLE``.
+    """
+    theta_cmd = J.virtual_target(params, K, theta_T, F_T)
+    a_start, st0 = J.clip_tensions(vam_apply(vam, jnp.stack([K, jnp.zeros_like(K)])))
+    a_tgt, st1 = J.clip_tensions(vam_apply(vam, jnp.stack([K, theta_cmd])))
+    return go_trajectory(t, a_start, a_tgt, go_A), a_start, a_tgt, theta_cmd, st0 | st1
+
+
+def _settle(x, t, tol):
+    """Time after which ``x`` stays within ``tol |x_end|`` of ``x_end``, and whether it did."""
+    end = x[-1]
+    out = jnp.abs(x - end) > tol * jnp.maximum(jnp.abs(end), 1e-9)
+    idx = jnp.max(jnp.where(out, jnp.arange(x.shape[0]), -1))
+    settled = idx < x.shape[0] - 1 - x.shape[0] // 20  # in band over the last 5 % at least
+    return jnp.where(idx < 0, 0.0, t[jnp.minimum(idx + 1, x.shape[0] - 1)]), settled
+
+
+def _overshoot(x):
+    end = x[-1]
+    return jnp.maximum(0.0, (jnp.max(x) - end) / jnp.maximum(jnp.abs(end), 1e-9))
+
+
+# ---------------------------------------------------------------- grasp
+def grasp_unchecked(tmap: TopoMap, vam: VAM, objs: laws.Objects, target_F, K, *,
+                    params: J.JointParams = J.JointParams(), key=None, n_samples: int = 3,
+                    span: float = 0.5, policy: PositionPolicy | None = None, umbral=10.0,
+                    order: int = 2, go_A=0.1, t_end: float = 1.0, dt: float = 5e-4, load=0.0,
+                    load_onset=0.0, sensor: SensorModel = IDEAL, settle_tol: float = 0.02,
+                    record_every: int = 10) -> GraspOut:
+    """:func:`grasp` without eager checks (jit it with the keyword arguments static)."""
+    key = jax.random.PRNGKey(0) if key is None else key
+    n_obj = objs.family.shape[0]
+    target_F = jnp.broadcast_to(jnp.asarray(target_F, jnp.float32), (n_obj,))
+    Kc, st_k = J.clip_K(jnp.broadcast_to(jnp.asarray(K, jnp.float32), (n_obj,)))
+
+    # 1. samples (F_0 = 0: the joint starts in contact with no force).
+    if policy is None:
+        levels = force_levels(tmap.row_dF[-1], n_samples, span)
+        s_dF, s_dt = laws.force_samples(objs, levels, sensor=sensor, key=key)
+    else:
+        s_dF, s_dt = laws.position_samples(objs, policy, n_samples, sensor=sensor, key=key)
+    # 2. estimate.
+    est = jax.vmap(functools.partial(estimate_unchecked, order=order), in_axes=(None, 0, 0, 0, None))(
+        tmap, s_dF, s_dt, target_F, umbral)
+    ok_est = jnp.isfinite(est.dtheta) & jnp.isfinite(target_F) & (target_F > 0)
+    dtheta_T = jnp.where(ok_est, est.dtheta, 0.0)
+    f_safe = jnp.where(ok_est, target_F, 0.0)
+
+    T = int(round(t_end / dt))
+    t = dt * jnp.arange(1, T + 1, dtype=jnp.float32)
+    load_traj = jnp.where(t >= load_onset, jnp.asarray(load, jnp.float32), 0.0)
+
+    def one(obj, K1, dth, fT):
+        # 3-4. VAM + GO.
+        tens, _, a_tgt, th_cmd, st = plan_tensions(vam, params, K1, dth / params.lever, fT, t, go_A)
+        # 5. joint against the object.
+        traj = J.simulate(params, tens, dt, obj=obj, load=load_traj)
+        st_F, ok_F = _settle(traj.force, t, settle_tol)
+        st_th, ok_th = _settle(traj.theta, t, settle_tol)
+        st = st | jnp.where(ok_F & ok_th, STATUS_OK, J.STATUS_NOT_SETTLED)
+        return (traj.force[-1], th_cmd, a_tgt, _overshoot(traj.theta), _overshoot(traj.force), st_F,
+                st_th, tens, traj, st)
+
+    (f_end, th_cmd, a_tgt, os_th, os_f, st_f, st_th, tens, traj, st_m) = jax.vmap(one)(
+        objs, Kc, dtheta_T, f_safe)
+    rel = jnp.abs(f_end - target_F) / jnp.where(ok_est, target_F, 1.0)
+    finite = ok_est & jnp.isfinite(f_end)
+    status = (est.status | st_k | st_m | jnp.where(finite, STATUS_OK, STATUS_NONFINITE)).astype(jnp.int32)
+    sl = slice(record_every - 1, None, record_every)
+    return GraspOut(
+        force=f_end, rel_error=jnp.where(finite, rel, jnp.inf), target_F=target_F, K=Kc,
+        dtheta_T=est.dtheta, force_at_estimate=laws.force(objs, dtheta_T), theta_cmd=th_cmd,
+        A_target=a_tgt, overshoot_theta=os_th, overshoot_F=os_f, settle_time=st_f,
+        settle_time_theta=st_th, t=t[sl], A1=tens[:, sl, 0], A2=tens[:, sl, 1],
+        theta=traj.theta[:, sl], F=traj.force[:, sl], status=status, estimate=est)
+
+
+def grasp(tmap: TopoMap, vam: VAM, objs: laws.Objects, target_F, K, *,
+          params: J.JointParams = J.JointParams(), key=None, n_samples: int = 3, span: float = 0.5,
+          policy: PositionPolicy | None = None, umbral=10.0, order: int = 2, go_A=0.1,
+          t_end: float = 1.0, dt: float = 5e-4, load=0.0, load_onset=0.0,
+          sensor: SensorModel = IDEAL, settle_tol: float = 0.02, record_every: int = 10,
+          extrapolate: bool = False) -> GraspOut:
+    """Grasp a batch of unknown objects with force F_T at co-contraction K (analytic platform).
+
+    Pure and un-jitted; for speed jit :func:`grasp_unchecked` with the
+    keyword arguments static (``functools.partial``), which this calls after
+    checking its inputs.
+
+    Args:
+      tmap: the learned topographic map (force rows up to ``row_dF[-1]``).
+      vam: motor map ``(K, θ [rad]) -> (A1, A2)`` (:func:`learn_vam`).
+      objs: ``[N]`` objects of unknown stiffness (:mod:`stiffjax.laws`).
+      target_F: F_T [N], scalar or ``[N]``.
+      K: co-contraction in (0, 1), scalar or ``[N]`` (the paper: 0.2).
+      params: joint parameters.
+      key: ``jax.random`` key for the sensor noise of the samples.
+      n_samples, span: force-control sampling: n levels over the lower
+        ``span`` of the force range (ignored when ``policy`` is given).
+      policy: a :class:`stiffjax.PositionPolicy` for position-control sampling.
+      umbral, order: estimator settings (Eqs. 4-5).
+      go_A: GO coefficient A [s] (the move is done at about 5.3 A).
+      t_end, dt: duration and time step [s].
+      load, load_onset: external load torque τ_ext [N·mm] opposing flexion,
+        applied from ``load_onset`` [s] on.
+      sensor: force sensor model of the samples.
+      settle_tol: relative band of the settling time.
+      record_every: keep every k-th step of the trajectories.
+      extrapolate: allow F_T above the learned force range.
+
+    Returns:
+      A :class:`GraspOut`.
+
+    Raises:
+      StiffjaxInputError: K outside (0, 1); F_T not positive, above the
+        learned range, or above what the muscles can hold at this K (even
+        at zero displacement); a VAM that is not 2 -> 2; bad time settings.
+    """
+    validate_map(tmap)
+    if not isinstance(vam, VAM) or vam.inputs != 2 or vam.outputs != 2:
+        V.fail("vam must be a stiffjax VAM mapping (K, theta) -> (A1, A2) (W of shape [2, 3]).")
+    J.check_K(K)
+    if not (dt > 0 and t_end > dt):
+        V.fail(f"need dt > 0 and t_end > dt, got dt={dt}, t_end={t_end}.")
+    if record_every < 1:
+        V.fail(f"record_every must be >= 1, got {record_every}.")
+    if V.is_concrete(go_A):
+        V.check_scalar_range("go_A (GO coefficient, s)", go_A, lo=0.0, lo_open=True)
+    if V.is_concrete(target_F, K):
+        f = np.asarray(target_F, np.float64)
+        if not np.all(np.isfinite(f)) or np.any(f <= 0):
+            V.fail(f"target_F must be positive and finite (F_T above the contact force F_0 = 0), got {target_F!r}.")
+        top = float(tmap.row_dF[-1])
+        if not extrapolate and np.any(f > top):
+            V.fail(f"target_F {float(np.max(f)):.4g} N is above the learned force range {top:.4g} N: "
+                   "learn the map to that force or pass extrapolate=True.")
+        fmax = np.asarray(J.max_force(params, jnp.asarray(K, jnp.float32)))
+        if np.any(np.broadcast_to(f, np.broadcast_shapes(f.shape, fmax.shape)) >= fmax):
+            V.fail(f"target_F {target_F!r} N cannot be reached at K = {K!r}: the muscles saturate at "
+                   f"{float(np.min(fmax)):.4g} N even at zero displacement (tensions in [0, 1], "
+                   "stiffness k(2K)). Raise K towards 0.5 or lower F_T.")
+    if V.is_concrete(objs):
+        laws.make_objects(objs.family, objs.p1, objs.p2)  # validates
+    return grasp_unchecked(tmap, vam, objs, target_F, K, params=params, key=key, n_samples=n_samples,
+                           span=span, policy=policy, umbral=umbral, order=order, go_A=go_A, t_end=t_end,
+                           dt=dt, load=load, load_onset=load_onset, sensor=sensor,
+                           settle_tol=settle_tol, record_every=record_every)
+
+
+def summarize(out: GraspOut) -> dict:
+    """Median / p95 force error, worst overshoot, median / p95 settling time (NumPy floats)."""
+    e = np.asarray(out.rel_error)
+    st = np.asarray(out.settle_time)
+    return {
+        "median_rel_error": float(np.median(e)),
+        "p95_rel_error": float(np.percentile(e, 95)),
+        "median_rel_error_estimate": float(np.median(np.abs(np.asarray(out.force_at_estimate)
+                                                            - np.asarray(out.target_F))
+                                                     / np.asarray(out.target_F))),
+        "max_overshoot_theta": float(np.max(np.asarray(out.overshoot_theta))),
+        "max_overshoot_F": float(np.max(np.asarray(out.overshoot_F))),
+        "median_settle_s": float(np.median(st)),
+        "p95_settle_s": float(np.percentile(st, 95)),
+        "flagged": int(np.sum(np.asarray(out.status) != 0)),
+    }
