@@ -166,16 +166,19 @@ def bench_stream(n_u=21, n_seeds=16, n_obj=4096, rows=64, repeat=3):
                                  jax.random.uniform(jax.random.PRNGKey(400 + s), (n_obj,), minval=1, maxval=9.5)))
     stream = jax.tree_util.tree_map(lambda *x: jnp.stack(x), *streams)
     us = jnp.linspace(0.0, 200.0, n_u)
-    f = jax.jit(jax.vmap(jax.vmap(lambda st, u: sj.run_stream(tmap, st, u).dtheta, in_axes=(None, 0)),
-                         in_axes=(0, None)))
-    t0 = time.perf_counter()
-    _block(f(stream, us))
-    compile_s = time.perf_counter() - t0
-    ts = timeit(lambda: f(stream, us), repeat=repeat, warmup=1)
-    med = float(np.median(ts))
-    # bytes each step must read: 2 rows x active capacity per sample + one column write
-    return [{"U": n_u, "seeds": n_seeds, "objects": n_obj, "capacity": tmap.capacity, "first_call_s": compile_s,
-             "median_s": med, "object_estimates_per_s": n_u * n_seeds * n_obj / med}]
+    rows = []
+    for slots in ("compact", "per_object"):
+        f = jax.jit(jax.vmap(jax.vmap(lambda st, u: sj.run_stream(tmap, st, u, slots=slots).dtheta,
+                                      in_axes=(None, 0)), in_axes=(0, None)))
+        t0 = time.perf_counter()
+        _block(f(stream, us))
+        compile_s = time.perf_counter() - t0
+        ts = timeit(lambda: f(stream, us), repeat=repeat, warmup=1)
+        med = float(np.median(ts))
+        rows.append({"slots": slots, "U": n_u, "seeds": n_seeds, "objects": n_obj, "capacity": tmap.capacity,
+                     "first_call_s": compile_s, "median_s": med,
+                     "object_estimates_per_s": n_u * n_seeds * n_obj / med})
+    return rows
 
 
 def markdown(title, rows):

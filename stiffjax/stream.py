@@ -21,8 +21,8 @@ import numpy as np
 
 from . import validate as V
 from .estimator import UMBRAL_NORMS, estimate_unchecked
-from .topomap import add_column, resample_curve, row_coords, validate_map
-from .types import Stream, StreamOut, TopoMap
+from .topomap import add_column, mean_over_rows, resample_curve, row_coords, validate_map
+from .types import STATUS_CAPACITY_FULL, Stream, StreamOut, TopoMap
 
 
 class _Step(NamedTuple):
@@ -74,7 +74,7 @@ def stream_columns(tmap: TopoMap, stream: Stream):
 
 
 def run_stream(tmap: TopoMap, stream: Stream, umbral, *, order: int = 2,
-               norm: str = "training", columns=None) -> StreamOut:
+               norm: str = "training", columns=None, slots: str = "compact") -> StreamOut:
     """Estimate a stream of objects in order, growing the map with novel ones.
 
     Args:
@@ -85,35 +85,83 @@ def run_stream(tmap: TopoMap, stream: Stream, umbral, *, order: int = 2,
       norm: umbral normalisation (:func:`stiffjax.estimator.umbral_unit`).
       columns: optional precomputed :func:`stream_columns` (a sweep passes it
         so the resampling is shared across U and seeds).
+      slots: where novel objects go.  ``"compact"``: the next free column
+        (``tmap.size``), so the map fills up densely.  ``"per_object"``:
+        object k of the stream owns column ``size0 + k`` (``size0`` = the
+        map's size on entry), active only if k was novel; the map needs
+        ``capacity >= size0 + objects`` and keeps gaps.  Every candidate
+        column is then known before the scan, which carries only the active
+        mask: under ``vmap`` over U no step copies or writes a map (the
+        fast path of a sweep).  Estimates, novelty and map sizes are
+        identical; only ``column`` numbering differs.
 
     Returns:
       :class:`StreamOut` with per-object results and the final map.
     """
     _check_stream(tmap, stream, umbral, order, norm)
+    n_obj = np.shape(stream.target_dF)[0]
+    if slots not in ("compact", "per_object"):
+        V.fail(f"slots must be 'compact' or 'per_object', got {slots!r}.")
+    if slots == "per_object" and V.is_concrete(tmap.size) and int(tmap.size) + n_obj > tmap.capacity:
+        V.fail(f"slots='per_object' needs capacity >= size + objects = {int(tmap.size) + n_obj}, "
+               f"got {tmap.capacity}: learn the map with a larger capacity or use slots='compact'.")
     if columns is None:
         columns = stream_columns(tmap, stream)
     dtype = tmap.z.dtype
     umbral = jnp.asarray(umbral, dtype)
 
-    def step(tm: TopoMap, x):
-        s_dF, s_dt, t_dF, col = x
-        est = estimate_unchecked(tm, s_dF, s_dt, t_dF, umbral, order=order, norm=norm)
-        new, added, cap_status = add_column(tm, col, est.novel)
+    size0 = tmap.size
+    xs = (jnp.asarray(stream.samples_dF, dtype), jnp.asarray(stream.samples_dtheta, dtype),
+          jnp.asarray(stream.target_dF, dtype), columns, jnp.arange(n_obj, dtype=jnp.int32))
+
+    def finish(est, tm_before, tm_after, added, cap_status, col, t_dF, slot):
         # A learned object is estimated from its own new column.
-        i, t = row_coords(tm, t_dF)
+        i, t = row_coords(tm_before, t_dF)
         own = col[i] * (1.0 - t) + col[i + 1] * t
-        out = _Step(
+        return _Step(
             dtheta=jnp.where(added, own, est.dtheta),
             dp=est.dp,
-            column=jnp.where(added, tm.size, est.column),
+            column=jnp.where(added, slot, est.column),
             novel=est.novel,
             added=added,
-            map_size=new.size,
+            map_size=tm_after.size,
             status=est.status | cap_status,
         )
-        return new, out
 
-    xs = (jnp.asarray(stream.samples_dF, dtype), jnp.asarray(stream.samples_dtheta, dtype),
-          jnp.asarray(stream.target_dF, dtype), columns)
-    final, out = jax.lax.scan(step, tmap, xs)
+    if slots == "compact":
+        def step(tm: TopoMap, x):
+            s_dF, s_dt, t_dF, col, _ = x
+            est = estimate_unchecked(tm, s_dF, s_dt, t_dF, umbral, order=order, norm=norm)
+            new, added, cap_status = add_column(tm, col, est.novel)
+            return new, finish(est, tm, new, added, cap_status, col, t_dF, tm.size)
+
+        final, out = jax.lax.scan(step, tmap, xs)
+        return StreamOut(*out, tmap=final)
+
+    # per_object: every candidate column (the map's + one per stream object)
+    # is written once, before the scan; the scan carries only the active mask
+    # and counters.  The columns do not depend on U, so under vmap over U
+    # they stay one shared array and no step copies or rewrites a map.
+    z_all = jax.lax.dynamic_update_slice_in_dim(tmap.z, columns.T, size0, axis=1)
+    mean_all = jax.lax.dynamic_update_slice_in_dim(tmap.col_mean, mean_over_rows(columns.T), size0, 0)
+    base = tmap._replace(z=z_all, col_mean=mean_all)
+
+    def step_masked(carry, x):
+        active, size, dropped = carry
+        s_dF, s_dt, t_dF, col, k = x
+        tm = base._replace(active=active, size=size, dropped=dropped)
+        est = estimate_unchecked(tm, s_dF, s_dt, t_dF, umbral, order=order, norm=norm)
+        slot = size0 + k
+        room = slot < tmap.capacity
+        added = est.novel & room
+        j = jnp.minimum(slot, tmap.capacity - 1)
+        active = jax.lax.dynamic_update_slice_in_dim(active, (active[j] | added)[None], j, 0)
+        new = tm._replace(active=active, size=size + added.astype(jnp.int32),
+                          dropped=dropped + (est.novel & ~room).astype(jnp.int32))
+        cap_status = jnp.where(est.novel & ~room, STATUS_CAPACITY_FULL, 0).astype(jnp.int32)
+        return (new.active, new.size, new.dropped), finish(est, tm, new, added, cap_status, col, t_dF, slot)
+
+    (active, size, dropped), out = jax.lax.scan(step_masked, (tmap.active, tmap.size, tmap.dropped), xs)
+    final = tmap._replace(z=jnp.where(active[None, :], z_all, tmap.z), active=active, size=size,
+                          col_mean=jnp.where(active, mean_all, tmap.col_mean), dropped=dropped)
     return StreamOut(*out, tmap=final)

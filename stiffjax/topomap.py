@@ -205,30 +205,40 @@ def compact_map(tmap: TopoMap, spare: int = 0) -> TopoMap:
 
 
 # ---------------------------------------------------------------- growth
-def add_column(tmap: TopoMap, column, do_add=True):
-    """Write a resampled column at index ``size`` when ``do_add`` (jit-safe).
+def add_column(tmap: TopoMap, column, do_add=True, slot=None):
+    """Write a resampled column when ``do_add`` (jit-safe), only that column.
 
-    Only the one column is touched (a dynamic update, in place inside a
-    scan), never a select over the whole map.
+    Args:
+      tmap: the map.
+      column: ``[rows]`` the new column (from :func:`resample_curve`).
+      do_add: bool scalar, whether to add it.
+      slot: column index to write; default ``tmap.size`` (columns stay
+        contiguous).  A caller that reserves a fresh slot per object (the
+        stream's ``slots="per_object"``) passes an index that is the same
+        for every vmapped map, so the write stays one dynamic-update-slice
+        in place instead of a batched scatter that XLA copies the whole map
+        around.
 
     Returns:
-      ``(new map, added: bool, status)``; when the map is full the column is
+      ``(new map, added: bool, status)``; when there is no room the column is
       dropped, ``tmap.dropped`` counts it and ``STATUS_CAPACITY_FULL`` is set.
     """
     from .types import STATUS_CAPACITY_FULL
 
     do_add = jnp.asarray(do_add)
-    room = tmap.size < tmap.capacity
+    j = tmap.size if slot is None else jnp.asarray(slot, jnp.int32)
+    room = (j < tmap.capacity) & (tmap.size < tmap.capacity)
     added = do_add & room
-    j = jnp.minimum(tmap.size, tmap.capacity - 1)
+    j = jnp.minimum(j, tmap.capacity - 1)
     old = jax.lax.dynamic_slice_in_dim(tmap.z, j, 1, axis=1)[:, 0]
     new = jnp.where(added, column.astype(tmap.z.dtype), old)
     z = jax.lax.dynamic_update_slice_in_dim(tmap.z, new[:, None], j, axis=1)
+    set1 = lambda a, v: jax.lax.dynamic_update_slice_in_dim(a, jnp.reshape(v, (1,)).astype(a.dtype), j, 0)
     out = tmap._replace(
         z=z,
-        active=tmap.active.at[j].set(tmap.active[j] | added),
+        active=set1(tmap.active, tmap.active[j] | added),
         size=tmap.size + added.astype(jnp.int32),
-        col_mean=tmap.col_mean.at[j].set(jnp.where(added, mean_over_rows(new), tmap.col_mean[j])),
+        col_mean=set1(tmap.col_mean, jnp.where(added, mean_over_rows(new), tmap.col_mean[j])),
         dropped=tmap.dropped + (do_add & ~room).astype(jnp.int32),
     )
     status = jnp.where(do_add & ~room, STATUS_CAPACITY_FULL, STATUS_OK).astype(jnp.int32)

@@ -111,7 +111,7 @@ def sharded_sweep(tmap0, streams, umbrals, *, order=2, norm="training", devices=
     """
     mesh = make_mesh(devices)
     u_sh, n_u = shard_leading(np.asarray(umbrals, np.float32), mesh)
-    one = lambda st, u: sj.run_stream(tmap0, st, u, order=order, norm=norm)
+    one = lambda st, u: sj.run_stream(tmap0, st, u, order=order, norm=norm, slots="per_object")
     if np.ndim(streams.target_dF) == 2:
         inner = jax.vmap(one, in_axes=(0, None))
         one = inner

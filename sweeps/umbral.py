@@ -215,7 +215,10 @@ def _run_sweep(tmap0, streams, umbrals, args):
 
 def sweep_fn(tmap0, streams, umbrals, order=2, norm="training"):
     """vmap over U (outer) and seeds (inner) of :func:`stiffjax.run_stream`."""
-    per_seed = jax.vmap(lambda st, u: sj.run_stream(tmap0, st, u, order=order, norm=norm), in_axes=(0, None))
+    # capacity = training + objects, so every object can own a slot: the
+    # copy-free per_object scan (identical estimates).
+    per_seed = jax.vmap(lambda st, u: sj.run_stream(tmap0, st, u, order=order, norm=norm, slots="per_object"),
+                        in_axes=(0, None))
     return jax.vmap(per_seed, in_axes=(None, 0))(streams, umbrals)
 
 

@@ -241,6 +241,23 @@ def test_vmap_over_umbral_and_streams_equals_unbatched(sweep):
     np.testing.assert_allclose(res.dtheta[1, 1], alone.dtheta, rtol=1e-5, atol=1e-6)
 
 
+def test_per_object_slots_equal_compact(sweep):
+    _, st, umbrals, out = sweep
+    big = sj.learn_map(*laws.learning_curves(laws.training_objects(8), F_MAX, 32), rows=64, capacity=140)
+    fast = jax.jit(jax.vmap(lambda u: sj.run_stream(big, st, u, slots="per_object")))(umbrals)
+    np.testing.assert_allclose(fast.dtheta, out.dtheta, rtol=1e-6, atol=1e-6)
+    for name in ("novel", "added", "map_size", "status"):
+        np.testing.assert_array_equal(getattr(fast, name), getattr(out, name))
+    # same final maps, up to the order of their columns
+    k = 2
+    zc = np.asarray(out.tmap.z[k])[:, np.asarray(out.tmap.active[k])]
+    zp = np.asarray(fast.tmap.z[k])[:, np.asarray(fast.tmap.active[k])]
+    np.testing.assert_allclose(zc, zp, rtol=1e-6)
+    with pytest.raises(sj.StiffjaxInputError, match="per_object"):
+        sj.run_stream(sj.learn_map(*laws.learning_curves(laws.training_objects(8), F_MAX, 32), capacity=20),
+                      st, 10.0, slots="per_object")
+
+
 def test_jit_and_vmap_estimate_equal_unbatched(tmap):
     _, st = _random_stream(jax.random.PRNGKey(5), 16)
     batched = jax.jit(jax.vmap(sj.estimate, in_axes=(None, 0, 0, 0, None)))(
