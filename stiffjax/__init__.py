@@ -14,7 +14,8 @@ Every function is pure and un-jitted: compose ``jax.jit``/``jax.vmap`` as you
 need.  Importing stiffjax needs JAX and NumPy only (no MuJoCo).
 """
 
-from . import go, joint, laws, pipeline, sensor, vam
+from . import baselines, go, joint, laws, pipeline, sensor, vam
+from .baselines import exponential_fit, hunt_crossley_fit, linear_fit, nearest_curve, power_law_fit, rls_fit
 from .estimator import estimate, estimate_batch, estimate_unchecked, invert_error, signed_error, umbral_unit
 from .go import go_progress, go_signal, go_trajectory
 from .io import load_map, save_map
@@ -28,6 +29,8 @@ from .stream import run_stream, stream_columns
 from .topomap import add_curve, compact_map, learn_map, read_cell, read_rows, resample_curve
 from .types import (
     STATUS_CAPACITY_FULL,
+    STATUS_DEGENERATE,
+    STATUS_EQ6_CLIPPED,
     STATUS_K_RANGE,
     STATUS_NONFINITE,
     STATUS_NOT_SETTLED,
@@ -63,7 +66,8 @@ __version__ = "0.1.0"
 __all__ = [
     "Estimate", "PositionPolicy", "RealtimeEstimator", "RealtimeResult", "SensorModel", "Stream", "StreamOut", "TopoMap", "StiffjaxInputError",
     "STATUS_OK", "STATUS_TARGET_EXTRAPOLATED", "STATUS_SAMPLE_EXTRAPOLATED", "STATUS_NONFINITE",
-    "STATUS_CAPACITY_FULL", "STATUS_UNREACHABLE", "STATUS_K_RANGE", "STATUS_VAM_UNSTABLE", "STATUS_NOT_SETTLED",
+    "STATUS_CAPACITY_FULL", "STATUS_DEGENERATE", "STATUS_EQ6_CLIPPED", "baselines", "exponential_fit",
+    "hunt_crossley_fit", "linear_fit", "nearest_curve", "power_law_fit", "rls_fit", "STATUS_UNREACHABLE", "STATUS_K_RANGE", "STATUS_VAM_UNSTABLE", "STATUS_NOT_SETTLED",
     "VAM", "GraspOut", "JointParams", "erg_sample", "erg_tensions", "go", "go_progress", "go_signal",
     "go_trajectory", "grasp", "joint", "learn_vam", "pipeline", "plan_tensions", "vam", "vam_adapt", "vam_apply",
     "vam_fit", "vam_loss", "vam_optax", "vam_residual", "vam_step", "vam_step_optax", "add_curve", "compact_map", "describe_status", "estimate", "estimate_batch", "estimate_unchecked",

@@ -22,6 +22,7 @@ from . import validate as V
 from .polynomial import polyfit, polyval
 from .topomap import curve_distance, mean_over_rows, read_cell, read_rows, validate_map
 from .types import (
+    STATUS_EQ6_CLIPPED,
     STATUS_NONFINITE,
     STATUS_OK,
     STATUS_SAMPLE_EXTRAPOLATED,
@@ -147,7 +148,9 @@ def estimate(tmap: TopoMap, samples_dF, samples_dtheta, target_dF, umbral=10.0, 
         last row segment is extended and a status bit set).
 
     Returns:
-      An :class:`Estimate`.  Under ``jit``, problems set ``status`` bits;
+      An :class:`Estimate`.  When Eq. 6 has no real root the nearest
+      column's Z_T is returned with ``STATUS_EQ6_CLIPPED``.  Under ``jit``,
+      problems set ``status`` bits;
       non-finite or negative input gives ``dtheta = NaN`` *with*
       ``STATUS_NONFINITE`` set, never a silent NaN.
 
@@ -175,14 +178,20 @@ def estimate_unchecked(tmap: TopoMap, samples_dF, samples_dtheta, target_dF, umb
     novel = (dp > u_abs) | (u_abs <= 0)
     err_t = polyval(polyfit(s_dF, err, order), t_dF)
     z_t = read_cell(tmap, t_dF, j)
-    dtheta = invert_error(err_t, z_t)
+    # Eq. 6 has no real root when err_T < -Z_T (an extrapolated error more
+    # negative than the column allows): it would command zero motion.  Fall
+    # back to the nearest column's Z_T and flag it.
+    radicand = jnp.sign(err_t) * err_t**2 + z_t**2
+    clipped = radicand <= 0
+    dtheta = jnp.where(clipped, z_t, invert_error(err_t, z_t))
 
     top = tmap.row_dF[-1]
     bad = ~(jnp.all(jnp.isfinite(s_dF)) & jnp.all(jnp.isfinite(s_dt)) & jnp.isfinite(t_dF))
     bad = bad | jnp.any(s_dF < 0) | jnp.any(s_dt < 0) | (t_dF <= 0)
     status = (jnp.where(t_dF > top, STATUS_TARGET_EXTRAPOLATED, STATUS_OK)
               | jnp.where(jnp.any(s_dF > top), STATUS_SAMPLE_EXTRAPOLATED, STATUS_OK)
-              | jnp.where(bad, STATUS_NONFINITE, STATUS_OK)).astype(jnp.int32)
+              | jnp.where(bad, STATUS_NONFINITE, STATUS_OK)
+              | jnp.where(clipped & ~bad, STATUS_EQ6_CLIPPED, STATUS_OK)).astype(jnp.int32)
     nan = jnp.asarray(jnp.nan, dtype)
     return Estimate(
         dtheta=jnp.where(bad, nan, dtheta),

@@ -33,6 +33,8 @@ STATUS_UNREACHABLE = 16  # the joint command needs tensions outside [0, 1]: clip
 STATUS_K_RANGE = 32  # co-contraction K outside (0, 1): clipped
 STATUS_VAM_UNSTABLE = 64  # learning rate past the Eq. 7 stability bound: step clamped
 STATUS_NOT_SETTLED = 128  # the joint had not settled by the end of the run
+STATUS_DEGENERATE = 256  # a baseline fit had too little information (equal/zero samples)
+STATUS_EQ6_CLIPPED = 512  # Eq. 6 radicand < 0 (err_T < -Z_T): nearest column's Z_T used instead
 STATUS_NAMES = {
     STATUS_TARGET_EXTRAPOLATED: "target outside learned range",
     STATUS_SAMPLE_EXTRAPOLATED: "sample outside learned range",
@@ -42,6 +44,8 @@ STATUS_NAMES = {
     STATUS_K_RANGE: "co-contraction K outside (0, 1)",
     STATUS_VAM_UNSTABLE: "VAM learning rate clamped to its stability bound",
     STATUS_NOT_SETTLED: "joint not settled",
+    STATUS_DEGENERATE: "degenerate samples for the fit",
+    STATUS_EQ6_CLIPPED: "Eq. 6 had no real root: nearest curve used",
 }
 
 

@@ -56,7 +56,8 @@ def estimate(m, s_dF, s_dt, target, umbral, order=2):
     b = np.polyfit(s_dF, err, order - 1)  # numpy: degree, highest power first
     err_t = np.polyval(b, target)
     z_t = m.read(j, target)
-    dtheta = np.sqrt(max(0.0, np.sign(err_t) * err_t**2 + z_t**2))
+    rad = np.sign(err_t) * err_t**2 + z_t**2
+    dtheta = np.sqrt(rad) if rad > 0 else z_t  # no real root: nearest column
     return dict(dtheta=dtheta, dp=dp, column=j, novel=novel, err=err)
 
 

@@ -333,6 +333,13 @@ def test_estimate_bad_input(tmap, case, match):
         sj.estimate(tmap, s["s_dF"], s["s_dt"], s["t"], s["u"], order=s["order"], norm=s["norm"])
 
 
+def test_eq6_without_real_root_falls_back_and_flags(tmap):
+    # samples far stiffer than column 0 at high force, falling err: err_T < -Z_T at a high target
+    e = sj.estimate(tmap, np.array([1.0, 4.0, 5.0]), np.array([0.2, 0.25, 0.26]), 9.9, 1e9)
+    assert int(e.status) & sj.STATUS_EQ6_CLIPPED
+    assert float(e.dtheta) == pytest.approx(float(e.z_target)) and float(e.dtheta) > 0
+
+
 def test_extrapolation_allowed_when_asked(tmap):
     e = sj.estimate(tmap, np.array([1.0, 2.0, 3.0]), np.array([1.0, 1.5, 2.0]), 12.0, 10.0, extrapolate=True)
     assert int(e.status) & sj.STATUS_TARGET_EXTRAPOLATED and np.isfinite(float(e.dtheta))

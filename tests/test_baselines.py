@@ -1,0 +1,407 @@
+"""Baselines: closed-form recovery, NumPy references, vmap/jit, degenerate input, the study script."""
+
+import csv
+import json
+import os
+import sys
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import stiffjax as sj
+from stiffjax import baselines as B
+from stiffjax import laws
+
+sys.path.insert(0, os.path.dirname(__file__))  # tests/npref.py, the NumPy reference of the map
+from npref import Map as NpMap  # noqa: E402
+
+LEVELS = jnp.asarray([1.0, 2.0, 3.0])
+TARGETS = jnp.asarray([0.5, 2.5, 6.0, 10.0, 20.0])  # inside and far beyond the samples
+
+
+PAD = 16  # every batched call below is padded to [PAD, 3]: one compile for the whole file
+
+
+@pytest.fixture(scope="module")
+def fits():
+    """``fits(f, d, t) -> {name: (Δθ_T [N], status [N])}``, every model fit at once, compiled once."""
+    compiled = jax.jit(lambda f, d, t: {
+        name: jax.vmap(lambda a, b, c, fn=fn: fn(a, b, c, with_status=True))(f, d, t)
+        for name, fn in B.MODEL_FITS.items()})
+
+    def call(f, d, t):
+        f, d, t = (jnp.asarray(x, jnp.float32) for x in (f, d, t))
+        m = f.shape[0]
+        assert f.shape[1] == 3 and m <= PAD
+        pad = lambda x: jnp.concatenate([x, jnp.repeat(x[:1], PAD - m, axis=0)])
+        out = compiled(pad(f), pad(d), pad(t))
+        return {k: (np.asarray(v[0][:m]), np.asarray(v[1][:m])) for k, v in out.items()}
+
+    return call
+
+
+def _samples(family, p1, p2, levels=LEVELS):
+    objs = laws.make_objects(family, p1, p2)
+    sdF, sdt = laws.force_samples(objs, levels)
+    return objs, sdF, sdt
+
+
+def _grid(objs, sdF, sdt, targets=TARGETS):
+    """Every (object, target) pair as a flat batch."""
+    n_obj, n_t = sdF.shape[0], targets.shape[0]
+    rep = lambda x: jnp.repeat(x, n_t, axis=0)
+    t = jnp.tile(targets, n_obj)
+    truth = laws.displacement(jax.tree_util.tree_map(rep, objs), t)
+    return rep(sdF), rep(sdt), t, truth
+
+
+@jax.jit
+def _noisy_jit(seed, noise):
+    key = jax.random.fold_in(jax.random.PRNGKey(0), seed)
+    k1, k2, k3 = jax.random.split(key, 3)
+    objs = laws.sample_objects(k1, 8, ("power", "exponential", "linear"))
+    sensor = sj.SensorModel(noise_std=noise, resolution=0.0, saturation=float("inf"))
+    sdF, sdt = laws.force_samples(objs, jnp.linspace(1.0, 5.0, 3), sensor=sensor, key=k2)
+    return objs, sdF, sdt, jax.random.uniform(k3, (8,), minval=1.0, maxval=10.0)
+
+
+def _noisy(seed=0, noise=0.05):
+    """8 objects of every family, 3 noisy force-control samples each, targets in 1..10 N (one compile)."""
+    return _noisy_jit(seed, noise)
+
+
+# ---------------------------------------------------------------- closed-form recovery
+def test_power_law_object_recovered_exactly(fits):
+    objs, sdF, sdt = _samples(0, [0.7, 2.0, 0.05], [1.8, 1.3, 2.5])
+    f, d, t, truth = _grid(objs, sdF, sdt)
+    for name, tol in [("power_law", 2e-6), ("hunt_crossley", 5e-5), ("rls_power", 5e-5)]:
+        np.testing.assert_allclose(fits(f, d, t)[name][0], truth, rtol=tol, err_msg=name)
+    # The linear spring is not exact on a curved law (the test can fail).
+    assert np.max(np.abs(fits(f, d, t)["linear"][0] / truth - 1)) > 0.3
+
+
+def test_exponential_object_recovered_exactly(fits):
+    objs, sdF, sdt = _samples(1, [0.3, 1.5, 0.02], [0.4, 0.25, 1.1])
+    f, d, t, truth = _grid(objs, sdF, sdt)
+    np.testing.assert_allclose(fits(f, d, t)["exponential"][0], truth, rtol=2e-5)
+    assert np.max(np.abs(fits(f, d, t)["power_law"][0] / truth - 1)) > 0.05
+
+
+def test_linear_object_recovered_by_every_fit(fits):
+    objs, sdF, sdt = _samples(2, [1.5, 0.4], [1.0, 1.0])
+    f, d, t, truth = _grid(objs, sdF, sdt)
+    np.testing.assert_allclose(fits(f, d, t)["linear"][0], truth, rtol=1e-6)
+    np.testing.assert_allclose(fits(f, d, t)["rls_linear"][0], truth, rtol=1e-6)
+    # F = k δ is the n = 1 power law and the c -> 0 exponential limit.
+    for name in ("power_law", "hunt_crossley", "exponential", "rls_power"):
+        np.testing.assert_allclose(fits(f, d, t)[name][0], truth, rtol=5e-5, err_msg=name)
+
+
+# ---------------------------------------------------------------- NumPy references (noisy data)
+def _np_power(f, d, t):
+    n, logk = np.polyfit(np.log(d), np.log(f), 1)
+    return np.exp((np.log(t) - logk) / n)
+
+
+def test_power_and_linear_fit_match_numpy(fits):
+    _, sdF, sdt, t = _noisy()
+    f, d, tt = (np.asarray(x, np.float64) for x in (sdF, sdt, t))
+    ref_pow = [_np_power(f[i], d[i], tt[i]) for i in range(len(tt))]
+    ref_lin = [tt[i] / np.linalg.lstsq(d[i][:, None], f[i], rcond=None)[0][0] for i in range(len(tt))]
+    np.testing.assert_allclose(fits(sdF, sdt, t)["power_law"][0], ref_pow, rtol=2e-5)
+    np.testing.assert_allclose(fits(sdF, sdt, t)["linear"][0], ref_lin, rtol=2e-6)
+    # RLS with λ = 1 is the batch fit, sample by sample.
+    np.testing.assert_allclose(fits(sdF, sdt, t)["rls_linear"][0], ref_lin, rtol=2e-6)
+    np.testing.assert_allclose(fits(sdF, sdt, t)["rls_power"][0], ref_pow, rtol=1e-4)
+
+
+def _dense_profile(f, d, t, kind):
+    """Brute-force float64 reference: dense 1-D grid, closed-form scale, force-space residual."""
+    s = d.max()
+    u = d / s
+    if kind == "hc":
+        p = np.geomspace(0.2, 8.0, 400_001)
+        h = u[None, :] ** p[:, None]
+    else:
+        p = np.linspace(0.0, 20.0, 400_001)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            h = np.where(p[:, None] > 0, np.expm1(p[:, None] * u[None, :]) / np.where(p > 0, p, 1)[:, None], u)
+    k = (h @ f) / np.sum(h * h, axis=1)
+    sse = np.sum((f[None, :] - k[:, None] * h) ** 2, axis=1)
+    i = int(np.argmin(sse))
+    if kind == "hc":
+        return s * (t / k[i]) ** (1.0 / p[i])
+    x = p[i] * t / k[i]
+    return s * t / k[i] * (np.log1p(x) / x if x > 0 else 1.0)
+
+
+def test_force_space_fits_match_dense_numpy_search(fits):
+    _, sdF, sdt, t = _noisy(seed=3)
+    f, d, tt = (np.asarray(x, np.float64) for x in (sdF, sdt, t))
+    for name, kind in (("hunt_crossley", "hc"), ("exponential", "exp")):
+        ref = [_dense_profile(f[i], d[i], tt[i], kind) for i in range(len(tt))]
+        np.testing.assert_allclose(fits(sdF, sdt, t)[name][0], ref, rtol=2e-3, err_msg=name)
+
+
+def test_hunt_crossley_is_a_different_estimator_than_log_log(fits):
+    # Same law, other weighting: on noisy data the force-space fit has the
+    # smaller force residual (it minimises it), and the estimates differ.
+    _, sdF, sdt, t = _noisy(seed=5, noise=0.1)
+    hc = np.asarray(fits(sdF, sdt, t)["hunt_crossley"][0])
+    pw = np.asarray(fits(sdF, sdt, t)["power_law"][0])
+    assert np.max(np.abs(hc / pw - 1)) > 1e-3
+    f, d = np.asarray(sdF, np.float64), np.asarray(sdt, np.float64)
+    for i in range(len(hc)):
+        n_p, logk = np.polyfit(np.log(d[i]), np.log(f[i]), 1)
+        res_pow = np.sum((f[i] - np.exp(logk) * d[i] ** n_p) ** 2)
+        m = np.geomspace(0.2, 8.0, 20001)
+        h = d[i][None, :] ** m[:, None]
+        res_hc = np.min(np.sum((f[i] - (h @ f[i] / np.sum(h * h, 1))[:, None] * h) ** 2, 1))
+        assert res_hc <= res_pow * (1 + 1e-6)
+
+
+def test_rls_forgetting_matches_weighted_least_squares():
+    _, sdF, sdt, t = _noisy(seed=7)
+    lam = 0.7
+    f, d, tt = (np.asarray(x, np.float64) for x in (sdF, sdt, t))
+    w = lam ** np.arange(f.shape[1] - 1, -1, -1)
+    both = jax.jit(jax.vmap(lambda a, b, c: [B.rls_fit(a, b, c, m, forgetting=lam) for m in B.RLS_MODELS]))
+    lin, pw = both(sdF, sdt, t)
+    np.testing.assert_allclose(lin, tt * np.sum(w * d * d, 1) / np.sum(w * f * d, 1), rtol=1e-5)
+    ref = []
+    for i in range(len(tt)):
+        n_p, logk = np.polyfit(np.log(d[i]), np.log(f[i]), 1, w=np.sqrt(w))
+        ref.append(np.exp((np.log(tt[i]) - logk) / n_p))
+    np.testing.assert_allclose(pw, ref, rtol=1e-4)
+
+
+def test_rls_history_is_online(fits):
+    f = jnp.asarray([1.0, 2.2, 3.1])
+    d = jnp.asarray([0.5, 0.8, 1.0])
+    lin, pw = jax.jit(lambda a, b: [B.rls_fit(a, b, 6.0, m, return_history=True) for m in B.RLS_MODELS])(f, d)
+    batch = fits(f[None], d[None], jnp.asarray([6.0]))
+    assert lin.shape == pw.shape == (3,)
+    # After one sample the only information is the secant through it.
+    assert float(lin[0]) == pytest.approx(3.0, rel=1e-6) and float(pw[0]) == pytest.approx(3.0, rel=1e-5)
+    # After two: the spring's least squares, and the power law through both points.
+    assert float(lin[1]) == pytest.approx(6.0 * (0.25 + 0.64) / (0.5 + 2.2 * 0.8), rel=1e-6)
+    n_two = np.log(2.2) / np.log(0.8 / 0.5)
+    assert float(pw[1]) == pytest.approx(0.5 * 6.0 ** (1 / n_two), rel=1e-4)
+    # The last is the final estimate, and the batch fit of all samples.
+    assert float(lin[-1]) == pytest.approx(float(batch["rls_linear"][0][0]), rel=1e-6)
+    assert float(lin[-1]) == pytest.approx(float(batch["linear"][0][0]), rel=1e-6)
+    assert float(pw[-1]) == pytest.approx(float(batch["rls_power"][0][0]), rel=1e-6)
+    assert float(pw[-1]) == pytest.approx(float(batch["power_law"][0][0]), rel=1e-4)
+
+
+# ---------------------------------------------------------------- nearest curve
+@pytest.fixture(scope="module")
+def small_map():
+    train = laws.training_objects(6)
+    cdF, cdt = jax.jit(lambda o: laws.learning_curves(o, 10.0, 24))(train)
+    tmap = jax.jit(lambda a, b: sj.learn_map(a, b, rows=32, capacity=8))(cdF, cdt)
+    return train, cdF, cdt, tmap
+
+
+def test_nearest_curve_matches_numpy_reference(small_map):
+    _, cdF, cdt, tmap = small_map
+    ref = NpMap(np.asarray(cdF, float), np.asarray(cdt, float), rows=32, capacity=8)
+    _, sdF, sdt, t = _noisy(seed=11, noise=0.02)
+    got = jax.jit(jax.vmap(B.nearest_curve, in_axes=(None, 0, 0, 0)))(tmap, sdF, sdt, t)
+    for i in range(len(t)):
+        s_dF, s_dt = np.asarray(sdF[i], float), np.asarray(sdt[i], float)
+        sse = [sum((s_dt[k] - ref.read(j, s_dF[k])) ** 2 for k in range(3)) for j in range(len(ref.cols))]
+        j = int(np.argmin(sse))
+        assert float(got[i]) == pytest.approx(ref.read(j, float(t[i])), rel=1e-5, abs=1e-6)
+
+
+def test_nearest_curve_is_the_estimator_without_error_interpolation(small_map):
+    train, _, _, tmap = small_map
+    obj = jax.tree_util.tree_map(lambda x: x[2:3], train)
+    sdF, sdt = laws.force_samples(obj, LEVELS)
+    both = jax.jit(lambda tm, a, b, t: (sj.estimate_unchecked(tm, a, b, t, 100.0),
+                                        B.nearest_curve(tm, a, b, t, extrapolate=True, with_status=True)))
+    est, (got, status) = both(tmap, sdF[0], sdt[0], 7.0)
+    assert int(est.column) == 2 and int(status) == 0
+    assert float(got) == pytest.approx(float(est.z_target), rel=1e-6)
+    assert float(got) == pytest.approx(float(laws.displacement(obj, 7.0)[0]), rel=5e-3)
+    _, (_, status) = both(tmap, sdF[0], sdt[0], 12.0)
+    assert int(status) & sj.STATUS_TARGET_EXTRAPOLATED
+    with pytest.raises(sj.StiffjaxInputError, match="above the learned range"):
+        B.nearest_curve(tmap, sdF[0], sdt[0], 12.0)
+
+
+# ---------------------------------------------------------------- vmap, jit
+def test_vmap_equals_loop_and_jit_equals_eager(fits, small_map):
+    _, sdF, sdt, t = _noisy(seed=13)
+    tmap = small_map[3]
+    fns = dict(B.MODEL_FITS, nearest_curve=lambda a, b, c: B.nearest_curve(tmap, a, b, c, extrapolate=True))
+    one = jax.jit(lambda a, b, c: {name: fn(a, b, c) for name, fn in fns.items()})
+    loop = [one(sdF[i], sdt[i], t[i]) for i in range(len(t))]
+    batched = fits(sdF, sdt, t)
+    batched["nearest_curve"] = (jax.vmap(fns["nearest_curve"])(sdF, sdt, t),)
+    for name in fns:
+        # float32: vmapped and single-object programs fuse differently (~1e-6).
+        np.testing.assert_allclose(batched[name][0], [x[name] for x in loop], rtol=1e-5, err_msg=name)
+    for name in ("linear", "power_law"):  # eager (un-jitted) path, cheap ones
+        assert float(B.MODEL_FITS[name](sdF[0], sdt[0], t[0])) == pytest.approx(float(loop[0][name]), rel=1e-6)
+
+
+# ---------------------------------------------------------------- degenerate and bad input
+DEGENERATE = [
+    # (samples_dF, samples_dtheta, expected Δθ_T at ΔF_T = 5)
+    ([0.0, 0.0, 0.0], [0.0, 0.0, 0.0], 0.0),   # nothing happened
+    ([1.0, 2.0, 3.0], [0.0, 0.0, 0.0], 0.0),   # force without motion: infinitely stiff
+    ([0.0, 0.0, 0.0], [1.0, 2.0, 3.0], 3.0),   # motion without force: the largest Δθ seen
+    ([2.0, 2.0, 2.0], [1.0, 1.0, 1.0], 2.5),   # one point thrice: the secant through it
+]
+
+
+def test_degenerate_samples_give_finite_fallbacks(fits):
+    f = jnp.asarray([c[0] for c in DEGENERATE])
+    d = jnp.asarray([c[1] for c in DEGENERATE])
+    expected = np.asarray([c[2] for c in DEGENERATE])
+    out = fits(f, d, jnp.full(len(DEGENERATE), 5.0))
+    for name, (est, status) in out.items():
+        assert np.all(np.isfinite(est)), name
+        np.testing.assert_allclose(est, expected, atol=1e-6, err_msg=name)
+        flagged = (status & B.STATUS_DEGENERATE) != 0
+        # The one-parameter spring is determined by one point; nothing else is.
+        want = np.array([True, True, True, name not in ("linear", "rls_linear")])
+        np.testing.assert_array_equal(flagged, want, err_msg=name)
+
+
+def test_clean_samples_ok_and_non_finite_flagged_not_silent(fits):
+    f = jnp.asarray([[1.0, 2.5, 4.0], [1.0, jnp.nan, 3.0]])
+    d = jnp.asarray([[0.5, 0.9, 1.2], [0.5, 1.0, 1.5]])
+    for name, (est, status) in fits(f, d, jnp.asarray([5.0, 5.0])).items():
+        assert int(status[0]) == 0 and np.isfinite(est[0]), name
+        assert np.isnan(est[1]) and int(status[1]) & sj.STATUS_NONFINITE, name
+
+
+def test_eager_bad_input_raises_clear_errors(small_map):
+    f, d = jnp.asarray([1.0, 2.0]), jnp.asarray([0.5, 0.8])
+    E = sj.StiffjaxInputError
+    with pytest.raises(E, match="use jax.vmap"):
+        B.power_law_fit(f[None], d[None], 5.0)
+    with pytest.raises(E, match="same shape"):
+        B.linear_fit(f, d[:1], 5.0)
+    with pytest.raises(E, match="negative"):
+        B.exponential_fit(f, -d, 5.0)
+    with pytest.raises(E, match="non-finite"):
+        B.hunt_crossley_fit(f.at[0].set(jnp.inf), d, 5.0)
+    with pytest.raises(E, match="at least 2 samples.*linear_fit"):
+        B.power_law_fit(f[:1], d[:1], 5.0)
+    with pytest.raises(E, match="target_dF must be a positive"):
+        B.linear_fit(f, d, 0.0)
+    with pytest.raises(E, match="unknown rls_fit model"):
+        B.rls_fit(f, d, 5.0, "cubic")
+    with pytest.raises(E, match="forgetting"):
+        B.rls_fit(f, d, 5.0, forgetting=0.0)
+    with pytest.raises(E, match="TopoMap"):
+        B.nearest_curve("not a map", f, d, 5.0)
+
+
+# ---------------------------------------------------------------- the study script
+STUDY = ["--objects", "12", "--seeds", "1", "--noise", "0,2", "--samples", "3", "--umbrals", "0,1e6",
+         "--train", "4", "--time-batch", "24", "--time-reps", "1", "--points", "12", "--rows", "16",
+         "--mode", "position"]
+
+
+def _fake_rates(args, data):
+    # The timings compile nine more programs: stubbed here (the real run
+    # measures them; this checks their plumbing into the table).
+    from sweeps import baselines as S
+
+    return {name: (1.0e6, 2.0e3 if name.startswith("paper") else None) for name in S.method_names(args.umbral_values)}
+
+
+@pytest.fixture(scope="module")
+def study(tmp_path_factory):
+    from sweeps import baselines as S
+
+    mp = pytest.MonkeyPatch()
+    mp.setattr(S, "measure_rates", _fake_rates)
+    out = tmp_path_factory.mktemp("study") / "bl"
+    try:
+        rows = S.run(S.build_parser().parse_args(STUDY + ["--out", str(out)]))
+    finally:
+        mp.undo()
+    return out, rows
+
+
+def test_study_writes_csv_config_and_png(study):
+    from sweeps import baselines as S
+
+    out, rows = study
+    names = S.method_names([0.0, 1e6])
+    with open(out / "baselines.csv") as fh:
+        table = list(csv.DictReader(fh))
+    assert len(table) == len(rows) and set(S.CSV_COLUMNS) <= set(table[0])
+    assert {r["method"] for r in table} == set(names)
+    cfg = json.loads((out / "config.json").read_text())
+    assert cfg["options"]["objects"] == 12 and "jax" in cfg["versions"] and "wall_s" in cfg["timing"]
+    assert "paper U=0%" in cfg["summary"]
+    assert os.path.getsize(out / "baselines.png") > 1000
+    assert not [p for p in os.listdir(out) if p.startswith(".tmp")]
+    get = lambda m, x: next(r for r in rows if r["method"] == m and r["noise_percent"] == x and r["group"] == "all")
+    # U = 0 learns every object (one extra press each); U = 1e6 none.
+    assert get("paper U=0%", 0.0)["extra_presses_per_object"] == 1.0
+    assert get("paper U=1e+06%", 0.0)["extra_presses_per_object"] == 0.0
+    # Without noise the object's own learned curve is (nearly) exact.
+    assert get("paper U=0%", 0.0)["disp_err_median_percent"] < 0.5
+    assert get("linear", 0.0)["estimates_per_s"] == 1.0e6
+    assert get("paper U=0%", 2.0)["stream_objects_per_s"] == 2.0e3
+
+
+def test_mjx_branch_with_a_fake_sims_reproduces_the_analytic_study(study, tmp_path, monkeypatch):
+    """The platform branch's plumbing, with ``sims`` replaced by the analytic laws behind its API."""
+    import types
+
+    from sweeps import baselines as S
+
+    curves = jax.jit(laws.learning_curves, static_argnames=("dF_max", "points"))
+    position = jax.jit(laws.position_samples, static_argnames=("n",))
+    fake = types.ModuleType("sims")
+    fake.load = lambda name: name
+    fake.make_objects = lambda key, n, families: laws.sample_objects(key, n, families)
+    fake.learning_curves = lambda plat, objs, max_force, points, sensor, key: curves(
+        objs, dF_max=max_force, points=points, sensor=sensor, key=key)
+    fake.acquire_samples = lambda plat, objs, mode, n, policy, levels, sensor, key: (
+        laws.force_samples(objs, levels, sensor=sensor, key=key) if mode == "force"
+        else position(objs, policy, n=n, sensor=sensor, key=key))
+    fake.ground_truth = lambda plat, objs, target_force: (laws.ground_truth(objs, target_force), None)
+    fake.reach = lambda plat, objs, dtheta: laws.force(objs, dtheta)
+    monkeypatch.setitem(sys.modules, "sims", fake)
+    monkeypatch.setattr(S, "measure_rates", _fake_rates)
+    rows = S.run(S.build_parser().parse_args(STUDY + ["--platform", "finger", "--out", str(tmp_path), "--no-plot"]))
+    ref = study[1]
+    assert len(rows) == len(ref)
+    for r, q in zip(rows, ref):
+        assert r["platform"] == "finger" and (r["method"], r["group"]) == (q["method"], q["group"])
+        for col in ("disp_err_median_percent", "disp_err_p95_percent", "force_err_median_percent",
+                    "extra_presses_per_object", "objects"):
+            assert r[col] == pytest.approx(q[col], rel=1e-3, abs=1e-4), (r["method"], r["group"], col)
+
+
+def test_study_refuses_bad_options():
+    from sweeps import baselines as S
+
+    for bad in (["--samples", "1,3"], ["--noise", "-1"], ["--targets", "0.5,2"], ["--test-families", "cubic"]):
+        with pytest.raises(SystemExit):
+            S.check_args(S.build_parser().parse_args(bad))
+
+
+def test_mjx_platform_without_sims_fails_clearly(monkeypatch):
+    import types
+
+    from sweeps import baselines as S
+
+    monkeypatch.setitem(sys.modules, "sims", types.ModuleType("sims"))  # importable, API not written
+    with pytest.raises(SystemExit, match="lacks make_objects"):
+        S.import_sims("gripper")
+    monkeypatch.setitem(sys.modules, "sims", None)  # not importable at all
+    with pytest.raises(SystemExit, match="needs the MJX package"):
+        S.import_sims("finger")
