@@ -19,6 +19,18 @@ from stiffjax import laws
 
 PLATFORMS = ("analytic", "gripper", "finger")
 
+# The library is un-jitted (callers compose); a sweep calls these once per
+# chunk with concrete arrays, where eager op-by-op dispatch would cost more
+# than the work, so it jits them here.
+_sample_objects = jax.jit(laws.sample_objects, static_argnames=("n", "families"))
+_learning_curves = jax.jit(laws.learning_curves, static_argnames=("points",))
+_force_samples = jax.jit(laws.force_samples)
+_position_samples = jax.jit(laws.position_samples, static_argnames=("n",))
+_force = jax.jit(laws.force)
+learn_map = jax.jit(sj.learn_map, static_argnames=("rows", "capacity"))
+fit_position_policy = jax.jit(sj.fit_position_policy, static_argnames=("n", "span", "degree"))
+stream_columns = jax.jit(sj.stream_columns)
+
 
 @dataclass
 class Platform:
@@ -29,7 +41,7 @@ class Platform:
     # -- objects ---------------------------------------------------------
     def make_objects(self, key, n, families):
         if self.sim is None:
-            return laws.sample_objects(key, n, families)
+            return _sample_objects(key, n, tuple(families))
         import sims
 
         return sims.make_objects(key, n, families=families)
@@ -40,7 +52,7 @@ class Platform:
     # -- physics ---------------------------------------------------------
     def learning_curves(self, objs, max_force, points, sensor, key):
         if self.sim is None:
-            return laws.learning_curves(objs, max_force, points, sensor=sensor, key=key)
+            return _learning_curves(objs, max_force, points, sensor=sensor, key=key)
         import sims
 
         return sims.learning_curves(self.sim, objs, max_force=max_force, points=points, sensor=sensor, key=key)
@@ -48,8 +60,8 @@ class Platform:
     def samples(self, objs, mode, n, policy, levels, sensor, key):
         if self.sim is None:
             if mode == "force":
-                return laws.force_samples(objs, levels, sensor=sensor, key=key)
-            return laws.position_samples(objs, policy, n, sensor=sensor, key=key)
+                return _force_samples(objs, levels, sensor=sensor, key=key)
+            return _position_samples(objs, policy, n, sensor=sensor, key=key)
         import sims
 
         return sims.acquire_samples(self.sim, objs, mode=mode, n=n, policy=policy, levels=levels,
@@ -67,7 +79,7 @@ class Platform:
         """Force increment reached at each Δθ; ``dtheta`` may carry leading axes."""
         if self.sim is None:
             o = jax.tree_util.tree_map(lambda x: x.reshape((1,) * (dtheta.ndim - 1) + x.shape), objs)
-            return laws.force(o, dtheta)
+            return _force(o, dtheta)
         import sims
 
         lead = dtheta.shape[:-1]

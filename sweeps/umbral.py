@@ -126,8 +126,10 @@ def run(args) -> list[dict]:
         return {"curves_dF": cdF, "curves_dtheta": cdt}
 
     tr = folder.unit("train", learn)
-    tmap0 = sj.learn_map(tr["curves_dF"], tr["curves_dtheta"], rows=args.rows, capacity=args.train + args.objects)
-    policy = sj.fit_position_policy(tr["curves_dF"], tr["curves_dtheta"], args.samples)
+    sj.learn_map(tr["curves_dF"], tr["curves_dtheta"], rows=2, capacity=args.train)  # eager checks of the curves
+    tmap0 = platforms.learn_map(tr["curves_dF"], tr["curves_dtheta"], rows=args.rows,
+                                capacity=args.train + args.objects)
+    policy = platforms.fit_position_policy(tr["curves_dF"], tr["curves_dtheta"], args.samples)
     levels = sj.force_levels(tmap0.row_dF[-1], args.samples)
 
     chunk = args.chunk or (args.objects if plat.sim is None else 256)
@@ -229,7 +231,7 @@ def _stats(seed, umbrals, e, force, data, tmap0, sensor):
     ferr = np.abs(np.asarray(force) - tgt) / tgt * 100.0
     # Predicted sensor floor: a force error of one sensor sigma moves Δθ_T by
     # sigma · dΔθ/dF (slope of the object's own curve at the target).
-    cols = np.asarray(sj.stream_columns(tmap0, sj.Stream(*(data[k] for k in (
+    cols = np.asarray(platforms.stream_columns(tmap0, sj.Stream(*(data[k] for k in (
         "samples_dF", "samples_dtheta", "curves_dF", "curves_dtheta", "target_dF")))))
     step = float(tmap0.row_dF[1] - tmap0.row_dF[0])
     i = np.clip((data["target_dF"] / step).astype(int), 0, cols.shape[1] - 2)
