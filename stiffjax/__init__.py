@@ -14,7 +14,7 @@ Every function is pure and un-jitted: compose ``jax.jit``/``jax.vmap`` as you
 need.  Importing stiffjax needs JAX and NumPy only (no MuJoCo).
 """
 
-from . import baselines, go, joint, laws, pipeline, sensor, vam
+from . import baselines, go, joint, laws, pipeline, sensor, tune, vam
 from .baselines import exponential_fit, hunt_crossley_fit, linear_fit, nearest_curve, power_law_fit, rls_fit
 from .estimator import estimate, estimate_batch, estimate_unchecked, invert_error, signed_error, umbral_unit
 from .go import go_progress, go_signal, go_trajectory
@@ -69,7 +69,7 @@ __all__ = [
     "STATUS_CAPACITY_FULL", "STATUS_DEGENERATE", "STATUS_EQ6_CLIPPED", "baselines", "exponential_fit",
     "hunt_crossley_fit", "linear_fit", "nearest_curve", "power_law_fit", "rls_fit", "STATUS_UNREACHABLE", "STATUS_K_RANGE", "STATUS_VAM_UNSTABLE", "STATUS_NOT_SETTLED",
     "VAM", "GraspOut", "JointParams", "erg_sample", "erg_tensions", "go", "go_progress", "go_signal",
-    "go_trajectory", "grasp", "joint", "learn_vam", "pipeline", "plan_tensions", "vam", "vam_adapt", "vam_apply",
+    "go_trajectory", "grasp", "joint", "tune", "learn_vam", "pipeline", "plan_tensions", "vam", "vam_adapt", "vam_apply",
     "vam_fit", "vam_loss", "vam_optax", "vam_residual", "vam_step", "vam_step_optax", "add_curve", "compact_map", "describe_status", "estimate", "estimate_batch", "estimate_unchecked",
     "fit_position_policy", "force_levels", "invert_error", "laws", "learn_map", "load_map",
     "next_step", "polyfit", "polyval", "read_cell", "read_force", "read_rows", "resample_curve",
