@@ -75,6 +75,30 @@ class Platform:
         out = sims.ground_truth(self.sim, objs, target_force=target_dF)
         return out[0] if isinstance(out, tuple) else out
 
+    def acquire(self, objs, targets, *, mode, n, policy, levels, max_force, points, sensor, key):
+        """Everything the sweep needs per object, U-independent: a dict of arrays.
+
+        ``ok`` is False for an object the platform could not press through
+        (MJX only); such objects never enter a stream.
+        """
+        ks, kc = jax.random.split(key)
+        if self.sim is None:
+            sdF, sdt = self.samples(objs, mode, n, policy, levels, sensor, ks)
+            cdF, cdt = self.learning_curves(objs, max_force, points, sensor, kc)
+            truth = self.ground_truth(objs, targets)
+            ok = jnp.ones(truth.shape, bool)
+        else:
+            import sims
+
+            a = sims.acquire(self.sim, objs, max_force=max_force, points=points,
+                             policy=policy if mode == "position" else None, n=n,
+                             levels=None if mode == "position" else levels, target_force=targets,
+                             sensor=sensor, key=key)
+            sdF, sdt, cdF, cdt, truth, ok = (a.samples_dF, a.samples_dtheta, a.curves_dF, a.curves_dtheta,
+                                             a.truth, a.ok)
+        return {"samples_dF": sdF, "samples_dtheta": sdt, "curves_dF": cdF, "curves_dtheta": cdt,
+                "target_dF": targets, "truth": truth, "ok": ok}
+
     def reach(self, objs, dtheta):
         """Force increment reached at each Δθ; ``dtheta`` may carry leading axes."""
         if self.sim is None:

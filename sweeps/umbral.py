@@ -145,12 +145,8 @@ def run(args) -> list[dict]:
 
         def sim_chunk_of(objs_c, targets_c, c=c, seed_key=seed_key):
             k = jax.random.fold_in(jax.random.fold_in(seed_key, 1), c)
-            ks, kc = jax.random.split(k)
-            sdF, sdt = plat.samples(objs_c, args.mode, args.samples, policy, levels, sensor, ks)
-            cdF, cdt = plat.learning_curves(objs_c, args.max_force, args.points, sensor, kc)
-            truth = plat.ground_truth(objs_c, targets_c)
-            return {"samples_dF": sdF, "samples_dtheta": sdt, "curves_dF": cdF, "curves_dtheta": cdt,
-                    "target_dF": targets_c, "truth": truth}
+            return plat.acquire(objs_c, targets_c, mode=args.mode, n=args.samples, policy=policy, levels=levels,
+                                max_force=args.max_force, points=args.points, sensor=sensor, key=k)
 
         if args.devices != "1":  # split the chunk's objects over the devices
             from . import sharding
@@ -168,6 +164,16 @@ def run(args) -> list[dict]:
     # call (vmap over U and seeds of the scan); groups give progress + resume.
     data = [{k: np.concatenate([u[k] for u in sims_per_seed[s]]) for k in sims_per_seed[s][0]}
             for s in range(args.seeds)]
+    # Objects the platform could not press through (MJX: unreachable, not
+    # settled) never enter a stream; streams are cut to a common length so
+    # the seeds stack.
+    keep = min(int(np.sum(d["ok"])) for d in data)
+    if keep < args.objects:
+        print(f"note: {args.objects - keep} object(s) per seed dropped (not pressed through)", file=sys.stderr)
+    for d in data:
+        idx = np.flatnonzero(d["ok"])[:keep]
+        d.update({k: v[idx] for k, v in d.items()})
+        d["index"] = idx
     streams = sj.Stream(*(np.stack([d[k] for d in data]) for k in (
         "samples_dF", "samples_dtheta", "curves_dF", "curves_dtheta", "target_dF")))
     group = args.u_batch or len(umbrals)
@@ -189,6 +195,7 @@ def run(args) -> list[dict]:
     rows = []
     for s in range(args.seeds):
         objs, _ = draw_objects(plat, args, jax.random.fold_in(base, s))
+        objs = jax.tree_util.tree_map(lambda x: x[data[s]["index"]], objs)
         e = {k: v[:, s] for k, v in e_all.items() if k != "umbral"}
         reach = folder.unit(f"reach_s{s}", lambda: {"force": plat.reach(objs, jnp.asarray(e["dtheta"]))})
         rows += _stats(s, umbrals, e, reach["force"], data[s], tmap0, sensor)
