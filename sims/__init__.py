@@ -1,0 +1,36 @@
+"""sims: the paper's two robotic platforms simulated on MuJoCo MJX.
+
+``import sims`` needs mujoco + mujoco-mjx (3.17.0); ``import stiffjax`` never
+does.  A typical sweep::
+
+    import jax, sims, stiffjax as sj
+    plat = sims.load("gripper")                      # or "finger"
+    train = sims.make_objects(jax.random.PRNGKey(0), 8)
+    cdF, cdt = sims.learning_curves(plat, train, max_force=10.0, points=32)
+    tmap = sj.learn_map(cdF, cdt)
+    policy = sj.fit_position_policy(cdF, cdt, n=3)
+    objs = sims.make_objects(jax.random.PRNGKey(1), 4096)
+    sdF, sdt = sims.acquire_samples(plat, objs, mode="position", n=3, policy=policy)
+    truth, ok = sims.ground_truth(plat, objs, target_force=5.0)
+    reached = sims.reach(plat, objs, truth)          # ΔF at a displacement
+
+Units: ΔF in N above the first-contact force F_0 (``plat.contact_force``);
+Δθ from first contact in mm of gripper closing or degrees of finger angle.
+See :mod:`sims.platforms` (models, numerics), :mod:`sims.program` (the one
+compiled press program), :mod:`sims.acquire` (this API) and
+:mod:`sims.finger` (tension-driven finger for the joint controller).
+"""
+
+from .acquire import (DEFAULT_SENSOR, Acquisition, acquire, acquire_samples, ground_truth, learning_curves,
+                      reach, to_stream)
+from .finger import FingerObs, finger_closed_loop, finger_init, finger_rollout, finger_step
+from .objects import check_objects, make_objects, stiffness
+from .platforms import PLATFORMS, Platform, finger_tensions, load, physics_step
+from .program import STATUS_NAMES, describe
+
+__all__ = [
+    "Acquisition", "DEFAULT_SENSOR", "FingerObs", "PLATFORMS", "Platform", "STATUS_NAMES", "acquire",
+    "acquire_samples", "check_objects", "describe", "finger_closed_loop", "finger_init", "finger_rollout",
+    "finger_step", "finger_tensions", "ground_truth", "learning_curves", "load", "make_objects",
+    "physics_step", "reach", "stiffness", "to_stream",
+]

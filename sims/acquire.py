@@ -1,0 +1,410 @@
+"""Public acquisition API: learning curves, initial samples, ground truth, reach.
+
+Every call runs the whole batch through the platform's one compiled press
+program (:mod:`sims.program`): one ``jit`` of ``lax.map(vmap(...))`` with
+``lax.scan`` over time steps, compiled once per platform and batch shape.
+
+Conventions (the estimator's, Section 3.1):
+
+* forces are **increments above the first-contact force** F_0, which is the
+  platform's ``contact_force`` (0.05 N by default) by definition: first
+  contact is the reading crossing it.  ``max_force``, ``levels``,
+  ``target_force`` and the returned ``dF`` / reached forces are all ΔF [N];
+  the absolute force is ΔF + ``plat.contact_force``;
+* displacements are increments Δθ from the first-contact position θ_0, in the
+  platform's unit (gripper: mm of closing; finger: degrees of hinge angle).
+
+Default sensors: the acquisitions a robot makes through its tactile sensor
+(:func:`learning_curves`, :func:`acquire_samples`) read through
+``stiffjax.SensorModel()`` (a small force sensor: 10 mN noise, 5 mN
+resolution, 25 N saturation); :func:`ground_truth` and :func:`reach` measure
+the physics itself (true contact force, ``IDEAL`` contact detection).
+
+These functions are eager wrappers (they validate concrete inputs and raise
+``ValueError`` with a message saying what to fix); compose jit/vmap with
+:func:`sims.program.run` if you need to.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple, Optional
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from stiffjax.laws import Objects, displacement
+from stiffjax.sampling import force_levels
+from stiffjax.sensor import IDEAL, SensorModel
+from stiffjax.types import PositionPolicy, Stream
+
+from . import program as G
+from .objects import check_objects, fail, stiffness
+from .platforms import Platform
+
+DEFAULT_SENSOR = SensorModel()
+
+
+class Acquisition(NamedTuple):
+    """Everything one press of each object gives (see :func:`acquire`).
+
+    Attributes:
+      curves_dF, curves_dtheta: ``[n, points]`` the learning curve (Fig. 2).
+      samples_dF, samples_dtheta: ``[n, n_samples]`` position-control samples
+        (Eq. 1) when a policy was given, else force-control samples at
+        ``levels``.
+      truth_dtheta: ``[n]`` Δθ at which the true force reaches ``target_force``.
+      reachable: ``[n]`` bool, the press finished (all of the above valid).
+      status: ``[n]`` int bits of :mod:`sims.program` (``sims.describe``).
+      steps: ``[n]`` physics steps the object needed.
+    """
+
+    curves_dF: np.ndarray
+    curves_dtheta: np.ndarray
+    samples_dF: np.ndarray
+    samples_dtheta: np.ndarray
+    truth_dtheta: np.ndarray
+    reachable: np.ndarray
+    status: np.ndarray
+    steps: np.ndarray
+
+
+# ---------------------------------------------------------------- checks
+def _check_platform(plat):
+    if not isinstance(plat, Platform):
+        fail(f"expected a platform from sims.load('gripper' | 'finger'), got {type(plat).__name__}.")
+
+
+def _check_sensor(sensor):
+    if not isinstance(sensor, SensorModel):
+        fail(f"sensor must be a stiffjax.SensorModel, got {type(sensor).__name__}.")
+    vals = np.array([sensor.noise_std, sensor.resolution], float)
+    if not np.all(np.isfinite(vals)) or np.any(vals < 0) or not sensor.saturation > 0:
+        fail(f"sensor noise_std and resolution must be finite and >= 0, saturation > 0; got {sensor}.")
+
+
+def _check_force_top(plat: Platform, top, sensor: SensorModel, what: str):
+    top = float(top)
+    if not np.isfinite(top) or top <= 0:
+        fail(f"{what} must be a finite force increment > 0 N, got {top!r}.")
+    absolute = top + plat.contact_force
+    if absolute > sensor.saturation:
+        fail(f"{what} = {top:g} N (absolute {absolute:g} N with F_0 = {plat.contact_force:g} N) is above the "
+             f"sensor's saturation {sensor.saturation:g} N: the sensor could never read it. Lower {what} or "
+             "use a sensor with a larger range.")
+    if absolute > plat.force_limit:
+        fail(f"{what} = {top:g} N is above what the {plat.name}'s actuators can hold "
+             f"({plat.force_limit:g} N): lower it.")
+
+
+def _check_stiffness(plat: Platform, objs: Objects, top):
+    """Reject objects too stiff for the timestep at the top of their press."""
+    delta = np.asarray(displacement(objs, jnp.asarray(top, jnp.float32) + plat.contact_force))
+    k = np.asarray(stiffness(objs, delta))
+    bad = np.flatnonzero(~(k <= plat.k_stable))
+    if bad.size:
+        i = int(bad[0])
+        fail(f"object {i} is too stiff for the {plat.name} at {float(top):g} N: dF/dδ = {k[i]:.3g} N/mm > "
+             f"{plat.k_stable:g} N/mm, the largest the {plat.dt * 1e3:g} ms timestep integrates stably "
+             f"({bad.size} such objects). Use softer objects or a lower force.")
+
+
+def _key(key):
+    return jax.random.PRNGKey(0) if key is None else key
+
+
+def _unreachable(res: G.Result, what: str, on_unreachable: str):
+    bad = np.flatnonzero(np.asarray(res.status) != 0)
+    if bad.size and on_unreachable == "raise":
+        i = int(bad[0])
+        fail(f"{bad.size} object(s) could not finish the {what}, e.g. object {i}: "
+             f"{G.describe(np.asarray(res.status)[i])} (objects {bad[:8].tolist()}...). Too soft for the "
+             "platform's stroke or too stiff for its force limit: drop them, lower the force, or pass "
+             "on_unreachable='nan' to get NaN rows.")
+    return bad
+
+
+def _check_choice(name, value, choices):
+    if value not in choices:
+        fail(f"{name} must be one of {choices}, got {value!r}.")
+
+
+# ---------------------------------------------------------------- API
+def learning_curves(plat: Platform, objs: Objects, max_force: float = 10.0, points: int = 32, *,
+                    sensor: SensorModel = DEFAULT_SENSOR, key=None, on_unreachable: str = "raise",
+                    chunk: Optional[int] = None):
+    """Learning phase (Fig. 2): press each object from first contact up to ``max_force``.
+
+    One continuous press per object; the curve's points are the Δθ at which
+    the running maximum of the sensor reading crosses ``points`` equally
+    spaced ΔF levels ``max_force · k / points`` (k = 1..points), the rows
+    the topographic map is built on.
+
+    Args:
+      plat: platform from :func:`sims.load`.
+      objs: ``[n]`` objects.
+      max_force: top ΔF of the press [N].
+      points: points per curve (2..64).
+      sensor: the tactile sensor model.
+      key: ``jax.random`` key for the sensor noise.
+      on_unreachable: ``"raise"`` or ``"nan"`` (NaN rows for objects the
+        platform cannot press to ``max_force``).
+
+    Returns:
+      ``(curves_dF, curves_dtheta)``, NumPy ``[n, points]`` arrays ready for
+      :func:`stiffjax.learn_map` / :class:`stiffjax.Stream`.
+    """
+    _check_platform(plat)
+    n = check_objects(objs)
+    _check_sensor(sensor)
+    _check_choice("on_unreachable", on_unreachable, ("raise", "nan"))
+    if not isinstance(points, (int, np.integer)) or not 2 <= points <= G.N_LEVELS:
+        fail(f"points must be an integer in [2, {G.N_LEVELS}], got {points!r}.")
+    _check_force_top(plat, max_force, sensor, "max_force")
+    _check_stiffness(plat, objs, max_force)
+    levels = float(max_force) * np.arange(1, points + 1, dtype=np.float32) / points
+    jobs = G.make_jobs(objs, _key(key), levels=levels, f_safe=_f_safe(plat, max_force, sensor))
+    res = G.run(plat, jobs, G.make_shared(None, sensor, plat.contact_force), chunk=chunk)
+    bad = _unreachable(res, f"learning press to {max_force:g} N", on_unreachable)
+    dth = np.array(res.levels_dtheta[:, :points], np.float64)
+    dth = _strictly_increasing(dth)
+    dth[bad] = np.nan
+    dF = np.broadcast_to(levels, (n, points)).astype(np.float32).copy()
+    dF[bad] = np.nan
+    return dF, dth.astype(np.float32)
+
+
+def acquire_samples(plat: Platform, objs: Objects, mode: str = "position", n: int = 3, *,
+                    policy: Optional[PositionPolicy] = None, levels=None, max_force: float = 10.0,
+                    sensor: SensorModel = DEFAULT_SENSOR, key=None, on_unreachable: str = "raise",
+                    chunk: Optional[int] = None):
+    """Initial samples of the actuation phase (Section 3.1, Fig. 3).
+
+    * ``mode="position"``: the joint moves by increments chosen online with
+      the Eq. 1 rule (:func:`stiffjax.next_step`) from the measured slope
+      R = ΔF/Δθ (Eq. 2) of the last sample; the first increment is
+      ``policy.first_step``.  Each sample is (reading at the commanded Δθ,
+      commanded Δθ).
+    * ``mode="force"``: the press stops at fixed ΔF levels and records the
+      Δθ where the reading first reaches each (default
+      ``stiffjax.force_levels(max_force, n)``).
+
+    Args:
+      plat, objs: platform and ``[n_obj]`` objects.
+      mode: ``"position"`` or ``"force"``.
+      n: number of samples (position: 2..8).
+      policy: the fitted :class:`stiffjax.PositionPolicy` (position mode).
+      levels: ``[n]`` increasing ΔF levels [N] (force mode).
+      max_force: the force range [N]: default force levels are taken from it,
+        and objects must be integrable up to it (position mode stops, flagged,
+        only at the sensor's or actuators' limit).
+      sensor, key, on_unreachable: as in :func:`learning_curves`.
+
+    Returns:
+      ``(samples_dF, samples_dtheta)`` NumPy ``[n_obj, n]``.
+    """
+    _check_platform(plat)
+    check_objects(objs)
+    _check_sensor(sensor)
+    _check_choice("mode", mode, ("position", "force"))
+    _check_choice("on_unreachable", on_unreachable, ("raise", "nan"))
+    if mode == "position":
+        if not isinstance(policy, PositionPolicy):
+            fail("position-mode sampling needs policy=stiffjax.fit_position_policy(curves_dF, curves_dtheta, n) "
+                 f"(a PositionPolicy), got {type(policy).__name__}.")
+        if not isinstance(n, (int, np.integer)) or not 2 <= n <= G.N_POS:
+            fail(f"position-mode n must be an integer in [2, {G.N_POS}], got {n!r}.")
+        top = min(sensor.saturation, plat.force_limit) - plat.contact_force
+        _check_stiffness(plat, objs, max_force)  # the range the samples are meant to span
+        jobs = G.make_jobs(objs, _key(key), n_pos=int(n), f_safe=top + plat.contact_force)
+        res = G.run(plat, jobs, G.make_shared(policy, sensor, plat.contact_force), chunk=chunk)
+        bad = _unreachable(res, "position-control sampling", on_unreachable)
+        dF, dth = np.array(res.pos_dF[:, :n]), np.array(res.pos_dtheta[:, :n])
+    else:
+        if levels is None:
+            if not isinstance(n, (int, np.integer)) or not 1 <= n <= G.N_LEVELS:
+                fail(f"force-mode n must be an integer in [1, {G.N_LEVELS}], got {n!r}.")
+            levels = np.asarray(force_levels(max_force, int(n)))
+        levels = np.asarray(levels, np.float32)
+        if levels.ndim != 1 or levels.size < 1 or levels.size > G.N_LEVELS:
+            fail(f"levels must be a 1-D array of 1..{G.N_LEVELS} ΔF values, got shape {levels.shape}.")
+        if not np.all(np.isfinite(levels)) or np.any(levels <= 0) or np.any(np.diff(levels) <= 0):
+            fail(f"levels must be finite, > 0 and strictly increasing, got {levels.tolist()}.")
+        _check_force_top(plat, levels[-1], sensor, "the top force level")
+        _check_stiffness(plat, objs, levels[-1])
+        jobs = G.make_jobs(objs, _key(key), levels=levels, f_safe=_f_safe(plat, levels[-1], sensor))
+        res = G.run(plat, jobs, G.make_shared(None, sensor, plat.contact_force), chunk=chunk)
+        bad = _unreachable(res, f"force-control sampling up to {levels[-1]:g} N", on_unreachable)
+        dth = np.array(res.levels_dtheta[:, :levels.size])
+        dF = np.broadcast_to(levels, dth.shape).copy()
+    dF[bad], dth[bad] = np.nan, np.nan
+    return dF.astype(np.float32), dth.astype(np.float32)
+
+
+def ground_truth(plat: Platform, objs: Objects, target_force, *, sensor: SensorModel = DEFAULT_SENSOR,
+                 refine: int = 1, chunk: Optional[int] = None):
+    """The Δθ that actually produces the target force on each object.
+
+    Found in simulation by a dense press (every step is a point; Δθ is
+    interpolated where the *true* contact force crosses ΔF_T), then
+    optionally refined by ``refine`` secant steps, each a settled
+    :func:`reach`.
+
+    Args:
+      plat, objs: platform and ``[n]`` objects.
+      target_force: ΔF_T [N], scalar or ``[n]``.
+      sensor: the robot's sensor: ΔF_T + F_0 above its saturation is refused
+        (the truth itself uses the true force).
+      refine: secant refinements through settled reaches (0 = press only).
+
+    Returns:
+      ``(dtheta [n], reachable [n] bool)``; unreachable objects (too soft for
+      the stroke, or the actuators' force limit) get NaN and False.
+    """
+    _check_platform(plat)
+    n = check_objects(objs)
+    _check_sensor(sensor)
+    target = _per_object(target_force, n, "target_force")
+    if not np.all(np.isfinite(target)) or np.any(target <= 0):
+        fail("target_force must be finite and > 0 (a force increment above first contact).")
+    _check_force_top(plat, target.max(), sensor, "target_force")
+    _check_stiffness(plat, objs, target)
+    lo = 0.97 * target  # a second level just below gives the local slope for refinement
+    truth = np.stack([target, lo], axis=1)
+    jobs = G.make_jobs(objs, jax.random.PRNGKey(0), truth=truth,
+                       f_safe=np.minimum(1.2 * target + 0.5 + plat.contact_force, plat.force_limit))
+    res = G.run(plat, jobs, G.make_shared(None, IDEAL, plat.contact_force), chunk=chunk)
+    ok = np.asarray(res.status) == 0
+    dth = np.array(res.truth_dtheta[:, 0], np.float64)
+    slope = (target - lo) / np.maximum(dth - np.asarray(res.truth_dtheta[:, 1]), 1e-9)
+    for _ in range(int(refine)):
+        f, st = _reach(plat, objs, np.where(ok, dth, 0.0), chunk)
+        ok &= st == 0
+        dth = dth + (target - f) / slope
+    dth[~ok] = np.nan
+    return dth.astype(np.float32), ok
+
+
+def reach(plat: Platform, objs: Objects, dtheta, *, return_status: bool = False, chunk: Optional[int] = None):
+    """The force actually reached when the joint is driven to Δθ past first contact.
+
+    The servo brakes onto θ_0 + Δθ and the program waits until position and
+    force have settled (settle detection), then reports the true contact
+    force averaged over the settled steps.
+
+    Args:
+      plat, objs: platform and ``[n]`` objects.
+      dtheta: Δθ targets (platform units), scalar or ``[n]``; NaN entries
+        are skipped (NaN out).
+      return_status: also return the ``[n]`` status bits.
+
+    Returns:
+      ΔF reached ``[n]`` [N] (NaN where the target could not be held or
+      settled), and the statuses if asked.
+    """
+    _check_platform(plat)
+    n = check_objects(objs)
+    dtheta = _per_object(dtheta, n, "dtheta")
+    given = np.isfinite(dtheta)
+    if np.any(dtheta[given] < 0) or np.any(dtheta[given] > plat.stroke):
+        fail(f"dtheta must be in [0, {plat.stroke:g}] {plat.unit} (the {plat.name}'s stroke past first "
+             f"contact), got values in [{np.nanmin(dtheta):g}, {np.nanmax(dtheta):g}].")
+    f, status = _reach(plat, objs, np.where(given, dtheta, 0.0), chunk)
+    f = np.where(given & (status == 0), f, np.nan).astype(np.float32)
+    return (f, status) if return_status else f
+
+
+def acquire(plat: Platform, objs: Objects, *, max_force: float = 10.0, points: int = 32,
+            policy: Optional[PositionPolicy] = None, n: int = 3, levels=None, target_force=5.0,
+            sensor: SensorModel = DEFAULT_SENSOR, key=None, chunk: Optional[int] = None,
+            max_steps: Optional[int] = None) -> Acquisition:
+    """Everything a sweep needs from each object, in one press per object.
+
+    The learning curve (as :func:`learning_curves`), the initial samples
+    (position mode with ``policy``, else force mode at ``levels``, default
+    ``force_levels(max_force, n)``) and the ground truth at ``target_force``
+    (true force, as :func:`ground_truth`) all come from the same press, so
+    an object costs one press of a few hundred steps at most.
+
+    Returns:
+      :class:`Acquisition` (NumPy arrays, NaN where an object did not finish).
+    """
+    _check_platform(plat)
+    n_obj = check_objects(objs)
+    _check_sensor(sensor)
+    if not isinstance(points, (int, np.integer)) or not 2 <= points <= G.N_LEVELS:
+        fail(f"points must be an integer in [2, {G.N_LEVELS}], got {points!r}.")
+    target = _per_object(target_force, n_obj, "target_force")
+    _check_force_top(plat, max(max_force, float(target.max())), sensor, "max_force")
+    _check_stiffness(plat, objs, max(max_force, float(target.max())))
+    curve = float(max_force) * np.arange(1, points + 1, dtype=np.float32) / points
+    if policy is None:
+        lv = np.asarray(force_levels(max_force, n) if levels is None else levels, np.float32)
+        n_pos, shared = 0, G.make_shared(None, sensor, plat.contact_force)
+    else:
+        if not isinstance(policy, PositionPolicy):
+            fail(f"policy must be a stiffjax.PositionPolicy, got {type(policy).__name__}.")
+        lv, n_pos, shared = np.zeros(0, np.float32), int(n), G.make_shared(policy, sensor, plat.contact_force)
+    if points + lv.size > G.N_LEVELS:
+        fail(f"points + force levels must be <= {G.N_LEVELS}, got {points} + {lv.size}.")
+    f_safe = _f_safe(plat, max(max_force, float(target.max())), sensor)
+    if policy is not None:  # Eq. 1 may place a sample above the curve's top: allow the sensor's range
+        f_safe = max(f_safe, min(sensor.saturation, plat.force_limit))
+    jobs = G.make_jobs(objs, _key(key), levels=np.concatenate([curve, lv]), truth=target[:, None],
+                       n_pos=n_pos, f_safe=f_safe)
+    res = G.run(plat, jobs, shared, chunk=chunk, max_steps=max_steps)
+    status = np.asarray(res.status)
+    ok = status == 0
+    lev = np.array(res.levels_dtheta, np.float64)
+    cdt = _strictly_increasing(lev[:, :points])
+    cdF = np.broadcast_to(curve, cdt.shape).copy()
+    if policy is None:
+        sdt = lev[:, points:points + lv.size]
+        sdF = np.broadcast_to(lv, sdt.shape).copy()
+    else:
+        sdF, sdt = np.array(res.pos_dF[:, :n_pos], np.float64), np.array(res.pos_dtheta[:, :n_pos], np.float64)
+    truth = np.array(res.truth_dtheta[:, 0], np.float64)
+    for a in (cdF, cdt, sdF, sdt):
+        a[~ok] = np.nan
+    truth[~ok] = np.nan
+    f32 = lambda a: a.astype(np.float32)  # noqa: E731
+    return Acquisition(f32(cdF), f32(cdt), f32(sdF), f32(sdt), f32(truth), ok, status, np.asarray(res.steps))
+
+
+def to_stream(acq: Acquisition, target_dF) -> Stream:
+    """A :class:`stiffjax.Stream` from an :class:`Acquisition` (ΔF_T per object or scalar)."""
+    n = acq.curves_dF.shape[0]
+    return Stream(samples_dF=jnp.asarray(acq.samples_dF), samples_dtheta=jnp.asarray(acq.samples_dtheta),
+                  curves_dF=jnp.asarray(acq.curves_dF), curves_dtheta=jnp.asarray(acq.curves_dtheta),
+                  target_dF=jnp.broadcast_to(jnp.asarray(target_dF, jnp.float32), (n,)))
+
+
+# ---------------------------------------------------------------- helpers
+def _reach(plat, objs, dtheta, chunk):
+    jobs = G.make_jobs(objs, jax.random.PRNGKey(0), mode=G.REACH, target=np.asarray(dtheta, np.float32))
+    res = G.run(plat, jobs, G.make_shared(None, IDEAL, plat.contact_force), chunk=chunk)
+    return np.asarray(res.force_end, np.float64), np.asarray(res.status)
+
+
+def _f_safe(plat, top, sensor):
+    """Force at which a press gives up: a margin above the top level, within limits."""
+    return float(min(1.2 * float(top) + 0.5 + plat.contact_force, plat.force_limit,
+                     max(sensor.saturation, float(top) + plat.contact_force + 1e-3)))
+
+
+def _per_object(x, n, name):
+    x = np.asarray(x, np.float64)
+    if x.ndim == 0:
+        return np.full(n, float(x))
+    if x.shape != (n,):
+        fail(f"{name} must be a scalar or one value per object, shape ({n},), got shape {x.shape}.")
+    return x.copy()
+
+
+def _strictly_increasing(dth):
+    """Crossings of one press are non-decreasing; break exact ties (two levels
+    crossed at one stalled step) by 1e-6 units so the curve is a press."""
+    out = np.maximum.accumulate(np.where(np.isnan(dth), -np.inf, dth), axis=1)
+    steps = np.arange(dth.shape[1]) * 1e-6
+    out = np.maximum.accumulate(out - steps, axis=1) + steps
+    return np.where(np.isnan(dth), np.nan, out)

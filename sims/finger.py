@@ -1,0 +1,184 @@
+"""The opponent-muscle finger driven directly by its two tensions (A1, A2).
+
+This is the hook for the joint controller (VAM + FLETE, paper Sections
+3.2-3.3): instead of the built-in position servo, the caller supplies the
+agonist / antagonist tensions every step.
+
+* agonist tension A1 >= 0 flexes the finger (fingertip down onto the plate),
+  antagonist A2 >= 0 extends it; net torque ``r (A1 - A2)`` with the moment
+  arm ``r = plat.moment_arm`` (1 cm); tensions are clipped to
+  ``[0, plat.tension_max]`` by the model (pull-only actuators).
+* equal increments of both tensions (co-contraction K) do not move the free
+  joint; against the object they do not change the force either: the joint
+  has no intrinsic stiffness, a FLETE-type controller supplies it.
+
+Functions are pure and un-jitted (``finger_step``) or one jitted batch call
+(``finger_rollout``, ``finger_closed_loop``).
+"""
+
+from __future__ import annotations
+
+import functools
+from typing import Callable, NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from stiffjax.laws import Objects
+
+from .objects import check_objects, fail
+from .platforms import Platform, _import_mjx, physics_step
+
+
+class FingerObs(NamedTuple):
+    """What the finger reports after a step (add axes for batch / time).
+
+    Attributes:
+      theta: hinge angle at the start of the step [deg] (flexion positive).
+      omega: hinge angular velocity [deg/s].
+      length: ``[2]`` agonist / antagonist tendon lengths [m] (agonist
+        shortens with flexion; both 0 at theta = 0).
+      velocity: ``[2]`` tendon velocities [m/s].
+      force: fingertip touch-sensor force [N] (true, noise-free).
+      delta: object (plate) deformation [mm].
+      torque: net actuator torque on the hinge [N·m].
+    """
+
+    theta: jax.Array
+    omega: jax.Array
+    length: jax.Array
+    velocity: jax.Array
+    force: jax.Array
+    delta: jax.Array
+    torque: jax.Array
+
+
+@functools.lru_cache(maxsize=None)
+def _tendon_jacobian(plat: Platform):
+    """``[ntendon, nv]`` Jacobian of the fixed tendons (their length is Σ coef·q)."""
+    mj = plat.mj_model
+    jac = np.zeros((mj.ntendon, mj.nv), np.float32)
+    for t in range(mj.ntendon):
+        for w in range(mj.tendon_adr[t], mj.tendon_adr[t] + mj.tendon_num[t]):
+            jac[t, mj.jnt_dofadr[mj.wrap_objid[w]]] += mj.wrap_prm[w]
+    return jac
+
+
+def _check_finger(plat):
+    if not isinstance(plat, Platform) or plat.name != "finger":
+        fail("the opponent-muscle functions need sims.load('finger').")
+
+
+def finger_init(plat: Platform, theta: float = 0.0):
+    """Finger state at rest at hinge angle ``theta`` [deg] (0: tip touching the plate).
+
+    Returns:
+      ``mjx.Data`` (one object; broadcast or vmap it for a batch).
+    """
+    _, mjx = _import_mjx()
+    d = mjx.make_data(plat.model)
+    return d.replace(qpos=d.qpos.at[plat.qpos_act[0]].set(jnp.asarray(theta, jnp.float32) / plat.scale))
+
+
+def finger_step(plat: Platform, data, obj: Objects, tensions):
+    """One physics step of the finger under tensions ``(A1, A2)`` [N].
+
+    Args:
+      plat: ``sims.load("finger")``.
+      data: ``mjx.Data`` of one finger (from :func:`finger_init` or a
+        previous step).
+      obj: the object pressed (scalar fields of :class:`stiffjax.laws.Objects`).
+      tensions: ``[2]`` agonist, antagonist tensions (clipped to
+        ``[0, tension_max]``).
+
+    Returns:
+      ``(new data, FingerObs)``.
+    """
+    tensions = jnp.clip(jnp.asarray(tensions, jnp.float32), 0.0, plat.tension_max)
+    omega = data.qvel[plat.dof_act[0]] * plat.scale
+    length = data.ten_length
+    velocity = jnp.asarray(_tendon_jacobian(plat)) @ data.qvel  # fixed tendons: linear in qvel
+    new, out = physics_step(plat, data, obj, tensions)
+    torque = plat.moment_arm * (tensions[0] - tensions[1])
+    return new, FingerObs(out.theta, omega, length, velocity, out.force, out.delta, torque)
+
+
+@functools.lru_cache(maxsize=None)
+def _rollout_fn(plat: Platform):
+    def one(obj, tensions, d0):
+        def body(d, a):
+            return finger_step(plat, d, obj, a)
+
+        return jax.lax.scan(body, d0, tensions)[1]
+
+    return jax.jit(jax.vmap(one, in_axes=(0, 0, None)))
+
+
+def finger_rollout(plat: Platform, objs: Objects, tensions, *, theta0: float = 0.0) -> FingerObs:
+    """Open-loop rollout of a batch of fingers under given tension sequences.
+
+    Args:
+      plat: ``sims.load("finger")``.
+      objs: ``[n]`` objects (one finger presses each).
+      tensions: ``[T, 2]`` (same for all) or ``[n, T, 2]`` tensions [N].
+      theta0: start angle at rest [deg].
+
+    Returns:
+      :class:`FingerObs` with ``[n, T]`` fields (``[n, T, 2]`` for tendons).
+    """
+    _check_finger(plat)
+    n = check_objects(objs)
+    a = np.asarray(tensions, np.float32)
+    if a.ndim == 2:
+        a = np.broadcast_to(a, (n,) + a.shape)
+    if a.ndim != 3 or a.shape[0] != n or a.shape[2] != 2 or a.shape[1] < 1:
+        fail(f"tensions must be [T, 2] or [n_objects={n}, T, 2], got shape {np.shape(tensions)}.")
+    if not np.all(np.isfinite(a)):
+        fail("tensions must be finite.")
+    return _rollout_fn(plat)(objs, jnp.asarray(a), finger_init(plat, theta0))
+
+
+@functools.lru_cache(maxsize=None)
+def _closed_loop_fn(plat: Platform, controller: Callable, steps: int):
+    def one(obj, c0, d0):
+        obs0 = FingerObs(jnp.asarray(0.0), jnp.asarray(0.0), d0.ten_length, d0.ten_velocity,
+                         jnp.asarray(0.0), jnp.asarray(0.0), jnp.asarray(0.0))
+        obs0 = obs0._replace(theta=d0.qpos[plat.qpos_act[0]] * plat.scale)
+
+        def body(carry, _):
+            d, c, obs = carry
+            c, a = controller(c, obs)
+            d, obs = finger_step(plat, d, obj, a)
+            return (d, c, obs), obs
+
+        (_, c, _), traj = jax.lax.scan(body, (d0, c0, obs0), None, length=steps)
+        return c, traj
+
+    return jax.jit(jax.vmap(one, in_axes=(0, 0, None)))
+
+
+def finger_closed_loop(plat: Platform, objs: Objects, controller: Callable, state0, steps: int, *,
+                       theta0: float = 0.0):
+    """Closed-loop rollout: ``controller(state, obs) -> (state, tensions)`` every step.
+
+    ``controller`` must be a pure JAX function (it is traced once per
+    platform / controller / ``steps``; pass the same function object to reuse
+    the compile).  ``obs`` is the :class:`FingerObs` of the previous step
+    (at the first step: the start angle, zero force).
+
+    Args:
+      plat: ``sims.load("finger")``.
+      objs: ``[n]`` objects.
+      controller: the joint controller (e.g. FLETE driven by VAM's A1, A2).
+      state0: controller state pytree with a leading ``[n]`` axis.
+      steps: number of steps (static).
+
+    Returns:
+      ``(final controller state, FingerObs [n, steps])``.
+    """
+    _check_finger(plat)
+    check_objects(objs)
+    if not isinstance(steps, (int, np.integer)) or steps < 1:
+        fail(f"steps must be a positive integer, got {steps!r}.")
+    return _closed_loop_fn(plat, controller, int(steps))(objs, state0, finger_init(plat, theta0))

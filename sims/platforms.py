@@ -1,0 +1,316 @@
+"""The two simulated platforms of the paper (Section 4, Fig. 10) on MuJoCo MJX.
+
+* ``"gripper"``: a parallel two-finger gripper under position control with a
+  touch sensor on each fingertip pad (Fig. 10a).  Its displacement Δθ is the
+  *closing* of the gripper (the sum of both fingers' travel) in **mm**.
+* ``"finger"``: a one-DoF finger on a hinge driven by two opposing pull-only
+  actuators (agonist / antagonist tendons, the "artificial muscles" of
+  Fig. 10b) with a fingertip touch sensor.  Its displacement Δθ is the hinge
+  angle in **degrees**.
+
+Forces are in N on both platforms, and the object laws of
+:mod:`stiffjax.laws` take the object's deformation in mm, so the same sweep
+defaults (ΔF up to about 10 N, Δθ of order 1-10) work on every platform and
+in the analytic mode.
+
+The object is a body on a slide joint whose restoring force follows its own
+law, applied every step in JAX through ``data.qfrc_applied`` (this matches the
+law at steady state independently of the body's mass; batching
+``geom_solref`` instead would tie the force to mass and bend it into
+solimp's sigmoid).  The gripper squeezes two such faces, each pushing back
+with ``law(2 δ_face)``, so a symmetric squeeze of ``δ = δ_l + δ_r`` meets
+``law(δ)`` on both pads.
+
+Numerics (probed with MuJoCo C, then in MJX, on the object ranges of
+:func:`stiffjax.laws.sample_objects`): dt = 1 ms with ``implicitfast``.
+2 ms is stable but its presses read up to 7 % off settled forces on the
+stiffest objects (contact softness grows as solref's 2·dt time constant),
+against 1.3 % at 1 ms, so 1 ms is the largest timestep kept.  Object faces
+weigh 20 g: lighter ones make the contact softer, heavier ones add inertia
+to the readings.  Frictionless contacts (condim 1), solref time constant
+2·dt, impedance 0.99-0.999: pad penetration ~20 µm at 10 N.  float32 (the
+JAX default) leaves a ~0.1 % jitter on settled forces; reaches average it.
+
+Controllers (pure JAX, one step at a time):
+
+* a position servo with *load compensation*: the command adds the previous
+  step's constraint force on the actuated joint (what a joint torque sensor
+  reads), so the servo tracks its reference as a critically damped PD whatever
+  the object's stiffness and settles exactly on the target;
+* the finger maps the servo torque τ to the two pull-only tensions
+  ``A1 = K + max(τ, 0) / r``, ``A2 = K + max(-τ, 0) / r`` with a small
+  co-contraction ``K``.  :mod:`sims.finger` exposes the raw tension input
+  for the VAM / FLETE joint controller.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import os
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from stiffjax import laws
+
+from . import objects as O
+
+_HERE = os.path.dirname(os.path.abspath(__file__))
+
+PLATFORMS = ("gripper", "finger")
+
+
+def _import_mjx():
+    # MuJoCo stays out of `import stiffjax`; sims imports it lazily.
+    import mujoco
+    from mujoco import mjx
+
+    return mujoco, mjx
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class Platform:
+    """A loaded platform: the MJX model plus the constants of its controller.
+
+    Instances are hashable by identity, so jitted programs are cached per
+    platform (one compile per platform and batch shape).
+
+    Attributes:
+      name: ``"gripper"`` or ``"finger"``.
+      mj_model: the host ``mujoco.MjModel`` (for MuJoCo C baselines, viewers).
+      model: the ``mjx.Model`` on the default device.
+      unit: displacement unit of Δθ (``"mm"`` or ``"deg"``).
+      scale: API units per model unit (1000 mm/m, 180/π deg/rad).
+      dt: timestep [s].
+      press_speed: press speed [API units / s] (constant from the first step).
+      stroke: largest Δθ past first contact the platform can reach [API units].
+      force_limit: largest force the actuators can hold [N]; targets above
+        it are rejected.
+      kp: servo stiffness [N/m per finger, or N·m/rad].
+      contact_force: F_0, the reading that declares first contact [N].
+      co_contraction: finger only, the common tension K [N].
+      moment_arm: finger only, tendon moment arm [m].
+      tension_max: finger only, actuator tension limit [N].
+      k_stable: largest object stiffness dF/dδ [N/mm] accepted at the top of a
+        press (stiffer objects are rejected): the 1 ms step stays stable well
+        beyond, but the moving press drifts from settled forces as stiffness
+        squared (about 1.3 % at 20 N/mm on the gripper).
+      kd: joint damping of the actuated joint (read from the model).
+      effort_max: gripper only, actuator force limit per finger [N].
+      stop_accel: deceleration of a reach when it stops on its target
+        [API units / s^2] (gentle, so a light face never leaves the pad).
+      chunk: default objects per vmap chunk (``lax.map`` batch size): 128 on
+        CPU (one vmap over thousands of objects thrashes the cache), 16384
+        on an accelerator.
+      max_steps: step budget of one program (press or reach).
+      settle_steps: consecutive in-tolerance steps that declare a reach settled.
+    """
+
+    name: str
+    mj_model: object
+    model: object
+    unit: str
+    scale: float
+    dt: float
+    press_speed: float
+    stroke: float
+    force_limit: float
+    kp: float
+    contact_force: float
+    co_contraction: float
+    moment_arm: float
+    tension_max: float
+    k_stable: float
+    kd: float
+    effort_max: float
+    stop_accel: float
+    chunk: int
+    max_steps: int
+    settle_steps: int
+    qpos_act: tuple
+    qpos_obj: tuple
+    dof_act: tuple
+    dof_obj: tuple
+    obj_gain: float  # mm of law deformation per model unit of object joint
+
+    # ------------------------------------------------------------ physics
+    def displacement(self, qpos):
+        """Δθ-type coordinate of the platform (API units, from the model's start pose)."""
+        q = qpos[jnp.asarray(self.qpos_act)]
+        if self.name == "gripper":
+            return self.scale * (q[0] + q[1])  # closing, mm
+        return self.scale * q[0]  # hinge angle, deg
+
+    def object_deformation(self, qpos):
+        """The object's deformation δ [mm] (gripper: both faces together)."""
+        q = qpos[jnp.asarray(self.qpos_obj)]
+        return self.obj_gain * jnp.sum(q) / (2.0 if self.name == "gripper" else 1.0)
+
+    def object_force(self, objs, qpos):
+        """Generalised restoring forces on the object joints (``qfrc_applied`` entries)."""
+        q = qpos[jnp.asarray(self.qpos_obj)]
+        delta = self.obj_gain * q  # mm of law deformation, per joint
+        f = laws.force(objs, delta)
+        # A face pushed past its rest position meets a stiff stop (no joint
+        # limit, so the solver keeps only the contacts).
+        stop = 10.0 * jnp.minimum(delta, 0.0)  # 10 N/mm
+        return -(f + stop)
+
+    def touch(self, sensordata):
+        """The platform's force channel: mean of the pad sensors [N]."""
+        return jnp.mean(sensordata)
+
+    # ------------------------------------------------------------ control
+    def servo(self, d, ref, vref):
+        """Actuator controls that drive the displacement to ``ref`` (model units).
+
+        Position servo ``kp (ref - q)`` with two feedforwards: the joint
+        damping times the reference velocity (so a constant-speed press has no
+        lag) and the previous step's constraint force on the actuated joints
+        (load compensation, what a joint torque sensor reads), so the servo
+        settles exactly on its target whatever the object's stiffness.  The
+        joint damping (integrated implicitly) is the D term.
+        """
+        idx = jnp.asarray(self.dof_act)
+        load = -d.qfrc_constraint[idx]
+        q = d.qpos[jnp.asarray(self.qpos_act)]
+        if self.name == "gripper":
+            u = self.kp * (0.5 * ref - q) + self.kd * 0.5 * vref + load
+            return jnp.clip(u, -self.effort_max, self.effort_max)
+        tau = self.kp * (ref - q[0]) + self.kd * vref + load[0]
+        return finger_tensions(self, tau)
+
+
+def finger_tensions(plat: Platform, tau, co_contraction=None):
+    """Opponent split of a joint torque into two pull-only tensions (N).
+
+    ``A1 = K + max(τ, 0) / r`` (agonist, flexion), ``A2 = K + max(-τ, 0) / r``
+    (antagonist); both clipped to ``[0, tension_max]``.  K (co-contraction)
+    sets the common tension without moving the joint (paper Section 3.2).
+    """
+    k = plat.co_contraction if co_contraction is None else co_contraction
+    a1 = k + jnp.maximum(tau, 0.0) / plat.moment_arm
+    a2 = k + jnp.maximum(-tau, 0.0) / plat.moment_arm
+    return jnp.clip(jnp.stack([a1, a2]), 0.0, plat.tension_max)
+
+
+_DEFAULTS = {
+    "gripper": dict(unit="mm", scale=1000.0, press_speed=100.0, stroke=25.0, force_limit=40.0,
+                    kp=7100.0, effort_max=60.0, stop_accel=3000.0, contact_force=0.05,
+                    co_contraction=0.0, moment_arm=0.0, tension_max=0.0, k_stable=40.0, chunk=128, max_steps=600,
+                    settle_steps=20, joints_act=("finger_l", "finger_r"), joints_obj=("face_l", "face_r"),
+                    obj_gain=2000.0),
+    "finger": dict(unit="deg", scale=float(180.0 / np.pi), press_speed=57.29578, stroke=15.0,
+                   force_limit=25.0, kp=71.0, effort_max=0.0, stop_accel=1719.0, contact_force=0.05,
+                   co_contraction=2.0, moment_arm=0.01, tension_max=300.0, k_stable=40.0, chunk=128, max_steps=600,
+                   settle_steps=20, joints_act=("hinge",), joints_obj=("plate",), obj_gain=1000.0),
+}
+
+
+@functools.lru_cache(maxsize=None)
+def _load_cached(name: str, overrides: tuple) -> Platform:
+    mujoco, mjx = _import_mjx()
+    path = os.path.join(_HERE, f"{name}.xml")
+    mj = mujoco.MjModel.from_xml_path(path)
+    cfg = dict(_DEFAULTS[name])
+    if jax.default_backend() != "cpu":  # one big vmap per chunk on an accelerator
+        cfg["chunk"] = 16384
+    cfg.update(dict(overrides))
+    ja, jo = cfg.pop("joints_act"), cfg.pop("joints_obj")
+    kd = float(mj.dof_damping[int(mj.joint(ja[0]).dofadr[0])])
+    return Platform(
+        name=name, mj_model=mj, model=mjx.put_model(mj), dt=float(mj.opt.timestep), kd=kd,
+        qpos_act=tuple(int(mj.joint(j).qposadr[0]) for j in ja),
+        qpos_obj=tuple(int(mj.joint(j).qposadr[0]) for j in jo),
+        dof_act=tuple(int(mj.joint(j).dofadr[0]) for j in ja),
+        dof_obj=tuple(int(mj.joint(j).dofadr[0]) for j in jo),
+        **cfg,
+    )
+
+
+def load(name: str, **overrides) -> Platform:
+    """Load a platform by name.
+
+    Args:
+      name: ``"gripper"`` or ``"finger"``.
+      overrides: any :class:`Platform` constant (e.g. ``press_speed=50.0``,
+        ``chunk=1024`` on a GPU).
+
+    Returns:
+      A :class:`Platform` (cached: the same arguments give the same object,
+      hence the same compiled programs).
+
+    Raises:
+      ValueError: unknown platform name or constant.
+    """
+    if name not in PLATFORMS:
+        O.fail(f"unknown platform {name!r}: choose one of {PLATFORMS}.")
+    allowed = set(_DEFAULTS[name]) - {"joints_act", "joints_obj", "obj_gain"}
+    bad = set(overrides) - allowed
+    if bad:
+        O.fail(f"unknown platform setting(s) {sorted(bad)} for {name!r}: choose from {sorted(allowed)}.")
+    for k, v in overrides.items():
+        if not np.isfinite(v) or v <= 0 and k not in ("co_contraction",):
+            O.fail(f"platform setting {k} must be finite and positive, got {v!r}.")
+    return _load_cached(name, tuple(sorted(overrides.items())))
+
+
+class StepOut(NamedTuple):
+    """What one physics step reports (all scalars, API units)."""
+
+    theta: jax.Array  # displacement at the start of the step (API units)
+    force: jax.Array  # true contact force measured during the step [N]
+    delta: jax.Array  # object deformation at the start of the step [mm]
+
+
+def physics_step(plat: Platform, d, objs, ctrl):
+    """One MJX step: apply the object's law and the controls, integrate.
+
+    The touch sensor is evaluated inside the step at the *start-of-step*
+    positions, so the returned ``theta``/``delta`` (read before the step) and
+    ``force`` belong to the same instant.
+
+    Args:
+      plat: the platform.
+      d: ``mjx.Data`` of one object.
+      objs: that object's :class:`stiffjax.laws.Objects` (scalar fields).
+      ctrl: ``[nu]`` actuator controls (N for both platforms).
+
+    Returns:
+      ``(new data, StepOut)``.
+    """
+    _, mjx = _import_mjx()
+    theta = plat.displacement(d.qpos)
+    delta = plat.object_deformation(d.qpos)
+    qfrc = jnp.zeros_like(d.qfrc_applied).at[jnp.asarray(plat.dof_obj)].set(plat.object_force(objs, d.qpos))
+    d = d.replace(ctrl=ctrl, qfrc_applied=qfrc)
+    d = mjx.step(plat.model, d)
+    return d, StepOut(theta, plat.touch(d.sensordata), delta)
+
+
+def initial_data(plat: Platform):
+    """The warm-start state of a press: pad touching the object at zero force,
+    pad *and object face* already moving inward at the press speed.
+
+    The object's face is massless in reality; its simulated mass is only
+    there for the integrator.  Giving it the pad's velocity at first contact
+    is what a massless face would have, so the press runs at constant speed
+    from the first step with no inertial force in the reading (an
+    accelerating start would add m·a to the first, smallest forces).
+    """
+    _, mjx = _import_mjx()
+    d = mjx.make_data(plat.model)
+    v = plat.press_speed / plat.scale  # model units / s
+    # Pads start 10 nm into the object (a few mN): the contact is in the
+    # solver from the first step, so the face cannot coast ahead of the pad.
+    qpos = d.qpos.at[jnp.asarray(plat.qpos_act)].set(1e-8 if plat.name == "gripper" else 1e-7)
+    qvel = d.qvel
+    if plat.name == "gripper":
+        qvel = qvel.at[jnp.asarray(plat.dof_act + plat.dof_obj)].set(0.5 * v)
+    else:
+        tip = 0.1  # fingertip radius from the hinge [m]
+        qvel = qvel.at[plat.dof_act[0]].set(v).at[plat.dof_obj[0]].set(v * tip)
+    return d.replace(qpos=qpos, qvel=qvel)

@@ -1,0 +1,375 @@
+"""One compiled "press program" per platform: every acquisition is a run of it.
+
+A robot acquires everything the estimator needs in *one continuous press*
+per object, so that is what is simulated (few steps per object, paper
+Section 3.1 and the throughput goals of the benchmark issue):
+
+* the pad starts touching the object, pad and object face already moving at
+  ``press_speed`` (a warm start: no approach, no acceleration transient);
+  the press runs at constant speed and is quasi-static (light object faces,
+  load-compensated servo), which the tests check against settled reaches;
+* first contact is the reading crossing ``contact_force`` = F_0, with θ_0
+  interpolated between the two steps around the crossing; ΔF = F - F_0 and
+  Δθ = θ - θ_0 from there;
+* while pressing, the program records the Δθ at which the running maximum of
+  the reading crosses each requested ΔF level (learning-curve points and
+  force-control samples), the Δθ at which the *true* force crosses each
+  ground-truth level, and takes position-control samples online: at each
+  commanded Δθ it reads ΔF and asks :func:`stiffjax.next_step` (Eq. 1, with
+  the measured slope of Eq. 2) for the next increment;
+* an object is done (and holds still) once every level is crossed and every
+  sample taken, or when the press leaves the stroke or exceeds the force
+  limit (flagged, never a made-up number);
+* in *reach* mode the servo drives to ``θ_0 + Δθ_target`` and the program
+  waits until position and force have settled (settle detection), then reads
+  the true force.
+
+The step loop is ``lax.while_loop`` over blocks of ``lax.scan`` steps, so a
+chunk of objects stops as soon as all of its objects are done.  Chunks of a
+big batch run one after another through ``lax.map(batch_size=...)``; shapes
+are padded so every call of a platform reuses one compiled program.
+"""
+
+from __future__ import annotations
+
+import functools
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from stiffjax.laws import Objects, displacement
+from stiffjax.sampling import next_step
+from stiffjax.sensor import SensorModel, read_force
+from stiffjax.types import PositionPolicy
+
+from .platforms import Platform, initial_data, physics_step
+
+# Status bits of a program run (per object).
+OK = 0
+NO_CONTACT = 1  # the reading never reached the contact force within the stroke
+STROKE = 2  # the press reached the end of the stroke before finishing
+FORCE_LIMIT = 4  # the press reached the force limit before finishing
+NOT_SETTLED = 8  # reach: not settled within the step budget
+NONFINITE = 16  # the simulation produced a non-finite state
+UNFINISHED = 32  # press: step budget spent before every level was crossed
+STATUS_NAMES = {NO_CONTACT: "no contact", STROKE: "end of stroke", FORCE_LIMIT: "force limit",
+                NOT_SETTLED: "not settled", NONFINITE: "non-finite state",
+                UNFINISHED: "step budget spent"}
+
+PRESS, REACH = 0, 1
+
+# Fixed program sizes: every call pads to these, so one compile serves all.
+N_LEVELS = 64  # ΔF levels read from the measured force (curve points + force samples)
+N_TRUTH = 8  # ΔF levels read from the true force (ground truth)
+N_POS = 8  # position-control samples
+BLOCK = 10  # steps between two checks of the while loop
+
+
+def describe(status) -> str:
+    status = int(status)
+    names = [n for b, n in STATUS_NAMES.items() if status & b]
+    return ", ".join(names) if names else "ok"
+
+
+class Job(NamedTuple):
+    """Per-object inputs of a program run (add a leading batch axis)."""
+
+    objs: Objects
+    key: jax.Array  # [2] uint32 PRNG key (sensor noise)
+    mode: jax.Array  # PRESS or REACH
+    levels: jax.Array  # [N_LEVELS] ΔF levels on the measured force (+inf: unused)
+    truth: jax.Array  # [N_TRUTH] ΔF levels on the true force (+inf: unused)
+    n_pos: jax.Array  # int, position samples to take (<= N_POS)
+    target: jax.Array  # reach: Δθ target from contact (API units)
+    f_safe: jax.Array  # stop pressing above this true force [N]
+
+
+class Shared(NamedTuple):
+    """Inputs shared by the whole batch (traced: changing them never recompiles)."""
+
+    policy: PositionPolicy
+    noise_std: jax.Array
+    resolution: jax.Array
+    saturation: jax.Array
+    contact_force: jax.Array
+
+
+class Rec(NamedTuple):
+    """Recorder state of one object (scan carry)."""
+
+    t: jax.Array
+    ref: jax.Array  # servo reference (model units)
+    cont_m: jax.Array
+    th0_m: jax.Array
+    cont_t: jax.Array
+    th0_t: jax.Array
+    prev_th: jax.Array
+    prev_fm: jax.Array
+    prev_ft: jax.Array
+    max_m: jax.Array
+    max_t: jax.Array
+    lev: jax.Array  # [N_LEVELS] Δθ at level crossings (NaN until crossed)
+    tru: jax.Array  # [N_TRUTH]
+    ps_i: jax.Array
+    ps_target: jax.Array
+    ps_dF: jax.Array  # [N_POS]
+    ps_dth: jax.Array  # [N_POS]
+    settle: jax.Array  # consecutive settled steps (reach)
+    f_acc: jax.Array  # sum of the true force over those steps
+    f_end: jax.Array  # reach: true force when settled [N]
+    th_end: jax.Array  # reach: Δθ when settled
+    delta_end: jax.Array  # reach: object deformation when settled [mm]
+    done: jax.Array
+    status: jax.Array
+    steps: jax.Array  # steps used until done
+
+
+class Result(NamedTuple):
+    """Per-object outputs of a program run (leading batch axis)."""
+
+    levels_dtheta: jax.Array  # [n, N_LEVELS]
+    truth_dtheta: jax.Array  # [n, N_TRUTH]
+    pos_dF: jax.Array  # [n, N_POS]
+    pos_dtheta: jax.Array  # [n, N_POS]
+    theta0: jax.Array  # contact position (measured reading), API units from the start pose
+    theta0_true: jax.Array
+    force_end: jax.Array  # reach: settled true force [N]
+    dtheta_end: jax.Array  # reach: settled Δθ
+    delta_end: jax.Array  # reach: object deformation when settled [mm]
+    status: jax.Array
+    steps: jax.Array
+
+
+def _cross(a0, f0, a1, f1, level):
+    """Δθ where the segment (a0, f0)-(a1, f1) reaches ``level`` (f1 > f0 where it matters)."""
+    den = f1 - f0
+    s = jnp.clip((level - f0) / jnp.where(den > 0, den, 1.0), 0.0, 1.0)
+    return a0 + s * (a1 - a0)
+
+
+def _init_rec(dtype=jnp.float32):
+    z = jnp.zeros((), dtype)
+    nan = jnp.full((), jnp.nan, dtype)
+    return Rec(t=jnp.zeros((), jnp.int32), ref=z, cont_m=jnp.zeros((), bool), th0_m=nan,
+               cont_t=jnp.zeros((), bool), th0_t=nan, prev_th=z, prev_fm=z, prev_ft=z,
+               max_m=z, max_t=z, lev=jnp.full((N_LEVELS,), jnp.nan, dtype),
+               tru=jnp.full((N_TRUTH,), jnp.nan, dtype), ps_i=jnp.zeros((), jnp.int32), ps_target=z,
+               ps_dF=jnp.full((N_POS,), jnp.nan, dtype), ps_dth=jnp.full((N_POS,), jnp.nan, dtype),
+               settle=jnp.zeros((), jnp.int32), f_acc=z, f_end=nan, th_end=nan, delta_end=nan,
+               done=jnp.zeros((), bool), status=jnp.zeros((), jnp.int32), steps=jnp.zeros((), jnp.int32))
+
+
+def _step(plat: Platform, shared: Shared, job: Job, d, rec: Rec):
+    """One control + physics + recording step of one object."""
+    sensor = SensorModel(shared.noise_std, shared.resolution, shared.saturation)
+    fc = shared.contact_force
+    dt = plat.dt
+    is_reach = job.mode == REACH
+    # ---- reference: constant speed from the first step (the warm start moves
+    # at that speed already); held once a press is done; a reach brakes at
+    # constant deceleration onto its target once contact gives θ_0.
+    v = plat.press_speed / plat.scale
+    goal = (rec.th0_m + job.target) / plat.scale
+    room = jnp.maximum(goal - rec.ref, 0.0)
+    v_brake = jnp.sqrt(2.0 * plat.stop_accel / plat.scale * room)
+    vref = jnp.where(is_reach & rec.cont_m, jnp.minimum(v, v_brake), v)
+    vref = jnp.where(rec.done & ~is_reach, 0.0, vref)
+    ref = rec.ref + vref * dt
+    ref = jnp.where(is_reach & rec.cont_m, jnp.minimum(ref, goal), ref)
+    vref = (ref - rec.ref) / dt
+    # The P term compares with the reference *now* (the step integrates
+    # towards the next one at vref); comparing with the next reference would
+    # kick the warm start.
+    ctrl = plat.servo(d, rec.ref, vref)
+    d, out = physics_step(plat, d, job.objs, ctrl)
+    th, ft = out.theta, out.force
+    fm = read_force(sensor, jax.random.fold_in(job.key, rec.t), ft)
+
+    # ---- first contact (F_0 = fc by definition; θ_0 interpolated at the crossing)
+    new_m = ~rec.cont_m & (fm >= fc)
+    th0_m = jnp.where(new_m, _cross(rec.prev_th, rec.prev_fm, th, fm, fc), rec.th0_m)
+    new_t = ~rec.cont_t & (ft >= fc)
+    th0_t = jnp.where(new_t, _cross(rec.prev_th, rec.prev_ft, th, ft, fc), rec.th0_t)
+    cont_m, cont_t = rec.cont_m | new_m, rec.cont_t | new_t
+
+    # Segment of this step in (Δθ, ΔF) from contact; a step that makes contact
+    # starts at the contact point (0, 0).
+    a0_m = jnp.where(rec.cont_m, rec.prev_th - th0_m, 0.0)
+    a1_m = th - th0_m
+    m0 = jnp.where(rec.cont_m, rec.max_m, 0.0)
+    max_m = jnp.where(cont_m, jnp.maximum(m0, fm - fc), 0.0)
+    hit = cont_m & jnp.isnan(rec.lev) & (max_m >= job.levels)
+    lev = jnp.where(hit, _cross(a0_m, m0, a1_m, max_m, job.levels), rec.lev)
+
+    a0_t = jnp.where(rec.cont_t, rec.prev_th - th0_t, 0.0)
+    a1_t = th - th0_t
+    t0 = jnp.where(rec.cont_t, rec.max_t, 0.0)
+    max_t = jnp.where(cont_t, jnp.maximum(t0, ft - fc), 0.0)
+    hit_t = cont_t & jnp.isnan(rec.tru) & (max_t >= job.truth)
+    tru = jnp.where(hit_t, _cross(a0_t, t0, a1_t, max_t, job.truth), rec.tru)
+
+    # ---- position-control samples (Eqs. 1-2), interpolated at the commanded Δθ.
+    # The raw reading is used (what the robot reads there); up to two
+    # samples fit in one step.
+    f0_raw = jnp.where(rec.cont_m, rec.prev_fm - fc, 0.0)
+    f1_raw = fm - fc
+    ps_i, ps_target, ps_dF, ps_dth = rec.ps_i, rec.ps_target, rec.ps_dF, rec.ps_dth
+    ps_target = jnp.where(cont_m & (ps_i == 0) & ~rec.cont_m, shared.policy.first_step, ps_target)
+    for _ in range(2):
+        take = cont_m & (ps_i < job.n_pos) & (a1_m >= ps_target) & (a1_m > a0_m)
+        s = jnp.clip((ps_target - a0_m) / jnp.where(a1_m > a0_m, a1_m - a0_m, 1.0), 0.0, 1.0)
+        dF_s = f0_raw + s * (f1_raw - f0_raw)
+        slot = jnp.arange(N_POS) == ps_i
+        ps_dF = jnp.where(take & slot, dF_s, ps_dF)
+        ps_dth = jnp.where(take & slot, ps_target, ps_dth)
+        nxt = ps_target + next_step(shared.policy, jnp.maximum(dF_s, 0.0), ps_target)
+        ps_target = jnp.where(take, nxt, ps_target)
+        ps_i = ps_i + take.astype(jnp.int32)
+
+    # ---- termination
+    travel = jnp.where(cont_m, th - th0_m, th)
+    finite = jnp.all(jnp.isfinite(d.qpos)) & jnp.isfinite(ft)
+    levels_done = jnp.all(~jnp.isnan(lev) | ~jnp.isfinite(job.levels))
+    truth_done = jnp.all(~jnp.isnan(tru) | ~jnp.isfinite(job.truth))
+    press_done = levels_done & truth_done & (ps_i >= job.n_pos)
+    stroke = travel > plat.stroke
+    force_lim = ft > job.f_safe
+    # reach: settled when the position is on target and the force stays put
+    # (to float32 jitter, ~1e-3 relative) for settle_steps steps; the force
+    # reported is the mean over those steps.
+    still = (jnp.abs(a1_m - job.target) < 1e-3) & (jnp.abs(ft - rec.prev_ft) < 5e-3 * (1.0 + ft))
+    settle = jnp.where(is_reach & cont_m & still, rec.settle + 1, 0)
+    f_acc = jnp.where(settle > 0, rec.f_acc + ft, 0.0)
+    settled = settle >= plat.settle_steps
+    status = (jnp.where(~cont_m & stroke, NO_CONTACT, 0) | jnp.where(cont_m & stroke & ~press_done, STROKE, 0)
+              | jnp.where(force_lim & ~press_done, FORCE_LIMIT, 0) | jnp.where(finite, 0, NONFINITE))
+    status = jnp.where(is_reach, status & ~FORCE_LIMIT, status)
+    done_now = jnp.where(is_reach, settled, press_done) | (status != 0)
+
+    new = Rec(t=rec.t + 1, ref=ref, cont_m=cont_m, th0_m=th0_m, cont_t=cont_t, th0_t=th0_t, prev_th=th,
+              prev_fm=fm, prev_ft=ft, max_m=max_m, max_t=max_t, lev=lev, tru=tru, ps_i=ps_i,
+              ps_target=ps_target, ps_dF=ps_dF, ps_dth=ps_dth, settle=settle, f_acc=f_acc,
+              f_end=jnp.where(settled, f_acc / jnp.maximum(settle, 1), rec.f_end),
+              th_end=jnp.where(settled, a1_m, rec.th_end),
+              delta_end=jnp.where(settled, out.delta, rec.delta_end),
+              done=done_now, status=status, steps=rec.t + 1)
+    # A done object keeps its records (and, in press mode, holds its position).
+    keep = rec.done
+    new = jax.tree_util.tree_map(lambda a, b: jnp.where(keep, a, b), rec, new)
+    new = new._replace(t=rec.t + 1, ref=jnp.where(keep, rec.ref, ref))
+    return d, new
+
+
+def _run_one(plat: Platform, shared: Shared, max_blocks: int, job: Job) -> Result:
+    d0 = initial_data(plat)
+    rec0 = _init_rec()
+
+    def block(state):
+        d, rec, b = state
+
+        def body(carry, _):
+            d, rec = carry
+            return _step(plat, shared, job, d, rec), None
+
+        (d, rec), _ = jax.lax.scan(body, (d, rec), None, length=BLOCK)
+        return d, rec, b + 1
+
+    def cond(state):
+        _, rec, b = state
+        return (b < max_blocks) & ~rec.done
+
+    _, rec, _ = jax.lax.while_loop(cond, block, (d0, rec0, jnp.zeros((), jnp.int32)))
+    unfinished = ~rec.done
+    status = rec.status | jnp.where(unfinished & (job.mode == REACH), NOT_SETTLED, 0) \
+        | jnp.where(unfinished & (job.mode == PRESS), UNFINISHED, 0)
+    return Result(levels_dtheta=rec.lev, truth_dtheta=rec.tru, pos_dF=rec.ps_dF, pos_dtheta=rec.ps_dth,
+                  theta0=rec.th0_m, theta0_true=rec.th0_t, force_end=rec.f_end - shared.contact_force,
+                  dtheta_end=rec.th_end, delta_end=rec.delta_end, status=status,
+                  steps=jnp.where(rec.done, rec.steps, rec.t))
+
+
+@functools.lru_cache(maxsize=None)
+def compiled(plat: Platform, chunk: int, max_blocks: int):
+    """The jitted batch program of a platform (cached; jax.jit caches per shape)."""
+
+    def run(shared: Shared, jobs: Job) -> Result:
+        one = functools.partial(_run_one, plat, shared, max_blocks)
+        return jax.lax.map(one, jobs, batch_size=chunk)
+
+    return jax.jit(run)
+
+
+def run(plat: Platform, jobs: Job, shared: Shared, chunk=None, max_steps=None) -> Result:
+    """Run a batch of jobs: pad to a multiple of the chunk, run, unpad.
+
+    Args:
+      plat: the platform.
+      jobs: :class:`Job` with a leading batch axis ``[n]``.
+      shared: :class:`Shared` inputs.
+      chunk: objects per vmap chunk (default ``plat.chunk``, at most ``n``).
+      max_steps: step budget (default ``plat.max_steps``).
+
+    Returns:
+      :class:`Result` with a leading axis ``[n]`` (NumPy-convertible arrays).
+    """
+    n = int(jobs.mode.shape[0])
+    chunk = int(min(chunk or plat.chunk, n))
+    n_pad = -(-n // chunk) * chunk
+    # A chunk steps until its slowest object is done: group objects of
+    # similar press length (predicted from their law; only the schedule
+    # depends on it, never a result).
+    order = np.arange(n)
+    if n > chunk:
+        order = np.argsort(np.asarray(_predicted_travel(jobs)), kind="stable")
+        jobs = jax.tree_util.tree_map(lambda x: x[order], jobs)
+    if n_pad != n:
+        jobs = jax.tree_util.tree_map(
+            lambda x: jnp.concatenate([x, jnp.repeat(x[-1:], n_pad - n, axis=0)], axis=0), jobs)
+    max_blocks = -(-int(max_steps or plat.max_steps) // BLOCK)
+    out = compiled(plat, chunk, max_blocks)(shared, jobs)
+    inverse = np.empty(n, np.int64)
+    inverse[order] = np.arange(n)
+    return jax.tree_util.tree_map(lambda x: x[:n][inverse], out)
+
+
+def _predicted_travel(jobs: Job):
+    """Deformation [mm] each job presses to (its largest level or the reach target's force scale)."""
+    top = jnp.max(jnp.where(jnp.isfinite(jobs.levels), jobs.levels, 0.0), axis=1)
+    top = jnp.maximum(top, jnp.max(jnp.where(jnp.isfinite(jobs.truth), jobs.truth, 0.0), axis=1))
+    top = jnp.where(top > 0, top, 10.0)
+    travel = displacement(jobs.objs, top)
+    return jnp.where(jobs.mode == REACH, jobs.target, travel)
+
+
+def make_shared(policy, sensor, contact_force) -> Shared:
+    if policy is None:  # a placeholder rule, unused when n_pos = 0
+        policy = PositionPolicy(coeffs=jnp.zeros(3), r_max=jnp.ones(()), r0=jnp.ones(()),
+                                first_step=jnp.ones(()), min_step=jnp.ones(()), max_step=jnp.ones(()))
+    policy = jax.tree_util.tree_map(lambda x: jnp.asarray(x, jnp.float32), policy)
+    return Shared(policy=policy, noise_std=jnp.asarray(sensor.noise_std, jnp.float32),
+                  resolution=jnp.asarray(sensor.resolution, jnp.float32),
+                  saturation=jnp.asarray(sensor.saturation, jnp.float32),
+                  contact_force=jnp.asarray(contact_force, jnp.float32))
+
+
+def make_jobs(objs: Objects, key, *, mode=PRESS, levels=None, truth=None, n_pos=0, target=None,
+              f_safe=None) -> Job:
+    """Batch of jobs, padding level vectors to the program's fixed sizes."""
+    n = int(np.shape(objs.family)[0])
+
+    def pad(x, size, what):
+        x = np.zeros((n, 0), np.float32) if x is None else np.asarray(x, np.float32)
+        x = np.broadcast_to(x, (n, x.shape[-1])) if x.ndim == 1 else x
+        if x.shape[-1] > size:
+            raise ValueError(f"at most {size} {what} per call, got {x.shape[-1]}.")
+        return jnp.asarray(np.concatenate([x, np.full((n, size - x.shape[-1]), np.inf, np.float32)], axis=1))
+
+    keys = jax.random.split(key, n)
+    target = jnp.zeros(n, jnp.float32) if target is None else jnp.broadcast_to(jnp.asarray(target, jnp.float32), (n,))
+    f_safe = jnp.broadcast_to(jnp.asarray(np.inf if f_safe is None else f_safe, jnp.float32), (n,))
+    return Job(objs=Objects(*(jnp.asarray(x) for x in objs)), key=keys,
+               mode=jnp.full((n,), mode, jnp.int32), levels=pad(levels, N_LEVELS, "force levels"),
+               truth=pad(truth, N_TRUTH, "truth levels"), n_pos=jnp.full((n,), n_pos, jnp.int32),
+               target=target, f_safe=f_safe)

@@ -1,0 +1,270 @@
+"""MJX platforms (sims): the "Must show" list of the sims issue, on small batches.
+
+Every call on a platform uses the same batch of 6 objects, so each platform
+compiles its press program once (module-scoped fixtures); the references are
+independent: the analytic laws of stiffjax.laws, the finger's geometry, and
+settled reaches of the same physics.
+"""
+
+import os
+import sys
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+try:  # an editable install made before sims/__init__.py existed maps sims as a namespace
+    import sims
+
+    sims.load
+except AttributeError:  # pragma: no cover - environment fix-up
+    sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    for k in [k for k in sys.modules if k == "sims" or k.startswith("sims.")]:
+        del sys.modules[k]
+    import sims
+
+import stiffjax as sj
+from sims import program as G
+from stiffjax.laws import Objects, displacement, force
+from stiffjax.sensor import IDEAL, SensorModel
+
+N = 6
+FC = 0.05  # platforms' default contact force F_0
+TIP = 0.1  # finger: fingertip distance from the hinge [m]
+
+
+def _objects():
+    """Two of each family, one stiff (2.5 mm at 10 N) and one soft (10 mm at 10 N)."""
+    fam = np.array([0, 0, 1, 1, 2, 2], np.int32)
+    dref = np.array([2.5, 10.0, 2.5, 10.0, 2.5, 10.0])
+    n_pow, curv = np.array([2.2, 1.4]), np.array([3.0, 1.5])
+    p1 = np.r_[10 / dref[:2] ** n_pow, 10 / np.expm1(curv), 10 / dref[4:]]
+    p2 = np.r_[n_pow, curv / dref[2:4], 1.0, 1.0]
+    return Objects(jnp.asarray(fam), jnp.asarray(p1, jnp.float32), jnp.asarray(p2, jnp.float32))
+
+
+def _obj(objs, i):
+    return jax.tree_util.tree_map(lambda x: x[i], objs)
+
+
+def _object_dtheta(plat, objs, dF):
+    """Independent reference: Δθ from first contact that deforms each object to F_0 + ΔF."""
+    d1 = np.asarray(displacement(jax.tree_util.tree_map(lambda x: x[:, None], objs), FC + np.asarray(dF)))
+    d0 = np.asarray(displacement(objs, FC))[:, None]
+    if plat.name == "gripper":
+        return d1 - d0  # closing = object deformation (mm)
+    # the tip goes down by TIP sin(theta); deformation in mm
+    return np.degrees(np.arcsin(d1 / 1e3 / TIP) - np.arcsin(d0 / 1e3 / TIP))
+
+
+@pytest.fixture(scope="module")
+def objs():
+    return _objects()
+
+
+@pytest.fixture(scope="module", params=["gripper", "finger"])
+def plat(request):
+    return sims.load(request.param)
+
+
+@pytest.fixture(scope="module")
+def curves(plat, objs):
+    return sims.learning_curves(plat, objs, max_force=10.0, points=32, sensor=IDEAL)
+
+
+# ------------------------------------------------------------ steady state
+def test_steady_state_force_matches_law(plat, objs, curves):
+    """Settled sensor force (noise off) = the law at the measured object deformation, within 1 %."""
+    cdF, cdt = curves
+    for k in (3, 15, 31):  # ΔF about 1, 5 and 10 N on every object
+        jobs = G.make_jobs(objs, jax.random.PRNGKey(0), mode=G.REACH, target=cdt[:, k])
+        res = G.run(plat, jobs, G.make_shared(None, IDEAL, FC))
+        assert np.all(np.asarray(res.status) == 0)
+        f_sensor = np.asarray(res.force_end) + FC
+        f_law = np.asarray(force(objs, res.delta_end))
+        np.testing.assert_allclose(f_sensor, f_law, rtol=0.01)
+        assert np.all(f_law > 0.5)
+
+
+# ------------------------------------------------------------ learning curves
+def test_learning_curves_monotonic_from_contact_and_law_shaped(plat, objs, curves):
+    cdF, cdt = curves
+    assert cdF.shape == cdt.shape == (N, 32)
+    np.testing.assert_allclose(cdF[0], 10.0 * np.arange(1, 33) / 32, rtol=1e-6)
+    assert np.all(np.diff(cdt, axis=1) > 0) and np.all(np.diff(cdF, axis=1) > 0)
+    # starts at first contact: the curve follows the object's law from F_0,
+    # so it passes through (0, 0); the first point is a small fraction of the press
+    ref = _object_dtheta(plat, objs, cdF)
+    np.testing.assert_allclose(cdt, ref, rtol=0.03, atol=0.02)
+    assert np.all(cdt[:, 0] < 0.2 * cdt[:, -1])
+    # Fig. 2: shapes differ by family.  Normalised displacement at half force:
+    # power (0.5)^(1/n), exponential ln(1 + (e^c - 1)/2)/c, linear 1/2.
+    half = cdt[:, 15] / cdt[:, -1]
+    ref_half = ref[:, 15] / ref[:, -1]
+    np.testing.assert_allclose(half, ref_half, atol=0.01)
+    assert half[0] > 0.7 and half[2] > 0.7  # power n=2.2 and exponential c=3: steep late
+    assert abs(half[4] - 0.5) < 0.02 and abs(half[5] - 0.5) < 0.02  # linear
+    # the map learns from them directly
+    tmap = sj.learn_map(cdF, cdt, rows=16, capacity=8)
+    assert int(tmap.size) == N
+
+
+# ------------------------------------------------------------ samples
+def test_position_sampling_uses_eq1_and_spreads(plat, objs, curves):
+    cdF, cdt = curves
+    policy = sj.fit_position_policy(cdF, cdt, n=3)
+    sdF, sdt = sims.acquire_samples(plat, objs, mode="position", n=3, policy=policy, sensor=IDEAL)
+    assert sdF.shape == sdt.shape == (N, 3)
+    # each commanded increment is Eq. 1 applied to the measured sample before it
+    np.testing.assert_allclose(sdt[:, 0], float(policy.first_step), rtol=1e-6)
+    for k in range(2):
+        step = np.asarray(sj.next_step(policy, jnp.asarray(sdF[:, k]), jnp.asarray(sdt[:, k])))
+        np.testing.assert_allclose(sdt[:, k + 1], sdt[:, k] + step, rtol=1e-5, atol=1e-5)
+    # the measured force is the object's law at that displacement
+    np.testing.assert_allclose(sdt, _object_dtheta(plat, objs, sdF), rtol=0.03, atol=0.02)
+    # spread over the force range: increasing, the last well up the range
+    assert np.all(np.diff(sdF, axis=1) > 0)
+    assert np.all(sdF[:, -1] > 2.0) and np.all(sdF[:, -1] < 10.0)
+    assert np.all(sdF[:, -1] > 2.0 * sdF[:, 0])
+
+
+def test_force_sampling_hits_levels_within_resolution(plat, objs):
+    levels = np.array([1.5, 3.0, 4.5], np.float32)
+    coarse = SensorModel(noise_std=0.0, resolution=0.05, saturation=25.0)
+    sdF, sdt = sims.acquire_samples(plat, objs, mode="force", levels=levels, sensor=coarse)
+    np.testing.assert_array_equal(sdF, np.broadcast_to(levels, (N, 3)))
+    # where the samples were taken (absolute positions) against the true force
+    # there, from a dense noise-free press of the same objects
+    q = G.run(plat, G.make_jobs(objs, jax.random.PRNGKey(0), levels=levels),
+              G.make_shared(None, coarse, FC))
+    pos = np.asarray(q.theta0)[:, None] + sdt
+    dense = np.linspace(0.1, 6.0, 64)
+    r = G.run(plat, G.make_jobs(objs, jax.random.PRNGKey(0), levels=dense), G.make_shared(None, IDEAL, FC))
+    pos_true = np.asarray(r.theta0)[:, None] + np.asarray(r.levels_dtheta)
+    f_true = np.array([np.interp(p, pt, dense) for p, pt in zip(pos, pos_true)])
+    assert np.all(np.abs(f_true - levels) <= coarse.resolution + 1e-3)
+
+
+# ------------------------------------------------------------ ground truth
+def test_ground_truth_inverts_reach(plat, objs):
+    target = np.array([2.0, 5.0, 8.0, 3.0, 6.0, 4.0])
+    truth, ok = sims.ground_truth(plat, objs, target)
+    assert ok.all()
+    np.testing.assert_allclose(sims.reach(plat, objs, truth), target, rtol=0.01)
+    # the dense press alone (no settled refinement) is within 1.5 %
+    press, _ = sims.ground_truth(plat, objs, target, refine=0)
+    np.testing.assert_allclose(sims.reach(plat, objs, press), target, rtol=0.015)
+    # and it is the object's law (independent reference)
+    ref = np.array([_object_dtheta(plat, _obj_batch(objs, i), [[t]])[0, 0] for i, t in enumerate(target)])
+    np.testing.assert_allclose(truth, ref, rtol=0.03, atol=0.02)
+
+
+def _obj_batch(objs, i):
+    return jax.tree_util.tree_map(lambda x: x[i:i + 1], objs)
+
+
+def test_acquire_one_press_matches_separate_calls(plat, objs, curves):
+    cdF, cdt = curves
+    policy = sj.fit_position_policy(cdF, cdt, n=3)
+    acq = sims.acquire(plat, objs, policy=policy, target_force=5.0, sensor=IDEAL)
+    assert acq.reachable.all() and np.all(acq.steps < plat.max_steps)
+    np.testing.assert_allclose(acq.curves_dtheta, cdt, rtol=1e-5, atol=1e-6)
+    sdF, sdt = sims.acquire_samples(plat, objs, mode="position", n=3, policy=policy, sensor=IDEAL)
+    np.testing.assert_allclose(acq.samples_dtheta, sdt, rtol=1e-5)
+    press, _ = sims.ground_truth(plat, objs, 5.0, refine=0)
+    np.testing.assert_allclose(acq.truth_dtheta, press, rtol=1e-5)
+    stream = sims.to_stream(acq, 5.0)
+    assert stream.curves_dF.shape == (N, 32) and stream.target_dF.shape == (N,)
+
+
+# ------------------------------------------------------------ determinism, batching
+def test_batched_equals_unbatched_and_keys_are_deterministic(objs):
+    plat = sims.load("gripper")
+    noisy = SensorModel()
+    a = sims.acquire_samples(plat, objs, mode="force", n=3, sensor=noisy, key=jax.random.PRNGKey(7))
+    b = sims.acquire_samples(plat, objs, mode="force", n=3, sensor=noisy, key=jax.random.PRNGKey(7))
+    c = sims.acquire_samples(plat, objs, mode="force", n=3, sensor=noisy, key=jax.random.PRNGKey(8))
+    np.testing.assert_array_equal(a[1], b[1])
+    assert not np.array_equal(a[1], c[1])
+    # one object alone (a vmap of width 1) gives what it gives inside the batch
+    i = 3
+    single = G.run(plat, G.make_jobs(_obj_batch(objs, i), jax.random.PRNGKey(0), levels=[2.0, 5.0]),
+                   G.make_shared(None, IDEAL, FC), chunk=1)
+    batch = G.run(plat, G.make_jobs(objs, jax.random.PRNGKey(0), levels=[2.0, 5.0]), G.make_shared(None, IDEAL, FC))
+    np.testing.assert_allclose(np.asarray(single.levels_dtheta)[0, :2], np.asarray(batch.levels_dtheta)[i, :2],
+                               rtol=1e-5)
+    k = jax.random.PRNGKey(11)
+    o1, o2 = sims.make_objects(k, 5), sims.make_objects(k, 5)
+    for x, y in zip(o1, o2):
+        np.testing.assert_array_equal(x, y)
+
+
+# ------------------------------------------------------------ bad input
+def test_bad_inputs_raise_clear_value_errors(objs):
+    g = sims.load("gripper")
+    with pytest.raises(ValueError, match="unknown platform"):
+        sims.load("hand")
+    with pytest.raises(ValueError, match="unknown object families"):
+        sims.make_objects(jax.random.PRNGKey(0), 4, families=("rubber",))
+    bad = objs._replace(p1=objs.p1.at[2].set(-1.0))
+    with pytest.raises(ValueError, match="finite and positive"):
+        sims.learning_curves(g, bad)
+    with pytest.raises(ValueError, match="saturation"):
+        sims.ground_truth(g, objs, 30.0)  # default sensor saturates at 25 N
+    with pytest.raises(ValueError, match="actuators"):
+        sims.ground_truth(sims.load("finger"), objs, 30.0, sensor=SensorModel(saturation=100.0))
+    with pytest.raises(ValueError, match=r"\[n_objects\]"):
+        sims.learning_curves(g, jax.tree_util.tree_map(lambda x: x.reshape(2, 3), objs))
+    with pytest.raises(ValueError, match="one value per object"):
+        sims.reach(g, objs, np.ones(4))
+    with pytest.raises(ValueError, match="stroke"):
+        sims.reach(g, objs, 100.0)
+    with pytest.raises(ValueError, match="too stiff"):
+        stiff = objs._replace(family=objs.family.at[0].set(2), p1=objs.p1.at[0].set(500.0),
+                              p2=objs.p2.at[0].set(1.0))
+        sims.learning_curves(g, stiff)
+    with pytest.raises(ValueError, match="PositionPolicy"):
+        sims.acquire_samples(g, objs, mode="position")
+    with pytest.raises(ValueError, match="mode"):
+        sims.acquire_samples(g, objs, mode="torque")
+    with pytest.raises(ValueError, match="strictly increasing"):
+        sims.acquire_samples(g, objs, mode="force", levels=[3.0, 1.0])
+
+
+def test_unreachable_object_is_flagged_not_made_up(objs):
+    f = sims.load("finger")
+    # object 1 becomes a very soft linear spring: 5 N needs 50 mm, the
+    # finger's stroke (15 degrees) gives the tip 26 mm
+    soft = objs._replace(family=objs.family.at[1].set(2), p1=objs.p1.at[1].set(0.1), p2=objs.p2.at[1].set(1.0))
+    truth, ok = sims.ground_truth(f, soft, 5.0)
+    assert not ok[1] and np.isnan(truth[1])
+    assert ok[[0, 2, 3, 4, 5]].all() and np.all(np.isfinite(truth[[0, 2, 3, 4, 5]]))
+    with pytest.raises(ValueError, match="could not finish"):
+        sims.learning_curves(f, soft, max_force=5.0)
+    dF, dth = sims.learning_curves(f, soft, max_force=5.0, on_unreachable="nan", sensor=IDEAL)
+    assert np.all(np.isnan(dth[1])) and np.all(np.isfinite(dth[[0, 2]]))
+
+
+# ------------------------------------------------------------ opponent finger
+def test_finger_tension_rollout_torque_balance_and_cocontraction(objs):
+    f = sims.load("finger")
+    steps = 800
+    a = np.zeros((N, steps, 2), np.float32)
+    a[:, :, 0] = 40.0 + 5.0  # agonist: 0.4 N·m of net torque
+    a[:, :, 1] = 5.0
+    obs = sims.finger_rollout(f, objs, a)
+    a2 = a + 20.0  # co-contraction: same net torque
+    obs2 = sims.finger_rollout(f, objs, a2)
+    F, th = np.asarray(obs.force[:, -1]), np.radians(np.asarray(obs.theta[:, -1]))
+    # static torque balance about the hinge: r (A1 - A2) = F * lever, the
+    # lever being the tip's horizontal distance from the hinge
+    np.testing.assert_allclose(F * TIP * np.cos(th), 0.01 * 40.0, rtol=0.01)
+    np.testing.assert_allclose(obs2.force[:, -1], obs.force[:, -1], rtol=1e-3)
+    # agonist shortens with flexion; antagonist lengthens
+    np.testing.assert_allclose(obs.length[:, -1, 0], -0.01 * th, rtol=1e-4)
+    np.testing.assert_allclose(obs.length[:, -1, 1], 0.01 * th, rtol=1e-4)
+    omega = np.radians(np.asarray(obs.omega[:, 5]))  # while moving
+    np.testing.assert_allclose(obs.velocity[:, 5, 0], -0.01 * omega, rtol=1e-4)
+    with pytest.raises(ValueError, match="tensions must be"):
+        sims.finger_rollout(f, objs, np.zeros((N, steps, 3)))
