@@ -13,6 +13,7 @@ from typing import Any
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 import stiffjax as sj
 from stiffjax import laws
@@ -95,7 +96,7 @@ class Platform:
                              levels=None if mode == "position" else levels, target_force=targets,
                              sensor=sensor, key=key)
             sdF, sdt, cdF, cdt, truth, ok = (a.samples_dF, a.samples_dtheta, a.curves_dF, a.curves_dtheta,
-                                             a.truth, a.ok)
+                                             a.truth_dtheta, a.reachable)
         return {"samples_dF": sdF, "samples_dtheta": sdt, "curves_dF": cdF, "curves_dtheta": cdt,
                 "target_dF": targets, "truth": truth, "ok": ok}
 
@@ -106,11 +107,13 @@ class Platform:
             return _force(o, dtheta)
         import sims
 
+        # one batched call over every (leading index, object) pair
         lead = dtheta.shape[:-1]
-        flat = dtheta.reshape(-1, dtheta.shape[-1])
-        out = [sims.reach(self.sim, objs, row) for row in flat]
-        out = [o[0] if isinstance(o, tuple) else o for o in out]
-        return jnp.stack(out).reshape(lead + dtheta.shape[-1:])
+        reps = int(np.prod(lead)) if lead else 1
+        tiled = jax.tree_util.tree_map(lambda x: jnp.tile(x, reps), objs)
+        out = sims.reach(self.sim, tiled, jnp.reshape(dtheta, (-1,)))
+        out = out[0] if isinstance(out, tuple) else out
+        return jnp.reshape(jnp.asarray(out), dtheta.shape)
 
 
 def load(name: str) -> Platform:
