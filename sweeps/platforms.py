@@ -107,7 +107,9 @@ class Platform:
             return _force(o, dtheta)
         import sims
 
-        # one batched call over every (leading index, object) pair
+        # one batched call over every (leading index, object) pair; a command
+        # past the joint's stroke saturates there (the robot cannot go further)
+        dtheta = jnp.clip(dtheta, 0.0, self.sim.stroke)
         lead = dtheta.shape[:-1]
         reps = int(np.prod(lead)) if lead else 1
         tiled = jax.tree_util.tree_map(lambda x: jnp.tile(x, reps), objs)

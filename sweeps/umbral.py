@@ -36,7 +36,7 @@ from . import common, platforms
 DEFAULT_UMBRALS = "0,5,10,15,20,30,40,50,60,70,80,90,100,125,150,200,300,500"
 CSV_COLUMNS = [
     "umbral_percent", "seed", "objects", "error_percent_median", "error_percent_mean", "error_percent_p95",
-    "force_error_percent_median", "force_error_percent_p95", "map_size", "novel_fraction", "dropped",
+    "force_error_percent_median", "force_error_percent_p95", "force_unreached_fraction", "map_size", "novel_fraction", "dropped",
     "e_sensor_percent",
 ]
 # Options that do not change the numbers (compared on resume without them).
@@ -236,6 +236,10 @@ def _stats(seed, umbrals, e, force, data, tmap0, sensor):
     err = np.abs(e["dtheta"] - truth) / truth * 100.0
     tgt = data["target_dF"][None, :]
     ferr = np.abs(np.asarray(force) - tgt) / tgt * 100.0
+    # NaN: the platform could not hold that displacement (force limit): a
+    # failure, counted as an infinite error so medians/percentiles include it
+    unreached = ~np.isfinite(ferr)
+    ferr = np.where(unreached, np.inf, ferr)
     # Predicted sensor floor: a force error of one sensor sigma moves Δθ_T by
     # sigma · dΔθ/dF (slope of the object's own curve at the target).
     cols = np.asarray(platforms.stream_columns(tmap0, sj.Stream(*(data[k] for k in (
@@ -252,6 +256,7 @@ def _stats(seed, umbrals, e, force, data, tmap0, sensor):
             "error_percent_p95": float(np.percentile(err[k], 95)),
             "force_error_percent_median": float(np.median(ferr[k])),
             "force_error_percent_p95": float(np.percentile(ferr[k], 95)),
+            "force_unreached_fraction": float(np.mean(unreached[k])),
             "map_size": int(e["map_size"][k, -1]), "novel_fraction": float(np.mean(e["novel"][k])),
             "dropped": int(np.asarray(e["dropped"]).reshape(-1)[k]), "e_sensor_percent": e_sensor,
         })
