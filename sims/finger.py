@@ -142,7 +142,7 @@ def finger_rollout(plat: Platform, objs: Objects, tensions, *, theta0: float = 0
 @functools.lru_cache(maxsize=None)
 def _closed_loop_fn(plat: Platform, controller: Callable, steps: int):
     def one(obj, c0, d0):
-        obs0 = FingerObs(jnp.asarray(0.0), jnp.asarray(0.0), d0.ten_length, d0.ten_velocity,
+        obs0 = FingerObs(jnp.asarray(0.0), jnp.asarray(0.0), d0.ten_length, d0._impl.ten_velocity,  # public field deprecated in MJX 3.17
                          jnp.asarray(0.0), jnp.asarray(0.0), jnp.asarray(0.0))
         obs0 = obs0._replace(theta=d0.qpos[plat.qpos_act[0]] * plat.scale)
 

@@ -1,0 +1,125 @@
+"""Closed loop on the MJX finger: force error, overshoot and settling per K, with and without a load.
+
+``python -m sweeps.closed_loop --objects 32 --out runs/closed_loop`` writes, atomically:
+
+* ``closed_loop.csv``: one row per (K, load): median / p95 force error [%],
+  worst overshoot of θ and F [%], median / p95 settling time [s], flagged;
+* ``config.json``: options, versions, the VAM fit residual and the
+  identified force lever;
+* ``closed_loop_traj.png``: A1, A2, θ, F trajectories on MJX of one object
+  at each K (solid: no load, dashed: with the load);
+* one ``.npz`` per (K, load) (resumable).
+
+The map is learned on ``--train`` objects, the grasps use other,
+unknown objects (``--seed``); the VAM is learned by ERG on MJX
+(:func:`sims.closed_loop.learn_vam_mjx`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import io
+
+import numpy as np
+
+from . import common as C
+
+COLUMNS = ["K", "load_Nmm", "n", "median_err_pct", "p95_err_pct", "max_overshoot_theta_pct",
+           "max_overshoot_F_pct", "median_settle_s", "p95_settle_s", "flagged"]
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--objects", type=int, default=32)
+    ap.add_argument("--out", required=True)
+    ap.add_argument("--Ks", default="0.2,0.5", help="comma-separated co-contractions")
+    ap.add_argument("--target-force", type=float, default=5.0, help="ΔF_T [N]")
+    ap.add_argument("--load", type=float, default=100.0, help="external torque opposing flexion [N·mm]")
+    ap.add_argument("--train", type=int, default=8, help="objects the map is learned on")
+    ap.add_argument("--erg", type=int, default=32, help="ERG movements of the VAM learning phase")
+    ap.add_argument("--go-A", type=float, default=0.05)
+    ap.add_argument("--steps", type=int, default=800)
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--fresh", action="store_true")
+    a = ap.parse_args(argv)
+    if a.objects < 1:
+        raise SystemExit("error: --objects must be >= 1")
+    Ks = C.parse_floats(a.Ks)
+
+    import jax
+
+    import sims
+    import stiffjax as sj
+    from sims import closed_loop as CL
+    from stiffjax.io import atomic_write_bytes
+
+    C.enable_compilation_cache()
+    options = dict(objects=a.objects, Ks=Ks, target_force=a.target_force, load=a.load, train=a.train,
+                   erg=a.erg, go_A=a.go_A, steps=a.steps, seed=a.seed)
+    plat = sims.load("finger")
+    vam, vres, used = CL.learn_vam_mjx(plat, jax.random.PRNGKey(a.seed + 100), a.erg, steps=a.steps)
+    channel = CL.identify_force_channel(plat, steps=a.steps)
+    run = C.RunFolder(a.out, options, extra={"versions": C.versions(), "vam_W": np.asarray(vam.W),
+                                             "vam_residual": np.asarray(vres), "vam_settled": used,
+                                             "force_channel": channel._asdict()}, fresh=a.fresh)
+    train = sims.make_objects(jax.random.PRNGKey(a.seed + 200), a.train)
+    cdF, cdt = sims.learning_curves(plat, train, max_force=10.0, points=32)
+    tmap = sj.learn_map(cdF, cdt)
+    objs = sims.make_objects(jax.random.PRNGKey(a.seed), a.objects)
+
+    rows, trajs = [], {}
+    for K in Ks:
+        for load in (0.0, a.load):
+            def compute(K=K, load=load):
+                o = CL.grasp_mjx(plat, tmap, vam, objs, a.target_force, K, channel=channel, load=load,
+                                 go_A=a.go_A, steps=a.steps, key=jax.random.PRNGKey(a.seed + 300))
+                return dict(rel_error=o.rel_error, overshoot_theta=o.overshoot_theta,
+                            overshoot_F=o.overshoot_F, settle_time=o.settle_time, status=o.status,
+                            force=o.force, t=o.t, A1=o.A1[0], A2=o.A2[0], theta=o.theta[0], F=o.F[0])
+
+            r = run.unit(f"K{K:g}_load{load:g}", compute)
+            use = np.isfinite(r["rel_error"])
+            e, st = r["rel_error"][use], r["settle_time"][use]
+            rows.append(dict(K=K, load_Nmm=load, n=int(use.sum()),
+                             median_err_pct=100 * np.median(e) if use.any() else np.nan,
+                             p95_err_pct=100 * np.percentile(e, 95) if use.any() else np.nan,
+                             max_overshoot_theta_pct=100 * r["overshoot_theta"][use].max() if use.any() else np.nan,
+                             max_overshoot_F_pct=100 * r["overshoot_F"][use].max() if use.any() else np.nan,
+                             median_settle_s=np.median(st) if use.any() else np.nan,
+                             p95_settle_s=np.percentile(st, 95) if use.any() else np.nan,
+                             flagged=int(np.sum(r["status"] != 0))))
+            trajs[(K, load)] = r
+    C.atomic_csv(run.path("closed_loop.csv"), rows, COLUMNS)
+    C.print_table(rows, COLUMNS, title=f"closed loop on the MJX finger, ΔF_T = {a.target_force:g} N, "
+                                      f"{a.objects} objects")
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(1, 3, figsize=(14, 4), constrained_layout=True)
+    for i, K in enumerate(Ks):
+        for load, ls in ((0.0, "-"), (a.load, "--")):
+            r = trajs[(K, load)]
+            tag = f"K={K:g}" + (f", load {load:g} N·mm" if load else "")
+            ax[0].plot(r["t"], r["A1"], ls, color=f"C{2 * i}", label=f"A1 {tag}")
+            ax[0].plot(r["t"], r["A2"], ls, color=f"C{2 * i + 1}", label=f"A2 {tag}")
+            ax[1].plot(r["t"], r["theta"], ls, color=f"C{2 * i}", label=tag)
+            ax[2].plot(r["t"], r["F"], ls, color=f"C{2 * i}", label=tag)
+    ax[2].axhline(a.target_force, color="0.3", lw=0.8, ls=":", label="F_T")
+    ax[0].set(xlabel="t [s]", ylabel="muscle command [0..1]", title="VAM + GO tensions")
+    ax[1].set(xlabel="t [s]", ylabel="hinge angle θ [deg]", title="MJX finger angle")
+    ax[2].set(xlabel="t [s]", ylabel="ΔF [N]", title="fingertip force (object 0)")
+    for x in ax:
+        x.grid(alpha=0.3)
+        x.legend(fontsize=7)
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=130)
+    plt.close(fig)
+    atomic_write_bytes(run.path("closed_loop_traj.png"), buf.getvalue())
+    print(run.path("closed_loop.csv"))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,118 @@
+"""Closed loop VAM + GO + opponent muscles on the MJX finger (sims.closed_loop).
+
+References are independent of MJX: the analytic inverse of the muscle model
+(stiffjax.joint.tensions_for), the finger's geometry (lever 100 cos θ mm),
+the static equilibrium of the muscle model against the object's law
+(closed_loop.predicted_force, a bisection on the law), and the MJX press's
+own ground truth.  One batch shape (4 objects) and one run length, so the
+press program and the closed loop compile once each.
+"""
+
+import jax
+import numpy as np
+import pytest
+
+import stiffjax as sj
+from stiffjax import joint as J
+from stiffjax.validate import StiffjaxInputError
+
+sims = pytest.importorskip("sims")
+from sims import closed_loop as CL  # noqa: E402
+
+N = 4
+F_T = 5.0
+
+
+@pytest.fixture(scope="module")
+def setup():
+    plat = sims.load("finger")
+    objs = sims.make_objects(jax.random.PRNGKey(2), N)
+    # Map learned on the same 4 objects: the estimate is (nearly) exact, so the
+    # force error isolates the motor side.
+    cdF, cdt = sims.learning_curves(plat, objs, max_force=10.0, points=32)
+    tmap = sj.learn_map(cdF, cdt)
+    vam, res, used = CL.learn_vam_mjx(plat, jax.random.PRNGKey(0), 12, batch=N)
+    channel = CL.identify_force_channel(plat, batch=N, k_obj=(0.5, 1.0, 2.0, 4.0),
+                                        commands=((0.2, 0.12), (0.5, 0.12)))
+    out = {K: CL.grasp_mjx(plat, tmap, vam, objs, F_T, K, channel=channel, batch=N) for K in (0.2, 0.5)}
+    return dict(plat=plat, objs=objs, tmap=tmap, vam=vam, res=res, used=used, channel=channel, out=out)
+
+
+def test_vam_learned_on_mjx_is_the_muscle_inverse(setup):
+    # A1 = K + θ/(2 θ_s), A2 = K - θ/(2 θ_s): W = [[1, 1/3, 0], [1, -1/3, 0]].
+    W = np.asarray(setup["vam"].W)
+    ref = np.array([[1.0, 1 / 3, 0.0], [1.0, -1 / 3, 0.0]])
+    np.testing.assert_allclose(W, ref, atol=2e-3)
+    assert setup["used"] >= 10 and np.all(setup["res"] < 1e-3)
+
+
+def test_force_channel_identified_is_the_geometric_lever(setup):
+    ch = setup["channel"]
+    assert abs(ch.c0 - 100.0) < 0.5 and ch.residual < 0.5
+    th = np.linspace(0.0, 0.2, 5)
+    np.testing.assert_allclose(CL.lever(ch, th), 100 * np.cos(th), rtol=5e-3)
+
+
+@pytest.mark.parametrize("K", [0.2, 0.5])
+def test_reaches_target_force_without_overshoot(setup, K):
+    o = setup["out"][K]
+    assert np.all(o.status == 0)
+    # Stated tolerance: 3 % of F_T on objects the map knows.
+    assert np.all(o.rel_error < 0.03), o.force
+    # "Without any oscillations": no overshoot beyond the float32 jitter (0.5 %).
+    assert np.all(o.overshoot_F < 5e-3) and np.all(o.overshoot_theta < 5e-3)
+    assert np.all(o.settle_time < 0.6) and np.all(o.settle_time > 0.05)
+    # The tensions follow GO monotonically from (K, K) to the target, position from their difference.
+    np.testing.assert_allclose(o.A_start, K, atol=2e-3)
+    assert np.all(np.diff(o.A1, axis=1) >= -1e-6) and np.all(np.diff(o.A2, axis=1) <= 1e-6)
+    np.testing.assert_allclose(o.A1 + o.A2, 2 * K, atol=3e-3)
+    # MJX settles where the muscle model's static equilibrium says (independent bisection).
+    pred = np.asarray(CL.predicted_force(CL.MJX_PARAMS, setup["objs"], K, o.theta_cmd))
+    np.testing.assert_allclose(o.force + setup["plat"].contact_force, pred, rtol=1e-2)
+
+
+def test_estimate_matches_mjx_ground_truth(setup):
+    truth, ok = sims.ground_truth(setup["plat"], setup["objs"], F_T, refine=0)
+    assert ok.all()
+    np.testing.assert_allclose(setup["out"][0.2].dtheta_T, truth, rtol=0.03, atol=0.02)
+
+
+def test_external_load_lowers_force_as_predicted_less_at_larger_K(setup):
+    s = setup
+    load = 100.0  # N·mm = 1 N at the fingertip
+    drops = {}
+    for K in (0.2, 0.5):
+        o = CL.grasp_mjx(s["plat"], s["tmap"], s["vam"], s["objs"], F_T, K, channel=s["channel"],
+                         load=load, batch=N)
+        pred = np.asarray(CL.predicted_force(CL.MJX_PARAMS, s["objs"], K, o.theta_cmd, load=load))
+        np.testing.assert_allclose(o.force + s["plat"].contact_force, pred, rtol=1e-2)
+        drop = s["out"][K].force - o.force
+        assert np.all(drop > 0.1) and np.all(drop < 1.0 / 0.98)  # at most the load's τ/L
+        assert np.all(o.overshoot_F < 5e-3)
+        drops[K] = drop
+    assert np.all(drops[0.5] < drops[0.2])  # a stiffer joint rejects the load better
+
+
+def test_bad_inputs_raise(setup):
+    s = setup
+    args = (s["plat"], s["tmap"], s["vam"], s["objs"])
+    for K in (0.0, 1.0, -0.2, 1.5, float("nan")):
+        with pytest.raises(StiffjaxInputError, match="co-contraction K"):
+            CL.grasp_mjx(*args, F_T, K)
+    with pytest.raises(StiffjaxInputError, match="cannot be held"):
+        CL.grasp_mjx(*args, 9.0, 0.02)  # muscles saturate at ~3 N at K = 0.02
+    with pytest.raises(StiffjaxInputError, match="learned force range"):
+        CL.grasp_mjx(*args, 12.0, 0.2)
+    with pytest.raises(StiffjaxInputError, match="positive"):
+        CL.grasp_mjx(*args, -1.0, 0.2)
+    with pytest.raises(ValueError, match="sims.load"):
+        CL.grasp_mjx(sims.load("gripper"), *args[1:], F_T, 0.2)
+
+
+def test_max_force_matches_muscle_limits():
+    # θ_c at most 2 θ_s min(K, 1-K); κ(K) = k0 + 2 k1 K; lever 100 mm at θ = 0.
+    K = np.array([0.1, 0.2, 0.5, 0.8])
+    p = CL.MJX_PARAMS
+    ref = 2 * p.theta_span * np.minimum(K, 1 - K) * (p.k0 + 2 * p.k1 * K) / 100.0
+    np.testing.assert_allclose(CL.max_force(p, K), ref, rtol=1e-6)
+    np.testing.assert_allclose(np.asarray(J.stiffness_at(p, 0.2)), 12000.0)
