@@ -97,6 +97,9 @@ class Platform:
                              sensor=sensor, key=key)
             sdF, sdt, cdF, cdt, truth, ok = (a.samples_dF, a.samples_dtheta, a.curves_dF, a.curves_dtheta,
                                              a.truth_dtheta, a.reachable)
+            # a reading just after contact can fall below F_0 by the sensor noise:
+            # the increment is zero, not negative (which the estimator rejects)
+            sdF = np.maximum(sdF, 0.0)
         return {"samples_dF": sdF, "samples_dtheta": sdt, "curves_dF": cdF, "curves_dtheta": cdt,
                 "target_dF": targets, "truth": truth, "ok": ok}
 

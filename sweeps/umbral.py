@@ -234,6 +234,7 @@ def sweep_fn(tmap0, streams, umbrals, order=2, norm="training"):
 def _stats(seed, umbrals, e, force, data, tmap0, sensor):
     truth = data["truth"][None, :]
     err = np.abs(e["dtheta"] - truth) / truth * 100.0
+    err = np.where(np.isfinite(err), err, np.inf)  # a flagged (NaN) estimate counts as a failure
     tgt = data["target_dF"][None, :]
     ferr = np.abs(np.asarray(force) - tgt) / tgt * 100.0
     # NaN: the platform could not hold that displacement (force limit): a
