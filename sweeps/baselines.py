@@ -309,11 +309,15 @@ def run_mjx(args, base_key, n, sims):
         objs, targets = draw(k["objects"], k["targets"])
         if objs is None:
             objs = sims.make_objects(k["objects"], args.objects, args.test_fams)
+        # Objects the platform cannot press through come back as NaN rows
+        # (flagged by the estimator, left out of the statistics).
         sdF, sdt = sims.acquire_samples(plat, objs, mode=args.mode, n=n, policy=policy, levels=levels,
-                                        sensor=sensor, key=k["samples"])
+                                        sensor=sensor, key=k["samples"], on_unreachable="nan")
+        sdF = np.maximum(sdF, 0.0)  # a reading just below F_0 is a zero increment
         cdF, cdt = sims.learning_curves(plat, objs, max_force=args.max_force, points=args.points, sensor=sensor,
-                                        key=k["curves"])
-        truth = _first(sims.ground_truth(plat, objs, target_force=targets))
+                                        key=k["curves"], on_unreachable="nan")
+        truth = np.asarray(_first(sims.ground_truth(plat, objs, target_force=targets)), np.float32)
+        truth = np.where(np.isfinite(sdt).all(1) & np.isfinite(cdt).all(1), truth, np.nan)
         if laws_objects:
             fam, dref = objs.family, laws.displacement(objs, args.max_force)
         else:
@@ -325,8 +329,9 @@ def run_mjx(args, base_key, n, sims):
             for k in rows[0] if k != "objs"}
     est, added, size = estimate_conditions(data, args)
     # Drive the platform to every method's estimate (one sims call per condition and method).
-    force = np.stack([np.stack([np.asarray(_first(sims.reach(plat, r["objs"], row))) for row in e])
-                      for r, e in zip(rows, est)])
+    # a command past the stroke saturates there
+    force = np.stack([np.stack([np.asarray(_first(sims.reach(plat, r["objs"], np.clip(row, 0.0, plat.stroke))))
+                                for row in e]) for r, e in zip(rows, est)])
     return conds, data, np.asarray(est), force, np.asarray(added), np.asarray(size)
 
 

@@ -365,11 +365,11 @@ def test_mjx_branch_with_a_fake_sims_reproduces_the_analytic_study(study, tmp_pa
     curves = jax.jit(laws.learning_curves, static_argnames=("dF_max", "points"))
     position = jax.jit(laws.position_samples, static_argnames=("n",))
     fake = types.ModuleType("sims")
-    fake.load = lambda name: name
+    fake.load = lambda name: types.SimpleNamespace(name=name, stroke=float("inf"))
     fake.make_objects = lambda key, n, families: laws.sample_objects(key, n, families)
-    fake.learning_curves = lambda plat, objs, max_force, points, sensor, key: curves(
+    fake.learning_curves = lambda plat, objs, max_force, points, sensor, key, on_unreachable="raise": curves(
         objs, dF_max=max_force, points=points, sensor=sensor, key=key)
-    fake.acquire_samples = lambda plat, objs, mode, n, policy, levels, sensor, key: (
+    fake.acquire_samples = lambda plat, objs, mode, n, policy, levels, sensor, key, on_unreachable="raise": (
         laws.force_samples(objs, levels, sensor=sensor, key=key) if mode == "force"
         else position(objs, policy, n=n, sensor=sensor, key=key))
     fake.ground_truth = lambda plat, objs, target_force: (laws.ground_truth(objs, target_force), None)
