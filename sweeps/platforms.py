@@ -110,15 +110,24 @@ class Platform:
             return _force(o, dtheta)
         import sims
 
-        # one batched call over every (leading index, object) pair; a command
-        # past the joint's stroke saturates there (the robot cannot go further)
-        dtheta = jnp.clip(dtheta, 0.0, self.sim.stroke)
-        lead = dtheta.shape[:-1]
-        reps = int(np.prod(lead)) if lead else 1
-        tiled = jax.tree_util.tree_map(lambda x: jnp.tile(x, reps), objs)
-        out = sims.reach(self.sim, tiled, jnp.reshape(dtheta, (-1,)))
-        out = out[0] if isinstance(out, tuple) else out
-        return jnp.reshape(jnp.asarray(out), dtheta.shape)
+        # A command past the joint's stroke saturates there (the robot cannot
+        # go further).  Many U values give an object the same Δθ (known
+        # objects keep one estimate, learned ones their own column): settle
+        # each distinct (object, Δθ) pair once, in one batched call.
+        d = np.clip(np.asarray(dtheta, np.float32), 0.0, self.sim.stroke)
+        n = d.shape[-1]
+        flat = d.reshape(-1, n)
+        obj_idx = np.broadcast_to(np.arange(n), flat.shape).ravel()
+        pairs = np.stack([obj_idx.astype(np.float64), flat.ravel().astype(np.float64)], 1)
+        uniq, inverse = np.unique(pairs, axis=0, return_inverse=True)
+        # pad to a power of two: the press program compiles once per batch shape
+        m = max(64, 1 << int(np.ceil(np.log2(len(uniq)))))
+        uniq = np.concatenate([uniq, np.repeat(uniq[-1:], m - len(uniq), 0)])
+        sel = uniq[:, 0].astype(int)
+        picked = jax.tree_util.tree_map(lambda x: np.asarray(x)[sel], objs)
+        out = sims.reach(self.sim, picked, uniq[:, 1].astype(np.float32))
+        out = np.asarray(out[0] if isinstance(out, tuple) else out)
+        return out[inverse.ravel()].reshape(d.shape)
 
 
 def load(name: str) -> Platform:
