@@ -323,7 +323,6 @@ def bench_c_loop_raw(plat, traces, repeats):
 
 
 def bench_c_batch(plat, policy, objs, n, threads):
-    import mujoco
     from mujoco import batch as mjbatch
 
     make = _c_problem(plat, policy, objs)

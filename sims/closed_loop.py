@@ -80,7 +80,7 @@ from stiffjax.go import go_progress
 from stiffjax.sampling import force_levels
 from stiffjax.sensor import SensorModel
 from stiffjax.topomap import validate_map
-from stiffjax.types import (STATUS_K_RANGE, STATUS_NONFINITE, STATUS_NOT_SETTLED, STATUS_OK,
+from stiffjax.types import (STATUS_NONFINITE, STATUS_NOT_SETTLED, STATUS_OK,
                             STATUS_UNREACHABLE, Estimate, TopoMap)
 from stiffjax.vam import VAM, vam_apply, vam_fit
 

@@ -65,7 +65,7 @@ import numpy as np
 
 from . import laws
 from . import validate as V
-from .types import STATUS_K_RANGE, STATUS_NOT_SETTLED, STATUS_OK, STATUS_UNREACHABLE
+from .types import STATUS_K_RANGE, STATUS_OK, STATUS_UNREACHABLE
 
 # Status bits of the motor side (the estimator uses 1, 2, 4, 8; the VAM 64).
 

@@ -42,7 +42,7 @@ from .go import go_trajectory
 from .sampling import force_levels
 from .sensor import IDEAL, SensorModel
 from .topomap import learn_map, validate_map
-from .types import STATUS_NONFINITE, STATUS_OK, Estimate, PositionPolicy, TopoMap
+from .types import STATUS_NONFINITE, STATUS_NOT_SETTLED, STATUS_OK, Estimate, PositionPolicy, TopoMap
 from .vam import VAM, erg_sample, vam_apply, vam_fit
 
 
@@ -195,7 +195,7 @@ def grasp_unchecked(tmap: TopoMap, vam: VAM, objs: laws.Objects, target_F, K, *,
         traj = J.simulate(params, tens, dt, obj=obj, load=load_traj)
         st_F, ok_F = _settle(traj.force, t, settle_tol)
         st_th, ok_th = _settle(traj.theta, t, settle_tol)
-        st = st | jnp.where(ok_F & ok_th, STATUS_OK, J.STATUS_NOT_SETTLED)
+        st = st | jnp.where(ok_F & ok_th, STATUS_OK, STATUS_NOT_SETTLED)
         return (traj.force[-1], th_cmd, a_tgt, _overshoot(traj.theta), _overshoot(traj.force), st_F,
                 st_th, tens, traj, st)
 

@@ -45,7 +45,6 @@ import numpy as np
 import stiffjax as sj
 from stiffjax import baselines as B
 from stiffjax import laws
-from stiffjax.io import atomic_write_bytes
 
 from . import common
 
@@ -556,10 +555,7 @@ def plot(rows, path, args):
     fig.suptitle(f"Baselines vs topographic map — {args.platform}, {args.mode} control, "
                  f"{args.objects} objects × {args.seeds} seeds")
     fig.tight_layout()
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110)
-    plt.close(fig)
-    atomic_write_bytes(path, buf.getvalue())
+    common.save_png(fig, path, dpi=110)
 
 
 # ---------------------------------------------------------------- main

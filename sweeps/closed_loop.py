@@ -18,7 +18,6 @@ unknown objects (``--seed``); the VAM is learned by ERG on MJX
 from __future__ import annotations
 
 import argparse
-import io
 
 import numpy as np
 
@@ -51,7 +50,6 @@ def main(argv=None):
     import sims
     import stiffjax as sj
     from sims import closed_loop as CL
-    from stiffjax.io import atomic_write_bytes
 
     C.enable_compilation_cache()
     options = dict(objects=a.objects, Ks=Ks, target_force=a.target_force, load=a.load, train=a.train,
@@ -114,10 +112,7 @@ def main(argv=None):
     for x in ax:
         x.grid(alpha=0.3)
         x.legend(fontsize=7)
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=130)
-    plt.close(fig)
-    atomic_write_bytes(run.path("closed_loop_traj.png"), buf.getvalue())
+    C.save_png(fig, run.path("closed_loop_traj.png"), dpi=130)
     print(run.path("closed_loop.csv"))
 
 

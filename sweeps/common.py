@@ -91,6 +91,16 @@ def atomic_csv(path, rows: list[dict], columns: list[str]):
     atomic_write_bytes(path, buf.getvalue().encode())
 
 
+def save_png(fig, path, dpi: int = 120):
+    """Write a matplotlib figure as PNG atomically and close it."""
+    import matplotlib.pyplot as plt
+
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=dpi)
+    plt.close(fig)
+    atomic_write_bytes(path, buf.getvalue())
+
+
 def _fmt(v):
     if isinstance(v, (float, np.floating)):
         return f"{float(v):.6g}"

@@ -12,7 +12,6 @@
 
 from __future__ import annotations
 
-import csv
 import os
 import sys
 
@@ -20,17 +19,15 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from . import common
+
 GO_AS = (0.05, 0.1, 0.2, 0.4)  # s
 FIG12_KS = (0.2, 0.5)
 FIG12_FT = 8.0  # N
 
 
 def _write_csv(path, header, cols):
-    with open(path, "w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow(header)
-        for row in zip(*cols):
-            w.writerow([f"{float(v):.6g}" for v in row])
+    common.atomic_csv(path, [dict(zip(header, row)) for row in zip(*cols)], header)
 
 
 def go_data(t_end: float = 2.0, n: int = 801):
@@ -82,8 +79,7 @@ def make_figures(out_dir: str) -> list[str]:
         a.legend(loc="lower right", fontsize=8)
     fig.suptitle("Fig. 9 — GO signal for several A (smaller A: faster, never overshoots)")
     png = os.path.join(out_dir, "fig09_go.png")
-    fig.savefig(png, dpi=150)
-    plt.close(fig)
+    common.save_png(fig, png, dpi=150)
     csv_path = os.path.join(out_dir, "fig09_go.csv")
     _write_csv(csv_path, ["t_s"] + [f"G_A{A:g}" for A in GO_AS] + [f"progress_A{A:g}" for A in GO_AS],
                [t] + [g[A] for A in GO_AS] + [p[A] for A in GO_AS])
@@ -111,8 +107,7 @@ def make_figures(out_dir: str) -> list[str]:
     fig.suptitle("Fig. 12 — VAM + GO (A = 0.1 s) tensions on the analytic opponent-muscle finger, "
                  "power-law object (10 N at 6 mm, n = 1.8)")
     png = os.path.join(out_dir, "fig12_tensions.png")
-    fig.savefig(png, dpi=150)
-    plt.close(fig)
+    common.save_png(fig, png, dpi=150)
     header, cols = ["t_s"], [t]
     for K, o in outs.items():
         header += [f"A1_K{K:g}", f"A2_K{K:g}", f"theta_rad_K{K:g}", f"F_N_K{K:g}"]

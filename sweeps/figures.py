@@ -14,7 +14,6 @@ Fig. 11 three samples of an unknown object over the learned curves, and its esti
 from __future__ import annotations
 
 import argparse
-import io
 import os
 
 import jax
@@ -22,7 +21,6 @@ import jax.numpy as jnp
 import numpy as np
 
 import stiffjax as sj
-from stiffjax.io import atomic_write_bytes
 from stiffjax.sampling import policy_training_pairs
 
 from . import common, platforms
@@ -38,10 +36,7 @@ def _plt():
 
 
 def _save(fig, path):
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=120)
-    _plt().close(fig)
-    atomic_write_bytes(path, buf.getvalue())
+    common.save_png(fig, path)
 
 
 def _csv(path, header, cols):

@@ -37,7 +37,6 @@ from __future__ import annotations
 
 import argparse
 import functools
-import io
 import sys
 import time
 
@@ -48,7 +47,6 @@ import numpy as np
 import stiffjax as sj
 from stiffjax import laws
 from stiffjax import tune as T
-from stiffjax.io import atomic_write_bytes
 from stiffjax.sampling import policy_training_pairs
 
 from . import common
@@ -457,10 +455,7 @@ def plot_policy(path, args, tr, paper, tuned, tu, units):
     b.grid(alpha=0.3)
     fig.suptitle(f"End-to-end tuning ({args.platform}, {args.objects} training objects, {args.samples} samples)")
     fig.tight_layout()
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=120)
-    plt.close(fig)
-    atomic_write_bytes(path, buf.getvalue())
+    common.save_png(fig, path)
 
 
 def main(argv=None):

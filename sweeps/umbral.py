@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import argparse
 import math
-import os
 import sys
 import time
 
@@ -277,8 +276,6 @@ def plot_fig6(rows, path, args):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from stiffjax.io import atomic_write_bytes
-    import io
 
     fig, (a, b) = plt.subplots(1, 2, figsize=(11, 4.2))
     u, m, lo, hi = aggregate(rows, "error_percent_median")
@@ -305,10 +302,7 @@ def plot_fig6(rows, path, args):
     fig.suptitle(f"Fig. 6 — {args.platform}, {args.objects} objects × {args.seeds} seeds, "
                  f"{args.mode} control, {args.samples} samples")
     fig.tight_layout()
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=120)
-    plt.close(fig)
-    atomic_write_bytes(path, buf.getvalue())
+    common.save_png(fig, path)
 
 
 def summary(rows, args, wall):
