@@ -352,16 +352,7 @@ def predicted_force(params: J.JointParams, obj: laws.Objects, K, theta_c, load=0
         return kap * (theta_c - th) - load - lever(channel, th) * laws.force(obj, TIP_MM * jnp.sin(th))
 
     lo = jnp.zeros_like(kap * theta_c)
-    hi = jnp.maximum(jnp.asarray(theta_c, jnp.float32) + lo, 0.0)
-
-    def body(_, lh):
-        lo, hi = lh
-        mid = 0.5 * (lo + hi)
-        pos = g(mid) > 0
-        return jnp.where(pos, mid, lo), jnp.where(pos, hi, mid)
-
-    lo, hi = jax.lax.fori_loop(0, iters, body, (lo, hi))
-    th = 0.5 * (lo + hi)
+    th = J.bisect_root(g, lo, jnp.maximum(jnp.asarray(theta_c, jnp.float32) + lo, 0.0), iters)
     return laws.force(obj, TIP_MM * jnp.sin(th))
 
 

@@ -206,9 +206,17 @@ def equilibrium(params: JointParams, A, load=0.0, obj=None, iters: int = 60):
     def g(th):
         return kap * (free - th) - params.lever * contact_force(params, obj, th)
 
-    lo = jnp.minimum(free, 0.0)
-    hi = jnp.maximum(free, 0.0)
+    th = bisect_root(g, jnp.minimum(free, 0.0), jnp.maximum(free, 0.0), iters)
+    # Out of contact the free equilibrium is the answer.
+    return jnp.where(free <= 0.0, free, th)
 
+
+def bisect_root(g, lo, hi, iters: int):
+    """Root of a function that falls through zero on ``[lo, hi]`` (elementwise, fixed iterations).
+
+    ``g(lo) > 0 > g(hi)``; the equilibria of this module (muscle pull minus
+    object push) all have that shape.  Returns the bracket's midpoint.
+    """
     def body(_, lh):
         lo, hi = lh
         mid = 0.5 * (lo + hi)
@@ -216,8 +224,7 @@ def equilibrium(params: JointParams, A, load=0.0, obj=None, iters: int = 60):
         return jnp.where(pos, mid, lo), jnp.where(pos, hi, mid)
 
     lo, hi = jax.lax.fori_loop(0, iters, body, (lo, hi))
-    # Out of contact the free equilibrium is the answer.
-    return jnp.where(free <= 0.0, free, 0.5 * (lo + hi))
+    return 0.5 * (lo + hi)
 
 
 def tensions_for(params: JointParams, K, theta):
