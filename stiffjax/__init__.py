@@ -5,8 +5,9 @@ Estimation for a Large Scale of Robotic Grasping Systems":
 
 * displacement neural estimator: :mod:`stiffjax.topomap` (the map),
   :mod:`stiffjax.sampling` (Eqs. 1-2), :mod:`stiffjax.polynomial` (Eqs. 1, 5),
-  :mod:`stiffjax.estimator` (Eqs. 3-6), :mod:`stiffjax.stream` (actuation
-  phase over many objects);
+  :mod:`stiffjax.estimator` (Eqs. 3-6), :mod:`stiffjax.fused` (the same
+  estimate as one Pallas GPU kernel for huge batches), :mod:`stiffjax.stream`
+  (actuation phase over many objects);
 * reference object laws and the analytic platform: :mod:`stiffjax.laws`,
   :mod:`stiffjax.sensor`.
 
@@ -17,6 +18,7 @@ need.  Importing stiffjax needs JAX and NumPy only (no MuJoCo).
 from . import baselines, go, joint, laws, pipeline, sensor, tune, vam
 from .baselines import exponential_fit, hunt_crossley_fit, linear_fit, nearest_curve, power_law_fit, rls_fit
 from .estimator import estimate, estimate_batch, estimate_unchecked, invert_error, signed_error, umbral_unit
+from .fused import estimate_fused
 from .go import go_progress, go_signal, go_trajectory
 from .io import load_map, save_map
 from .joint import JointParams
@@ -70,7 +72,7 @@ __all__ = [
     "hunt_crossley_fit", "linear_fit", "nearest_curve", "power_law_fit", "rls_fit", "STATUS_UNREACHABLE", "STATUS_K_RANGE", "STATUS_VAM_UNSTABLE", "STATUS_NOT_SETTLED",
     "VAM", "GraspOut", "JointParams", "erg_sample", "erg_tensions", "go", "go_progress", "go_signal",
     "go_trajectory", "grasp", "joint", "tune", "learn_vam", "pipeline", "plan_tensions", "vam", "vam_adapt", "vam_apply",
-    "vam_fit", "vam_loss", "vam_optax", "vam_residual", "vam_step", "vam_step_optax", "add_curve", "compact_map", "describe_status", "estimate", "estimate_batch", "estimate_unchecked",
+    "vam_fit", "vam_loss", "vam_optax", "vam_residual", "vam_step", "vam_step_optax", "add_curve", "compact_map", "describe_status", "estimate", "estimate_batch", "estimate_fused", "estimate_unchecked",
     "fit_position_policy", "force_levels", "invert_error", "laws", "learn_map", "load_map",
     "next_step", "polyfit", "polyval", "read_cell", "read_force", "read_rows", "resample_curve",
     "run_stream", "sample_position", "save_map", "sensor", "signed_error", "stream_columns",

@@ -206,15 +206,9 @@ def estimate_unchecked(tmap: TopoMap, samples_dF, samples_dtheta, target_dF, umb
     )
 
 
-def estimate_batch(tmap: TopoMap, samples_dF, samples_dtheta, target_dF, umbral=10.0, *, order: int = 2,
-                   norm: str = "training", extrapolate: bool = False, chunk: int | None = None) -> Estimate:
-    """:func:`estimate` for a batch ``[objects, n]``, checked once, optionally chunked.
-
-    ``chunk`` bounds the working set: objects are processed ``chunk`` at a
-    time with ``lax.map(..., batch_size=chunk)`` (one vmapped body), so the
-    per-object column scan of a huge batch never materialises
-    ``[objects, n, capacity]`` at once.  Jit the call for speed.
-    """
+def check_batch(tmap: TopoMap, samples_dF, samples_dtheta, target_dF, umbral, *, order: int = 2,
+                norm: str = "training", extrapolate: bool = False):
+    """Boundary checks for a batch ``[objects, n]`` (shared by the batched entry points)."""
     validate_map(tmap)
     V.check_ndim("samples_dF", samples_dF, 2, "Shape [objects, n]; use estimate() for one object.")
     V.check_same_shape("samples_dF", samples_dF, "samples_dtheta", samples_dtheta)
@@ -237,6 +231,19 @@ def estimate_batch(tmap: TopoMap, samples_dF, samples_dtheta, target_dF, umbral=
                 V.fail(f"samples or targets above the learned range {top:.4g}: pass extrapolate=True to allow.")
     if V.is_concrete(umbral):
         V.check_scalar_range("umbral (percent)", umbral, lo=0.0)
+
+
+def estimate_batch(tmap: TopoMap, samples_dF, samples_dtheta, target_dF, umbral=10.0, *, order: int = 2,
+                   norm: str = "training", extrapolate: bool = False, chunk: int | None = None) -> Estimate:
+    """:func:`estimate` for a batch ``[objects, n]``, checked once, optionally chunked.
+
+    ``chunk`` bounds the working set: objects are processed ``chunk`` at a
+    time with ``lax.map(..., batch_size=chunk)`` (one vmapped body), so the
+    per-object column scan of a huge batch never materialises
+    ``[objects, n, capacity]`` at once.  Jit the call for speed.
+    """
+    check_batch(tmap, samples_dF, samples_dtheta, target_dF, umbral, order=order, norm=norm,
+                extrapolate=extrapolate)
 
     def one(x):
         return estimate_unchecked(tmap, x[0], x[1], x[2], umbral, order=order, norm=norm)

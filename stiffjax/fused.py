@@ -1,0 +1,213 @@
+"""One fused GPU kernel for :func:`stiffjax.estimate` over a large batch (Pallas).
+
+``jax.vmap(estimate)`` is correct everywhere but, for millions of objects,
+XLA materialises the map read at every sample, ``[objects, n, capacity]``
+floats, between the row gather and the column argmin (Eq. 3's nearest
+column): 7.7 GB at 10^7 objects, which bounds it at ~2.5·10^9 estimates/s on
+an H100.  :func:`estimate_fused` computes the same :class:`Estimate` in one
+kernel: each program takes ``block`` objects, scans the active columns
+``col_tile`` at a time keeping a running (min, argmin) in registers, and
+finishes Eqs. 3-6 before writing the result.  Memory traffic is then the
+inputs and outputs only (~80 B per object); the map (a few kB to a few MB)
+stays in the L1/L2 caches.
+
+On GPU the kernel is compiled by Pallas' Triton backend; elsewhere it runs in
+Pallas' interpreter (slow; for tests), so results are checkable on a CPU
+against :func:`stiffjax.estimate_batch`.  Restrictions: Eq. 5 is the default
+straight line (``order=2``) and ``norm`` is ``"training"`` or
+``"training_dtheta"`` (a per-map umbral unit); use :func:`estimate_batch`
+otherwise.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from . import validate as V
+from .estimator import check_batch, invert_error, signed_error
+from .types import (
+    STATUS_EQ6_CLIPPED,
+    STATUS_NONFINITE,
+    STATUS_OK,
+    STATUS_SAMPLE_EXTRAPOLATED,
+    STATUS_TARGET_EXTRAPOLATED,
+    Estimate,
+    TopoMap,
+)
+
+FUSED_NORMS = ("training", "training_dtheta")
+
+
+def _line_at(xs, ys, t):
+    """Eq. 5 with ``order=2``: least-squares line through ``(xs[k], ys[k])`` at ``t``.
+
+    ``xs``/``ys`` are tuples of equal-shape arrays (one per sample): the kernel
+    works on ``[block]`` vectors and cannot stack a non-power-of-two sample
+    axis.  Same centring, scaling and degenerate-abscissa fallback as
+    :func:`stiffjax.polyfit`, so the two agree to float rounding.
+    """
+    n = len(xs)
+    xm = sum(xs) / n
+    xsd = jnp.sqrt(sum((x - xm) ** 2 for x in xs) / n)
+    degenerate = xsd <= 1e-6 * (jnp.abs(xm) + 1.0)
+    xsd = jnp.where(degenerate, 1.0, xsd)
+    us = [(x - xm) / xsd for x in xs]
+    ym = sum(ys) / n
+    suu = jnp.maximum(sum(u * u for u in us), np.finfo(np.float32).tiny)
+    slope_u = jnp.where(degenerate, 0.0, sum(u * (y - ym) for u, y in zip(us, ys)) / suu)
+    b1 = slope_u / xsd
+    return b1 * t + (ym - b1 * xm)
+
+
+def _kernel(meta_ref, ntiles_ref, sdf_ref, sdt_ref, tdf_ref, z_ref, act_ref,
+            dtheta_ref, dp_ref, col_ref, novel_ref, err_ref, errt_ref, zt_ref, status_ref,
+            *, block, col_tile, n, rows, batch):
+    from jax.experimental import pallas as pl
+
+    step, top, u_abs = meta_ref[0], meta_ref[1], meta_ref[2]
+    # Clamp the tail block's indices instead of masking: duplicate lanes
+    # recompute and rewrite the last object's (identical) result.
+    obj = jnp.minimum(pl.program_id(0) * block + jnp.arange(block), batch - 1)
+    dF = [sdf_ref[obj, k] for k in range(n)]
+    dt = [sdt_ref[obj, k] for k in range(n)]
+    t_dF = tdf_ref[obj]
+
+    def coords(x):  # row index and fraction, as topomap.row_coords
+        pos = x / step
+        i = jnp.clip(jnp.floor(pos), 0, rows - 2).astype(jnp.int32)
+        return i, pos - i
+
+    ij = [coords(x) for x in dF]
+
+    def scan_tile(tile, carry):
+        best, best_j = carry
+        c0 = tile * col_tile
+        cols = pl.ds(c0, col_tile)
+        sse = jnp.zeros((block, col_tile), jnp.float32)
+        for (i, w), d in zip(ij, dt):
+            w = w[:, None]
+            zk = z_ref[i, cols] * (1.0 - w) + z_ref[i + 1, cols] * w
+            sse = sse + (d[:, None] - zk) ** 2
+        sse = jnp.where(act_ref[cols][None, :] != 0, sse, jnp.inf)
+        m = jnp.min(sse, axis=1)
+        a = jnp.argmin(sse, axis=1).astype(jnp.int32) + c0
+        better = m < best  # strict: the first minimum wins, as jnp.argmin
+        return jnp.where(better, m, best), jnp.where(better, a, best_j)
+
+    init = (jnp.full((block,), jnp.inf, jnp.float32), jnp.zeros((block,), jnp.int32))
+    _, j = jax.lax.fori_loop(0, ntiles_ref[0], scan_tile, init)
+
+    z_n = [z_ref[i, j] * (1.0 - w) + z_ref[i + 1, j] * w for i, w in ij]
+    err = [signed_error(d, z) for d, z in zip(dt, z_n)]
+    dp = functools.reduce(jnp.maximum, [jnp.abs(e) for e in err])
+    novel = (dp > u_abs) | (u_abs <= 0)
+    err_t = _line_at(dF, err, t_dF)
+    it, wt = coords(t_dF)
+    z_t = z_ref[it, j] * (1.0 - wt) + z_ref[it + 1, j] * wt
+    radicand = jnp.sign(err_t) * err_t**2 + z_t**2
+    clipped = radicand <= 0
+    dtheta = jnp.where(clipped, z_t, invert_error(err_t, z_t))
+
+    finite = jnp.isfinite(t_dF) & (t_dF > 0)
+    any_above = jnp.zeros((block,), jnp.bool_)
+    for x, d in zip(dF, dt):
+        finite = finite & jnp.isfinite(x) & jnp.isfinite(d) & (x >= 0) & (d >= 0)
+        any_above = any_above | (x > top)
+    bad = ~finite
+    ok = jnp.int32(STATUS_OK)
+    status = (jnp.where(t_dF > top, jnp.int32(STATUS_TARGET_EXTRAPOLATED), ok)
+              | jnp.where(any_above, jnp.int32(STATUS_SAMPLE_EXTRAPOLATED), ok)
+              | jnp.where(bad, jnp.int32(STATUS_NONFINITE), ok)
+              | jnp.where(clipped & ~bad, jnp.int32(STATUS_EQ6_CLIPPED), ok))
+
+    nan = jnp.float32(jnp.nan)
+    dtheta_ref[obj] = jnp.where(bad, nan, dtheta)
+    dp_ref[obj] = jnp.where(bad, nan, dp)
+    col_ref[obj] = j
+    novel_ref[obj] = (novel & ~bad).astype(jnp.int32)
+    for k in range(n):
+        err_ref[obj, k] = err[k]
+    errt_ref[obj] = err_t
+    zt_ref[obj] = z_t
+    status_ref[obj] = status
+
+
+def estimate_fused(tmap: TopoMap, samples_dF, samples_dtheta, target_dF, umbral=10.0, *,
+                   norm: str = "training", extrapolate: bool = False, block: int = 64,
+                   col_tile: int = 64, num_warps: int | None = 4, interpret: bool | None = None) -> Estimate:
+    """:func:`stiffjax.estimate_batch` (``order=2``) as one fused kernel.
+
+    Pure and jittable; the map may be traced.  Only the columns up to the
+    last active one are scanned (a dynamic bound), so a large capacity with
+    few active columns costs what the active ones cost.
+
+    Args:
+      tmap: the learned map (float32).
+      samples_dF, samples_dtheta: ``[objects, n]`` initial samples.
+      target_dF: ``[objects]`` ΔF_T > 0.
+      umbral: U in percent (a scalar shared by the batch).
+      norm: ``"training"`` or ``"training_dtheta"`` (see
+        :func:`stiffjax.umbral_unit`).
+      extrapolate: as in :func:`stiffjax.estimate`.
+      block: objects per kernel program (a power of two).
+      col_tile: columns scanned per step (a power of two; the map is padded).
+      num_warps: Triton warps per program.
+      interpret: run Pallas' interpreter instead of compiling (default: on
+        any backend but GPU).
+
+    Returns:
+      An :class:`Estimate` with a leading ``[objects]`` axis, equal to
+      :func:`stiffjax.estimate_batch`'s to float32 rounding.
+
+    Raises:
+      StiffjaxInputError: the checks of :func:`estimate_batch`, an
+        unsupported ``norm``, a non-float32 map, or a ``block``/``col_tile``
+        that is not a power of two.
+    """
+    check_batch(tmap, samples_dF, samples_dtheta, target_dF, umbral, order=2, norm="training",
+                extrapolate=extrapolate)
+    if norm not in FUSED_NORMS:
+        V.fail(f"estimate_fused supports norm in {FUSED_NORMS}, got {norm!r}: use estimate_batch for "
+               "the per-object 'bracket' unit.")
+    for name, v in (("block", block), ("col_tile", col_tile)):
+        if v < 1 or v & (v - 1):
+            V.fail(f"{name} must be a power of two (a Triton block shape), got {v}.")
+    if tmap.z.dtype != jnp.float32:
+        V.fail(f"estimate_fused needs a float32 map, got {tmap.z.dtype}.")
+    from jax.experimental import pallas as pl
+
+    if interpret is None:
+        interpret = jax.default_backend() != "gpu"
+    f32 = jnp.float32
+    s_dF = jnp.asarray(samples_dF, f32)
+    s_dt = jnp.asarray(samples_dtheta, f32)
+    t_dF = jnp.asarray(target_dF, f32)
+    batch, n = s_dF.shape
+    rows, cap = tmap.z.shape
+    ncols = -(-cap // col_tile) * col_tile
+    z = jnp.pad(tmap.z, ((0, 0), (0, ncols - cap)))
+    act = jnp.pad(tmap.active.astype(jnp.int32), (0, ncols - cap))
+    last = jnp.max(jnp.where(tmap.active, jnp.arange(cap) + 1, 0))  # columns [0, last) hold every active one
+    ntiles = ((last + col_tile - 1) // col_tile).astype(jnp.int32)[None]
+    unit = tmap.gap if norm == "training" else tmap.gap_dtheta
+    u_abs = jnp.asarray(umbral, f32) / 100.0 * unit
+    meta = jnp.stack([tmap.row_dF[1] - tmap.row_dF[0], tmap.row_dF[-1], u_abs, f32(0)]).astype(f32)
+
+    kernel = functools.partial(_kernel, block=block, col_tile=col_tile, n=n, rows=rows, batch=batch)
+    vec = lambda dt: jax.ShapeDtypeStruct((batch,), dt)
+    out_shape = (vec(f32), vec(f32), vec(jnp.int32), vec(jnp.int32), jax.ShapeDtypeStruct((batch, n), f32),
+                 vec(f32), vec(f32), vec(jnp.int32))
+    params = {}
+    if not interpret:
+        from jax.experimental.pallas import triton as plgpu
+
+        params["compiler_params"] = plgpu.CompilerParams(num_warps=num_warps)
+    outs = pl.pallas_call(kernel, out_shape=out_shape, grid=(pl.cdiv(batch, block),), interpret=interpret,
+                          **params)(meta, ntiles, s_dF, s_dt, t_dF, z, act)
+    dtheta, dp, col, novel, err, err_t, z_t, status = outs
+    return Estimate(dtheta=dtheta, dp=dp, column=col, novel=novel.astype(bool), err=err, err_target=err_t,
+                    z_target=z_t, umbral_abs=jnp.broadcast_to(u_abs, (batch,)), status=status)

@@ -1,0 +1,115 @@
+"""The fused Pallas kernel (stiffjax.fused) against vmap(estimate) and the NumPy reference.
+
+Off GPU the kernel runs in Pallas' interpreter: same program, same indexing,
+so a wrong gather, tile bound or tail clamp shows up here.
+"""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import stiffjax as sj
+from stiffjax import laws
+from stiffjax.fused import estimate_fused
+
+from . import npref
+
+F_MAX = 10.0
+
+
+@pytest.fixture(scope="module")
+def curves():
+    cdF, cdt = laws.learning_curves(laws.training_objects(40), F_MAX, 32)
+    return np.asarray(cdF), np.asarray(cdt)
+
+
+@pytest.fixture(scope="module")
+def tmap(curves):
+    return sj.learn_map(*curves, rows=64, capacity=200)  # 40 active of 200: the tile bound matters
+
+
+@pytest.fixture(scope="module")
+def batch():
+    # 333 objects: not a multiple of any block, so the clamped tail is exercised
+    objs = laws.sample_objects(jax.random.PRNGKey(7), 333)
+    sdF, sdt = laws.force_samples(objs, sj.force_levels(F_MAX, 3), sensor=sj.SensorModel(),
+                                  key=jax.random.PRNGKey(8))
+    tgt = jax.random.uniform(jax.random.PRNGKey(9), (333,), minval=0.5, maxval=9.5)
+    return np.asarray(sdF), np.asarray(sdt), np.asarray(tgt)
+
+
+def assert_same(out, ref, good=None):
+    good = np.ones(np.shape(ref.dtheta), bool) if good is None else good
+    np.testing.assert_array_equal(np.asarray(out.column)[good], np.asarray(ref.column)[good])
+    np.testing.assert_array_equal(np.asarray(out.status), np.asarray(ref.status))
+    np.testing.assert_array_equal(np.asarray(out.novel), np.asarray(ref.novel))
+    for f in ("dtheta", "dp", "err", "err_target", "z_target", "umbral_abs"):
+        a, b = np.asarray(getattr(out, f))[good], np.asarray(getattr(ref, f))[good]
+        np.testing.assert_allclose(a, b, rtol=2e-5, atol=2e-5, err_msg=f)
+
+
+@pytest.mark.parametrize("block,col_tile", [(64, 64), (32, 16), (128, 128)])
+def test_fused_equals_vmap_estimate(tmap, batch, block, col_tile):
+    out = estimate_fused(tmap, *batch, 100.0, block=block, col_tile=col_tile)
+    ref = sj.estimate_batch(tmap, *batch, 100.0)
+    assert out.dtheta.shape == (333,) and out.err.shape == (333, 3)
+    assert 0.05 < float(np.mean(np.asarray(ref.novel))) < 0.95  # the decision is exercised both ways
+    assert_same(out, ref)
+
+
+def test_fused_equals_numpy_reference(curves, tmap, batch):
+    m = npref.Map(*curves, rows=64, capacity=200)
+    out = estimate_fused(tmap, *batch, 10.0)
+    for i in range(0, 333, 37):
+        r = npref.estimate(m, batch[0][i].astype(float), batch[1][i].astype(float), float(batch[2][i]), 10.0)
+        assert int(out.column[i]) == r["column"]
+        assert bool(out.novel[i]) == r["novel"]
+        np.testing.assert_allclose(float(out.dtheta[i]), r["dtheta"], rtol=1e-4)
+        np.testing.assert_allclose(np.asarray(out.err[i]), r["err"], rtol=1e-3, atol=1e-4)
+
+
+def test_fused_skips_inactive_columns_anywhere(tmap, batch):
+    # holes in the mask (a column switched off mid-map) and active columns past the first tiles
+    act = np.asarray(tmap.active).copy()
+    act[[0, 5, 17]] = False
+    m = tmap._replace(active=jnp.asarray(act), size=jnp.asarray(int(act.sum()), jnp.int32))
+    out = estimate_fused(m, *batch, 10.0, col_tile=16)
+    ref = sj.estimate_batch(m, *batch, 10.0)
+    assert not np.isin(np.asarray(out.column), [0, 5, 17]).any()
+    assert_same(out, ref)
+
+
+def test_fused_under_jit_flags_bad_input_like_estimate(tmap, batch):
+    sdF, sdt, tgt = (a.copy() for a in batch)
+    sdF[3, 1] = np.nan
+    sdt[10, 0] = -1.0
+    tgt[20] = 12.0  # above the learned range: extrapolated, not bad
+    f = jax.jit(lambda m, a, b, c: estimate_fused(m, a, b, c, 10.0))
+    g = jax.jit(lambda m, a, b, c: sj.estimate_batch(m, a, b, c, 10.0))
+    out, ref = f(tmap, sdF, sdt, tgt), g(tmap, sdF, sdt, tgt)
+    good = np.ones(333, bool)
+    good[[3, 10]] = False
+    assert_same(out, ref, good)
+    assert np.isnan(float(out.dtheta[3])) and np.isnan(float(out.dtheta[10]))
+    assert int(out.status[3]) & sj.STATUS_NONFINITE and int(out.status[20]) & sj.STATUS_TARGET_EXTRAPOLATED
+
+
+def test_fused_dtheta_norm(tmap, batch):
+    out = estimate_fused(tmap, *batch, 50.0, norm="training_dtheta")
+    ref = sj.estimate_batch(tmap, *batch, 50.0, norm="training_dtheta")
+    assert_same(out, ref)
+
+
+@pytest.mark.parametrize("kw,msg", [({"norm": "bracket"}, "bracket"), ({"block": 48}, "power of two"),
+                                    ({"col_tile": 0}, "power of two")])
+def test_fused_rejects_unsupported_options(tmap, batch, kw, msg):
+    with pytest.raises(sj.StiffjaxInputError, match=msg):
+        estimate_fused(tmap, *batch, 10.0, **kw)
+
+
+def test_fused_checks_inputs_like_estimate_batch(tmap, batch):
+    with pytest.raises(sj.StiffjaxInputError, match="target_dF"):
+        estimate_fused(tmap, batch[0], batch[1], -batch[2], 10.0)
+    with pytest.raises(sj.StiffjaxInputError, match="shape"):
+        estimate_fused(tmap, batch[0], batch[1][:5], batch[2], 10.0)
