@@ -122,34 +122,106 @@ def _np_estimator(tmap):
 
 
 # ------------------------------------------------------------------ throughput
-def bench_throughput(tmap, batches, repeat=10, chunk=65536):
+FUSED_CONFIGS = ((64, 64, 4), (32, 64, 4), (128, 64, 4), (64, 32, 4), (128, 64, 8), (256, 32, 8))
+
+
+def _fused_fn(block, col_tile, warps):
+    from stiffjax.fused import estimate_fused
+
+    return jax.jit(lambda m, a, c, d: estimate_fused(m, a, c, d, 10.0, block=block, col_tile=col_tile,
+                                                     num_warps=warps))
+
+
+def bench_throughput(tmap, batches, repeat=10, chunk=65536, fused=True, fused_configs=FUSED_CONFIGS):
+    """Estimates/s per batch size and method.
+
+    ``out`` says what the timed function returns: ``dtheta`` only (XLA then
+    drops the other fields' work) or the ``full`` :class:`Estimate`.  The
+    fused kernel always computes and writes every field.
+    """
     rows = []
     compact = sj.compact_map(tmap)
+    on_gpu = jax.default_backend() == "gpu"
     for b in batches:
         sdF, sdt, tgt = objects(min(b, 1_000_000))
         if b > sdF.shape[0]:  # tile a million distinct objects up to the batch
             reps = -(-b // sdF.shape[0])
             sdF, sdt, tgt = (jnp.tile(a, (reps,) + (1,) * (a.ndim - 1))[:b] for a in (sdF, sdt, tgt))
-        variants = [("vmap, full capacity", tmap, None), ("vmap, compacted to active", compact, None)]
+        variants = [("vmap, full capacity", "dtheta", tmap, None), ("vmap, compacted to active", "dtheta", compact, None),
+                    ("vmap, compacted to active", "full", compact, None)]
         if b >= 4 * chunk:
-            variants.append((f"lax.map chunks of {chunk}, compacted", compact, chunk))
-        for label, m, ch in variants:
-            f = jax.jit(lambda m, a, c, d, ch=ch: sj.estimate_batch(m, a, c, d, 10.0, chunk=ch).dtheta)
+            variants.append((f"lax.map chunks of {chunk}, compacted", "dtheta", compact, chunk))
+        fns = {}
+        for label, out, m, ch in variants:
+            if out == "dtheta":
+                fns[(label, out)] = (m, jax.jit(lambda m, a, c, d, ch=ch: sj.estimate_batch(m, a, c, d, 10.0, chunk=ch).dtheta))
+            else:
+                fns[(label, out)] = (m, jax.jit(lambda m, a, c, d, ch=ch: sj.estimate_batch(m, a, c, d, 10.0, chunk=ch)))
+        if fused and (on_gpu or b <= 1000):  # the interpreter off GPU is only a smoke test
+            for blk, ct, w in (fused_configs if on_gpu else fused_configs[:1]):
+                fns[(f"fused Pallas kernel, full capacity, block {blk}, col_tile {ct}, warps {w}", "full")] = (
+                    tmap, _fused_fn(blk, ct, w))
+        for (label, out), (m, f) in fns.items():
             try:
+                t0 = time.perf_counter()
+                _block(f(m, sdF, sdt, tgt))
+                first = time.perf_counter() - t0
                 ts = timeit(lambda: f(m, sdF, sdt, tgt), repeat=repeat)
             except Exception as e:  # e.g. out of device memory at the largest batch
-                rows.append({"batch": b, "method": label, "capacity": m.capacity, "median_s": float("nan"),
-                             "estimates_per_s": float("nan"), "error": type(e).__name__})
+                rows.append({"batch": b, "method": label, "out": out, "capacity": m.capacity, "median_s": float("nan"),
+                             "estimates_per_s": float("nan"), "first_call_s": float("nan"),
+                             "error": f"{type(e).__name__}: {str(e)[:200]}"})
                 continue
-            rows.append({"batch": b, "method": label, "capacity": m.capacity, "median_s": float(np.median(ts)),
-                         "estimates_per_s": b / float(np.median(ts))})
+            rows.append({"batch": b, "method": label, "out": out, "capacity": m.capacity, "median_s": float(np.median(ts)),
+                         "estimates_per_s": b / float(np.median(ts)), "first_call_s": first})
         if b <= 1_000_000:
             ref = _np_estimator(tmap)
             a, c, d = (np.asarray(x) for x in (sdF, sdt, tgt))
             tn = timeit(lambda: ref(a, c, d), repeat=max(1, min(repeat, 3)), warmup=1)
-            rows.append({"batch": b, "method": "NumPy reference (vectorised)", "capacity": int(tmap.size),
+            rows.append({"batch": b, "method": "NumPy reference (vectorised)", "out": "dtheta", "capacity": int(tmap.size),
                          "median_s": float(np.median(tn)), "estimates_per_s": b / float(np.median(tn))})
     return rows
+
+
+def check_fused(tmap, n=1_000_000):
+    """Fused kernel vs vmap(estimate) on the same objects: the worst disagreement."""
+    from stiffjax.fused import estimate_fused
+
+    sdF, sdt, tgt = objects(n)
+    ref = jax.jit(lambda m, a, c, d: sj.estimate_batch(m, a, c, d, 10.0))(tmap, sdF, sdt, tgt)
+    out = jax.jit(lambda m, a, c, d: estimate_fused(m, a, c, d, 10.0))(tmap, sdF, sdt, tgt)
+    rel = lambda f: float(jnp.max(jnp.abs(getattr(out, f) - getattr(ref, f)) / (jnp.abs(getattr(ref, f)) + 1e-3)))
+    return {"objects": n, "dtheta_max_rel": rel("dtheta"), "dp_max_rel": rel("dp"),
+            "column_agree": float(jnp.mean(out.column == ref.column)),
+            "novel_agree": float(jnp.mean(out.novel == ref.novel)),
+            "status_agree": float(jnp.mean(out.status == ref.status))}
+
+
+def roofline(repeat=20):
+    """Measured copy bandwidth and the per-estimate work of the default case.
+
+    Per estimate (3 samples, 64 active columns): HBM bytes = 7 input floats
+    + the full Estimate (dtheta, dp, column, novel, err x3, err_T, Z_T,
+    U_abs, status = 11 words) = 72 B; arithmetic = 64 x 3 x 6 flops for the
+    column scan (lerp 3, difference 1, square-accumulate 2) + ~100 for the
+    rest ~ 1.25 kflop.
+    """
+    x = jnp.ones((1 << 28,), jnp.float32)  # 1 GiB
+    f = jax.jit(lambda x: x * 1.0001)
+    ts = timeit(lambda: f(x), repeat=repeat)
+    bw = 2 * x.nbytes / float(np.median(ts))
+    y = jnp.ones((1 << 24,), jnp.float32)
+    def chain(v):  # one fused elementwise kernel of 512 dependent FMAs per element
+        for _ in range(512):
+            v = v * 0.999 + 0.001
+        return v
+
+    g = jax.jit(chain)
+    tf = timeit(lambda: g(y), repeat=5)
+    flops = 2 * 512 * y.size / float(np.median(tf))
+    return {"copy_bandwidth_B_per_s": bw, "fma_flops_per_s": flops, "bytes_per_estimate": 72,
+            "flops_per_estimate": 64 * 3 * 6 + 100,
+            "memory_bound_estimates_per_s": bw / 72, "compute_bound_estimates_per_s": flops / (64 * 3 * 6 + 100)}
 
 
 # ------------------------------------------------------------------ stream sweep
@@ -193,10 +265,12 @@ def markdown(title, rows):
 
 def main(argv=None):
     p = argparse.ArgumentParser(prog="python -m benchmarks.estimator", description=__doc__.split("\n\n")[0])
-    p.add_argument("--sections", default="latency,throughput,stream")
+    p.add_argument("--sections", default="latency,throughput,stream",
+                   help="comma list of latency, throughput, stream, fused_check, roofline")
     p.add_argument("--batches", default="1,100,10000,1000000")
     p.add_argument("--stream", default="21,16,4096", help="U values, seeds, objects for the stream section")
     p.add_argument("--calls", type=int, default=2000)
+    p.add_argument("--no-fused", action="store_true", help="skip the Pallas kernel in the throughput section")
     p.add_argument("--out", default="results/bench")
     args = p.parse_args(argv)
     dev = jax.devices()[0]
@@ -210,8 +284,14 @@ def main(argv=None):
         res["latency"] = bench_latency(tmap, args.calls)
         print(markdown("Latency, one object (capacity 256, 64 active)", res["latency"]))
     if "throughput" in sections:
-        res["throughput"] = bench_throughput(tmap, [int(b) for b in args.batches.split(",")])
-        print(markdown("Throughput, vmap(estimate)", res["throughput"]))
+        res["throughput"] = bench_throughput(tmap, [int(b) for b in args.batches.split(",")], fused=not args.no_fused)
+        print(markdown("Throughput, vmap(estimate) and the fused kernel", res["throughput"]))
+    if "fused_check" in sections:
+        res["fused_check"] = check_fused(tmap)
+        print(json.dumps(res["fused_check"]))
+    if "roofline" in sections:
+        res["roofline"] = roofline()
+        print(json.dumps(res["roofline"]))
     if "stream" in sections:
         u, s, n = (int(x) for x in args.stream.split(","))
         res["stream"] = bench_stream(u, s, n)
