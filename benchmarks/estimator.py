@@ -132,6 +132,30 @@ def _fused_fn(block, col_tile, warps):
                                                      num_warps=warps))
 
 
+def xla_batched(tmap, sdF, sdt, tgt, umbral=10.0):
+    """Δθ_T written at batch level for XLA (no vmap): the per-sample reads and
+    the sum of squares unrolled into one expression, the chosen column re-read
+    by a second gather, so the only consumer of the ``[B, C]`` reads is the
+    argmin (a candidate for one reduction fusion).  A benchmark variant."""
+    from stiffjax.fused import _line_at
+    from stiffjax.topomap import row_coords
+
+    i, w = row_coords(tmap, sdF)
+    n = sdF.shape[1]
+    sse = 0.0
+    for k in range(n):
+        zk = tmap.z[i[:, k]] * (1 - w[:, k, None]) + tmap.z[i[:, k] + 1] * w[:, k, None]
+        sse = sse + (sdt[:, k, None] - zk) ** 2
+    j = jnp.argmin(jnp.where(tmap.active, sse, jnp.inf), axis=1)
+    zn = tmap.z[i, j[:, None]] * (1 - w) + tmap.z[i + 1, j[:, None]] * w
+    err = sj.signed_error(sdt, zn)
+    err_t = _line_at(tuple(sdF.T), tuple(err.T), tgt)
+    it, wt = row_coords(tmap, tgt)
+    zt = tmap.z[it, j] * (1 - wt) + tmap.z[it + 1, j] * wt
+    rad = jnp.sign(err_t) * err_t**2 + zt**2
+    return jnp.where(rad <= 0, zt, sj.invert_error(err_t, zt))
+
+
 def bench_throughput(tmap, batches, repeat=10, chunk=65536, fused=True, fused_configs=FUSED_CONFIGS):
     """Estimates/s per batch size and method.
 
@@ -151,9 +175,12 @@ def bench_throughput(tmap, batches, repeat=10, chunk=65536, fused=True, fused_co
                     ("vmap, compacted to active", "full", compact, None)]
         if b >= 4 * chunk:
             variants.append((f"lax.map chunks of {chunk}, compacted", "dtheta", compact, chunk))
+        variants.append(("XLA batch-level, unrolled samples, compacted", "dtheta", compact, "xla"))
         fns = {}
         for label, out, m, ch in variants:
-            if out == "dtheta":
+            if ch == "xla":
+                fns[(label, out)] = (m, jax.jit(xla_batched))
+            elif out == "dtheta":
                 fns[(label, out)] = (m, jax.jit(lambda m, a, c, d, ch=ch: sj.estimate_batch(m, a, c, d, 10.0, chunk=ch).dtheta))
             else:
                 fns[(label, out)] = (m, jax.jit(lambda m, a, c, d, ch=ch: sj.estimate_batch(m, a, c, d, 10.0, chunk=ch)))
