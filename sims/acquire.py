@@ -3,6 +3,10 @@
 Every call runs the whole batch through the platform's one compiled press
 program (:mod:`sims.program`): one ``jit`` of ``lax.map(vmap(...))`` with
 ``lax.scan`` over time steps, compiled once per platform and batch shape.
+Every function takes ``chunk`` (objects per vmap) and ``batch`` (objects per
+compiled call, see :func:`sims.program.run`): a caller that passes one
+``batch`` to all its calls (a sweep) compiles the press program once, for
+learning curves, acquisitions and reaches alike.
 
 Conventions (the estimator's, Section 3.1):
 
@@ -97,10 +101,16 @@ def _check_force_top(plat: Platform, top, sensor: SensorModel, what: str):
              f"({plat.force_limit:g} N): lower it.")
 
 
+@jax.jit
+def _stiffness_at_force(objs: Objects, force):
+    # one compiled program per batch shape instead of a dozen eager ops
+    return stiffness(objs, displacement(objs, force))
+
+
 def _check_stiffness(plat: Platform, objs: Objects, top):
     """Reject objects too stiff for the timestep at the top of their press."""
-    delta = np.asarray(displacement(objs, jnp.asarray(top, jnp.float32) + plat.contact_force))
-    k = np.asarray(stiffness(objs, delta))
+    force = np.asarray(top, np.float32) + np.float32(plat.contact_force)
+    k = np.asarray(_stiffness_at_force(objs, force))
     bad = np.flatnonzero(~(k <= plat.k_stable))
     if bad.size:
         i = int(bad[0])
@@ -132,7 +142,7 @@ def _check_choice(name, value, choices):
 # ---------------------------------------------------------------- API
 def learning_curves(plat: Platform, objs: Objects, max_force: float = 10.0, points: int = 32, *,
                     sensor: SensorModel = DEFAULT_SENSOR, key=None, on_unreachable: str = "raise",
-                    chunk: Optional[int] = None):
+                    chunk: Optional[int] = None, batch: Optional[int] = None):
     """Learning phase (Fig. 2): press each object from first contact up to ``max_force``.
 
     One continuous press per object; the curve's points are the Δθ at which
@@ -149,6 +159,8 @@ def learning_curves(plat: Platform, objs: Objects, max_force: float = 10.0, poin
       key: ``jax.random`` key for the sensor noise.
       on_unreachable: ``"raise"`` or ``"nan"`` (NaN rows for objects the
         platform cannot press to ``max_force``).
+      chunk, batch: objects per vmap chunk and per compiled call
+        (:func:`sims.program.run`; results do not depend on them).
 
     Returns:
       ``(curves_dF, curves_dtheta)``, NumPy ``[n, points]`` arrays ready for
@@ -164,7 +176,7 @@ def learning_curves(plat: Platform, objs: Objects, max_force: float = 10.0, poin
     _check_stiffness(plat, objs, max_force)
     levels = float(max_force) * np.arange(1, points + 1, dtype=np.float32) / points
     jobs = G.make_jobs(objs, _key(key), levels=levels, f_safe=_f_safe(plat, max_force, sensor))
-    res = G.run(plat, jobs, G.make_shared(None, sensor, plat.contact_force), chunk=chunk)
+    res = G.run(plat, jobs, G.make_shared(None, sensor, plat.contact_force), chunk=chunk, batch=batch)
     bad = _unreachable(res, f"learning press to {max_force:g} N", on_unreachable)
     dth = np.array(res.levels_dtheta[:, :points], np.float64)
     dth = _strictly_increasing(dth)
@@ -177,7 +189,7 @@ def learning_curves(plat: Platform, objs: Objects, max_force: float = 10.0, poin
 def acquire_samples(plat: Platform, objs: Objects, mode: str = "position", n: int = 3, *,
                     policy: Optional[PositionPolicy] = None, levels=None, max_force: float = 10.0,
                     sensor: SensorModel = DEFAULT_SENSOR, key=None, on_unreachable: str = "raise",
-                    chunk: Optional[int] = None):
+                    chunk: Optional[int] = None, batch: Optional[int] = None):
     """Initial samples of the actuation phase (Section 3.1, Fig. 3).
 
     * ``mode="position"``: the joint moves by increments chosen online with
@@ -198,7 +210,7 @@ def acquire_samples(plat: Platform, objs: Objects, mode: str = "position", n: in
       max_force: the force range [N]: default force levels are taken from it,
         and objects must be integrable up to it (position mode stops, flagged,
         only at the sensor's or actuators' limit).
-      sensor, key, on_unreachable: as in :func:`learning_curves`.
+      sensor, key, on_unreachable, chunk, batch: as in :func:`learning_curves`.
 
     Returns:
       ``(samples_dF, samples_dtheta)`` NumPy ``[n_obj, n]``.
@@ -217,7 +229,7 @@ def acquire_samples(plat: Platform, objs: Objects, mode: str = "position", n: in
         top = min(sensor.saturation, plat.force_limit) - plat.contact_force
         _check_stiffness(plat, objs, max_force)  # the range the samples are meant to span
         jobs = G.make_jobs(objs, _key(key), n_pos=int(n), f_safe=top + plat.contact_force)
-        res = G.run(plat, jobs, G.make_shared(policy, sensor, plat.contact_force), chunk=chunk)
+        res = G.run(plat, jobs, G.make_shared(policy, sensor, plat.contact_force), chunk=chunk, batch=batch)
         bad = _unreachable(res, "position-control sampling", on_unreachable)
         dF, dth = np.array(res.pos_dF[:, :n]), np.array(res.pos_dtheta[:, :n])
     else:
@@ -233,7 +245,7 @@ def acquire_samples(plat: Platform, objs: Objects, mode: str = "position", n: in
         _check_force_top(plat, levels[-1], sensor, "the top force level")
         _check_stiffness(plat, objs, levels[-1])
         jobs = G.make_jobs(objs, _key(key), levels=levels, f_safe=_f_safe(plat, levels[-1], sensor))
-        res = G.run(plat, jobs, G.make_shared(None, sensor, plat.contact_force), chunk=chunk)
+        res = G.run(plat, jobs, G.make_shared(None, sensor, plat.contact_force), chunk=chunk, batch=batch)
         bad = _unreachable(res, f"force-control sampling up to {levels[-1]:g} N", on_unreachable)
         dth = np.array(res.levels_dtheta[:, :levels.size])
         dF = np.broadcast_to(levels, dth.shape).copy()
@@ -242,7 +254,7 @@ def acquire_samples(plat: Platform, objs: Objects, mode: str = "position", n: in
 
 
 def ground_truth(plat: Platform, objs: Objects, target_force, *, sensor: SensorModel = DEFAULT_SENSOR,
-                 refine: int = 1, chunk: Optional[int] = None):
+                 refine: int = 1, chunk: Optional[int] = None, batch: Optional[int] = None):
     """The Δθ that actually produces the target force on each object.
 
     Found in simulation by a dense press (every step is a point; Δθ is
@@ -256,6 +268,7 @@ def ground_truth(plat: Platform, objs: Objects, target_force, *, sensor: SensorM
       sensor: the robot's sensor: ΔF_T + F_0 above its saturation is refused
         (the truth itself uses the true force).
       refine: secant refinements through settled reaches (0 = press only).
+      chunk, batch: as in :func:`learning_curves`.
 
     Returns:
       ``(dtheta [n], reachable [n] bool)``; unreachable objects (too soft for
@@ -273,19 +286,20 @@ def ground_truth(plat: Platform, objs: Objects, target_force, *, sensor: SensorM
     truth = np.stack([target, lo], axis=1)
     jobs = G.make_jobs(objs, jax.random.PRNGKey(0), truth=truth,
                        f_safe=np.minimum(1.2 * target + 0.5 + plat.contact_force, plat.force_limit))
-    res = G.run(plat, jobs, G.make_shared(None, IDEAL, plat.contact_force), chunk=chunk)
+    res = G.run(plat, jobs, G.make_shared(None, IDEAL, plat.contact_force), chunk=chunk, batch=batch)
     ok = np.asarray(res.status) == 0
     dth = np.array(res.truth_dtheta[:, 0], np.float64)
     slope = (target - lo) / np.maximum(dth - np.asarray(res.truth_dtheta[:, 1]), 1e-9)
     for _ in range(int(refine)):
-        f, st = _reach(plat, objs, np.where(ok, dth, 0.0), chunk)
+        f, st = _reach(plat, objs, np.where(ok, dth, 0.0), chunk, batch)
         ok &= st == 0
         dth = dth + (target - f) / slope
     dth[~ok] = np.nan
     return dth.astype(np.float32), ok
 
 
-def reach(plat: Platform, objs: Objects, dtheta, *, return_status: bool = False, chunk: Optional[int] = None):
+def reach(plat: Platform, objs: Objects, dtheta, *, return_status: bool = False, chunk: Optional[int] = None,
+          batch: Optional[int] = None):
     """The force actually reached when the joint is driven to Δθ past first contact.
 
     The servo brakes onto θ_0 + Δθ and the program waits until position and
@@ -297,6 +311,7 @@ def reach(plat: Platform, objs: Objects, dtheta, *, return_status: bool = False,
       dtheta: Δθ targets (platform units), scalar or ``[n]``; NaN entries
         are skipped (NaN out).
       return_status: also return the ``[n]`` status bits.
+      chunk, batch: as in :func:`learning_curves`.
 
     Returns:
       ΔF reached ``[n]`` [N] (NaN where the target could not be held or
@@ -309,7 +324,7 @@ def reach(plat: Platform, objs: Objects, dtheta, *, return_status: bool = False,
     if np.any(dtheta[given] < 0) or np.any(dtheta[given] > plat.stroke):
         fail(f"dtheta must be in [0, {plat.stroke:g}] {plat.unit} (the {plat.name}'s stroke past first "
              f"contact), got values in [{np.nanmin(dtheta):g}, {np.nanmax(dtheta):g}].")
-    f, status = _reach(plat, objs, np.where(given, dtheta, 0.0), chunk)
+    f, status = _reach(plat, objs, np.where(given, dtheta, 0.0), chunk, batch)
     f = np.where(given & (status == 0), f, np.nan).astype(np.float32)
     return (f, status) if return_status else f
 
@@ -317,14 +332,15 @@ def reach(plat: Platform, objs: Objects, dtheta, *, return_status: bool = False,
 def acquire(plat: Platform, objs: Objects, *, max_force: float = 10.0, points: int = 32,
             policy: Optional[PositionPolicy] = None, n: int = 3, levels=None, target_force=5.0,
             sensor: SensorModel = DEFAULT_SENSOR, key=None, chunk: Optional[int] = None,
-            max_steps: Optional[int] = None) -> Acquisition:
+            max_steps: Optional[int] = None, batch: Optional[int] = None) -> Acquisition:
     """Everything a sweep needs from each object, in one press per object.
 
     The learning curve (as :func:`learning_curves`), the initial samples
     (position mode with ``policy``, else force mode at ``levels``, default
     ``force_levels(max_force, n)``) and the ground truth at ``target_force``
     (true force, as :func:`ground_truth`) all come from the same press, so
-    an object costs one press of a few hundred steps at most.
+    an object costs one press of a few hundred steps at most.  ``chunk``,
+    ``batch`` and ``max_steps`` are passed to :func:`sims.program.run`.
 
     Returns:
       :class:`Acquisition` (NumPy arrays, NaN where an object did not finish).
@@ -352,7 +368,7 @@ def acquire(plat: Platform, objs: Objects, *, max_force: float = 10.0, points: i
         f_safe = max(f_safe, min(sensor.saturation, plat.force_limit))
     jobs = G.make_jobs(objs, _key(key), levels=np.concatenate([curve, lv]), truth=target[:, None],
                        n_pos=n_pos, f_safe=f_safe)
-    res = G.run(plat, jobs, shared, chunk=chunk, max_steps=max_steps)
+    res = G.run(plat, jobs, shared, chunk=chunk, max_steps=max_steps, batch=batch)
     status = np.asarray(res.status)
     ok = status == 0
     lev = np.array(res.levels_dtheta, np.float64)
@@ -380,9 +396,9 @@ def to_stream(acq: Acquisition, target_dF) -> Stream:
 
 
 # ---------------------------------------------------------------- helpers
-def _reach(plat, objs, dtheta, chunk):
+def _reach(plat, objs, dtheta, chunk, batch=None):
     jobs = G.make_jobs(objs, jax.random.PRNGKey(0), mode=G.REACH, target=np.asarray(dtheta, np.float32))
-    res = G.run(plat, jobs, G.make_shared(None, IDEAL, plat.contact_force), chunk=chunk)
+    res = G.run(plat, jobs, G.make_shared(None, IDEAL, plat.contact_force), chunk=chunk, batch=batch)
     return np.asarray(res.force_end, np.float64), np.asarray(res.status)
 
 

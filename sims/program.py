@@ -26,8 +26,10 @@ Section 3.1 and the throughput goals of the benchmark issue):
 
 The step loop is ``lax.while_loop`` over blocks of ``lax.scan`` steps, so a
 chunk of objects stops as soon as all of its objects are done.  Chunks of a
-big batch run one after another through ``lax.map(batch_size=...)``; shapes
-are padded so every call of a platform reuses one compiled program.
+big batch run one after another through ``lax.map(batch_size=...)``.  Level
+vectors are padded to fixed sizes, so a program's only shape is its batch;
+with ``run(..., batch=B)`` every call of a platform, whatever its size, runs
+the one compiled program of ``B`` jobs (padded, looped over on the host).
 """
 
 from __future__ import annotations
@@ -301,39 +303,67 @@ def compiled(plat: Platform, chunk: int, max_blocks: int):
     return jax.jit(run)
 
 
-def run(plat: Platform, jobs: Job, shared: Shared, chunk=None, max_steps=None) -> Result:
-    """Run a batch of jobs: pad to a multiple of the chunk, run, unpad.
+def run(plat: Platform, jobs: Job, shared: Shared, chunk=None, max_steps=None, batch=None) -> Result:
+    """Run a batch of jobs: sort, pad, run in calls of one shape, unpad.
 
     Args:
       plat: the platform.
       jobs: :class:`Job` with a leading batch axis ``[n]``.
       shared: :class:`Shared` inputs.
-      chunk: objects per vmap chunk (default ``plat.chunk``, at most ``n``).
+      chunk: objects per vmap chunk (default ``plat.chunk``, at most ``n``,
+        or at most ``batch`` when given).
       max_steps: step budget (default ``plat.max_steps``).
+      batch: objects per compiled call.  ``None``: one call for the whole
+        batch (padded to a multiple of the chunk), so each distinct ``n``
+        compiles its own program.  An integer: every call runs exactly
+        ``batch`` jobs (rounded up to a multiple of the chunk) whatever
+        ``n`` is: a smaller batch is padded up, a larger one runs as several
+        calls.  Every call of a platform with the same ``batch`` then shares
+        one compiled program (compiling the MJX press costs ~10 s per shape,
+        far more than padding a small batch), and one entry of the persistent
+        compilation cache serves them all.
 
     Returns:
-      :class:`Result` with a leading axis ``[n]`` (NumPy-convertible arrays).
+      :class:`Result` with a leading axis ``[n]``, NumPy arrays.
     """
-    n = int(jobs.mode.shape[0])
-    chunk = int(min(chunk or plat.chunk, n))
-    n_pad = -(-n // chunk) * chunk
+    n = int(np.shape(jobs.mode)[0])
+    chunk = int(min(chunk or plat.chunk, batch or n))
+    per_call = -(-int(batch or n) // chunk) * chunk
+    n_pad = -(-n // per_call) * per_call
     # A chunk steps until its slowest object is done: group objects of
     # similar press length (predicted from their law; only the schedule
     # depends on it, never a result).
     order = np.arange(n)
     if n > chunk:
         order = np.argsort(np.asarray(_predicted_travel(jobs)), kind="stable")
-        jobs = jax.tree_util.tree_map(lambda x: x[order], jobs)
-    if n_pad != n:
-        jobs = jax.tree_util.tree_map(
-            lambda x: jnp.concatenate([x, jnp.repeat(x[-1:], n_pad - n, axis=0)], axis=0), jobs)
+    # Sorting, padding (copies of the last job) and splitting are host-side
+    # NumPy indexing: eager device ops would compile one small program per
+    # op and shape.
+    take = np.concatenate([order, np.repeat(order[-1:], n_pad - n)])
+    jobs = jax.tree_util.tree_map(lambda x: _host(x)[take], jobs)
     max_blocks = -(-int(max_steps or plat.max_steps) // BLOCK)
-    out = compiled(plat, chunk, max_blocks)(shared, jobs)
+    program = compiled(plat, chunk, max_blocks)
+    # dispatch every call before reading any result back (asynchronous dispatch)
+    outs = [program(shared, jax.tree_util.tree_map(lambda x: x[i:i + per_call], jobs))
+            for i in range(0, n_pad, per_call)]
+    out = jax.tree_util.tree_map(lambda *xs: np.concatenate([np.asarray(x) for x in xs]), *outs)
     inverse = np.empty(n, np.int64)
     inverse[order] = np.arange(n)
-    return jax.tree_util.tree_map(lambda x: x[:n][inverse], out)
+    return jax.tree_util.tree_map(lambda x: x[inverse], out)
 
 
+def _host(x):
+    """A job field as a NumPy array, except JAX arrays NumPy cannot stand in for:
+    typed PRNG keys, and arrays split over several devices (a sharded sweep:
+    the placement is what partitions the program over the devices)."""
+    if isinstance(x, jax.Array) and (jax.dtypes.issubdtype(x.dtype, jax.dtypes.prng_key)
+                                     or len(x.sharding.device_set) > 1):
+        return x
+    x = np.asarray(x)
+    return x.astype(jax.dtypes.canonicalize_dtype(x.dtype), copy=False)
+
+
+@jax.jit
 def _predicted_travel(jobs: Job):
     """Deformation [mm] each job presses to (its largest level or the reach target's force scale)."""
     top = jnp.max(jnp.where(jnp.isfinite(jobs.levels), jobs.levels, 0.0), axis=1)
@@ -344,9 +374,10 @@ def _predicted_travel(jobs: Job):
 
 
 def make_shared(policy, sensor, contact_force) -> Shared:
-    if policy is None:  # a placeholder rule, unused when n_pos = 0
-        policy = PositionPolicy(coeffs=jnp.zeros(3), r_max=jnp.ones(()), r0=jnp.ones(()),
-                                first_step=jnp.ones(()), min_step=jnp.ones(()), max_step=jnp.ones(()))
+    if policy is None:  # a placeholder rule, unused when n_pos = 0 (NumPy: no eager device ops)
+        one = np.ones((), np.float32)
+        policy = PositionPolicy(coeffs=np.zeros(3, np.float32), r_max=one, r0=one, first_step=one, min_step=one,
+                                max_step=one)
     policy = jax.tree_util.tree_map(lambda x: jnp.asarray(x, jnp.float32), policy)
     return Shared(policy=policy, noise_std=jnp.asarray(sensor.noise_std, jnp.float32),
                   resolution=jnp.asarray(sensor.resolution, jnp.float32),
@@ -356,7 +387,12 @@ def make_shared(policy, sensor, contact_force) -> Shared:
 
 def make_jobs(objs: Objects, key, *, mode=PRESS, levels=None, truth=None, n_pos=0, target=None,
               f_safe=None) -> Job:
-    """Batch of jobs, padding level vectors to the program's fixed sizes."""
+    """Batch of jobs, padding level vectors to the program's fixed sizes.
+
+    Fields are NumPy arrays built on the host (see :func:`_host` for the
+    exceptions): :func:`run` sorts, pads and splits them there, and each
+    call's inputs go to the device in one transfer.
+    """
     n = int(np.shape(objs.family)[0])
 
     def pad(x, size, what):
@@ -364,12 +400,12 @@ def make_jobs(objs: Objects, key, *, mode=PRESS, levels=None, truth=None, n_pos=
         x = np.broadcast_to(x, (n, x.shape[-1])) if x.ndim == 1 else x
         if x.shape[-1] > size:
             raise ValueError(f"at most {size} {what} per call, got {x.shape[-1]}.")
-        return jnp.asarray(np.concatenate([x, np.full((n, size - x.shape[-1]), np.inf, np.float32)], axis=1))
+        return np.concatenate([x, np.full((n, size - x.shape[-1]), np.inf, np.float32)], axis=1)
 
-    keys = jax.random.split(key, n)
-    target = jnp.zeros(n, jnp.float32) if target is None else jnp.broadcast_to(jnp.asarray(target, jnp.float32), (n,))
-    f_safe = jnp.broadcast_to(jnp.asarray(np.inf if f_safe is None else f_safe, jnp.float32), (n,))
-    return Job(objs=Objects(*(jnp.asarray(x) for x in objs)), key=keys,
-               mode=jnp.full((n,), mode, jnp.int32), levels=pad(levels, N_LEVELS, "force levels"),
-               truth=pad(truth, N_TRUTH, "truth levels"), n_pos=jnp.full((n,), n_pos, jnp.int32),
+    keys = _host(jax.random.split(key, n))
+    target = np.zeros(n, np.float32) if target is None else np.broadcast_to(np.asarray(target, np.float32), (n,))
+    f_safe = np.broadcast_to(np.asarray(np.inf if f_safe is None else f_safe, np.float32), (n,))
+    return Job(objs=Objects(*(_host(x) for x in objs)), key=keys,
+               mode=np.full((n,), mode, np.int32), levels=pad(levels, N_LEVELS, "force levels"),
+               truth=pad(truth, N_TRUTH, "truth levels"), n_pos=np.full((n,), n_pos, np.int32),
                target=target, f_safe=f_safe)

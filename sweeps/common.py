@@ -23,13 +23,20 @@ from stiffjax.io import atomic_write_bytes
 
 
 def enable_compilation_cache(path=None):
-    """Turn on JAX's persistent compilation cache (reruns skip XLA compiles)."""
+    """Turn on JAX's persistent compilation cache (reruns skip XLA compiles).
+
+    Every program is cached, however quick its compile: besides the big
+    ones (the MJX press program, the stream sweep) a sweep still runs a few
+    dozen small programs once each (object draws, key splits, learning the
+    map, fitting the policy), which take 10-200 ms each to compile on a CPU
+    (more on a GPU) and a few milliseconds to load.
+    """
     import jax
 
     path = path or os.environ.get("STIFFJAX_JAX_CACHE", os.path.join(os.path.expanduser("~"), ".cache", "stiffjax-jax"))
     try:
         jax.config.update("jax_compilation_cache_dir", path)
-        jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
+        jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
     except Exception:  # an older/newer JAX without these options: run uncached
         pass
 

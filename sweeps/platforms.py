@@ -8,8 +8,9 @@ reached when the joint is driven to an estimated Δθ.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Optional
 
 import jax
 import jax.numpy as jnp
@@ -35,9 +36,36 @@ stream_columns = jax.jit(sj.stream_columns)
 
 @dataclass
 class Platform:
+    """A sweep's platform.
+
+    ``batch`` (MJX only): objects per compiled call of the press program
+    (:func:`sims.program.run`).  A sweep sets it once (:meth:`one_program`)
+    so the training press, every acquisition chunk and every reach run the
+    same program shape: one compile (~10 s each on a GPU) and one persistent
+    cache entry instead of one per batch size.  ``None``: one call per
+    request, each size compiling its own program.
+    """
+
     name: str
     units: str  # displacement units of Δθ
     sim: Any = None  # the sims platform for MJX ones
+    batch: Optional[int] = None
+
+    def one_program(self) -> "Platform":
+        """This platform running every MJX request as calls of one fixed shape.
+
+        The shape is the MJX platform's own vmap chunk (``sims`` ``chunk``:
+        128 objects on CPU, 16384 on an accelerator), the most objects any of
+        its calls ever vmapped, so memory stays what it was.  A small request
+        (8 training objects, a small acquisition chunk) is padded up to it,
+        which costs far less than a compile: on an H100 a step takes 0.53 ms
+        for 4096 objects and 1.8 ms for 65536, and on a CPU the padding is
+        at most 127 objects.  A large request (the reaches, several per
+        object) runs as several calls.
+        """
+        if self.sim is None:
+            return self
+        return dataclasses.replace(self, batch=int(self.sim.chunk))
 
     # -- objects ---------------------------------------------------------
     def make_objects(self, key, n, families):
@@ -45,6 +73,8 @@ class Platform:
             return _sample_objects(key, n, tuple(families))
         import sims
 
+        # Eager, op by op, as the MJX sweeps always drew them: the jitted
+        # draw fuses the ops and differs from it in the last bit of p1, p2.
         return sims.make_objects(key, n, families=families)
 
     def training_objects(self, n, families):
@@ -56,7 +86,8 @@ class Platform:
             return _learning_curves(objs, max_force, points, sensor=sensor, key=key)
         import sims
 
-        return sims.learning_curves(self.sim, objs, max_force=max_force, points=points, sensor=sensor, key=key)
+        return sims.learning_curves(self.sim, objs, max_force=max_force, points=points, sensor=sensor, key=key,
+                                    batch=self.batch)
 
     def samples(self, objs, mode, n, policy, levels, sensor, key):
         if self.sim is None:
@@ -66,14 +97,14 @@ class Platform:
         import sims
 
         return sims.acquire_samples(self.sim, objs, mode=mode, n=n, policy=policy, levels=levels,
-                                    sensor=sensor, key=key)
+                                    sensor=sensor, key=key, batch=self.batch)
 
     def ground_truth(self, objs, target_dF):
         if self.sim is None:
             return laws.ground_truth(objs, target_dF)
         import sims
 
-        out = sims.ground_truth(self.sim, objs, target_force=target_dF)
+        out = sims.ground_truth(self.sim, objs, target_force=target_dF, batch=self.batch)
         return out[0] if isinstance(out, tuple) else out
 
     def acquire(self, objs, targets, *, mode, n, policy, levels, max_force, points, sensor, key):
@@ -82,8 +113,8 @@ class Platform:
         ``ok`` is False for an object the platform could not press through
         (MJX only); such objects never enter a stream.
         """
-        ks, kc = jax.random.split(key)
         if self.sim is None:
+            ks, kc = jax.random.split(key)
             sdF, sdt = self.samples(objs, mode, n, policy, levels, sensor, ks)
             cdF, cdt = self.learning_curves(objs, max_force, points, sensor, kc)
             truth = self.ground_truth(objs, targets)
@@ -94,7 +125,7 @@ class Platform:
             a = sims.acquire(self.sim, objs, max_force=max_force, points=points,
                              policy=policy if mode == "position" else None, n=n,
                              levels=None if mode == "position" else levels, target_force=targets,
-                             sensor=sensor, key=key)
+                             sensor=sensor, key=key, batch=self.batch)
             sdF, sdt, cdF, cdt, truth, ok = (a.samples_dF, a.samples_dtheta, a.curves_dF, a.curves_dtheta,
                                              a.truth_dtheta, a.reachable)
             # a reading just after contact can fall below F_0 by the sensor noise:
@@ -120,12 +151,18 @@ class Platform:
         obj_idx = np.broadcast_to(np.arange(n), flat.shape).ravel()
         pairs = np.stack([obj_idx.astype(np.float64), flat.ravel().astype(np.float64)], 1)
         uniq, inverse = np.unique(pairs, axis=0, return_inverse=True)
-        # pad to a power of two: the press program compiles once per batch shape
-        m = max(64, 1 << int(np.ceil(np.log2(len(uniq)))))
+        # Pad the pair count: to a multiple of the fixed call size when set
+        # (the press program then runs as ceil(m / batch) calls of its one
+        # shape), else to a power of two (one compile per bucket).  Fewer
+        # distinct m also means fewer small compiles of the key split.
+        if self.batch:
+            m = -(-len(uniq) // self.batch) * self.batch
+        else:
+            m = max(64, 1 << int(np.ceil(np.log2(len(uniq)))))
         uniq = np.concatenate([uniq, np.repeat(uniq[-1:], m - len(uniq), 0)])
         sel = uniq[:, 0].astype(int)
         picked = jax.tree_util.tree_map(lambda x: np.asarray(x)[sel], objs)
-        out = sims.reach(self.sim, picked, uniq[:, 1].astype(np.float32))
+        out = sims.reach(self.sim, picked, uniq[:, 1].astype(np.float32), batch=self.batch)
         out = np.asarray(out[0] if isinstance(out, tuple) else out)
         return out[inverse.ravel()].reshape(d.shape)
 

@@ -29,6 +29,7 @@ import numpy as np
 import stiffjax as sj
 from stiffjax.estimator import UMBRAL_NORMS
 from stiffjax.sensor import sensor_floor
+from stiffjax.topomap import _validate_curves
 
 from . import common, platforms
 
@@ -93,12 +94,13 @@ def _check_args(args):
 
 
 def draw_objects(plat, args, seed_key):
-    """One seed's unknown objects (in stream order) and their target ΔF_T."""
+    """One seed's unknown objects (in stream order) and their target ΔF_T (NumPy)."""
     k_obj, k_tgt = jax.random.split(seed_key)
     objs = plat.make_objects(k_obj, args.objects, tuple(args.families.split(",")))
     lo, hi = common.parse_floats(args.targets)
     targets = args.max_force * jax.random.uniform(k_tgt, (args.objects,), minval=lo, maxval=hi)
-    return objs, targets
+    # host copies: the sweep slices and indexes them per chunk (NumPy, no eager device ops)
+    return jax.tree_util.tree_map(np.asarray, objs), np.asarray(targets)
 
 
 def run(args) -> list[dict]:
@@ -109,7 +111,10 @@ def run(args) -> list[dict]:
         sharding.init_distributed()
     common.enable_compilation_cache()
     t_start = time.time()
-    plat = platforms.load(args.platform)
+    # MJX: every press of the sweep (training objects, acquisition chunks,
+    # reaches) runs as calls of one shape, so the press program is traced,
+    # compiled (or loaded from the persistent cache) once.
+    plat = platforms.load(args.platform).one_program()
     umbrals = np.asarray(common.parse_floats(args.umbrals), np.float32)
     sensor = platforms.sensor_from(args.noise, args.resolution, args.saturation)
     families = tuple(args.families.split(","))
@@ -125,20 +130,29 @@ def run(args) -> list[dict]:
         return {"curves_dF": cdF, "curves_dtheta": cdt}
 
     tr = folder.unit("train", learn)
-    sj.learn_map(tr["curves_dF"], tr["curves_dtheta"], rows=2, capacity=args.train)  # eager checks of the curves
+    # the checks learn_map makes on concrete curves (NumPy), without running it eagerly op by op
+    _validate_curves(tr["curves_dF"], tr["curves_dtheta"])
     tmap0 = platforms.learn_map(tr["curves_dF"], tr["curves_dtheta"], rows=args.rows,
                                 capacity=args.train + args.objects)
     policy = platforms.fit_position_policy(tr["curves_dF"], tr["curves_dtheta"], args.samples)
-    levels = sj.force_levels(tmap0.row_dF[-1], args.samples)
+    # force-control levels (position control chooses its own displacements)
+    levels = sj.force_levels(tmap0.row_dF[-1], args.samples) if args.mode == "force" else None
 
     chunk = args.chunk or (args.objects if plat.sim is None else 256)
     n_chunks = math.ceil(args.objects / chunk)
+    drawn = {}  # seed -> its objects and targets, drawn once
+
+    def seed_objects(s):
+        if s not in drawn:
+            drawn[s] = draw_objects(plat, args, jax.random.fold_in(base, s))
+        return drawn[s]
+
     sims_per_seed = []
     work = [(s, c) for s in range(args.seeds) for c in range(n_chunks)]
     t_sim = time.time()
     for s, c in common.progress(work, total=len(work), desc=f"simulate {args.platform}", enable=show):
         seed_key = jax.random.fold_in(base, s)
-        objs, targets = draw_objects(plat, args, seed_key)
+        objs, targets = seed_objects(s)
         sl = slice(c * chunk, min((c + 1) * chunk, args.objects))
         part = jax.tree_util.tree_map(lambda x: x[sl], objs)
 
@@ -193,7 +207,7 @@ def run(args) -> list[dict]:
     e_all = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}  # [U, S, ...]
     rows = []
     for s in range(args.seeds):
-        objs, _ = draw_objects(plat, args, jax.random.fold_in(base, s))
+        objs, _ = seed_objects(s)
         objs = jax.tree_util.tree_map(lambda x: x[data[s]["index"]], objs)
         e = {k: v[:, s] for k, v in e_all.items() if k != "umbral"}
         reach = folder.unit(f"reach_s{s}", lambda: {"force": plat.reach(objs, jnp.asarray(e["dtheta"]))})
@@ -217,8 +231,7 @@ def _run_sweep(tmap0, streams, umbrals, args):
 
         return sharding.sharded_sweep(tmap0, streams, umbrals, order=args.order, norm=args.norm,
                                       devices=args.devices)
-    return jax.jit(sweep_fn, static_argnames=("order", "norm"))(tmap0, streams, jnp.asarray(umbrals),
-                                                                order=args.order, norm=args.norm)
+    return _sweep_jit(tmap0, streams, jnp.asarray(umbrals), order=args.order, norm=args.norm)
 
 
 def sweep_fn(tmap0, streams, umbrals, order=2, norm="training"):
@@ -228,6 +241,10 @@ def sweep_fn(tmap0, streams, umbrals, order=2, norm="training"):
     per_seed = jax.vmap(lambda st, u: sj.run_stream(tmap0, st, u, order=order, norm=norm, slots="per_object"),
                         in_axes=(0, None))
     return jax.vmap(per_seed, in_axes=(None, 0))(streams, umbrals)
+
+
+# jitted once, next to the function (as sweeps.platforms does), not per U group
+_sweep_jit = jax.jit(sweep_fn, static_argnames=("order", "norm"))
 
 
 def _stats(seed, umbrals, e, force, data, tmap0, sensor):
@@ -244,7 +261,8 @@ def _stats(seed, umbrals, e, force, data, tmap0, sensor):
     # sigma · dΔθ/dF (slope of the object's own curve at the target).
     cols = np.asarray(platforms.stream_columns(tmap0, sj.Stream(*(data[k] for k in (
         "samples_dF", "samples_dtheta", "curves_dF", "curves_dtheta", "target_dF")))))
-    step = float(tmap0.row_dF[1] - tmap0.row_dF[0])
+    row_dF = np.asarray(tmap0.row_dF)  # host copy: float32 arithmetic as on the device, no eager ops
+    step = float(row_dF[1] - row_dF[0])
     i = np.clip((data["target_dF"] / step).astype(int), 0, cols.shape[1] - 2)
     slope = (cols[np.arange(len(i)), i + 1] - cols[np.arange(len(i)), i]) / step
     e_sensor = float(np.median(float(sensor_floor(sensor)) * np.abs(slope) / data["truth"] * 100.0))

@@ -201,6 +201,34 @@ def test_batched_equals_unbatched_and_keys_are_deterministic(objs):
 
 
 # ------------------------------------------------------------ bad input
+def test_fixed_call_shape_pads_and_splits_without_recompiling(objs):
+    """batch=N runs every request through the N-object program (the fixtures'
+    shape): a smaller request is padded, a larger one split into calls, no
+    new press program is compiled and every object's result is unchanged
+    (bit for bit on CPU; the tolerance is float32 rounding)."""
+    plat = sims.load("gripper")
+    cdF, cdt = sims.learning_curves(plat, objs, max_force=10.0, points=32, sensor=IDEAL)  # compiles shape N
+    dth = cdt[:, 15]
+    ref = sims.reach(plat, objs, dth)
+    idx = np.array([5, 0, 3, 1, 4, 2, 0, 5, 3])  # 9 requests: two calls of N
+    built = []
+
+    def on_compile(event, secs, **kw):
+        if event == "/jax/core/compile/backend_compile_duration":
+            built.append(kw.get("fun_name"))
+
+    jax.monitoring.register_event_duration_secs_listener(on_compile)
+    try:
+        big = sims.reach(plat, jax.tree_util.tree_map(lambda x: x[idx], objs), dth[idx], batch=N)
+        sub = jax.tree_util.tree_map(lambda x: x[idx[:2]], objs)  # 2 requests: one padded call
+        small = sims.learning_curves(plat, sub, max_force=10.0, points=32, sensor=IDEAL, batch=N)
+    finally:
+        jax.monitoring.unregister_event_duration_listener(on_compile)
+    assert "jit(run)" not in built, built
+    np.testing.assert_allclose(big, ref[idx], rtol=1e-6)
+    np.testing.assert_allclose(small[1], cdt[idx[:2]], rtol=1e-6)
+
+
 def test_bad_inputs_raise_clear_value_errors(objs):
     g = sims.load("gripper")
     with pytest.raises(ValueError, match="unknown platform"):

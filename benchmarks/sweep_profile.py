@@ -1,0 +1,126 @@
+"""Where a sweep's wall time goes: XLA compiles, persistent-cache hits, press calls.
+
+    python -m benchmarks.sweep_profile --cold -- --platform gripper --objects 256 --seeds 2 \
+        --u-batch 0 --chunk 4096 --out /tmp/prof --no-progress
+
+Runs ``sweeps.umbral`` (or ``--sweep NAME``) in-process, arguments after
+``--`` being its own, with JAX's monitoring listeners attached, and prints
+a JSON report: the number of backend compiles (a persistent-cache hit counts
+as one, short) with their total seconds, each with the line of this project
+that triggered it, grouped by that line; cache hits and misses; jaxpr
+traces; every ``sims.program.run`` call (jobs, fixed call size, seconds);
+and the sweep's ``timing.json``.  ``--cache DIR`` points the persistent
+compilation cache at DIR and ``--cold`` empties it first, so cold and warm
+starts can be compared on any machine.
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+import json
+import os
+import shutil
+import sys
+import time
+import traceback
+
+
+def main(argv=None):
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if "--" in argv:
+        i = argv.index("--")
+        own, sweep_argv = argv[:i], argv[i + 1:]
+    else:
+        own, sweep_argv = argv, []
+    p = argparse.ArgumentParser(prog="python -m benchmarks.sweep_profile")
+    p.add_argument("--cache", default="/tmp/stiffjax-profile-cache", help="persistent compilation cache folder")
+    p.add_argument("--cold", action="store_true", help="empty the cache first")
+    p.add_argument("--sweep", default="umbral", help="sweeps.<name> to run")
+    p.add_argument("--json", default=None, help="also write the report here")
+    a = p.parse_args(own)
+    if a.cold:
+        shutil.rmtree(a.cache, ignore_errors=True)
+    os.environ["STIFFJAX_JAX_CACHE"] = a.cache
+
+    t0 = time.time()
+    import jax
+    from jax import monitoring
+
+    compiles, traces, events = [], collections.Counter(), collections.Counter()
+
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+    def caller():
+        """The innermost frame of this project (outside this script) that led to a compile."""
+        for fr in reversed(traceback.extract_stack()):
+            if fr.filename.startswith(root) and not fr.filename.endswith("sweep_profile.py"):
+                return f"{os.path.relpath(fr.filename, root)}:{fr.lineno}"
+        return "?"
+
+    def on_duration(event, secs, **kw):
+        if event == "/jax/core/compile/backend_compile_duration":
+            compiles.append((kw.get("fun_name", "?"), secs, caller()))
+        elif event == "/jax/core/compile/jaxpr_trace_duration":
+            traces[kw.get("fun_name", "?")] += 1
+
+    def on_event(event, **kw):
+        events[event] += 1
+
+    monitoring.register_event_duration_secs_listener(on_duration)
+    monitoring.register_event_listener(on_event)
+
+    import importlib
+
+    sweep = importlib.import_module(f"sweeps.{a.sweep}")
+    program_calls = []
+    try:
+        import sims.program as G
+
+        orig = G.run
+
+        def timed_run(plat, jobs, shared, **kw):
+            t = time.time()
+            out = orig(plat, jobs, shared, **kw)
+            jax.block_until_ready(out)
+            program_calls.append((int(jobs.mode.shape[0]), kw.get("batch"), time.time() - t))
+            return out
+
+        G.run = timed_run
+    except ImportError:  # pragma: no cover - no MuJoCo
+        pass
+    t_import = time.time() - t0
+    args = sweep.build_parser().parse_args(sweep_argv)
+    t1 = time.time()
+    sweep.run(args)
+    t_run = time.time() - t1
+
+    rows = [{"name": name, "seconds": round(secs, 3), "at": at} for name, secs, at in compiles]
+    by_site = collections.defaultdict(lambda: [0, 0.0])
+    for r in rows:
+        by_site[r["at"]][0] += 1
+        by_site[r["at"]][1] += r["seconds"]
+    report = {
+        "import_s": round(t_import, 2), "run_s": round(t_run, 2),
+        "backend_compiles": len(compiles), "compile_s": round(sum(r["seconds"] for r in rows), 2),
+        "cache_hits": events["/jax/compilation_cache/cache_hits"],
+        "cache_misses": events["/jax/compilation_cache/cache_misses"],
+        "traces": sum(traces.values()),
+        "program_calls": [{"jobs": n, "batch": b, "seconds": round(s, 2)} for n, b, s in program_calls],
+        "slowest_compiles": sorted(rows, key=lambda r: -r["seconds"])[:15],
+        "compiles": rows,
+        "compiles_by_site": sorted(([k, n, round(t, 2)] for k, (n, t) in by_site.items()), key=lambda x: -x[1]),
+    }
+    timing = os.path.join(getattr(args, "out", ""), "timing.json")
+    if os.path.exists(timing):
+        with open(timing) as f:
+            report["timing"] = json.load(f)
+    text = json.dumps(report, indent=1)
+    print(text)
+    if a.json:
+        with open(a.json, "w") as f:
+            f.write(text + "\n")
+
+
+if __name__ == "__main__":
+    main()
