@@ -122,12 +122,19 @@ def _np_estimator(tmap):
 
 
 # ------------------------------------------------------------------ throughput
-FUSED_CONFIGS = ((64, 64, 4), (32, 64, 4), (128, 64, 4), (64, 32, 4), (128, 64, 8), (256, 32, 8))
+# (block, col_tile, num_warps); the first is stiffjax.fused's default
+FUSED_CONFIGS = ((64, 32, 4), (64, 16, 4), (32, 32, 4), (32, 16, 2), (128, 32, 4), (128, 16, 4), (64, 32, 2),
+                 (256, 16, 8))
 
 
-def _fused_fn(block, col_tile, warps):
+def _fused_fn(block, col_tile, warps, baked=None):
+    """The fused kernel jitted with the map as an argument (run-time tile bound),
+    or with ``baked`` closed over (a constant: unrolled tiles)."""
     from stiffjax.fused import estimate_fused
 
+    if baked is not None:
+        return jax.jit(lambda m, a, c, d: estimate_fused(baked, a, c, d, 10.0, block=block, col_tile=col_tile,
+                                                         num_warps=warps))
     return jax.jit(lambda m, a, c, d: estimate_fused(m, a, c, d, 10.0, block=block, col_tile=col_tile,
                                                      num_warps=warps))
 
@@ -188,6 +195,9 @@ def bench_throughput(tmap, batches, repeat=10, chunk=65536, fused=True, fused_co
             for blk, ct, w in (fused_configs if on_gpu else fused_configs[:1]):
                 fns[(f"fused Pallas kernel, full capacity, block {blk}, col_tile {ct}, warps {w}", "full")] = (
                     tmap, _fused_fn(blk, ct, w))
+            for blk, ct, w in (fused_configs[:3] if on_gpu else ()):
+                fns[(f"fused Pallas kernel, map baked in (unrolled tiles), block {blk}, col_tile {ct}, warps {w}",
+                     "full")] = (tmap, _fused_fn(blk, ct, w, baked=tmap))
         for (label, out), (m, f) in fns.items():
             try:
                 t0 = time.perf_counter()

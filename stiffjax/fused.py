@@ -65,7 +65,7 @@ def _line_at(xs, ys, t):
 
 def _kernel(meta_ref, ntiles_ref, sdf_ref, sdt_ref, tdf_ref, z_ref, act_ref,
             dtheta_ref, dp_ref, col_ref, novel_ref, err_ref, errt_ref, zt_ref, status_ref,
-            *, block, col_tile, n, rows, batch):
+            *, block, col_tile, n, rows, batch, static_tiles):
     from jax.experimental import pallas as pl
 
     step, top, u_abs = meta_ref[0], meta_ref[1], meta_ref[2]
@@ -83,6 +83,9 @@ def _kernel(meta_ref, ntiles_ref, sdf_ref, sdt_ref, tdf_ref, z_ref, act_ref,
 
     ij = [coords(x) for x in dF]
 
+    # Running minimum per (object, lane): each lane keeps the best of the
+    # columns it has seen, so the cross-lane (min, argmin) reduction, which
+    # costs warp shuffles, runs once at the end instead of once per tile.
     def scan_tile(tile, carry):
         best, best_j = carry
         c0 = tile * col_tile
@@ -93,13 +96,22 @@ def _kernel(meta_ref, ntiles_ref, sdf_ref, sdt_ref, tdf_ref, z_ref, act_ref,
             zk = z_ref[i, cols] * (1.0 - w) + z_ref[i + 1, cols] * w
             sse = sse + (d[:, None] - zk) ** 2
         sse = jnp.where(act_ref[cols][None, :] != 0, sse, jnp.inf)
-        m = jnp.min(sse, axis=1)
-        a = jnp.argmin(sse, axis=1).astype(jnp.int32) + c0
-        better = m < best  # strict: the first minimum wins, as jnp.argmin
-        return jnp.where(better, m, best), jnp.where(better, a, best_j)
+        better = sse < best  # strict: a lane keeps its earliest minimum
+        lane_j = c0 + jax.lax.broadcasted_iota(jnp.int32, (block, col_tile), 1)
+        return jnp.where(better, sse, best), jnp.where(better, lane_j, best_j)
 
-    init = (jnp.full((block,), jnp.inf, jnp.float32), jnp.zeros((block,), jnp.int32))
-    _, j = jax.lax.fori_loop(0, ntiles_ref[0], scan_tile, init)
+    init = (jnp.full((block, col_tile), jnp.inf, jnp.float32),
+            jax.lax.broadcasted_iota(jnp.int32, (block, col_tile), 1))
+    if static_tiles is None:
+        best, best_j = jax.lax.fori_loop(0, ntiles_ref[0], scan_tile, init)
+    else:  # unrolled: the tile count is known when the map is
+        best, best_j = init
+        for tile in range(static_tiles):
+            best, best_j = scan_tile(tile, (best, best_j))
+    # the first column among the minima, as jnp.argmin (all-inactive: column 0)
+    m = jnp.min(best, axis=1)
+    j = jnp.min(jnp.where(best == m[:, None], best_j, jnp.int32(2**30)), axis=1)
+    j = jnp.where(jnp.isfinite(m), j, 0)
 
     z_n = [z_ref[i, j] * (1.0 - w) + z_ref[i + 1, j] * w for i, w in ij]
     err = [signed_error(d, z) for d, z in zip(dt, z_n)]
@@ -138,12 +150,14 @@ def _kernel(meta_ref, ntiles_ref, sdf_ref, sdt_ref, tdf_ref, z_ref, act_ref,
 
 def estimate_fused(tmap: TopoMap, samples_dF, samples_dtheta, target_dF, umbral=10.0, *,
                    norm: str = "training", extrapolate: bool = False, block: int = 64,
-                   col_tile: int = 64, num_warps: int | None = 4, interpret: bool | None = None) -> Estimate:
+                   col_tile: int = 32, num_warps: int | None = 4, interpret: bool | None = None) -> Estimate:
     """:func:`stiffjax.estimate_batch` (``order=2``) as one fused kernel.
 
     Pure and jittable; the map may be traced.  Only the columns up to the
-    last active one are scanned (a dynamic bound), so a large capacity with
-    few active columns costs what the active ones cost.
+    last active one are scanned, so a large capacity with few active columns
+    costs what the active ones cost: an unrolled loop when the map is
+    concrete at trace time (closed over, or called eagerly), a run-time
+    bound when it is a traced argument.
 
     Args:
       tmap: the learned map (float32).
@@ -191,13 +205,20 @@ def estimate_fused(tmap: TopoMap, samples_dF, samples_dtheta, target_dF, umbral=
     ncols = -(-cap // col_tile) * col_tile
     z = jnp.pad(tmap.z, ((0, 0), (0, ncols - cap)))
     act = jnp.pad(tmap.active.astype(jnp.int32), (0, ncols - cap))
-    last = jnp.max(jnp.where(tmap.active, jnp.arange(cap) + 1, 0))  # columns [0, last) hold every active one
+    # Scan columns [0, last active + 1) only: a static, unrolled tile count
+    # when the mask is known at trace time, a run-time loop bound otherwise.
+    static_tiles = None
+    if V.is_concrete(tmap.active):
+        on = np.flatnonzero(np.asarray(tmap.active))
+        static_tiles = max(1, -(-(int(on[-1]) + 1 if on.size else 0) // col_tile))
+    last = jnp.max(jnp.where(tmap.active, jnp.arange(cap) + 1, 0))
     ntiles = ((last + col_tile - 1) // col_tile).astype(jnp.int32)[None]
     unit = tmap.gap if norm == "training" else tmap.gap_dtheta
     u_abs = jnp.asarray(umbral, f32) / 100.0 * unit
     meta = jnp.stack([tmap.row_dF[1] - tmap.row_dF[0], tmap.row_dF[-1], u_abs, f32(0)]).astype(f32)
 
-    kernel = functools.partial(_kernel, block=block, col_tile=col_tile, n=n, rows=rows, batch=batch)
+    kernel = functools.partial(_kernel, block=block, col_tile=col_tile, n=n, rows=rows, batch=batch,
+                               static_tiles=static_tiles)
     vec = lambda dt: jax.ShapeDtypeStruct((batch,), dt)
     out_shape = (vec(f32), vec(f32), vec(jnp.int32), vec(jnp.int32), jax.ShapeDtypeStruct((batch, n), f32),
                  vec(f32), vec(f32), vec(jnp.int32))

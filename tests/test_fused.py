@@ -74,10 +74,12 @@ def test_fused_skips_inactive_columns_anywhere(tmap, batch):
     act = np.asarray(tmap.active).copy()
     act[[0, 5, 17]] = False
     m = tmap._replace(active=jnp.asarray(act), size=jnp.asarray(int(act.sum()), jnp.int32))
-    out = estimate_fused(m, *batch, 10.0, col_tile=16)
+    out = estimate_fused(m, *batch, 10.0, col_tile=16)  # concrete map: unrolled tiles
+    traced = jax.jit(lambda m, *a: estimate_fused(m, *a, 10.0, col_tile=16))(m, *batch)  # run-time bound
     ref = sj.estimate_batch(m, *batch, 10.0)
     assert not np.isin(np.asarray(out.column), [0, 5, 17]).any()
     assert_same(out, ref)
+    assert_same(traced, ref)
 
 
 def test_fused_under_jit_flags_bad_input_like_estimate(tmap, batch):
