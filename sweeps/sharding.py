@@ -115,7 +115,9 @@ def sharded_sweep(tmap0, streams, umbrals, *, order=2, norm="training", devices=
     if np.ndim(streams.target_dF) == 2:
         inner = jax.vmap(one, in_axes=(0, None))
         one = inner
-    f = jax.jit(jax.vmap(lambda u: one(streams, u)), out_shardings=NamedSharding(mesh, P(AXIS)))
+    from .umbral import drop_final_maps
+
+    f = jax.jit(jax.vmap(lambda u: drop_final_maps(one(streams, u))), out_shardings=NamedSharding(mesh, P(AXIS)))
     return unpad(f(u_sh), n_u)
 
 

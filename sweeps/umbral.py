@@ -240,7 +240,15 @@ def sweep_fn(tmap0, streams, umbrals, order=2, norm="training"):
     # copy-free per_object scan (identical estimates).
     per_seed = jax.vmap(lambda st, u: sj.run_stream(tmap0, st, u, order=order, norm=norm, slots="per_object"),
                         in_axes=(0, None))
-    return jax.vmap(per_seed, in_axes=(None, 0))(streams, umbrals)
+    return drop_final_maps(jax.vmap(per_seed, in_axes=(None, 0))(streams, umbrals))
+
+
+def drop_final_maps(out: sj.StreamOut) -> sj.StreamOut:
+    """The sweep reads only the final maps' counters (``dropped``): leave their
+    ``[rows, capacity]`` arrays out of the result, which XLA then never
+    materialises (returned, they cost 64 x 4 B per object per (U, seed):
+    13.8 kB of the 21.4 kB per object measured on an H100 for 18 U x 3 seeds)."""
+    return out._replace(tmap=out.tmap._replace(z=None, active=None, col_mean=None))
 
 
 # jitted once, next to the function (as sweeps.platforms does), not per U group
