@@ -149,8 +149,8 @@ def _kernel(meta_ref, ntiles_ref, sdf_ref, sdt_ref, tdf_ref, z_ref, act_ref,
 
 
 def estimate_fused(tmap: TopoMap, samples_dF, samples_dtheta, target_dF, umbral=10.0, *,
-                   norm: str = "training", extrapolate: bool = False, block: int = 64,
-                   col_tile: int = 32, num_warps: int | None = 4, interpret: bool | None = None) -> Estimate:
+                   norm: str = "training", extrapolate: bool = False, block: int = 32,
+                   col_tile: int = 16, num_warps: int | None = 2, interpret: bool | None = None) -> Estimate:
     """:func:`stiffjax.estimate_batch` (``order=2``) as one fused kernel.
 
     Pure and jittable; the map may be traced.  Only the columns up to the
