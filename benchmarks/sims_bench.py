@@ -6,12 +6,14 @@ Measures, for one platform and a list of batch sizes:
   ``--steps`` steps, ``lax.map`` chunks of ``--chunk``): steps/s, compile s;
 * ``mjx_onepress``: ``sims.acquire`` -- learning curve (32 points) + 3
   position-control samples (Eq. 1) + ground truth at 5 N, all from one press
-  per object: objects/s, physics steps per object, compile s;
+  per object: objects/s, physics steps per object (mean, max, and executed:
+  every vmapped chunk runs until its slowest object is done), compile s;
 * ``mjx_separate``: the same work as separate calls (``learning_curves``,
   ``acquire_samples``, ``ground_truth`` with one settled refinement):
   objects/s;
 * MuJoCo C on this machine's CPU cores, for the same model and the same
-  one-press work (a NumPy port of the press program):
+  one-press work (a NumPy port of the press program, at the same per-object
+  press speeds, :func:`sims.platforms.press_speeds`):
   ``c_loop`` a Python loop over ``mujoco.mj_step``, one object after another,
   with the press logic in Python (closed loop); ``c_loop_raw`` the same
   presses replayed open loop by a bare ``mj_step`` loop (stepping cost only);
@@ -125,12 +127,13 @@ def bench_mjx_onepress(plat, policy, objs, chunk, repeats):
     first = time.perf_counter() - t0
     run, acq = _median_time(call, repeats)
     levels = np.r_[10.0 * np.arange(1, LEVELS + 1) / LEVELS]
-    key = np.asarray(G._predicted_travel(G.make_jobs(objs, jax.random.PRNGKey(0), levels=levels,
-                                                     truth=[TARGET])))
+    key = np.asarray(G._predicted_steps(plat, G.make_jobs(objs, jax.random.PRNGKey(0), levels=levels,
+                                                           truth=[TARGET])))
     lane = _lane_steps(acq.steps, chunk, key)
     return dict(objects_per_s=n / run, run_s=run, compile_s=max(first - run, 0.0),
                 steps_per_object=float(np.mean(acq.steps)), max_steps=int(np.max(acq.steps)),
-                executed_steps_per_s=lane / run, useful_steps_per_s=float(np.sum(acq.steps)) / run,
+                executed_steps_per_object=lane / n, executed_steps_per_s=lane / run,
+                useful_steps_per_s=float(np.sum(acq.steps)) / run,
                 reachable=float(np.mean(acq.reachable)))
 
 
@@ -178,12 +181,12 @@ class _NumpyPress:
         self.fc = plat.contact_force
         self.qa, self.qo = list(plat.qpos_act), list(plat.qpos_obj)
         self.da, self.do = list(plat.dof_act), list(plat.dof_obj)
-        self.v = plat.press_speed / plat.scale
+        self.v = _speeds(plat, objs)  # [n] model units / s, as sims.program
 
     def initial_state(self, qpos, qvel):
         qpos[:, self.qa] = 1e-8 if self.p.name == "gripper" else 1e-7
         if self.p.name == "gripper":
-            qvel[:, self.da + self.do] = 0.5 * self.v
+            qvel[:, self.da + self.do] = 0.5 * self.v[:, None]
         else:
             qvel[:, self.da[0]] = self.v
             qvel[:, self.do[0]] = 0.1 * self.v
@@ -252,6 +255,11 @@ class _NumpyPress:
         return self.done
 
 
+def _speeds(plat, objs):
+    """Per-object press speeds of sims.program (model units / s), float64 NumPy."""
+    return np.asarray(sims.platforms.press_speeds(plat, objs), np.float64).reshape(-1) / plat.scale
+
+
 def _c_problem(plat, policy, objs):
     levels = 10.0 * np.arange(1, LEVELS + 1) / LEVELS
     f_safe = min(25.0, plat.force_limit)
@@ -286,7 +294,7 @@ def bench_c_loop(plat, policy, objs, n_objects):
             if pr.record(th, np.array([d.sensordata.mean()]))[0]:
                 break
         total_steps += int(pr.steps[0])
-        traces.append((np.array(ctrls), np.array(frcs)))
+        traces.append((np.array(ctrls), np.array(frcs), float(pr.v[0])))
     run = time.perf_counter() - t0
     return dict(objects_per_s=n_objects / run, steps_per_s=total_steps / run, run_s=run,
                 objects=n_objects, steps_per_object=total_steps / n_objects), traces
@@ -299,14 +307,15 @@ def bench_c_loop_raw(plat, traces, repeats):
     m = plat.mj_model
     d = mujoco.MjData(m)
     tmp = _NumpyPress.__new__(_NumpyPress)
-    tmp.p, tmp.v = plat, plat.press_speed / plat.scale
+    tmp.p = plat
     tmp.qa, tmp.da, tmp.do = list(plat.qpos_act), list(plat.dof_act), list(plat.dof_obj)
 
     def call():
         steps = 0
-        for c, f in traces:
+        for c, f, v in traces:
             mujoco.mj_resetData(m, d)
             qpos, qvel = d.qpos[None].copy(), d.qvel[None].copy()
+            tmp.v = np.array([v])
             tmp.initial_state(qpos, qvel)
             d.qpos[:], d.qvel[:] = qpos[0], qvel[0]
             for t in range(len(c)):
@@ -363,11 +372,11 @@ def bench_c_rollout(plat, traces, n, threads, repeats):
     m = plat.mj_model
     nthread = threads or os.cpu_count()
     spec = int(mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_QFRC_APPLIED)
-    nstep = max(len(c) for c, _ in traces)
+    nstep = max(len(c) for c, _, _ in traces)
     ncontrol = mujoco.mj_stateSize(m, spec)
     control = np.zeros((n, nstep, ncontrol))
     for i in range(n):
-        c, f = traces[i % len(traces)]
+        c, f, _ = traces[i % len(traces)]
         k = len(c)
         control[i, :k, :m.nu] = c
         control[i, :k, m.nu:] = f
@@ -375,20 +384,25 @@ def bench_c_rollout(plat, traces, n, threads, repeats):
         control[i, k:, m.nu:] = f[-1]
     d = mujoco.MjData(m)
     tmp = _NumpyPress.__new__(_NumpyPress)
-    tmp.p, tmp.v = plat, plat.press_speed / plat.scale
+    tmp.p = plat
     tmp.qa, tmp.da, tmp.do = list(plat.qpos_act), list(plat.dof_act), list(plat.dof_obj)
-    qpos, qvel = d.qpos[None].copy(), d.qvel[None].copy()
-    tmp.initial_state(qpos, qvel)
-    d.qpos[:], d.qvel[:] = qpos[0], qvel[0]
     full = mujoco.mjtState.mjSTATE_FULLPHYSICS
-    state0 = np.zeros(mujoco.mj_stateSize(m, full))
-    mujoco.mj_getState(m, d, state0, full)
+    states = []
+    for _, _, v in traces:  # each trace starts at its object's press speed
+        mujoco.mj_resetData(m, d)
+        qpos, qvel = d.qpos[None].copy(), d.qvel[None].copy()
+        tmp.v = np.array([v])
+        tmp.initial_state(qpos, qvel)
+        d.qpos[:], d.qvel[:] = qpos[0], qvel[0]
+        state0 = np.zeros(mujoco.mj_stateSize(m, full))
+        mujoco.mj_getState(m, d, state0, full)
+        states.append(state0)
     datas = [mujoco.MjData(m) for _ in range(nthread)]
-    init = np.broadcast_to(state0, (n, state0.size)).copy()
+    init = np.stack([states[i % len(traces)] for i in range(n)])
     call = lambda: rollout.rollout(m, datas, init, control, control_spec=spec)  # noqa: E731
     call()
     run, _ = _median_time(call, repeats)
-    mean_steps = float(np.mean([len(c) for c, _ in traces]))
+    mean_steps = float(np.mean([len(c) for c, _, _ in traces]))
     return dict(steps_per_s=n * nstep / run, objects_per_s=(n * nstep / run) / mean_steps, run_s=run,
                 objects=n, threads=nthread, nstep=nstep, steps_per_object=mean_steps)
 
@@ -460,7 +474,8 @@ def _print_row(row):
     s, o = row["mjx_step"], row["mjx_onepress"]
     sep = row.get("mjx_separate", {}).get("objects_per_s", float("nan"))
     print(f"batch {row['batch']:>7d} | mjx step {s['steps_per_s']:11.0f} steps/s (compile {s['compile_s']:5.1f}s) | "
-          f"one press {o['objects_per_s']:9.0f} obj/s, {o['steps_per_object']:5.0f} steps/obj, "
+          f"one press {o['objects_per_s']:9.0f} obj/s, {o['steps_per_object']:5.1f} steps/obj (max {o['max_steps']}, "
+          f"executed {o['executed_steps_per_object']:5.1f}/obj), "
           f"{o['executed_steps_per_s']:10.0f} steps/s (compile {o['compile_s']:5.1f}s) | separate {sep:8.0f} obj/s")
 
 

@@ -302,9 +302,12 @@ def reach(plat: Platform, objs: Objects, dtheta, *, return_status: bool = False,
           batch: Optional[int] = None):
     """The force actually reached when the joint is driven to Δθ past first contact.
 
-    The servo brakes onto θ_0 + Δθ and the program waits until position and
+    The servo approaches at the object's press speed (as its presses, so the
+    same θ_0), brakes onto θ_0 + Δθ and the program waits until position and
     force have settled (settle detection), then reports the true contact
-    force averaged over the settled steps.
+    force averaged over the settled steps.  A target that needs more force
+    than the actuators give stalls short of it and comes back NaN (status
+    ``NOT_SETTLED``) after ``plat.stall_steps``.
 
     Args:
       plat, objs: platform and ``[n]`` objects.

@@ -31,6 +31,31 @@ to the readings.  Frictionless contacts (condim 1), solref time constant
 2·dt, impedance 0.99-0.999: pad penetration ~20 µm at 10 N.  float32 (the
 JAX default) leaves a ~0.1 % jitter on settled forces; reaches average it.
 
+Press speed (:func:`press_speeds`): a constant-speed press reads the law up
+to errors set mostly by the *force rate* (the servo's one-step
+load-compensation lag and the face's inertia), not by the speed itself:
+pressing a soft object at the stiff objects' speed only costs steps (a
+12 mm object took 120 steps against 20 for a 2 mm one, and a vmapped chunk
+runs until its slowest object is done).  Each object therefore presses at
+``press_speed`` scaled by its compliance, ``δ(speed_force) / speed_travel``
+(at least 1, at most ``press_speed_max / press_speed``), so every object
+softer than ``speed_travel`` [mm at 10 N] meets about the force rate of one
+``speed_travel`` soft and takes about as many steps: at most 53 on the
+sampled range (mean 44) instead of 123 (mean 60).  Measured on 256 objects
+of each platform (ideal sensor, Δθ against :mod:`stiffjax.laws`): curve and
+ground-truth errors unchanged or lower (median 0.40 -> 0.37 % gripper,
+0.16 -> 0.15 % finger; maxima unchanged).  What does grow is the contact
+transient: at first touch the force rate jumps from 0 to k(0)·v, the servo
+lags one step, and θ_0 comes out later by up to ~0.09 of a step, i.e. in
+proportion to the speed.  It shows on the first points of near-linear soft
+exponential objects (k(0) large): their first curve point and first position
+sample (a fixed Δθ, 0.5-0.9 here) read up to 1.2 % further off (-0.7 -> -1.9 %
+at worst; sample maxima: gripper 1.95 % unchanged, finger 1.43 -> 1.90 %;
+first-point maxima, set by stiff objects, unchanged at 9.99 % / 9.78 %).
+``speed_travel`` 4 mm (<= 43 steps) moved those first samples further (p95
++9 % / +22 %), 6 mm (<= 63 steps) less.  Changing speed *within* a press is
+no way out: the 20 g face's inertia reads m·a (0.02 N per m/s²).
+
 Controllers (pure JAX, one step at a time):
 
 * a position servo with *load compensation*: the command adds the previous
@@ -85,7 +110,16 @@ class Platform:
       unit: displacement unit of Δθ (``"mm"`` or ``"deg"``).
       scale: API units per model unit (1000 mm/m, 180/π deg/rad).
       dt: timestep [s].
-      press_speed: press speed [API units / s] (constant from the first step).
+      press_speed: press speed [API units / s] of objects at most
+        ``speed_travel`` compliant (constant from the first step); softer
+        objects press faster, see :func:`press_speeds`.
+      press_speed_max: the fastest press [API units / s]: 2.5 ``press_speed``,
+        just above what the sampled object range needs (12 mm / 5 mm); faster
+        presses were not checked for accuracy.
+      speed_travel: deformation [mm] at ``speed_force`` above which an object
+        presses proportionally faster (:func:`press_speeds`).
+      speed_force: the force [N] at which an object's compliance sets its
+        press speed (the top of the default learning press).
       stroke: largest Δθ past first contact the platform can reach [API units].
       force_limit: largest force the actuators can hold [N]; targets above
         it are rejected.
@@ -101,12 +135,21 @@ class Platform:
       kd: joint damping of the actuated joint (read from the model).
       effort_max: gripper only, actuator force limit per finger [N].
       stop_accel: deceleration of a reach when it stops on its target
-        [API units / s^2] (gentle, so a light face never leaves the pad).
+        [API units / s^2] at ``press_speed`` (gentle, so a light face never
+        leaves the pad); a faster press brakes in proportion to its speed,
+        so braking takes the same time (33 ms) at every speed.
       chunk: default objects per vmap chunk (``lax.map`` batch size): 128 on
         CPU (one vmap over thousands of objects thrashes the cache), 16384
         on an accelerator.
       max_steps: step budget of one program (press or reach).
-      settle_steps: consecutive in-tolerance steps that declare a reach settled.
+      settle_steps: consecutive in-tolerance steps that declare a reach
+        settled; the force reported is their mean.  10 (was 20): the
+        position tolerance is met before the window starts, and on 2,560
+        sweep-like reaches the settled forces moved by 0.017 % (median),
+        0.09 % at most, within the float32 jitter, for 10 fewer steps each.
+      stall_steps: consecutive steps a reach may spend off target with its
+        actuators at their limit before it is declared stalled (flagged
+        ``NOT_SETTLED``, the outcome it had when it ran out its step budget).
     """
 
     name: str
@@ -116,6 +159,9 @@ class Platform:
     scale: float
     dt: float
     press_speed: float
+    press_speed_max: float
+    speed_travel: float
+    speed_force: float
     stroke: float
     force_limit: float
     kp: float
@@ -130,6 +176,7 @@ class Platform:
     chunk: int
     max_steps: int
     settle_steps: int
+    stall_steps: int
     qpos_act: tuple
     qpos_obj: tuple
     dof_act: tuple
@@ -183,6 +230,18 @@ class Platform:
         tau = self.kp * (ref - q[0]) + self.kd * vref + load[0]
         return finger_tensions(self, tau)
 
+    def saturated(self, ctrl):
+        """Whether an actuator command is at (within 1 % of) its limit.
+
+        A reach whose target needs more force than the actuators give stalls
+        a few µm short of it with the command clipped at the limit (it
+        chatters just below, hence the 1 %); :mod:`sims.program` stops such a
+        reach after ``stall_steps`` instead of waiting out its step budget.
+        """
+        if self.name == "gripper":
+            return jnp.any(jnp.abs(ctrl) >= 0.99 * self.effort_max)
+        return jnp.any(ctrl >= 0.99 * self.tension_max)
+
 
 def finger_tensions(plat: Platform, tau, co_contraction=None):
     """Opponent split of a joint torque into two pull-only tensions (N).
@@ -198,15 +257,17 @@ def finger_tensions(plat: Platform, tau, co_contraction=None):
 
 
 _DEFAULTS = {
-    "gripper": dict(unit="mm", scale=1000.0, press_speed=100.0, stroke=25.0, force_limit=40.0,
+    "gripper": dict(unit="mm", scale=1000.0, press_speed=100.0, press_speed_max=250.0, speed_travel=5.0,
+                    speed_force=10.0, stroke=25.0, force_limit=40.0,
                     kp=7100.0, effort_max=60.0, stop_accel=3000.0, contact_force=0.05,
                     co_contraction=0.0, moment_arm=0.0, tension_max=0.0, k_stable=40.0, chunk=128, max_steps=600,
-                    settle_steps=20, joints_act=("finger_l", "finger_r"), joints_obj=("face_l", "face_r"),
-                    obj_gain=2000.0),
-    "finger": dict(unit="deg", scale=float(180.0 / np.pi), press_speed=57.29578, stroke=15.0,
+                    settle_steps=10, stall_steps=20, joints_act=("finger_l", "finger_r"),
+                    joints_obj=("face_l", "face_r"), obj_gain=2000.0),
+    "finger": dict(unit="deg", scale=float(180.0 / np.pi), press_speed=57.29578, press_speed_max=143.23945,
+                   speed_travel=5.0, speed_force=10.0, stroke=15.0,
                    force_limit=25.0, kp=71.0, effort_max=0.0, stop_accel=1719.0, contact_force=0.05,
                    co_contraction=2.0, moment_arm=0.01, tension_max=300.0, k_stable=40.0, chunk=128, max_steps=600,
-                   settle_steps=20, joints_act=("hinge",), joints_obj=("plate",), obj_gain=1000.0),
+                   settle_steps=10, stall_steps=20, joints_act=("hinge",), joints_obj=("plate",), obj_gain=1000.0),
 }
 
 
@@ -291,9 +352,30 @@ def physics_step(plat: Platform, d, objs, ctrl):
     return d, StepOut(theta, plat.touch(d.sensordata), delta)
 
 
-def initial_data(plat: Platform):
+def press_speeds(plat: Platform, objs):
+    """Each object's press speed [API units / s].
+
+    ``press_speed · clip(δ(speed_force) / speed_travel, 1, press_speed_max /
+    press_speed)`` (never below ``press_speed``), δ the object's deformation
+    [mm] at ``speed_force``: an object softer than ``speed_travel`` presses
+    proportionally faster, so it meets the force rate of one just
+    ``speed_travel`` soft and takes about as many steps (the reading's
+    dynamic errors follow the force rate; see the module notes for what
+    follows the speed).  The speed depends on the object alone, never on the
+    requested levels, so every press and reach of an object moves alike up
+    to contact (the same θ_0: a learning curve, an acquisition, a ground
+    truth and the reaches that check it agree).  Pure; works on batches.
+    """
+    travel = laws.displacement(objs, plat.speed_force)
+    ratio = jnp.clip(travel / plat.speed_travel, 1.0, max(1.0, plat.press_speed_max / plat.press_speed))
+    return plat.press_speed * ratio
+
+
+def initial_data(plat: Platform, speed=None):
     """The warm-start state of a press: pad touching the object at zero force,
-    pad *and object face* already moving inward at the press speed.
+    pad *and object face* already moving inward at the press speed
+    (``speed`` [API units / s], default ``plat.press_speed``; the press
+    program passes the object's :func:`press_speeds`).
 
     The object's face is massless in reality; its simulated mass is only
     there for the integrator.  Giving it the pad's velocity at first contact
@@ -303,7 +385,7 @@ def initial_data(plat: Platform):
     """
     _, mjx = _import_mjx()
     d = mjx.make_data(plat.model)
-    v = plat.press_speed / plat.scale  # model units / s
+    v = (plat.press_speed if speed is None else speed) / plat.scale  # model units / s
     # Pads start 10 nm into the object (a few mN): the contact is in the
     # solver from the first step, so the face cannot coast ahead of the pad.
     qpos = d.qpos.at[jnp.asarray(plat.qpos_act)].set(1e-8 if plat.name == "gripper" else 1e-7)

@@ -5,9 +5,13 @@ per object, so that is what is simulated (few steps per object, paper
 Section 3.1 and the throughput goals of the benchmark issue):
 
 * the pad starts touching the object, pad and object face already moving at
-  ``press_speed`` (a warm start: no approach, no acceleration transient);
-  the press runs at constant speed and is quasi-static (light object faces,
-  load-compensated servo), which the tests check against settled reaches;
+  the object's press speed (a warm start: no approach, no acceleration
+  transient); the press runs at constant speed and is quasi-static (light
+  object faces, load-compensated servo), which the tests check against
+  settled reaches.  The speed is :func:`sims.platforms.press_speeds`:
+  ``press_speed`` for stiff objects, proportionally faster for soft ones, so
+  every press meets about the same force rate and takes about the same
+  number of steps (a chunk runs until its slowest object is done);
 * first contact is the reading crossing ``contact_force`` = F_0, with θ_0
   interpolated between the two steps around the crossing; ΔF = F - F_0 and
   Δθ = θ - θ_0 from there;
@@ -20,9 +24,13 @@ Section 3.1 and the throughput goals of the benchmark issue):
 * an object is done (and holds still) once every level is crossed and every
   sample taken, or when the press leaves the stroke or exceeds the force
   limit (flagged, never a made-up number);
-* in *reach* mode the servo drives to ``θ_0 + Δθ_target`` and the program
-  waits until position and force have settled (settle detection), then reads
-  the true force.
+* in *reach* mode the servo approaches like a press (same speed, hence the
+  same θ_0), brakes onto ``θ_0 + Δθ_target`` and the program waits until
+  position and force have settled (settle detection), then reads the true
+  force.  A reach whose target needs more force than the actuators give
+  stalls short of it: it stops once stalled for ``stall_steps`` (flagged
+  ``NOT_SETTLED``, as it was when it ran out the step budget, but a chunk no
+  longer runs its full budget for it).
 
 The step loop is ``lax.while_loop`` over blocks of ``lax.scan`` steps, so a
 chunk of objects stops as soon as all of its objects are done.  Chunks of a
@@ -46,14 +54,14 @@ from stiffjax.sampling import next_step
 from stiffjax.sensor import SensorModel, read_force
 from stiffjax.types import PositionPolicy
 
-from .platforms import Platform, initial_data, physics_step
+from .platforms import Platform, initial_data, physics_step, press_speeds
 
 # Status bits of a program run (per object).
 OK = 0
 NO_CONTACT = 1  # the reading never reached the contact force within the stroke
 STROKE = 2  # the press reached the end of the stroke before finishing
 FORCE_LIMIT = 4  # the press reached the force limit before finishing
-NOT_SETTLED = 8  # reach: not settled within the step budget
+NOT_SETTLED = 8  # reach: not settled within the step budget, or stalled at the actuators' limit
 NONFINITE = 16  # the simulation produced a non-finite state
 UNFINISHED = 32  # press: step budget spent before every level was crossed
 STATUS_NAMES = {NO_CONTACT: "no contact", STROKE: "end of stroke", FORCE_LIMIT: "force limit",
@@ -66,7 +74,11 @@ PRESS, REACH = 0, 1
 N_LEVELS = 64  # ΔF levels read from the measured force (curve points + force samples)
 N_TRUTH = 8  # ΔF levels read from the true force (ground truth)
 N_POS = 8  # position-control samples
-BLOCK = 10  # steps between two checks of the while loop
+# Steps between two checks of the while loop: a chunk runs a whole number of
+# blocks, so it wastes BLOCK / 2 steps on average past its slowest object.
+# With presses of <= 53 steps (press_speeds) 10 wasted ~10 %; a check is one
+# reduction over the chunk and a loop iteration, small against 5 MJX steps.
+BLOCK = 5
 
 
 def describe(status) -> str:
@@ -119,6 +131,7 @@ class Rec(NamedTuple):
     ps_dF: jax.Array  # [N_POS]
     ps_dth: jax.Array  # [N_POS]
     settle: jax.Array  # consecutive settled steps (reach)
+    stall: jax.Array  # consecutive steps off target at the actuators' limit (reach)
     f_acc: jax.Array  # sum of the true force over those steps
     f_end: jax.Array  # reach: true force when settled [N]
     th_end: jax.Array  # reach: Δθ when settled
@@ -159,23 +172,29 @@ def _init_rec(dtype=jnp.float32):
                max_m=z, max_t=z, lev=jnp.full((N_LEVELS,), jnp.nan, dtype),
                tru=jnp.full((N_TRUTH,), jnp.nan, dtype), ps_i=jnp.zeros((), jnp.int32), ps_target=z,
                ps_dF=jnp.full((N_POS,), jnp.nan, dtype), ps_dth=jnp.full((N_POS,), jnp.nan, dtype),
-               settle=jnp.zeros((), jnp.int32), f_acc=z, f_end=nan, th_end=nan, delta_end=nan,
+               settle=jnp.zeros((), jnp.int32), stall=jnp.zeros((), jnp.int32), f_acc=z, f_end=nan, th_end=nan,
+               delta_end=nan,
                done=jnp.zeros((), bool), status=jnp.zeros((), jnp.int32), steps=jnp.zeros((), jnp.int32))
 
 
-def _step(plat: Platform, shared: Shared, job: Job, d, rec: Rec):
-    """One control + physics + recording step of one object."""
+def _step(plat: Platform, shared: Shared, job: Job, speed, d, rec: Rec):
+    """One control + physics + recording step of one object (``speed``: its
+    :func:`~sims.platforms.press_speeds`, API units / s)."""
     sensor = SensorModel(shared.noise_std, shared.resolution, shared.saturation)
     fc = shared.contact_force
     dt = plat.dt
     is_reach = job.mode == REACH
     # ---- reference: constant speed from the first step (the warm start moves
     # at that speed already); held once a press is done; a reach brakes at
-    # constant deceleration onto its target once contact gives θ_0.
-    v = plat.press_speed / plat.scale
+    # constant deceleration onto its target once contact gives θ_0.  The
+    # deceleration scales with the speed, so braking takes the same time at
+    # every speed (stop_accel at press_speed would stretch a 2.5x faster
+    # approach's braking 2.5x; measured: reaches 2-5 steps shorter on average).
+    v = speed / plat.scale
     goal = (rec.th0_m + job.target) / plat.scale
     room = jnp.maximum(goal - rec.ref, 0.0)
-    v_brake = jnp.sqrt(2.0 * plat.stop_accel / plat.scale * room)
+    accel = plat.stop_accel * (speed / plat.press_speed)
+    v_brake = jnp.sqrt(2.0 * accel / plat.scale * room)
     vref = jnp.where(is_reach & rec.cont_m, jnp.minimum(v, v_brake), v)
     vref = jnp.where(rec.done & ~is_reach, 0.0, vref)
     ref = rec.ref + vref * dt
@@ -245,14 +264,19 @@ def _step(plat: Platform, shared: Shared, job: Job, d, rec: Rec):
     settle = jnp.where(is_reach & cont_m & still, rec.settle + 1, 0)
     f_acc = jnp.where(settle > 0, rec.f_acc + ft, 0.0)
     settled = settle >= plat.settle_steps
+    # reach: stalled when off target with the actuators at their limit (the
+    # target needs more force than they give: it would never settle and held
+    # its chunk for the whole step budget).
+    stall = jnp.where(is_reach & cont_m & ~still & plat.saturated(ctrl), rec.stall + 1, 0)
+    stalled = stall >= plat.stall_steps
     status = (jnp.where(~cont_m & stroke, NO_CONTACT, 0) | jnp.where(cont_m & stroke & ~press_done, STROKE, 0)
               | jnp.where(force_lim & ~press_done, FORCE_LIMIT, 0) | jnp.where(finite, 0, NONFINITE))
-    status = jnp.where(is_reach, status & ~FORCE_LIMIT, status)
+    status = jnp.where(is_reach, (status & ~FORCE_LIMIT) | jnp.where(stalled, NOT_SETTLED, 0), status)
     done_now = jnp.where(is_reach, settled, press_done) | (status != 0)
 
     new = Rec(t=rec.t + 1, ref=ref, cont_m=cont_m, th0_m=th0_m, cont_t=cont_t, th0_t=th0_t, prev_th=th,
               prev_fm=fm, prev_ft=ft, max_m=max_m, max_t=max_t, lev=lev, tru=tru, ps_i=ps_i,
-              ps_target=ps_target, ps_dF=ps_dF, ps_dth=ps_dth, settle=settle, f_acc=f_acc,
+              ps_target=ps_target, ps_dF=ps_dF, ps_dth=ps_dth, settle=settle, stall=stall, f_acc=f_acc,
               f_end=jnp.where(settled, f_acc / jnp.maximum(settle, 1), rec.f_end),
               th_end=jnp.where(settled, a1_m, rec.th_end),
               delta_end=jnp.where(settled, out.delta, rec.delta_end),
@@ -265,7 +289,8 @@ def _step(plat: Platform, shared: Shared, job: Job, d, rec: Rec):
 
 
 def _run_one(plat: Platform, shared: Shared, max_blocks: int, job: Job) -> Result:
-    d0 = initial_data(plat)
+    speed = press_speeds(plat, job.objs)  # per object, fixed for the whole run
+    d0 = initial_data(plat, speed)
     rec0 = _init_rec()
 
     def block(state):
@@ -273,7 +298,7 @@ def _run_one(plat: Platform, shared: Shared, max_blocks: int, job: Job) -> Resul
 
         def body(carry, _):
             d, rec = carry
-            return _step(plat, shared, job, d, rec), None
+            return _step(plat, shared, job, speed, d, rec), None
 
         (d, rec), _ = jax.lax.scan(body, (d, rec), None, length=BLOCK)
         return d, rec, b + 1
@@ -331,11 +356,11 @@ def run(plat: Platform, jobs: Job, shared: Shared, chunk=None, max_steps=None, b
     per_call = -(-int(batch or n) // chunk) * chunk
     n_pad = -(-n // per_call) * per_call
     # A chunk steps until its slowest object is done: group objects of
-    # similar press length (predicted from their law; only the schedule
-    # depends on it, never a result).
+    # similar press length (predicted from their law and press speed; only
+    # the schedule depends on it, never a result).
     order = np.arange(n)
     if n > chunk:
-        order = np.argsort(np.asarray(_predicted_travel(jobs)), kind="stable")
+        order = np.argsort(np.asarray(_predicted_steps(plat, jobs)), kind="stable")
     # Sorting, padding (copies of the last job) and splitting are host-side
     # NumPy indexing: eager device ops would compile one small program per
     # op and shape.
@@ -363,14 +388,17 @@ def _host(x):
     return x.astype(jax.dtypes.canonicalize_dtype(x.dtype), copy=False)
 
 
-@jax.jit
-def _predicted_travel(jobs: Job):
-    """Deformation [mm] each job presses to (its largest level or the reach target's force scale)."""
+@functools.partial(jax.jit, static_argnums=0)
+def _predicted_steps(plat: Platform, jobs: Job):
+    """A sort key proportional to each job's steps: the deformation [mm] a
+    press goes to (its largest level) or a reach's Δθ target, over the
+    job's press speed relative to ``press_speed`` (a key for ordering
+    calls of one mode; its units differ between modes on the finger)."""
     top = jnp.max(jnp.where(jnp.isfinite(jobs.levels), jobs.levels, 0.0), axis=1)
     top = jnp.maximum(top, jnp.max(jnp.where(jnp.isfinite(jobs.truth), jobs.truth, 0.0), axis=1))
     top = jnp.where(top > 0, top, 10.0)
-    travel = displacement(jobs.objs, top)
-    return jnp.where(jobs.mode == REACH, jobs.target, travel)
+    travel = jnp.where(jobs.mode == REACH, jobs.target, displacement(jobs.objs, top))
+    return travel / (press_speeds(plat, jobs.objs) / plat.press_speed)
 
 
 def make_shared(policy, sensor, contact_force) -> Shared:

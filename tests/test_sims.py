@@ -146,6 +146,42 @@ def test_force_sampling_hits_levels_within_resolution(plat, objs):
     assert np.all(np.abs(f_true - levels) <= coarse.resolution + 1e-3)
 
 
+# ------------------------------------------------------------ press speed, stalls
+def test_press_speed_scales_with_compliance_and_evens_out_press_lengths(plat, objs):
+    """Stiff objects press at press_speed, soft ones proportionally faster
+    (their compliance at speed_force), so no press is much longer than one
+    of a speed_travel-soft object; the law-match tests above run on both."""
+    v = np.asarray(sims.platforms.press_speeds(plat, objs))
+    travel = np.asarray(displacement(objs, plat.speed_force))
+    ratio = np.clip(travel / plat.speed_travel, 1.0, plat.press_speed_max / plat.press_speed)
+    np.testing.assert_allclose(v, plat.press_speed * ratio, rtol=1e-6)
+    assert np.all(v[0::2] == plat.press_speed) and np.all(v[1::2] > 1.5 * plat.press_speed)
+    res = G.run(plat, G.make_jobs(objs, jax.random.PRNGKey(0), levels=[10.0]), G.make_shared(None, IDEAL, FC))
+    assert np.all(np.asarray(res.status) == 0)
+    # steps to 10 N: about speed_travel at press_speed for the soft ones (plus contact), fewer for stiff ones
+    v_mm = plat.press_speed if plat.name == "gripper" else np.radians(plat.press_speed) * TIP * 1e3  # mm/s
+    at_base = plat.speed_travel / (v_mm * plat.dt)
+    assert np.all(np.asarray(res.steps) < 1.3 * at_base), (res.steps, at_base)
+
+
+def test_reach_stalled_at_the_actuators_limit_stops_early(plat, objs, curves):
+    """A target that needs more force than the actuators give never settles:
+    it is flagged NOT_SETTLED (NaN) after stall_steps, not at the step budget,
+    and the other reaches of the call are unaffected."""
+    _, cdt = curves
+    target = np.array(cdt[:, 15])
+    target[0] = 0.5 * plat.stroke  # object 0 (stiff) there needs far more than the actuators hold
+    res = G.run(plat, G.make_jobs(objs, jax.random.PRNGKey(0), mode=G.REACH, target=target),
+                G.make_shared(None, IDEAL, FC))
+    status, steps = np.asarray(res.status), np.asarray(res.steps)
+    assert status[0] == G.NOT_SETTLED and steps[0] < plat.max_steps // 2, (status, steps)
+    assert np.isnan(res.force_end[0])
+    assert np.all(status[1:] == 0)
+    ref = G.run(plat, G.make_jobs(objs, jax.random.PRNGKey(0), mode=G.REACH, target=cdt[:, 15]),
+                G.make_shared(None, IDEAL, FC))
+    np.testing.assert_allclose(np.asarray(res.force_end)[1:], np.asarray(ref.force_end)[1:], rtol=1e-6)
+
+
 # ------------------------------------------------------------ ground truth
 def test_ground_truth_inverts_reach(plat, objs):
     target = np.array([2.0, 5.0, 8.0, 3.0, 6.0, 4.0])
