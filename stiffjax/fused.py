@@ -63,9 +63,9 @@ def _line_at(xs, ys, t):
     return b1 * t + (ym - b1 * xm)
 
 
-def _kernel(meta_ref, ntiles_ref, sdf_ref, sdt_ref, tdf_ref, z_ref, act_ref,
+def _kernel(meta_ref, ntiles_ref, sdf_ref, sdt_ref, tdf_ref, z_ref, zp_ref, act_ref,
             dtheta_ref, dp_ref, col_ref, novel_ref, err_ref, errt_ref, zt_ref, status_ref,
-            *, block, col_tile, n, rows, batch, static_tiles):
+            *, block, col_tile, n, rows, batch, static_tiles, paired):
     from jax.experimental import pallas as pl
 
     step, top, u_abs = meta_ref[0], meta_ref[1], meta_ref[2]
@@ -93,7 +93,11 @@ def _kernel(meta_ref, ntiles_ref, sdf_ref, sdt_ref, tdf_ref, z_ref, act_ref,
         sse = jnp.zeros((block, col_tile), jnp.float32)
         for (i, w), d in zip(ij, dt):
             w = w[:, None]
-            zk = z_ref[i, cols] * (1.0 - w) + z_ref[i + 1, cols] * w
+            if paired:  # rows i and i + 1 side by side: one wider load per cell
+                z0, z1 = jnp.unstack(zp_ref[i, cols, :], axis=-1)
+            else:
+                z0, z1 = z_ref[i, cols], z_ref[i + 1, cols]
+            zk = z0 * (1.0 - w) + z1 * w
             sse = sse + (d[:, None] - zk) ** 2
         sse = jnp.where(act_ref[cols][None, :] != 0, sse, jnp.inf)
         better = sse < best  # strict: a lane keeps its earliest minimum
@@ -150,7 +154,8 @@ def _kernel(meta_ref, ntiles_ref, sdf_ref, sdt_ref, tdf_ref, z_ref, act_ref,
 
 def estimate_fused(tmap: TopoMap, samples_dF, samples_dtheta, target_dF, umbral=10.0, *,
                    norm: str = "training", extrapolate: bool = False, block: int = 32,
-                   col_tile: int = 16, num_warps: int | None = 2, interpret: bool | None = None) -> Estimate:
+                   col_tile: int = 16, num_warps: int | None = 2, num_stages: int | None = None,
+                   interpret: bool | None = None, _paired: bool = False) -> Estimate:
     """:func:`stiffjax.estimate_batch` (``order=2``) as one fused kernel.
 
     Pure and jittable; the map may be traced.  Only the columns up to the
@@ -170,6 +175,8 @@ def estimate_fused(tmap: TopoMap, samples_dF, samples_dtheta, target_dF, umbral=
       block: objects per kernel program (a power of two).
       col_tile: columns scanned per step (a power of two; the map is padded).
       num_warps: Triton warps per program.
+      num_stages: Triton software-pipelining depth of the column loop
+        (``None``: Triton's default).
       interpret: run Pallas' interpreter instead of compiling (default: on
         any backend but GPU).
 
@@ -205,6 +212,8 @@ def estimate_fused(tmap: TopoMap, samples_dF, samples_dtheta, target_dF, umbral=
     ncols = -(-cap // col_tile) * col_tile
     z = jnp.pad(tmap.z, ((0, 0), (0, ncols - cap)))
     act = jnp.pad(tmap.active.astype(jnp.int32), (0, ncols - cap))
+    # Experimental (benchmarks only): rows i and i + 1 interleaved, [rows - 1, ncols, 2].
+    zp = jnp.stack([z[:-1], z[1:]], axis=-1) if _paired else jnp.zeros((1, col_tile, 2), f32)
     # Scan columns [0, last active + 1) only: a static, unrolled tile count
     # when the mask is known at trace time, a run-time loop bound otherwise.
     static_tiles = None
@@ -218,7 +227,7 @@ def estimate_fused(tmap: TopoMap, samples_dF, samples_dtheta, target_dF, umbral=
     meta = jnp.stack([tmap.row_dF[1] - tmap.row_dF[0], tmap.row_dF[-1], u_abs, f32(0)]).astype(f32)
 
     kernel = functools.partial(_kernel, block=block, col_tile=col_tile, n=n, rows=rows, batch=batch,
-                               static_tiles=static_tiles)
+                               static_tiles=static_tiles, paired=_paired)
     vec = lambda dt: jax.ShapeDtypeStruct((batch,), dt)
     out_shape = (vec(f32), vec(f32), vec(jnp.int32), vec(jnp.int32), jax.ShapeDtypeStruct((batch, n), f32),
                  vec(f32), vec(f32), vec(jnp.int32))
@@ -226,9 +235,9 @@ def estimate_fused(tmap: TopoMap, samples_dF, samples_dtheta, target_dF, umbral=
     if not interpret:
         from jax.experimental.pallas import triton as plgpu
 
-        params["compiler_params"] = plgpu.CompilerParams(num_warps=num_warps)
+        params["compiler_params"] = plgpu.CompilerParams(num_warps=num_warps, num_stages=num_stages)
     outs = pl.pallas_call(kernel, out_shape=out_shape, grid=(pl.cdiv(batch, block),), interpret=interpret,
-                          **params)(meta, ntiles, s_dF, s_dt, t_dF, z, act)
+                          name="stiffjax_estimate_fused", **params)(meta, ntiles, s_dF, s_dt, t_dF, z, zp, act)
     dtheta, dp, col, novel, err, err_t, z_t, status = outs
     return Estimate(dtheta=dtheta, dp=dp, column=col, novel=novel.astype(bool), err=err, err_target=err_t,
                     z_target=z_t, umbral_abs=jnp.broadcast_to(u_abs, (batch,)), status=status)
