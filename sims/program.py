@@ -241,11 +241,13 @@ def _step(plat: Platform, shared: Shared, job: Job, speed, d, rec: Rec):
     for _ in range(2):
         take = cont_m & (ps_i < job.n_pos) & (a1_m >= ps_target) & (a1_m > a0_m)
         s = jnp.clip((ps_target - a0_m) / jnp.where(a1_m > a0_m, a1_m - a0_m, 1.0), 0.0, 1.0)
-        dF_s = f0_raw + s * (f1_raw - f0_raw)
+        # a reading just after contact can fall below F_0 by the sensor noise:
+        # the increment is zero, not negative (which the estimator rejects)
+        dF_s = jnp.maximum(f0_raw + s * (f1_raw - f0_raw), 0.0)
         slot = jnp.arange(N_POS) == ps_i
         ps_dF = jnp.where(take & slot, dF_s, ps_dF)
         ps_dth = jnp.where(take & slot, ps_target, ps_dth)
-        nxt = ps_target + next_step(shared.policy, jnp.maximum(dF_s, 0.0), ps_target)
+        nxt = ps_target + next_step(shared.policy, dF_s, ps_target)
         ps_target = jnp.where(take, nxt, ps_target)
         ps_i = ps_i + take.astype(jnp.int32)
 

@@ -28,7 +28,7 @@ from .realtime import RealtimeEstimator, RealtimeResult
 from .sampling import fit_position_policy, force_levels, next_step, sample_position
 from .sensor import SensorModel, read_force
 from .stream import run_stream, stream_columns
-from .topomap import add_curve, compact_map, learn_map, read_cell, read_rows, resample_curve
+from .topomap import add_curve, check_curves, compact_map, learn_map, read_cell, read_rows, resample_curve
 from .types import (
     STATUS_CAPACITY_FULL,
     STATUS_DEGENERATE,
@@ -73,7 +73,7 @@ __all__ = [
     "VAM", "GraspOut", "JointParams", "erg_sample", "erg_tensions", "go", "go_progress", "go_signal",
     "go_trajectory", "grasp", "joint", "tune", "learn_vam", "pipeline", "plan_tensions", "vam", "vam_adapt", "vam_apply",
     "vam_fit", "vam_loss", "vam_optax", "vam_residual", "vam_step", "vam_step_optax", "add_curve", "compact_map", "describe_status", "estimate", "estimate_batch", "estimate_fused", "estimate_unchecked",
-    "fit_position_policy", "force_levels", "invert_error", "laws", "learn_map", "load_map",
+    "check_curves", "fit_position_policy", "force_levels", "invert_error", "laws", "learn_map", "load_map",
     "next_step", "polyfit", "polyval", "read_cell", "read_force", "read_rows", "resample_curve",
     "run_stream", "sample_position", "save_map", "sensor", "signed_error", "stream_columns",
     "umbral_unit",

@@ -98,6 +98,22 @@ def resample_curve(curve_dF, curve_dtheta, row_dF):
     return z, jnp.any(above)
 
 
+def check_curves(curves_dF, curves_dtheta) -> None:
+    """The checks :func:`learn_map` makes on its curves, without building a map.
+
+    For callers that jit :func:`learn_map` (a traced argument skips the value
+    checks) and want its clear errors first, on concrete curves, in NumPy.
+
+    Args:
+      curves_dF, curves_dtheta: ``[n_objects, points]`` learning curves.
+
+    Raises:
+      StiffjaxInputError: wrong shapes, fewer than 2 points, non-finite or
+        negative values, a curve whose ΔF or Δθ does not increase.
+    """
+    _validate_curves(curves_dF, curves_dtheta)
+
+
 def _validate_curves(curves_dF, curves_dtheta, two_d=True):
     names = ("curves_dF", "curves_dtheta") if two_d else ("curve_dF", "curve_dtheta")
     V.check_ndim(names[0], curves_dF, 2 if two_d else 1,

@@ -29,7 +29,6 @@ import numpy as np
 import stiffjax as sj
 from stiffjax.estimator import UMBRAL_NORMS
 from stiffjax.sensor import sensor_floor
-from stiffjax.topomap import _validate_curves
 
 from . import common, platforms
 
@@ -131,7 +130,7 @@ def run(args) -> list[dict]:
 
     tr = folder.unit("train", learn)
     # the checks learn_map makes on concrete curves (NumPy), without running it eagerly op by op
-    _validate_curves(tr["curves_dF"], tr["curves_dtheta"])
+    sj.check_curves(tr["curves_dF"], tr["curves_dtheta"])
     tmap0 = platforms.learn_map(tr["curves_dF"], tr["curves_dtheta"], rows=args.rows,
                                 capacity=args.train + args.objects)
     policy = platforms.fit_position_policy(tr["curves_dF"], tr["curves_dtheta"], args.samples)

@@ -382,6 +382,20 @@ def test_learn_map_bad_input(case, match):
         dF, dt = dF[0], dt[0]
     with pytest.raises(sj.StiffjaxInputError, match=match):
         sj.learn_map(dF, dt, rows=8, **kw)
+    if case not in ("one_curve", "capacity"):  # per-curve checks: check_curves makes the same ones
+        with pytest.raises(sj.StiffjaxInputError, match=match):
+            sj.check_curves(dF, dt)
+
+
+def test_check_curves_passes_good_curves_and_is_what_jit_skips():
+    dF = np.array([[1.0, 2.0, 3.0], [2.0, 4.0, 6.0]])
+    dt = np.array([[1.0, 2.0, 3.0], [1.0, 2.0, 2.5]])
+    sj.check_curves(dF, dt)
+    bad = dt.copy()
+    bad[0, 2] = 0.5  # Δθ decreases: caught eagerly, not under jit (traced values)
+    jax.jit(lambda a, b: sj.learn_map(a, b, rows=8, capacity=4))(dF, bad)
+    with pytest.raises(sj.StiffjaxInputError, match="strictly increasing"):
+        sj.check_curves(dF, bad)
 
 
 def test_add_curve_capacity_overflow():
