@@ -30,3 +30,5 @@ sw 90 gripper 4096 cold b
 XLA_FLAGS=--xla_gpu_autotune_level=0 sw 90 gripper 4096 cold_at0 c
 XLA_FLAGS="--xla_gpu_autotune_level=0 --xla_gpu_experimental_enable_fusion_autotuner=false" sw 90 gripper 4096 cold_at0f d
 for f in cold_at0 cold_at0f; do cmp -s $O/umbral_gripper_4096_cold.csv $O/umbral_gripper_4096_$f.csv && echo "$f csv identical" || echo "$f csv differs"; done
+timeout 90 python3 -m benchmarks.sweep_profile --cold --cache /tmp/jc_prof --json $O/profile_gripper_4096_cold.json -- \
+  --platform gripper --objects 4096 --seeds 3 --u-batch 0 --chunk 4096 --out /tmp/s_prof --no-progress 2>&1 | tail -3
