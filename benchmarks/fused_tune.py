@@ -4,8 +4,8 @@
     ncu --kernel-name regex:estimate_fused --launch-skip 2 --launch-count 1 --set full \\
         python -m benchmarks.fused_tune --one 32,16,2,0,0 --batches 10000000          # counters of one launch
 
-A configuration is ``block,col_tile,num_warps,num_stages,paired`` (num_stages 0 = Triton's default; paired 1 =
-rows i, i + 1 interleaved so one load brings both).  Inputs as `benchmarks.estimator` (capacity 256, 64 active).
+A configuration is ``block,col_tile,num_warps,num_stages,paired[,unroll]`` (num_stages 0 = Triton's default;
+paired 1 = rows i, i + 1 interleaved so one load brings both; unroll = column tiles per loop trip, default 1).  Inputs as `benchmarks.estimator` (capacity 256, 64 active).
 """
 
 from __future__ import annotations
@@ -22,12 +22,14 @@ from benchmarks.estimator import objects, setup, timeit
 GRID = ("32,16,2,0,0", "32,16,2,0,1", "64,16,4,0,0", "64,16,4,0,1", "32,16,2,1,0", "32,16,2,2,0",
         "32,16,2,4,0", "32,8,2,0,0", "32,8,2,0,1", "64,8,2,0,0", "64,8,2,0,1", "128,8,4,0,0",
         "128,8,4,0,1", "16,16,1,0,0", "32,16,1,0,0", "64,16,2,0,0", "64,16,2,0,1", "32,4,1,0,0",
-        "64,4,1,0,1", "128,4,2,0,0", "128,4,4,0,1", "256,4,4,0,0", "128,16,8,0,0", "16,32,2,0,0")
+        "64,4,1,0,1", "128,4,2,0,0", "128,4,4,0,1", "256,4,4,0,0", "128,16,8,0,0", "16,32,2,0,0", "32,16,2,0,0,2", "32,16,2,0,0,4",
+        "32,16,2,0,1,2", "32,8,2,0,0,4", "64,8,2,0,0,4", "64,16,4,0,0,2", "64,8,4,0,1,4", "32,16,4,0,0,2")
 
 
 def parse(cfg):
-    blk, ct, w, st, pr = (int(x) for x in cfg.split(","))
-    return dict(block=blk, col_tile=ct, num_warps=w, num_stages=st or None, _paired=bool(pr))
+    blk, ct, w, st, pr, *un = (int(x) for x in cfg.split(","))
+    return dict(block=blk, col_tile=ct, num_warps=w, num_stages=st or None, _paired=bool(pr),
+                _unroll=un[0] if un else 1)
 
 
 def fn(cfg):

@@ -10,7 +10,7 @@ python3 -c "import jax; print('jax', jax.__version__, jax.devices())"
 timeout 170 python3 -m benchmarks.fused_tune --grid --batches 10000000,30000000 --out $O 2>&1 | grep -v "^WARNING" | tail -60
 NCU=$(command -v ncu || ls /opt/nvidia/nsight-compute/*/ncu 2>/dev/null | head -1)
 echo "ncu: $NCU"
-for c in 32,16,2,0,0 32,16,2,0,1; do
+for c in 32,16,2,0,0 32,16,2,0,0,4; do
   tag=$(echo $c | tr , _)
   timeout 100 $NCU --clock-control none --kernel-name regex:estimate_fused --launch-skip 2 --launch-count 1 \
     --set full -o $O/ncu_$tag python3 -m benchmarks.fused_tune --one $c --batches 10000000 2>&1 | tail -4

@@ -65,7 +65,7 @@ def _line_at(xs, ys, t):
 
 def _kernel(meta_ref, ntiles_ref, sdf_ref, sdt_ref, tdf_ref, z_ref, zp_ref, act_ref,
             dtheta_ref, dp_ref, col_ref, novel_ref, err_ref, errt_ref, zt_ref, status_ref,
-            *, block, col_tile, n, rows, batch, static_tiles, paired):
+            *, block, col_tile, n, rows, batch, static_tiles, paired, unroll):
     from jax.experimental import pallas as pl
 
     step, top, u_abs = meta_ref[0], meta_ref[1], meta_ref[2]
@@ -107,7 +107,12 @@ def _kernel(meta_ref, ntiles_ref, sdf_ref, sdt_ref, tdf_ref, z_ref, zp_ref, act_
     init = (jnp.full((block, col_tile), jnp.inf, jnp.float32),
             jax.lax.broadcasted_iota(jnp.int32, (block, col_tile), 1))
     if static_tiles is None:
-        best, best_j = jax.lax.fori_loop(0, ntiles_ref[0], scan_tile, init)
+        def scan_tiles(t, carry):  # `unroll` tiles per trip: independent loads in flight together
+            for u in range(unroll):
+                carry = scan_tile(t * unroll + u, carry)
+            return carry
+
+        best, best_j = jax.lax.fori_loop(0, ntiles_ref[0], scan_tiles, init)
     else:  # unrolled: the tile count is known when the map is
         best, best_j = init
         for tile in range(static_tiles):
@@ -155,7 +160,8 @@ def _kernel(meta_ref, ntiles_ref, sdf_ref, sdt_ref, tdf_ref, z_ref, zp_ref, act_
 def estimate_fused(tmap: TopoMap, samples_dF, samples_dtheta, target_dF, umbral=10.0, *,
                    norm: str = "training", extrapolate: bool = False, block: int = 32,
                    col_tile: int = 16, num_warps: int | None = 2, num_stages: int | None = None,
-                   interpret: bool | None = None, _paired: bool = False) -> Estimate:
+                   interpret: bool | None = None, _paired: bool = False,
+                   _unroll: int = 1) -> Estimate:
     """:func:`stiffjax.estimate_batch` (``order=2``) as one fused kernel.
 
     Pure and jittable; the map may be traced.  Only the columns up to the
@@ -209,7 +215,9 @@ def estimate_fused(tmap: TopoMap, samples_dF, samples_dtheta, target_dF, umbral=
     t_dF = jnp.asarray(target_dF, f32)
     batch, n = s_dF.shape
     rows, cap = tmap.z.shape
-    ncols = -(-cap // col_tile) * col_tile
+    if _unroll < 1:
+        V.fail(f"_unroll must be >= 1, got {_unroll}.")
+    ncols = -(-cap // (col_tile * _unroll)) * col_tile * _unroll  # inactive padding: a trip never reads past
     z = jnp.pad(tmap.z, ((0, 0), (0, ncols - cap)))
     act = jnp.pad(tmap.active.astype(jnp.int32), (0, ncols - cap))
     # Experimental (benchmarks only): rows i and i + 1 interleaved, [rows - 1, ncols, 2].
@@ -221,13 +229,15 @@ def estimate_fused(tmap: TopoMap, samples_dF, samples_dtheta, target_dF, umbral=
         on = np.flatnonzero(np.asarray(tmap.active))
         static_tiles = max(1, -(-(int(on[-1]) + 1 if on.size else 0) // col_tile))
     last = jnp.max(jnp.where(tmap.active, jnp.arange(cap) + 1, 0))
-    ntiles = ((last + col_tile - 1) // col_tile).astype(jnp.int32)[None]
+    per_trip = col_tile * _unroll
+    ntiles = ((last + per_trip - 1) // per_trip).astype(jnp.int32)[None]  # loop trips
     unit = tmap.gap if norm == "training" else tmap.gap_dtheta
     u_abs = jnp.asarray(umbral, f32) / 100.0 * unit
     meta = jnp.stack([tmap.row_dF[1] - tmap.row_dF[0], tmap.row_dF[-1], u_abs, f32(0)]).astype(f32)
 
     kernel = functools.partial(_kernel, block=block, col_tile=col_tile, n=n, rows=rows, batch=batch,
-                               static_tiles=static_tiles, paired=_paired)
+                               static_tiles=static_tiles, paired=_paired,
+                               unroll=_unroll)
     vec = lambda dt: jax.ShapeDtypeStruct((batch,), dt)
     out_shape = (vec(f32), vec(f32), vec(jnp.int32), vec(jnp.int32), jax.ShapeDtypeStruct((batch, n), f32),
                  vec(f32), vec(f32), vec(jnp.int32))

@@ -58,6 +58,15 @@ def test_fused_equals_vmap_estimate(tmap, batch, block, col_tile):
     assert_same(out, ref)
 
 
+@pytest.mark.parametrize("kw", [dict(_paired=True), dict(_unroll=3, col_tile=8), dict(_unroll=2, _paired=True)])
+def test_fused_experimental_layouts_are_bit_identical(tmap, batch, kw):
+    # benchmark-only kernel variants: the same arithmetic in another load order / loop shape
+    base = jax.jit(lambda m, a, b, c: estimate_fused(m, a, b, c, 100.0))(tmap, *batch)
+    out = jax.jit(lambda m, a, b, c: estimate_fused(m, a, b, c, 100.0, **kw))(tmap, *batch)
+    for f in base._fields:
+        np.testing.assert_array_equal(np.asarray(getattr(out, f)), np.asarray(getattr(base, f)), err_msg=f)
+
+
 def test_fused_equals_numpy_reference(curves, tmap, batch):
     m = npref.Map(*curves, rows=64, capacity=200)
     out = estimate_fused(tmap, *batch, 10.0)
