@@ -221,17 +221,28 @@ def bench_throughput(tmap, batches, repeat=10, chunk=65536, fused=True, fused_co
 
 
 def check_fused(tmap, n=1_000_000):
-    """Fused kernel vs vmap(estimate) on the same objects: the worst disagreement."""
+    """Fused kernel vs vmap(estimate) on the same objects: the worst disagreement.
+
+    Three input kinds (see ``benchmarks.fused_tune``): force-control samples per object, the same with the
+    ΔF levels shared (``[n]``), and position-control samples (per-object ΔF, extrapolate=True).
+    """
+    from benchmarks.fused_tune import inputs
     from stiffjax.fused import estimate_fused
 
-    sdF, sdt, tgt = objects(n)
-    ref = jax.jit(lambda m, a, c, d: sj.estimate_batch(m, a, c, d, 10.0))(tmap, sdF, sdt, tgt)
-    out = jax.jit(lambda m, a, c, d: estimate_fused(m, a, c, d, 10.0))(tmap, sdF, sdt, tgt)
-    rel = lambda f: float(jnp.max(jnp.abs(getattr(out, f) - getattr(ref, f)) / (jnp.abs(getattr(ref, f)) + 1e-3)))
-    return {"objects": n, "dtheta_max_rel": rel("dtheta"), "dp_max_rel": rel("dp"),
-            "column_agree": float(jnp.mean(out.column == ref.column)),
-            "novel_agree": float(jnp.mean(out.novel == ref.novel)),
-            "status_agree": float(jnp.mean(out.status == ref.status))}
+    res = {}
+    for kind in ("force", "shared", "position"):
+        sdF, sdt, tgt = inputs(kind, n, tmap)
+        ext = kind == "position"
+        full = jnp.broadcast_to(sdF, sdt.shape)
+        ref = jax.jit(lambda m, a, c, d: sj.estimate_batch(m, a, c, d, 10.0, extrapolate=ext))(tmap, full, sdt, tgt)
+        out = jax.jit(lambda m, a, c, d: estimate_fused(m, a, c, d, 10.0, extrapolate=ext))(tmap, sdF, sdt, tgt)
+        rel = lambda f: float(jnp.max(jnp.abs(getattr(out, f) - getattr(ref, f)) / (jnp.abs(getattr(ref, f)) + 1e-3)))
+        res[kind] = {"objects": n, "dtheta_max_rel": rel("dtheta"), "dp_max_rel": rel("dp"),
+                     "dtheta_bit_identical": float(jnp.mean(out.dtheta == ref.dtheta)),
+                     "column_agree": float(jnp.mean(out.column == ref.column)),
+                     "novel_agree": float(jnp.mean(out.novel == ref.novel)),
+                     "status_agree": float(jnp.mean(out.status == ref.status))}
+    return res
 
 
 def roofline(repeat=20):

@@ -1,11 +1,16 @@
 """Grid of `stiffjax.estimate_fused` kernel configurations, and one-config runs for Nsight Compute.
 
     python -m benchmarks.fused_tune --grid --batches 10000000,30000000 --out DIR   # timing table
+    python -m benchmarks.fused_tune --grid --inputs shared,position --configs 32,16,2,0,0 --batches 30000000
     ncu --kernel-name regex:estimate_fused --launch-skip 2 --launch-count 1 --set full \\
         python -m benchmarks.fused_tune --one 32,16,2,0,0 --batches 10000000          # counters of one launch
 
 A configuration is ``block,col_tile,num_warps,num_stages,paired[,unroll]`` (num_stages 0 = Triton's default;
-paired 1 = rows i, i + 1 interleaved so one load brings both; unroll = column tiles per loop trip, default 1).  Inputs as `benchmarks.estimator` (capacity 256, 64 active).
+paired 1 = rows i, i + 1 interleaved so one load brings both; unroll = column tiles per loop trip, default 1).  Map as `benchmarks.estimator` (capacity 256, 64 active).  Inputs (``--inputs``): ``force``, the
+benchmark's force-control samples as ``[objects, n]`` (every object has the same ΔF_n, so the kernel's row
+gathers are broadcasts); ``shared``, the same samples with ΔF passed once as ``[n]`` (the kernel's shared-levels
+path); ``position``, position-control samples (Eqs. 1-2: every object its own ΔF_n, divergent gathers;
+extrapolate=True since stiff objects' last samples can pass the map's top).
 """
 
 from __future__ import annotations
@@ -17,7 +22,9 @@ import os
 import jax
 import numpy as np
 
+import stiffjax as sj
 from benchmarks.estimator import objects, setup, timeit
+from stiffjax import laws
 
 GRID = ("32,16,2,0,0", "32,16,2,0,1", "64,16,4,0,0", "64,16,4,0,1", "32,16,2,1,0", "32,16,2,2,0",
         "32,16,2,4,0", "32,8,2,0,0", "32,8,2,0,1", "64,8,2,0,0", "64,8,2,0,1", "128,8,4,0,0",
@@ -32,11 +39,25 @@ def parse(cfg):
                 _unroll=un[0] if un else 1)
 
 
-def fn(cfg):
+def fn(cfg, extrapolate=False):
     from stiffjax.fused import estimate_fused
 
     kw = parse(cfg)
-    return jax.jit(lambda m, a, c, d: estimate_fused(m, a, c, d, 10.0, **kw))
+    return jax.jit(lambda m, a, c, d: estimate_fused(m, a, c, d, 10.0, extrapolate=extrapolate, **kw))
+
+
+def inputs(kind, b, tmap):
+    sdF, sdt, tgt = objects(b)
+    if kind == "shared":
+        assert bool(jax.numpy.all(sdF == sdF[0]))
+        sdF = sdF[0]
+    elif kind == "position":
+        train = laws.training_objects(64)
+        policy = sj.fit_position_policy(*laws.learning_curves(train, 10.0, 32), n=3)
+        objs = laws.sample_objects(jax.random.PRNGKey(1), b)
+        sdF, sdt = jax.jit(laws.position_samples, static_argnums=2)(objs, policy, 3, sensor=sj.SensorModel(),
+                                                                    key=jax.random.PRNGKey(2))
+    return jax.block_until_ready((sdF, sdt, tgt))
 
 
 def main(argv=None):
@@ -44,34 +65,40 @@ def main(argv=None):
     p.add_argument("--grid", action="store_true", help="time every configuration in GRID")
     p.add_argument("--one", default=None, help="run one configuration 4 times (for ncu)")
     p.add_argument("--batches", default="10000000,30000000")
+    p.add_argument("--inputs", default="force", help="comma list of force, shared, position")
+    p.add_argument("--configs", default=None, help="comma-free list separated by ';' (default: GRID)")
     p.add_argument("--repeat", type=int, default=10)
     p.add_argument("--out", default=None)
     args = p.parse_args(argv)
     tmap = setup()
     rows = []
-    for b in (int(x) for x in args.batches.split(",")):
-        sdF, sdt, tgt = jax.block_until_ready(objects(b))
-        if args.one:
-            f = fn(args.one)
-            for _ in range(4):
-                jax.block_until_ready(f(tmap, sdF, sdt, tgt))
-            print(f"ran {args.one} at {b}")
-            continue
-        ref = None
-        for cfg in GRID:
-            try:
-                f = fn(cfg)
-                out = jax.block_until_ready(f(tmap, sdF, sdt, tgt))
-                if ref is None:
-                    ref = out
-                same = bool(np.array_equal(np.asarray(out.column), np.asarray(ref.column))
-                            and np.array_equal(np.asarray(out.dtheta), np.asarray(ref.dtheta), equal_nan=True))
-                t = float(np.median(timeit(lambda: f(tmap, sdF, sdt, tgt), repeat=args.repeat)))
-                row = dict(batch=b, config=cfg, median_s=t, per_s=b / t, same_as_default=same)
-            except Exception as e:  # a config Triton rejects (registers, shapes) is a row, not a crash
-                row = dict(batch=b, config=cfg, error=f"{type(e).__name__}: {str(e)[:200]}")
-            rows.append(row)
-            print(json.dumps(row), flush=True)
+    grid = tuple(args.configs.split(";")) if args.configs else GRID
+    for kind in args.inputs.split(","):
+        for b in (int(x) for x in args.batches.split(",")):
+            sdF, sdt, tgt = inputs(kind, b, tmap)
+            ext = kind == "position"
+            if args.one:
+                f = fn(args.one, ext)
+                for _ in range(4):
+                    jax.block_until_ready(f(tmap, sdF, sdt, tgt))
+                print(f"ran {args.one} on {kind} inputs at {b}")
+                continue
+            ref = None
+            for cfg in grid:
+                try:
+                    f = fn(cfg, ext)
+                    out = jax.block_until_ready(f(tmap, sdF, sdt, tgt))
+                    if ref is None:
+                        ref = out
+                    same = bool(np.array_equal(np.asarray(out.column), np.asarray(ref.column))
+                                and np.array_equal(np.asarray(out.dtheta), np.asarray(ref.dtheta), equal_nan=True))
+                    t = float(np.median(timeit(lambda: f(tmap, sdF, sdt, tgt), repeat=args.repeat)))
+                    row = dict(inputs=kind, batch=b, config=cfg, median_s=t, per_s=b / t, same_as_first=same)
+                except Exception as e:  # a config Triton rejects (registers, shapes) is a row, not a crash
+                    row = dict(inputs=kind, batch=b, config=cfg, error=f"{type(e).__name__}: {str(e)[:200]}")
+                rows.append(row)
+                print(json.dumps(row), flush=True)
+            del sdF, sdt, tgt, ref
     if args.out and rows:
         os.makedirs(args.out, exist_ok=True)
         with open(os.path.join(args.out, "fused_tune.json"), "w") as fh:

@@ -63,16 +63,17 @@ def _line_at(xs, ys, t):
     return b1 * t + (ym - b1 * xm)
 
 
-def _kernel(meta_ref, ntiles_ref, sdf_ref, sdt_ref, tdf_ref, z_ref, zp_ref, act_ref,
+def _kernel(meta_ref, ntiles_ref, sdf_ref, sdt_ref, tdf_ref, z_ref, zp_ref, pen_ref,
             dtheta_ref, dp_ref, col_ref, novel_ref, err_ref, errt_ref, zt_ref, status_ref,
-            *, block, col_tile, n, rows, batch, static_tiles, paired, unroll):
+            *, block, col_tile, n, rows, batch, static_tiles, paired, unroll, shared):
     from jax.experimental import pallas as pl
 
     step, top, u_abs = meta_ref[0], meta_ref[1], meta_ref[2]
     # Clamp the tail block's indices instead of masking: duplicate lanes
     # recompute and rewrite the last object's (identical) result.
     obj = jnp.minimum(pl.program_id(0) * block + jnp.arange(block), batch - 1)
-    dF = [sdf_ref[obj, k] for k in range(n)]
+    # shared: one ΔF_n per sample for every object (force control), scalars
+    dF = [sdf_ref[k] if shared else sdf_ref[obj, k] for k in range(n)]
     dt = [sdt_ref[obj, k] for k in range(n)]
     t_dF = tdf_ref[obj]
 
@@ -87,36 +88,39 @@ def _kernel(meta_ref, ntiles_ref, sdf_ref, sdt_ref, tdf_ref, z_ref, zp_ref, act_
     # columns it has seen, so the cross-lane (min, argmin) reduction, which
     # costs warp shuffles, runs once at the end instead of once per tile.
     def scan_tile(tile, carry):
-        best, best_j = carry
-        c0 = tile * col_tile
-        cols = pl.ds(c0, col_tile)
-        sse = jnp.zeros((block, col_tile), jnp.float32)
+        best, best_t = carry
+        cols = pl.ds(tile * col_tile, col_tile)
+        # The sum starts from the column's penalty (0 active, +inf inactive):
+        # 0 + x is exact, so this is the masked SSE without a select per cell.
+        sse = pen_ref[cols][None, :]
         for (i, w), d in zip(ij, dt):
-            w = w[:, None]
-            if paired:  # rows i and i + 1 side by side: one wider load per cell
-                z0, z1 = jnp.unstack(zp_ref[i, cols, :], axis=-1)
+            if shared:  # the map at ΔF_n is the same for every object: once per tile
+                zk = (z_ref[i, cols] * (1.0 - w) + z_ref[i + 1, cols] * w)[None, :]
             else:
-                z0, z1 = z_ref[i, cols], z_ref[i + 1, cols]
-            zk = z0 * (1.0 - w) + z1 * w
+                w = w[:, None]
+                if paired:  # rows i and i + 1 side by side: one wider load per cell
+                    z0, z1 = jnp.unstack(zp_ref[i, cols, :], axis=-1)
+                else:
+                    z0, z1 = z_ref[i, cols], z_ref[i + 1, cols]
+                zk = z0 * (1.0 - w) + z1 * w
             sse = sse + (d[:, None] - zk) ** 2
-        sse = jnp.where(act_ref[cols][None, :] != 0, sse, jnp.inf)
         better = sse < best  # strict: a lane keeps its earliest minimum
-        lane_j = c0 + jax.lax.broadcasted_iota(jnp.int32, (block, col_tile), 1)
-        return jnp.where(better, sse, best), jnp.where(better, lane_j, best_j)
+        # the tile index, not the column: a scalar select, the lane is implied
+        return jnp.where(better, sse, best), jnp.where(better, tile, best_t)
 
-    init = (jnp.full((block, col_tile), jnp.inf, jnp.float32),
-            jax.lax.broadcasted_iota(jnp.int32, (block, col_tile), 1))
+    init = (jnp.full((block, col_tile), jnp.inf, jnp.float32), jnp.zeros((block, col_tile), jnp.int32))
     if static_tiles is None:
         def scan_tiles(t, carry):  # `unroll` tiles per trip: independent loads in flight together
             for u in range(unroll):
                 carry = scan_tile(t * unroll + u, carry)
             return carry
 
-        best, best_j = jax.lax.fori_loop(0, ntiles_ref[0], scan_tiles, init)
+        best, best_t = jax.lax.fori_loop(0, ntiles_ref[0], scan_tiles, init)
     else:  # unrolled: the tile count is known when the map is
-        best, best_j = init
+        best, best_t = init
         for tile in range(static_tiles):
-            best, best_j = scan_tile(tile, (best, best_j))
+            best, best_t = scan_tile(tile, (best, best_t))
+    best_j = best_t * col_tile + jax.lax.broadcasted_iota(jnp.int32, (block, col_tile), 1)
     # the first column among the minima, as jnp.argmin (all-inactive: column 0)
     m = jnp.min(best, axis=1)
     j = jnp.min(jnp.where(best == m[:, None], best_j, jnp.int32(2**30)), axis=1)
@@ -173,6 +177,10 @@ def estimate_fused(tmap: TopoMap, samples_dF, samples_dtheta, target_dF, umbral=
     Args:
       tmap: the learned map (float32).
       samples_dF, samples_dtheta: ``[objects, n]`` initial samples.
+        ``samples_dF`` may instead be ``[n]``: the same ΔF_n for every
+        object, as force control samples them (Section 3.1).  The map is
+        then interpolated at each ΔF_n once per column tile instead of once
+        per object and cell, about half the kernel's work.
       target_dF: ``[objects]`` ΔF_T > 0.
       umbral: U in percent (a scalar shared by the batch).
       norm: ``"training"`` or ``"training_dtheta"`` (see
@@ -195,8 +203,12 @@ def estimate_fused(tmap: TopoMap, samples_dF, samples_dtheta, target_dF, umbral=
         unsupported ``norm``, a non-float32 map, or a ``block``/``col_tile``
         that is not a power of two.
     """
-    check_batch(tmap, samples_dF, samples_dtheta, target_dF, umbral, order=2, norm="training",
-                extrapolate=extrapolate)
+    shared = np.ndim(samples_dF) == 1
+    if shared and np.shape(samples_dF) != np.shape(samples_dtheta)[1:]:
+        V.fail(f"shared samples_dF must have shape [n] = {np.shape(samples_dtheta)[1:]} (one ΔF per sample), "
+               f"got {np.shape(samples_dF)}.")
+    check_batch(tmap, jnp.broadcast_to(samples_dF, np.shape(samples_dtheta)) if shared else samples_dF,
+                samples_dtheta, target_dF, umbral, order=2, norm="training", extrapolate=extrapolate)
     if norm not in FUSED_NORMS:
         V.fail(f"estimate_fused supports norm in {FUSED_NORMS}, got {norm!r}: use estimate_batch for "
                "the per-object 'bracket' unit.")
@@ -213,13 +225,13 @@ def estimate_fused(tmap: TopoMap, samples_dF, samples_dtheta, target_dF, umbral=
     s_dF = jnp.asarray(samples_dF, f32)
     s_dt = jnp.asarray(samples_dtheta, f32)
     t_dF = jnp.asarray(target_dF, f32)
-    batch, n = s_dF.shape
+    batch, n = s_dt.shape
     rows, cap = tmap.z.shape
     if _unroll < 1:
         V.fail(f"_unroll must be >= 1, got {_unroll}.")
     ncols = -(-cap // (col_tile * _unroll)) * col_tile * _unroll  # inactive padding: a trip never reads past
     z = jnp.pad(tmap.z, ((0, 0), (0, ncols - cap)))
-    act = jnp.pad(tmap.active.astype(jnp.int32), (0, ncols - cap))
+    pen = jnp.pad(jnp.where(tmap.active, f32(0), f32(jnp.inf)), (0, ncols - cap), constant_values=jnp.inf)
     # Experimental (benchmarks only): rows i and i + 1 interleaved, [rows - 1, ncols, 2].
     zp = jnp.stack([z[:-1], z[1:]], axis=-1) if _paired else jnp.zeros((1, col_tile, 2), f32)
     # Scan columns [0, last active + 1) only: a static, unrolled tile count
@@ -237,7 +249,7 @@ def estimate_fused(tmap: TopoMap, samples_dF, samples_dtheta, target_dF, umbral=
 
     kernel = functools.partial(_kernel, block=block, col_tile=col_tile, n=n, rows=rows, batch=batch,
                                static_tiles=static_tiles, paired=_paired,
-                               unroll=_unroll)
+                               unroll=_unroll, shared=shared)
     vec = lambda dt: jax.ShapeDtypeStruct((batch,), dt)
     out_shape = (vec(f32), vec(f32), vec(jnp.int32), vec(jnp.int32), jax.ShapeDtypeStruct((batch, n), f32),
                  vec(f32), vec(f32), vec(jnp.int32))
@@ -247,7 +259,7 @@ def estimate_fused(tmap: TopoMap, samples_dF, samples_dtheta, target_dF, umbral=
 
         params["compiler_params"] = plgpu.CompilerParams(num_warps=num_warps, num_stages=num_stages)
     outs = pl.pallas_call(kernel, out_shape=out_shape, grid=(pl.cdiv(batch, block),), interpret=interpret,
-                          name="stiffjax_estimate_fused", **params)(meta, ntiles, s_dF, s_dt, t_dF, z, zp, act)
+                          name="stiffjax_estimate_fused", **params)(meta, ntiles, s_dF, s_dt, t_dF, z, zp, pen)
     dtheta, dp, col, novel, err, err_t, z_t, status = outs
     return Estimate(dtheta=dtheta, dp=dp, column=col, novel=novel.astype(bool), err=err, err_target=err_t,
                     z_target=z_t, umbral_abs=jnp.broadcast_to(u_abs, (batch,)), status=status)

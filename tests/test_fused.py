@@ -49,6 +49,44 @@ def assert_same(out, ref, good=None):
         np.testing.assert_allclose(a, b, rtol=2e-5, atol=2e-5, err_msg=f)
 
 
+@pytest.fixture(scope="module")
+def pos_batch(curves):
+    # position control: every object has its own ΔF_n, so the kernel gathers different rows per lane
+    objs = laws.sample_objects(jax.random.PRNGKey(17), 333)
+    policy = sj.fit_position_policy(*curves, n=3)
+    sdF, sdt = laws.position_samples(objs, policy, 3, sensor=sj.SensorModel(), key=jax.random.PRNGKey(18))
+    tgt = jax.random.uniform(jax.random.PRNGKey(19), (333,), minval=0.5, maxval=9.5)
+    sdF = np.asarray(sdF)
+    assert len(np.unique(np.floor(sdF[:, 0] / (F_MAX / 63)))) > 5  # the rows really differ
+    return sdF, np.asarray(sdt), np.asarray(tgt)
+
+
+@pytest.mark.parametrize("kw", [{}, dict(_paired=True), dict(_unroll=2, col_tile=8)])
+def test_fused_per_object_rows_equal_vmap_estimate(tmap, pos_batch, kw):
+    # some stiff objects' last samples lie above the map: flagged, extrapolated, and compared too
+    out = estimate_fused(tmap, *pos_batch, 100.0, extrapolate=True, **kw)
+    ref = sj.estimate_batch(tmap, *pos_batch, 100.0, extrapolate=True)
+    assert 0.05 < float(np.mean(np.asarray(ref.novel))) < 0.95
+    assert_same(out, ref)
+
+
+def test_fused_shared_levels_equal_per_object_levels(tmap, batch):
+    sdF, sdt, tgt = batch
+    assert np.all(sdF == sdF[0])  # force control: the same ΔF_n for every object
+    out = estimate_fused(tmap, sdF[0], sdt, tgt, 100.0)
+    ref = sj.estimate_batch(tmap, sdF, sdt, tgt, 100.0)
+    assert_same(out, ref)
+    np.testing.assert_array_equal(np.asarray(out.column), np.asarray(estimate_fused(tmap, *batch, 100.0).column))
+    bad = sdF[0].copy()
+    bad[1] = np.nan  # a bad shared level is bad for every object
+    with pytest.raises(sj.StiffjaxInputError, match="non-finite"):
+        estimate_fused(tmap, bad, sdt, tgt, 100.0)
+    flagged = jax.jit(lambda a: estimate_fused(tmap, a, sdt, tgt, 100.0))(bad)
+    assert np.all(np.asarray(flagged.status) & sj.STATUS_NONFINITE) and np.all(np.isnan(np.asarray(flagged.dtheta)))
+    with pytest.raises(sj.StiffjaxInputError, match=r"shape \[n\]"):
+        estimate_fused(tmap, sdF[0, :2], sdt, tgt, 100.0)
+
+
 @pytest.mark.parametrize("block,col_tile", [(64, 64), (32, 16), (128, 128)])
 def test_fused_equals_vmap_estimate(tmap, batch, block, col_tile):
     out = estimate_fused(tmap, *batch, 100.0, block=block, col_tile=col_tile)
