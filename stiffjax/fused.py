@@ -11,6 +11,11 @@ finishes Eqs. 3-6 before writing the result.  Memory traffic is then the
 inputs and outputs only (~80 B per object); the map (a few kB to a few MB)
 stays in the L1/L2 caches.
 
+Force control samples every object at the same ΔF_n: pass ``samples_dF`` as
+``[n]`` and the map is interpolated at those levels once per column tile, not
+once per object and cell (position control gives every object its own ΔF_n,
+``[objects, n]``, and each lane gathers its own rows).
+
 On GPU the kernel is compiled by Pallas' Triton backend; elsewhere it runs in
 Pallas' interpreter (slow; for tests), so results are checkable on a CPU
 against :func:`stiffjax.estimate_batch`.  Restrictions: Eq. 5 is the default
