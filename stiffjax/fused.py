@@ -45,6 +45,11 @@ from .types import (
 )
 
 FUSED_NORMS = ("training", "training_dtheta")
+# Default (block, col_tile, num_warps) per input kind, the fastest measured on
+# an H100 at 3e7 objects (benchmarks/BENCHMARKS.md 2a).  Shared levels: the
+# scan is pure arithmetic, narrow tiles keep more programs resident.  Per-object
+# rows: each cell is a gather, wider tiles put more loads in flight.
+DEFAULT_CONFIG = {"shared": (64, 4, 1), "per_object": (32, 16, 2)}
 
 
 def _line_at(xs, ys, t):
@@ -167,8 +172,8 @@ def _kernel(meta_ref, ntiles_ref, sdf_ref, sdt_ref, tdf_ref, z_ref, zp_ref, pen_
 
 
 def estimate_fused(tmap: TopoMap, samples_dF, samples_dtheta, target_dF, umbral=10.0, *,
-                   norm: str = "training", extrapolate: bool = False, block: int = 32,
-                   col_tile: int = 16, num_warps: int | None = 2, num_stages: int | None = None,
+                   norm: str = "training", extrapolate: bool = False, block: int | None = None,
+                   col_tile: int | None = None, num_warps: int | None = None, num_stages: int | None = None,
                    interpret: bool | None = None, _paired: bool = False,
                    _unroll: int = 1) -> Estimate:
     """:func:`stiffjax.estimate_batch` (``order=2``) as one fused kernel.
@@ -193,7 +198,8 @@ def estimate_fused(tmap: TopoMap, samples_dF, samples_dtheta, target_dF, umbral=
       extrapolate: as in :func:`stiffjax.estimate`.
       block: objects per kernel program (a power of two).
       col_tile: columns scanned per step (a power of two; the map is padded).
-      num_warps: Triton warps per program.
+      num_warps: Triton warps per program.  ``None`` for any of these three:
+        :data:`DEFAULT_CONFIG` for the input kind (shared or per-object ΔF).
       num_stages: Triton software-pipelining depth of the column loop
         (``None``: Triton's default).
       interpret: run Pallas' interpreter instead of compiling (default: on
@@ -217,6 +223,10 @@ def estimate_fused(tmap: TopoMap, samples_dF, samples_dtheta, target_dF, umbral=
     if norm not in FUSED_NORMS:
         V.fail(f"estimate_fused supports norm in {FUSED_NORMS}, got {norm!r}: use estimate_batch for "
                "the per-object 'bracket' unit.")
+    d_block, d_tile, d_warps = DEFAULT_CONFIG["shared" if shared else "per_object"]
+    block = d_block if block is None else block
+    col_tile = d_tile if col_tile is None else col_tile
+    num_warps = d_warps if num_warps is None else num_warps
     for name, v in (("block", block), ("col_tile", col_tile)):
         if v < 1 or v & (v - 1):
             V.fail(f"{name} must be a power of two (a Triton block shape), got {v}.")
