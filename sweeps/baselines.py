@@ -46,11 +46,9 @@ import stiffjax as sj
 from stiffjax import baselines as B
 from stiffjax import laws
 
-from . import common
+from . import common, platforms
 
-PLATFORMS = ("analytic", "gripper", "finger")
 DEFAULT_MODE = {"analytic": "position", "gripper": "position", "finger": "force"}
-SIMS_API = ("make_objects", "load", "learning_curves", "acquire_samples", "ground_truth", "reach")
 FIT_NAMES = tuple(B.MODEL_FITS)
 GROUPS = ("all", "power", "exponential", "linear", "in_envelope", "out_envelope", "interpolate",
           "extrapolate", "familiar", "unfamiliar")
@@ -73,7 +71,7 @@ def method_names(umbrals) -> list[str]:
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="python -m sweeps.baselines", description=__doc__.split("\n\n")[0],
                                 formatter_class=argparse.ArgumentDefaultsHelpFormatter)
-    p.add_argument("--platform", choices=PLATFORMS, default="analytic",
+    p.add_argument("--platform", choices=platforms.PLATFORMS, default="analytic",
                    help="analytic = exact reference laws (no MuJoCo); gripper/finger = MJX robots (sims)")
     p.add_argument("--objects", type=int, default=256, help="unknown objects per seed (the stream length)")
     p.add_argument("--seeds", type=int, default=2, help="independent object sets (pooled in the statistics)")
@@ -244,39 +242,15 @@ def run_analytic(args, base_key, n):
 
 
 # ---------------------------------------------------------------- MJX platforms
-def import_sims(platform: str):
-    """The ``sims`` package, or a SystemExit that says what is missing."""
-    try:
-        import sims
-    except ImportError as e:
-        raise SystemExit(f"error: --platform {platform} needs the MJX package `sims` ({e}); install it with "
-                         "pip install -e '.[sims]', or run --platform analytic.")
-    missing = [f for f in SIMS_API if not callable(getattr(sims, f, None))]
-    if missing:
-        raise SystemExit(f"error: --platform {platform}: the importable `sims` lacks {', '.join(missing)} "
-                         "(not written yet?); run --platform analytic meanwhile.")
-    return sims
-
-
-def _first(x):
-    """sims calls may return ``(value, flags)``: keep the value."""
-    return x[0] if isinstance(x, tuple) else x
-
-
-def run_mjx(args, base_key, n, sims):
-    """The same study on an MJX platform: one condition at a time (the sims calls jit themselves).
+def run_mjx(args, base_key, n, plat):
+    """The same study on an MJX platform (:class:`sweeps.platforms.Platform`), one condition at a time.
 
     Training objects are the analytic grid (as the U sweep uses); unknown
-    objects come from :func:`laws.sample_objects` with the envelope split
-    when ``sims.make_objects`` returns :class:`laws.Objects`, else from
-    ``sims.make_objects`` (family and envelope then unknown: those objects
-    count in the "all" group only).  Target and reached forces are force
-    increments from contact; an object whose ground truth is not finite (a
-    platform that cannot reach it) is left out of the statistics.
+    objects are :func:`draw_objects` (the envelope split).  Target and
+    reached forces are force increments from contact; an object whose
+    ground truth is not finite (a platform that cannot reach it) is left out
+    of the statistics.
     """
-    plat = sims.load(args.platform)
-    probe = sims.make_objects(jax.random.PRNGKey(0), 2, args.test_fams)
-    laws_objects = isinstance(probe, laws.Objects)
     conds, rows = [(s, x) for s in range(args.seeds) for x in args.noise_levels], []
     train = laws.training_objects(args.train, args.train_fams, f_ref=args.max_force, delta_range=args.delta)
 
@@ -292,8 +266,6 @@ def run_mjx(args, base_key, n, sims):
     def draw(k_obj, k_tgt):
         lo, hi = args.target_range
         targets = args.max_force * jax.random.uniform(k_tgt, (args.objects,), minval=lo, maxval=hi)
-        if not laws_objects:
-            return None, targets
         return draw_objects(k_obj, args), targets
 
     f32 = lambda v: jnp.asarray(v, jnp.float32)
@@ -302,35 +274,25 @@ def run_mjx(args, base_key, n, sims):
         k = _keys(key)
         sensor = sj.SensorModel(noise_std=x / 100.0 * args.max_force, resolution=args.resolution,
                                 saturation=args.saturation)
-        tr_dF, tr_dt = sims.learning_curves(plat, train, max_force=args.max_force, points=args.points,
-                                            sensor=sensor, key=k["train_curves"])
+        tr_dF, tr_dt = plat.learning_curves(train, args.max_force, args.points, sensor, k["train_curves"])
         tmap, policy, levels = learn(f32(tr_dF), f32(tr_dt))
         objs, targets = draw(k["objects"], k["targets"])
-        if objs is None:
-            objs = sims.make_objects(k["objects"], args.objects, args.test_fams)
         # Objects the platform cannot press through come back as NaN rows
         # (flagged by the estimator, left out of the statistics).
-        sdF, sdt = sims.acquire_samples(plat, objs, mode=args.mode, n=n, policy=policy, levels=levels,
-                                        sensor=sensor, key=k["samples"], on_unreachable="nan")
-        sdF = np.maximum(sdF, 0.0)  # a reading just below F_0 is a zero increment
-        cdF, cdt = sims.learning_curves(plat, objs, max_force=args.max_force, points=args.points, sensor=sensor,
-                                        key=k["curves"], on_unreachable="nan")
-        truth = np.asarray(_first(sims.ground_truth(plat, objs, target_force=targets)), np.float32)
+        sdF, sdt = plat.samples(objs, args.mode, n, policy, levels, sensor, k["samples"], on_unreachable="nan")
+        cdF, cdt = plat.learning_curves(objs, args.max_force, args.points, sensor, k["curves"],
+                                        on_unreachable="nan")
+        truth = np.asarray(plat.ground_truth(objs, targets), np.float32)
         truth = np.where(np.isfinite(sdt).all(1) & np.isfinite(cdt).all(1), truth, np.nan)
-        if laws_objects:
-            fam, dref = objs.family, laws.displacement(objs, args.max_force)
-        else:
-            fam, dref = jnp.full(args.objects, -1, jnp.int32), jnp.full(args.objects, jnp.nan)
         rows.append(dict(tmap=tmap, samples_dF=f32(sdF), samples_dtheta=f32(sdt), curves_dF=f32(cdF),
-                         curves_dtheta=f32(cdt), target_dF=targets, truth=f32(truth), family=fam,
-                         delta_ref=dref, objs=objs))
+                         curves_dtheta=f32(cdt), target_dF=targets, truth=f32(truth), family=objs.family,
+                         delta_ref=laws.displacement(objs, args.max_force), objs=objs))
     data = {k: jax.tree_util.tree_map(lambda *xs: jnp.stack(xs), *[r[k] for r in rows])
             for k in rows[0] if k != "objs"}
     est, added, size = estimate_conditions(data, args)
-    # Drive the platform to every method's estimate (one sims call per condition and method).
-    # a command past the stroke saturates there
-    force = np.stack([np.stack([np.asarray(_first(sims.reach(plat, r["objs"], np.clip(row, 0.0, plat.stroke))))
-                                for row in e]) for r, e in zip(rows, est)])
+    # Drive the platform to every method's estimate: one batched reach per
+    # condition (commands past the stroke saturate there).
+    force = np.stack([plat.reach(r["objs"], e) for r, e in zip(rows, est)])
     return conds, data, np.asarray(est), force, np.asarray(added), np.asarray(size)
 
 
@@ -561,7 +523,8 @@ def plot(rows, path, args):
 # ---------------------------------------------------------------- main
 def run(args) -> list[dict]:
     check_args(args)
-    sims = import_sims(args.platform) if args.platform != "analytic" else None
+    # MJX: every press of the study runs as calls of one program shape.
+    plat = platforms.load(args.platform).one_program()
     common.enable_compilation_cache()
     t0 = time.time()
     os.makedirs(args.out, exist_ok=True)
@@ -572,7 +535,7 @@ def run(args) -> list[dict]:
     rows, timing = [], {}
     for n in args.sample_counts:
         t = time.time()
-        res = run_analytic(args, base, n) if sims is None else run_mjx(args, base, n, sims)
+        res = run_analytic(args, base, n) if plat.sim is None else run_mjx(args, base, n, plat)
         timing[f"simulate_estimate_n{n}_s"] = time.time() - t
         rates = {}
         if n == args.ref_samples:

@@ -27,7 +27,7 @@ COLUMNS = ["K", "load_Nmm", "n", "median_err_pct", "p95_err_pct", "max_overshoot
            "max_overshoot_F_pct", "median_settle_s", "p95_settle_s", "flagged"]
 
 
-def main(argv=None):
+def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--objects", type=int, default=32)
     ap.add_argument("--out", required=True)
@@ -40,7 +40,10 @@ def main(argv=None):
     ap.add_argument("--steps", type=int, default=800)
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--fresh", action="store_true")
-    a = ap.parse_args(argv)
+    return ap
+
+
+def run(a):
     if a.objects < 1:
         raise SystemExit("error: --objects must be >= 1")
     Ks = C.parse_floats(a.Ks)
@@ -55,13 +58,18 @@ def main(argv=None):
     options = dict(objects=a.objects, Ks=Ks, target_force=a.target_force, load=a.load, train=a.train,
                    erg=a.erg, go_A=a.go_A, steps=a.steps, seed=a.seed)
     plat = sims.load("finger")
-    vam, vres, used = CL.learn_vam_mjx(plat, jax.random.PRNGKey(a.seed + 100), a.erg, steps=a.steps)
-    channel = CL.identify_force_channel(plat, steps=a.steps)
-    run = C.RunFolder(a.out, options, extra={"versions": C.versions(), "vam_W": np.asarray(vam.W),
-                                             "vam_residual": np.asarray(vres), "vam_settled": used,
-                                             "force_channel": channel._asdict()}, fresh=a.fresh)
+    # One program shape per kind: the grasps press and close the loop on all
+    # objects at once (grasp_mjx's sampling press takes no batch), so the
+    # training press and the VAM / force-lever settles run as calls of
+    # that many objects too (one press and one closed-loop compile).
+    batch = a.objects
+    vam, vres, used = CL.learn_vam_mjx(plat, jax.random.PRNGKey(a.seed + 100), a.erg, steps=a.steps, batch=batch)
+    channel = CL.identify_force_channel(plat, steps=a.steps, batch=batch)
+    folder = C.RunFolder(a.out, options, extra={"versions": C.versions(), "vam_W": np.asarray(vam.W),
+                                                "vam_residual": np.asarray(vres), "vam_settled": used,
+                                                "force_channel": channel._asdict()}, fresh=a.fresh)
     train = sims.make_objects(jax.random.PRNGKey(a.seed + 200), a.train)
-    cdF, cdt = sims.learning_curves(plat, train, max_force=10.0, points=32)
+    cdF, cdt = sims.learning_curves(plat, train, max_force=10.0, points=32, batch=batch)
     tmap = sj.learn_map(cdF, cdt)
     objs = sims.make_objects(jax.random.PRNGKey(a.seed), a.objects)
 
@@ -75,7 +83,7 @@ def main(argv=None):
                             overshoot_F=o.overshoot_F, settle_time=o.settle_time, status=o.status,
                             force=o.force, t=o.t, A1=o.A1[0], A2=o.A2[0], theta=o.theta[0], F=o.F[0])
 
-            r = run.unit(f"K{K:g}_load{load:g}", compute)
+            r = folder.unit(f"K{K:g}_load{load:g}", compute)
             use = np.isfinite(r["rel_error"])
             e, st = r["rel_error"][use], r["settle_time"][use]
             rows.append(dict(K=K, load_Nmm=load, n=int(use.sum()),
@@ -87,7 +95,7 @@ def main(argv=None):
                              p95_settle_s=np.percentile(st, 95) if use.any() else np.nan,
                              flagged=int(np.sum(r["status"] != 0))))
             trajs[(K, load)] = r
-    C.atomic_csv(run.path("closed_loop.csv"), rows, COLUMNS)
+    C.atomic_csv(folder.path("closed_loop.csv"), rows, COLUMNS)
     C.print_table(rows, COLUMNS, title=f"closed loop on the MJX finger, ΔF_T = {a.target_force:g} N, "
                                       f"{a.objects} objects")
 
@@ -112,8 +120,13 @@ def main(argv=None):
     for x in ax:
         x.grid(alpha=0.3)
         x.legend(fontsize=7)
-    C.save_png(fig, run.path("closed_loop_traj.png"), dpi=130)
-    print(run.path("closed_loop.csv"))
+    C.save_png(fig, folder.path("closed_loop_traj.png"), dpi=130)
+    print(folder.path("closed_loop.csv"))
+    return rows
+
+
+def main(argv=None):
+    run(build_parser().parse_args(argv))
 
 
 if __name__ == "__main__":

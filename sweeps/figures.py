@@ -139,7 +139,7 @@ def fig11(out, plat, args, sensor, tmap, policy, cdF, cdt):
           list(np.asarray(sdF[0])) + [target, target]])
 
 
-def main(argv=None):
+def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="python -m sweeps.figures", description=__doc__.split("\n\n")[0],
                                 formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     p.add_argument("--platform", choices=platforms.PLATFORMS, default="analytic")
@@ -152,11 +152,16 @@ def main(argv=None):
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--fig6-objects", type=int, default=256, help="objects per seed of the Fig. 6 sweep")
     p.add_argument("--only", default="2,4,5,6,9,11,12", help="which figures")
-    args = p.parse_args(argv)
+    return p
+
+
+def run(args):
     os.makedirs(args.out, exist_ok=True)
     common.enable_compilation_cache()
     only = set(args.only.split(","))
-    plat = platforms.load(args.platform)
+    # MJX: the training press, Fig. 11's presses and the Fig. 6 sweep all run
+    # the one press program shape (compiled once).
+    plat = platforms.load(args.platform).one_program()
     sensor = platforms.sensor_from(args.noise, 0.005, 25.0)
     tobj, cdF, cdt = learn(plat, args, sensor)
     tmap = sj.learn_map(cdF, cdt, rows=64, capacity=64)
@@ -187,6 +192,10 @@ def main(argv=None):
         fig_vam.make_figures(args.out)
         done += ["fig09_go.png", "fig12_tensions.png"]
     print("wrote " + ", ".join(os.path.join(args.out, d) for d in done))
+
+
+def main(argv=None):
+    run(build_parser().parse_args(argv))
 
 
 if __name__ == "__main__":

@@ -24,7 +24,7 @@ PLATFORMS = ("analytic", "gripper", "finger")
 # The library is un-jitted (callers compose); a sweep calls these once per
 # chunk with concrete arrays, where eager op-by-op dispatch would cost more
 # than the work, so it jits them here.
-_sample_objects = jax.jit(laws.sample_objects, static_argnames=("n", "families"))
+_sample_objects = jax.jit(laws.sample_objects, static_argnames=("n", "families", "delta_range"))
 _learning_curves = jax.jit(laws.learning_curves, static_argnames=("points",))
 _force_samples = jax.jit(laws.force_samples)
 _position_samples = jax.jit(laws.position_samples, static_argnames=("n",))
@@ -68,28 +68,32 @@ class Platform:
         return dataclasses.replace(self, batch=int(self.sim.chunk))
 
     # -- objects ---------------------------------------------------------
-    def make_objects(self, key, n, families):
+    def make_objects(self, key, n, families, delta_range=None):
+        """``delta_range``: their δ_ref range [mm] (default :func:`laws.sample_objects`'s)."""
+        kw = {} if delta_range is None else {"delta_range": tuple(delta_range)}
         if self.sim is None:
-            return _sample_objects(key, n, tuple(families))
+            return _sample_objects(key, n, tuple(families), **kw)
         import sims
 
         # Eager, op by op, as the MJX sweeps always drew them: the jitted
         # draw fuses the ops and differs from it in the last bit of p1, p2.
-        return sims.make_objects(key, n, families=families)
+        return sims.make_objects(key, n, families=families, **kw)
 
     def training_objects(self, n, families):
         return laws.training_objects(n, families)
 
     # -- physics ---------------------------------------------------------
-    def learning_curves(self, objs, max_force, points, sensor, key):
+    # on_unreachable (MJX only, see sims.learning_curves): "raise", or "nan"
+    # rows for objects the platform cannot press through.
+    def learning_curves(self, objs, max_force, points, sensor, key, on_unreachable="raise"):
         if self.sim is None:
             return _learning_curves(objs, max_force, points, sensor=sensor, key=key)
         import sims
 
         return sims.learning_curves(self.sim, objs, max_force=max_force, points=points, sensor=sensor, key=key,
-                                    batch=self.batch)
+                                    on_unreachable=on_unreachable, batch=self.batch)
 
-    def samples(self, objs, mode, n, policy, levels, sensor, key):
+    def samples(self, objs, mode, n, policy, levels, sensor, key, on_unreachable="raise"):
         if self.sim is None:
             if mode == "force":
                 return _force_samples(objs, levels, sensor=sensor, key=key)
@@ -97,7 +101,7 @@ class Platform:
         import sims
 
         return sims.acquire_samples(self.sim, objs, mode=mode, n=n, policy=policy, levels=levels,
-                                    sensor=sensor, key=key, batch=self.batch)
+                                    sensor=sensor, key=key, on_unreachable=on_unreachable, batch=self.batch)
 
     def ground_truth(self, objs, target_dF):
         if self.sim is None:
@@ -126,11 +130,9 @@ class Platform:
                              policy=policy if mode == "position" else None, n=n,
                              levels=None if mode == "position" else levels, target_force=targets,
                              sensor=sensor, key=key, batch=self.batch)
+            # (sims clamps a reading just below F_0 to a zero increment)
             sdF, sdt, cdF, cdt, truth, ok = (a.samples_dF, a.samples_dtheta, a.curves_dF, a.curves_dtheta,
                                              a.truth_dtheta, a.reachable)
-            # a reading just after contact can fall below F_0 by the sensor noise:
-            # the increment is zero, not negative (which the estimator rejects)
-            sdF = np.maximum(sdF, 0.0)
         return {"samples_dF": sdF, "samples_dtheta": sdt, "curves_dF": cdF, "curves_dtheta": cdt,
                 "target_dF": targets, "truth": truth, "ok": ok}
 
@@ -177,7 +179,7 @@ def load(name: str) -> Platform:
     except ImportError as e:  # pragma: no cover
         raise SystemExit(f"error: platform {name!r} needs MuJoCo MJX ({e}); install with pip install -e '.[sims]'")
     plat = sims.load(name)
-    return Platform(name, getattr(plat, "units", "joint units"), plat)
+    return Platform(name, getattr(plat, "unit", "joint units"), plat)
 
 
 def sensor_from(noise: float, resolution: float, saturation: float) -> sj.SensorModel:

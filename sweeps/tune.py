@@ -49,9 +49,8 @@ from stiffjax import laws
 from stiffjax import tune as T
 from stiffjax.sampling import policy_training_pairs
 
-from . import common
+from . import common, platforms
 
-PLATFORMS = ("analytic", "gripper", "finger")
 SPLITS = ("train", "heldout", "heldout_family")
 METHODS = ("paper", "tuned", "tuned_same_u", "tuned_learned_u")
 CSV_COLUMNS = [
@@ -71,7 +70,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, help="output folder (resumes if it exists)")
     p.add_argument("--quick", action="store_true",
                    help="small CPU version (< 1 min): " + ", ".join(f"--{k} {v}" for k, v in QUICK.items()))
-    p.add_argument("--platform", choices=PLATFORMS, default="analytic",
+    p.add_argument("--platform", choices=platforms.PLATFORMS, default="analytic",
                    help="analytic = exact reference laws; gripper/finger = MJX robots (needs the sims package)")
     p.add_argument("--seed", type=int, default=0, help="base random seed (objects, targets, noise)")
     p.add_argument("--train", type=int, default=8, help="learning-set objects of the map (and the paper fit)")
@@ -144,78 +143,6 @@ def _check_args(args):
             raise SystemExit(f"error: unknown families {bad}; choose from {', '.join(laws.FAMILIES)}")
 
 
-# ------------------------------------------------------------ platforms
-@functools.partial(jax.jit, static_argnums=(1, 2, 3))
-def _law_objects(key, n, families, delta_range):
-    kw = {} if delta_range is None else {"delta_range": delta_range}
-    return laws.sample_objects(key, n, families, **kw)
-
-
-@functools.partial(jax.jit, static_argnums=(1, 2, 3))
-def _law_curves(objs, max_force, points, sensor, key):
-    return laws.learning_curves(objs, max_force, points, sensor=sensor, key=key)
-
-
-@functools.partial(jax.jit, static_argnums=(2, 3))
-def _law_samples(objs, policy, n, sensor, key):
-    return laws.position_samples(objs, policy, n, sensor=sensor, key=key)
-
-
-class _Analytic:
-    """The analytic laws (jitted: eager op-by-op dispatch compiles hundreds of tiny programs)."""
-
-    name, units = "analytic", "mm"
-
-    def make_objects(self, key, n, families, delta_range=None):
-        return _law_objects(key, int(n), tuple(families), None if delta_range is None else tuple(delta_range))
-
-    def learning_curves(self, objs, max_force, points, sensor, key):
-        return _law_curves(objs, float(max_force), int(points), sensor, key)
-
-    def samples(self, objs, policy, n, sensor, key):
-        return _law_samples(objs, policy, int(n), sensor, key)
-
-    def ground_truth(self, objs, target_dF):
-        return jax.jit(laws.ground_truth)(objs, target_dF)
-
-
-class _MJX(_Analytic):
-    """The sims API (imported lazily: MuJoCo stays out of the analytic path)."""
-
-    def __init__(self, name):
-        try:
-            import sims
-        except ImportError as e:
-            raise SystemExit(f"error: --platform {name} needs the sims package (MuJoCo MJX), which is not "
-                             f"importable here ({e}). Use --platform analytic, or install the sims extra.")
-        missing = [f for f in ("load", "make_objects", "learning_curves", "acquire_samples", "ground_truth")
-                   if not hasattr(sims, f)]
-        if missing:
-            raise SystemExit(f"error: --platform {name}: the sims package lacks {', '.join(missing)} (not "
-                             "finished yet?). Use --platform analytic until sims exports its API.")
-        self.sims, self.name = sims, name
-        self.sim = sims.load(name)
-        self.units = getattr(self.sim, "units", "joint units")
-
-    def make_objects(self, key, n, families, delta_range=None):
-        kw = {} if delta_range is None else {"delta_range": tuple(delta_range)}
-        return self.sims.make_objects(key, n, families=families, **kw)
-
-    def learning_curves(self, objs, max_force, points, sensor, key):
-        return self.sims.learning_curves(self.sim, objs, max_force=max_force, points=points, sensor=sensor, key=key)
-
-    def samples(self, objs, policy, n, sensor, key):
-        return self.sims.acquire_samples(self.sim, objs, mode="position", n=n, policy=policy, sensor=sensor, key=key)
-
-    def ground_truth(self, objs, target_dF):
-        out = self.sims.ground_truth(self.sim, objs, target_force=target_dF)
-        return out[0] if isinstance(out, tuple) else out
-
-
-def load_platform(name):
-    return _Analytic() if name == "analytic" else _MJX(name)
-
-
 # ------------------------------------------------------------ evaluation
 def umbral_grid(u_paper, u_learned):
     """U values every stream is run at: the two named ones, a log grid and a fine grid around the paper's U
@@ -270,7 +197,7 @@ def split_objects(plat, args, split, key):
     n = args.objects if split == "train" else args.heldout
     delta = common.parse_floats(args.heldout_delta_range) if split == "heldout_family" else None
     k_obj, k_tgt = jax.random.split(key)
-    objs = plat.make_objects(k_obj, n, families, delta)
+    objs = plat.make_objects(k_obj, n, families, delta_range=delta)
     lo, hi = common.parse_floats(args.targets)
     return objs, _targets(k_tgt, n, args.max_force * lo, args.max_force * hi)
 
@@ -297,7 +224,9 @@ def run(args) -> list[dict]:
     _check_args(args)
     common.enable_compilation_cache()
     t0 = time.time()
-    plat = load_platform(args.platform)
+    # MJX: every press (learning set, split presses and truths, samples) runs
+    # as calls of one program shape, compiled once.
+    plat = platforms.load(args.platform).one_program()
     sensor = sj.SensorModel(noise_std=args.noise, resolution=args.resolution, saturation=args.saturation)
     folder = common.RunFolder(args.out, _config(args), fresh=args.fresh,
                               extra={"versions": common.versions(), "argv": sys.argv, "seed": args.seed})
@@ -306,7 +235,7 @@ def run(args) -> list[dict]:
 
     # Learning phase (both methods share it): the map and the paper's Eq. 1 fit.
     def learn():
-        tobj = laws.training_objects(args.train, families)
+        tobj = plat.training_objects(args.train, families)
         cdF, cdt = plat.learning_curves(tobj, args.max_force, args.points, sensor, jax.random.fold_in(base, 10_000))
         return {"curves_dF": cdF, "curves_dtheta": cdt}
 
@@ -372,7 +301,7 @@ def run(args) -> list[dict]:
         res = {}
         for method, pol in policies.items():
             def ev(pol=pol):
-                s_dF, s_dt = plat.samples(d["objs"], pol, args.samples, sensor, k_s)
+                s_dF, s_dt = plat.samples(d["objs"], "position", args.samples, pol, None, sensor, k_s)
                 # A reading below the contact force F_0 (sensor noise on a barely loaded soft object, MJX)
                 # is "no load yet": ΔF = 0, not a negative increment the estimator rejects as bad input.
                 negative = jnp.asarray(s_dF) < 0

@@ -365,15 +365,14 @@ def test_mjx_branch_with_a_fake_sims_reproduces_the_analytic_study(study, tmp_pa
     curves = jax.jit(laws.learning_curves, static_argnames=("dF_max", "points"))
     position = jax.jit(laws.position_samples, static_argnames=("n",))
     fake = types.ModuleType("sims")
-    fake.load = lambda name: types.SimpleNamespace(name=name, stroke=float("inf"))
-    fake.make_objects = lambda key, n, families: laws.sample_objects(key, n, families)
-    fake.learning_curves = lambda plat, objs, max_force, points, sensor, key, on_unreachable="raise": curves(
+    fake.load = lambda name: types.SimpleNamespace(name=name, stroke=float("inf"), chunk=64)
+    fake.learning_curves = lambda plat, objs, max_force, points, sensor, key, on_unreachable, batch: curves(
         objs, dF_max=max_force, points=points, sensor=sensor, key=key)
-    fake.acquire_samples = lambda plat, objs, mode, n, policy, levels, sensor, key, on_unreachable="raise": (
+    fake.acquire_samples = lambda plat, objs, mode, n, policy, levels, sensor, key, on_unreachable, batch: (
         laws.force_samples(objs, levels, sensor=sensor, key=key) if mode == "force"
         else position(objs, policy, n=n, sensor=sensor, key=key))
-    fake.ground_truth = lambda plat, objs, target_force: (laws.ground_truth(objs, target_force), None)
-    fake.reach = lambda plat, objs, dtheta: laws.force(objs, dtheta)
+    fake.ground_truth = lambda plat, objs, target_force, batch: (laws.ground_truth(objs, target_force), None)
+    fake.reach = lambda plat, objs, dtheta, batch: laws.force(objs, dtheta)
     monkeypatch.setitem(sys.modules, "sims", fake)
     monkeypatch.setattr(S, "measure_rates", _fake_rates)
     rows = S.run(S.build_parser().parse_args(STUDY + ["--platform", "finger", "--out", str(tmp_path), "--no-plot"]))
@@ -394,14 +393,10 @@ def test_study_refuses_bad_options():
             S.check_args(S.build_parser().parse_args(bad))
 
 
-def test_mjx_platform_without_sims_fails_clearly(monkeypatch):
-    import types
-
+def test_mjx_platform_without_sims_fails_clearly(monkeypatch, tmp_path):
     from sweeps import baselines as S
 
-    monkeypatch.setitem(sys.modules, "sims", types.ModuleType("sims"))  # importable, API not written
-    with pytest.raises(SystemExit, match="lacks make_objects"):
-        S.import_sims("gripper")
-    monkeypatch.setitem(sys.modules, "sims", None)  # not importable at all
-    with pytest.raises(SystemExit, match="needs the MJX package"):
-        S.import_sims("finger")
+    monkeypatch.setitem(sys.modules, "sims", None)  # MuJoCo MJX not installed
+    with pytest.raises(SystemExit, match="needs MuJoCo MJX"):
+        S.run(S.build_parser().parse_args(["--platform", "finger", "--out", str(tmp_path / "x")]))
+    assert not (tmp_path / "x").exists()

@@ -3,7 +3,6 @@
 import csv
 import json
 import sys
-import types
 
 import jax
 import jax.numpy as jnp
@@ -13,6 +12,7 @@ import pytest
 import stiffjax as sj
 from stiffjax import laws
 from stiffjax import tune as T
+from sweeps import platforms
 from sweeps import tune as S
 
 SENSOR = sj.SensorModel(noise_std=0.01, resolution=0.005, saturation=25.0)  # the sweep's default sensor
@@ -23,11 +23,12 @@ N_OBJ = S.QUICK["objects"]
 @pytest.fixture(scope="module")
 def setup():
     # The sweep's jitted helpers with the shapes of its --quick run: one compile serves both.
+    plat = platforms.load("analytic")
     tobj = laws.training_objects(8)
-    cdF, cdt = S._law_curves(tobj, 10.0, 32, SENSOR, jax.random.PRNGKey(1))
+    cdF, cdt = plat.learning_curves(tobj, 10.0, 32, SENSOR, jax.random.PRNGKey(1))
     tmap = S._learn_map(cdF, cdt, rows=S.QUICK["rows"], capacity=8)
     policy = S._fit_policy(cdF, cdt, 3)
-    objs = S._law_objects(jax.random.PRNGKey(2), N_OBJ, ("power", "exponential"), None)
+    objs = plat.make_objects(jax.random.PRNGKey(2), N_OBJ, ("power", "exponential"))
     targets = S._targets(jax.random.PRNGKey(3), N_OBJ, 1.0, 9.5)
     truth = jax.jit(laws.ground_truth)(objs, targets)
     problem = T.make_problem(tmap, objs, targets, policy.r_max, sensor=SENSOR, points=32,
@@ -54,7 +55,8 @@ def test_relaxations_tend_to_the_hard_path(setup):
     z = jnp.linspace(0.1, 5.0, 30)
     np.testing.assert_allclose(T.smooth_signed_error(3.0, z, 1e-6), sj.signed_error(3.0, z), atol=1e-3)
     # Whole estimator: softmin + sigmoid at tiny temperature == argmin + DP > U.
-    sdF, sdt = S._law_samples(problem.objs, policy, 3, SENSOR, jax.random.PRNGKey(5))
+    sdF, sdt = platforms.load("analytic").samples(problem.objs, "position", 3, policy, None, SENSOR,
+                                                  jax.random.PRNGKey(5))
     both = jax.jit(lambda a, b, t: (T.relaxed_estimate(tmap, a, b, t, 50.0, cold),
                                     sj.estimate_unchecked(tmap, a, b, t, 50.0)))
     soft, hard = jax.vmap(both)(sdF, sdt, problem.target_dF)
@@ -210,9 +212,9 @@ def test_sweep_rejects_bad_options(tmp_path, argv, msg):
         S.main(["--out", str(tmp_path / "x"), "--quick", *argv])
 
 
-def test_mjx_branch_fails_clearly_without_sims_api(tmp_path, monkeypatch):
-    monkeypatch.setitem(sys.modules, "sims", types.ModuleType("sims"))  # importable, API not there yet
-    with pytest.raises(SystemExit, match="sims package lacks"):
+def test_mjx_branch_fails_clearly_without_sims(tmp_path, monkeypatch):
+    monkeypatch.setitem(sys.modules, "sims", None)  # MuJoCo MJX not installed
+    with pytest.raises(SystemExit, match="needs MuJoCo MJX"):
         S.main(["--out", str(tmp_path / "g"), "--quick", "--platform", "gripper"])
 
 
