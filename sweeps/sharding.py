@@ -28,6 +28,7 @@ The mesh is built as ``Mesh(np.array(devices), ("objects",))``:
 
 from __future__ import annotations
 
+import functools
 import os
 
 import jax
@@ -111,14 +112,25 @@ def sharded_sweep(tmap0, streams, umbrals, *, order=2, norm="training", devices=
     """
     mesh = make_mesh(devices)
     u_sh, n_u = shard_leading(np.asarray(umbrals, np.float32), mesh)
-    one = lambda st, u: sj.run_stream(tmap0, st, u, order=order, norm=norm, slots="per_object")
-    if np.ndim(streams.target_dF) == 2:
-        inner = jax.vmap(one, in_axes=(0, None))
-        one = inner
+    everywhere = NamedSharding(mesh, P())  # every device scans every stream for its share of U
+    tmap0, streams = jax.device_put((tmap0, streams), everywhere)
+    f = _sweep_program(mesh, order, norm, np.ndim(streams.target_dF) == 2)
+    return unpad(f(tmap0, streams, u_sh), n_u)
+
+
+@functools.lru_cache(maxsize=None)
+def _sweep_program(mesh: Mesh, order, norm, stacked: bool):
+    """The jitted sharded sweep, one per (mesh, options): the map and streams
+    are arguments, not closure constants, so U groups of one sweep share a
+    compile (and no stream is baked into the program)."""
     from .umbral import drop_final_maps
 
-    f = jax.jit(jax.vmap(lambda u: drop_final_maps(one(streams, u))), out_shardings=NamedSharding(mesh, P(AXIS)))
-    return unpad(f(u_sh), n_u)
+    def one(tmap0, st, u):
+        return sj.run_stream(tmap0, st, u, order=order, norm=norm, slots="per_object")
+
+    per_u = jax.vmap(one, in_axes=(None, 0, None)) if stacked else one
+    sweep = lambda tmap0, streams, us: jax.vmap(lambda u: drop_final_maps(per_u(tmap0, streams, u)))(us)
+    return jax.jit(sweep, out_shardings=NamedSharding(mesh, P(AXIS)))
 
 
 def sharded_map(fn, tree, devices="all"):
