@@ -39,7 +39,8 @@ def test_sharded_csv_equals_single_device(sweeps):
     for a, b in zip(one, many):
         assert a["objects"] == b["objects"] == "37"  # padding never reaches the statistics
         for k in a:
-            assert float(a[k]) == pytest.approx(float(b[k]), rel=1e-4, abs=1e-6), k
+            # float32 rounding only: one ulp of Δθ (~1e-7 relative) moves an error in percent by ~1e-5
+            assert float(a[k]) == pytest.approx(float(b[k]), rel=1e-4, abs=5e-5), k
 
 
 def test_arrays_are_really_split():
