@@ -1,12 +1,14 @@
 """Grid of `stiffjax.estimate_fused` kernel configurations, and one-config runs for Nsight Compute.
 
     python -m benchmarks.fused_tune --grid --batches 10000000,30000000 --out DIR   # timing table
-    python -m benchmarks.fused_tune --grid --inputs shared,position --configs 32,16,2,0,0 --batches 30000000
+    python -m benchmarks.fused_tune --grid --inputs shared,position --configs '32,16,2,0;64,4,1,0' --batches 30000000
     ncu --kernel-name regex:estimate_fused --launch-skip 2 --launch-count 1 --set full \\
-        python -m benchmarks.fused_tune --one 32,16,2,0,0 --batches 10000000          # counters of one launch
+        python -m benchmarks.fused_tune --one 32,16,2,0 --batches 10000000          # counters of one launch
 
-A configuration is ``block,col_tile,num_warps,num_stages,paired[,unroll]`` (num_stages 0 = Triton's default;
-paired 1 = rows i, i + 1 interleaved so one load brings both; unroll = column tiles per loop trip, default 1).  Map as `benchmarks.estimator` (capacity 256, 64 active).  Inputs (``--inputs``): ``force``, the
+A configuration is ``block,col_tile,num_warps,num_stages`` (num_stages 0 = Triton's default).  Session 3's
+recorded grids also have ``,paired[,unroll]`` fields: two kernel variants measured slower than the best plain
+configuration for every input kind and then removed (rows i, i + 1 interleaved so one load brings both; column
+tiles per loop trip).  Map as `benchmarks.estimator` (capacity 256, 64 active).  Inputs (``--inputs``): ``force``, the
 benchmark's force-control samples as ``[objects, n]`` (every object has the same ΔF_n, so the kernel's row
 gathers are broadcasts); ``shared``, the same samples with ΔF passed once as ``[n]`` (the kernel's shared-levels
 path); ``position``, position-control samples (Eqs. 1-2: every object its own ΔF_n, divergent gathers;
@@ -26,17 +28,14 @@ import stiffjax as sj
 from benchmarks.estimator import objects, setup, timeit
 from stiffjax import laws
 
-GRID = ("32,16,2,0,0", "32,16,2,0,1", "64,16,4,0,0", "64,16,4,0,1", "32,16,2,1,0", "32,16,2,2,0",
-        "32,16,2,4,0", "32,8,2,0,0", "32,8,2,0,1", "64,8,2,0,0", "64,8,2,0,1", "128,8,4,0,0",
-        "128,8,4,0,1", "16,16,1,0,0", "32,16,1,0,0", "64,16,2,0,0", "64,16,2,0,1", "32,4,1,0,0",
-        "64,4,1,0,1", "128,4,2,0,0", "128,4,4,0,1", "256,4,4,0,0", "128,16,8,0,0", "16,32,2,0,0", "32,16,2,0,0,2", "32,16,2,0,0,4",
-        "32,16,2,0,1,2", "32,8,2,0,0,4", "64,8,2,0,0,4", "64,16,4,0,0,2", "64,8,4,0,1,4", "32,16,4,0,0,2")
+GRID = ("32,16,2,0", "64,16,4,0", "32,16,2,1", "32,16,2,2", "32,16,2,4", "32,8,2,0", "64,8,2,0", "128,8,4,0",
+        "16,16,1,0", "32,16,1,0", "64,16,2,0", "32,4,1,0", "64,4,1,0", "128,4,2,0", "256,4,4,0", "128,16,4,0",
+        "128,16,8,0", "16,32,2,0", "64,32,4,0", "32,8,1,0", "64,4,2,0", "256,8,8,0")
 
 
 def parse(cfg):
-    blk, ct, w, st, pr, *un = (int(x) for x in cfg.split(","))
-    return dict(block=blk, col_tile=ct, num_warps=w, num_stages=st or None, _paired=bool(pr),
-                _unroll=un[0] if un else 1)
+    blk, ct, w, st = (int(x) for x in cfg.split(","))
+    return dict(block=blk, col_tile=ct, num_warps=w, num_stages=st or None)
 
 
 def fn(cfg, extrapolate=False):
@@ -66,7 +65,7 @@ def main(argv=None):
     p.add_argument("--one", default=None, help="run one configuration 4 times (for ncu)")
     p.add_argument("--batches", default="10000000,30000000")
     p.add_argument("--inputs", default="force", help="comma list of force, shared, position")
-    p.add_argument("--configs", default=None, help="comma-free list separated by ';' (default: GRID)")
+    p.add_argument("--configs", default=None, help="configurations separated by ';' (default: GRID)")
     p.add_argument("--repeat", type=int, default=10)
     p.add_argument("--out", default=None)
     args = p.parse_args(argv)

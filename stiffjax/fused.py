@@ -73,9 +73,9 @@ def _line_at(xs, ys, t):
     return b1 * t + (ym - b1 * xm)
 
 
-def _kernel(meta_ref, ntiles_ref, sdf_ref, sdt_ref, tdf_ref, z_ref, zp_ref, pen_ref,
+def _kernel(meta_ref, ntiles_ref, sdf_ref, sdt_ref, tdf_ref, z_ref, pen_ref,
             dtheta_ref, dp_ref, col_ref, novel_ref, err_ref, errt_ref, zt_ref, status_ref,
-            *, block, col_tile, n, rows, batch, static_tiles, paired, unroll, shared):
+            *, block, col_tile, n, rows, batch, static_tiles, shared):
     from jax.experimental import pallas as pl
 
     step, top, u_abs = meta_ref[0], meta_ref[1], meta_ref[2]
@@ -108,11 +108,7 @@ def _kernel(meta_ref, ntiles_ref, sdf_ref, sdt_ref, tdf_ref, z_ref, zp_ref, pen_
                 zk = (z_ref[i, cols] * (1.0 - w) + z_ref[i + 1, cols] * w)[None, :]
             else:
                 w = w[:, None]
-                if paired:  # rows i and i + 1 side by side: one wider load per cell
-                    z0, z1 = jnp.unstack(zp_ref[i, cols, :], axis=-1)
-                else:
-                    z0, z1 = z_ref[i, cols], z_ref[i + 1, cols]
-                zk = z0 * (1.0 - w) + z1 * w
+                zk = z_ref[i, cols] * (1.0 - w) + z_ref[i + 1, cols] * w
             sse = sse + (d[:, None] - zk) ** 2
         better = sse < best  # strict: a lane keeps its earliest minimum
         # the tile index, not the column: a scalar select, the lane is implied
@@ -120,12 +116,7 @@ def _kernel(meta_ref, ntiles_ref, sdf_ref, sdt_ref, tdf_ref, z_ref, zp_ref, pen_
 
     init = (jnp.full((block, col_tile), jnp.inf, jnp.float32), jnp.zeros((block, col_tile), jnp.int32))
     if static_tiles is None:
-        def scan_tiles(t, carry):  # `unroll` tiles per trip: independent loads in flight together
-            for u in range(unroll):
-                carry = scan_tile(t * unroll + u, carry)
-            return carry
-
-        best, best_t = jax.lax.fori_loop(0, ntiles_ref[0], scan_tiles, init)
+        best, best_t = jax.lax.fori_loop(0, ntiles_ref[0], scan_tile, init)
     else:  # unrolled: the tile count is known when the map is
         best, best_t = init
         for tile in range(static_tiles):
@@ -174,8 +165,7 @@ def _kernel(meta_ref, ntiles_ref, sdf_ref, sdt_ref, tdf_ref, z_ref, zp_ref, pen_
 def estimate_fused(tmap: TopoMap, samples_dF, samples_dtheta, target_dF, umbral=10.0, *,
                    norm: str = "training", extrapolate: bool = False, block: int | None = None,
                    col_tile: int | None = None, num_warps: int | None = None, num_stages: int | None = None,
-                   interpret: bool | None = None, _paired: bool = False,
-                   _unroll: int = 1) -> Estimate:
+                   interpret: bool | None = None) -> Estimate:
     """:func:`stiffjax.estimate_batch` (``order=2``) as one fused kernel.
 
     Pure and jittable; the map may be traced.  Only the columns up to the
@@ -242,13 +232,9 @@ def estimate_fused(tmap: TopoMap, samples_dF, samples_dtheta, target_dF, umbral=
     t_dF = jnp.asarray(target_dF, f32)
     batch, n = s_dt.shape
     rows, cap = tmap.z.shape
-    if _unroll < 1:
-        V.fail(f"_unroll must be >= 1, got {_unroll}.")
-    ncols = -(-cap // (col_tile * _unroll)) * col_tile * _unroll  # inactive padding: a trip never reads past
+    ncols = -(-cap // col_tile) * col_tile
     z = jnp.pad(tmap.z, ((0, 0), (0, ncols - cap)))
     pen = jnp.pad(jnp.where(tmap.active, f32(0), f32(jnp.inf)), (0, ncols - cap), constant_values=jnp.inf)
-    # Experimental (benchmarks only): rows i and i + 1 interleaved, [rows - 1, ncols, 2].
-    zp = jnp.stack([z[:-1], z[1:]], axis=-1) if _paired else jnp.zeros((1, col_tile, 2), f32)
     # Scan columns [0, last active + 1) only: a static, unrolled tile count
     # when the mask is known at trace time, a run-time loop bound otherwise.
     static_tiles = None
@@ -256,15 +242,13 @@ def estimate_fused(tmap: TopoMap, samples_dF, samples_dtheta, target_dF, umbral=
         on = np.flatnonzero(np.asarray(tmap.active))
         static_tiles = max(1, -(-(int(on[-1]) + 1 if on.size else 0) // col_tile))
     last = jnp.max(jnp.where(tmap.active, jnp.arange(cap) + 1, 0))
-    per_trip = col_tile * _unroll
-    ntiles = ((last + per_trip - 1) // per_trip).astype(jnp.int32)[None]  # loop trips
+    ntiles = ((last + col_tile - 1) // col_tile).astype(jnp.int32)[None]
     unit = tmap.gap if norm == "training" else tmap.gap_dtheta
     u_abs = jnp.asarray(umbral, f32) / 100.0 * unit
     meta = jnp.stack([tmap.row_dF[1] - tmap.row_dF[0], tmap.row_dF[-1], u_abs, f32(0)]).astype(f32)
 
     kernel = functools.partial(_kernel, block=block, col_tile=col_tile, n=n, rows=rows, batch=batch,
-                               static_tiles=static_tiles, paired=_paired,
-                               unroll=_unroll, shared=shared)
+                               static_tiles=static_tiles, shared=shared)
     vec = lambda dt: jax.ShapeDtypeStruct((batch,), dt)
     out_shape = (vec(f32), vec(f32), vec(jnp.int32), vec(jnp.int32), jax.ShapeDtypeStruct((batch, n), f32),
                  vec(f32), vec(f32), vec(jnp.int32))
@@ -274,7 +258,7 @@ def estimate_fused(tmap: TopoMap, samples_dF, samples_dtheta, target_dF, umbral=
 
         params["compiler_params"] = plgpu.CompilerParams(num_warps=num_warps, num_stages=num_stages)
     outs = pl.pallas_call(kernel, out_shape=out_shape, grid=(pl.cdiv(batch, block),), interpret=interpret,
-                          name="stiffjax_estimate_fused", **params)(meta, ntiles, s_dF, s_dt, t_dF, z, zp, pen)
+                          name="stiffjax_estimate_fused", **params)(meta, ntiles, s_dF, s_dt, t_dF, z, pen)
     dtheta, dp, col, novel, err, err_t, z_t, status = outs
     return Estimate(dtheta=dtheta, dp=dp, column=col, novel=novel.astype(bool), err=err, err_target=err_t,
                     z_target=z_t, umbral_abs=jnp.broadcast_to(u_abs, (batch,)), status=status)

@@ -61,7 +61,7 @@ def pos_batch(curves):
     return sdF, np.asarray(sdt), np.asarray(tgt)
 
 
-@pytest.mark.parametrize("kw", [{}, dict(_paired=True), dict(_unroll=2, col_tile=8)])
+@pytest.mark.parametrize("kw", [{}, dict(block=64, col_tile=4, num_warps=1)])
 def test_fused_per_object_rows_equal_vmap_estimate(tmap, pos_batch, kw):
     # some stiff objects' last samples lie above the map: flagged, extrapolated, and compared too
     out = estimate_fused(tmap, *pos_batch, 100.0, extrapolate=True, **kw)
@@ -94,15 +94,6 @@ def test_fused_equals_vmap_estimate(tmap, batch, block, col_tile):
     assert out.dtheta.shape == (333,) and out.err.shape == (333, 3)
     assert 0.05 < float(np.mean(np.asarray(ref.novel))) < 0.95  # the decision is exercised both ways
     assert_same(out, ref)
-
-
-@pytest.mark.parametrize("kw", [dict(_paired=True), dict(_unroll=3, col_tile=8), dict(_unroll=2, _paired=True)])
-def test_fused_experimental_layouts_are_bit_identical(tmap, batch, kw):
-    # benchmark-only kernel variants: the same arithmetic in another load order / loop shape
-    base = jax.jit(lambda m, a, b, c: estimate_fused(m, a, b, c, 100.0))(tmap, *batch)
-    out = jax.jit(lambda m, a, b, c: estimate_fused(m, a, b, c, 100.0, **kw))(tmap, *batch)
-    for f in base._fields:
-        np.testing.assert_array_equal(np.asarray(getattr(out, f)), np.asarray(getattr(base, f)), err_msg=f)
 
 
 def test_fused_equals_numpy_reference(curves, tmap, batch):
