@@ -55,6 +55,7 @@ from stiffjax.sensor import SensorModel, read_force
 from stiffjax.types import PositionPolicy
 
 from .platforms import Platform, initial_data, physics_step, press_speeds
+from .trace_cache import TracedProgram, platform_key
 
 # Status bits of a program run (per object).
 OK = 0
@@ -327,7 +328,8 @@ def compiled(plat: Platform, chunk: int, max_blocks: int):
         one = functools.partial(_run_one, plat, shared, max_blocks)
         return jax.lax.map(one, jobs, batch_size=chunk)
 
-    return jax.jit(run)
+    # the trace (seconds of Python per process) is kept next to the compile cache
+    return TracedProgram(jax.jit(run), Result, (platform_key(plat), chunk, max_blocks))
 
 
 def run(plat: Platform, jobs: Job, shared: Shared, chunk=None, max_steps=None, batch=None) -> Result:
