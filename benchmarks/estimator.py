@@ -231,7 +231,7 @@ def check_fused(tmap, n=1_000_000):
 
     res = {}
     for kind in ("force", "shared", "position"):
-        sdF, sdt, tgt = inputs(kind, n, tmap)
+        sdF, sdt, tgt = inputs(kind, n)
         ext = kind == "position"
         full = jnp.broadcast_to(sdF, sdt.shape)
         ref = jax.jit(lambda m, a, c, d: sj.estimate_batch(m, a, c, d, 10.0, extrapolate=ext))(tmap, full, sdt, tgt)

@@ -45,7 +45,7 @@ def fn(cfg, extrapolate=False):
     return jax.jit(lambda m, a, c, d: estimate_fused(m, a, c, d, 10.0, extrapolate=extrapolate, **kw))
 
 
-def inputs(kind, b, tmap):
+def inputs(kind, b):
     sdF, sdt, tgt = objects(b)
     if kind == "shared":
         assert bool(jax.numpy.all(sdF == sdF[0]))
@@ -74,7 +74,7 @@ def main(argv=None):
     grid = tuple(args.configs.split(";")) if args.configs else GRID
     for kind in args.inputs.split(","):
         for b in (int(x) for x in args.batches.split(",")):
-            sdF, sdt, tgt = inputs(kind, b, tmap)
+            sdF, sdt, tgt = inputs(kind, b)
             ext = kind == "position"
             if args.one:
                 f = fn(args.one, ext)
