@@ -214,6 +214,23 @@ def test_acquire_one_press_matches_separate_calls(plat, objs, curves):
     assert stream.curves_dF.shape == (N, 32) and stream.target_dF.shape == (N,)
 
 
+def test_noisy_position_samples_never_read_below_contact():
+    # A tiny first step samples just past contact, where a 0.1 N noisy reading can fall below F_0:
+    # the sample is a zero increment, never a negative one (the estimator rejects ΔF < 0).
+    from stiffjax import laws
+
+    plat = sims.load("gripper")
+    tr = laws.training_objects(8)
+    policy = sj.fit_position_policy(*sims.learning_curves(plat, tr, max_force=10.0, points=32, sensor=IDEAL), n=3)
+    policy = policy._replace(first_step=policy.first_step * 0.05)
+    objs = laws.sample_objects(jax.random.PRNGKey(5), 64)
+    sdF, _ = sims.acquire_samples(plat, objs, mode="position", n=3, policy=policy, sensor=SensorModel(0.1, 0.0),
+                                  key=jax.random.PRNGKey(1), on_unreachable="nan")
+    ok = np.isfinite(sdF)
+    assert ok.mean() > 0.9
+    assert np.all(sdF[ok] >= 0.0) and np.any(sdF[ok] == 0.0)  # without the clamp: 3 negative samples here
+
+
 # ------------------------------------------------------------ determinism, batching
 def test_batched_equals_unbatched_and_keys_are_deterministic(objs):
     plat = sims.load("gripper")
