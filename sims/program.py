@@ -408,8 +408,14 @@ def _predicted_steps(plat: Platform, jobs: Job):
 def make_shared(policy, sensor, contact_force) -> Shared:
     if policy is None:  # a placeholder rule, unused when n_pos = 0 (NumPy: no eager device ops)
         one = np.ones((), np.float32)
-        policy = PositionPolicy(coeffs=np.zeros(3, np.float32), r_max=one, r0=one, first_step=one, min_step=one,
+        policy = PositionPolicy(coeffs=np.zeros(1, np.float32), r_max=one, r0=one, first_step=one, min_step=one,
                                 max_step=one)
+    # Eq. 1's coefficients padded with zero high powers to one length (Horner's rule gives the same value
+    # to the bit for finite slopes), so every sample count runs the same program shape.
+    coeffs = np.asarray(policy.coeffs, np.float32)
+    if coeffs.shape[-1] > N_POS:
+        raise ValueError(f"at most {N_POS} policy coefficients, got {coeffs.shape[-1]}.")
+    policy = policy._replace(coeffs=np.pad(coeffs, (0, N_POS - coeffs.shape[-1])))
     policy = jax.tree_util.tree_map(lambda x: jnp.asarray(x, jnp.float32), policy)
     return Shared(policy=policy, noise_std=jnp.asarray(sensor.noise_std, jnp.float32),
                   resolution=jnp.asarray(sensor.resolution, jnp.float32),

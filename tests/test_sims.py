@@ -231,6 +231,22 @@ def test_noisy_position_samples_never_read_below_contact():
     assert np.all(sdF[ok] >= 0.0) and np.any(sdF[ok] == 0.0)  # without the clamp: 3 negative samples here
 
 
+def test_policies_of_any_degree_share_one_program_shape_and_value(curves):
+    cdF, cdt = curves
+    shapes, steps = set(), []
+    r = np.linspace(0.0, 3.0, 97, dtype=np.float32)  # slopes below and above r_max / 2
+    for n in (2, 3, 5):
+        pol = sj.fit_position_policy(cdF, cdt, n=n)
+        shared = G.make_shared(pol, IDEAL, FC)
+        shapes.add(tuple(np.shape(x) for x in jax.tree_util.tree_leaves(shared)))
+        dF = r * 1.0  # a slope r at dθ = 1
+        ref = np.asarray(sj.next_step(pol, dF, np.ones_like(r)))
+        np.testing.assert_array_equal(np.asarray(sj.next_step(shared.policy, dF, np.ones_like(r))), ref)  # bitwise
+        steps.append(ref)
+    assert len(shapes) == 1  # one compiled press for every sample count
+    assert not np.array_equal(steps[0], steps[2])  # the degrees really differ
+
+
 # ------------------------------------------------------------ determinism, batching
 def test_batched_equals_unbatched_and_keys_are_deterministic(objs):
     plat = sims.load("gripper")
