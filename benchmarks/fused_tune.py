@@ -97,7 +97,7 @@ def main(argv=None):
                     row = dict(inputs=kind, batch=b, config=cfg, error=f"{type(e).__name__}: {str(e)[:200]}")
                 rows.append(row)
                 print(json.dumps(row), flush=True)
-            del sdF, sdt, tgt, ref
+            sdF = sdt = tgt = ref = out = None  # free these buffers before the next inputs are drawn
     if args.out and rows:
         os.makedirs(args.out, exist_ok=True)
         with open(os.path.join(args.out, "fused_tune.json"), "w") as fh:

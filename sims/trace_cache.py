@@ -84,8 +84,7 @@ class TracedProgram:
         if folder is None:
             return self.jitted(*args)
         leaves, tree = jax.tree_util.tree_flatten(args)
-        specs = tuple(jax.ShapeDtypeStruct(np.shape(x), np.asarray(x).dtype if not hasattr(x, "dtype") else x.dtype)
-                      for x in leaves)
+        specs = tuple(jax.ShapeDtypeStruct(np.shape(x), x.dtype) for x in leaves)  # leaves are arrays
         sig = (str(tree), tuple((s.shape, str(s.dtype)) for s in specs))
         call = self._calls.get(sig)
         if call is None:
@@ -109,6 +108,6 @@ class TracedProgram:
                 os.replace(tmp, path)  # atomic: a concurrent reader sees all or nothing
             return jax.jit(exported.call)
         except Exception as e:  # an export JAX refuses here (e.g. a custom call): trace as before
-            warnings.warn(f"stiffjax: press program not exported ({type(e).__name__}: {e}); tracing it each run",
+            warnings.warn(f"stiffjax: program not exported ({type(e).__name__}: {e}); tracing it each run",
                           stacklevel=3)
             return False
