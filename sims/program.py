@@ -356,8 +356,7 @@ def run(plat: Platform, jobs: Job, shared: Shared, chunk=None, max_steps=None, b
       :class:`Result` with a leading axis ``[n]``, NumPy arrays.
     """
     n = int(np.shape(jobs.mode)[0])
-    chunk = int(min(chunk or plat.chunk, batch or n))
-    per_call = -(-int(batch or n) // chunk) * chunk
+    chunk, per_call, max_blocks = _call_shape(plat, n, chunk, max_steps, batch)
     n_pad = -(-n // per_call) * per_call
     # A chunk steps until its slowest object is done: group objects of
     # similar press length (predicted from their law and press speed; only
@@ -370,7 +369,6 @@ def run(plat: Platform, jobs: Job, shared: Shared, chunk=None, max_steps=None, b
     # op and shape.
     take = np.concatenate([order, np.repeat(order[-1:], n_pad - n)])
     jobs = jax.tree_util.tree_map(lambda x: _host(x)[take], jobs)
-    max_blocks = -(-int(max_steps or plat.max_steps) // BLOCK)
     program = compiled(plat, chunk, max_blocks)
     # dispatch every call before reading any result back (asynchronous dispatch)
     outs = [program(shared, jax.tree_util.tree_map(lambda x: x[i:i + per_call], jobs))
@@ -379,6 +377,46 @@ def run(plat: Platform, jobs: Job, shared: Shared, chunk=None, max_steps=None, b
     inverse = np.empty(n, np.int64)
     inverse[order] = np.arange(n)
     return jax.tree_util.tree_map(lambda x: x[inverse], out)
+
+
+def _call_shape(plat: Platform, n: int, chunk, max_steps, batch):
+    """(vmap chunk, jobs per compiled call, step blocks) of ``run``."""
+    chunk = int(min(chunk or plat.chunk, batch or n))
+    per_call = -(-int(batch or n) // chunk) * chunk
+    return chunk, per_call, -(-int(max_steps or plat.max_steps) // BLOCK)
+
+
+def precompile(plat: Platform, batch: int, chunk=None, max_steps=None):
+    """Start tracing and compiling the program ``run(..., batch=batch)`` calls, in the background.
+
+    A sweep calls this first and does its other preparations (object
+    draws, small compiles) while the press program compiles (~10 s cold on
+    a GPU); the first ``run`` waits for it instead of compiling again.
+    Arguments as in :func:`run`.
+
+    Returns:
+      A ``concurrent.futures.Future`` done when the program is compiled.
+    """
+    chunk, per_call, max_blocks = _call_shape(plat, int(batch), chunk, max_steps, batch)
+    return compiled(plat, chunk, max_blocks).precompile(shared_spec(), job_spec(per_call))
+
+
+def job_spec(n: int) -> Job:
+    """Shapes and dtypes of ``n`` jobs as :func:`make_jobs` builds them."""
+    def s(*shape, dtype=np.float32):
+        return jax.ShapeDtypeStruct(shape, dtype)
+
+    key = jax.eval_shape(lambda: jax.random.split(jax.random.PRNGKey(0), n))  # the key layout of this JAX
+    return Job(objs=Objects(family=s(n, dtype=np.int32), p1=s(n), p2=s(n)), key=key, mode=s(n, dtype=np.int32),
+               levels=s(n, N_LEVELS), truth=s(n, N_TRUTH), n_pos=s(n, dtype=np.int32), target=s(n), f_safe=s(n))
+
+
+def shared_spec() -> Shared:
+    """Shapes and dtypes of :func:`make_shared`'s result (float32 scalars, ``N_POS`` coefficients)."""
+    scalar = jax.ShapeDtypeStruct((), np.float32)
+    policy = PositionPolicy(coeffs=jax.ShapeDtypeStruct((N_POS,), np.float32), r_max=scalar, r0=scalar,
+                            first_step=scalar, min_step=scalar, max_step=scalar)
+    return Shared(policy=policy, noise_std=scalar, resolution=scalar, saturation=scalar, contact_force=scalar)
 
 
 def _host(x):

@@ -19,11 +19,13 @@ turns it off.
 
 from __future__ import annotations
 
+import concurrent.futures
 import dataclasses
 import functools
 import hashlib
 import os
 import pathlib
+import threading
 import warnings
 
 import jax
@@ -49,6 +51,12 @@ def _environment_digest() -> str:
     h.update(repr((jax.__version__, jaxlib.__version__, mujoco.__version__, jax.default_backend(),
                    [getattr(jax.config, o, None) for o in _JAX_OPTIONS])).encode())
     return h.hexdigest()
+
+
+@functools.lru_cache(maxsize=None)
+def _background() -> concurrent.futures.ThreadPoolExecutor:
+    """The thread that precompiles programs (one: compiles run one at a time)."""
+    return concurrent.futures.ThreadPoolExecutor(max_workers=1, thread_name_prefix="stiffjax-compile")
 
 
 def _folder():
@@ -78,18 +86,64 @@ class TracedProgram:
     def __init__(self, jitted, result_type, key):
         self.jitted, self.result_type, self.key = jitted, result_type, key
         self._calls = {}  # argument signature -> a jitted flat callable
+        self._pending = {}  # argument signature -> Future of a background precompile
+        self._lock = threading.Lock()
+
+    @staticmethod
+    def _signature(args):
+        leaves, tree = jax.tree_util.tree_flatten(args)
+        specs = tuple(jax.ShapeDtypeStruct(np.shape(x), x.dtype) for x in leaves)  # arrays or specs
+        return leaves, tree, specs, (str(tree), tuple((s.shape, str(s.dtype)) for s in specs))
 
     def __call__(self, *args):
+        leaves, tree, specs, sig = self._signature(args)
+        pending = self._pending.get(sig)
+        if pending is not None:
+            # the background trace + compile for these shapes: wait for it
+            # rather than compile the same program twice (its failure, if
+            # any, is left to this call to raise again in the foreground)
+            concurrent.futures.wait([pending])
         folder = _folder()
         if folder is None:
             return self.jitted(*args)
-        leaves, tree = jax.tree_util.tree_flatten(args)
-        specs = tuple(jax.ShapeDtypeStruct(np.shape(x), x.dtype) for x in leaves)  # leaves are arrays
-        sig = (str(tree), tuple((s.shape, str(s.dtype)) for s in specs))
         call = self._calls.get(sig)
         if call is None:
             call = self._calls[sig] = self._load_or_export(folder, tree, specs, sig)
         return self.jitted(*args) if call is False else self.result_type(*call(*leaves))
+
+    def precompile(self, *arg_specs) -> concurrent.futures.Future:
+        """Trace (or load) and compile for these argument shapes in a background thread.
+
+        A cold MJX press program takes seconds to trace (Python, holding the
+        GIL) and more to compile (XLA, releasing it): started first, that
+        overlaps with whatever the caller does before its first call (object
+        draws, other compiles).  The call then waits for this one instead of
+        compiling again.  ``arg_specs`` mirror the call's arguments, with
+        ``jax.ShapeDtypeStruct`` (or arrays) as leaves; a call whose shapes
+        differ is unaffected.
+
+        Returns:
+          The future of the compile (its result is ``None``).
+        """
+        _, tree, specs, sig = self._signature(arg_specs)
+        with self._lock:
+            if sig not in self._pending:
+                self._pending[sig] = _background().submit(self._compile, tree, specs, sig)
+            return self._pending[sig]
+
+    def _compile(self, tree, specs, sig):
+        folder = _folder()
+        call = False
+        if folder is not None:
+            call = self._calls.get(sig)
+            if call is None:
+                call = self._calls[sig] = self._load_or_export(folder, tree, specs, sig)
+        # AOT lowering fills the jit's own cache: the later call with arrays
+        # of these shapes dispatches the executable without compiling
+        if call is False:
+            self.jitted.lower(*jax.tree_util.tree_unflatten(tree, specs)).compile()
+        else:
+            call.lower(*specs).compile()
 
     def _load_or_export(self, folder, tree, specs, sig):
         name = hashlib.sha256(repr((_environment_digest(), self.key, sig)).encode()).hexdigest()[:32]

@@ -10,6 +10,7 @@ temporary file and ``os.replace``, so Ctrl-C loses only the unit in flight.
 from __future__ import annotations
 
 import csv
+import functools
 import io
 import json
 import os
@@ -39,6 +40,33 @@ def enable_compilation_cache(path=None):
         jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
     except Exception:  # an older/newer JAX without these options: run uncached
         pass
+
+
+@functools.lru_cache(maxsize=None)
+def _ahead():
+    import concurrent.futures
+
+    return concurrent.futures.ThreadPoolExecutor(max_workers=1, thread_name_prefix="stiffjax-ahead")
+
+
+def compile_ahead(jitted, *args, **kwargs):
+    """``jitted.lower(*args, **kwargs).compile()`` in a background thread.
+
+    A sweep knows the shapes of its later programs (learning the map,
+    fitting the policy, the stream sweep) before it has their inputs: their
+    compiles then overlap with its other work, and the later call with
+    arguments of those shapes finds the program in the jit's cache.  Fire
+    and forget: a failure (or shapes that turn out different) only means
+    the call compiles, or raises, in the foreground as it would have.
+    ``args`` may hold ``jax.ShapeDtypeStruct`` leaves.
+    """
+    def work():
+        try:
+            jitted.lower(*args, **kwargs).compile()
+        except Exception:  # noqa: BLE001 -- the foreground call reports it
+            pass
+
+    return _ahead().submit(work)
 
 
 def versions() -> dict:

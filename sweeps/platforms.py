@@ -67,6 +67,17 @@ class Platform:
             return self
         return dataclasses.replace(self, batch=int(self.sim.chunk))
 
+    def start_compile(self):
+        """Start compiling the MJX press program (the fixed-shape one of
+        :meth:`one_program`) in the background; the first press waits for
+        it.  A no-op on the analytic platform or without a fixed ``batch``.
+        See :func:`sims.program.precompile`."""
+        if self.sim is None or not self.batch:
+            return None
+        from sims import program
+
+        return program.precompile(self.sim, self.batch)
+
     # -- objects ---------------------------------------------------------
     def make_objects(self, key, n, families, delta_range=None):
         """``delta_range``: their δ_ref range [mm] (default :func:`laws.sample_objects`'s)."""

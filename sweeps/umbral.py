@@ -18,6 +18,7 @@ with the seed band and the sensor floor e_sensor; b: map size vs U), and the
 from __future__ import annotations
 
 import argparse
+import functools
 import math
 import sys
 import time
@@ -115,6 +116,13 @@ def run(args) -> list[dict]:
     # compiled (or loaded from the persistent cache) once.
     plat = platforms.load(args.platform).one_program()
     umbrals = np.asarray(common.parse_floats(args.umbrals), np.float32)
+    if args.devices == "1":  # (a sharded sweep's programs take sharded arguments)
+        # Cold, the press program's trace + compile is most of a GPU sweep's
+        # wall time: start it, and the later programs' compiles, in the
+        # background, and draw the objects meanwhile.
+        plat.start_compile()
+        for jitted, a, kw in ahead_specs(args, umbrals):
+            common.compile_ahead(jitted, *a, **kw)
     sensor = platforms.sensor_from(args.noise, args.resolution, args.saturation)
     families = tuple(args.families.split(","))
     show = not args.no_progress
@@ -146,6 +154,8 @@ def run(args) -> list[dict]:
             drawn[s] = draw_objects(plat, args, jax.random.fold_in(base, s))
         return drawn[s]
 
+    for s in range(args.seeds):  # before the first press: it may still be compiling
+        seed_objects(s)
     sims_per_seed = []
     work = [(s, c) for s in range(args.seeds) for c in range(n_chunks)]
     t_sim = time.time()
@@ -221,6 +231,27 @@ def run(args) -> list[dict]:
                                                     "device": common.versions()["device_kind"]})
     summary(rows, args, wall)
     return rows
+
+
+def ahead_specs(args, umbrals):
+    """``(jitted, args, kwargs)`` of the sweep's later programs, for the shapes
+    they will have (``jax.ShapeDtypeStruct`` leaves), to compile ahead
+    (:func:`sweeps.common.compile_ahead`).  The stream sweep's assume every
+    object pressed through (the usual case; otherwise it compiles when called)."""
+    def f32(*shape):
+        return jax.ShapeDtypeStruct(shape, np.float32)
+
+    curves = (f32(args.train, args.points),) * 2
+    capacity = args.train + args.objects
+    tmap = jax.eval_shape(functools.partial(sj.learn_map, rows=args.rows, capacity=capacity), *curves)
+    s, k, n, p = args.seeds, args.objects, args.samples, args.points
+    streams = sj.Stream(f32(s, k, n), f32(s, k, n), f32(s, k, p), f32(s, k, p), f32(s, k))
+    one = sj.Stream(*(f32(*x.shape[1:]) for x in streams))
+    group = args.u_batch or len(umbrals)
+    return [(platforms.learn_map, curves, {"rows": args.rows, "capacity": capacity}),
+            (platforms.fit_position_policy, (*curves, args.samples), {}),
+            (_sweep_jit, (tmap, streams, f32(group)), {"order": args.order, "norm": args.norm}),
+            (platforms.stream_columns, (tmap, one), {})]
 
 
 def _run_sweep(tmap0, streams, umbrals, args):

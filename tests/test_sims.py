@@ -365,3 +365,19 @@ def test_finger_tension_rollout_torque_balance_and_cocontraction(objs):
     np.testing.assert_allclose(obs.velocity[:, 5, 0], -0.01 * omega, rtol=1e-4)
     with pytest.raises(ValueError, match="tensions must be"):
         sims.finger_rollout(f, objs, np.zeros((N, steps, 3)))
+
+
+def test_program_specs_match_the_jobs_and_shared_inputs_run_builds():
+    """sims.program.precompile compiles for job_spec/shared_spec: they must be what make_jobs/make_shared give."""
+    from stiffjax import laws
+
+    def spec(tree):
+        return jax.tree_util.tree_map(lambda x: (np.shape(x), jnp.result_type(x)), tree)
+
+    objs = sims.make_objects(jax.random.PRNGKey(0), 5)
+    jobs = G.make_jobs(objs, jax.random.PRNGKey(1), levels=np.ones(3), truth=np.ones(2), n_pos=3)
+    jobs = jax.tree_util.tree_map(G._host, jobs)  # what run() hands the program
+    assert spec(jobs) == spec(G.job_spec(5))
+    policy = sj.fit_position_policy(*laws.learning_curves(laws.training_objects(4), 10.0, 16), 3)
+    for p in (None, policy):
+        assert spec(G.make_shared(p, SensorModel(), FC)) == spec(G.shared_spec())

@@ -93,3 +93,26 @@ def test_platform_key_sees_constants_not_the_model():
     key = dict(trace_cache.platform_key(g))
     assert key["name"] == "'gripper'" and "model" not in key
     assert trace_cache.platform_key(sims.load("gripper", press_speed=50.0)) != trace_cache.platform_key(g)
+
+
+_compiles = []
+jax.monitoring.register_event_duration_secs_listener(
+    lambda name, secs, **kw: _compiles.append(name) if name == "/jax/core/compile/backend_compile_duration" else None)
+
+
+@pytest.mark.parametrize("stored", [True, False])
+def test_precompile_then_call_traces_and_compiles_once(stored, tmp_path, monkeypatch):
+    monkeypatch.setattr(trace_cache, "_folder", lambda: tmp_path if stored else None)
+    traces = []
+    prog = trace_cache.TracedProgram(make(traces), Out, key=("k", 4, stored))
+    specs = jax.tree_util.tree_map(lambda x: jax.ShapeDtypeStruct(np.shape(x), x.dtype), args(6))
+    fut = prog.precompile(*specs)
+    assert prog.precompile(*specs) is fut  # one job per signature
+    fut.result()
+    assert traces == [1]
+    before = len(_compiles)
+    out = prog(*args(6))
+    assert traces == [1] and len(_compiles) == before  # the call found it compiled
+    np.testing.assert_array_equal(np.asarray(out.y), np.asarray(make([])(*args(6)).y))
+    prog(*args(3))  # other shapes: compiled as usual
+    assert traces == [1, 1]
