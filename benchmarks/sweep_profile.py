@@ -58,9 +58,14 @@ def main(argv=None):
                 return f"{os.path.relpath(fr.filename, root)}:{fr.lineno}"
         return "?"
 
+    import threading
+
+    t_run0 = [time.time()]  # reset when the sweep starts: event times are relative to it
+
     def on_duration(event, secs, **kw):
         if event == "/jax/core/compile/backend_compile_duration":
-            compiles.append((kw.get("fun_name", "?"), secs, caller()))
+            compiles.append((kw.get("fun_name", "?"), secs, caller(), time.time() - t_run0[0],
+                             threading.current_thread().name))
         elif event == "/jax/core/compile/jaxpr_trace_duration":
             traces[kw.get("fun_name", "?")] += 1
 
@@ -83,19 +88,42 @@ def main(argv=None):
             t = time.time()
             out = orig(plat, jobs, shared, **kw)
             jax.block_until_ready(out)
-            program_calls.append((int(jobs.mode.shape[0]), kw.get("batch"), time.time() - t))
+            program_calls.append((int(jobs.mode.shape[0]), kw.get("batch"), time.time() - t, t - t_run0[0]))
             return out
 
         G.run = timed_run
     except ImportError:  # pragma: no cover - no MuJoCo
         pass
+    # host-side steps that are not compiles or presses: the figure and the result files
+    spans = []
+
+    def timed(mod, name):
+        f = getattr(mod, name, None)
+        if f is None:
+            return
+
+        def g(*a, **k):
+            t = time.time()
+            try:
+                return f(*a, **k)
+            finally:
+                spans.append((name, round(t - t_run0[0], 2), round(time.time() - t, 3)))
+
+        setattr(mod, name, g)
+
+    from sweeps import common
+
+    for mod, name in ((sweep, "plot_fig6"), (common, "atomic_csv"), (common, "atomic_json"),
+                      (common, "atomic_npz")):
+        timed(mod, name)
     t_import = time.time() - t0
     args = sweep.build_parser().parse_args(sweep_argv)
-    t1 = time.time()
+    t1 = t_run0[0] = time.time()
     sweep.run(args)
     t_run = time.time() - t1
 
-    rows = [{"name": name, "seconds": round(secs, 3), "at": at} for name, secs, at in compiles]
+    rows = [{"name": name, "seconds": round(secs, 3), "at": at, "end_s": round(end, 2), "thread": th}
+            for name, secs, at, end, th in compiles]
     by_site = collections.defaultdict(lambda: [0, 0.0])
     for r in rows:
         by_site[r["at"]][0] += 1
@@ -106,7 +134,9 @@ def main(argv=None):
         "cache_hits": events["/jax/compilation_cache/cache_hits"],
         "cache_misses": events["/jax/compilation_cache/cache_misses"],
         "traces": sum(traces.values()),
-        "program_calls": [{"jobs": n, "batch": b, "seconds": round(s, 2)} for n, b, s in program_calls],
+        "program_calls": [{"jobs": n, "batch": b, "seconds": round(s, 2), "start_s": round(t, 2)}
+                          for n, b, s, t in program_calls],
+        "spans": [{"name": n, "start_s": t, "seconds": d} for n, t, d in spans],
         "slowest_compiles": sorted(rows, key=lambda r: -r["seconds"])[:15],
         "compiles": rows,
         "compiles_by_site": sorted(([k, n, round(t, 2)] for k, (n, t) in by_site.items()), key=lambda x: -x[1]),

@@ -471,10 +471,7 @@ def summary(rows, args, wall) -> str:
 
 
 def plot(rows, path, args):
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = common.import_pyplot()
 
     names = method_names(args.umbral_values)
     style = {name: ("o-" if name in FIT_NAMES else ("s--" if name == "nearest_curve" else "^:")) for name in names}

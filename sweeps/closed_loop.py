@@ -99,10 +99,7 @@ def run(a):
     C.print_table(rows, COLUMNS, title=f"closed loop on the MJX finger, ΔF_T = {a.target_force:g} N, "
                                       f"{a.objects} objects")
 
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = C.import_pyplot()
 
     fig, ax = plt.subplots(1, 3, figsize=(14, 4), constrained_layout=True)
     for i, K in enumerate(Ks):

@@ -60,13 +60,30 @@ def compile_ahead(jitted, *args, **kwargs):
     the call compiles, or raises, in the foreground as it would have.
     ``args`` may hold ``jax.ShapeDtypeStruct`` leaves.
     """
+    return in_background(lambda: jitted.lower(*args, **kwargs).compile())
+
+
+def in_background(fn):
+    """Run ``fn()`` in the sweep's background thread, after the work already
+    queued there (fire and forget: an exception is dropped, the foreground
+    redoes that work when it needs it)."""
     def work():
         try:
-            jitted.lower(*args, **kwargs).compile()
+            fn()
         except Exception:  # noqa: BLE001 -- the foreground call reports it
             pass
 
     return _ahead().submit(work)
+
+
+def import_pyplot():
+    """``matplotlib.pyplot`` on the file-only Agg backend (importing it takes ~0.4 s)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
 
 
 def versions() -> dict:

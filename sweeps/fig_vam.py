@@ -55,10 +55,7 @@ def tension_data(go_A: float = 0.1, t_end: float = 1.0):
 
 def make_figures(out_dir: str) -> list[str]:
     """Write Fig. 9 and Fig. 12 (PNG + CSV) into ``out_dir``; returns the paths."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = common.import_pyplot()
 
     os.makedirs(out_dir, exist_ok=True)
     paths = []

@@ -27,12 +27,7 @@ from . import common, platforms
 
 
 def _plt():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
+    return common.import_pyplot()
 
 
 def _save(fig, path):

@@ -346,10 +346,7 @@ def _policy_dict(pol, u):
 
 def plot_policy(path, args, tr, paper, tuned, tu, units):
     """Learned vs hand-fitted Eq. 1 step over the learning curves' ideal increments."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = common.import_pyplot()
 
     r, step, _, valid = policy_training_pairs(tr["curves_dF"], tr["curves_dtheta"], args.samples)
     r, step, valid = np.asarray(r), np.asarray(step), np.asarray(valid)

@@ -123,12 +123,24 @@ def run(args) -> list[dict]:
         plat.start_compile()
         for jitted, a, kw in ahead_specs(args, umbrals):
             common.compile_ahead(jitted, *a, **kw)
+        if args.plot:
+            common.in_background(common.import_pyplot)
     sensor = platforms.sensor_from(args.noise, args.resolution, args.saturation)
     families = tuple(args.families.split(","))
     show = not args.no_progress
     folder = common.RunFolder(args.out, _config(args), extra={"versions": common.versions(), "argv": sys.argv},
                               fresh=args.fresh)
     base = jax.random.PRNGKey(args.seed)
+
+    drawn = {}  # seed -> its objects and targets, drawn once
+
+    def seed_objects(s):
+        if s not in drawn:
+            drawn[s] = draw_objects(plat, args, jax.random.fold_in(base, s))
+        return drawn[s]
+
+    for s in range(args.seeds):  # before the first press, which may still be compiling
+        seed_objects(s)
 
     # Learning phase: training objects pressed on the same platform.
     def learn():
@@ -147,15 +159,7 @@ def run(args) -> list[dict]:
 
     chunk = args.chunk or (args.objects if plat.sim is None else 256)
     n_chunks = math.ceil(args.objects / chunk)
-    drawn = {}  # seed -> its objects and targets, drawn once
 
-    def seed_objects(s):
-        if s not in drawn:
-            drawn[s] = draw_objects(plat, args, jax.random.fold_in(base, s))
-        return drawn[s]
-
-    for s in range(args.seeds):  # before the first press: it may still be compiling
-        seed_objects(s)
     sims_per_seed = []
     work = [(s, c) for s in range(args.seeds) for c in range(n_chunks)]
     t_sim = time.time()
@@ -327,11 +331,7 @@ def aggregate(rows, key):
 
 
 def plot_fig6(rows, path, args):
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = common.import_pyplot()
 
     fig, (a, b) = plt.subplots(1, 2, figsize=(11, 4.2))
     u, m, lo, hi = aggregate(rows, "error_percent_median")
