@@ -387,11 +387,12 @@ def _call_shape(plat: Platform, n: int, chunk, max_steps, batch):
 
 
 def precompile(plat: Platform, batch: int, chunk=None, max_steps=None):
-    """Start tracing and compiling the program ``run(..., batch=batch)`` calls, in the background.
+    """Trace the program ``run(..., batch=batch)`` calls now, and compile it in the background.
 
     A sweep calls this first and does its other preparations (object
-    draws, small compiles) while the press program compiles (~10 s cold on
-    a GPU); the first ``run`` waits for it instead of compiling again.
+    draws, small compiles) while the press program compiles (3-7 s cold on
+    an H100, after a 3-4 s trace); the first ``run`` waits for it instead
+    of compiling again (:meth:`sims.trace_cache.TracedProgram.precompile`).
     Arguments as in :func:`run`.
 
     Returns:

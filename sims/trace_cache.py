@@ -99,9 +99,9 @@ class TracedProgram:
         leaves, tree, specs, sig = self._signature(args)
         pending = self._pending.get(sig)
         if pending is not None:
-            # the background trace + compile for these shapes: wait for it
-            # rather than compile the same program twice (its failure, if
-            # any, is left to this call to raise again in the foreground)
+            # the background compile for these shapes: wait for it rather
+            # than compile the same program twice (its failure, if any, is
+            # left to this call to raise again in the foreground)
             concurrent.futures.wait([pending])
         folder = _folder()
         if folder is None:
@@ -112,38 +112,38 @@ class TracedProgram:
         return self.jitted(*args) if call is False else self.result_type(*call(*leaves))
 
     def precompile(self, *arg_specs) -> concurrent.futures.Future:
-        """Trace (or load) and compile for these argument shapes in a background thread.
+        """Trace (or load) the program for these argument shapes now; compile it in a background thread.
 
         A cold MJX press program takes seconds to trace (Python, holding the
-        GIL) and more to compile (XLA, releasing it): started first, that
-        overlaps with whatever the caller does before its first call (object
-        draws, other compiles).  The call then waits for this one instead of
-        compiling again.  ``arg_specs`` mirror the call's arguments, with
-        ``jax.ShapeDtypeStruct`` (or arrays) as leaves; a call whose shapes
-        differ is unaffected.
+        GIL: beside other Python work both would only slow down) and more to
+        compile (XLA, releasing the GIL).  So the trace runs here and the
+        compile overlaps with whatever the caller does next (object draws,
+        other compiles); the first call with these shapes waits for it
+        instead of compiling again.  ``arg_specs`` mirror the call's
+        arguments, with ``jax.ShapeDtypeStruct`` (or arrays) as leaves; a
+        call whose shapes differ is unaffected.
 
         Returns:
-          The future of the compile (its result is ``None``).
+          The future of the compile (its result: the compiled executable).
         """
         _, tree, specs, sig = self._signature(arg_specs)
         with self._lock:
-            if sig not in self._pending:
-                self._pending[sig] = _background().submit(self._compile, tree, specs, sig)
+            if sig in self._pending:
+                return self._pending[sig]
+            folder = _folder()
+            call = False
+            if folder is not None:
+                call = self._calls.get(sig)
+                if call is None:
+                    call = self._calls[sig] = self._load_or_export(folder, tree, specs, sig)
+            # AOT lowering fills the jit's own cache: the later call with arrays
+            # of these shapes dispatches the compiled executable
+            if call is False:
+                lowered = self.jitted.lower(*jax.tree_util.tree_unflatten(tree, specs))
+            else:
+                lowered = call.lower(*specs)
+            self._pending[sig] = _background().submit(lowered.compile)
             return self._pending[sig]
-
-    def _compile(self, tree, specs, sig):
-        folder = _folder()
-        call = False
-        if folder is not None:
-            call = self._calls.get(sig)
-            if call is None:
-                call = self._calls[sig] = self._load_or_export(folder, tree, specs, sig)
-        # AOT lowering fills the jit's own cache: the later call with arrays
-        # of these shapes dispatches the executable without compiling
-        if call is False:
-            self.jitted.lower(*jax.tree_util.tree_unflatten(tree, specs)).compile()
-        else:
-            call.lower(*specs).compile()
 
     def _load_or_export(self, folder, tree, specs, sig):
         name = hashlib.sha256(repr((_environment_digest(), self.key, sig)).encode()).hexdigest()[:32]

@@ -68,9 +68,9 @@ class Platform:
         return dataclasses.replace(self, batch=int(self.sim.chunk))
 
     def start_compile(self):
-        """Start compiling the MJX press program (the fixed-shape one of
-        :meth:`one_program`) in the background; the first press waits for
-        it.  A no-op on the analytic platform or without a fixed ``batch``.
+        """Trace the MJX press program (the fixed-shape one of
+        :meth:`one_program`) and start compiling it in the background; the
+        first press waits for it.  A no-op on the analytic platform or without a fixed ``batch``.
         See :func:`sims.program.precompile`."""
         if self.sim is None or not self.batch:
             return None

@@ -118,8 +118,8 @@ def run(args) -> list[dict]:
     umbrals = np.asarray(common.parse_floats(args.umbrals), np.float32)
     if args.devices == "1":  # (a sharded sweep's programs take sharded arguments)
         # Cold, the press program's trace + compile is most of a GPU sweep's
-        # wall time: start it, and the later programs' compiles, in the
-        # background, and draw the objects meanwhile.
+        # wall time: trace it first (Python), then compile it and the later
+        # programs in the background (XLA) while drawing the objects.
         plat.start_compile()
         for jitted, a, kw in ahead_specs(args, umbrals):
             common.compile_ahead(jitted, *a, **kw)
