@@ -9,6 +9,7 @@ reached when the joint is driven to an estimated Δθ.
 from __future__ import annotations
 
 import dataclasses
+import threading
 from dataclasses import dataclass
 from typing import Any, Optional
 
@@ -185,6 +186,10 @@ def load(name: str) -> Platform:
         raise SystemExit(f"error: unknown platform {name!r}; choose from {', '.join(PLATFORMS)}")
     if name == "analytic":
         return Platform("analytic", "mm")
+    # JAX's backend start (on a GPU host: CUDA and the device, C++, ~1-2 s)
+    # overlaps with importing MuJoCo/MJX (Python); the first device use
+    # waits for it (JAX initialises backends under a lock).
+    threading.Thread(target=jax.devices, name="stiffjax-backend", daemon=True).start()
     try:
         import sims
     except ImportError as e:  # pragma: no cover
