@@ -80,8 +80,8 @@ from stiffjax.go import go_progress
 from stiffjax.sampling import force_levels
 from stiffjax.sensor import SensorModel
 from stiffjax.topomap import validate_map
-from stiffjax.types import (STATUS_NONFINITE, STATUS_NOT_SETTLED, STATUS_OK,
-                            STATUS_UNREACHABLE, Estimate, TopoMap)
+from stiffjax.types import (STATUS_NONFINITE, STATUS_NOT_SETTLED, STATUS_OK, STATUS_UNREACHABLE, Estimate,
+                            PositionPolicy, TopoMap)
 from stiffjax.vam import VAM, vam_apply, vam_fit
 
 from . import program as G
@@ -379,7 +379,8 @@ def _overshoot(x):
 
 def grasp_mjx(plat: Platform, tmap: TopoMap, vam: VAM, objs: laws.Objects, target_F, K, *,
               channel: ForceChannel = GEOMETRIC_CHANNEL, params: J.JointParams = MJX_PARAMS, key=None,
-              n_samples: int = 3, span: float = 0.5, umbral=10.0, order: int = 2, go_A=0.05,
+              n_samples: int = 3, span: float = 0.5, policy: Optional[PositionPolicy] = None,
+              umbral=10.0, order: int = 2, go_A=0.05,
               steps: int = STEPS, load=0.0, load_onset=0.0, sensor: SensorModel = DEFAULT_SENSOR,
               settle_tol: float = 0.02, batch: Optional[int] = None, record_every: int = 1) -> MJXGraspOut:
     """Grasp a batch of unknown objects with ΔF = F_T at co-contraction K on the MJX finger.
@@ -400,6 +401,11 @@ def grasp_mjx(plat: Platform, tmap: TopoMap, vam: VAM, objs: laws.Objects, targe
       key: ``jax.random`` key of the sampling sensor noise.
       n_samples, span: force-control samples at n levels over the lower
         ``span`` of the map's force range.
+      policy: ``None`` for those force-control samples; a
+        :class:`stiffjax.PositionPolicy` (``stiffjax.fit_position_policy``
+        on the map's training curves, ``n = n_samples``) for position-control
+        samples instead: each increment chosen online by Eq. 1 from the
+        measured slope of Eq. 2 (Section 3.1), ``span`` unused.
       umbral, order: estimator settings.
       go_A: GO coefficient [s] (the move is done at about 5.3 A).
       steps: closed-loop steps (1 ms each).
@@ -407,7 +413,8 @@ def grasp_mjx(plat: Platform, tmap: TopoMap, vam: VAM, objs: laws.Objects, targe
         ``load_onset`` [s] on (scalar or ``[n]``).
       sensor: the sampling sensor.
       settle_tol: relative band of the settling time.
-      batch: objects per compiled closed-loop run (default all).
+      batch: objects per compiled run of the sampling press and of the
+        closed loop (default all).
       record_every: keep every k-th step of the trajectories.
 
     Returns:
@@ -455,15 +462,30 @@ def grasp_mjx(plat: Platform, tmap: TopoMap, vam: VAM, objs: laws.Objects, targe
     if not np.all(np.isfinite(load_v)):
         fail("load must be finite (N·mm).")
 
-    # 1. force-control samples and the measured first contact.
+    # 1. the initial samples (force or position control) and the measured first contact.
     key = jax.random.PRNGKey(0) if key is None else key
-    levels = np.asarray(force_levels(top, int(n_samples), span), np.float32)
-    jobs = G.make_jobs(objs, key, levels=levels, f_safe=_f_safe(plat, float(levels[-1]), sensor))
-    res = G.run(plat, jobs, G.make_shared(None, sensor, F0))
+    if policy is None:
+        levels = np.asarray(force_levels(top, int(n_samples), span), np.float32)
+        jobs = G.make_jobs(objs, key, levels=levels, f_safe=_f_safe(plat, float(levels[-1]), sensor))
+        shared = G.make_shared(None, sensor, F0)
+    else:
+        if not isinstance(policy, PositionPolicy):
+            fail(f"policy must be a stiffjax.PositionPolicy (stiffjax.fit_position_policy) or None, "
+                 f"got {type(policy).__name__}.")
+        if not isinstance(n_samples, (int, np.integer)) or not 2 <= n_samples <= G.N_POS:
+            fail(f"position-control n_samples must be an integer in [2, {G.N_POS}], got {n_samples!r}.")
+        # stop pressing only at the sensor's or the platform's limit, as sims.acquire_samples does
+        jobs = G.make_jobs(objs, key, n_pos=int(n_samples), f_safe=min(sensor.saturation, plat.force_limit))
+        shared = G.make_shared(policy, sensor, F0)
+    res = G.run(plat, jobs, shared, batch=batch)
     press_ok = np.asarray(res.status) == 0
-    s_dt = np.asarray(res.levels_dtheta[:, :levels.size], np.float32)
     theta0 = np.asarray(res.theta0, np.float32)
-    s_dF = np.broadcast_to(levels, s_dt.shape)
+    if policy is None:
+        s_dt = np.asarray(res.levels_dtheta[:, :levels.size], np.float32)
+        s_dF = np.broadcast_to(levels, s_dt.shape)
+    else:
+        s_dt = np.asarray(res.pos_dtheta[:, :n_samples], np.float32)
+        s_dF = np.where(press_ok[:, None], np.asarray(res.pos_dF[:, :n_samples], np.float32), 1.0)
     # 2. estimate Δθ_T [deg].
     est = jax.vmap(functools.partial(estimate_unchecked, order=order), in_axes=(None, 0, 0, 0, None))(
         tmap, jnp.asarray(s_dF), jnp.asarray(np.where(press_ok[:, None], s_dt, 1.0)),

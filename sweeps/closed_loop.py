@@ -37,6 +37,9 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--train", type=int, default=8, help="objects the map is learned on")
     ap.add_argument("--erg", type=int, default=32, help="ERG movements of the VAM learning phase")
     ap.add_argument("--go-A", type=float, default=0.05)
+    ap.add_argument("--sampling", choices=("force", "position"), default="force",
+                    help="initial samples by force control (fixed ΔF levels) or position control (Eq. 1)")
+    ap.add_argument("--samples", type=int, default=3, help="initial samples per object")
     ap.add_argument("--steps", type=int, default=800)
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--fresh", action="store_true")
@@ -56,12 +59,11 @@ def run(a):
 
     C.enable_compilation_cache()
     options = dict(objects=a.objects, Ks=Ks, target_force=a.target_force, load=a.load, train=a.train,
-                   erg=a.erg, go_A=a.go_A, steps=a.steps, seed=a.seed)
+                   erg=a.erg, go_A=a.go_A, steps=a.steps, seed=a.seed, sampling=a.sampling, samples=a.samples)
     plat = sims.load("finger")
-    # One program shape per kind: the grasps press and close the loop on all
-    # objects at once (grasp_mjx's sampling press takes no batch), so the
-    # training press and the VAM / force-lever settles run as calls of
-    # that many objects too (one press and one closed-loop compile).
+    # One program shape per kind: every press (training, the grasps'
+    # sampling) and every settle (VAM, force lever, the grasps' closed loop)
+    # runs as calls of --objects objects: one press and one closed-loop compile.
     batch = a.objects
     vam, vres, used = CL.learn_vam_mjx(plat, jax.random.PRNGKey(a.seed + 100), a.erg, steps=a.steps, batch=batch)
     channel = CL.identify_force_channel(plat, steps=a.steps, batch=batch)
@@ -71,6 +73,7 @@ def run(a):
     train = sims.make_objects(jax.random.PRNGKey(a.seed + 200), a.train)
     cdF, cdt = sims.learning_curves(plat, train, max_force=10.0, points=32, batch=batch)
     tmap = sj.learn_map(cdF, cdt)
+    policy = sj.fit_position_policy(cdF, cdt, a.samples) if a.sampling == "position" else None
     objs = sims.make_objects(jax.random.PRNGKey(a.seed), a.objects)
 
     rows, trajs = [], {}
@@ -78,7 +81,8 @@ def run(a):
         for load in (0.0, a.load):
             def compute(K=K, load=load):
                 o = CL.grasp_mjx(plat, tmap, vam, objs, a.target_force, K, channel=channel, load=load,
-                                 go_A=a.go_A, steps=a.steps, key=jax.random.PRNGKey(a.seed + 300))
+                                 go_A=a.go_A, steps=a.steps, key=jax.random.PRNGKey(a.seed + 300),
+                                 n_samples=a.samples, policy=policy, batch=batch)
                 return dict(rel_error=o.rel_error, overshoot_theta=o.overshoot_theta,
                             overshoot_F=o.overshoot_F, settle_time=o.settle_time, status=o.status,
                             force=o.force, t=o.t, A1=o.A1[0], A2=o.A2[0], theta=o.theta[0], F=o.F[0])

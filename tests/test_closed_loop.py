@@ -35,7 +35,8 @@ def setup():
     channel = CL.identify_force_channel(plat, batch=N, k_obj=(0.5, 1.0, 2.0, 4.0),
                                         commands=((0.2, 0.12), (0.5, 0.12)))
     out = {K: CL.grasp_mjx(plat, tmap, vam, objs, F_T, K, channel=channel, batch=N) for K in (0.2, 0.5)}
-    return dict(plat=plat, objs=objs, tmap=tmap, vam=vam, res=res, used=used, channel=channel, out=out)
+    return dict(plat=plat, objs=objs, tmap=tmap, vam=vam, res=res, used=used, channel=channel, out=out,
+                curves=(cdF, cdt))
 
 
 def test_vam_learned_on_mjx_is_the_muscle_inverse(setup):
@@ -116,3 +117,21 @@ def test_max_force_matches_muscle_limits():
     ref = 2 * p.theta_span * np.minimum(K, 1 - K) * (p.k0 + 2 * p.k1 * K) / 100.0
     np.testing.assert_allclose(CL.max_force(p, K), ref, rtol=1e-6)
     np.testing.assert_allclose(np.asarray(J.stiffness_at(p, 0.2)), 12000.0)
+
+
+def test_position_control_sampling_grasp(setup):
+    """Position-control samples (Eq. 1 online): the estimate is the estimator's on the samples the same
+    press gives through sims.acquire_samples, and the grasp reaches F_T as force control does."""
+    s = setup
+    policy = sj.fit_position_policy(*s["curves"], 3)
+    key = jax.random.PRNGKey(5)
+    o = CL.grasp_mjx(s["plat"], s["tmap"], s["vam"], s["objs"], F_T, 0.5, channel=s["channel"], batch=N,
+                     policy=policy, key=key)
+    sdF, sdt = sims.acquire_samples(s["plat"], s["objs"], mode="position", n=3, policy=policy, key=key, batch=N)
+    assert np.all(np.diff(sdt, axis=1) > 0) and np.all(np.diff(sdF, axis=1) > 0)
+    ref = sj.estimate_batch(s["tmap"], sdF, sdt, np.full(N, F_T, np.float32))
+    np.testing.assert_allclose(o.dtheta_T, np.asarray(ref.dtheta), rtol=1e-6)
+    assert np.all(o.status == 0)
+    assert np.max(o.rel_error) < 0.03  # the force-control grasps' tolerance (on objects the map knows)
+    with pytest.raises(StiffjaxInputError, match="PositionPolicy"):
+        CL.grasp_mjx(s["plat"], s["tmap"], s["vam"], s["objs"], F_T, 0.5, channel=s["channel"], policy="eq1")
