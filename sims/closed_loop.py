@@ -38,8 +38,11 @@ carry the torque, the stiffness lives in the muscle law.
 VAM.  Learned on MJX (:func:`learn_vam_mjx`): the ERG draws random tension
 pairs, each held constant on the MJX finger pressing a null object
 (1 µN/mm, the plate moves freely) until it settles; least squares on
-``(K, θ_settled [rad]) -> (A1, A2)`` (``stiffjax.vam_fit``).  Not re-adapted
-online (Eq. 7) here.
+``(K, θ_settled [rad]) -> (A1, A2)`` (``stiffjax.vam_fit``).  Adapted online
+by Eq. 7 from the grasps it commands (:func:`adapt_vam_mjx`): each settled
+grasp gives the pair (K, the angle its tensions would have held without the
+object) -> its tensions, so an unmodelled load is learned within a round of
+grasps.
 
 Force channel.  At rest the muscle torque balances the contact:
 ``κ(K) (θ_c - θ) = L_eff(θ) F`` [L_eff in mm].  The effective lever of the
@@ -82,7 +85,7 @@ from stiffjax.sensor import SensorModel
 from stiffjax.topomap import validate_map
 from stiffjax.types import (STATUS_NONFINITE, STATUS_NOT_SETTLED, STATUS_OK, STATUS_UNREACHABLE, Estimate,
                             PositionPolicy, TopoMap)
-from stiffjax.vam import VAM, vam_apply, vam_fit
+from stiffjax.vam import VAM, vam_adapt, vam_apply, vam_fit
 
 from . import program as G
 from .acquire import DEFAULT_SENSOR, _f_safe
@@ -144,6 +147,8 @@ class MJXGraspOut(NamedTuple):
       target_F, K: F_T [N] and co-contraction.
       dtheta_T: the estimator's Δθ_T [deg]; theta0: measured first contact [deg].
       theta_cmd: virtual angle θ_c [rad]; A_start, A_target: ``[2]`` tensions.
+      theta_end: hinge angle where the grasp settled [rad] (mean of the last
+        20 steps; NaN for a flagged object).
       overshoot_theta, overshoot_F: ``max(0, (max x - x_end) / x_end)``.
       settle_time, settle_time_theta: time [s] after which F (θ) stays within
         ``settle_tol`` of its end value.
@@ -161,6 +166,7 @@ class MJXGraspOut(NamedTuple):
     dtheta_T: np.ndarray
     theta0: np.ndarray
     theta_cmd: np.ndarray
+    theta_end: np.ndarray
     A_start: np.ndarray
     A_target: np.ndarray
     overshoot_theta: np.ndarray
@@ -521,10 +527,56 @@ def grasp_mjx(plat: Platform, tmap: TopoMap, vam: VAM, objs: laws.Objects, targe
                   / plat.moment_arm, 0.0, plat.tension_max)
     return MJXGraspOut(
         force=np.where(finite, force, 0.0), rel_error=np.where(finite, np.abs(force - fT) / fT, np.inf),
-        target_F=fT, K=Kv, dtheta_T=dth, theta0=theta0, theta_cmd=th_c, A_start=np.asarray(a0),
+        target_F=fT, K=Kv, dtheta_T=dth, theta0=theta0, theta_cmd=th_c,
+        theta_end=np.where(finite, tr.theta[:, -TAIL:].mean(axis=1) / plat.scale, np.nan), A_start=np.asarray(a0),
         A_target=np.asarray(a1), overshoot_theta=_overshoot(tr.theta), overshoot_F=_overshoot(dF),
         settle_time=st_F, settle_time_theta=st_th, t=t[sl], A1=A[:, sl, 0], A2=A[:, sl, 1],
         theta=tr.theta[:, sl], F=dF[:, sl], tension=ten[:, sl], status=status, estimate=est)
+
+
+def adapt_vam_mjx(plat: Platform, vam: VAM, out: MJXGraspOut, *, channel: ForceChannel = GEOMETRIC_CHANNEL,
+                  params: J.JointParams = MJX_PARAMS, lr=0.5):
+    """Eq. 7 online: adapt the VAM to the grasps it has just commanded.
+
+    Each settled grasp is one (s, r) pair of the actuation phase: ``r`` the
+    target tensions it commanded (A1, A2), ``s = (K, θ_v)`` with K their mean
+    (as :func:`learn_vam_mjx` pairs them) and ``θ_v = θ_end + L_eff(θ_end)
+    F / κ(K)`` the angle those tensions would have held without the object
+    (the force channel of :func:`virtual_angle` run backwards on the
+    measured angle and force).  What else moved the joint (an external load,
+    a weakened muscle) stays in ``θ_v``: that is what the VAM has to learn.
+    One Eq. 7 step per pair, in object order (:func:`stiffjax.vam_adapt`);
+    flagged grasps are skipped.
+
+    Args:
+      plat: ``sims.load("finger")``.
+      vam: the VAM that commanded ``out``.
+      out: :func:`grasp_mjx`'s result.
+      channel, params: as given to :func:`grasp_mjx`.
+      lr: η of Eq. 7 (stable while ``lr |s̃|² < 2``; here ``|s̃|² ≈ 1 + K²``).
+
+    Returns:
+      ``(vam, used)``: the adapted :class:`stiffjax.VAM` and the number of
+      grasps it learned from.
+
+    Raises:
+      StiffjaxInputError: not the finger, a learning rate that would diverge
+        on these pairs, or no usable grasp.
+    """
+    _check_finger(plat)
+    use = (np.asarray(out.status) == 0) & np.isfinite(out.theta_end) & np.isfinite(out.force)
+    if not use.any():
+        fail("no settled, unflagged grasp to adapt the VAM on (out.status is non-zero for every object).")
+    th = out.theta_end[use]
+    K = np.asarray(out.A_target, np.float64)[use].mean(axis=1)
+    kap = np.asarray(J.stiffness_at(params, jnp.asarray(K, jnp.float32)), np.float64)
+    th_v = th + np.asarray(lever(channel, th)) * (out.force[use] + plat.contact_force) / kap
+    s = np.stack([K, th_v], axis=1).astype(np.float32)
+    lam = float(np.max(np.sum(s**2, axis=1) + 1.0))  # one step per pair: the rank-one bound |s~|^2
+    if not (np.isfinite(lr) and 0 < lr * lam < 2.0):
+        fail(f"lr {lr!r} diverges on these pairs: Eq. 7 needs 0 < lr * |s~|^2 < 2 (|s~|^2 up to {lam:.3g}, "
+             f"so lr < {2.0 / lam:.3g}).")
+    return vam_adapt(vam, s, np.asarray(out.A_target, np.float32)[use], lr), int(use.sum())
 
 
 def summarize(out: MJXGraspOut) -> dict:

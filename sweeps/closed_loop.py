@@ -23,7 +23,7 @@ import numpy as np
 
 from . import common as C
 
-COLUMNS = ["K", "load_Nmm", "n", "median_err_pct", "p95_err_pct", "max_overshoot_theta_pct",
+COLUMNS = ["K", "load_Nmm", "adapt_round", "n", "median_err_pct", "p95_err_pct", "max_overshoot_theta_pct",
            "max_overshoot_F_pct", "median_settle_s", "p95_settle_s", "flagged"]
 
 
@@ -40,6 +40,9 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--sampling", choices=("force", "position"), default="force",
                     help="initial samples by force control (fixed ΔF levels) or position control (Eq. 1)")
     ap.add_argument("--samples", type=int, default=3, help="initial samples per object")
+    ap.add_argument("--adapt-rounds", type=int, default=1,
+                    help="rounds of grasps after the first, each with the VAM adapted online (Eq. 7) on the "
+                         "previous round's grasps (sims.adapt_vam_mjx)")
     ap.add_argument("--steps", type=int, default=800)
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--fresh", action="store_true")
@@ -47,11 +50,12 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def run(a):
-    if a.objects < 1:
-        raise SystemExit("error: --objects must be >= 1")
+    if a.objects < 1 or a.adapt_rounds < 0:
+        raise SystemExit("error: --objects must be >= 1 and --adapt-rounds >= 0")
     Ks = C.parse_floats(a.Ks)
 
     import jax
+    import jax.numpy as jnp
 
     import sims
     import stiffjax as sj
@@ -59,7 +63,8 @@ def run(a):
 
     C.enable_compilation_cache()
     options = dict(objects=a.objects, Ks=Ks, target_force=a.target_force, load=a.load, train=a.train,
-                   erg=a.erg, go_A=a.go_A, steps=a.steps, seed=a.seed, sampling=a.sampling, samples=a.samples)
+                   erg=a.erg, go_A=a.go_A, steps=a.steps, seed=a.seed, sampling=a.sampling, samples=a.samples,
+                   adapt_rounds=a.adapt_rounds)
     plat = sims.load("finger")
     # One program shape per kind: every press (training, the grasps'
     # sampling) and every settle (VAM, force lever, the grasps' closed loop)
@@ -79,26 +84,33 @@ def run(a):
     rows, trajs = [], {}
     for K in Ks:
         for load in (0.0, a.load):
-            def compute(K=K, load=load):
-                o = CL.grasp_mjx(plat, tmap, vam, objs, a.target_force, K, channel=channel, load=load,
-                                 go_A=a.go_A, steps=a.steps, key=jax.random.PRNGKey(a.seed + 300),
-                                 n_samples=a.samples, policy=policy, batch=batch)
-                return dict(rel_error=o.rel_error, overshoot_theta=o.overshoot_theta,
-                            overshoot_F=o.overshoot_F, settle_time=o.settle_time, status=o.status,
-                            force=o.force, t=o.t, A1=o.A1[0], A2=o.A2[0], theta=o.theta[0], F=o.F[0])
+            v = vam  # each (K, load) starts from the learned VAM and adapts on its own grasps
+            for rnd in range(a.adapt_rounds + 1):
+                def compute(K=K, load=load, v=v):
+                    o = CL.grasp_mjx(plat, tmap, v, objs, a.target_force, K, channel=channel, load=load,
+                                     go_A=a.go_A, steps=a.steps, key=jax.random.PRNGKey(a.seed + 300),
+                                     n_samples=a.samples, policy=policy, batch=batch)
+                    nxt, _ = CL.adapt_vam_mjx(plat, v, o, channel=channel) if np.any(o.status == 0) else (v, 0)
+                    return dict(rel_error=o.rel_error, overshoot_theta=o.overshoot_theta,
+                                overshoot_F=o.overshoot_F, settle_time=o.settle_time, status=o.status,
+                                force=o.force, t=o.t, A1=o.A1[0], A2=o.A2[0], theta=o.theta[0], F=o.F[0],
+                                vam_next=np.asarray(nxt.W), vam_next_status=np.asarray(nxt.status))
 
-            r = folder.unit(f"K{K:g}_load{load:g}", compute)
-            use = np.isfinite(r["rel_error"])
-            e, st = r["rel_error"][use], r["settle_time"][use]
-            rows.append(dict(K=K, load_Nmm=load, n=int(use.sum()),
-                             median_err_pct=100 * np.median(e) if use.any() else np.nan,
-                             p95_err_pct=100 * np.percentile(e, 95) if use.any() else np.nan,
-                             max_overshoot_theta_pct=100 * r["overshoot_theta"][use].max() if use.any() else np.nan,
-                             max_overshoot_F_pct=100 * r["overshoot_F"][use].max() if use.any() else np.nan,
-                             median_settle_s=np.median(st) if use.any() else np.nan,
-                             p95_settle_s=np.percentile(st, 95) if use.any() else np.nan,
-                             flagged=int(np.sum(r["status"] != 0))))
-            trajs[(K, load)] = r
+                # round 0 keeps the unit name it had before adaptation rounds existed
+                r = folder.unit(f"K{K:g}_load{load:g}" + (f"_round{rnd}" if rnd else ""), compute)
+                v = sj.VAM(jnp.asarray(r["vam_next"]), jnp.asarray(r["vam_next_status"]))
+                use = np.isfinite(r["rel_error"])
+                e, st = r["rel_error"][use], r["settle_time"][use]
+                rows.append(dict(K=K, load_Nmm=load, adapt_round=rnd, n=int(use.sum()),
+                                 median_err_pct=100 * np.median(e) if use.any() else np.nan,
+                                 p95_err_pct=100 * np.percentile(e, 95) if use.any() else np.nan,
+                                 max_overshoot_theta_pct=100 * r["overshoot_theta"][use].max() if use.any() else np.nan,
+                                 max_overshoot_F_pct=100 * r["overshoot_F"][use].max() if use.any() else np.nan,
+                                 median_settle_s=np.median(st) if use.any() else np.nan,
+                                 p95_settle_s=np.percentile(st, 95) if use.any() else np.nan,
+                                 flagged=int(np.sum(r["status"] != 0))))
+                if rnd == 0:
+                    trajs[(K, load)] = r
     C.atomic_csv(folder.path("closed_loop.csv"), rows, COLUMNS)
     C.print_table(rows, COLUMNS, title=f"closed loop on the MJX finger, ΔF_T = {a.target_force:g} N, "
                                       f"{a.objects} objects")

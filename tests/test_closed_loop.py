@@ -135,3 +135,23 @@ def test_position_control_sampling_grasp(setup):
     assert np.max(o.rel_error) < 0.03  # the force-control grasps' tolerance (on objects the map knows)
     with pytest.raises(StiffjaxInputError, match="PositionPolicy"):
         CL.grasp_mjx(s["plat"], s["tmap"], s["vam"], s["objs"], F_T, 0.5, channel=s["channel"], policy="eq1")
+
+
+def test_online_eq7_learns_an_external_load(setup):
+    """A 100 N·mm load the VAM never saw costs ~10 % of F_T; Eq. 7 on one round of grasps' own (θ, F)
+    readings brings the next round back within the no-load tolerance (prototype: 10-17 % -> < 1 %)."""
+    s = setup
+    args = (s["plat"], s["tmap"])
+    kw = dict(channel=s["channel"], batch=N, load=100.0)
+    first = CL.grasp_mjx(*args, s["vam"], s["objs"], F_T, 0.2, **kw)
+    assert np.all(first.status == 0) and np.min(first.rel_error) > 0.05
+    vam, used = CL.adapt_vam_mjx(s["plat"], s["vam"], first, channel=s["channel"])
+    assert used == N and int(vam.status) == 0
+    second = CL.grasp_mjx(*args, vam, s["objs"], F_T, 0.2, **kw)
+    assert np.all(second.status == 0) and np.max(second.rel_error) < 0.03
+    # the pairs are the ones the grasps produced: adapting on settled no-load grasps barely moves W
+    again, _ = CL.adapt_vam_mjx(s["plat"], s["vam"], s["out"][0.2], channel=s["channel"])
+    assert np.max(np.abs(np.asarray(again.W) - np.asarray(s["vam"].W))) < 0.2 * np.max(
+        np.abs(np.asarray(vam.W) - np.asarray(s["vam"].W)))
+    with pytest.raises(StiffjaxInputError, match="diverges"):
+        CL.adapt_vam_mjx(s["plat"], s["vam"], first, channel=s["channel"], lr=5.0)
