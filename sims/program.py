@@ -165,6 +165,24 @@ def _cross(a0, f0, a1, f1, level):
     return a0 + s * (a1 - a0)
 
 
+def _crossings(was_in_contact, in_contact, prev_th, th, th0, prev_max, dF, levels, crossed):
+    """This step's segment in (Δθ, ΔF) from contact, the running maximum of
+    ΔF, and the Δθ of each level it crosses first (NaN entries of ``crossed``).
+
+    A step that makes contact starts at the contact point (0, 0).
+
+    Returns:
+      ``(a0, a1, max, crossed)``: the segment's Δθ ends, the new running
+      maximum (0 before contact) and the updated crossings.
+    """
+    a0 = jnp.where(was_in_contact, prev_th - th0, 0.0)
+    a1 = th - th0
+    m0 = jnp.where(was_in_contact, prev_max, 0.0)
+    top = jnp.where(in_contact, jnp.maximum(m0, dF), 0.0)
+    hit = in_contact & jnp.isnan(crossed) & (top >= levels)
+    return a0, a1, top, jnp.where(hit, _cross(a0, m0, a1, top, levels), crossed)
+
+
 def _init_rec(dtype=jnp.float32):
     z = jnp.zeros((), dtype)
     nan = jnp.full((), jnp.nan, dtype)
@@ -216,21 +234,12 @@ def _step(plat: Platform, shared: Shared, job: Job, speed, d, rec: Rec):
     th0_t = jnp.where(new_t, _cross(rec.prev_th, rec.prev_ft, th, ft, fc), rec.th0_t)
     cont_m, cont_t = rec.cont_m | new_m, rec.cont_t | new_t
 
-    # Segment of this step in (Δθ, ΔF) from contact; a step that makes contact
-    # starts at the contact point (0, 0).
-    a0_m = jnp.where(rec.cont_m, rec.prev_th - th0_m, 0.0)
-    a1_m = th - th0_m
-    m0 = jnp.where(rec.cont_m, rec.max_m, 0.0)
-    max_m = jnp.where(cont_m, jnp.maximum(m0, fm - fc), 0.0)
-    hit = cont_m & jnp.isnan(rec.lev) & (max_m >= job.levels)
-    lev = jnp.where(hit, _cross(a0_m, m0, a1_m, max_m, job.levels), rec.lev)
-
-    a0_t = jnp.where(rec.cont_t, rec.prev_th - th0_t, 0.0)
-    a1_t = th - th0_t
-    t0 = jnp.where(rec.cont_t, rec.max_t, 0.0)
-    max_t = jnp.where(cont_t, jnp.maximum(t0, ft - fc), 0.0)
-    hit_t = cont_t & jnp.isnan(rec.tru) & (max_t >= job.truth)
-    tru = jnp.where(hit_t, _cross(a0_t, t0, a1_t, max_t, job.truth), rec.tru)
+    # Level crossings of the running maximum, on the reading (curve points,
+    # force samples) and on the true force (ground truth).
+    a0_m, a1_m, max_m, lev = _crossings(rec.cont_m, cont_m, rec.prev_th, th, th0_m, rec.max_m, fm - fc,
+                                        job.levels, rec.lev)
+    _, _, max_t, tru = _crossings(rec.cont_t, cont_t, rec.prev_th, th, th0_t, rec.max_t, ft - fc,
+                                  job.truth, rec.tru)
 
     # ---- position-control samples (Eqs. 1-2), interpolated at the commanded Δθ.
     # The raw reading is used (what the robot reads there); up to two
