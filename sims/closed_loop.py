@@ -147,8 +147,9 @@ class MJXGraspOut(NamedTuple):
       target_F, K: F_T [N] and co-contraction.
       dtheta_T: the estimator's Δθ_T [deg]; theta0: measured first contact [deg].
       theta_cmd: virtual angle θ_c [rad]; A_start, A_target: ``[2]`` tensions.
-      theta_end: hinge angle where the grasp settled [rad] (mean of the last
-        20 steps; NaN for a flagged object).
+      theta_end: hinge angle at the end of the grasp [rad] (mean of the last
+        20 steps; NaN where the grasp is unusable: press unreachable or a
+        non-finite result).
       overshoot_theta, overshoot_F: ``max(0, (max x - x_end) / x_end)``.
       settle_time, settle_time_theta: time [s] after which F (θ) stays within
         ``settle_tol`` of its end value.
@@ -553,17 +554,22 @@ def adapt_vam_mjx(plat: Platform, vam: VAM, out: MJXGraspOut, *, channel: ForceC
       vam: the VAM that commanded ``out``.
       out: :func:`grasp_mjx`'s result.
       channel, params: as given to :func:`grasp_mjx`.
-      lr: η of Eq. 7 (stable while ``lr |s̃|² < 2``; here ``|s̃|² ≈ 1 + K²``).
+      lr: η of Eq. 7 (stable while ``lr |s̃|² < 2``, ``|s̃|² = 1 + K² + θ_v²``).
 
     Returns:
       ``(vam, used)``: the adapted :class:`stiffjax.VAM` and the number of
       grasps it learned from.
 
     Raises:
-      StiffjaxInputError: not the finger, a learning rate that would diverge
-        on these pairs, or no usable grasp.
+      StiffjaxInputError: not the finger, a VAM that is not 2 -> 2, a
+        learning rate that is not a positive number or would diverge on these
+        pairs, or no usable grasp.
     """
     _check_finger(plat)
+    if not isinstance(vam, VAM) or vam.inputs != 2 or vam.outputs != 2:
+        fail("vam must be a stiffjax VAM mapping (K, theta) -> (A1, A2) (W of shape [2, 3]).")
+    if not isinstance(lr, (int, float, np.floating, np.integer)) or not lr > 0:
+        fail(f"lr (Eq. 7 learning rate) must be a positive number, got {lr!r}.")
     use = (np.asarray(out.status) == 0) & np.isfinite(out.theta_end) & np.isfinite(out.force)
     if not use.any():
         fail("no settled, unflagged grasp to adapt the VAM on (out.status is non-zero for every object).")
@@ -573,7 +579,7 @@ def adapt_vam_mjx(plat: Platform, vam: VAM, out: MJXGraspOut, *, channel: ForceC
     th_v = th + np.asarray(lever(channel, th)) * (out.force[use] + plat.contact_force) / kap
     s = np.stack([K, th_v], axis=1).astype(np.float32)
     lam = float(np.max(np.sum(s**2, axis=1) + 1.0))  # one step per pair: the rank-one bound |s~|^2
-    if not (np.isfinite(lr) and 0 < lr * lam < 2.0):
+    if not (np.isfinite(lr) and lr * lam < 2.0):
         fail(f"lr {lr!r} diverges on these pairs: Eq. 7 needs 0 < lr * |s~|^2 < 2 (|s~|^2 up to {lam:.3g}, "
              f"so lr < {2.0 / lam:.3g}).")
     return vam_adapt(vam, s, np.asarray(out.A_target, np.float32)[use], lr), int(use.sum())

@@ -402,11 +402,18 @@ def precompile(plat: Platform, batch: int, chunk=None, max_steps=None):
     draws, small compiles) while the press program compiles (3-7 s cold on
     an H100, after a 3-4 s trace); the first ``run`` waits for it instead
     of compiling again (:meth:`sims.trace_cache.TracedProgram.precompile`).
-    Arguments as in :func:`run`.
+
+    Args:
+      plat: the platform.
+      batch: objects per compiled call, as ``run(..., batch=batch)`` (an
+        integer >= 1; the call pads and splits to it).
+      chunk, max_steps: as in :func:`run`.
 
     Returns:
       A ``concurrent.futures.Future`` done when the program is compiled.
     """
+    if not isinstance(batch, (int, np.integer)) or batch < 1:
+        raise ValueError(f"precompile needs the fixed call size batch >= 1 of run(..., batch=...), got {batch!r}.")
     chunk, per_call, max_blocks = _call_shape(plat, int(batch), chunk, max_steps, batch)
     return compiled(plat, chunk, max_blocks).precompile(shared_spec(), job_spec(per_call))
 

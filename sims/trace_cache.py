@@ -55,7 +55,7 @@ def _environment_digest() -> str:
 
 @functools.lru_cache(maxsize=None)
 def _background() -> concurrent.futures.ThreadPoolExecutor:
-    """The thread that precompiles programs (one: compiles run one at a time)."""
+    """The thread that compiles precompiled programs (one worker: they queue behind each other)."""
     return concurrent.futures.ThreadPoolExecutor(max_workers=1, thread_name_prefix="stiffjax-compile")
 
 
@@ -81,6 +81,10 @@ class TracedProgram:
       result_type: the NamedTuple type of the result (flat: arrays only).
       key: hashable description of everything static in ``jitted`` besides
         the sources (platform constants, sizes).
+
+    Threads: call it and :meth:`precompile` from one thread (the caller's);
+    only the XLA compile runs in the background, so ``_calls`` is written by
+    that thread alone.
     """
 
     def __init__(self, jitted, result_type, key):

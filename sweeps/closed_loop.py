@@ -2,13 +2,16 @@
 
 ``python -m sweeps.closed_loop --objects 32 --out runs/closed_loop`` writes, atomically:
 
-* ``closed_loop.csv``: one row per (K, load): median / p95 force error [%],
-  worst overshoot of θ and F [%], median / p95 settling time [s], flagged;
+* ``closed_loop.csv``: one row per (K, load, adaptation round): median /
+  p95 force error [%], worst overshoot of θ and F [%], median / p95
+  settling time [s], flagged.  Round 0 grasps with the VAM learned by ERG;
+  round r > 0 with that VAM adapted online (Eq. 7,
+  :func:`sims.closed_loop.adapt_vam_mjx`) on round r - 1's grasps;
 * ``config.json``: options, versions, the VAM fit residual and the
   identified force lever;
 * ``closed_loop_traj.png``: A1, A2, θ, F trajectories on MJX of one object
   at each K (solid: no load, dashed: with the load);
-* one ``.npz`` per (K, load) (resumable).
+* one ``.npz`` per (K, load, round) (resumable).
 
 The map is learned on ``--train`` objects, the grasps use other,
 unknown objects (``--seed``); the VAM is learned by ERG on MJX
@@ -60,6 +63,11 @@ def run(a):
     import sims
     import stiffjax as sj
     from sims import closed_loop as CL
+    from sims.program import N_LEVELS, N_POS
+
+    lo, hi = (2, N_POS) if a.sampling == "position" else (1, N_LEVELS)
+    if not lo <= a.samples <= hi:  # checked before the VAM and the map are learned
+        raise SystemExit(f"error: --samples must be between {lo} and {hi} for {a.sampling} control")
 
     C.enable_compilation_cache()
     options = dict(objects=a.objects, Ks=Ks, target_force=a.target_force, load=a.load, train=a.train,
@@ -86,17 +94,18 @@ def run(a):
         for load in (0.0, a.load):
             v = vam  # each (K, load) starts from the learned VAM and adapts on its own grasps
             for rnd in range(a.adapt_rounds + 1):
-                def compute(K=K, load=load, v=v):
+                def compute(K=K, load=load, v=v, rnd=rnd):
                     o = CL.grasp_mjx(plat, tmap, v, objs, a.target_force, K, channel=channel, load=load,
                                      go_A=a.go_A, steps=a.steps, key=jax.random.PRNGKey(a.seed + 300),
                                      n_samples=a.samples, policy=policy, batch=batch)
-                    nxt, _ = CL.adapt_vam_mjx(plat, v, o, channel=channel) if np.any(o.status == 0) else (v, 0)
+                    # the next round's VAM (none after the last; a round with no usable grasp keeps it)
+                    final = rnd == a.adapt_rounds or not np.any(o.status == 0)
+                    nxt = v if final else CL.adapt_vam_mjx(plat, v, o, channel=channel)[0]
                     return dict(rel_error=o.rel_error, overshoot_theta=o.overshoot_theta,
                                 overshoot_F=o.overshoot_F, settle_time=o.settle_time, status=o.status,
                                 force=o.force, t=o.t, A1=o.A1[0], A2=o.A2[0], theta=o.theta[0], F=o.F[0],
                                 vam_next=np.asarray(nxt.W), vam_next_status=np.asarray(nxt.status))
 
-                # round 0 keeps the unit name it had before adaptation rounds existed
                 r = folder.unit(f"K{K:g}_load{load:g}" + (f"_round{rnd}" if rnd else ""), compute)
                 v = sj.VAM(jnp.asarray(r["vam_next"]), jnp.asarray(r["vam_next_status"]))
                 use = np.isfinite(r["rel_error"])

@@ -116,20 +116,28 @@ def run(args) -> list[dict]:
     # compiled (or loaded from the persistent cache) once.
     plat = platforms.load(args.platform).one_program()
     umbrals = np.asarray(common.parse_floats(args.umbrals), np.float32)
+    sensor = platforms.sensor_from(args.noise, args.resolution, args.saturation)
+    families = tuple(args.families.split(","))
+    show = not args.no_progress
+    # (first: a folder of other options is refused before anything compiles)
+    folder = common.RunFolder(args.out, _config(args), extra={"versions": common.versions(), "argv": sys.argv},
+                              fresh=args.fresh)
+    chunk = args.chunk or (args.objects if plat.sim is None else 256)
+    n_chunks = math.ceil(args.objects / chunk)
     if args.devices == "1":  # (a sharded sweep's programs take sharded arguments)
         # Cold, the press program's trace + compile is most of a GPU sweep's
         # wall time: trace it first (Python), then compile it and the later
-        # programs in the background (XLA) while drawing the objects.
-        plat.start_compile()
+        # programs in the background (XLA) while drawing the objects.  Not
+        # when every press is already saved (a resumed sweep): a compile in
+        # flight would only hold up the exit.
+        presses = ["train", *(f"sim_s{s}_c{c}" for s in range(args.seeds) for c in range(n_chunks)),
+                   *(f"reach_s{s}" for s in range(args.seeds))]
+        if not all(folder.has(u) for u in presses):
+            plat.start_compile()
         for jitted, a, kw in ahead_specs(args, umbrals):
             common.compile_ahead(jitted, *a, **kw)
         if args.plot:
             common.in_background(common.import_pyplot)
-    sensor = platforms.sensor_from(args.noise, args.resolution, args.saturation)
-    families = tuple(args.families.split(","))
-    show = not args.no_progress
-    folder = common.RunFolder(args.out, _config(args), extra={"versions": common.versions(), "argv": sys.argv},
-                              fresh=args.fresh)
     base = jax.random.PRNGKey(args.seed)
 
     drawn = {}  # seed -> its objects and targets, drawn once
@@ -156,9 +164,6 @@ def run(args) -> list[dict]:
     policy = platforms.fit_position_policy(tr["curves_dF"], tr["curves_dtheta"], args.samples)
     # force-control levels (position control chooses its own displacements)
     levels = sj.force_levels(tmap0.row_dF[-1], args.samples) if args.mode == "force" else None
-
-    chunk = args.chunk or (args.objects if plat.sim is None else 256)
-    n_chunks = math.ceil(args.objects / chunk)
 
     sims_per_seed = []
     work = [(s, c) for s in range(args.seeds) for c in range(n_chunks)]

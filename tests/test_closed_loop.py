@@ -155,3 +155,26 @@ def test_online_eq7_learns_an_external_load(setup):
         np.abs(np.asarray(vam.W) - np.asarray(s["vam"].W)))
     with pytest.raises(StiffjaxInputError, match="diverges"):
         CL.adapt_vam_mjx(s["plat"], s["vam"], first, channel=s["channel"], lr=5.0)
+
+
+def test_closed_loop_sweep_adapts_online_and_resumes(tmp_path):
+    """sweeps.closed_loop: round 1 grasps with the VAM adapted on round 0's (the load's error shrinks), and
+    a rerun into the same folder recomputes nothing and writes the same CSV."""
+    import os
+
+    from sweeps import closed_loop as S
+
+    out = tmp_path / "cl"
+    argv = ["--objects", str(N), "--Ks", "0.5", "--erg", "12", "--train", "4", "--out", str(out)]
+    rows = S.run(S.build_parser().parse_args(argv))
+    by = {(r["load_Nmm"], r["adapt_round"]): r for r in rows}
+    assert sorted(by) == [(0.0, 0), (0.0, 1), (100.0, 0), (100.0, 1)]
+    assert by[(100.0, 0)]["median_err_pct"] > 5.0
+    assert by[(100.0, 1)]["median_err_pct"] < by[(100.0, 0)]["median_err_pct"] / 5
+    saved = {p: os.stat(out / p).st_mtime_ns for p in os.listdir(out) if p.endswith(".npz")}
+    csv = (out / "closed_loop.csv").read_text()
+    S.run(S.build_parser().parse_args(argv))
+    assert {p: os.stat(out / p).st_mtime_ns for p in saved} == saved
+    assert (out / "closed_loop.csv").read_text() == csv
+    with pytest.raises(SystemExit, match="--samples"):
+        S.run(S.build_parser().parse_args([*argv, "--sampling", "position", "--samples", "1", "--fresh"]))

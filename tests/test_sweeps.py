@@ -68,3 +68,39 @@ def test_other_options_into_same_folder_refused(done):
 def test_bad_options(tmp_path, args, match):
     with pytest.raises(SystemExit, match=match):
         umbral.main([*SMALL, "--out", str(tmp_path / "x"), *args])
+
+
+def test_programs_compiled_ahead_get_the_shapes_the_sweep_calls_them_with(tmp_path, monkeypatch):
+    """umbral.ahead_specs compiles learn_map, fit_position_policy, the stream sweep and stream_columns in
+    the background: that only pays if its specs (shape, dtype, weak type, static options) are the calls'."""
+    import jax
+
+    from sweeps import platforms
+
+    def spec(tree):
+        return jax.tree_util.tree_map(  # a static option (an int) stands for itself
+            lambda x: (tuple(np.shape(x)), str(np.dtype(x.dtype)), bool(getattr(x, "weak_type", False)))
+            if hasattr(x, "dtype") else x, tree)
+
+    calls = {}
+
+    def recording(name, f):
+        def g(*a, **kw):
+            calls.setdefault(name, (spec(a), kw))
+            return f(*a, **kw)
+
+        g.lower = f.lower  # compile_ahead lowers the real function
+        return g
+
+    for mod, name in ((platforms, "learn_map"), (platforms, "fit_position_policy"),
+                      (platforms, "stream_columns"), (umbral, "_sweep_jit")):
+        monkeypatch.setattr(mod, name, recording(name, getattr(mod, name)))
+    argv = ["--objects", "20", "--umbrals", "0,50,300", "--seeds", "2", "--u-batch", "2", "--no-progress",
+            "--no-plot", "--out", str(tmp_path / "s")]
+    args = umbral.build_parser().parse_args(argv)
+    ahead = umbral.ahead_specs(args, np.asarray([0, 50, 300], np.float32))
+    umbral.main(argv)
+    names = {"learn_map": 0, "fit_position_policy": 1, "_sweep_jit": 2, "stream_columns": 3}
+    for name, i in names.items():
+        _, a, kw = ahead[i]
+        assert calls[name] == (spec(a), kw), name
