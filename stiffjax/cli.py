@@ -14,6 +14,13 @@ CSV files (a header row, comma-separated, ``#`` comment lines allowed):
 * ``samples.csv``: the unknown object's initial samples, columns
   ``dF,dtheta`` (same units), >= 2 rows.
 
+Raw readings of a noisy force sensor: pass ``--noise SIGMA`` (its standard
+deviation [N]) to either command.  A ΔF down to -4 SIGMA (a reading just
+past contact, below F_0) then counts as 0, and a press's ΔF is its running
+maximum: dips of up to 4 SIGMA below it are noise.  The simulated platforms
+record curves the same way.  A repeated Δθ reading is merged into the one
+before it.  A deeper dip is still an error: the press backed off (unloading).
+
 Errors name the file, the row and the fix, exit with status 2 and write
 nothing.
 """
@@ -59,7 +66,8 @@ def _read_csv(path: str, required: list[str]) -> list[dict]:
     return rows
 
 
-def _number(path, row, col) -> float:
+def _number(path, row, col, floor: float = 0.0) -> float:
+    """A finite reading ``>= -floor`` (the noise allowance; callers clip to 0)."""
     text = row[col]
     try:
         v = float(text)
@@ -67,14 +75,21 @@ def _number(path, row, col) -> float:
         raise CliError(f"{path}: row {row['_row']}: column {col} is {text!r}, not a number.")
     if not np.isfinite(v):
         raise CliError(f"{path}: row {row['_row']}: column {col} is {text!r}; use finite readings.")
-    if v < 0:
+    if v < -floor:
+        hint = (f" (more than 4 sigma = {floor:g} below 0)" if floor else
+                "; a noisy sensor's readings just past contact may fall below F_0: pass --noise SIGMA")
         raise CliError(f"{path}: row {row['_row']}: column {col} is {v}; increments are measured from first "
-                       "contact and must be >= 0.")
+                       f"contact and must be >= 0{hint}.")
     return v
 
 
-def read_curves(path: str):
-    """Parse ``curves.csv`` -> (labels, list of (dF, dtheta) arrays)."""
+def read_curves(path: str, noise: float = 0.0):
+    """Parse ``curves.csv`` -> (labels, list of (dF, dtheta) arrays).
+
+    ``noise`` > 0: the sensor's noise std [N]; readings are made a loading
+    curve (see the module doc) instead of rejected for noise.
+    """
+    tol = 4.0 * noise
     rows = _read_csv(path, ["object", "dF", "dtheta"])
     order, curves = [], {}
     for r in rows:
@@ -85,19 +100,24 @@ def read_curves(path: str):
         elif order[-1] != label:
             raise CliError(f"{path}: row {r['_row']}: rows of object {label!r} are not together; "
                            "sort the file by object, keeping each press in order.")
-        curves[label].append((r["_row"], _number(path, r, "dF"), _number(path, r, "dtheta")))
+        curves[label].append((r["_row"], max(_number(path, r, "dF", tol), 0.0), _number(path, r, "dtheta")))
     out = []
     for label in order:
         pts = curves[label]
         if len(pts) < 2:
             raise CliError(f"{path}: row {pts[0][0]}: object {label!r} has a single reading; a press needs >= 2.")
+        if noise > 0:
+            pts = _loading_curve(path, label, pts, tol)
         for (r0, f0, d0), (r1, f1, d1) in zip(pts, pts[1:]):
             if d1 <= d0:
                 raise CliError(f"{path}: row {r1}: object {label!r}: dtheta {d1} does not increase from {d0} "
                                f"(row {r0}); keep readings in press order and drop repeats.")
             if f1 < f0:
                 raise CliError(f"{path}: row {r1}: object {label!r}: dF falls from {f0} to {f1} while pressing "
-                               "in; a learning curve must be a loading press (drop unloading readings).")
+                               "in; a learning curve must be a loading press (drop unloading readings, or "
+                               "pass --noise SIGMA for a noisy sensor).")
+        if len(pts) < 2:
+            raise CliError(f"{path}: row {pts[0][0]}: object {label!r} has a single distinct dtheta reading.")
         dF = np.array([p[1] for p in pts])
         if dF[-1] <= dF[0]:
             raise CliError(f"{path}: row {pts[-1][0]}: object {label!r} shows no force increase.")
@@ -107,9 +127,32 @@ def read_curves(path: str):
     return order, out
 
 
-def read_samples(path: str):
+def _loading_curve(path, label, pts, tol):
+    """Noisy readings ``[(row, dF >= 0, dtheta)]`` of one press -> its loading curve.
+
+    ΔF becomes its running maximum (a dip of up to ``tol`` is noise, a deeper
+    one an unloading: an error) and a repeated Δθ is merged into the reading
+    before it (keeping the larger ΔF).
+    """
+    out = [pts[0]]
+    top = pts[0][1]
+    for r1, f1, d1 in pts[1:]:
+        if f1 < top - tol:
+            raise CliError(f"{path}: row {r1}: object {label!r}: dF {f1} is {top - f1:.4g} below the press's "
+                           f"running maximum {top}, more than 4 sigma = {tol:g}: the press backed off "
+                           "(drop unloading readings).")
+        top = max(top, f1)
+        if d1 == out[-1][2]:
+            out[-1] = (out[-1][0], top, d1)
+        else:
+            out.append((r1, top, d1))
+    return out
+
+
+def read_samples(path: str, noise: float = 0.0):
+    """Parse ``samples.csv`` -> (dF, dtheta); ``noise`` > 0 lets ΔF reach -4 noise, counted as 0."""
     rows = _read_csv(path, ["dF", "dtheta"])
-    dF = np.array([_number(path, r, "dF") for r in rows])
+    dF = np.array([max(_number(path, r, "dF", 4.0 * noise), 0.0) for r in rows])
     dt = np.array([_number(path, r, "dtheta") for r in rows])
     if len(rows) < 2:
         raise CliError(f"{path}: row {rows[0]['_row']}: one sample; the estimator needs >= 2 (the paper uses 3).")
@@ -130,7 +173,7 @@ def _common_grid(curves, points: int):
 def cmd_learn(args) -> int:
     import stiffjax as sj
 
-    labels, curves = read_curves(args.curves)
+    labels, curves = read_curves(args.curves, _noise(args))
     points = args.points or max(len(c[0]) for c in curves)
     dF, dt = _common_grid(curves, points)
     capacity = args.capacity or max(4 * len(curves), 64)
@@ -154,7 +197,7 @@ def cmd_estimate(args) -> int:
         tmap = sj.load_map(args.map)
     except sj.StiffjaxInputError as e:
         raise CliError(str(e))
-    dF, dt = read_samples(args.samples)
+    dF, dt = read_samples(args.samples, _noise(args))
     target = args.force - args.contact_force
     try:
         e = sj.estimate(tmap, dF, dt, target, args.umbral, order=args.order, norm=args.norm,
@@ -176,6 +219,15 @@ def cmd_estimate(args) -> int:
     return 0
 
 
+def _noise(args) -> float:
+    if not (np.isfinite(args.noise) and args.noise >= 0):
+        raise CliError(f"--noise must be a sensor noise std >= 0 [N], got {args.noise}.")
+    return float(args.noise)
+
+
+_NOISE_HELP = "force sensor noise std [N]: tolerate readings that noisy (see --help-csv)"
+
+
 def build_parser():
     p = argparse.ArgumentParser(prog="stiffjax", description="Tactile stiffness estimation with a topographic map.",
                                 epilog="CSV formats: see `stiffjax --help-csv`.")
@@ -188,6 +240,7 @@ def build_parser():
     a.add_argument("--capacity", type=int, default=0, help="max columns (default max(4 x objects, 64))")
     a.add_argument("--points", type=int, default=0, help="readings per press after resampling")
     a.add_argument("--dF-max", dest="dF_max", type=float, default=None, help="top of the row grid")
+    a.add_argument("--noise", type=float, default=0.0, help=_NOISE_HELP)
     a.add_argument("--json", action="store_true")
     b = sub.add_parser("estimate", help="estimate the displacement for a target force")
     b.add_argument("map")
@@ -198,6 +251,7 @@ def build_parser():
     b.add_argument("--order", type=int, default=2)
     b.add_argument("--norm", default="training")
     b.add_argument("--extrapolate", action="store_true")
+    b.add_argument("--noise", type=float, default=0.0, help=_NOISE_HELP)
     b.add_argument("--json", action="store_true")
     return p
 

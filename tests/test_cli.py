@@ -69,3 +69,60 @@ def test_estimate_bad_inputs(learned, tmp_path, capsys):
     assert "no such map" in capsys.readouterr().err
     assert cli.main(["estimate", str(d / "map.npz"), str(tmp_path / "s.csv"), "--force", "50"]) == 2
     assert "above the learned range" in capsys.readouterr().err
+
+
+def _noisy_log(path, sigma, seed=0, dip_at=None):
+    """Power-law presses read by a noisy sensor (ΔF may dip and start below 0), one repeated Δθ."""
+    rng = np.random.default_rng(seed)
+    lines, raw = ["object,dF,dtheta"], []
+    for o, k in enumerate([0.5, 1.0, 2.0, 4.0]):
+        th = np.linspace(0.0, 10.0, 40)
+        th[5] = th[4]  # the encoder did not move between two readings
+        f = k * th**1.5 / 10 + rng.normal(0.0, sigma, th.size)
+        if dip_at is not None and o == 1:
+            f[dip_at] -= 10 * sigma
+        raw.append((f, th))
+        lines += [f"obj{o},{a:.6f},{b:.6f}" for a, b in zip(f, th)]
+    path.write_text("\n".join(lines) + "\n")
+    return raw
+
+
+def test_noisy_sensor_logs_learn_as_running_maximum(tmp_path, capsys):
+    log, out = tmp_path / "curves.csv", tmp_path / "map.npz"
+    raw = _noisy_log(log, 0.02)
+    assert cli.main(["learn", str(log), "--out", str(out)]) == cli.EXIT_BAD_INPUT
+    assert "--noise SIGMA" in capsys.readouterr().err and not out.exists()
+    assert cli.main(["learn", str(log), "--out", str(out), "--noise", "0.02"]) == 0
+    # reference: readings to 6 decimals, clipped at 0, running maximum, the repeated Δθ merged, resampled
+    ref_dF, ref_dt = [], []
+    for f, th in raw:
+        f = np.maximum.accumulate(np.clip(np.round(f, 6), 0.0, None))
+        f, th = np.delete(f, 4), np.delete(np.round(th, 6), 4)  # reading 5 keeps the larger (running max)
+        grid = np.linspace(th[0], th[-1], 39)
+        ref_dF.append(np.interp(grid, th, f))
+        ref_dt.append(grid)
+    ref = sj.learn_map(np.array(ref_dF), np.array(ref_dt), rows=64, capacity=64)
+    got = sj.load_map(out)
+    np.testing.assert_allclose(np.asarray(got.z), np.asarray(ref.z), rtol=1e-6, atol=1e-6)
+    np.testing.assert_array_equal(np.asarray(got.active), np.asarray(ref.active))
+
+
+def test_noisy_logs_still_refuse_an_unloading_and_far_negative_samples(tmp_path, capsys):
+    log = tmp_path / "curves.csv"
+    _noisy_log(log, 0.02, dip_at=20)  # a 10-sigma dip: the press backed off
+    assert cli.main(["learn", str(log), "--out", str(tmp_path / "m.npz"), "--noise", "0.02"]) == 2
+    assert "backed off" in capsys.readouterr().err
+    _noisy_log(log, 0.02)
+    assert cli.main(["learn", str(log), "--out", str(tmp_path / "m.npz"), "--noise", "0.02"]) == 0
+    s = tmp_path / "s.csv"
+    s.write_text("dF,dtheta\n-0.03,0.5\n0.3,1.6\n0.9,3.2\n")
+    assert cli.main(["estimate", str(tmp_path / "m.npz"), str(s), "--force", "1.0", "--json"]) == 2
+    assert "--noise SIGMA" in capsys.readouterr().err
+    assert cli.main(["estimate", str(tmp_path / "m.npz"), str(s), "--force", "1.0", "--noise", "0.005"]) == 2
+    assert "more than 4 sigma" in capsys.readouterr().err
+    capsys.readouterr()
+    assert cli.main(["estimate", str(tmp_path / "m.npz"), str(s), "--force", "1.0", "--noise", "0.02",
+                     "--json"]) == 0
+    res = json.loads(capsys.readouterr().out)
+    ref = sj.estimate(sj.load_map(tmp_path / "m.npz"), np.array([0.0, 0.3, 0.9]), np.array([0.5, 1.6, 3.2]), 1.0)
+    assert res["dtheta"] == pytest.approx(float(ref.dtheta), rel=1e-6)
