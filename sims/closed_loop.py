@@ -472,6 +472,8 @@ def grasp_mjx(plat: Platform, tmap: TopoMap, vam: VAM, objs: laws.Objects, targe
     # 1. the initial samples (force or position control) and the measured first contact.
     key = jax.random.PRNGKey(0) if key is None else key
     if policy is None:
+        if not isinstance(n_samples, (int, np.integer)) or not 2 <= n_samples <= G.N_LEVELS:
+            fail(f"force-control n_samples must be an integer in [2, {G.N_LEVELS}], got {n_samples!r}.")
         levels = np.asarray(force_levels(top, int(n_samples), span), np.float32)
         jobs = G.make_jobs(objs, key, levels=levels, f_safe=_f_safe(plat, float(levels[-1]), sensor))
         shared = G.make_shared(None, sensor, F0)

@@ -76,8 +76,12 @@ def _number(path, row, col, floor: float = 0.0) -> float:
     if not np.isfinite(v):
         raise CliError(f"{path}: row {row['_row']}: column {col} is {text!r}; use finite readings.")
     if v < -floor:
-        hint = (f" (more than 4 sigma = {floor:g} below 0)" if floor else
-                "; a noisy sensor's readings just past contact may fall below F_0: pass --noise SIGMA")
+        if col != "dF":
+            hint = "; measure it from the first contact"
+        elif floor:
+            hint = f", more than 4 sigma = {floor:g} below 0: check F_0 or SIGMA"
+        else:
+            hint = "; a noisy sensor's readings just past contact may fall below F_0: pass --noise SIGMA"
         raise CliError(f"{path}: row {row['_row']}: column {col} is {v}; increments are measured from first "
                        f"contact and must be >= 0{hint}.")
     return v
@@ -110,17 +114,23 @@ def read_curves(path: str, noise: float = 0.0):
             pts = _loading_curve(path, label, pts, tol)
         for (r0, f0, d0), (r1, f1, d1) in zip(pts, pts[1:]):
             if d1 <= d0:
+                fix = ("keep readings in press order" if noise > 0 else
+                       "keep readings in press order and drop repeats (--noise SIGMA merges repeats)")
                 raise CliError(f"{path}: row {r1}: object {label!r}: dtheta {d1} does not increase from {d0} "
-                               f"(row {r0}); keep readings in press order and drop repeats.")
+                               f"(row {r0}); {fix}.")
             if f1 < f0:
                 raise CliError(f"{path}: row {r1}: object {label!r}: dF falls from {f0} to {f1} while pressing "
                                "in; a learning curve must be a loading press (drop unloading readings, or "
                                "pass --noise SIGMA for a noisy sensor).")
         if len(pts) < 2:
-            raise CliError(f"{path}: row {pts[0][0]}: object {label!r} has a single distinct dtheta reading.")
+            raise CliError(f"{path}: row {pts[0][0]}: object {label!r} has a single distinct dtheta reading; "
+                           "a press needs >= 2.")
         dF = np.array([p[1] for p in pts])
-        if dF[-1] <= dF[0]:
-            raise CliError(f"{path}: row {pts[-1][0]}: object {label!r} shows no force increase.")
+        # with noise, a rise within 4 sigma may be noise alone (its running maximum always creeps up)
+        if dF[-1] - dF[0] <= tol:
+            within = f", within 4 sigma = {tol:g}" if tol else ""
+            raise CliError(f"{path}: row {pts[-1][0]}: object {label!r} shows no force increase "
+                           f"({dF[-1] - dF[0]:.4g}{within}); the press made no contact or stopped too early.")
         out.append((dF, np.array([p[2] for p in pts])))
     if len(out) < 2:
         raise CliError(f"{path}: found {len(out)} object(s); a map needs >= 2 training objects.")
@@ -202,8 +212,8 @@ def cmd_estimate(args) -> int:
     try:
         e = sj.estimate(tmap, dF, dt, target, args.umbral, order=args.order, norm=args.norm,
                         extrapolate=args.extrapolate)
-    except sj.StiffjaxInputError as err:
-        raise CliError(f"{args.samples}: {err}")
+    except sj.StiffjaxInputError as err:  # (the library names its keyword, the CLI its flag)
+        raise CliError(f"{args.samples}: " + str(err).replace("pass extrapolate=True", "pass --extrapolate"))
     res = {"dtheta": float(e.dtheta), "dp": float(e.dp), "column": int(e.column), "novel": bool(e.novel),
            "umbral_percent": args.umbral, "umbral_abs": float(e.umbral_abs), "target_dF": target,
            "status": sj.describe_status(int(e.status))}
@@ -220,7 +230,7 @@ def cmd_estimate(args) -> int:
 
 
 def _noise(args) -> float:
-    if not (np.isfinite(args.noise) and args.noise >= 0):
+    if not (np.isfinite(4.0 * args.noise) and args.noise >= 0):
         raise CliError(f"--noise must be a sensor noise std >= 0 [N], got {args.noise}.")
     return float(args.noise)
 

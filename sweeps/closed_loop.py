@@ -65,7 +65,7 @@ def run(a):
     from sims import closed_loop as CL
     from sims.program import N_LEVELS, N_POS
 
-    lo, hi = (2, N_POS) if a.sampling == "position" else (1, N_LEVELS)
+    lo, hi = 2, (N_POS if a.sampling == "position" else N_LEVELS)  # Eq. 5's line needs >= 2
     if not lo <= a.samples <= hi:  # checked before the VAM and the map are learned
         raise SystemExit(f"error: --samples must be between {lo} and {hi} for {a.sampling} control")
 

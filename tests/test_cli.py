@@ -126,3 +126,32 @@ def test_noisy_logs_still_refuse_an_unloading_and_far_negative_samples(tmp_path,
     res = json.loads(capsys.readouterr().out)
     ref = sj.estimate(sj.load_map(tmp_path / "m.npz"), np.array([0.0, 0.3, 0.9]), np.array([0.5, 1.6, 3.2]), 1.0)
     assert res["dtheta"] == pytest.approx(float(ref.dtheta), rel=1e-6)
+
+
+@pytest.mark.parametrize("dip, ok", [(3.9, True), (4.1, False)])
+def test_noise_allowance_is_four_sigma(tmp_path, capsys, dip, ok):
+    sigma = 0.05
+    th = np.linspace(0.0, 5.0, 11)
+    f = np.linspace(0.0, 4.0, 11)
+    f[6] = f[5] - dip * sigma  # a dip below the running maximum
+    g = np.linspace(0.0, 3.0, 11)
+    g[0] = -dip * sigma  # a first reading below F_0
+    rows = [f"A,{a:.6f},{b:.6f}" for a, b in zip(f, th)] + [f"B,{a:.6f},{b:.6f}" for a, b in zip(g, th)]
+    log = tmp_path / "c.csv"
+    log.write_text("object,dF,dtheta\n" + "\n".join(rows) + "\n")
+    rc = cli.main(["learn", str(log), "--out", str(tmp_path / "m.npz"), "--noise", str(sigma)])
+    assert (rc == 0) == ok and (tmp_path / "m.npz").exists() == ok
+    if not ok:
+        assert "4 sigma" in capsys.readouterr().err
+
+
+def test_noise_only_press_is_refused(tmp_path, capsys):
+    """The running maximum of pure noise creeps up: a rise within 4 sigma is no press."""
+    rng = np.random.default_rng(1)
+    th = np.linspace(0.0, 5.0, 20)
+    rows = [f"A,{a:.6f},{b:.6f}" for a, b in zip(np.linspace(0, 4, 20), th)]
+    rows += [f"B,{abs(a):.6f},{b:.6f}" for a, b in zip(rng.normal(0, 0.02, 20), th)]
+    log = tmp_path / "c.csv"
+    log.write_text("object,dF,dtheta\n" + "\n".join(rows) + "\n")
+    assert cli.main(["learn", str(log), "--out", str(tmp_path / "m.npz"), "--noise", "0.1"]) == 2
+    assert "no force increase" in capsys.readouterr().err and not (tmp_path / "m.npz").exists()

@@ -135,6 +135,10 @@ def test_position_control_sampling_grasp(setup):
     assert np.max(o.rel_error) < 0.03  # the force-control grasps' tolerance (on objects the map knows)
     with pytest.raises(StiffjaxInputError, match="PositionPolicy"):
         CL.grasp_mjx(s["plat"], s["tmap"], s["vam"], s["objs"], F_T, 0.5, channel=s["channel"], policy="eq1")
+    for pol in (None, policy):  # Eq. 5's line needs two samples, whichever control took them
+        with pytest.raises(StiffjaxInputError, match="n_samples"):
+            CL.grasp_mjx(s["plat"], s["tmap"], s["vam"], s["objs"], F_T, 0.5, channel=s["channel"], policy=pol,
+                         n_samples=1)
 
 
 def test_online_eq7_learns_an_external_load(setup):

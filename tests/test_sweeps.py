@@ -122,3 +122,15 @@ def test_figures_script_writes_figs_2_9_12(tmp_path):
     t = go["t_s"]
     for A in (0.05, 0.1, 0.2, 0.4):
         np.testing.assert_allclose(go[f"G_A{A:g}".replace(".", "")], t**2 / (A**2 + t**2), rtol=1e-5, atol=1e-7)
+
+
+def test_resumed_sweep_starts_no_press_compile(done, monkeypatch):
+    """Every press unit saved: the press program is not compiled in the background (it would only hold up
+    the exit); the CSV is rewritten the same."""
+    from sweeps import platforms
+
+    calls = []
+    monkeypatch.setattr(platforms.Platform, "start_compile", lambda self: calls.append(self.name))
+    before = (done / "umbral.csv").read_text()
+    umbral.main([*SMALL, "--out", str(done)])
+    assert calls == [] and (done / "umbral.csv").read_text() == before
