@@ -78,11 +78,12 @@ def run(a):
     # sampling) and every settle (VAM, force lever, the grasps' closed loop)
     # runs as calls of --objects objects: one press and one closed-loop compile.
     batch = a.objects
+    # opened first: a folder of other options is refused before the VAM and the lever are learned
+    folder = C.RunFolder(a.out, options, extra={"versions": C.versions()}, fresh=a.fresh)
     vam, vres, used = CL.learn_vam_mjx(plat, jax.random.PRNGKey(a.seed + 100), a.erg, steps=a.steps, batch=batch)
     channel = CL.identify_force_channel(plat, steps=a.steps, batch=batch)
-    folder = C.RunFolder(a.out, options, extra={"versions": C.versions(), "vam_W": np.asarray(vam.W),
-                                                "vam_residual": np.asarray(vres), "vam_settled": used,
-                                                "force_channel": channel._asdict()}, fresh=a.fresh)
+    folder.record(vam_W=np.asarray(vam.W), vam_residual=np.asarray(vres), vam_settled=used,
+                  force_channel=channel._asdict())
     train = sims.make_objects(jax.random.PRNGKey(a.seed + 200), a.train)
     cdF, cdt = sims.learning_curves(plat, train, max_force=10.0, points=32, batch=batch)
     tmap = sj.learn_map(cdF, cdt)

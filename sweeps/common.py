@@ -187,7 +187,13 @@ class RunFolder:
                 for name in os.listdir(out):
                     if name.endswith(".npz"):
                         os.unlink(os.path.join(out, name))
-        atomic_json(cfg_path, {"options": self.config, **(extra or {})})
+        self.extra = dict(extra or {})
+        atomic_json(cfg_path, {"options": self.config, **self.extra})
+
+    def record(self, **extra):
+        """Add information learned after opening (a fitted model...) to ``config.json``, atomically."""
+        self.extra.update(extra)
+        atomic_json(self.path("config.json"), {"options": self.config, **self.extra})
 
     def path(self, name: str) -> str:
         return os.path.join(self.out, name)

@@ -161,9 +161,10 @@ def test_online_eq7_learns_an_external_load(setup):
         CL.adapt_vam_mjx(s["plat"], s["vam"], first, channel=s["channel"], lr=5.0)
 
 
-def test_closed_loop_sweep_adapts_online_and_resumes(tmp_path):
+def test_closed_loop_sweep_adapts_online_and_resumes(tmp_path, monkeypatch):
     """sweeps.closed_loop: round 1 grasps with the VAM adapted on round 0's (the load's error shrinks), and
     a rerun into the same folder recomputes nothing and writes the same CSV."""
+    import json
     import os
 
     from sweeps import closed_loop as S
@@ -182,3 +183,11 @@ def test_closed_loop_sweep_adapts_online_and_resumes(tmp_path):
     assert (out / "closed_loop.csv").read_text() == csv
     with pytest.raises(SystemExit, match="--samples"):
         S.run(S.build_parser().parse_args([*argv, "--sampling", "position", "--samples", "1", "--fresh"]))
+    cfg = json.loads((out / "config.json").read_text())
+    assert np.asarray(cfg["vam_W"]).shape == (2, 3) and cfg["force_channel"]["c0"] > 90
+    # a folder of other options is refused before anything is learned on MJX
+    calls = []
+    monkeypatch.setattr(CL, "learn_vam_mjx", lambda *a, **k: calls.append(1))
+    with pytest.raises(SystemExit, match="other options"):
+        S.run(S.build_parser().parse_args([*argv, "--target-force", "4"]))
+    assert calls == []
