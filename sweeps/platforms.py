@@ -182,7 +182,10 @@ class Platform:
 
 
 def _start_backend():
-    jax.block_until_ready(jax.device_put(np.zeros(1, np.float32)))
+    try:
+        jax.block_until_ready(jax.device_put(np.zeros(1, np.float32)))
+    except Exception:  # noqa: BLE001 -- the first device use in the foreground raises it, once
+        pass
 
 
 def load(name: str) -> Platform:
