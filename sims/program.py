@@ -478,6 +478,27 @@ def make_shared(policy, sensor, contact_force) -> Shared:
                   contact_force=jnp.asarray(contact_force, jnp.float32))
 
 
+# Key splits run at one of a few sizes (a power of two, at least this): each
+# distinct size is a small eager compile (0.1-0.2 s on an H100), and a sweep's
+# requests (8 training objects, a chunk, the reach pairs) all have their own.
+SPLIT_MIN = 65536
+
+
+def _split(key, n: int):
+    """``jax.random.split(key, n)`` as host keys, computed at a bucketed size.
+
+    With partitionable threefry (JAX's default since 0.5) key ``i`` of a
+    split does not depend on how many keys are drawn, so the first ``n`` of
+    a longer split are exactly ``split(key, n)`` (tested).  Otherwise, or
+    for a typed key, it splits at ``n``.
+    """
+    raw = isinstance(key, np.ndarray) or not jax.dtypes.issubdtype(jnp.asarray(key).dtype, jax.dtypes.prng_key)
+    if not (jax.config.jax_threefry_partitionable and raw):
+        return _host(jax.random.split(key, n))
+    size = max(SPLIT_MIN, 1 << max(int(n) - 1, 0).bit_length())
+    return np.asarray(jax.random.split(key, size))[:n]  # host slice: no compile per n
+
+
 def make_jobs(objs: Objects, key, *, mode=PRESS, levels=None, truth=None, n_pos=0, target=None,
               f_safe=None) -> Job:
     """Batch of jobs, padding level vectors to the program's fixed sizes.
@@ -495,7 +516,7 @@ def make_jobs(objs: Objects, key, *, mode=PRESS, levels=None, truth=None, n_pos=
             raise ValueError(f"at most {size} {what} per call, got {x.shape[-1]}.")
         return np.concatenate([x, np.full((n, size - x.shape[-1]), np.inf, np.float32)], axis=1)
 
-    keys = _host(jax.random.split(key, n))
+    keys = _split(key, n)
     target = np.zeros(n, np.float32) if target is None else np.broadcast_to(np.asarray(target, np.float32), (n,))
     f_safe = np.broadcast_to(np.asarray(np.inf if f_safe is None else f_safe, np.float32), (n,))
     return Job(objs=Objects(*(_host(x) for x in objs)), key=keys,

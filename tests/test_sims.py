@@ -381,3 +381,13 @@ def test_program_specs_match_the_jobs_and_shared_inputs_run_builds():
     policy = sj.fit_position_policy(*laws.learning_curves(laws.training_objects(4), 10.0, 16), 3)
     for p in (None, policy):
         assert spec(G.make_shared(p, SensorModel(), FC)) == spec(G.shared_spec())
+
+
+@pytest.mark.parametrize("n", [1, 5, 4096, 70000])
+def test_job_keys_are_the_split_of_n_whatever_size_computes_them(n):
+    """make_jobs splits at a bucketed size (fewer compiles): the keys must be jax.random.split(key, n)."""
+    key = jax.random.PRNGKey(11)
+    np.testing.assert_array_equal(G._split(key, n), np.asarray(jax.random.split(key, n)))
+    typed = jax.random.key(11)
+    np.testing.assert_array_equal(jax.random.key_data(G._split(typed, 3)),
+                                  jax.random.key_data(jax.random.split(typed, 3)))
