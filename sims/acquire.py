@@ -110,7 +110,11 @@ def _stiffness_at_force(objs: Objects, force):
 def _check_stiffness(plat: Platform, objs: Objects, top):
     """Reject objects too stiff for the timestep at the top of their press."""
     force = np.asarray(top, np.float32) + np.float32(plat.contact_force)
-    k = np.asarray(_stiffness_at_force(objs, force))
+    n = int(np.shape(objs.family)[0])
+    # padded (copies of the last object) to the bucketed size: one compile serves every request
+    take = np.minimum(np.arange(G.bucket(n)), n - 1)
+    force = np.broadcast_to(force, (n,))[take]  # a scalar top or one per object: one shape either way
+    k = np.asarray(_stiffness_at_force(Objects(*(np.asarray(x)[take] for x in objs)), force))[:n]
     bad = np.flatnonzero(~(k <= plat.k_stable))
     if bad.size:
         i = int(bad[0])

@@ -478,10 +478,16 @@ def make_shared(policy, sensor, contact_force) -> Shared:
                   contact_force=jnp.asarray(contact_force, jnp.float32))
 
 
-# Key splits run at one of a few sizes (a power of two, at least this): each
-# distinct size is a small eager compile (0.1-0.2 s on an H100), and a sweep's
-# requests (8 training objects, a chunk, the reach pairs) all have their own.
-SPLIT_MIN = 65536
+# Small per-request programs (key splits, the stiffness check) run at one of a
+# few sizes (a power of two, at least this): each distinct size is a small
+# compile (0.1-0.2 s on an H100), and a sweep's requests (8 training objects,
+# a chunk, the reach pairs) would each have their own.
+BUCKET_MIN = 65536
+
+
+def bucket(n: int) -> int:
+    """The size a request of ``n`` runs its small programs at."""
+    return max(BUCKET_MIN, 1 << max(int(n) - 1, 0).bit_length())
 
 
 def _split(key, n: int):
@@ -495,8 +501,7 @@ def _split(key, n: int):
     raw = isinstance(key, np.ndarray) or not jax.dtypes.issubdtype(jnp.asarray(key).dtype, jax.dtypes.prng_key)
     if not (jax.config.jax_threefry_partitionable and raw):
         return _host(jax.random.split(key, n))
-    size = max(SPLIT_MIN, 1 << max(int(n) - 1, 0).bit_length())
-    return np.asarray(jax.random.split(key, size))[:n]  # host slice: no compile per n
+    return np.asarray(jax.random.split(key, bucket(n)))[:n]  # host slice: no compile per n
 
 
 def make_jobs(objs: Objects, key, *, mode=PRESS, levels=None, truth=None, n_pos=0, target=None,
