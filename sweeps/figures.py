@@ -26,10 +26,6 @@ from stiffjax.sampling import policy_training_pairs
 from . import common, platforms
 
 
-def _plt():
-    return common.import_pyplot()
-
-
 def _save(fig, path):
     common.save_png(fig, path)
 
@@ -47,7 +43,7 @@ def learn(plat, args, sensor):
 
 
 def fig2(out, plat, cdF, cdt):
-    plt = _plt()
+    plt = common.import_pyplot()
     fig, ax = plt.subplots(figsize=(6, 4.5))
     for k in range(cdF.shape[0]):
         ax.plot(cdt[k], cdF[k], ".-", ms=3, label=f"object {k}")
@@ -63,7 +59,7 @@ def fig2(out, plat, cdF, cdt):
 
 
 def fig4(out, plat, cdF, cdt, policy, n):
-    plt = _plt()
+    plt = common.import_pyplot()
     r, step, _, valid = (np.asarray(a) for a in policy_training_pairs(cdF, cdt, n))
     rr = np.linspace(0, float(policy.r_max), 200)
     fitted = np.asarray(jax.vmap(lambda x: sj.next_step(policy, x, 1.0))(jnp.asarray(rr)))
@@ -82,7 +78,7 @@ def fig4(out, plat, cdF, cdt, policy, n):
 
 
 def fig5(out, plat, tmap):
-    plt = _plt()
+    plt = common.import_pyplot()
     z, rows = np.asarray(tmap.z), np.asarray(tmap.row_dF)
     n = int(tmap.size)
     order = np.argsort(np.asarray(tmap.col_mean[:n]))
@@ -104,7 +100,7 @@ def fig5(out, plat, tmap):
 
 
 def fig11(out, plat, args, sensor, tmap, policy, cdF, cdt):
-    plt = _plt()
+    plt = common.import_pyplot()
     # four learned curves, as in the paper's figure
     m4 = sj.learn_map(cdF[:: max(1, len(cdF) // 4)][:4], cdt[:: max(1, len(cdF) // 4)][:4], rows=tmap.rows,
                       capacity=8)
