@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Device call (session 6, on an H100; NOT RUN: no H100 started and the device time ran out; for the next session):
+# Device call (session 6, on an H100; not run in session 6 for want of an H100 and device time; run by gpu_session11.sh):
 # finger Fig. 6 4,096 x 3 cold, the code before session 6 (../.clean_base3 = git archive be19521) once and the new code twice, then the gripper's new code once.
 set -u
 NEW=$PWD BASE=$(cd ../.clean_base3 && pwd) R=$PWD/benchmarks/recorded
