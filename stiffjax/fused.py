@@ -245,6 +245,9 @@ def estimate_fused(tmap: TopoMap, samples_dF, samples_dtheta, target_dF, umbral=
         unsupported ``norm`` or ``layout``, a non-float32 map, or a
         ``block``/``col_tile`` that is not a power of two.
     """
+    if np.ndim(samples_dtheta) != 2:
+        V.fail(f"samples_dtheta must have shape [objects, n], got {np.shape(samples_dtheta)}; "
+               "for one object use stiffjax.estimate (or add a leading axis of 1).")
     shared = np.ndim(samples_dF) == 1
     if shared and np.shape(samples_dF) != np.shape(samples_dtheta)[1:]:
         V.fail(f"shared samples_dF must have shape [n] = {np.shape(samples_dtheta)[1:]} (one ΔF per sample), "

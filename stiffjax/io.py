@@ -15,6 +15,22 @@ FORMAT = "stiffjax.TopoMap"
 VERSION = 1
 
 
+def _umask() -> int:
+    """The process umask, read without changing it where Linux allows
+    (``os.umask`` can only be read by setting it, which races with threads
+    that create files, e.g. JAX's compilation cache writers)."""
+    try:
+        with open("/proc/self/status") as f:
+            for line in f:
+                if line.startswith("Umask:"):
+                    return int(line.split()[1], 8)
+    except OSError:
+        pass
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
 def atomic_write_bytes(path, data: bytes):
     """Write ``data`` to ``path`` via a temporary file and ``os.replace``.
 
@@ -26,6 +42,9 @@ def atomic_write_bytes(path, data: bytes):
     os.makedirs(folder, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=folder, prefix=".tmp-", suffix=os.path.basename(path))
     try:
+        # mkstemp creates the file 0600; give it the mode open() would (0666
+        # less the umask), so a map or a result is readable as any file is.
+        os.fchmod(fd, 0o666 & ~_umask())
         with os.fdopen(fd, "wb") as f:
             f.write(data)
             f.flush()

@@ -30,7 +30,18 @@ def force_levels(dF_max, n: int, span: float = 0.5):
     Initial samples are gentle presses: by default they cover up to half the
     learned force range, and the estimator extrapolates err (Eq. 5) to the
     target beyond.
+
+    Raises:
+      StiffjaxInputError: ``n < 1``, or a concrete ``dF_max`` or ``span``
+        that is not finite and > 0 (levels must be positive increments).
     """
+    if not isinstance(n, (int, np.integer)) or n < 1:
+        V.fail(f"force_levels needs n >= 1 samples (an int), got {n!r}.")
+    if V.is_concrete(dF_max, span):
+        for name, v in (("dF_max", dF_max), ("span", span)):
+            v = np.asarray(v)
+            if v.ndim != 0 or not (np.isfinite(v) and v > 0):
+                V.fail(f"force_levels {name} must be a finite value > 0, got {v.tolist()!r}.")
     return jnp.asarray(dF_max, jnp.float32) * span * jnp.arange(1, n + 1, dtype=jnp.float32) / n
 
 

@@ -7,24 +7,47 @@ that floor in the simulations (analytic and MJX alike).
 
 from __future__ import annotations
 
+import numbers
 from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
+import numpy as np
+
+from . import validate as V
 
 
-class SensorModel(NamedTuple):
-    """A force sensor reading ``clip(round((F + noise) / resolution) * resolution, 0, saturation)``.
-
-    Attributes:
-      noise_std: standard deviation of additive Gaussian noise [N].
-      resolution: quantisation step [N] (0 disables quantisation).
-      saturation: largest force the sensor reports [N].
-    """
-
+class _SensorFields(NamedTuple):
     noise_std: float = 0.01
     resolution: float = 0.005
     saturation: float = 25.0
+
+
+class SensorModel(_SensorFields):
+    """A force sensor reading ``clip(round((F + noise) / resolution) * resolution, 0, saturation)``.
+
+    Attributes:
+      noise_std: standard deviation of additive Gaussian noise [N], finite, >= 0.
+      resolution: quantisation step [N], finite, >= 0 (0 disables quantisation).
+      saturation: largest force the sensor reports [N], > 0 (``inf``: none).
+
+    Python and NumPy numbers are checked on construction (a negative noise
+    std would otherwise run to a plausible-looking but meaningless sweep).
+    Arrays are not: JAX rebuilds this pytree from arrays, tracers and
+    placeholders (``jit`` outputs, ``tree_map``), which are not a user's input.
+    """
+
+    __slots__ = ()
+
+    def __new__(cls, noise_std=0.01, resolution=0.005, saturation=25.0):
+        nonneg = "a finite value >= 0 [N]"
+        for name, v, want in (("noise_std", noise_std, nonneg), ("resolution", resolution, nonneg),
+                              ("saturation", saturation, "a positive force [N] (inf: no saturation)")):
+            if isinstance(v, numbers.Real) and not isinstance(v, bool):  # NumPy scalars included
+                v = float(v)
+                if not (v > 0 if name == "saturation" else np.isfinite(v) and v >= 0):
+                    V.fail(f"SensorModel {name} must be {want}, got {v!r}.")
+        return super().__new__(cls, noise_std, resolution, saturation)
 
 
 IDEAL = SensorModel(noise_std=0.0, resolution=0.0, saturation=float("inf"))

@@ -117,6 +117,51 @@ def test_save_load_roundtrip(tmp_path, tmap):
     assert not [f for f in os.listdir(tmp_path) if f.startswith(".tmp-")]
 
 
+def test_saved_files_get_the_umask_mode_not_mkstemps_0600(tmp_path):
+    """A map (and every atomically written result) is readable as open() would have made it."""
+    old = os.umask(0o022)
+    try:
+        sj.save_map(tmp_path / "a.npz", sj.learn_map(*laws.learning_curves(laws.training_objects(2), F_MAX, 8),
+                                                     rows=8, capacity=2))
+        os.umask(0o027)
+        from stiffjax.io import atomic_write_bytes
+
+        atomic_write_bytes(tmp_path / "b.bin", b"x")
+    finally:
+        os.umask(old)
+    assert (tmp_path / "a.npz").stat().st_mode & 0o777 == 0o644
+    assert (tmp_path / "b.bin").stat().st_mode & 0o777 == 0o640
+
+
+@pytest.mark.parametrize("kw, match", [
+    (dict(noise_std=-0.01), "noise_std must be a finite value >= 0"),
+    (dict(resolution=float("nan")), "resolution must be a finite value >= 0"),
+    (dict(saturation=0.0), "saturation must be a positive force"),
+])
+def test_sensor_model_refuses_bad_concrete_values(kw, match):
+    with pytest.raises(sj.StiffjaxInputError, match=match):
+        sj.SensorModel(**kw)
+
+
+def test_sensor_model_rebuilt_by_jax_from_arrays_is_not_checked():
+    """JAX rebuilds the pytree from tracers, arrays and placeholders: those are not a user's input."""
+    s = jax.jit(lambda a: sj.SensorModel(a, 0.0, 1.0))(-1.0)
+    assert float(s.noise_std) == -1.0 and isinstance(s, sj.SensorModel)
+    assert float(jax.tree_util.tree_map(lambda x: -jnp.asarray(x), sj.SensorModel()).noise_std) == np.float32(-0.01)
+    with pytest.raises(sj.StiffjaxInputError, match="noise_std"):
+        sj.SensorModel(np.float32(-0.5))  # a NumPy scalar is a number: checked
+    assert sj.SensorModel()._replace(noise_std=0.5).noise_std == 0.5 and hash(sj.SensorModel()) is not None
+
+
+@pytest.mark.parametrize("args, match", [
+    ((10.0, 0), "n >= 1"), ((-10.0, 3), "dF_max must be a finite value > 0"),
+    ((10.0, 3, 0.0), "span must be a finite value > 0"),
+])
+def test_force_levels_refuses_empty_or_negative_levels(args, match):
+    with pytest.raises(sj.StiffjaxInputError, match=match):
+        sj.force_levels(*args)
+
+
 # ------------------------------------------------------------- estimate vs reference
 def _random_stream(key, n, sensor=sj.SensorModel(), families=("power", "exponential")):
     ko, ks, kc, kt = jax.random.split(key, 4)

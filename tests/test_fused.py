@@ -184,3 +184,5 @@ def test_fused_checks_inputs_like_estimate_batch(tmap, batch):
         estimate_fused(tmap, batch[0], batch[1], -batch[2], 10.0)
     with pytest.raises(sj.StiffjaxInputError, match="shape"):
         estimate_fused(tmap, batch[0], batch[1][:5], batch[2], 10.0)
+    with pytest.raises(sj.StiffjaxInputError, match=r"\[objects, n\].*for one object use stiffjax.estimate"):
+        estimate_fused(tmap, batch[0][0], batch[1][0], batch[2][0], 10.0)  # one object's samples, unbatched
