@@ -100,7 +100,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--ref-samples", type=int, default=3, help="n of the summary table and of the timings")
     p.add_argument("--time-batch", type=int, default=8192, help="objects per timed call (estimates/s)")
     p.add_argument("--time-reps", type=int, default=5, help="timed calls per method (median)")
-    p.add_argument("--no-plot", dest="plot", action="store_false", help="skip baselines.png")
+    p.add_argument("--no-plot", dest="plot", action="store_false", help="skip baselines.png (plot: %(default)s)")
     return p
 
 
@@ -151,6 +151,7 @@ def check_args(args):
         raise SystemExit("error: --wide-fraction must be in [0, 1] and --span in (0, 1]")
     if args.max_force <= 0 or args.rows < 2 or args.points < 2 or args.time_batch < 1 or args.time_reps < 1:
         raise SystemExit("error: --max-force > 0, --rows/--points >= 2, --time-batch/--time-reps >= 1")
+    common.check_shared_options(args)
     # The summary falls back to the nearest swept values.
     args.ref_noise = min(args.noise_levels, key=lambda x: abs(x - args.ref_noise))
     args.ref_samples = min(args.sample_counts, key=lambda x: abs(x - args.ref_samples))
@@ -553,7 +554,7 @@ def run(args) -> list[dict]:
 
 
 def main(argv=None):
-    run(build_parser().parse_args(argv))
+    common.run_cli(run, build_parser().parse_args(argv))
 
 
 if __name__ == "__main__":

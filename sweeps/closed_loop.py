@@ -31,9 +31,9 @@ COLUMNS = ["K", "load_Nmm", "adapt_round", "n", "median_err_pct", "p95_err_pct",
 
 
 def build_parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(prog="python -m sweeps.closed_loop", description=__doc__.splitlines()[0])
     ap.add_argument("--objects", type=int, default=32)
-    ap.add_argument("--out", required=True)
+    ap.add_argument("--out", default="results/closed_loop", help="output folder (resumes if it exists)")
     ap.add_argument("--Ks", default="0.2,0.5", help="comma-separated co-contractions")
     ap.add_argument("--target-force", type=float, default=5.0, help="ΔF_T [N]")
     ap.add_argument("--load", type=float, default=100.0, help="external torque opposing flexion [N·mm]")
@@ -149,7 +149,7 @@ def run(a):
 
 
 def main(argv=None):
-    run(build_parser().parse_args(argv))
+    C.run_cli(run, build_parser().parse_args(argv))
 
 
 if __name__ == "__main__":

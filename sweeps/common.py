@@ -234,6 +234,46 @@ def parse_floats(text: str) -> list[float]:
         raise SystemExit(f"error: expected comma-separated numbers, got {text!r}")
 
 
+def check_shared_options(args):
+    """Refuse the options several sweeps share, before anything is drawn or compiled (SystemExit).
+
+    Checks those ``args`` has: a sensor (``noise`` as a number, ``resolution``,
+    ``saturation``), ``max_force``, ``rows``, ``points``, ``families``.  A
+    negative noise std or force range would otherwise run to a plausible
+    table, or fail deep in the learning phase with a message about curves.
+    """
+    def has(name):
+        return isinstance(getattr(args, name, None), (int, float))
+
+    for name, flag in (("noise", "--noise"), ("resolution", "--resolution")):
+        if has(name) and not (np.isfinite(getattr(args, name)) and getattr(args, name) >= 0):
+            raise SystemExit(f"error: {flag} must be a finite sensor {name} >= 0 [N], got {getattr(args, name)}")
+    if has("saturation") and not getattr(args, "saturation") > 0:
+        raise SystemExit(f"error: --saturation must be a force > 0 [N] (inf: none), got {args.saturation}")
+    if has("max_force") and not (np.isfinite(args.max_force) and args.max_force > 0):
+        raise SystemExit(f"error: --max-force must be a finite force > 0 [N] (the learned range), got {args.max_force}")
+    for name in ("rows", "points"):
+        if has(name) and getattr(args, name) < 2:
+            raise SystemExit(f"error: --{name} must be >= 2, got {getattr(args, name)}")
+    if isinstance(getattr(args, "families", None), str):
+        from stiffjax.laws import FAMILIES
+
+        bad = [f for f in args.families.split(",") if f not in FAMILIES]
+        if bad or not args.families:
+            raise SystemExit(f"error: unknown --families {bad or args.families!r}; choose from {', '.join(FAMILIES)}")
+
+
+def run_cli(run: Callable, args):
+    """``run(args)``, with the library's refusal of a bad input (``StiffjaxInputError``, whose
+    message says what to fix) shown as one line instead of a traceback."""
+    from stiffjax.validate import StiffjaxInputError
+
+    try:
+        return run(args)
+    except StiffjaxInputError as e:
+        raise SystemExit(f"error: {e}") from None
+
+
 def print_table(rows: list[dict], columns: list[str], title: str = ""):
     """A plain one-screen table (no dependency)."""
     widths = {c: max(len(c), *(len(str(_fmt(r.get(c)))) for r in rows)) for c in columns}

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import sys
 
 import jax
 import jax.numpy as jnp
@@ -147,7 +148,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def run(args):
+    common.check_shared_options(args)
     os.makedirs(args.out, exist_ok=True)
+    # what made these figures (each figure's CSV is beside its PNG)
+    common.atomic_json(os.path.join(args.out, "config.json"),
+                       {"options": vars(args), "versions": common.versions(), "argv": sys.argv})
     common.enable_compilation_cache()
     only = set(args.only.split(","))
     # MJX: the training press, Fig. 11's presses and the Fig. 6 sweep all run
@@ -186,7 +191,7 @@ def run(args):
 
 
 def main(argv=None):
-    run(build_parser().parse_args(argv))
+    common.run_cli(run, build_parser().parse_args(argv))
 
 
 if __name__ == "__main__":

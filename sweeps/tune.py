@@ -103,7 +103,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--rows", type=int, default=64, help="map rows")
     p.add_argument("--points", type=int, default=32, help="points per learning press")
     p.add_argument("--fresh", action="store_true", help="discard an existing folder's results if options differ")
-    p.add_argument("--no-plot", dest="plot", action="store_false", help="skip fig_tune_policy.png")
+    p.add_argument("--no-plot", dest="plot", action="store_false", help="skip fig_tune_policy.png (plot: %(default)s)")
     return p
 
 
@@ -141,6 +141,7 @@ def _check_args(args):
         bad = [f for f in fams.split(",") if f not in laws.FAMILIES]
         if bad:
             raise SystemExit(f"error: unknown families {bad}; choose from {', '.join(laws.FAMILIES)}")
+    common.check_shared_options(args)
 
 
 # ------------------------------------------------------------ evaluation
@@ -387,7 +388,7 @@ def plot_policy(path, args, tr, paper, tuned, tu, units):
 def main(argv=None):
     argv = sys.argv[1:] if argv is None else list(argv)
     args = _apply_quick(build_parser().parse_args(argv), argv)
-    return run(args)
+    return common.run_cli(run, args)
 
 
 if __name__ == "__main__":

@@ -73,7 +73,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--devices", default="1", help="'1' (one device) or 'all' local devices (sharded)")
     p.add_argument("--fresh", action="store_true", help="discard an existing folder's results if options differ")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
-    p.add_argument("--no-plot", dest="plot", action="store_false", help="skip fig6.png")
+    p.add_argument("--no-plot", dest="plot", action="store_false", help="skip fig6.png (plot: %(default)s)")
     return p
 
 
@@ -91,6 +91,9 @@ def _check_args(args):
         raise SystemExit("error: --targets must be lo,hi with 0 < lo < hi <= 1")
     if any(u < 0 for u in common.parse_floats(args.umbrals)):
         raise SystemExit("error: --umbrals must be >= 0")
+    if args.u_batch < 0 or args.chunk < 0:
+        raise SystemExit("error: --u-batch and --chunk must be >= 0 (0 = all U at once / the platform's default)")
+    common.check_shared_options(args)
 
 
 def draw_objects(plat, args, seed_key):
@@ -381,7 +384,7 @@ def summary(rows, args, wall):
 
 def main(argv=None):
     args = build_parser().parse_args(argv)
-    run(args)
+    common.run_cli(run, args)
 
 
 if __name__ == "__main__":

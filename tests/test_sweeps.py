@@ -7,6 +7,7 @@ import os
 import numpy as np
 import pytest
 
+import stiffjax as sj
 from sweeps import umbral
 
 SMALL = ["--objects", "60", "--umbrals", "0,20,100,1000", "--seeds", "2", "--u-batch", "2", "--no-progress"]
@@ -64,6 +65,11 @@ def test_other_options_into_same_folder_refused(done):
     (["--targets", "0.5,0.2"], "--targets"),
     (["--umbrals", "0,-5"], "--umbrals"),
     (["--umbrals", "0,x"], "comma-separated"),
+    (["--noise", "-1"], "--noise must be a finite sensor noise >= 0"),  # ran to a plausible table before
+    (["--saturation", "0"], "--saturation must be a force > 0"),
+    (["--max-force", "-1"], "--max-force must be a finite force > 0"),  # failed later, naming the curves
+    (["--u-batch", "-1"], "--u-batch and --chunk must be >= 0"),  # an IndexError before
+    (["--families", "power,rubber"], r"unknown --families \['rubber'\]"),
 ])
 def test_bad_options(tmp_path, args, match):
     with pytest.raises(SystemExit, match=match):
@@ -106,12 +112,24 @@ def test_programs_compiled_ahead_get_the_shapes_the_sweep_calls_them_with(tmp_pa
         assert calls[name] == (spec(a), kw), name
 
 
+def test_library_refusal_is_one_line_not_a_traceback(tmp_path, monkeypatch, capsys):
+    """A StiffjaxInputError raised inside a sweep ends it as SystemExit("error: <its message>")."""
+    def refuse(args):
+        sj.SensorModel(noise_std=-1.0)
+
+    monkeypatch.setattr(umbral, "run", refuse)
+    with pytest.raises(SystemExit, match=r"^error: SensorModel noise_std must be a finite value >= 0") as e:
+        umbral.main([*SMALL, "--out", str(tmp_path / "x")])
+    assert e.value.__cause__ is None and e.value.__suppress_context__
+
+
 def test_figures_script_writes_figs_2_9_12(tmp_path):
     """sweeps.figures (smoke + one analytic reference): Fig. 2 curves rise from contact, Fig. 9's GO
     columns are G(t) = t² / (A² + t²)."""
     from sweeps import figures
 
     figures.main(["--out", str(tmp_path), "--only", "2,9,12"])
+    assert json.loads((tmp_path / "config.json").read_text())["options"]["only"] == "2,9,12"
     for name in ("fig02_learning_curves", "fig09_go", "fig12_tensions"):
         assert (tmp_path / f"{name}.png").stat().st_size > 10_000 and (tmp_path / f"{name}.csv").exists()
     curves = np.genfromtxt(tmp_path / "fig02_learning_curves.csv", delimiter=",", names=True)
