@@ -22,7 +22,8 @@ record curves the same way.  A repeated Δθ reading is merged into the one
 before it.  A deeper dip is still an error: the press backed off (unloading).
 
 Errors name the file, the row and the fix, exit with status 2 and write
-nothing.
+nothing.  The map covers ΔF up to the smallest top force of the presses:
+``learn`` warns when a press stops below 90 % of the median top force.
 """
 
 from __future__ import annotations
@@ -30,11 +31,18 @@ from __future__ import annotations
 import argparse
 import csv
 import json
+import os
 import sys
+import zipfile
 
 import numpy as np
 
+# importing stiffjax.cli runs stiffjax/__init__ anyway: no start-up saved by importing this lazily
+from .estimator import UMBRAL_NORMS
+
 EXIT_BAD_INPUT = 2
+# a press whose top force is below this fraction of the median top force cuts the map's range
+SHORT_PRESS = 0.9
 
 
 class CliError(Exception):
@@ -183,7 +191,11 @@ def _common_grid(curves, points: int):
 def cmd_learn(args) -> int:
     import stiffjax as sj
 
-    labels, curves = read_curves(args.curves, _noise(args))
+    noise = _check_learn_flags(args)
+    labels, curves = read_curves(args.curves, noise)
+    if args.capacity and args.capacity < len(curves):
+        raise CliError(f"--capacity {args.capacity} is below the {len(curves)} objects in {args.curves}: "
+                       "raise it, or leave it out for max(4 x objects, 64).")
     points = args.points or max(len(c[0]) for c in curves)
     dF, dt = _common_grid(curves, points)
     capacity = args.capacity or max(4 * len(curves), 64)
@@ -192,6 +204,8 @@ def cmd_learn(args) -> int:
     except sj.StiffjaxInputError as e:
         raise CliError(f"{args.curves}: {e}")
     sj.save_map(args.out, tmap)
+    if args.dF_max is None:  # the range is the smallest top force: say which press set it
+        _warn_short_presses(args.curves, labels, [float(c[0][-1]) for c in curves], float(tmap.row_dF[-1]))
     info = {"map": args.out, "objects": labels, "rows": args.rows, "capacity": capacity,
             "dF_max": float(tmap.row_dF[-1]), "umbral_unit": float(tmap.gap)}
     print(json.dumps(info) if args.json else
@@ -200,15 +214,46 @@ def cmd_learn(args) -> int:
     return 0
 
 
+def _warn_short_presses(path, labels, tops, top):
+    """Warn (stderr) when presses stopping well short of the others cut the whole map's force range."""
+    median = float(np.median(tops))
+    short = [(label, t) for label, t in zip(labels, tops) if t < SHORT_PRESS * median]
+    if not short:
+        return
+    names = ", ".join(f"{label!r} (top dF {t:.4g})" for label, t in short)
+    print(f"stiffjax: warning: {path}: object{'s' if len(short) > 1 else ''} {names} stopped below "
+          f"{SHORT_PRESS * 100:g} % of the median top force {median:.4g}: the map only covers dF 0..{top:.4g} "
+          "(targets above are refused); press it through the full range or drop it from the file.",
+          file=sys.stderr)
+
+
+def _check_learn_flags(args) -> float:
+    """Flag values, before any file is read -> the noise std."""
+    if args.rows < 2:
+        raise CliError(f"--rows must be >= 2 (the map's dF rows), got {args.rows}.")
+    if args.capacity < 0:
+        raise CliError(f"--capacity must be >= 0 (0 = max(4 x objects, 64)), got {args.capacity}.")
+    if args.points != 0 and args.points < 2:
+        raise CliError(f"--points must be >= 2 (readings per press; 0 = the longest press's), got {args.points}.")
+    if args.dF_max is not None and not (np.isfinite(args.dF_max) and args.dF_max > 0):
+        raise CliError(f"--dF-max must be a positive, finite force increment [N], got {args.dF_max}.")
+    return _noise(args)
+
+
 def cmd_estimate(args) -> int:
     import stiffjax as sj
 
-    try:
-        tmap = sj.load_map(args.map)
-    except sj.StiffjaxInputError as e:
-        raise CliError(str(e))
-    dF, dt = read_samples(args.samples, _noise(args))
+    noise = _check_estimate_flags(args)
+    tmap = _load_map(args.map)
+    dF, dt = read_samples(args.samples, noise)
+    if args.order > len(dF):
+        raise CliError(f"{args.samples}: --order {args.order} needs >= {args.order} samples, the file has "
+                       f"{len(dF)}: lower --order (2 = a straight line) or take more samples.")
     target = args.force - args.contact_force
+    top = float(tmap.row_dF[-1])
+    if target > top and not args.extrapolate:  # the library would name target_dF and the samples file
+        raise CliError(f"--force {args.force:g}: the target dF = F_T - F_0 = {target:.4g} is above the learned "
+                       f"range 0..{top:.4g} of {args.map}: learn curves up to that force or pass --extrapolate.")
     try:
         e = sj.estimate(tmap, dF, dt, target, args.umbral, order=args.order, norm=args.norm,
                         extrapolate=args.extrapolate)
@@ -229,6 +274,41 @@ def cmd_estimate(args) -> int:
     return 0
 
 
+def _check_estimate_flags(args) -> float:
+    """Flag values, before any file is read, named as flags (the library would name its keywords)."""
+    if not (np.isfinite(args.force) and args.force > 0):
+        raise CliError(f"--force must be a positive, finite force [N], got {args.force}.")
+    if not np.isfinite(args.contact_force):
+        raise CliError(f"--contact-force must be a finite force [N], got {args.contact_force}.")
+    if args.force <= args.contact_force:
+        raise CliError(f"--force {args.force:g} must be above --contact-force {args.contact_force:g}: "
+                       "the target is the increment F_T - F_0 from first contact.")
+    if not (np.isfinite(args.umbral) and args.umbral >= 0):
+        raise CliError(f"--umbral must be a finite percentage >= 0 (U; 0 = every object is novel), "
+                       f"got {args.umbral}.")
+    if args.order < 1:
+        raise CliError(f"--order must be >= 1 (the number of polynomial coefficients of Eq. 5: 1 = a constant, "
+                       f"2 = a straight line), got {args.order}.")
+    return _noise(args)
+
+
+def _load_map(path):
+    """``load_map``, with any file that is not a readable map reported as such (not numpy's reason)."""
+    import stiffjax as sj
+
+    not_map = (f"{path}: not a stiffjax map (expected the .npz written by `stiffjax learn` or "
+               "stiffjax.save_map); the command is `stiffjax estimate MAP.npz SAMPLES.csv`.")
+    # an .npz is a zip: anything else (a CSV, a .npy, a truncated download) cannot be a map
+    if os.path.isdir(path) or (os.path.exists(path) and not zipfile.is_zipfile(path)):
+        raise CliError(not_map)
+    try:
+        return sj.load_map(path)
+    except sj.StiffjaxInputError as e:
+        if "cannot read map file" in str(e) or "not a stiffjax map" in str(e):
+            raise CliError(not_map)
+        raise CliError(str(e))
+
+
 def _noise(args) -> float:
     if not (np.isfinite(4.0 * args.noise) and args.noise >= 0):
         raise CliError(f"--noise must be a sensor noise std >= 0 [N], got {args.noise}.")
@@ -246,7 +326,7 @@ def build_parser():
     a = sub.add_parser("learn", help="learn a map from training presses (curves.csv)")
     a.add_argument("curves")
     a.add_argument("--out", required=True, help="map file to write (.npz)")
-    a.add_argument("--rows", type=int, default=64)
+    a.add_argument("--rows", type=int, default=64, help="dF rows of the map, 0..dF-max (default 64)")
     a.add_argument("--capacity", type=int, default=0, help="max columns (default max(4 x objects, 64))")
     a.add_argument("--points", type=int, default=0, help="readings per press after resampling")
     a.add_argument("--dF-max", dest="dF_max", type=float, default=None, help="top of the row grid")
@@ -257,10 +337,16 @@ def build_parser():
     b.add_argument("samples")
     b.add_argument("--force", type=float, required=True, help="desired grasp force F_T [N]")
     b.add_argument("--contact-force", type=float, default=0.0, help="F_0 the samples' dF is measured from")
-    b.add_argument("--umbral", type=float, default=10.0, help="U in percent")
-    b.add_argument("--order", type=int, default=2)
-    b.add_argument("--norm", default="training")
-    b.add_argument("--extrapolate", action="store_true")
+    b.add_argument("--umbral", type=float, default=10.0, help="U in percent (default 10)")
+    b.add_argument("--order", type=int, default=2,
+                   help="number of polynomial coefficients of Eq. 5 fitted through the samples' errors, "
+                        "not the degree: 1 = a constant, 2 = a straight line (default), 3 = a parabola; "
+                        "at most the number of samples")
+    b.add_argument("--norm", choices=UMBRAL_NORMS, default="training",
+                   help="what U = 100%% stands for, one of %(choices)s (default %(default)s; "
+                        "see stiffjax.umbral_unit)")
+    b.add_argument("--extrapolate", action="store_true",
+                   help="allow samples and target above the learned dF range (flagged in the status)")
     b.add_argument("--noise", type=float, default=0.0, help=_NOISE_HELP)
     b.add_argument("--json", action="store_true")
     return p

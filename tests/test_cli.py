@@ -8,14 +8,22 @@ import pytest
 
 import stiffjax as sj
 from stiffjax import cli, laws
+from stiffjax.estimator import UMBRAL_NORMS
 
 
-def _write_curves(path, objs, points=20):
+def _write_curves(path, objs, points=20, stop=None):
+    """One press per object up to 10 N; ``stop={k: F}`` ends object k's press at F (a short press)."""
     cdF, cdt = laws.learning_curves(objs, 10.0, points)
     lines = ["# training presses", "object,dF,dtheta"]
     for k in range(cdF.shape[0]):
-        lines += [f"obj{k},{f:.6f},{d:.6f}" for f, d in zip(np.asarray(cdF[k]), np.asarray(cdt[k]))]
+        f, d = np.asarray(cdF[k]), np.asarray(cdt[k])
+        keep = f <= (stop or {}).get(k, np.inf)
+        lines += [f"obj{k},{a:.6f},{b:.6f}" for a, b in zip(f[keep], d[keep])]
     path.write_text("\n".join(lines) + "\n")
+
+
+def _write_samples(path, rows=((1, 1), (2, 2), (3, 3))):
+    path.write_text("dF,dtheta\n" + "\n".join(f"{a},{b}" for a, b in rows) + "\n")
 
 
 @pytest.fixture(scope="module")
@@ -155,3 +163,100 @@ def test_noise_only_press_is_refused(tmp_path, capsys):
     log.write_text("object,dF,dtheta\n" + "\n".join(rows) + "\n")
     assert cli.main(["learn", str(log), "--out", str(tmp_path / "m.npz"), "--noise", "0.1"]) == 2
     assert "no force increase" in capsys.readouterr().err and not (tmp_path / "m.npz").exists()
+
+
+@pytest.mark.parametrize("flags, match", [
+    (["--force", "nan"], "--force must be a positive, finite force [N], got nan"),
+    (["--force", "-1"], "--force must be a positive, finite force [N], got -1.0"),
+    (["--force", "5", "--contact-force", "6"], "--force 5 must be above --contact-force 6"),
+    (["--force", "5", "--umbral", "-5"], "--umbral must be a finite percentage >= 0"),
+    (["--force", "5", "--umbral", "inf"], "--umbral must be a finite percentage >= 0"),
+    (["--force", "5", "--order", "0"], "--order must be >= 1 (the number of polynomial coefficients"),
+    (["--force", "5", "--noise", "-1"], "--noise must be"),
+])
+def test_estimate_flags_checked_first_and_named(tmp_path, capsys, flags, match):
+    """A bad flag is named as the flag, before any file is read (neither file exists here)."""
+    m, s = tmp_path / "nomap.npz", tmp_path / "samples.csv"
+    assert cli.main(["estimate", str(m), str(s), *flags]) == cli.EXIT_BAD_INPUT
+    err = capsys.readouterr().err
+    assert match in err and len(err.strip().splitlines()) == 1
+    assert str(s) not in err and "target_dF" not in err and "umbral (percent)" not in err
+
+
+def test_learn_flags_checked_first_and_named(tmp_path, capsys):
+    log = tmp_path / "nocurves.csv"
+    for flags, match in [(["--rows", "1"], "--rows must be >= 2"), (["--points", "-5"], "--points must be >= 2"),
+                         (["--capacity", "-1"], "--capacity must be >= 0"),
+                         (["--dF-max", "nan"], "--dF-max must be a positive, finite")]:
+        assert cli.main(["learn", str(log), "--out", str(tmp_path / "m.npz"), *flags]) == cli.EXIT_BAD_INPUT
+        err = capsys.readouterr().err
+        assert match in err and "cannot open" not in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "m.npz").exists()
+
+
+def test_estimate_flags_against_the_files_name_the_flag(learned, tmp_path, capsys):
+    d, _ = learned
+    s = tmp_path / "s.csv"
+    _write_samples(s)
+    assert cli.main(["estimate", str(d / "map.npz"), str(s), "--force", "5", "--order", "7"]) == 2
+    err = capsys.readouterr().err
+    assert "--order 7 needs >= 7 samples, the file has 3" in err and str(s) in err and "polynomial order" not in err
+    assert cli.main(["estimate", str(d / "map.npz"), str(s), "--force", "50"]) == 2
+    err = capsys.readouterr().err
+    assert "--force 50" in err and "above the learned range 0..10" in err and str(d / "map.npz") in err
+    assert "target_dF" not in err and "--extrapolate" in err
+
+
+def test_help_documents_order_norm_rows(capsys):
+    with pytest.raises(SystemExit):
+        cli.main(["estimate", "--help"])
+    out = " ".join(capsys.readouterr().out.split())  # unwrap argparse's lines
+    assert "number of polynomial coefficients of Eq. 5" in out and "2 = a straight line" in out
+    assert "{" + ",".join(UMBRAL_NORMS) + "}" in out and "what U = 100% stands for" in out
+    with pytest.raises(SystemExit):
+        cli.main(["learn", "--help"])
+    assert "--rows ROWS dF rows of the map" in " ".join(capsys.readouterr().out.split())
+
+
+def test_norm_choices_come_from_the_library(learned, tmp_path, capsys):
+    d, _ = learned
+    s = tmp_path / "s.csv"
+    _write_samples(s)
+    with pytest.raises(SystemExit) as e:
+        cli.main(["estimate", str(d / "map.npz"), str(s), "--force", "5", "--norm", "bogus"])
+    err = capsys.readouterr().err
+    assert e.value.code == 2 and "invalid choice: 'bogus'" in err and all(repr(n) in err for n in UMBRAL_NORMS)
+    for norm in UMBRAL_NORMS:
+        assert cli.main(["estimate", str(d / "map.npz"), str(s), "--force", "5", "--norm", norm]) == 0
+
+
+def test_non_map_file_is_named_as_such(learned, tmp_path, capsys):
+    s = tmp_path / "samples.csv"
+    _write_samples(s)
+    np.save(tmp_path / "arr.npy", np.ones(3))
+    np.savez(tmp_path / "other.npz", a=np.ones(3))
+    (tmp_path / "cut.npz").write_bytes((learned[0] / "map.npz").read_bytes()[:100])  # a truncated map
+    for bad in [s, tmp_path / "arr.npy", tmp_path / "other.npz", tmp_path / "cut.npz", tmp_path]:
+        assert cli.main(["estimate", str(bad), str(s), "--force", "5"]) == cli.EXIT_BAD_INPUT
+        err = capsys.readouterr().err
+        assert f"{bad}: not a stiffjax map" in err and "stiffjax learn" in err and len(err.strip().splitlines()) == 1
+        assert "pickle" not in err and "cannot read" not in err
+
+
+def test_learn_warns_about_a_short_press(tmp_path, capsys):
+    objs = laws.training_objects(6)
+    log, out = tmp_path / "curves.csv", tmp_path / "map.npz"
+    _write_curves(log, objs, stop={3: 4.6})
+    capsys.readouterr()
+    assert cli.main(["learn", str(log), "--out", str(out), "--json"]) == 0
+    io = capsys.readouterr()
+    info = json.loads(io.out)
+    assert info["dF_max"] < 4.6 and len(io.err.strip().splitlines()) == 1
+    assert "warning" in io.err and f"'obj3' (top dF {info['dF_max']:.4g})" in io.err and "'obj2'" not in io.err
+    assert "median top force 10" in io.err and "press it through the full range or drop it" in io.err
+    # the warning changes nothing: the same map as the library learns from the same presses
+    labels, curves = cli.read_curves(str(log))
+    ref = sj.learn_map(*cli._common_grid(curves, 20), rows=64, capacity=64)
+    np.testing.assert_array_equal(np.asarray(sj.load_map(out).z), np.asarray(ref.z))
+    _write_curves(log, objs)  # full presses: no warning
+    assert cli.main(["learn", str(log), "--out", str(out)]) == 0 and capsys.readouterr().err == ""
