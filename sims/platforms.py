@@ -70,9 +70,12 @@ Controllers (pure JAX, one step at a time):
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import functools
+import io
 import os
+import sys
 from typing import NamedTuple
 
 import jax
@@ -91,6 +94,16 @@ PLATFORMS = ("gripper", "finger")
 def _import_mjx():
     # MuJoCo stays out of `import stiffjax`; sims imports it lazily.
     import mujoco
+
+    if "mujoco.mjx" not in sys.modules:
+        # MJX prints "Failed to import warp: ..." when the optional NVIDIA Warp
+        # backend is absent; sims never uses it, so that line only alarms.
+        # Anything else MJX prints on import is passed through.
+        buf = io.StringIO()
+        with contextlib.redirect_stdout(buf):
+            import mujoco.mjx  # noqa: F401
+        sys.stdout.write("".join(line for line in buf.getvalue().splitlines(keepends=True)
+                                 if not line.startswith(("Failed to import warp", "Failed to import mujoco_warp"))))
     from mujoco import mjx
 
     return mujoco, mjx
