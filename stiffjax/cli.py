@@ -204,8 +204,11 @@ def cmd_learn(args) -> int:
     except sj.StiffjaxInputError as e:
         raise CliError(f"{args.curves}: {e}")
     sj.save_map(args.out, tmap)
+    tops = [float(c[0][-1]) for c in curves]
     if args.dF_max is None:  # the range is the smallest top force: say which press set it
-        _warn_short_presses(args.curves, labels, [float(c[0][-1]) for c in curves], float(tmap.row_dF[-1]))
+        _warn_short_presses(args.curves, labels, tops, float(tmap.row_dF[-1]))
+    else:  # rows above a press's top are its curve extrapolated, not measured
+        _warn_extrapolated(args.curves, labels, tops, args.dF_max)
     info = {"map": args.out, "objects": labels, "rows": args.rows, "capacity": capacity,
             "dF_max": float(tmap.row_dF[-1]), "umbral_unit": float(tmap.gap)}
     print(json.dumps(info) if args.json else
@@ -225,6 +228,17 @@ def _warn_short_presses(path, labels, tops, top):
           f"{SHORT_PRESS * 100:g} % of the median top force {median:.4g}: the map only covers dF 0..{top:.4g} "
           "(targets above are refused); press it through the full range or drop it from the file.",
           file=sys.stderr)
+
+
+def _warn_extrapolated(path, labels, tops, dF_max):
+    """Warn (stderr) when --dF-max is above presses' top force: their columns are extrapolated there."""
+    short = [(label, t) for label, t in zip(labels, tops) if t < dF_max]
+    if not short:
+        return
+    names = ", ".join(f"{label!r} (top dF {t:.4g})" for label, t in short[:5]) + (", ..." if len(short) > 5 else "")
+    print(f"stiffjax: warning: {path}: --dF-max {dF_max:g} is above the top force of {len(short)} "
+          f"object{'s' if len(short) > 1 else ''}: {names}; their columns above it are extrapolated, not "
+          "measured. Press them through the full range, or lower --dF-max.", file=sys.stderr)
 
 
 def _check_learn_flags(args) -> float:

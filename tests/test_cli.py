@@ -260,3 +260,15 @@ def test_learn_warns_about_a_short_press(tmp_path, capsys):
     np.testing.assert_array_equal(np.asarray(sj.load_map(out).z), np.asarray(ref.z))
     _write_curves(log, objs)  # full presses: no warning
     assert cli.main(["learn", str(log), "--out", str(out)]) == 0 and capsys.readouterr().err == ""
+
+
+def test_learn_warns_when_dF_max_extrapolates_presses(tmp_path, capsys):
+    objs = laws.training_objects(6)
+    log, out = tmp_path / "curves.csv", tmp_path / "map.npz"
+    _write_curves(log, objs, stop={3: 4.6})
+    capsys.readouterr()
+    assert cli.main(["learn", str(log), "--out", str(out), "--dF-max", "8"]) == 0
+    err = capsys.readouterr().err
+    assert "--dF-max 8 is above the top force of 1 object" in err and "'obj3'" in err and "'obj2'" not in err
+    _write_curves(log, objs)  # every press reaches 8 N: no warning
+    assert cli.main(["learn", str(log), "--out", str(out), "--dF-max", "8"]) == 0 and capsys.readouterr().err == ""
