@@ -149,9 +149,9 @@ def check_args(args):
         raise SystemExit("error: --umbrals must be >= 0")
     if not 0 <= args.wide_fraction <= 1 or not 0 < args.span <= 1:
         raise SystemExit("error: --wide-fraction must be in [0, 1] and --span in (0, 1]")
-    if args.max_force <= 0 or args.rows < 2 or args.points < 2 or args.time_batch < 1 or args.time_reps < 1:
-        raise SystemExit("error: --max-force > 0, --rows/--points >= 2, --time-batch/--time-reps >= 1")
-    common.check_shared_options(args)
+    if args.time_batch < 1 or args.time_reps < 1:
+        raise SystemExit("error: --time-batch and --time-reps must be >= 1")
+    common.check_shared_options(args)  # --max-force, --rows, --points
     # The summary falls back to the nearest swept values.
     args.ref_noise = min(args.noise_levels, key=lambda x: abs(x - args.ref_noise))
     args.ref_samples = min(args.sample_counts, key=lambda x: abs(x - args.ref_samples))

@@ -260,7 +260,8 @@ def check_shared_options(args):
 
         bad = [f for f in args.families.split(",") if f not in FAMILIES]
         if bad or not args.families:
-            raise SystemExit(f"error: unknown --families {bad or args.families!r}; choose from {', '.join(FAMILIES)}")
+            raise SystemExit(f"error: --families: unknown families {bad or args.families!r}; choose from "
+                             f"{', '.join(FAMILIES)}")
 
 
 def run_cli(run: Callable, args):

@@ -137,11 +137,10 @@ def _check_args(args):
     dlo, dhi = common.parse_floats(args.heldout_delta_range)
     if not 0 < dlo < dhi:
         raise SystemExit("error: --heldout-delta-range must be lo,hi with 0 < lo < hi")
-    for fams in (args.families, args.heldout_families):
-        bad = [f for f in fams.split(",") if f not in laws.FAMILIES]
-        if bad:
-            raise SystemExit(f"error: unknown families {bad}; choose from {', '.join(laws.FAMILIES)}")
-    common.check_shared_options(args)
+    bad = [f for f in args.heldout_families.split(",") if f not in laws.FAMILIES]
+    if bad:
+        raise SystemExit(f"error: --heldout-families: unknown families {bad}; choose from {', '.join(laws.FAMILIES)}")
+    common.check_shared_options(args)  # --families, the sensor, --max-force, --rows, --points
 
 
 # ------------------------------------------------------------ evaluation

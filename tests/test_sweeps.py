@@ -69,7 +69,7 @@ def test_other_options_into_same_folder_refused(done):
     (["--saturation", "0"], "--saturation must be a force > 0"),
     (["--max-force", "-1"], "--max-force must be a finite force > 0"),  # failed later, naming the curves
     (["--u-batch", "-1"], "--u-batch and --chunk must be >= 0"),  # an IndexError before
-    (["--families", "power,rubber"], r"unknown --families \['rubber'\]"),
+    (["--families", "power,rubber"], r"--families: unknown families \['rubber'\]"),
 ])
 def test_bad_options(tmp_path, args, match):
     with pytest.raises(SystemExit, match=match):
