@@ -113,6 +113,8 @@ class RealtimeEstimator:
 
     def __call__(self, samples_dF, samples_dtheta, target_dF) -> RealtimeResult:
         n = self.n_samples
+        # Shapes: read off arrays directly (np.shape of a list converts it, ~1 µs): lists and
+        # scalars-as-arrays take the slower second look, a wrong shape is refused by name.
         if (getattr(samples_dF, "shape", None) != (n,) or getattr(samples_dtheta, "shape", None) != (n,)
                 or not isinstance(target_dF, (float, int)) and np.ndim(target_dF) != 0):
             samples_dF, samples_dtheta = np.asarray(samples_dF), np.asarray(samples_dtheta)
