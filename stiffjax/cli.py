@@ -1,7 +1,7 @@
 """``stiffjax`` command line: learn a map from real force/displacement logs, estimate with it.
 
     stiffjax learn curves.csv --out map.npz
-    stiffjax estimate map.npz samples.csv --force 5.0 [--json]
+    stiffjax estimate map.npz samples.csv --force 5.0 [--json] [--out FILE]
 
 CSV files (a header row, comma-separated, ``#`` comment lines allowed):
 
@@ -12,7 +12,14 @@ CSV files (a header row, comma-separated, ``#`` comment lines allowed):
   (mm, rad... the map keeps your unit).  Each object needs >= 2 readings with
   Δθ strictly increasing and ΔF not decreasing.
 * ``samples.csv``: the unknown object's initial samples, columns
-  ``dF,dtheta`` (same units), >= 2 rows.
+  ``dF,dtheta`` (same units), >= 2 rows.  A log of many grasps adds an
+  ``object`` column (``object,dF,dtheta``, rows of one object together, in
+  sampling order, >= 2 per object; counts may differ) and optionally a
+  ``force`` column: that object's desired grasp force F_T [N], the same on
+  all its rows, instead of ``--force``.  The output is then one row per
+  object, in file order: CSV ``object,dtheta,dp,column,novel,status,flags``
+  (status: the STATUS_* bitfield, 0 = ok; flags: its names joined by ``|``)
+  or, with ``--json``, a list of the one-object JSON records plus ``object``.
 
 Raw readings of a noisy force sensor: pass ``--noise SIGMA`` (its standard
 deviation [N]) to either command.  A ΔF down to -4 SIGMA (a reading just
@@ -30,6 +37,8 @@ from __future__ import annotations
 
 import argparse
 import csv
+import functools
+import io
 import json
 import os
 import sys
@@ -39,6 +48,8 @@ import numpy as np
 
 # importing stiffjax.cli runs stiffjax/__init__ anyway: no start-up saved by importing this lazily
 from .estimator import UMBRAL_NORMS
+from .io import atomic_write_bytes
+from .types import STATUS_NAMES, describe_status
 
 EXIT_BAD_INPUT = 2
 # a press whose top force is below this fraction of the median top force cuts the map's range
@@ -74,15 +85,16 @@ def _read_csv(path: str, required: list[str]) -> list[dict]:
     return rows
 
 
-def _number(path, row, col, floor: float = 0.0) -> float:
-    """A finite reading ``>= -floor`` (the noise allowance; callers clip to 0)."""
+def _number(path, row, col, floor: float = 0.0, label=None) -> float:
+    """A finite reading ``>= -floor`` (the noise allowance; callers clip to 0); errors name ``label``'s object."""
     text = row[col]
+    where = f"{path}: row {row['_row']}: " + ("" if label is None else f"object {label!r}: ")
     try:
         v = float(text)
     except ValueError:
-        raise CliError(f"{path}: row {row['_row']}: column {col} is {text!r}, not a number.")
+        raise CliError(f"{where}column {col} is {text!r}, not a number.")
     if not np.isfinite(v):
-        raise CliError(f"{path}: row {row['_row']}: column {col} is {text!r}; use finite readings.")
+        raise CliError(f"{where}column {col} is {text!r}; use finite readings.")
     if v < -floor:
         if col != "dF":
             hint = "; measure it from the first contact"
@@ -90,9 +102,27 @@ def _number(path, row, col, floor: float = 0.0) -> float:
             hint = f", more than 4 sigma = {floor:g} below 0: check F_0 or SIGMA"
         else:
             hint = "; a noisy sensor's readings just past contact may fall below F_0: pass --noise SIGMA"
-        raise CliError(f"{path}: row {row['_row']}: column {col} is {v}; increments are measured from first "
+        raise CliError(f"{where}column {col} is {v}; increments are measured from first "
                        f"contact and must be >= 0{hint}.")
     return v
+
+
+def _group_by_object(path, rows, parse, keep: str = "each press"):
+    """Rows with an ``object`` column -> (labels in file order, {label: [parse(row), ...]}).
+
+    The rows of one object must be together (an object met again later is an error).
+    """
+    order, groups = [], {}
+    for r in rows:
+        label = r["object"]
+        if label not in groups:
+            order.append(label)
+            groups[label] = []
+        elif order[-1] != label:
+            raise CliError(f"{path}: row {r['_row']}: rows of object {label!r} are not together; "
+                           f"sort the file by object, keeping {keep} in order.")
+        groups[label].append(parse(r))
+    return order, groups
 
 
 def read_curves(path: str, noise: float = 0.0):
@@ -103,16 +133,8 @@ def read_curves(path: str, noise: float = 0.0):
     """
     tol = 4.0 * noise
     rows = _read_csv(path, ["object", "dF", "dtheta"])
-    order, curves = [], {}
-    for r in rows:
-        label = r["object"]
-        if label not in curves:
-            order.append(label)
-            curves[label] = []
-        elif order[-1] != label:
-            raise CliError(f"{path}: row {r['_row']}: rows of object {label!r} are not together; "
-                           "sort the file by object, keeping each press in order.")
-        curves[label].append((r["_row"], max(_number(path, r, "dF", tol), 0.0), _number(path, r, "dtheta")))
+    order, curves = _group_by_object(
+        path, rows, lambda r: (r["_row"], max(_number(path, r, "dF", tol), 0.0), _number(path, r, "dtheta")))
     out = []
     for label in order:
         pts = curves[label]
@@ -169,12 +191,61 @@ def _loading_curve(path, label, pts, tol):
 
 def read_samples(path: str, noise: float = 0.0):
     """Parse ``samples.csv`` -> (dF, dtheta); ``noise`` > 0 lets ΔF reach -4 noise, counted as 0."""
-    rows = _read_csv(path, ["dF", "dtheta"])
+    return _one_object(path, _read_csv(path, ["dF", "dtheta"]), noise)
+
+
+def _one_object(path, rows, noise):
+    """The rows of a ``samples.csv`` without an ``object`` column -> (dF, dtheta)."""
     dF = np.array([max(_number(path, r, "dF", 4.0 * noise), 0.0) for r in rows])
     dt = np.array([_number(path, r, "dtheta") for r in rows])
     if len(rows) < 2:
         raise CliError(f"{path}: row {rows[0]['_row']}: one sample; the estimator needs >= 2 (the paper uses 3).")
     return dF, dt
+
+
+def read_sample_groups(path: str, rows, noise: float = 0.0, force=None, contact_force: float = 0.0):
+    """The rows of a ``samples.csv`` with an ``object`` column -> (labels, [(dF, dtheta, F_T, rows)]).
+
+    ``force``: the ``--force`` F_T of every object, or None to read each
+    object's from the file's ``force`` column (the same on all its rows).
+    """
+    tol = 4.0 * noise
+
+    def parse(r):
+        label = r["object"]
+        f = force if force is not None else _grasp_force(path, r, label, contact_force)
+        return r["_row"], max(_number(path, r, "dF", tol, label), 0.0), _number(path, r, "dtheta", 0.0, label), f
+
+    labels, groups = _group_by_object(path, rows, parse, keep="each object's samples")
+    out = []
+    for label in labels:
+        pts = groups[label]
+        first = pts[0][0]
+        if len(pts) < 2:
+            raise CliError(f"{path}: row {first}: object {label!r} has a single sample; the estimator needs >= 2 "
+                           "(the paper uses 3).")
+        for r, _, _, f in pts[1:]:
+            if f != pts[0][3]:
+                raise CliError(f"{path}: row {r}: object {label!r}: force {f:g} differs from {pts[0][3]:g} "
+                               f"(row {first}); an object has one target force: give it on all its rows.")
+        out.append((np.array([p[1] for p in pts]), np.array([p[2] for p in pts]), pts[0][3], [p[0] for p in pts]))
+    return labels, out
+
+
+def _grasp_force(path, row, label, contact_force) -> float:
+    """The ``force`` cell of a row: a finite F_T [N] above the contact force F_0."""
+    text = row["force"]
+    where = f"{path}: row {row['_row']}: object {label!r}: column force"
+    try:
+        v = float(text)
+    except ValueError:
+        raise CliError(f"{where} is {text!r}, not a number.")
+    if not (np.isfinite(v) and v > 0):
+        raise CliError(f"{where} is {text!r}; give the desired grasp force F_T, a positive, finite force [N].")
+    if v <= contact_force:
+        raise CliError(f"{where} {v:g} must be above --contact-force {contact_force:g}: the target is the "
+                       "increment F_T - F_0 from first contact.")
+    return v
 
 
 def _common_grid(curves, points: int):
@@ -259,7 +330,14 @@ def cmd_estimate(args) -> int:
 
     noise = _check_estimate_flags(args)
     tmap = _load_map(args.map)
-    dF, dt = read_samples(args.samples, noise)
+    rows = _read_csv(args.samples, ["dF", "dtheta"])
+    if "object" in rows[0]:
+        return _estimate_objects(args, tmap, rows, noise)
+    if args.force is None:
+        also = " (a force column needs an object column too)" if "force" in rows[0] else ""
+        raise CliError(f"--force is required for {args.samples}: the desired grasp force F_T [N]; or give "
+                       f"the file object and force columns, a target per object{also}.")
+    dF, dt = _one_object(args.samples, rows, noise)
     if args.order > len(dF):
         raise CliError(f"{args.samples}: --order {args.order} needs >= {args.order} samples, the file has "
                        f"{len(dF)}: lower --order (2 = a straight line) or take more samples.")
@@ -273,28 +351,133 @@ def cmd_estimate(args) -> int:
                         extrapolate=args.extrapolate)
     except sj.StiffjaxInputError as err:  # (the library names its keyword, the CLI its flag)
         raise CliError(f"{args.samples}: " + str(err).replace("pass extrapolate=True", "pass --extrapolate"))
-    res = {"dtheta": float(e.dtheta), "dp": float(e.dp), "column": int(e.column), "novel": bool(e.novel),
-           "umbral_percent": args.umbral, "umbral_abs": float(e.umbral_abs), "target_dF": target,
-           "status": sj.describe_status(int(e.status))}
+    res = _record(e, args.umbral, target)
     if args.json:
-        print(json.dumps(res))
+        lines = [json.dumps(res)]
     else:
-        print(f"dtheta_T = {res['dtheta']:.6g}  (target dF {target:.4g}, nearest column {res['column']}, "
-              f"DP {res['dp']:.4g} vs U_abs {res['umbral_abs']:.4g})")
+        lines = [f"dtheta_T = {res['dtheta']:.6g}  (target dF {target:.4g}, nearest column {res['column']}, "
+                 f"DP {res['dp']:.4g} vs U_abs {res['umbral_abs']:.4g})"]
         if res["novel"]:
-            print("novel object: DP > U; press it through the whole range and add it to the map")
+            lines.append("novel object: DP > U; press it through the whole range and add it to the map")
         if res["status"] != "ok":
-            print(f"note: {res['status']}")
+            lines.append(f"note: {res['status']}")
+    _emit(args, "".join(line + "\n" for line in lines))
+    return 0
+
+
+def _record(e, umbral, target) -> dict:
+    """One object's :class:`Estimate` -> the JSON record of ``stiffjax estimate``."""
+    return {"dtheta": float(e.dtheta), "dp": float(e.dp), "column": int(e.column), "novel": bool(e.novel),
+            "umbral_percent": umbral, "umbral_abs": float(e.umbral_abs), "target_dF": target,
+            "status": describe_status(int(e.status))}
+
+
+def _emit(args, text: str):
+    """The result to stdout, or atomically to ``--out``."""
+    if args.out is None:
+        sys.stdout.write(text)
+        return
+    try:
+        atomic_write_bytes(args.out, text.encode("utf-8"))
+    except OSError as e:
+        raise CliError(f"--out {args.out}: cannot write ({e.strerror or e}).")
+
+
+@functools.lru_cache(maxsize=4)
+def _jitted_batch(fn):
+    import jax
+
+    return jax.jit(fn, static_argnames=("order", "norm", "extrapolate", "chunk"))
+
+
+def _estimate_batch_jit():
+    """:func:`stiffjax.estimate_batch`, jitted once per process (eager, its vmap compiles op by op: ~10x slower).
+
+    Under jit the library checks shapes only: :func:`_estimate_objects` has
+    checked the values (finite, >= 0, in range unless ``--extrapolate``) per object.
+    """
+    import stiffjax as sj
+
+    return _jitted_batch(sj.estimate_batch)  # keyed by the function: a test may wrap it
+
+
+def _estimate_objects(args, tmap, rows, noise) -> int:
+    """``stiffjax estimate`` on a samples.csv with an ``object`` column: one result per object.
+
+    The objects with the same number of samples are estimated by one
+    (jitted) :func:`stiffjax.estimate_batch` call.
+    """
+    import jax
+    import stiffjax as sj
+
+    path = args.samples
+    if "force" in rows[0] and args.force is not None:
+        raise CliError(f"{path}: both --force {args.force:g} and a force column (a target per object) are "
+                       "given: drop --force, or drop the column.")
+    if "force" not in rows[0] and args.force is None:
+        raise CliError(f"--force is required for {path}: the desired grasp force F_T [N] of every object; or "
+                       "add a force column, a target per object.")
+    labels, objs = read_sample_groups(path, rows, noise, args.force, args.contact_force)
+    top = float(tmap.row_dF[-1])
+    for label, (dF, _, force, lines) in zip(labels, objs):
+        where = f"{path}: row {lines[0]}: object {label!r}"
+        if args.order > len(dF):
+            raise CliError(f"{where}: --order {args.order} needs >= {args.order} samples, the object has "
+                           f"{len(dF)}: lower --order (2 = a straight line) or take more samples.")
+        if args.extrapolate:
+            continue
+        target = force - args.contact_force
+        if target > top and args.force is not None:  # the same target for all: the flag's message
+            raise CliError(f"--force {args.force:g}: the target dF = F_T - F_0 = {target:.4g} is above the "
+                           f"learned range 0..{top:.4g} of {args.map}: learn curves up to that force or pass "
+                           "--extrapolate.")
+        if target > top:
+            raise CliError(f"{where}: force {force:g}: the target dF = F_T - F_0 = {target:.4g} is above the "
+                           f"learned range 0..{top:.4g} of {args.map}: learn curves up to that force or pass "
+                           "--extrapolate.")
+        if dF.max() > top:
+            raise CliError(f"{path}: row {lines[int(np.argmax(dF))]}: object {label!r}: a sample's dF "
+                           f"{dF.max():.4g} is above the learned range 0..{top:.4g} of {args.map}: learn curves "
+                           "over a wider force range or pass --extrapolate.")
+    by_count = {}
+    for i, (dF, _, _, _) in enumerate(objs):
+        by_count.setdefault(len(dF), []).append(i)
+    results = [None] * len(objs)
+    for n, idx in by_count.items():
+        targets = [objs[i][2] - args.contact_force for i in idx]
+        try:
+            e = _estimate_batch_jit()(tmap, np.stack([objs[i][0] for i in idx]),
+                                      np.stack([objs[i][1] for i in idx]), np.array(targets), args.umbral,
+                                      order=args.order, norm=args.norm, extrapolate=args.extrapolate)
+        except sj.StiffjaxInputError as err:
+            raise CliError(f"{path}: the objects with {n} samples: "
+                           + str(err).replace("pass extrapolate=True", "pass --extrapolate"))
+        e = jax.device_get(e)
+        for k, i in enumerate(idx):
+            one = jax.tree_util.tree_map(lambda x: x[k], e)
+            results[i] = (_record(one, args.umbral, targets[k]), int(one.status))
+    if args.json:
+        text = json.dumps([{"object": label, **res} for label, (res, _) in zip(labels, results)]) + "\n"
+    else:
+        buf = io.StringIO()
+        w = csv.writer(buf, lineterminator="\n")
+        w.writerow(["object", "dtheta", "dp", "column", "novel", "status", "flags"])
+        for label, (res, status) in zip(labels, results):
+            flags = "|".join(name for bit, name in STATUS_NAMES.items() if status & bit)
+            w.writerow([label, repr(res["dtheta"]), repr(res["dp"]), res["column"],
+                        "true" if res["novel"] else "false", status, flags])
+        text = buf.getvalue()
+    _emit(args, text)
     return 0
 
 
 def _check_estimate_flags(args) -> float:
     """Flag values, before any file is read, named as flags (the library would name its keywords)."""
-    if not (np.isfinite(args.force) and args.force > 0):
+    if args.force is not None and not (np.isfinite(args.force) and args.force > 0):
         raise CliError(f"--force must be a positive, finite force [N], got {args.force}.")
     if not np.isfinite(args.contact_force):
         raise CliError(f"--contact-force must be a finite force [N], got {args.contact_force}.")
-    if args.force <= args.contact_force:
+    if args.force is not None and args.force <= args.contact_force:
         raise CliError(f"--force {args.force:g} must be above --contact-force {args.contact_force:g}: "
                        "the target is the increment F_T - F_0 from first contact.")
     if not (np.isfinite(args.umbral) and args.umbral >= 0):
@@ -349,7 +532,9 @@ def build_parser():
     b = sub.add_parser("estimate", help="estimate the displacement for a target force")
     b.add_argument("map")
     b.add_argument("samples")
-    b.add_argument("--force", type=float, required=True, help="desired grasp force F_T [N]")
+    b.add_argument("--force", type=float, default=None,
+                   help="desired grasp force F_T [N] (of every object); required unless samples.csv has "
+                        "object and force columns")
     b.add_argument("--contact-force", type=float, default=0.0, help="F_0 the samples' dF is measured from")
     b.add_argument("--umbral", type=float, default=10.0, help="U in percent (default 10)")
     b.add_argument("--order", type=int, default=2,
@@ -363,6 +548,8 @@ def build_parser():
                    help="allow samples and target above the learned dF range (flagged in the status)")
     b.add_argument("--noise", type=float, default=0.0, help=_NOISE_HELP)
     b.add_argument("--json", action="store_true")
+    b.add_argument("--out", default=None, metavar="FILE",
+                   help="write the result to FILE (atomically) instead of stdout")
     return p
 
 

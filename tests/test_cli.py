@@ -1,5 +1,7 @@
 """The `stiffjax` console script on real-looking CSV logs."""
 
+import csv
+import io
 import json
 
 import jax
@@ -272,3 +274,192 @@ def test_learn_warns_when_dF_max_extrapolates_presses(tmp_path, capsys):
     assert "--dF-max 8 is above the top force of 1 object" in err and "'obj3'" in err and "'obj2'" not in err
     _write_curves(log, objs)  # every press reaches 8 N: no warning
     assert cli.main(["learn", str(log), "--out", str(out), "--dF-max", "8"]) == 0 and capsys.readouterr().err == ""
+
+
+# --- many grasps in one samples.csv (an object column) ---
+
+
+def _write_log(path, groups, force=None):
+    """``groups``: [(label, dF, dtheta)], rows in that order; ``force={label: F_T}`` adds a force column."""
+    lines = ["# a log of grasps", "object,dF,dtheta" + (",force" if force else "")]
+    for label, f, d in groups:
+        lines += [f"{label},{a!r},{b!r}" + (f",{force[label]}" if force else "") for a, b in zip(f, d)]
+    path.write_text("\n".join(lines) + "\n")
+
+
+@pytest.fixture(scope="module")
+def grasps(learned):
+    """Two training objects and three drawn ones, sampled at 3 and at 4 force levels: {n: [(dF, dtheta)]}."""
+    _, objs = learned
+    known = jax.tree_util.tree_map(lambda x: x[np.array([1, 4])], objs)
+    drawn = jax.jit(laws.sample_objects, static_argnums=1)(jax.random.PRNGKey(7), 3)  # jit: eager is ~1 s
+    both = jax.tree_util.tree_map(lambda a, b: np.concatenate([a, b]), known, drawn)
+    out = {}
+    for n in (3, 4):
+        sdF, sdt = jax.jit(laws.force_samples)(both, sj.force_levels(10.0, n))
+        # the values the CSV holds (6 decimals), read back as the CLI reads them
+        out[n] = [([float(f"{a:.6f}") for a in f], [float(f"{b:.6f}") for b in d])
+                  for f, d in zip(np.asarray(sdF), np.asarray(sdt))]
+    return out
+
+
+_estimate_one = jax.jit(sj.estimate, static_argnames=("order", "norm", "extrapolate"))  # eager: ~3 s a shape
+
+
+def _reference(learned, samples, targets):
+    """``sj.estimate`` on each object's samples, one call per object."""
+    tmap = sj.load_map(learned[0] / "map.npz")
+    return [_estimate_one(tmap, np.array(f), np.array(d), t, 10.0) for (f, d), t in zip(samples, targets)]
+
+
+def _check_csv(out, labels, refs):
+    rows = list(csv.DictReader(io.StringIO(out)))
+    assert [r["object"] for r in rows] == labels  # input order
+    assert list(rows[0]) == ["object", "dtheta", "dp", "column", "novel", "status", "flags"]
+    for r, e in zip(rows, refs):
+        assert float(r["dtheta"]) == pytest.approx(float(e.dtheta), rel=1e-5)
+        assert float(r["dp"]) == pytest.approx(float(e.dp), rel=1e-5, abs=1e-6)
+        assert int(r["column"]) == int(e.column) and r["novel"] == str(bool(e.novel)).lower()
+        assert int(r["status"]) == int(e.status)
+        assert r["flags"] == sj.describe_status(int(e.status)).replace("ok", "").replace(", ", "|")
+    return rows
+
+
+def test_estimate_many_objects_matches_estimate_per_object(learned, grasps, tmp_path, capsys):
+    d, _ = learned
+    labels = ["known-1", "known-4", "cup", "sponge", "ball"]
+    samples = grasps[3]
+    log = tmp_path / "log.csv"
+    _write_log(log, [(label, f, t) for label, (f, t) in zip(labels, samples)])
+    refs = _reference(learned, samples, [6.0] * 5)
+    assert not any(bool(e.novel) for e in refs[:2]) and any(bool(e.novel) for e in refs[2:])  # both cases
+    capsys.readouterr()
+    assert cli.main(["estimate", str(d / "map.npz"), str(log), "--force", "6"]) == 0
+    _check_csv(capsys.readouterr().out, labels, refs)
+    assert cli.main(["estimate", str(d / "map.npz"), str(log), "--force", "6", "--json"]) == 0
+    recs = json.loads(capsys.readouterr().out)
+    assert [r["object"] for r in recs] == labels
+    one = tmp_path / "one.csv"
+    _write_samples(one, list(zip(*samples[2])))
+    assert cli.main(["estimate", str(d / "map.npz"), str(one), "--force", "6", "--json"]) == 0
+    single = json.loads(capsys.readouterr().out)
+    assert set(recs[2]) == {"object", *single} and recs[2]["column"] == single["column"]
+    for r, e in zip(recs, refs):
+        assert r["dtheta"] == pytest.approx(float(e.dtheta), rel=1e-5) and r["column"] == int(e.column)
+        assert r["novel"] == bool(e.novel) and r["status"] == sj.describe_status(int(e.status))
+        assert r["target_dF"] == 6.0 and r["umbral_percent"] == 10.0
+
+
+def test_estimate_mixed_sample_counts_one_batch_per_count(learned, grasps, tmp_path, capsys, monkeypatch):
+    d, _ = learned
+    counts = [3, 4, 4, 3, 4]
+    samples = [grasps[n][k] for k, n in enumerate(counts)]
+    labels = [f"g{k}" for k in range(5)]
+    log = tmp_path / "log.csv"
+    _write_log(log, [(label, f, t) for label, (f, t) in zip(labels, samples)])
+    refs = _reference(learned, samples, [5.0] * 5)
+    calls = []
+    batch = sj.estimate_batch
+
+    def counted(tmap, dF, *a, **kw):
+        calls.append(np.shape(dF))
+        return batch(tmap, dF, *a, **kw)
+
+    def per_object(*a, **kw):
+        raise AssertionError("the CLI must batch the objects, not call estimate per object")
+
+    monkeypatch.setattr(sj, "estimate_batch", counted)
+    monkeypatch.setattr(sj, "estimate", per_object)
+    capsys.readouterr()
+    assert cli.main(["estimate", str(d / "map.npz"), str(log), "--force", "5"]) == 0
+    _check_csv(capsys.readouterr().out, labels, refs)
+    assert sorted(calls) == [(2, 3), (3, 4)]
+
+
+def test_estimate_force_column_is_each_objects_target(learned, grasps, tmp_path, capsys):
+    d, _ = learned
+    labels = ["a", "b", "c", "d", "e"]
+    forces = {"a": 3.5, "b": 5, "c": 6.25, "d": 8, "e": 9.5}
+    samples = [grasps[3][0], grasps[4][1], grasps[3][2], grasps[3][3], grasps[4][4]]
+    log = tmp_path / "log.csv"
+    _write_log(log, [(label, f, t) for label, (f, t) in zip(labels, samples)], force=forces)
+    refs = _reference(learned, samples, [forces[k] - 0.5 for k in labels])
+    capsys.readouterr()
+    assert cli.main(["estimate", str(d / "map.npz"), str(log), "--contact-force", "0.5"]) == 0
+    _check_csv(capsys.readouterr().out, labels, refs)
+    assert cli.main(["estimate", str(d / "map.npz"), str(log), "--contact-force", "0.5", "--json"]) == 0
+    assert [r["target_dF"] for r in json.loads(capsys.readouterr().out)] == [forces[k] - 0.5 for k in labels]
+
+
+@pytest.mark.parametrize("rows, flags, match", [
+    ("A,1,1\nA,2,2\nB,1,1\nC,1,1\nC,2,2\n", ["--force", "5"],
+     "row 5: object 'B' has a single sample; the estimator needs >= 2"),
+    ("A,1,1\nA,2,2\nB,1,1\nA,3,3\n", ["--force", "5"], "row 6: rows of object 'A' are not together"),
+    ("A,1,1,5\nA,2,2,5\nB,1,1,5\nB,2,2,6\n", [], "row 6: object 'B': force 6 differs from 5 (row 5)"),
+    ("A,1,1,5\nA,2,2,5\n", ["--force", "5"], "both --force 5 and a force column"),
+    ("A,1,1\nA,2,2\n", [], "--force is required"),
+    ("A,1,1,5\nA,2,2,5\nB,1,1,12\nB,2,2,12\n", [], "row 5: object 'B': force 12: the target dF"),
+    ("A,1,1\nA,2,2\nA,3,3\nB,1,1\nB,2,2\n", ["--force", "5", "--order", "3"],
+     "row 6: object 'B': --order 3 needs >= 3 samples, the object has 2"),
+    ("A,1,1\nA,2,2\nB,1,1\nB,11,2\n", ["--force", "5"], "row 6: object 'B': a sample's dF 11 is above"),
+    ("A,1,1\nA,2,2\nB,-0.01,1\nB,2,2\n", ["--force", "5"], "row 5: object 'B': column dF is -0.01"),
+    ("A,1,1,5\nA,2,2,5\nB,1,1,0.5\nB,2,2,0.5\n", ["--contact-force", "1"],
+     "row 5: object 'B': column force 0.5 must be above --contact-force 1"),
+])
+def test_estimate_many_objects_errors_name_the_object(learned, tmp_path, capsys, rows, flags, match):
+    d, _ = learned
+    log = tmp_path / "log.csv"
+    force = rows.splitlines()[0].count(",") == 3
+    log.write_text("# grasps\nobject,dF,dtheta" + (",force" if force else "") + "\n" + rows)
+    out = tmp_path / "res.csv"
+    assert cli.main(["estimate", str(d / "map.npz"), str(log), *flags, "--out", str(out)]) == cli.EXIT_BAD_INPUT
+    io_ = capsys.readouterr()
+    assert match in io_.err and len(io_.err.strip().splitlines()) == 1 and io_.out == "" and not out.exists()
+    assert "extrapolate=True" not in io_.err and "target_dF" not in io_.err
+
+
+def test_estimate_noise_lets_an_objects_sample_dip_below_contact(learned, tmp_path, capsys):
+    d, _ = learned
+    log = tmp_path / "log.csv"
+    log.write_text("object,dF,dtheta\nA,1,1\nA,2,2\nB,-0.01,1\nB,2,2\n")
+    capsys.readouterr()
+    assert cli.main(["estimate", str(d / "map.npz"), str(log), "--force", "5", "--noise", "0.01"]) == 0
+    row = list(csv.DictReader(io.StringIO(capsys.readouterr().out)))[1]
+    ref = _reference(learned, [([0.0, 2.0], [1.0, 2.0])], [5.0])[0]
+    assert row["object"] == "B" and float(row["dtheta"]) == pytest.approx(float(ref.dtheta), rel=1e-5)
+
+
+def test_estimate_out_writes_the_file_not_stdout(learned, grasps, tmp_path, capsys):
+    d, _ = learned
+    log = tmp_path / "log.csv"
+    _write_log(log, [(f"g{k}", f, t) for k, (f, t) in enumerate(grasps[3])])
+    for fmt in ([], ["--json"]):
+        capsys.readouterr()
+        assert cli.main(["estimate", str(d / "map.npz"), str(log), "--force", "6", *fmt]) == 0
+        shown = capsys.readouterr().out
+        out = tmp_path / "results" / ("r.json" if fmt else "r.csv")
+        assert cli.main(["estimate", str(d / "map.npz"), str(log), "--force", "6", *fmt, "--out", str(out)]) == 0
+        io_ = capsys.readouterr()
+        assert io_.out == "" and io_.err == "" and out.read_text() == shown
+        assert [p.name for p in out.parent.iterdir() if p.name.startswith(".tmp-")] == []
+
+
+def test_one_object_file_output_unchanged(learned, tmp_path, capsys):
+    """No object column: the one-object text and JSON, byte for byte as before (and --force still needed)."""
+    d, _ = learned
+    s = tmp_path / "s.csv"
+    _write_samples(s)
+    e = sj.estimate(sj.load_map(d / "map.npz"), np.array([1.0, 2, 3]), np.array([1.0, 2, 3]), 5.0, 10.0)
+    assert bool(e.novel) and int(e.status) == 0
+    text = (f"dtheta_T = {float(e.dtheta):.6g}  (target dF 5, nearest column {int(e.column)}, "
+            f"DP {float(e.dp):.4g} vs U_abs {float(e.umbral_abs):.4g})\n"
+            "novel object: DP > U; press it through the whole range and add it to the map\n")
+    rec = {"dtheta": float(e.dtheta), "dp": float(e.dp), "column": int(e.column), "novel": True,
+           "umbral_percent": 10.0, "umbral_abs": float(e.umbral_abs), "target_dF": 5.0, "status": "ok"}
+    capsys.readouterr()
+    assert cli.main(["estimate", str(d / "map.npz"), str(s), "--force", "5"]) == 0
+    assert capsys.readouterr().out == text
+    assert cli.main(["estimate", str(d / "map.npz"), str(s), "--force", "5", "--json"]) == 0
+    assert capsys.readouterr().out == json.dumps(rec) + "\n"
+    assert cli.main(["estimate", str(d / "map.npz"), str(s)]) == cli.EXIT_BAD_INPUT
+    assert "--force is required" in capsys.readouterr().err
