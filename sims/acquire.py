@@ -39,7 +39,7 @@ import numpy as np
 
 from stiffjax.laws import Objects, displacement
 from stiffjax.sampling import force_levels
-from stiffjax.sensor import IDEAL, SensorModel
+from stiffjax.sensor import IDEAL, SensorModel, check_sensor
 from stiffjax.types import PositionPolicy, Stream
 
 from . import program as G
@@ -77,14 +77,6 @@ class Acquisition(NamedTuple):
 def _check_platform(plat):
     if not isinstance(plat, Platform):
         fail(f"expected a platform from sims.load('gripper' | 'finger'), got {type(plat).__name__}.")
-
-
-def _check_sensor(sensor):
-    if not isinstance(sensor, SensorModel):
-        fail(f"sensor must be a stiffjax.SensorModel, got {type(sensor).__name__}.")
-    vals = np.array([sensor.noise_std, sensor.resolution], float)
-    if not np.all(np.isfinite(vals)) or np.any(vals < 0) or not sensor.saturation > 0:
-        fail(f"sensor noise_std and resolution must be finite and >= 0, saturation > 0; got {sensor}.")
 
 
 def _check_force_top(plat: Platform, top, sensor: SensorModel, what: str):
@@ -172,7 +164,7 @@ def learning_curves(plat: Platform, objs: Objects, max_force: float = 10.0, poin
     """
     _check_platform(plat)
     n = check_objects(objs)
-    _check_sensor(sensor)
+    check_sensor(sensor)
     _check_choice("on_unreachable", on_unreachable, ("raise", "nan"))
     if not isinstance(points, (int, np.integer)) or not 2 <= points <= G.N_LEVELS:
         fail(f"points must be an integer in [2, {G.N_LEVELS}], got {points!r}.")
@@ -221,7 +213,7 @@ def acquire_samples(plat: Platform, objs: Objects, mode: str = "position", n: in
     """
     _check_platform(plat)
     check_objects(objs)
-    _check_sensor(sensor)
+    check_sensor(sensor)
     _check_choice("mode", mode, ("position", "force"))
     _check_choice("on_unreachable", on_unreachable, ("raise", "nan"))
     if mode == "position":
@@ -280,7 +272,7 @@ def ground_truth(plat: Platform, objs: Objects, target_force, *, sensor: SensorM
     """
     _check_platform(plat)
     n = check_objects(objs)
-    _check_sensor(sensor)
+    check_sensor(sensor)
     target = _per_object(target_force, n, "target_force")
     if not np.all(np.isfinite(target)) or np.any(target <= 0):
         fail("target_force must be finite and > 0 (a force increment above first contact).")
@@ -354,7 +346,7 @@ def acquire(plat: Platform, objs: Objects, *, max_force: float = 10.0, points: i
     """
     _check_platform(plat)
     n_obj = check_objects(objs)
-    _check_sensor(sensor)
+    check_sensor(sensor)
     if not isinstance(points, (int, np.integer)) or not 2 <= points <= G.N_LEVELS:
         fail(f"points must be an integer in [2, {G.N_LEVELS}], got {points!r}.")
     target = _per_object(target_force, n_obj, "target_force")

@@ -26,7 +26,7 @@ from .pipeline import GraspOut, grasp, learn_vam, plan_tensions
 from .polynomial import polyfit, polyval
 from .realtime import RealtimeEstimator, RealtimeResult
 from .sampling import fit_position_policy, force_levels, next_step, sample_position
-from .sensor import SensorModel, read_force
+from .sensor import SensorModel, check_sensor, read_force
 from .stream import run_stream, stream_columns
 from .topomap import add_curve, check_curves, compact_map, learn_map, read_cell, read_rows, resample_curve
 from .types import (
@@ -74,7 +74,7 @@ __all__ = [
     "go_trajectory", "grasp", "joint", "tune", "learn_vam", "pipeline", "plan_tensions", "vam", "vam_adapt", "vam_apply",
     "vam_fit", "vam_loss", "vam_optax", "vam_residual", "vam_step", "vam_step_optax", "add_curve", "compact_map", "describe_status", "estimate", "estimate_batch", "estimate_fused", "estimate_unchecked",
     "check_curves", "fit_position_policy", "force_levels", "invert_error", "laws", "learn_map", "load_map",
-    "next_step", "polyfit", "polyval", "read_cell", "read_force", "read_rows", "resample_curve",
+    "check_sensor", "next_step", "polyfit", "polyval", "read_cell", "read_force", "read_rows", "resample_curve",
     "run_stream", "sample_position", "save_map", "sensor", "signed_error", "stream_columns",
     "umbral_unit",
 ]

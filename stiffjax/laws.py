@@ -27,7 +27,7 @@ import numpy as np
 
 from . import validate as V
 from .sampling import sample_position
-from .sensor import IDEAL, SensorModel, read_force
+from .sensor import IDEAL, SensorModel, check_sensor, read_force
 from .types import PositionPolicy
 
 FAMILIES = ("power", "exponential", "linear")
@@ -169,6 +169,7 @@ def learning_curves(objs: Objects, dF_max: float = 10.0, points: int = 32, *,
     Returns:
       ``(curves_dF, curves_dtheta)``, each ``[objects, points]``.
     """
+    check_sensor(sensor)
     key = jax.random.PRNGKey(0) if key is None else key
     top = displacement(objs, dF_max)  # [N]
     frac = jnp.arange(1, points + 1, dtype=jnp.float32) / points
@@ -194,6 +195,7 @@ def force_samples(objs: Objects, levels, *, sensor: SensorModel = IDEAL, key=Non
     Returns:
       ``(samples_dF [N, n] = the levels, samples_dtheta [N, n])``.
     """
+    check_sensor(sensor)
     key = jax.random.PRNGKey(0) if key is None else key
     levels = jnp.asarray(levels, jnp.float32)
     n_obj = objs.family.shape[0]
@@ -211,6 +213,7 @@ def position_samples(objs: Objects, policy: PositionPolicy, n: int, *,
     Returns:
       ``(samples_dF [N, n], samples_dtheta [N, n])``.
     """
+    check_sensor(sensor)
     key = jax.random.PRNGKey(0) if key is None else key
     keys = object_keys(key, objs.family.shape[0])
 

@@ -7,7 +7,6 @@ that floor in the simulations (analytic and MJX alike).
 
 from __future__ import annotations
 
-import numbers
 from typing import NamedTuple
 
 import jax
@@ -17,13 +16,7 @@ import numpy as np
 from . import validate as V
 
 
-class _SensorFields(NamedTuple):
-    noise_std: float = 0.01
-    resolution: float = 0.005
-    saturation: float = 25.0
-
-
-class SensorModel(_SensorFields):
+class SensorModel(NamedTuple):
     """A force sensor reading ``clip(round((F + noise) / resolution) * resolution, 0, saturation)``.
 
     Attributes:
@@ -31,23 +24,34 @@ class SensorModel(_SensorFields):
       resolution: quantisation step [N], finite, >= 0 (0 disables quantisation).
       saturation: largest force the sensor reports [N], > 0 (``inf``: none).
 
-    Python and NumPy numbers are checked on construction (a negative noise
-    std would otherwise run to a plausible-looking but meaningless sweep).
-    Arrays are not: JAX rebuilds this pytree from arrays, tracers and
-    placeholders (``jit`` outputs, ``tree_map``), which are not a user's input.
+    A plain pytree: the functions that take one check it
+    (:func:`check_sensor`), not its constructor, which JAX also calls to
+    rebuild it from arrays, tracers and ``in_axes`` placeholders.
     """
 
-    __slots__ = ()
+    noise_std: float = 0.01
+    resolution: float = 0.005
+    saturation: float = 25.0
 
-    def __new__(cls, noise_std=0.01, resolution=0.005, saturation=25.0):
-        nonneg = "a finite value >= 0 [N]"
-        for name, v, want in (("noise_std", noise_std, nonneg), ("resolution", resolution, nonneg),
-                              ("saturation", saturation, "a positive force [N] (inf: no saturation)")):
-            if isinstance(v, numbers.Real) and not isinstance(v, bool):  # NumPy scalars included
-                v = float(v)
-                if not (v > 0 if name == "saturation" else np.isfinite(v) and v >= 0):
-                    V.fail(f"SensorModel {name} must be {want}, got {v!r}.")
-        return super().__new__(cls, noise_std, resolution, saturation)
+
+def check_sensor(sensor, name: str = "sensor"):
+    """Refuse a concrete sensor a press could not mean (traced fields pass).
+
+    Raises:
+      StiffjaxInputError: not a :class:`SensorModel`, a negative or
+        non-finite ``noise_std`` or ``resolution``, or ``saturation <= 0``.
+    """
+    if not isinstance(sensor, SensorModel):
+        V.fail(f"{name} must be a stiffjax.SensorModel, got {type(sensor).__name__}.")
+    if not V.is_concrete(sensor):
+        return
+    nonneg = "a finite value >= 0 [N]"
+    for field, want in (("noise_std", nonneg), ("resolution", nonneg),
+                        ("saturation", "a positive force [N] (inf: no saturation)")):
+        v = np.asarray(getattr(sensor, field), np.float64)
+        ok = v.ndim == 0 and (v > 0 if field == "saturation" else np.isfinite(v) and v >= 0)
+        if not ok:
+            V.fail(f"{name}.{field} must be {want}, got {v.tolist()!r}.")
 
 
 IDEAL = SensorModel(noise_std=0.0, resolution=0.0, saturation=float("inf"))

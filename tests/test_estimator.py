@@ -134,28 +134,37 @@ def test_saved_files_get_the_umask_mode_not_mkstemps_0600(tmp_path):
 
 
 @pytest.mark.parametrize("kw, match", [
-    (dict(noise_std=-0.01), "noise_std must be a finite value >= 0"),
-    (dict(resolution=float("nan")), "resolution must be a finite value >= 0"),
-    (dict(saturation=0.0), "saturation must be a positive force"),
+    (dict(noise_std=-0.01), r"sensor.noise_std must be a finite value >= 0 \[N\], got -0.01"),
+    (dict(resolution=float("nan")), "sensor.resolution must be a finite value >= 0"),
+    (dict(saturation=0.0), "sensor.saturation must be a positive force"),
 ])
-def test_sensor_model_refuses_bad_concrete_values(kw, match):
-    with pytest.raises(sj.StiffjaxInputError, match=match):
-        sj.SensorModel(**kw)
+def test_functions_taking_a_sensor_refuse_bad_concrete_values(kw, match):
+    objs = laws.training_objects(2)
+    bad = sj.SensorModel(**kw)
+    for call in (lambda: laws.learning_curves(objs, F_MAX, 8, sensor=bad),
+                 lambda: laws.force_samples(objs, sj.force_levels(F_MAX, 3), sensor=bad),
+                 lambda: sj.check_sensor(bad)):
+        with pytest.raises(sj.StiffjaxInputError, match=match):
+            call()
+    with pytest.raises(sj.StiffjaxInputError, match="must be a stiffjax.SensorModel, got tuple"):
+        sj.check_sensor((0.01, 0.005, 25.0))
 
 
-def test_sensor_model_rebuilt_by_jax_from_arrays_is_not_checked():
-    """JAX rebuilds the pytree from tracers, arrays and placeholders: those are not a user's input."""
-    s = jax.jit(lambda a: sj.SensorModel(a, 0.0, 1.0))(-1.0)
-    assert float(s.noise_std) == -1.0 and isinstance(s, sj.SensorModel)
-    assert float(jax.tree_util.tree_map(lambda x: -jnp.asarray(x), sj.SensorModel()).noise_std) == np.float32(-0.01)
-    with pytest.raises(sj.StiffjaxInputError, match="noise_std"):
-        sj.SensorModel(np.float32(-0.5))  # a NumPy scalar is a number: checked
-    assert sj.SensorModel()._replace(noise_std=0.5).noise_std == 0.5 and hash(sj.SensorModel()) is not None
+def test_sensor_model_stays_a_plain_pytree_jax_can_rebuild():
+    """JAX rebuilds it from arrays, tracers and in_axes placeholders: its constructor checks nothing."""
+    s = sj.SensorModel(noise_std=0.0, resolution=0.0, saturation=1.0)
+    batched = jax.vmap(lambda sen: sen.noise_std + sen.saturation,
+                       in_axes=(sj.SensorModel(0, None, None),))(sj.SensorModel(jnp.array([0.1, 0.2]), 0.0, 1.0))
+    np.testing.assert_allclose(np.asarray(batched), [1.1, 1.2], rtol=1e-6)
+    assert jax.tree_util.tree_map(lambda _: 0, s) == sj.SensorModel(0, 0, 0)
+    traced = jax.jit(lambda a: laws.learning_curves(laws.training_objects(2), F_MAX, 8,
+                                                    sensor=sj.SensorModel(a, 0.0, 25.0))[0])(0.0)
+    assert traced.shape == (2, 8)  # a traced sensor passes the check (the values are not known)
 
 
 @pytest.mark.parametrize("args, match", [
-    ((10.0, 0), "n >= 1"), ((-10.0, 3), "dF_max must be a finite value > 0"),
-    ((10.0, 3, 0.0), "span must be a finite value > 0"),
+    ((10.0, 0), "n >= 1"), ((10.0, 3.0), "an integer number of samples"),
+    ((-10.0, 3), "dF_max must be finite and > 0"), ((10.0, 3, 0.0), "span must be finite and > 0"),
 ])
 def test_force_levels_refuses_empty_or_negative_levels(args, match):
     with pytest.raises(sj.StiffjaxInputError, match=match):

@@ -115,10 +115,10 @@ def test_programs_compiled_ahead_get_the_shapes_the_sweep_calls_them_with(tmp_pa
 def test_library_refusal_is_one_line_not_a_traceback(tmp_path, monkeypatch, capsys):
     """A StiffjaxInputError raised inside a sweep ends it as SystemExit("error: <its message>")."""
     def refuse(args):
-        sj.SensorModel(noise_std=-1.0)
+        sj.check_sensor(sj.SensorModel(noise_std=-1.0))
 
     monkeypatch.setattr(umbral, "run", refuse)
-    with pytest.raises(SystemExit, match=r"^error: SensorModel noise_std must be a finite value >= 0") as e:
+    with pytest.raises(SystemExit, match=r"^error: sensor.noise_std must be a finite value >= 0") as e:
         umbral.main([*SMALL, "--out", str(tmp_path / "x")])
     assert e.value.__cause__ is None and e.value.__suppress_context__
 
