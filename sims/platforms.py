@@ -100,10 +100,12 @@ def _import_mjx():
         # backend is absent; sims never uses it, so that line only alarms.
         # Anything else MJX prints on import is passed through.
         buf = io.StringIO()
-        with contextlib.redirect_stdout(buf):
-            import mujoco.mjx  # noqa: F401
-        sys.stdout.write("".join(line for line in buf.getvalue().splitlines(keepends=True)
-                                 if not line.startswith(("Failed to import warp", "Failed to import mujoco_warp"))))
+        try:
+            with contextlib.redirect_stdout(buf):
+                import mujoco.mjx  # noqa: F401
+        finally:  # what else was printed (also if the import failed) is passed through
+            sys.stdout.write("".join(line for line in buf.getvalue().splitlines(keepends=True)
+                                     if not line.startswith(("Failed to import warp", "Failed to import mujoco_warp"))))
     from mujoco import mjx
 
     return mujoco, mjx

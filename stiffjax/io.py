@@ -44,7 +44,10 @@ def atomic_write_bytes(path, data: bytes):
     try:
         # mkstemp creates the file 0600; give it the mode open() would (0666
         # less the umask), so a map or a result is readable as any file is.
-        os.fchmod(fd, 0o666 & ~_umask())
+        try:
+            os.fchmod(fd, 0o666 & ~_umask())
+        except (AttributeError, OSError):  # no fchmod (Windows < 3.13) or a filesystem without modes
+            pass
         with os.fdopen(fd, "wb") as f:
             f.write(data)
             f.flush()

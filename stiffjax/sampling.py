@@ -15,6 +15,8 @@ Here Eq. 1's Δθ_{i+1} is read as the next *step*: the joint moves to
 
 from __future__ import annotations
 
+import operator
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -35,13 +37,17 @@ def force_levels(dF_max, n: int, span: float = 0.5):
       StiffjaxInputError: ``n < 1``, or a concrete ``dF_max`` or ``span``
         that is not finite and > 0 (levels must be positive increments).
     """
-    if not isinstance(n, (int, np.integer)) or n < 1:
-        V.fail(f"force_levels needs n >= 1 samples (an int), got {n!r}.")
+    try:
+        n = operator.index(n)  # a Python or NumPy/JAX integer
+    except TypeError:
+        V.fail(f"force_levels needs an integer number of samples n, got {n!r}.")
+    if n < 1:
+        V.fail(f"force_levels needs n >= 1 samples, got {n}.")
     if V.is_concrete(dF_max, span):
         for name, v in (("dF_max", dF_max), ("span", span)):
             v = np.asarray(v)
-            if v.ndim != 0 or not (np.isfinite(v) and v > 0):
-                V.fail(f"force_levels {name} must be a finite value > 0, got {v.tolist()!r}.")
+            if not np.all(np.isfinite(v) & (v > 0)):
+                V.fail(f"force_levels {name} must be finite and > 0, got {v.tolist()!r}.")
     return jnp.asarray(dF_max, jnp.float32) * span * jnp.arange(1, n + 1, dtype=jnp.float32) / n
 
 
