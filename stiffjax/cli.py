@@ -337,6 +337,9 @@ def cmd_estimate(args) -> int:
         also = " (a force column needs an object column too)" if "force" in rows[0] else ""
         raise CliError(f"--force is required for {args.samples}: the desired grasp force F_T [N]; or give "
                        f"the file object and force columns, a target per object{also}.")
+    if "force" in rows[0]:  # one object: --force is its target, as before; say the column is not read
+        print(f"stiffjax: warning: {args.samples}: its force column is ignored without an object column; "
+              f"--force {args.force:g} is the target.", file=sys.stderr)
     dF, dt = _one_object(args.samples, rows, noise)
     if args.order > len(dF):
         raise CliError(f"{args.samples}: --order {args.order} needs >= {args.order} samples, the file has "
@@ -495,6 +498,8 @@ def _load_map(path):
 
     not_map = (f"{path}: not a stiffjax map (expected the .npz written by `stiffjax learn` or "
                "stiffjax.save_map); the command is `stiffjax estimate MAP.npz SAMPLES.csv`.")
+    if os.path.isfile(path) and not os.access(path, os.R_OK):  # is_zipfile would call it "not a map"
+        raise CliError(f"{path}: cannot read the map file (permission denied).")
     # an .npz is a zip: anything else (a CSV, a .npy, a truncated download) cannot be a map
     if os.path.isdir(path) or (os.path.exists(path) and not zipfile.is_zipfile(path)):
         raise CliError(not_map)

@@ -58,7 +58,11 @@ class RealtimeEstimator:
     the learned range.  The checks are NumPy/Python checks on the host values
     (a shape compare and one vectorised bound test of the packed float32
     input, cheaper than a dispatch); only a failing call runs
-    :func:`stiffjax.estimate`'s own validation to word the error.
+    :func:`stiffjax.estimate`'s own validation to word the error.  The
+    bound test sees the float32 values the compiled call gets, so an input
+    within float32 rounding of a bound is judged as rounded (a target of
+    ``top + 1e-9`` is ``top``: accepted, where :func:`stiffjax.estimate`
+    refuses it).
     """
 
     def __init__(self, tmap: TopoMap, umbral: float = 10.0, *, n_samples: int = 3, order: int = 2,
@@ -95,9 +99,9 @@ class RealtimeEstimator:
     def _refuse(self, samples_dF, samples_dtheta, target_dF):
         """A call failed the fast checks: raise :func:`stiffjax.estimate`'s error for it.
 
-        Returns only when ``estimate`` itself would accept the inputs (values
-        that change class in the float32 cast, e.g. a sub-ulp target above
-        ``top`` or 1e-50): the call then goes on and ``status`` tells.
+        Returns only when ``estimate`` itself would accept the inputs (a value
+        the float32 cast moves across a bound, e.g. a target of 1e-50, which
+        becomes 0): the call then goes on and ``status`` tells.
         """
         n = self.n_samples
         if np.shape(samples_dF) != (n,) or np.shape(samples_dtheta) != (n,):

@@ -463,3 +463,14 @@ def test_one_object_file_output_unchanged(learned, tmp_path, capsys):
     assert capsys.readouterr().out == json.dumps(rec) + "\n"
     assert cli.main(["estimate", str(d / "map.npz"), str(s)]) == cli.EXIT_BAD_INPUT
     assert "--force is required" in capsys.readouterr().err
+
+
+def test_one_object_file_with_a_force_column_warns_it_is_not_read(learned, grasps, tmp_path, capsys):
+    d, _ = learned
+    s = tmp_path / "one.csv"
+    f, t = grasps[3][0]
+    s.write_text("dF,dtheta,force\n" + "".join(f"{a},{b},9\n" for a, b in zip(f, t)))
+    capsys.readouterr()
+    assert cli.main(["estimate", str(d / "map.npz"), str(s), "--force", "5", "--json"]) == 0
+    io = capsys.readouterr()
+    assert json.loads(io.out)["target_dF"] == 5.0 and "force column is ignored without an object column" in io.err
