@@ -345,10 +345,7 @@ def cmd_estimate(args) -> int:
         raise CliError(f"{args.samples}: --order {args.order} needs >= {args.order} samples, the file has "
                        f"{len(dF)}: lower --order (2 = a straight line) or take more samples.")
     target = args.force - args.contact_force
-    top = float(tmap.row_dF[-1])
-    if target > top and not args.extrapolate:  # the library would name target_dF and the samples file
-        raise CliError(f"--force {args.force:g}: the target dF = F_T - F_0 = {target:.4g} is above the learned "
-                       f"range 0..{top:.4g} of {args.map}: learn curves up to that force or pass --extrapolate.")
+    _check_target(args, f"--force {args.force:g}", target, tmap)
     try:
         e = sj.estimate(tmap, dF, dt, target, args.umbral, order=args.order, norm=args.norm,
                         extrapolate=args.extrapolate)
@@ -366,6 +363,15 @@ def cmd_estimate(args) -> int:
             lines.append(f"note: {res['status']}")
     _emit(args, "".join(line + "\n" for line in lines))
     return 0
+
+
+def _check_target(args, what: str, target: float, tmap):
+    """Refuse a target ΔF above the map's learned range unless --extrapolate, naming ``what`` set it
+    (the library would name its keyword ``target_dF`` and the samples file)."""
+    top = float(tmap.row_dF[-1])
+    if target > top and not args.extrapolate:
+        raise CliError(f"{what}: the target dF = F_T - F_0 = {target:.4g} is above the learned range "
+                       f"0..{top:.4g} of {args.map}: learn curves up to that force or pass --extrapolate.")
 
 
 def _record(e, umbral, target) -> dict:
@@ -427,18 +433,10 @@ def _estimate_objects(args, tmap, rows, noise) -> int:
         if args.order > len(dF):
             raise CliError(f"{where}: --order {args.order} needs >= {args.order} samples, the object has "
                            f"{len(dF)}: lower --order (2 = a straight line) or take more samples.")
-        if args.extrapolate:
-            continue
-        target = force - args.contact_force
-        if target > top and args.force is not None:  # the same target for all: the flag's message
-            raise CliError(f"--force {args.force:g}: the target dF = F_T - F_0 = {target:.4g} is above the "
-                           f"learned range 0..{top:.4g} of {args.map}: learn curves up to that force or pass "
-                           "--extrapolate.")
-        if target > top:
-            raise CliError(f"{where}: force {force:g}: the target dF = F_T - F_0 = {target:.4g} is above the "
-                           f"learned range 0..{top:.4g} of {args.map}: learn curves up to that force or pass "
-                           "--extrapolate.")
-        if dF.max() > top:
+        # the same target for all: the flag's message; else the object's row
+        _check_target(args, f"--force {args.force:g}" if args.force is not None else f"{where}: force {force:g}",
+                      force - args.contact_force, tmap)
+        if dF.max() > top and not args.extrapolate:
             raise CliError(f"{path}: row {lines[int(np.argmax(dF))]}: object {label!r}: a sample's dF "
                            f"{dF.max():.4g} is above the learned range 0..{top:.4g} of {args.map}: learn curves "
                            "over a wider force range or pass --extrapolate.")
