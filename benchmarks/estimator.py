@@ -49,7 +49,9 @@ def setup(capacity=256, active=64, rows=64, seed=0):
 
 def objects(n, seed=1):
     objs = laws.sample_objects(jax.random.PRNGKey(seed), n)
-    sdF, sdt = laws.force_samples(objs, sj.force_levels(10.0, 3), sensor=sj.SensorModel(), key=jax.random.PRNGKey(2))
+    sdF, sdt = laws.force_samples(
+        objs, sj.force_levels(10.0, 3), sensor=sj.SensorModel(), key=jax.random.PRNGKey(2)
+    )
     tgt = jax.random.uniform(jax.random.PRNGKey(3), (n,), minval=1.0, maxval=9.5)
     return sdF, sdt, tgt
 
@@ -76,11 +78,25 @@ def bench_latency(tmap, calls=2000):
     ta = np.array([_timed(call_aot) for _ in range(calls)])
     # the NumPy reference for one object
     ref = _np_estimator(tmap)
-    tn = np.array([_timed(lambda: ref(s_dF[None], s_dt[None], np.array([t]))) for _ in range(calls)])
+    tn = np.array(
+        [_timed(lambda: ref(s_dF[None], s_dt[None], np.array([t]))) for _ in range(calls)]
+    )
     return [
-        {"path": "jax.jit(estimate), host in/out", "median_us": np.median(ts) * 1e6, "p99_us": np.percentile(ts, 99) * 1e6},
-        {"path": "AOT .lower().compile(), host in/out", "median_us": np.median(ta) * 1e6, "p99_us": np.percentile(ta, 99) * 1e6},
-        {"path": "NumPy reference, one object", "median_us": np.median(tn) * 1e6, "p99_us": np.percentile(tn, 99) * 1e6},
+        {
+            "path": "jax.jit(estimate), host in/out",
+            "median_us": np.median(ts) * 1e6,
+            "p99_us": np.percentile(ts, 99) * 1e6,
+        },
+        {
+            "path": "AOT .lower().compile(), host in/out",
+            "median_us": np.median(ta) * 1e6,
+            "p99_us": np.percentile(ta, 99) * 1e6,
+        },
+        {
+            "path": "NumPy reference, one object",
+            "median_us": np.median(tn) * 1e6,
+            "p99_us": np.percentile(tn, 99) * 1e6,
+        },
     ]
 
 
@@ -123,8 +139,16 @@ def _np_estimator(tmap):
 
 # ------------------------------------------------------------------ throughput
 # (block, col_tile, num_warps); the first is stiffjax.fused's default
-FUSED_CONFIGS = ((32, 16, 2), (64, 16, 4), (32, 32, 4), (64, 32, 4), (128, 16, 4), (32, 8, 2), (16, 16, 1),
-                 (256, 16, 8))
+FUSED_CONFIGS = (
+    (32, 16, 2),
+    (64, 16, 4),
+    (32, 32, 4),
+    (64, 32, 4),
+    (128, 16, 4),
+    (32, 8, 2),
+    (16, 16, 1),
+    (256, 16, 8),
+)
 
 
 def _fused_fn(block, col_tile, warps, baked=None):
@@ -133,10 +157,16 @@ def _fused_fn(block, col_tile, warps, baked=None):
     from stiffjax.fused import estimate_fused
 
     if baked is not None:
-        return jax.jit(lambda m, a, c, d: estimate_fused(baked, a, c, d, 10.0, block=block, col_tile=col_tile,
-                                                         num_warps=warps))
-    return jax.jit(lambda m, a, c, d: estimate_fused(m, a, c, d, 10.0, block=block, col_tile=col_tile,
-                                                     num_warps=warps))
+        return jax.jit(
+            lambda m, a, c, d: estimate_fused(
+                baked, a, c, d, 10.0, block=block, col_tile=col_tile, num_warps=warps
+            )
+        )
+    return jax.jit(
+        lambda m, a, c, d: estimate_fused(
+            m, a, c, d, 10.0, block=block, col_tile=col_tile, num_warps=warps
+        )
+    )
 
 
 def xla_batched(tmap, sdF, sdt, tgt, umbral=10.0):
@@ -163,7 +193,9 @@ def xla_batched(tmap, sdF, sdt, tgt, umbral=10.0):
     return jnp.where(rad <= 0, zt, sj.invert_error(err_t, zt))
 
 
-def bench_throughput(tmap, batches, repeat=10, chunk=65536, fused=True, fused_configs=FUSED_CONFIGS):
+def bench_throughput(
+    tmap, batches, repeat=10, chunk=65536, fused=True, fused_configs=FUSED_CONFIGS
+):
     """Estimates/s per batch size and method.
 
     ``out`` says what the timed function returns: ``dtheta`` only (XLA then
@@ -177,9 +209,14 @@ def bench_throughput(tmap, batches, repeat=10, chunk=65536, fused=True, fused_co
         sdF, sdt, tgt = objects(min(b, 1_000_000))
         if b > sdF.shape[0]:  # tile a million distinct objects up to the batch
             reps = -(-b // sdF.shape[0])
-            sdF, sdt, tgt = (jnp.tile(a, (reps,) + (1,) * (a.ndim - 1))[:b] for a in (sdF, sdt, tgt))
-        variants = [("vmap, full capacity", "dtheta", tmap, None), ("vmap, compacted to active", "dtheta", compact, None),
-                    ("vmap, compacted to active", "full", compact, None)]
+            sdF, sdt, tgt = (
+                jnp.tile(a, (reps,) + (1,) * (a.ndim - 1))[:b] for a in (sdF, sdt, tgt)
+            )
+        variants = [
+            ("vmap, full capacity", "dtheta", tmap, None),
+            ("vmap, compacted to active", "dtheta", compact, None),
+            ("vmap, compacted to active", "full", compact, None),
+        ]
         if b >= 4 * chunk:
             variants.append((f"lax.map chunks of {chunk}, compacted", "dtheta", compact, chunk))
         variants.append(("XLA batch-level, unrolled samples, compacted", "dtheta", compact, "xla"))
@@ -188,16 +225,33 @@ def bench_throughput(tmap, batches, repeat=10, chunk=65536, fused=True, fused_co
             if ch == "xla":
                 fns[(label, out)] = (m, jax.jit(xla_batched))
             elif out == "dtheta":
-                fns[(label, out)] = (m, jax.jit(lambda m, a, c, d, ch=ch: sj.estimate_batch(m, a, c, d, 10.0, chunk=ch).dtheta))
+                fns[(label, out)] = (
+                    m,
+                    jax.jit(
+                        lambda m, a, c, d, ch=ch: (
+                            sj.estimate_batch(m, a, c, d, 10.0, chunk=ch).dtheta
+                        )
+                    ),
+                )
             else:
-                fns[(label, out)] = (m, jax.jit(lambda m, a, c, d, ch=ch: sj.estimate_batch(m, a, c, d, 10.0, chunk=ch)))
+                fns[(label, out)] = (
+                    m,
+                    jax.jit(
+                        lambda m, a, c, d, ch=ch: sj.estimate_batch(m, a, c, d, 10.0, chunk=ch)
+                    ),
+                )
         if fused and (on_gpu or b <= 1000):  # the interpreter off GPU is only a smoke test
-            for blk, ct, w in (fused_configs if on_gpu else fused_configs[:1]):
-                fns[(f"fused Pallas kernel, full capacity, block {blk}, col_tile {ct}, warps {w}", "full")] = (
-                    tmap, _fused_fn(blk, ct, w))
-            for blk, ct, w in (fused_configs[:3] if on_gpu else ()):
-                fns[(f"fused Pallas kernel, map baked in (unrolled tiles), block {blk}, col_tile {ct}, warps {w}",
-                     "full")] = (tmap, _fused_fn(blk, ct, w, baked=tmap))
+            for blk, ct, w in fused_configs if on_gpu else fused_configs[:1]:
+                name = f"fused Pallas kernel, full capacity, block {blk}, col_tile {ct}, warps {w}"
+                fns[(name, "full")] = (tmap, _fused_fn(blk, ct, w))
+            for blk, ct, w in fused_configs[:3] if on_gpu else ():
+                fns[
+                    (
+                        f"fused Pallas kernel, map baked in (unrolled tiles), block {blk}, "
+                        f"col_tile {ct}, warps {w}",
+                        "full",
+                    )
+                ] = (tmap, _fused_fn(blk, ct, w, baked=tmap))
         for (label, out), (m, f) in fns.items():
             try:
                 t0 = time.perf_counter()
@@ -205,25 +259,52 @@ def bench_throughput(tmap, batches, repeat=10, chunk=65536, fused=True, fused_co
                 first = time.perf_counter() - t0
                 ts = timeit(lambda: f(m, sdF, sdt, tgt), repeat=repeat)
             except Exception as e:  # e.g. out of device memory at the largest batch
-                rows.append({"batch": b, "method": label, "out": out, "capacity": m.capacity, "median_s": float("nan"),
-                             "estimates_per_s": float("nan"), "first_call_s": float("nan"),
-                             "error": f"{type(e).__name__}: {str(e)[:200]}"})
+                rows.append(
+                    {
+                        "batch": b,
+                        "method": label,
+                        "out": out,
+                        "capacity": m.capacity,
+                        "median_s": float("nan"),
+                        "estimates_per_s": float("nan"),
+                        "first_call_s": float("nan"),
+                        "error": f"{type(e).__name__}: {str(e)[:200]}",
+                    }
+                )
                 continue
-            rows.append({"batch": b, "method": label, "out": out, "capacity": m.capacity, "median_s": float(np.median(ts)),
-                         "estimates_per_s": b / float(np.median(ts)), "first_call_s": first})
+            rows.append(
+                {
+                    "batch": b,
+                    "method": label,
+                    "out": out,
+                    "capacity": m.capacity,
+                    "median_s": float(np.median(ts)),
+                    "estimates_per_s": b / float(np.median(ts)),
+                    "first_call_s": first,
+                }
+            )
         if b <= 1_000_000:
             ref = _np_estimator(tmap)
             a, c, d = (np.asarray(x) for x in (sdF, sdt, tgt))
             tn = timeit(lambda: ref(a, c, d), repeat=max(1, min(repeat, 3)), warmup=1)
-            rows.append({"batch": b, "method": "NumPy reference (vectorised)", "out": "dtheta", "capacity": int(tmap.size),
-                         "median_s": float(np.median(tn)), "estimates_per_s": b / float(np.median(tn))})
+            rows.append(
+                {
+                    "batch": b,
+                    "method": "NumPy reference (vectorised)",
+                    "out": "dtheta",
+                    "capacity": int(tmap.size),
+                    "median_s": float(np.median(tn)),
+                    "estimates_per_s": b / float(np.median(tn)),
+                }
+            )
     return rows
 
 
 def check_fused(tmap, n=1_000_000):
     """Fused kernel vs vmap(estimate) on the same objects: the worst disagreement.
 
-    Three input kinds (see ``benchmarks.fused_tune``): force-control samples per object, the same with the
+    Three input kinds (see ``benchmarks.fused_tune``): force-control samples per object, the same
+    with the
     ΔF levels shared (``[n]``), and position-control samples (per-object ΔF, extrapolate=True).
     """
     from benchmarks.fused_tune import inputs
@@ -234,14 +315,24 @@ def check_fused(tmap, n=1_000_000):
         sdF, sdt, tgt = inputs(kind, n)
         ext = kind == "position"
         full = jnp.broadcast_to(sdF, sdt.shape)
-        ref = jax.jit(lambda m, a, c, d: sj.estimate_batch(m, a, c, d, 10.0, extrapolate=ext))(tmap, full, sdt, tgt)
-        out = jax.jit(lambda m, a, c, d: estimate_fused(m, a, c, d, 10.0, extrapolate=ext))(tmap, sdF, sdt, tgt)
-        rel = lambda f: float(jnp.max(jnp.abs(getattr(out, f) - getattr(ref, f)) / (jnp.abs(getattr(ref, f)) + 1e-3)))
-        res[kind] = {"objects": n, "dtheta_max_rel": rel("dtheta"), "dp_max_rel": rel("dp"),
-                     "dtheta_bit_identical": float(jnp.mean(out.dtheta == ref.dtheta)),
-                     "column_agree": float(jnp.mean(out.column == ref.column)),
-                     "novel_agree": float(jnp.mean(out.novel == ref.novel)),
-                     "status_agree": float(jnp.mean(out.status == ref.status))}
+        ref = jax.jit(lambda m, a, c, d: sj.estimate_batch(m, a, c, d, 10.0, extrapolate=ext))(
+            tmap, full, sdt, tgt
+        )
+        out = jax.jit(lambda m, a, c, d: estimate_fused(m, a, c, d, 10.0, extrapolate=ext))(
+            tmap, sdF, sdt, tgt
+        )
+        rel = lambda f: float(
+            jnp.max(jnp.abs(getattr(out, f) - getattr(ref, f)) / (jnp.abs(getattr(ref, f)) + 1e-3))
+        )
+        res[kind] = {
+            "objects": n,
+            "dtheta_max_rel": rel("dtheta"),
+            "dp_max_rel": rel("dp"),
+            "dtheta_bit_identical": float(jnp.mean(out.dtheta == ref.dtheta)),
+            "column_agree": float(jnp.mean(out.column == ref.column)),
+            "novel_agree": float(jnp.mean(out.novel == ref.novel)),
+            "status_agree": float(jnp.mean(out.status == ref.status)),
+        }
     return res
 
 
@@ -259,6 +350,7 @@ def roofline(repeat=20):
     ts = timeit(lambda: f(x), repeat=repeat)
     bw = 2 * x.nbytes / float(np.median(ts))
     y = jnp.ones((1 << 24,), jnp.float32)
+
     def chain(v):  # one fused elementwise kernel of 512 dependent FMAs per element
         for _ in range(512):
             v = v * 0.999 + 0.001
@@ -267,9 +359,14 @@ def roofline(repeat=20):
     g = jax.jit(chain)
     tf = timeit(lambda: g(y), repeat=5)
     flops = 2 * 512 * y.size / float(np.median(tf))
-    return {"copy_bandwidth_B_per_s": bw, "fma_flops_per_s": flops, "bytes_per_estimate": 72,
-            "flops_per_estimate": 64 * 3 * 6 + 100,
-            "memory_bound_estimates_per_s": bw / 72, "compute_bound_estimates_per_s": flops / (64 * 3 * 6 + 100)}
+    return {
+        "copy_bandwidth_B_per_s": bw,
+        "fma_flops_per_s": flops,
+        "bytes_per_estimate": 72,
+        "flops_per_estimate": 64 * 3 * 6 + 100,
+        "memory_bound_estimates_per_s": bw / 72,
+        "compute_bound_estimates_per_s": flops / (64 * 3 * 6 + 100),
+    }
 
 
 # ------------------------------------------------------------------ stream sweep
@@ -279,25 +376,50 @@ def bench_stream(n_u=21, n_seeds=16, n_obj=4096, rows=64, repeat=3):
     streams = []
     for s in range(n_seeds):
         objs = laws.sample_objects(jax.random.PRNGKey(100 + s), n_obj)
-        sdF, sdt = laws.force_samples(objs, sj.force_levels(10.0, 3), sensor=sj.SensorModel(),
-                                      key=jax.random.PRNGKey(200 + s))
-        cdF, cdt = laws.learning_curves(objs, 10.0, 32, sensor=sj.SensorModel(), key=jax.random.PRNGKey(300 + s))
-        streams.append(sj.Stream(sdF, sdt, cdF, cdt,
-                                 jax.random.uniform(jax.random.PRNGKey(400 + s), (n_obj,), minval=1, maxval=9.5)))
+        sdF, sdt = laws.force_samples(
+            objs, sj.force_levels(10.0, 3), sensor=sj.SensorModel(), key=jax.random.PRNGKey(200 + s)
+        )
+        cdF, cdt = laws.learning_curves(
+            objs, 10.0, 32, sensor=sj.SensorModel(), key=jax.random.PRNGKey(300 + s)
+        )
+        streams.append(
+            sj.Stream(
+                sdF,
+                sdt,
+                cdF,
+                cdt,
+                jax.random.uniform(jax.random.PRNGKey(400 + s), (n_obj,), minval=1, maxval=9.5),
+            )
+        )
     stream = jax.tree_util.tree_map(lambda *x: jnp.stack(x), *streams)
     us = jnp.linspace(0.0, 200.0, n_u)
     rows = []
     for slots in ("compact", "per_object"):
-        f = jax.jit(jax.vmap(jax.vmap(lambda st, u: sj.run_stream(tmap, st, u, slots=slots).dtheta,
-                                      in_axes=(None, 0)), in_axes=(0, None)))
+        f = jax.jit(
+            jax.vmap(
+                jax.vmap(
+                    lambda st, u: sj.run_stream(tmap, st, u, slots=slots).dtheta, in_axes=(None, 0)
+                ),
+                in_axes=(0, None),
+            )
+        )
         t0 = time.perf_counter()
         _block(f(stream, us))
         compile_s = time.perf_counter() - t0
         ts = timeit(lambda: f(stream, us), repeat=repeat, warmup=1)
         med = float(np.median(ts))
-        rows.append({"slots": slots, "U": n_u, "seeds": n_seeds, "objects": n_obj, "capacity": tmap.capacity,
-                     "first_call_s": compile_s, "median_s": med,
-                     "object_estimates_per_s": n_u * n_seeds * n_obj / med})
+        rows.append(
+            {
+                "slots": slots,
+                "U": n_u,
+                "seeds": n_seeds,
+                "objects": n_obj,
+                "capacity": tmap.capacity,
+                "first_call_s": compile_s,
+                "median_s": med,
+                "object_estimates_per_s": n_u * n_seeds * n_obj / med,
+            }
+        )
     return rows
 
 
@@ -307,23 +429,42 @@ def markdown(title, rows):
     cols = list(rows[0])
     out = [f"### {title}", "", "| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
     for r in rows:
-        out.append("| " + " | ".join(f"{v:.4g}" if isinstance(v, float) else str(v) for v in r.values()) + " |")
+        out.append(
+            "| "
+            + " | ".join(f"{v:.4g}" if isinstance(v, float) else str(v) for v in r.values())
+            + " |"
+        )
     return "\n".join(out) + "\n"
 
 
 def main(argv=None):
-    p = argparse.ArgumentParser(prog="python -m benchmarks.estimator", description=__doc__.split("\n\n")[0])
-    p.add_argument("--sections", default="latency,throughput,stream",
-                   help="comma list of latency, throughput, stream, fused_check, roofline")
+    p = argparse.ArgumentParser(
+        prog="python -m benchmarks.estimator", description=__doc__.split("\n\n")[0]
+    )
+    p.add_argument(
+        "--sections",
+        default="latency,throughput,stream",
+        help="comma list of latency, throughput, stream, fused_check, roofline",
+    )
     p.add_argument("--batches", default="1,100,10000,1000000")
-    p.add_argument("--stream", default="21,16,4096", help="U values, seeds, objects for the stream section")
+    p.add_argument(
+        "--stream", default="21,16,4096", help="U values, seeds, objects for the stream section"
+    )
     p.add_argument("--calls", type=int, default=2000)
-    p.add_argument("--no-fused", action="store_true", help="skip the Pallas kernel in the throughput section")
+    p.add_argument(
+        "--no-fused", action="store_true", help="skip the Pallas kernel in the throughput section"
+    )
     p.add_argument("--out", default="results/bench")
     args = p.parse_args(argv)
     dev = jax.devices()[0]
-    meta = {"date": time.strftime("%Y-%m-%d"), "device": dev.device_kind, "platform": dev.platform,
-            "cpu": platform.processor() or platform.machine(), "cores": os.cpu_count(), "jax": jax.__version__}
+    meta = {
+        "date": time.strftime("%Y-%m-%d"),
+        "device": dev.device_kind,
+        "platform": dev.platform,
+        "cpu": platform.processor() or platform.machine(),
+        "cores": os.cpu_count(),
+        "jax": jax.__version__,
+    }
     print(json.dumps(meta))
     res = {"meta": meta}
     tmap = setup()
@@ -332,7 +473,9 @@ def main(argv=None):
         res["latency"] = bench_latency(tmap, args.calls)
         print(markdown("Latency, one object (capacity 256, 64 active)", res["latency"]))
     if "throughput" in sections:
-        res["throughput"] = bench_throughput(tmap, [int(b) for b in args.batches.split(",")], fused=not args.no_fused)
+        res["throughput"] = bench_throughput(
+            tmap, [int(b) for b in args.batches.split(",")], fused=not args.no_fused
+        )
         print(markdown("Throughput, vmap(estimate) and the fused kernel", res["throughput"]))
     if "fused_check" in sections:
         res["fused_check"] = check_fused(tmap)

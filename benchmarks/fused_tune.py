@@ -1,20 +1,31 @@
 """Grid of `stiffjax.estimate_fused` kernel configurations, and one-config runs for Nsight Compute.
 
     python -m benchmarks.fused_tune --grid --batches 10000000,30000000 --out DIR   # timing table
-    python -m benchmarks.fused_tune --grid --inputs shared,position --configs '32,16,2,0;64,4,1,0' --batches 30000000
+    python -m benchmarks.fused_tune --grid --inputs shared,position --configs '32,16,2,0;64,4,1,0'
+    --batches 30000000
     ncu --kernel-name regex:estimate_fused --launch-skip 2 --launch-count 1 --set full \\
-        python -m benchmarks.fused_tune --one 32,16,2,0 --batches 10000000          # counters of one launch
+        python -m benchmarks.fused_tune --one 32,16,2,0 --batches 10000000          # counters of
+        one launch
 
-A configuration is ``block,col_tile,num_warps,num_stages[,layout]`` (num_stages 0 = Triton's default; layout
-``r`` rows or ``p`` pairs; absent = the kind's default; session 5's recorded grids also have ``c``, the map
-transposed without pairing, and session 6's ``q``, rows paired without transposing: both slower than ``p`` for
+A configuration is ``block,col_tile,num_warps,num_stages[,layout]`` (num_stages 0 = Triton's
+default; layout
+``r`` rows or ``p`` pairs; absent = the kind's default; session 5's recorded grids also have ``c``,
+the map
+transposed without pairing, and session 6's ``q``, rows paired without transposing: both slower than
+``p`` for
 every input kind and removed).  Session 3's
-recorded grids also have ``,paired[,unroll]`` fields: two kernel variants measured slower than the best plain
-configuration for every input kind and then removed (rows i, i + 1 interleaved so one load brings both; column
-tiles per loop trip).  Map as `benchmarks.estimator` (capacity 256, 64 active).  Inputs (``--inputs``): ``force``, the
-benchmark's force-control samples as ``[objects, n]`` (every object has the same ΔF_n, so the kernel's row
-gathers are broadcasts); ``shared``, the same samples with ΔF passed once as ``[n]`` (the kernel's shared-levels
-path); ``position``, position-control samples (Eqs. 1-2: every object its own ΔF_n, divergent gathers;
+recorded grids also have ``,paired[,unroll]`` fields: two kernel variants measured slower than the
+best plain
+configuration for every input kind and then removed (rows i, i + 1 interleaved so one load brings
+both; column
+tiles per loop trip).  Map as `benchmarks.estimator` (capacity 256, 64 active).  Inputs
+(``--inputs``): ``force``, the
+benchmark's force-control samples as ``[objects, n]`` (every object has the same ΔF_n, so the
+kernel's row
+gathers are broadcasts); ``shared``, the same samples with ΔF passed once as ``[n]`` (the kernel's
+shared-levels
+path); ``position``, position-control samples (Eqs. 1-2: every object its own ΔF_n, divergent
+gathers;
 extrapolate=True since stiff objects' last samples can pass the map's top).
 """
 
@@ -31,9 +42,30 @@ import stiffjax as sj
 from benchmarks.estimator import objects, setup, timeit
 from stiffjax import laws
 
-GRID = ("32,16,2,0", "64,16,4,0", "32,16,2,1", "32,16,2,2", "32,16,2,4", "32,8,2,0", "64,8,2,0", "128,8,4,0",
-        "16,16,1,0", "32,16,1,0", "64,16,2,0", "32,4,1,0", "64,4,1,0", "128,4,2,0", "256,4,4,0", "128,16,4,0",
-        "128,16,8,0", "16,32,2,0", "64,32,4,0", "32,8,1,0", "64,4,2,0", "256,8,8,0")
+GRID = (
+    "32,16,2,0",
+    "64,16,4,0",
+    "32,16,2,1",
+    "32,16,2,2",
+    "32,16,2,4",
+    "32,8,2,0",
+    "64,8,2,0",
+    "128,8,4,0",
+    "16,16,1,0",
+    "32,16,1,0",
+    "64,16,2,0",
+    "32,4,1,0",
+    "64,4,1,0",
+    "128,4,2,0",
+    "256,4,4,0",
+    "128,16,4,0",
+    "128,16,8,0",
+    "16,32,2,0",
+    "64,32,4,0",
+    "32,8,1,0",
+    "64,4,2,0",
+    "256,8,8,0",
+)
 
 
 def parse(cfg):
@@ -41,8 +73,11 @@ def parse(cfg):
     blk, ct, w, st = (int(x) for x in f[:4])
     layouts = {"r": "rows", "p": "pairs"}
     if len(f) > 5 or (len(f) == 5 and f[4] not in layouts):
-        raise SystemExit(f"configuration {cfg!r}: the fifth field is the layout, r or p (session 5's 'c', session 6's 'q' and "
-                         "session 3's paired/unroll fields were removed with their kernel variants)")
+        raise SystemExit(
+            f"configuration {cfg!r}: the fifth field is the layout, r or p (session 5's 'c', "
+            "session 6's 'q' and "
+            "session 3's paired/unroll fields were removed with their kernel variants)"
+        )
     layout = layouts[f[4]] if len(f) == 5 else None
     return dict(block=blk, col_tile=ct, num_warps=w, num_stages=st or None, layout=layout)
 
@@ -51,23 +86,42 @@ def fn(cfg, extrapolate=False):
     from stiffjax.fused import estimate_fused
 
     kw = parse(cfg)
-    return jax.jit(lambda m, a, c, d: estimate_fused(m, a, c, d, 10.0, extrapolate=extrapolate, **kw))
+    return jax.jit(
+        lambda m, a, c, d: estimate_fused(m, a, c, d, 10.0, extrapolate=extrapolate, **kw)
+    )
 
 
 def kernel_fn(cfg, shared):
-    """The kernel alone (``stiffjax.fused.launch``), on map operands prepared outside the timed call.
+    """The kernel alone (``stiffjax.fused.launch``), on map operands prepared outside the timed
+    call.
 
-    Returns (prepare, run): ``prepare(tmap)`` gives the operands once, ``run(ops, sdF, sdt, tgt)`` the raw
+    Returns (prepare, run): ``prepare(tmap)`` gives the operands once, ``run(ops, sdF, sdt, tgt)``
+    the raw
     outputs.  The column loop keeps its run-time bound, as in :func:`fn` (the map is traced there).
     """
     from stiffjax import fused
 
     kw = parse(cfg)
-    block, tile, warps, layout = fused.resolve_config(shared, kw["block"], kw["col_tile"], kw["num_warps"], kw["layout"])
-    prepare = jax.jit(lambda m: fused.map_operands(m, 10.0, norm="training", col_tile=tile, layout=layout)[:4])
-    run = jax.jit(lambda ops, a, c, t: fused.launch(fused.MapOperands(*ops, None), a, c, t, block=block,
-                                                    col_tile=tile, num_warps=warps, num_stages=kw["num_stages"],
-                                                    layout=layout, interpret=False))
+    block, tile, warps, layout = fused.resolve_config(
+        shared, kw["block"], kw["col_tile"], kw["num_warps"], kw["layout"]
+    )
+    prepare = jax.jit(
+        lambda m: fused.map_operands(m, 10.0, norm="training", col_tile=tile, layout=layout)[:4]
+    )
+    run = jax.jit(
+        lambda ops, a, c, t: fused.launch(
+            fused.MapOperands(*ops, None),
+            a,
+            c,
+            t,
+            block=block,
+            col_tile=tile,
+            num_warps=warps,
+            num_stages=kw["num_stages"],
+            layout=layout,
+            interpret=False,
+        )
+    )
     return prepare, run
 
 
@@ -80,21 +134,29 @@ def inputs(kind, b):
         train = laws.training_objects(64)
         policy = sj.fit_position_policy(*laws.learning_curves(train, 10.0, 32), n=3)
         objs = laws.sample_objects(jax.random.PRNGKey(1), b)
-        sdF, sdt = jax.jit(laws.position_samples, static_argnums=2)(objs, policy, 3, sensor=sj.SensorModel(),
-                                                                    key=jax.random.PRNGKey(2))
+        sdF, sdt = jax.jit(laws.position_samples, static_argnums=2)(
+            objs, policy, 3, sensor=sj.SensorModel(), key=jax.random.PRNGKey(2)
+        )
     return jax.block_until_ready((sdF, sdt, tgt))
 
 
 def main(argv=None):
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     p.add_argument("--grid", action="store_true", help="time every configuration in GRID")
     p.add_argument("--one", default=None, help="run one configuration 4 times (for ncu)")
     p.add_argument("--batches", default="10000000,30000000")
     p.add_argument("--inputs", default="force", help="comma list of force, shared, position")
-    p.add_argument("--configs", default=None, help="configurations separated by ';' (default: GRID)")
+    p.add_argument(
+        "--configs", default=None, help="configurations separated by ';' (default: GRID)"
+    )
     p.add_argument("--repeat", type=int, default=10)
-    p.add_argument("--kernel-alone", action="store_true",
-                   help="also time the kernel alone on prepared map operands (kernel_s: what the glue costs)")
+    p.add_argument(
+        "--kernel-alone",
+        action="store_true",
+        help="also time the kernel alone on prepared map operands (kernel_s: what the glue costs)",
+    )
     p.add_argument("--out", default=None)
     args = p.parse_args(argv)
     tmap = setup()
@@ -117,27 +179,57 @@ def main(argv=None):
                     out = jax.block_until_ready(f(tmap, sdF, sdt, tgt))
                     if ref is None:
                         ref = out
-                    same = bool(np.array_equal(np.asarray(out.column), np.asarray(ref.column))
-                                and np.array_equal(np.asarray(out.dtheta), np.asarray(ref.dtheta), equal_nan=True))
+                    same = bool(
+                        np.array_equal(np.asarray(out.column), np.asarray(ref.column))
+                        and np.array_equal(
+                            np.asarray(out.dtheta), np.asarray(ref.dtheta), equal_nan=True
+                        )
+                    )
                     t = float(np.median(timeit(lambda: f(tmap, sdF, sdt, tgt), repeat=args.repeat)))
-                    row = dict(inputs=kind, batch=b, config=cfg, median_s=t, per_s=b / t, same_as_first=same)
+                    row = dict(
+                        inputs=kind,
+                        batch=b,
+                        config=cfg,
+                        median_s=t,
+                        per_s=b / t,
+                        same_as_first=same,
+                    )
                     if args.kernel_alone:  # the same call minus the map preparation and output glue
                         prep, run = kernel_fn(cfg, sdF.ndim == 1)
                         ops = jax.block_until_ready(prep(tmap))
-                        raw = run(ops, sdF, sdt, tgt)  # (dtheta, dp, column, ...): the same as the whole call
-                        same_k = bool(np.array_equal(np.asarray(raw[2]), np.asarray(out.column))
-                                      and np.array_equal(np.asarray(raw[0]), np.asarray(out.dtheta), equal_nan=True))
-                        tk = float(np.median(timeit(lambda: run(ops, sdF, sdt, tgt), repeat=args.repeat)))
+                        raw = run(
+                            ops, sdF, sdt, tgt
+                        )  # (dtheta, dp, column, ...): the same as the whole call
+                        same_k = bool(
+                            np.array_equal(np.asarray(raw[2]), np.asarray(out.column))
+                            and np.array_equal(
+                                np.asarray(raw[0]), np.asarray(out.dtheta), equal_nan=True
+                            )
+                        )
+                        tk = float(
+                            np.median(timeit(lambda: run(ops, sdF, sdt, tgt), repeat=args.repeat))
+                        )
                         row.update(kernel_s=tk, kernel_per_s=b / tk, kernel_same_as_call=same_k)
-                except Exception as e:  # a config Triton rejects (registers, shapes) is a row, not a crash
-                    row = dict(inputs=kind, batch=b, config=cfg, error=f"{type(e).__name__}: {str(e)[:200]}")
+                except (
+                    Exception
+                ) as e:  # a config Triton rejects (registers, shapes) is a row, not a crash
+                    row = dict(
+                        inputs=kind,
+                        batch=b,
+                        config=cfg,
+                        error=f"{type(e).__name__}: {str(e)[:200]}",
+                    )
                 rows.append(row)
                 print(json.dumps(row), flush=True)
-            sdF = sdt = tgt = ref = out = None  # free these buffers before the next inputs are drawn
+            sdF = sdt = tgt = ref = out = (
+                None  # free these buffers before the next inputs are drawn
+            )
     if args.out and rows:
         os.makedirs(args.out, exist_ok=True)
         with open(os.path.join(args.out, "fused_tune.json"), "w") as fh:
-            json.dump(dict(device=str(jax.devices()[0]), jax=jax.__version__, rows=rows), fh, indent=1)
+            json.dump(
+                dict(device=str(jax.devices()[0]), jax=jax.__version__, rows=rows), fh, indent=1
+            )
 
 
 if __name__ == "__main__":

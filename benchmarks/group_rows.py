@@ -1,19 +1,26 @@
-"""Would grouping objects by map row bring position-control samples to 10^10 estimates/s?  (#10, session 7)
+"""Would grouping objects by map row bring position-control samples to 10^10 estimates/s?  (#10,
+session 7)
 
     python -m benchmarks.group_rows --batch 30000000 --out DIR
 
-Position-control samples give every object its own ΔF_n, so each lane of the fused kernel gathers its own map
-rows, and the kernel is bound by L1 gathers (BENCHMARKS §2a″).  Objects that share their rows would make those
-gathers broadcasts.  This measures, on the benchmark's position inputs (`benchmarks.fused_tune.inputs`):
+Position-control samples give every object its own ΔF_n, so each lane of the fused kernel gathers
+its own map
+rows, and the kernel is bound by L1 gathers (BENCHMARKS §2a″).  Objects that share their rows would
+make those
+gathers broadcasts.  This measures, on the benchmark's position inputs
+(`benchmarks.fused_tune.inputs`):
 
 - ``plain``: `estimate_fused` as it is (the default configuration);
 - ``argsort``: `jnp.argsort` of one int32 row key per object alone (the least a grouping costs);
-- ``grouped``: the whole grouped call: the key, the argsort, the inputs gathered into that order, the kernel,
+- ``grouped``: the whole grouped call: the key, the argsort, the inputs gathered into that order,
+the kernel,
   and the outputs scattered back to the caller's order (checked equal to ``plain``);
-- ``presorted``: the kernel on inputs already in row order (the upper bound, if a caller's objects came
+- ``presorted``: the kernel on inputs already in row order (the upper bound, if a caller's objects
+came
   grouped), for the default configuration and the row-major (rows) one.
 
-The key is the three samples' row indices, ``i1 * R^2 + i2 * R + i3`` (R rows), so that equal keys share all
+The key is the three samples' row indices, ``i1 * R^2 + i2 * R + i3`` (R rows), so that equal keys
+share all
 three rows.  Not part of the library: it decides whether grouping belongs in `estimate_fused`.
 """
 
@@ -43,7 +50,9 @@ def row_key(tmap, sdF):
 
 
 def main(argv=None):
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     p.add_argument("--batch", type=int, default=30_000_000)
     p.add_argument("--repeat", type=int, default=10)
     p.add_argument("--out", default=None)
@@ -72,9 +81,10 @@ def main(argv=None):
         t = float(np.median(timeit(lambda: f(*args), repeat=a.repeat)))
         row = dict(case=name, batch=b, median_s=t, per_s=b / t)
         if ref is not None:
-            row["same_as_plain"] = bool(np.array_equal(np.asarray(out.column), np.asarray(ref.column))
-                                        and np.array_equal(np.asarray(out.dtheta), np.asarray(ref.dtheta),
-                                                           equal_nan=True))
+            row["same_as_plain"] = bool(
+                np.array_equal(np.asarray(out.column), np.asarray(ref.column))
+                and np.array_equal(np.asarray(out.dtheta), np.asarray(ref.dtheta), equal_nan=True)
+            )
         rows.append(row)
         print(json.dumps(row), flush=True)
         return out
@@ -84,17 +94,42 @@ def main(argv=None):
     record("grouped", grouped, tmap, sdF, sdt, tgt, ref=ref)
     perm = jax.block_until_ready(argsort(tmap, sdF))
     key = np.asarray(row_key(tmap, sdF))
-    print(json.dumps(dict(distinct_keys=int(np.unique(key).size), distinct_first_rows=int(np.unique(key // 64**2).size))))
+    print(
+        json.dumps(
+            dict(
+                distinct_keys=int(np.unique(key).size),
+                distinct_first_rows=int(np.unique(key // 64**2).size),
+            )
+        )
+    )
     xs, ys, ts = jax.block_until_ready((sdF[perm], sdt[perm], tgt[perm]))
     record("presorted", plain, tmap, xs, ys, ts)
-    record("presorted_rows_32_16_2", jax.jit(lambda m, x, y, t: fused(m, x, y, t, block=32, col_tile=16, num_warps=2,
-                                                                    layout="rows")), tmap, xs, ys, ts)
-    record("presorted_rows_64_4_1", jax.jit(lambda m, x, y, t: fused(m, x, y, t, block=64, col_tile=4, num_warps=1,
-                                                                   layout="rows")), tmap, xs, ys, ts)
+    record(
+        "presorted_rows_32_16_2",
+        jax.jit(
+            lambda m, x, y, t: fused(m, x, y, t, block=32, col_tile=16, num_warps=2, layout="rows")
+        ),
+        tmap,
+        xs,
+        ys,
+        ts,
+    )
+    record(
+        "presorted_rows_64_4_1",
+        jax.jit(
+            lambda m, x, y, t: fused(m, x, y, t, block=64, col_tile=4, num_warps=1, layout="rows")
+        ),
+        tmap,
+        xs,
+        ys,
+        ts,
+    )
     if a.out:
         os.makedirs(a.out, exist_ok=True)
         with open(os.path.join(a.out, "group_rows.json"), "w") as fh:
-            json.dump(dict(device=str(jax.devices()[0]), jax=jax.__version__, rows=rows), fh, indent=1)
+            json.dump(
+                dict(device=str(jax.devices()[0]), jax=jax.__version__, rows=rows), fh, indent=1
+            )
 
 
 if __name__ == "__main__":

@@ -1,4 +1,6 @@
-"""Quick CPU latency probe of the single-object paths (see benchmarks/estimator.py for the full suite)."""
+"""Quick CPU latency probe of the single-object paths (see benchmarks/estimator.py for the full
+suite)."""
+
 import time
 
 import numpy as np
@@ -20,8 +22,13 @@ def main(calls=5000):
         rt(a, b, t)
         ts.append(time.perf_counter() - t0)
     ts = np.array(ts)
-    rows.append({"path": "RealtimeEstimator (packed, AOT, compacted map)", "median_us": np.median(ts) * 1e6,
-                 "p99_us": np.percentile(ts, 99) * 1e6})
+    rows.append(
+        {
+            "path": "RealtimeEstimator (packed, AOT, compacted map)",
+            "median_us": np.median(ts) * 1e6,
+            "p99_us": np.percentile(ts, 99) * 1e6,
+        }
+    )
     for r in rows:
         print(f"{r['path']:50s} median {r['median_us']:8.1f} us   p99 {r['p99_us']:8.1f} us")
 

@@ -1,15 +1,21 @@
 """The MJX press program's cold start, stage by stage: trace, lower, export, compile.
 
-    python -m benchmarks.press_stages --platform finger            # one fresh process, JSON on stdout
-    XLA_FLAGS=--xla_gpu_force_compilation_parallelism=1 python -m benchmarks.press_stages --platform finger
+    python -m benchmarks.press_stages --platform finger            # one fresh process, JSON on
+    stdout
+    XLA_FLAGS=--xla_gpu_force_compilation_parallelism=1 python -m benchmarks.press_stages --platform
+    finger
 
-A cold Fig. 6 sweep waits for this program before its first press (BENCHMARKS.md section 4a: trace and
-compile are its critical path).  This times each stage once, in a process with an empty compilation cache, for
+A cold Fig. 6 sweep waits for this program before its first press (BENCHMARKS.md section 4a: trace
+and
+compile are its critical path).  This times each stage once, in a process with an empty compilation
+cache, for
 the fixed call shape the sweeps use (``Platform.one_program``: the platform's vmap chunk):
 
-* ``trace``: ``jax.jit(...).trace`` of the batch program (jaxpr: Python, the MJX step under ``vmap``);
+* ``trace``: ``jax.jit(...).trace`` of the batch program (jaxpr: Python, the MJX step under
+``vmap``);
 * ``lower``: that trace to StableHLO;
-* ``export``: ``sims.trace_cache``'s export of the same program (what a cold sweep does instead of the two
+* ``export``: ``sims.trace_cache``'s export of the same program (what a cold sweep does instead of
+the two
   above; the jaxpr is cached by then, so this is its lowering and wrapping) and its serialization;
 * ``compile``: XLA's compile of the lowering, with the persistent cache off.
 
@@ -24,19 +30,27 @@ import time
 
 
 def main(argv=None):
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     p.add_argument("--platform", default="finger", choices=("finger", "gripper"))
     args = p.parse_args(argv)
     t0 = time.perf_counter()
     import jax
 
-    jax.config.update("jax_compilation_cache_dir", None)  # a cold compile, whatever the environment says
+    jax.config.update(
+        "jax_compilation_cache_dir", None
+    )  # a cold compile, whatever the environment says
     from sims import program
     from sweeps import platforms
 
     plat = platforms.load(args.platform).one_program()
-    out = dict(platform=args.platform, device=str(jax.devices()[0]), jax=jax.__version__,
-               import_s=time.perf_counter() - t0)
+    out = dict(
+        platform=args.platform,
+        device=str(jax.devices()[0]),
+        jax=jax.__version__,
+        import_s=time.perf_counter() - t0,
+    )
     chunk, per_call, max_blocks = program._call_shape(plat.sim, plat.batch, None, None, plat.batch)
     tp = program.compiled(plat.sim, chunk, max_blocks)
     specs = (program.shared_spec(), program.job_spec(per_call))
@@ -63,7 +77,10 @@ def main(argv=None):
     lowered.compile()
     out["compile_s"] = time.perf_counter() - t
     out.update(batch=per_call, chunk=chunk, total_s=time.perf_counter() - t0)
-    print(json.dumps({k: round(v, 3) if isinstance(v, float) else v for k, v in out.items()}), flush=True)
+    print(
+        json.dumps({k: round(v, 3) if isinstance(v, float) else v for k, v in out.items()}),
+        flush=True,
+    )
 
 
 if __name__ == "__main__":

@@ -26,7 +26,8 @@ Measures, for one platform and a list of batch sizes:
 Usage::
 
     python benchmarks/sims_bench.py --platform gripper --batch 64 1024 --out sims_gripper.json
-    python benchmarks/sims_bench.py --platform finger --batch 4096 65536 --chunk 65536 --c-batch 4096 \\
+    python benchmarks/sims_bench.py --platform finger --batch 4096 65536 --chunk 65536 --c-batch
+    4096 \\
         --out sims_finger_gpu.json
 
 It prints a table and writes JSON (``--out``).  Compile times are reported
@@ -52,9 +53,8 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
 
-import stiffjax as sj  # noqa: E402
-
 import sims  # noqa: E402
+import stiffjax as sj  # noqa: E402
 from sims import program as G  # noqa: E402
 
 LEVELS = 32
@@ -115,26 +115,48 @@ def bench_mjx_step(plat, n, chunk, steps, repeats):
     jax.block_until_ready(fn(objs))
     first = time.perf_counter() - t0
     run, _ = _median_time(lambda: fn(objs), repeats)
-    return dict(steps_per_s=n * steps / run, run_s=run, compile_s=max(first - run, 0.0), steps=steps, chunk=c)
+    return dict(
+        steps_per_s=n * steps / run,
+        run_s=run,
+        compile_s=max(first - run, 0.0),
+        steps=steps,
+        chunk=c,
+    )
 
 
 def bench_mjx_onepress(plat, policy, objs, chunk, repeats):
     n = int(objs.family.shape[0])
-    call = lambda: sims.acquire(plat, objs, policy=policy, n=N_POS, points=LEVELS,  # noqa: E731
-                                target_force=TARGET, chunk=chunk)
+    call = lambda: sims.acquire(
+        plat,
+        objs,
+        policy=policy,
+        n=N_POS,
+        points=LEVELS,  # noqa: E731
+        target_force=TARGET,
+        chunk=chunk,
+    )
     t0 = time.perf_counter()
     acq = call()
     first = time.perf_counter() - t0
     run, acq = _median_time(call, repeats)
     levels = np.r_[10.0 * np.arange(1, LEVELS + 1) / LEVELS]
-    key = np.asarray(G._predicted_steps(plat, G.make_jobs(objs, jax.random.PRNGKey(0), levels=levels,
-                                                           truth=[TARGET])))
+    key = np.asarray(
+        G._predicted_steps(
+            plat, G.make_jobs(objs, jax.random.PRNGKey(0), levels=levels, truth=[TARGET])
+        )
+    )
     lane = _lane_steps(acq.steps, chunk, key)
-    return dict(objects_per_s=n / run, run_s=run, compile_s=max(first - run, 0.0),
-                steps_per_object=float(np.mean(acq.steps)), max_steps=int(np.max(acq.steps)),
-                executed_steps_per_object=lane / n, executed_steps_per_s=lane / run,
-                useful_steps_per_s=float(np.sum(acq.steps)) / run,
-                reachable=float(np.mean(acq.reachable)))
+    return dict(
+        objects_per_s=n / run,
+        run_s=run,
+        compile_s=max(first - run, 0.0),
+        steps_per_object=float(np.mean(acq.steps)),
+        max_steps=int(np.max(acq.steps)),
+        executed_steps_per_object=lane / n,
+        executed_steps_per_s=lane / run,
+        useful_steps_per_s=float(np.sum(acq.steps)) / run,
+        reachable=float(np.mean(acq.reachable)),
+    )
 
 
 def bench_mjx_separate(plat, policy, objs, chunk, repeats):
@@ -151,7 +173,7 @@ def bench_mjx_separate(plat, policy, objs, chunk, repeats):
     return dict(objects_per_s=n / run, run_s=run)
 
 
-# ------------------------------------------------------------------ MuJoCo C (NumPy port of the press)
+# ----------------------------------------------------- MuJoCo C (NumPy port of the press)
 def _law(fam, p1, p2, delta):
     delta = np.maximum(delta, 0.0)
     is_exp = fam == 1
@@ -198,15 +220,21 @@ class _NumpyPress:
         q = qpos[:, self.qa]
         load = -qfrc_constraint[:, self.da]
         if p.name == "gripper":
-            ctrl = np.clip(p.kp * (0.5 * self.ref[:, None] - q) + p.kd * 0.5 * vref[:, None] + load,
-                           -p.effort_max, p.effort_max)
+            ctrl = np.clip(
+                p.kp * (0.5 * self.ref[:, None] - q) + p.kd * 0.5 * vref[:, None] + load,
+                -p.effort_max,
+                p.effort_max,
+            )
         else:
             tau = p.kp * (self.ref - q[:, 0]) + p.kd * vref + load[:, 0]
             a1 = p.co_contraction + np.maximum(tau, 0.0) / p.moment_arm
             a2 = p.co_contraction + np.maximum(-tau, 0.0) / p.moment_arm
             ctrl = np.clip(np.stack([a1, a2], 1), 0.0, p.tension_max)
         delta = p.obj_gain * qpos[:, self.qo]
-        frc = -(_law(self.fam[:, None], self.p1[:, None], self.p2[:, None], delta) + 10.0 * np.minimum(delta, 0.0))
+        frc = -(
+            _law(self.fam[:, None], self.p1[:, None], self.p2[:, None], delta)
+            + 10.0 * np.minimum(delta, 0.0)
+        )
         self.ref = self.ref + vref * p.dt
         return ctrl, frc
 
@@ -241,14 +269,19 @@ class _NumpyPress:
             dF = np.maximum(f0 + s * (f - fc - f0), 0.0)
             r = dF / np.maximum(self.ps_t, 1e-30)
             poly = sum(c * (r / self.pol["r_max"]) ** i for i, c in enumerate(self.pol["coeffs"]))
-            step = np.clip(np.where(r <= self.pol["r_max"] / 2, poly, self.pol["r0"]),
-                           self.pol["min_step"], self.pol["max_step"])
+            step = np.clip(
+                np.where(r <= self.pol["r_max"] / 2, poly, self.pol["r0"]),
+                self.pol["min_step"],
+                self.pol["max_step"],
+            )
             self.ps_t = np.where(take, self.ps_t + step, self.ps_t)
             self.ps_i = self.ps_i + take
         self.cont, self.maxf = cont, m1
         self.prev_th, self.prev_f = np.where(live, th, self.prev_th), np.where(live, f, self.prev_f)
         travel = np.where(cont, th - self.th0, th)
-        finished = ~np.isnan(self.lev).any(1) & ~np.isnan(self.tru).any(1) & (self.ps_i >= self.n_pos)
+        finished = (
+            ~np.isnan(self.lev).any(1) & ~np.isnan(self.tru).any(1) & (self.ps_i >= self.n_pos)
+        )
         stop = finished | (travel > self.p.stroke) | (f > self.f_safe)
         self.steps = self.steps + live
         self.done = self.done | (live & stop)
@@ -275,7 +308,7 @@ def bench_c_loop(plat, policy, objs, n_objects):
     total_steps, traces = 0, []
     t0 = time.perf_counter()
     for i in range(n_objects):
-        o = jax.tree_util.tree_map(lambda x: np.asarray(x)[i:i + 1], objs)
+        o = jax.tree_util.tree_map(lambda x: np.asarray(x)[i : i + 1], objs)
         pr = make(o)
         mujoco.mj_resetData(m, d)
         qpos, qvel = d.qpos[None].copy(), d.qvel[None].copy()
@@ -296,8 +329,13 @@ def bench_c_loop(plat, policy, objs, n_objects):
         total_steps += int(pr.steps[0])
         traces.append((np.array(ctrls), np.array(frcs), float(pr.v[0])))
     run = time.perf_counter() - t0
-    return dict(objects_per_s=n_objects / run, steps_per_s=total_steps / run, run_s=run,
-                objects=n_objects, steps_per_object=total_steps / n_objects), traces
+    return dict(
+        objects_per_s=n_objects / run,
+        steps_per_s=total_steps / run,
+        run_s=run,
+        objects=n_objects,
+        steps_per_object=total_steps / n_objects,
+    ), traces
 
 
 def bench_c_loop_raw(plat, traces, repeats):
@@ -327,8 +365,13 @@ def bench_c_loop_raw(plat, traces, repeats):
 
     steps = call()
     run, _ = _median_time(call, repeats)
-    return dict(objects_per_s=len(traces) / run, steps_per_s=steps / run, run_s=run, objects=len(traces),
-                steps_per_object=steps / len(traces))
+    return dict(
+        objects_per_s=len(traces) / run,
+        steps_per_s=steps / run,
+        run_s=run,
+        objects=len(traces),
+        steps_per_object=steps / len(traces),
+    )
 
 
 def bench_c_batch(plat, policy, objs, n, threads):
@@ -361,8 +404,14 @@ def bench_c_batch(plat, policy, objs, n, threads):
         fr = sens.mean(axis=1)
         pr.record(th, fr)
     run = time.perf_counter() - t0
-    return dict(objects_per_s=n / run, steps_per_s=executed / run, run_s=run, objects=n,
-                threads=b.nthread, steps_per_object=float(np.mean(pr.steps)))
+    return dict(
+        objects_per_s=n / run,
+        steps_per_s=executed / run,
+        run_s=run,
+        objects=n,
+        threads=b.nthread,
+        steps_per_object=float(np.mean(pr.steps)),
+    )
 
 
 def bench_c_rollout(plat, traces, n, threads, repeats):
@@ -378,10 +427,10 @@ def bench_c_rollout(plat, traces, n, threads, repeats):
     for i in range(n):
         c, f, _ = traces[i % len(traces)]
         k = len(c)
-        control[i, :k, :m.nu] = c
-        control[i, :k, m.nu:] = f
-        control[i, k:, :m.nu] = c[-1]
-        control[i, k:, m.nu:] = f[-1]
+        control[i, :k, : m.nu] = c
+        control[i, :k, m.nu :] = f
+        control[i, k:, : m.nu] = c[-1]
+        control[i, k:, m.nu :] = f[-1]
     d = mujoco.MjData(m)
     tmp = _NumpyPress.__new__(_NumpyPress)
     tmp.p = plat
@@ -403,20 +452,33 @@ def bench_c_rollout(plat, traces, n, threads, repeats):
     call()
     run, _ = _median_time(call, repeats)
     mean_steps = float(np.mean([len(c) for c, _, _ in traces]))
-    return dict(steps_per_s=n * nstep / run, objects_per_s=(n * nstep / run) / mean_steps, run_s=run,
-                objects=n, threads=nthread, nstep=nstep, steps_per_object=mean_steps)
+    return dict(
+        steps_per_s=n * nstep / run,
+        objects_per_s=(n * nstep / run) / mean_steps,
+        run_s=run,
+        objects=n,
+        threads=nthread,
+        nstep=nstep,
+        steps_per_object=mean_steps,
+    )
 
 
 # ------------------------------------------------------------------ main
 def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     ap.add_argument("--platform", default="gripper", choices=sims.PLATFORMS)
     ap.add_argument("--batch", type=int, nargs="+", default=[64, 1024])
-    ap.add_argument("--chunk", type=int, default=None, help="objects per vmap chunk (default: the platform's)")
+    ap.add_argument(
+        "--chunk", type=int, default=None, help="objects per vmap chunk (default: the platform's)"
+    )
     ap.add_argument("--steps", type=int, default=200, help="steps of the plain-MJX stepping test")
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--c-objects", type=int, default=16, help="objects for the Python mj_step loop")
-    ap.add_argument("--c-batch", type=int, default=1024, help="largest batch for mujoco.batch / rollout")
+    ap.add_argument(
+        "--c-batch", type=int, default=1024, help="largest batch for mujoco.batch / rollout"
+    )
     ap.add_argument("--threads", type=int, default=0, help="MuJoCo C threads (0: all cores)")
     ap.add_argument("--skip-c", action="store_true")
     ap.add_argument("--skip-separate", action="store_true")
@@ -432,11 +494,21 @@ def main(argv=None):
     plat = sims.load(args.platform)
     chunk = args.chunk or plat.chunk
     dev = jax.devices()[0]
-    meta = dict(date=datetime.datetime.now().isoformat(timespec="seconds"), platform=args.platform,
-                device=f"{dev.platform}:{getattr(dev, 'device_kind', '')}", jax=jax.__version__,
-                mujoco=mujoco.__version__, python=pyplatform.python_version(), cpu_count=os.cpu_count(),
-                processor=pyplatform.processor() or pyplatform.machine(), chunk=chunk, levels=LEVELS,
-                n_pos=N_POS, target_force=TARGET, dt=plat.dt)
+    meta = dict(
+        date=datetime.datetime.now().isoformat(timespec="seconds"),
+        platform=args.platform,
+        device=f"{dev.platform}:{getattr(dev, 'device_kind', '')}",
+        jax=jax.__version__,
+        mujoco=mujoco.__version__,
+        python=pyplatform.python_version(),
+        cpu_count=os.cpu_count(),
+        processor=pyplatform.processor() or pyplatform.machine(),
+        chunk=chunk,
+        levels=LEVELS,
+        n_pos=N_POS,
+        target_force=TARGET,
+        dt=plat.dt,
+    )
     rows = []
     policy, objs_all = _setup(plat, max(args.batch))
     for n in args.batch:
@@ -450,15 +522,20 @@ def main(argv=None):
         _print_row(row)
     c = {}
     if not args.skip_c:
-        c["c_loop"], traces = bench_c_loop(plat, policy, objs_all, min(args.c_objects, max(args.batch)))
+        c["c_loop"], traces = bench_c_loop(
+            plat, policy, objs_all, min(args.c_objects, max(args.batch))
+        )
         c["c_loop_raw"] = bench_c_loop_raw(plat, traces, args.repeats)
         nb = min(args.c_batch, max(args.batch))
         c["c_batch"] = bench_c_batch(plat, policy, objs_all, nb, args.threads)
         c["c_rollout"] = bench_c_rollout(plat, traces, nb, args.threads, args.repeats)
         for k, v in c.items():
-            print(f"{k:12s} objects/s {v['objects_per_s']:12.0f}   steps/s {v['steps_per_s']:12.0f}   "
-                  f"(objects {v['objects']}, steps/object {v['steps_per_object']:.0f}"
-                  f"{', threads ' + str(v['threads']) if 'threads' in v else ''})")
+            print(
+                f"{k:12s} objects/s {v['objects_per_s']:12.0f}   steps/s {v['steps_per_s']:12.0f}  "
+                " "
+                f"(objects {v['objects']}, steps/object {v['steps_per_object']:.0f}"
+                f"{', threads ' + str(v['threads']) if 'threads' in v else ''})"
+            )
         best_c = max(v["objects_per_s"] for v in c.values())
         for row in rows:
             row["ratio_onepress_to_best_c"] = row["mjx_onepress"]["objects_per_s"] / best_c
@@ -473,10 +550,15 @@ def main(argv=None):
 def _print_row(row):
     s, o = row["mjx_step"], row["mjx_onepress"]
     sep = row.get("mjx_separate", {}).get("objects_per_s", float("nan"))
-    print(f"batch {row['batch']:>7d} | mjx step {s['steps_per_s']:11.0f} steps/s (compile {s['compile_s']:5.1f}s) | "
-          f"one press {o['objects_per_s']:9.0f} obj/s, {o['steps_per_object']:5.1f} steps/obj (max {o['max_steps']}, "
-          f"executed {o['executed_steps_per_object']:5.1f}/obj), "
-          f"{o['executed_steps_per_s']:10.0f} steps/s (compile {o['compile_s']:5.1f}s) | separate {sep:8.0f} obj/s")
+    print(
+        f"batch {row['batch']:>7d} | mjx step {s['steps_per_s']:11.0f} steps/s (compile "
+        f"{s['compile_s']:5.1f}s) | "
+        f"one press {o['objects_per_s']:9.0f} obj/s, {o['steps_per_object']:5.1f} steps/obj (max "
+        f"{o['max_steps']}, "
+        f"executed {o['executed_steps_per_object']:5.1f}/obj), "
+        f"{o['executed_steps_per_s']:10.0f} steps/s (compile {o['compile_s']:5.1f}s) | separate "
+        f"{sep:8.0f} obj/s"
+    )
 
 
 if __name__ == "__main__":

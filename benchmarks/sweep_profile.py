@@ -30,11 +30,13 @@ def main(argv=None):
     argv = sys.argv[1:] if argv is None else list(argv)
     if "--" in argv:
         i = argv.index("--")
-        own, sweep_argv = argv[:i], argv[i + 1:]
+        own, sweep_argv = argv[:i], argv[i + 1 :]
     else:
         own, sweep_argv = argv, []
     p = argparse.ArgumentParser(prog="python -m benchmarks.sweep_profile")
-    p.add_argument("--cache", default="/tmp/stiffjax-profile-cache", help="persistent compilation cache folder")
+    p.add_argument(
+        "--cache", default="/tmp/stiffjax-profile-cache", help="persistent compilation cache folder"
+    )
     p.add_argument("--cold", action="store_true", help="empty the cache first")
     p.add_argument("--sweep", default="umbral", help="sweeps.<name> to run")
     p.add_argument("--json", default=None, help="also write the report here")
@@ -64,8 +66,15 @@ def main(argv=None):
 
     def on_duration(event, secs, **kw):
         if event == "/jax/core/compile/backend_compile_duration":
-            compiles.append((kw.get("fun_name", "?"), secs, caller(), time.time() - t_run0[0],
-                             threading.current_thread().name))
+            compiles.append(
+                (
+                    kw.get("fun_name", "?"),
+                    secs,
+                    caller(),
+                    time.time() - t_run0[0],
+                    threading.current_thread().name,
+                )
+            )
         elif event == "/jax/core/compile/jaxpr_trace_duration":
             traces[kw.get("fun_name", "?")] += 1
 
@@ -88,7 +97,9 @@ def main(argv=None):
             t = time.time()
             out = orig(plat, jobs, shared, **kw)
             jax.block_until_ready(out)
-            program_calls.append((int(jobs.mode.shape[0]), kw.get("batch"), time.time() - t, t - t_run0[0]))
+            program_calls.append(
+                (int(jobs.mode.shape[0]), kw.get("batch"), time.time() - t, t - t_run0[0])
+            )
             return out
 
         G.run = timed_run
@@ -113,8 +124,12 @@ def main(argv=None):
 
     from sweeps import common
 
-    for mod, name in ((sweep, "plot_fig6"), (common, "atomic_csv"), (common, "atomic_json"),
-                      (common, "atomic_npz")):
+    for mod, name in (
+        (sweep, "plot_fig6"),
+        (common, "atomic_csv"),
+        (common, "atomic_json"),
+        (common, "atomic_npz"),
+    ):
         timed(mod, name)
     t_import = time.time() - t0
     args = sweep.build_parser().parse_args(sweep_argv)
@@ -122,24 +137,32 @@ def main(argv=None):
     sweep.run(args)
     t_run = time.time() - t1
 
-    rows = [{"name": name, "seconds": round(secs, 3), "at": at, "end_s": round(end, 2), "thread": th}
-            for name, secs, at, end, th in compiles]
+    rows = [
+        {"name": name, "seconds": round(secs, 3), "at": at, "end_s": round(end, 2), "thread": th}
+        for name, secs, at, end, th in compiles
+    ]
     by_site = collections.defaultdict(lambda: [0, 0.0])
     for r in rows:
         by_site[r["at"]][0] += 1
         by_site[r["at"]][1] += r["seconds"]
     report = {
-        "import_s": round(t_import, 2), "run_s": round(t_run, 2),
-        "backend_compiles": len(compiles), "compile_s": round(sum(r["seconds"] for r in rows), 2),
+        "import_s": round(t_import, 2),
+        "run_s": round(t_run, 2),
+        "backend_compiles": len(compiles),
+        "compile_s": round(sum(r["seconds"] for r in rows), 2),
         "cache_hits": events["/jax/compilation_cache/cache_hits"],
         "cache_misses": events["/jax/compilation_cache/cache_misses"],
         "traces": sum(traces.values()),
-        "program_calls": [{"jobs": n, "batch": b, "seconds": round(s, 2), "start_s": round(t, 2)}
-                          for n, b, s, t in program_calls],
+        "program_calls": [
+            {"jobs": n, "batch": b, "seconds": round(s, 2), "start_s": round(t, 2)}
+            for n, b, s, t in program_calls
+        ],
         "spans": [{"name": n, "start_s": t, "seconds": d} for n, t, d in spans],
         "slowest_compiles": sorted(rows, key=lambda r: -r["seconds"])[:15],
         "compiles": rows,
-        "compiles_by_site": sorted(([k, n, round(t, 2)] for k, (n, t) in by_site.items()), key=lambda x: -x[1]),
+        "compiles_by_site": sorted(
+            ([k, n, round(t, 2)] for k, (n, t) in by_site.items()), key=lambda x: -x[1]
+        ),
     }
     timing = os.path.join(getattr(args, "out", ""), "timing.json")
     if os.path.exists(timing):

@@ -22,8 +22,16 @@ compiled press program), :mod:`sims.acquire` (this API) and
 """
 
 from . import closed_loop
-from .acquire import (DEFAULT_SENSOR, Acquisition, acquire, acquire_samples, ground_truth, learning_curves,
-                      reach, to_stream)
+from .acquire import (
+    DEFAULT_SENSOR,
+    Acquisition,
+    acquire,
+    acquire_samples,
+    ground_truth,
+    learning_curves,
+    reach,
+    to_stream,
+)
 from .closed_loop import adapt_vam_mjx, grasp_mjx, identify_force_channel, learn_vam_mjx
 from .finger import FingerObs, finger_closed_loop, finger_init, finger_rollout, finger_step
 from .objects import check_objects, make_objects, stiffness
@@ -31,8 +39,32 @@ from .platforms import PLATFORMS, Platform, finger_tensions, load, physics_step
 from .program import STATUS_NAMES, describe
 
 __all__ = [
-    "Acquisition", "DEFAULT_SENSOR", "adapt_vam_mjx", "closed_loop", "grasp_mjx", "identify_force_channel", "learn_vam_mjx", "FingerObs", "PLATFORMS", "Platform", "STATUS_NAMES", "acquire",
-    "acquire_samples", "check_objects", "describe", "finger_closed_loop", "finger_init", "finger_rollout",
-    "finger_step", "finger_tensions", "ground_truth", "learning_curves", "load", "make_objects",
-    "physics_step", "reach", "stiffness", "to_stream",
+    "Acquisition",
+    "DEFAULT_SENSOR",
+    "adapt_vam_mjx",
+    "closed_loop",
+    "grasp_mjx",
+    "identify_force_channel",
+    "learn_vam_mjx",
+    "FingerObs",
+    "PLATFORMS",
+    "Platform",
+    "STATUS_NAMES",
+    "acquire",
+    "acquire_samples",
+    "check_objects",
+    "describe",
+    "finger_closed_loop",
+    "finger_init",
+    "finger_rollout",
+    "finger_step",
+    "finger_tensions",
+    "ground_truth",
+    "learning_curves",
+    "load",
+    "make_objects",
+    "physics_step",
+    "reach",
+    "stiffness",
+    "to_stream",
 ]

@@ -31,7 +31,7 @@ These functions are eager wrappers (they validate concrete inputs and raise
 
 from __future__ import annotations
 
-from typing import NamedTuple, Optional
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -76,7 +76,9 @@ class Acquisition(NamedTuple):
 # ---------------------------------------------------------------- checks
 def _check_platform(plat):
     if not isinstance(plat, Platform):
-        fail(f"expected a platform from sims.load('gripper' | 'finger'), got {type(plat).__name__}.")
+        fail(
+            f"expected a platform from sims.load('gripper' | 'finger'), got {type(plat).__name__}."
+        )
 
 
 def _check_force_top(plat: Platform, top, sensor: SensorModel, what: str):
@@ -85,12 +87,18 @@ def _check_force_top(plat: Platform, top, sensor: SensorModel, what: str):
         fail(f"{what} must be a finite force increment > 0 N, got {top!r}.")
     absolute = top + plat.contact_force
     if absolute > sensor.saturation:
-        fail(f"{what} = {top:g} N (absolute {absolute:g} N with F_0 = {plat.contact_force:g} N) is above the "
-             f"sensor's saturation {sensor.saturation:g} N: the sensor could never read it. Lower {what} or "
-             "use a sensor with a larger range.")
+        fail(
+            f"{what} = {top:g} N (absolute {absolute:g} N with F_0 = {plat.contact_force:g} N) is "
+            "above the "
+            f"sensor's saturation {sensor.saturation:g} N: the sensor could never read it. Lower "
+            f"{what} or "
+            "use a sensor with a larger range."
+        )
     if absolute > plat.force_limit:
-        fail(f"{what} = {top:g} N is above what the {plat.name}'s actuators can hold "
-             f"({plat.force_limit:g} N): lower it.")
+        fail(
+            f"{what} = {top:g} N is above what the {plat.name}'s actuators can hold "
+            f"({plat.force_limit:g} N): lower it."
+        )
 
 
 @jax.jit
@@ -105,14 +113,20 @@ def _check_stiffness(plat: Platform, objs: Objects, top):
     n = int(np.shape(objs.family)[0])
     # padded (copies of the last object) to the bucketed size: one compile serves every request
     take = np.minimum(np.arange(G.bucket(n)), n - 1)
-    force = np.broadcast_to(force, (n,))[take]  # a scalar top or one per object: one shape either way
+    force = np.broadcast_to(force, (n,))[
+        take
+    ]  # a scalar top or one per object: one shape either way
     k = np.asarray(_stiffness_at_force(Objects(*(np.asarray(x)[take] for x in objs)), force))[:n]
     bad = np.flatnonzero(~(k <= plat.k_stable))
     if bad.size:
         i = int(bad[0])
-        fail(f"object {i} is too stiff for the {plat.name} at {float(top):g} N: dF/dδ = {k[i]:.3g} N/mm > "
-             f"{plat.k_stable:g} N/mm, the largest the {plat.dt * 1e3:g} ms timestep integrates stably "
-             f"({bad.size} such objects). Use softer objects or a lower force.")
+        fail(
+            f"object {i} is too stiff for the {plat.name} at {float(top):g} N: dF/dδ = {k[i]:.3g} "
+            "N/mm > "
+            f"{plat.k_stable:g} N/mm, the largest the {plat.dt * 1e3:g} ms timestep integrates "
+            "stably "
+            f"({bad.size} such objects). Use softer objects or a lower force."
+        )
 
 
 def _key(key):
@@ -123,10 +137,14 @@ def _unreachable(res: G.Result, what: str, on_unreachable: str):
     bad = np.flatnonzero(np.asarray(res.status) != 0)
     if bad.size and on_unreachable == "raise":
         i = int(bad[0])
-        fail(f"{bad.size} object(s) could not finish the {what}, e.g. object {i}: "
-             f"{G.describe(np.asarray(res.status)[i])} (objects {bad[:8].tolist()}...). Too soft for the "
-             "platform's stroke or too stiff for its force limit: drop them, lower the force, or pass "
-             "on_unreachable='nan' to get NaN rows.")
+        fail(
+            f"{bad.size} object(s) could not finish the {what}, e.g. object {i}: "
+            f"{G.describe(np.asarray(res.status)[i])} (objects {bad[:8].tolist()}...). Too soft "
+            "for the "
+            "platform's stroke or too stiff for its force limit: drop them, lower the force, or "
+            "pass "
+            "on_unreachable='nan' to get NaN rows."
+        )
     return bad
 
 
@@ -136,9 +154,18 @@ def _check_choice(name, value, choices):
 
 
 # ---------------------------------------------------------------- API
-def learning_curves(plat: Platform, objs: Objects, max_force: float = 10.0, points: int = 32, *,
-                    sensor: SensorModel = DEFAULT_SENSOR, key=None, on_unreachable: str = "raise",
-                    chunk: Optional[int] = None, batch: Optional[int] = None):
+def learning_curves(
+    plat: Platform,
+    objs: Objects,
+    max_force: float = 10.0,
+    points: int = 32,
+    *,
+    sensor: SensorModel = DEFAULT_SENSOR,
+    key=None,
+    on_unreachable: str = "raise",
+    chunk: int | None = None,
+    batch: int | None = None,
+):
     """Learning phase (Fig. 2): press each object from first contact up to ``max_force``.
 
     One continuous press per object; the curve's points are the Δθ at which
@@ -172,7 +199,9 @@ def learning_curves(plat: Platform, objs: Objects, max_force: float = 10.0, poin
     _check_stiffness(plat, objs, max_force)
     levels = float(max_force) * np.arange(1, points + 1, dtype=np.float32) / points
     jobs = G.make_jobs(objs, _key(key), levels=levels, f_safe=_f_safe(plat, max_force, sensor))
-    res = G.run(plat, jobs, G.make_shared(None, sensor, plat.contact_force), chunk=chunk, batch=batch)
+    res = G.run(
+        plat, jobs, G.make_shared(None, sensor, plat.contact_force), chunk=chunk, batch=batch
+    )
     bad = _unreachable(res, f"learning press to {max_force:g} N", on_unreachable)
     dth = np.array(res.levels_dtheta[:, :points], np.float64)
     dth = _strictly_increasing(dth)
@@ -182,10 +211,21 @@ def learning_curves(plat: Platform, objs: Objects, max_force: float = 10.0, poin
     return dF, dth.astype(np.float32)
 
 
-def acquire_samples(plat: Platform, objs: Objects, mode: str = "position", n: int = 3, *,
-                    policy: Optional[PositionPolicy] = None, levels=None, max_force: float = 10.0,
-                    sensor: SensorModel = DEFAULT_SENSOR, key=None, on_unreachable: str = "raise",
-                    chunk: Optional[int] = None, batch: Optional[int] = None):
+def acquire_samples(
+    plat: Platform,
+    objs: Objects,
+    mode: str = "position",
+    n: int = 3,
+    *,
+    policy: PositionPolicy | None = None,
+    levels=None,
+    max_force: float = 10.0,
+    sensor: SensorModel = DEFAULT_SENSOR,
+    key=None,
+    on_unreachable: str = "raise",
+    chunk: int | None = None,
+    batch: int | None = None,
+):
     """Initial samples of the actuation phase (Section 3.1, Fig. 3).
 
     * ``mode="position"``: the joint moves by increments chosen online with
@@ -218,14 +258,19 @@ def acquire_samples(plat: Platform, objs: Objects, mode: str = "position", n: in
     _check_choice("on_unreachable", on_unreachable, ("raise", "nan"))
     if mode == "position":
         if not isinstance(policy, PositionPolicy):
-            fail("position-mode sampling needs policy=stiffjax.fit_position_policy(curves_dF, curves_dtheta, n) "
-                 f"(a PositionPolicy), got {type(policy).__name__}.")
+            fail(
+                "position-mode sampling needs policy=stiffjax.fit_position_policy(curves_dF, "
+                "curves_dtheta, n) "
+                f"(a PositionPolicy), got {type(policy).__name__}."
+            )
         if not isinstance(n, (int, np.integer)) or not 2 <= n <= G.N_POS:
             fail(f"position-mode n must be an integer in [2, {G.N_POS}], got {n!r}.")
         top = min(sensor.saturation, plat.force_limit) - plat.contact_force
         _check_stiffness(plat, objs, max_force)  # the range the samples are meant to span
         jobs = G.make_jobs(objs, _key(key), n_pos=int(n), f_safe=top + plat.contact_force)
-        res = G.run(plat, jobs, G.make_shared(policy, sensor, plat.contact_force), chunk=chunk, batch=batch)
+        res = G.run(
+            plat, jobs, G.make_shared(policy, sensor, plat.contact_force), chunk=chunk, batch=batch
+        )
         bad = _unreachable(res, "position-control sampling", on_unreachable)
         dF, dth = np.array(res.pos_dF[:, :n]), np.array(res.pos_dtheta[:, :n])
     else:
@@ -235,22 +280,35 @@ def acquire_samples(plat: Platform, objs: Objects, mode: str = "position", n: in
             levels = np.asarray(force_levels(max_force, int(n)))
         levels = np.asarray(levels, np.float32)
         if levels.ndim != 1 or levels.size < 1 or levels.size > G.N_LEVELS:
-            fail(f"levels must be a 1-D array of 1..{G.N_LEVELS} ΔF values, got shape {levels.shape}.")
+            fail(
+                f"levels must be a 1-D array of 1..{G.N_LEVELS} ΔF values, got shape "
+                f"{levels.shape}."
+            )
         if not np.all(np.isfinite(levels)) or np.any(levels <= 0) or np.any(np.diff(levels) <= 0):
             fail(f"levels must be finite, > 0 and strictly increasing, got {levels.tolist()}.")
         _check_force_top(plat, levels[-1], sensor, "the top force level")
         _check_stiffness(plat, objs, levels[-1])
         jobs = G.make_jobs(objs, _key(key), levels=levels, f_safe=_f_safe(plat, levels[-1], sensor))
-        res = G.run(plat, jobs, G.make_shared(None, sensor, plat.contact_force), chunk=chunk, batch=batch)
+        res = G.run(
+            plat, jobs, G.make_shared(None, sensor, plat.contact_force), chunk=chunk, batch=batch
+        )
         bad = _unreachable(res, f"force-control sampling up to {levels[-1]:g} N", on_unreachable)
-        dth = np.array(res.levels_dtheta[:, :levels.size])
+        dth = np.array(res.levels_dtheta[:, : levels.size])
         dF = np.broadcast_to(levels, dth.shape).copy()
     dF[bad], dth[bad] = np.nan, np.nan
     return dF.astype(np.float32), dth.astype(np.float32)
 
 
-def ground_truth(plat: Platform, objs: Objects, target_force, *, sensor: SensorModel = DEFAULT_SENSOR,
-                 refine: int = 1, chunk: Optional[int] = None, batch: Optional[int] = None):
+def ground_truth(
+    plat: Platform,
+    objs: Objects,
+    target_force,
+    *,
+    sensor: SensorModel = DEFAULT_SENSOR,
+    refine: int = 1,
+    chunk: int | None = None,
+    batch: int | None = None,
+):
     """The Δθ that actually produces the target force on each object.
 
     Found in simulation by a dense press (every step is a point; Δθ is
@@ -280,9 +338,15 @@ def ground_truth(plat: Platform, objs: Objects, target_force, *, sensor: SensorM
     _check_stiffness(plat, objs, target)
     lo = 0.97 * target  # a second level just below gives the local slope for refinement
     truth = np.stack([target, lo], axis=1)
-    jobs = G.make_jobs(objs, jax.random.PRNGKey(0), truth=truth,
-                       f_safe=np.minimum(1.2 * target + 0.5 + plat.contact_force, plat.force_limit))
-    res = G.run(plat, jobs, G.make_shared(None, IDEAL, plat.contact_force), chunk=chunk, batch=batch)
+    jobs = G.make_jobs(
+        objs,
+        jax.random.PRNGKey(0),
+        truth=truth,
+        f_safe=np.minimum(1.2 * target + 0.5 + plat.contact_force, plat.force_limit),
+    )
+    res = G.run(
+        plat, jobs, G.make_shared(None, IDEAL, plat.contact_force), chunk=chunk, batch=batch
+    )
     ok = np.asarray(res.status) == 0
     dth = np.array(res.truth_dtheta[:, 0], np.float64)
     slope = (target - lo) / np.maximum(dth - np.asarray(res.truth_dtheta[:, 1]), 1e-9)
@@ -294,8 +358,15 @@ def ground_truth(plat: Platform, objs: Objects, target_force, *, sensor: SensorM
     return dth.astype(np.float32), ok
 
 
-def reach(plat: Platform, objs: Objects, dtheta, *, return_status: bool = False, chunk: Optional[int] = None,
-          batch: Optional[int] = None):
+def reach(
+    plat: Platform,
+    objs: Objects,
+    dtheta,
+    *,
+    return_status: bool = False,
+    chunk: int | None = None,
+    batch: int | None = None,
+):
     """The force actually reached when the joint is driven to Δθ past first contact.
 
     The servo approaches at the object's press speed (as its presses, so the
@@ -321,17 +392,32 @@ def reach(plat: Platform, objs: Objects, dtheta, *, return_status: bool = False,
     dtheta = _per_object(dtheta, n, "dtheta")
     given = np.isfinite(dtheta)
     if np.any(dtheta[given] < 0) or np.any(dtheta[given] > plat.stroke):
-        fail(f"dtheta must be in [0, {plat.stroke:g}] {plat.unit} (the {plat.name}'s stroke past first "
-             f"contact), got values in [{np.nanmin(dtheta):g}, {np.nanmax(dtheta):g}].")
+        fail(
+            f"dtheta must be in [0, {plat.stroke:g}] {plat.unit} (the {plat.name}'s stroke past "
+            "first "
+            f"contact), got values in [{np.nanmin(dtheta):g}, {np.nanmax(dtheta):g}]."
+        )
     f, status = _reach(plat, objs, np.where(given, dtheta, 0.0), chunk, batch)
     f = np.where(given & (status == 0), f, np.nan).astype(np.float32)
     return (f, status) if return_status else f
 
 
-def acquire(plat: Platform, objs: Objects, *, max_force: float = 10.0, points: int = 32,
-            policy: Optional[PositionPolicy] = None, n: int = 3, levels=None, target_force=5.0,
-            sensor: SensorModel = DEFAULT_SENSOR, key=None, chunk: Optional[int] = None,
-            max_steps: Optional[int] = None, batch: Optional[int] = None) -> Acquisition:
+def acquire(
+    plat: Platform,
+    objs: Objects,
+    *,
+    max_force: float = 10.0,
+    points: int = 32,
+    policy: PositionPolicy | None = None,
+    n: int = 3,
+    levels=None,
+    target_force=5.0,
+    sensor: SensorModel = DEFAULT_SENSOR,
+    key=None,
+    chunk: int | None = None,
+    max_steps: int | None = None,
+    batch: int | None = None,
+) -> Acquisition:
     """Everything a sweep needs from each object, in one press per object.
 
     The learning curve (as :func:`learning_curves`), the initial samples
@@ -359,14 +445,26 @@ def acquire(plat: Platform, objs: Objects, *, max_force: float = 10.0, points: i
     else:
         if not isinstance(policy, PositionPolicy):
             fail(f"policy must be a stiffjax.PositionPolicy, got {type(policy).__name__}.")
-        lv, n_pos, shared = np.zeros(0, np.float32), int(n), G.make_shared(policy, sensor, plat.contact_force)
+        lv, n_pos, shared = (
+            np.zeros(0, np.float32),
+            int(n),
+            G.make_shared(policy, sensor, plat.contact_force),
+        )
     if points + lv.size > G.N_LEVELS:
         fail(f"points + force levels must be <= {G.N_LEVELS}, got {points} + {lv.size}.")
     f_safe = _f_safe(plat, max(max_force, float(target.max())), sensor)
-    if policy is not None:  # Eq. 1 may place a sample above the curve's top: allow the sensor's range
+    if (
+        policy is not None
+    ):  # Eq. 1 may place a sample above the curve's top: allow the sensor's range
         f_safe = max(f_safe, min(sensor.saturation, plat.force_limit))
-    jobs = G.make_jobs(objs, _key(key), levels=np.concatenate([curve, lv]), truth=target[:, None],
-                       n_pos=n_pos, f_safe=f_safe)
+    jobs = G.make_jobs(
+        objs,
+        _key(key),
+        levels=np.concatenate([curve, lv]),
+        truth=target[:, None],
+        n_pos=n_pos,
+        f_safe=f_safe,
+    )
     res = G.run(plat, jobs, shared, chunk=chunk, max_steps=max_steps, batch=batch)
     status = np.asarray(res.status)
     ok = status == 0
@@ -374,37 +472,55 @@ def acquire(plat: Platform, objs: Objects, *, max_force: float = 10.0, points: i
     cdt = _strictly_increasing(lev[:, :points])
     cdF = np.broadcast_to(curve, cdt.shape).copy()
     if policy is None:
-        sdt = lev[:, points:points + lv.size]
+        sdt = lev[:, points : points + lv.size]
         sdF = np.broadcast_to(lv, sdt.shape).copy()
     else:
-        sdF, sdt = np.array(res.pos_dF[:, :n_pos], np.float64), np.array(res.pos_dtheta[:, :n_pos], np.float64)
+        sdF, sdt = (
+            np.array(res.pos_dF[:, :n_pos], np.float64),
+            np.array(res.pos_dtheta[:, :n_pos], np.float64),
+        )
     truth = np.array(res.truth_dtheta[:, 0], np.float64)
     for a in (cdF, cdt, sdF, sdt):
         a[~ok] = np.nan
     truth[~ok] = np.nan
     f32 = lambda a: a.astype(np.float32)  # noqa: E731
-    return Acquisition(f32(cdF), f32(cdt), f32(sdF), f32(sdt), f32(truth), ok, status, np.asarray(res.steps))
+    return Acquisition(
+        f32(cdF), f32(cdt), f32(sdF), f32(sdt), f32(truth), ok, status, np.asarray(res.steps)
+    )
 
 
 def to_stream(acq: Acquisition, target_dF) -> Stream:
     """A :class:`stiffjax.Stream` from an :class:`Acquisition` (ΔF_T per object or scalar)."""
     n = acq.curves_dF.shape[0]
-    return Stream(samples_dF=jnp.asarray(acq.samples_dF), samples_dtheta=jnp.asarray(acq.samples_dtheta),
-                  curves_dF=jnp.asarray(acq.curves_dF), curves_dtheta=jnp.asarray(acq.curves_dtheta),
-                  target_dF=jnp.broadcast_to(jnp.asarray(target_dF, jnp.float32), (n,)))
+    return Stream(
+        samples_dF=jnp.asarray(acq.samples_dF),
+        samples_dtheta=jnp.asarray(acq.samples_dtheta),
+        curves_dF=jnp.asarray(acq.curves_dF),
+        curves_dtheta=jnp.asarray(acq.curves_dtheta),
+        target_dF=jnp.broadcast_to(jnp.asarray(target_dF, jnp.float32), (n,)),
+    )
 
 
 # ---------------------------------------------------------------- helpers
 def _reach(plat, objs, dtheta, chunk, batch=None):
-    jobs = G.make_jobs(objs, jax.random.PRNGKey(0), mode=G.REACH, target=np.asarray(dtheta, np.float32))
-    res = G.run(plat, jobs, G.make_shared(None, IDEAL, plat.contact_force), chunk=chunk, batch=batch)
+    jobs = G.make_jobs(
+        objs, jax.random.PRNGKey(0), mode=G.REACH, target=np.asarray(dtheta, np.float32)
+    )
+    res = G.run(
+        plat, jobs, G.make_shared(None, IDEAL, plat.contact_force), chunk=chunk, batch=batch
+    )
     return np.asarray(res.force_end, np.float64), np.asarray(res.status)
 
 
 def _f_safe(plat, top, sensor):
     """Force at which a press gives up: a margin above the top level, within limits."""
-    return float(min(1.2 * float(top) + 0.5 + plat.contact_force, plat.force_limit,
-                     max(sensor.saturation, float(top) + plat.contact_force + 1e-3)))
+    return float(
+        min(
+            1.2 * float(top) + 0.5 + plat.contact_force,
+            plat.force_limit,
+            max(sensor.saturation, float(top) + plat.contact_force + 1e-3),
+        )
+    )
 
 
 def _per_object(x, n, name):

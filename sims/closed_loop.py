@@ -1,4 +1,5 @@
-"""The paper's closed loop on the MJX finger: estimator -> VAM -> GO -> opponent muscles (Sections 3.2-3.3).
+"""The paper's closed loop on the MJX finger: estimator -> VAM -> GO -> opponent muscles (Sections
+3.2-3.3).
 
 :func:`grasp_mjx` takes a target force F_T and a co-contraction K and, for a
 batch of unknown objects:
@@ -70,7 +71,7 @@ inside the muscle model, forces in N above the contact force F_0 = 0.05 N
 from __future__ import annotations
 
 import functools
-from typing import NamedTuple, Optional
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -83,8 +84,15 @@ from stiffjax.go import go_progress
 from stiffjax.sampling import force_levels
 from stiffjax.sensor import SensorModel
 from stiffjax.topomap import validate_map
-from stiffjax.types import (STATUS_NONFINITE, STATUS_NOT_SETTLED, STATUS_OK, STATUS_UNREACHABLE, Estimate,
-                            PositionPolicy, TopoMap)
+from stiffjax.types import (
+    STATUS_NONFINITE,
+    STATUS_NOT_SETTLED,
+    STATUS_OK,
+    STATUS_UNREACHABLE,
+    Estimate,
+    PositionPolicy,
+    TopoMap,
+)
 from stiffjax.vam import VAM, vam_adapt, vam_apply, vam_fit
 
 from . import program as G
@@ -93,8 +101,9 @@ from .finger import FingerObs, _check_finger, finger_closed_loop
 from .objects import check_objects, fail, stiffness
 from .platforms import Platform, finger_tensions
 
-MJX_PARAMS = J.JointParams(theta_span=1.5, k0=4000.0, k1=20000.0, b0=200.0, b1=500.0, inertia=2.0,
-                           lever=100.0)
+MJX_PARAMS = J.JointParams(
+    theta_span=1.5, k0=4000.0, k1=20000.0, b0=200.0, b1=500.0, inertia=2.0, lever=100.0
+)
 TIP_MM = 100.0  # hinge to fingertip-sphere centre [mm] (finger.xml)
 STEPS = 800  # default run length [steps of 1 ms]
 TAIL = 20  # steps averaged for the reached value (float32 jitter ~0.1 %)
@@ -185,7 +194,7 @@ class MJXGraspOut(NamedTuple):
 
 
 # ------------------------------------------------------------ controller
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def controller(plat: Platform):
     """The FLETE joint controller for :func:`sims.finger_closed_loop` (one function per platform).
 
@@ -207,13 +216,29 @@ def controller(plat: Platform):
     return ctrl
 
 
-def loop_state(n: int, a0, a1, *, go_A=0.05, load=0.0, load_onset=0.0, k_newton=2.0,
-               params: J.JointParams = MJX_PARAMS) -> LoopState:
+def loop_state(
+    n: int,
+    a0,
+    a1,
+    *,
+    go_A=0.05,
+    load=0.0,
+    load_onset=0.0,
+    k_newton=2.0,
+    params: J.JointParams = MJX_PARAMS,
+) -> LoopState:
     """A batch of ``n`` controller states (every field broadcast to a leading ``[n]``)."""
     f = lambda x, shape=(): jnp.broadcast_to(jnp.asarray(x, jnp.float32), (n,) + shape)  # noqa: E731
-    return LoopState(i=jnp.zeros((n,), jnp.int32), a0=f(a0, (2,)), a1=f(a1, (2,)), go_A=f(go_A), load=f(load),
-                     load_onset=f(load_onset), k_newton=f(k_newton),
-                     params=J.JointParams(*(f(p) for p in params)))
+    return LoopState(
+        i=jnp.zeros((n,), jnp.int32),
+        a0=f(a0, (2,)),
+        a1=f(a1, (2,)),
+        go_A=f(go_A),
+        load=f(load),
+        load_onset=f(load_onset),
+        k_newton=f(k_newton),
+        params=J.JointParams(*(f(p) for p in params)),
+    )
 
 
 def _run_chunks(plat, objs, state, steps, batch):
@@ -236,13 +261,18 @@ def _run_chunks(plat, objs, state, steps, batch):
 
 def _null_objects(n):
     """Objects of 1 µN/mm: the plate offers no resistance (free-joint settles)."""
-    return laws.Objects(jnp.full((n,), laws.LINEAR, jnp.int32), jnp.full((n,), 1e-6, jnp.float32),
-                        jnp.ones((n,), jnp.float32))
+    return laws.Objects(
+        jnp.full((n,), laws.LINEAR, jnp.int32),
+        jnp.full((n,), 1e-6, jnp.float32),
+        jnp.ones((n,), jnp.float32),
+    )
 
 
 def _linear_objects(k):
     k = jnp.asarray(k, jnp.float32)
-    return laws.Objects(jnp.full(k.shape, laws.LINEAR, jnp.int32), k, jnp.ones(k.shape, jnp.float32))
+    return laws.Objects(
+        jnp.full(k.shape, laws.LINEAR, jnp.int32), k, jnp.ones(k.shape, jnp.float32)
+    )
 
 
 # ------------------------------------------------------------- learning
@@ -255,12 +285,22 @@ def erg_tensions_mjx(key, n: int, K_range=(0.1, 0.9), diff_range=(-0.1, 0.3)):
     kk, kd = jax.random.split(key)
     K = jax.random.uniform(kk, (n,), minval=K_range[0], maxval=K_range[1])
     half = 2.0 * jnp.minimum(K, 1.0 - K)
-    d = jnp.clip(jax.random.uniform(kd, (n,), minval=diff_range[0], maxval=diff_range[1]), -half, half)
+    d = jnp.clip(
+        jax.random.uniform(kd, (n,), minval=diff_range[0], maxval=diff_range[1]), -half, half
+    )
     return jnp.stack([K + d / 2, K - d / 2], axis=-1)
 
 
-def settle_mjx(plat: Platform, objs, A, *, params: J.JointParams = MJX_PARAMS, steps: int = STEPS,
-               batch: Optional[int] = None, load=0.0):
+def settle_mjx(
+    plat: Platform,
+    objs,
+    A,
+    *,
+    params: J.JointParams = MJX_PARAMS,
+    steps: int = STEPS,
+    batch: int | None = None,
+    load=0.0,
+):
     """Hold constant tensions ``A [n, 2]`` on the MJX finger and read where it settles.
 
     Returns:
@@ -277,9 +317,17 @@ def settle_mjx(plat: Platform, objs, A, *, params: J.JointParams = MJX_PARAMS, s
     return theta, tr.force[:, -TAIL:].mean(axis=1), settled & np.isfinite(theta)
 
 
-def learn_vam_mjx(plat: Platform, key, n: int = 64, *, params: J.JointParams = MJX_PARAMS,
-                  steps: int = STEPS, batch: Optional[int] = None, K_range=(0.1, 0.9),
-                  diff_range=(-0.1, 0.3)):
+def learn_vam_mjx(
+    plat: Platform,
+    key,
+    n: int = 64,
+    *,
+    params: J.JointParams = MJX_PARAMS,
+    steps: int = STEPS,
+    batch: int | None = None,
+    K_range=(0.1, 0.9),
+    diff_range=(-0.1, 0.3),
+):
     """VAM learning phase on the MJX finger: ERG tensions, settled angles, least squares.
 
     Args:
@@ -306,9 +354,15 @@ def learn_vam_mjx(plat: Platform, key, n: int = 64, *, params: J.JointParams = M
     return vam, res, int(ok.sum())
 
 
-def identify_force_channel(plat: Platform, *, params: J.JointParams = MJX_PARAMS, steps: int = STEPS,
-                           batch: int = 4, k_obj=(0.5, 1.0, 2.0, 4.0),
-                           commands=((0.2, 0.12), (0.2, 0.3), (0.5, 0.2), (0.5, 0.12))) -> ForceChannel:
+def identify_force_channel(
+    plat: Platform,
+    *,
+    params: J.JointParams = MJX_PARAMS,
+    steps: int = STEPS,
+    batch: int = 4,
+    k_obj=(0.5, 1.0, 2.0, 4.0),
+    commands=((0.2, 0.12), (0.2, 0.3), (0.5, 0.2), (0.5, 0.12)),
+) -> ForceChannel:
     """Identify the static force lever ``L_eff(θ)`` of the MJX fingertip by settles.
 
     Each (K, θ_c) command (rad) is held against each linear object ``k_obj``
@@ -324,7 +378,9 @@ def identify_force_channel(plat: Platform, *, params: J.JointParams = MJX_PARAMS
     th_c = np.repeat([c[1] for c in commands], len(k_obj)).astype(np.float32)
     ks = np.tile(np.asarray(k_obj, np.float32), len(commands))
     A = np.asarray(J.tensions_for(params, jnp.asarray(K), jnp.asarray(th_c)))
-    theta, F, ok = settle_mjx(plat, _linear_objects(ks), jnp.asarray(A), params=params, steps=steps, batch=batch)
+    theta, F, ok = settle_mjx(
+        plat, _linear_objects(ks), jnp.asarray(A), params=params, steps=steps, batch=batch
+    )
     kap = np.asarray(J.stiffness_at(params, jnp.asarray(K)))
     ok &= (F > 0.5) & (F < plat.force_limit)  # above it the tendons saturate (300 N)
     lev = kap * (th_c - theta) / np.maximum(F, 1e-9)
@@ -344,8 +400,15 @@ def virtual_angle(params: J.JointParams, channel: ForceChannel, K, theta_T, F_ab
     return theta_T + lever(channel, theta_T) * F_abs / J.stiffness_at(params, K)
 
 
-def predicted_force(params: J.JointParams, obj: laws.Objects, K, theta_c, load=0.0,
-                    channel: ForceChannel = GEOMETRIC_CHANNEL, iters: int = 60):
+def predicted_force(
+    params: J.JointParams,
+    obj: laws.Objects,
+    K,
+    theta_c,
+    load=0.0,
+    channel: ForceChannel = GEOMETRIC_CHANNEL,
+    iters: int = 60,
+):
     """Static equilibrium of the muscle model on the finger: the force [N] it settles at.
 
     Solves ``κ (θ_c - θ) - τ_ext = L_eff(θ) F(100 sin θ)`` by bisection on θ
@@ -356,7 +419,9 @@ def predicted_force(params: J.JointParams, obj: laws.Objects, K, theta_c, load=0
     kap = J.stiffness_at(params, jnp.asarray(K, jnp.float32))
 
     def g(th):
-        return kap * (theta_c - th) - load - lever(channel, th) * laws.force(obj, TIP_MM * jnp.sin(th))
+        return (
+            kap * (theta_c - th) - load - lever(channel, th) * laws.force(obj, TIP_MM * jnp.sin(th))
+        )
 
     lo = jnp.zeros_like(kap * theta_c)
     th = J.bisect_root(g, lo, jnp.maximum(jnp.asarray(theta_c, jnp.float32) + lo, 0.0), iters)
@@ -365,7 +430,8 @@ def predicted_force(params: J.JointParams, obj: laws.Objects, K, theta_c, load=0
 
 # ---------------------------------------------------------------- grasp
 def max_force(params: J.JointParams, K, channel: ForceChannel = GEOMETRIC_CHANNEL):
-    """Largest absolute force the muscles can hold at first contact (θ = 0) with co-contraction K [N]."""
+    """Largest absolute force the muscles can hold at first contact (θ = 0) with co-contraction K
+    [N]."""
     top = 2.0 * params.theta_span * np.minimum(K, 1.0 - K)
     return top * np.asarray(J.stiffness_at(params, jnp.asarray(K, jnp.float32))) / channel.c0
 
@@ -384,12 +450,31 @@ def _overshoot(x):
     return np.maximum(0.0, (x.max(axis=1) - end) / np.maximum(np.abs(end), 1e-9))
 
 
-def grasp_mjx(plat: Platform, tmap: TopoMap, vam: VAM, objs: laws.Objects, target_F, K, *,
-              channel: ForceChannel = GEOMETRIC_CHANNEL, params: J.JointParams = MJX_PARAMS, key=None,
-              n_samples: int = 3, span: float = 0.5, policy: Optional[PositionPolicy] = None,
-              umbral=10.0, order: int = 2, go_A=0.05,
-              steps: int = STEPS, load=0.0, load_onset=0.0, sensor: SensorModel = DEFAULT_SENSOR,
-              settle_tol: float = 0.02, batch: Optional[int] = None, record_every: int = 1) -> MJXGraspOut:
+def grasp_mjx(
+    plat: Platform,
+    tmap: TopoMap,
+    vam: VAM,
+    objs: laws.Objects,
+    target_F,
+    K,
+    *,
+    channel: ForceChannel = GEOMETRIC_CHANNEL,
+    params: J.JointParams = MJX_PARAMS,
+    key=None,
+    n_samples: int = 3,
+    span: float = 0.5,
+    policy: PositionPolicy | None = None,
+    umbral=10.0,
+    order: int = 2,
+    go_A=0.05,
+    steps: int = STEPS,
+    load=0.0,
+    load_onset=0.0,
+    sensor: SensorModel = DEFAULT_SENSOR,
+    settle_tol: float = 0.02,
+    batch: int | None = None,
+    record_every: int = 1,
+) -> MJXGraspOut:
     """Grasp a batch of unknown objects with ΔF = F_T at co-contraction K on the MJX finger.
 
     Eager driver (sampling press, estimator, then one compiled closed loop
@@ -452,19 +537,27 @@ def grasp_mjx(plat: Platform, tmap: TopoMap, vam: VAM, objs: laws.Objects, targe
     if np.any(fT > top):
         fail(f"target_F {fT.max():.4g} N is above the map's learned force range {top:.4g} N.")
     if np.any(fT + F0 > min(plat.force_limit, sensor.saturation)):
-        fail(f"target_F {fT.max():.4g} N (+F_0) is above the finger's force limit {plat.force_limit:g} N "
-             f"or the sensor's saturation {sensor.saturation:g} N.")
+        fail(
+            f"target_F {fT.max():.4g} N (+F_0) is above the finger's force limit "
+            f"{plat.force_limit:g} N "
+            f"or the sensor's saturation {sensor.saturation:g} N."
+        )
     fmax = max_force(params, Kv, channel)
     if np.any(fT + F0 >= fmax):
         i = int(np.argmax(fT + F0 - fmax))
-        fail(f"target_F {fT[i]:.4g} N cannot be held at K = {Kv[i]:g}: the muscles saturate at "
-             f"{fmax[i]:.4g} N even at first contact (tensions in [0, 1], stiffness k(2K)). Raise K "
-             "towards 0.5 or lower F_T.")
+        fail(
+            f"target_F {fT[i]:.4g} N cannot be held at K = {Kv[i]:g}: the muscles saturate at "
+            f"{fmax[i]:.4g} N even at first contact (tensions in [0, 1], stiffness k(2K)). Raise K "
+            "towards 0.5 or lower F_T."
+        )
     delta = np.asarray(laws.displacement(objs, jnp.asarray(fT + F0, jnp.float32)))
     kst = np.asarray(stiffness(objs, delta))
     if np.any(~(kst <= plat.k_stable)):
-        fail(f"object {int(np.argmax(kst))} is too stiff for the finger at F_T: dF/dδ = {kst.max():.3g} N/mm "
-             f"> {plat.k_stable:g} N/mm.")
+        fail(
+            f"object {int(np.argmax(kst))} is too stiff for the finger at F_T: dF/dδ = "
+            f"{kst.max():.3g} N/mm "
+            f"> {plat.k_stable:g} N/mm."
+        )
     load_v = np.broadcast_to(np.asarray(load, np.float32), (n,))
     if not np.all(np.isfinite(load_v)):
         fail("load must be finite (N·mm).")
@@ -473,43 +566,76 @@ def grasp_mjx(plat: Platform, tmap: TopoMap, vam: VAM, objs: laws.Objects, targe
     key = jax.random.PRNGKey(0) if key is None else key
     if policy is None:
         if not isinstance(n_samples, (int, np.integer)) or not 2 <= n_samples <= G.N_LEVELS:
-            fail(f"force-control n_samples must be an integer in [2, {G.N_LEVELS}], got {n_samples!r}.")
+            fail(
+                f"force-control n_samples must be an integer in [2, {G.N_LEVELS}], got "
+                f"{n_samples!r}."
+            )
         levels = np.asarray(force_levels(top, int(n_samples), span), np.float32)
-        jobs = G.make_jobs(objs, key, levels=levels, f_safe=_f_safe(plat, float(levels[-1]), sensor))
+        jobs = G.make_jobs(
+            objs, key, levels=levels, f_safe=_f_safe(plat, float(levels[-1]), sensor)
+        )
         shared = G.make_shared(None, sensor, F0)
     else:
         if not isinstance(policy, PositionPolicy):
-            fail(f"policy must be a stiffjax.PositionPolicy (stiffjax.fit_position_policy) or None, "
-                 f"got {type(policy).__name__}.")
+            fail(
+                f"policy must be a stiffjax.PositionPolicy (stiffjax.fit_position_policy) or None, "
+                f"got {type(policy).__name__}."
+            )
         if not isinstance(n_samples, (int, np.integer)) or not 2 <= n_samples <= G.N_POS:
-            fail(f"position-control n_samples must be an integer in [2, {G.N_POS}], got {n_samples!r}.")
+            fail(
+                f"position-control n_samples must be an integer in [2, {G.N_POS}], got "
+                f"{n_samples!r}."
+            )
         # stop pressing only at the sensor's or the platform's limit, as sims.acquire_samples does
-        jobs = G.make_jobs(objs, key, n_pos=int(n_samples), f_safe=min(sensor.saturation, plat.force_limit))
+        jobs = G.make_jobs(
+            objs, key, n_pos=int(n_samples), f_safe=min(sensor.saturation, plat.force_limit)
+        )
         shared = G.make_shared(policy, sensor, F0)
     res = G.run(plat, jobs, shared, batch=batch)
     press_ok = np.asarray(res.status) == 0
     theta0 = np.asarray(res.theta0, np.float32)
     if policy is None:
-        s_dt = np.asarray(res.levels_dtheta[:, :levels.size], np.float32)
+        s_dt = np.asarray(res.levels_dtheta[:, : levels.size], np.float32)
         s_dF = np.broadcast_to(levels, s_dt.shape)
     else:
         s_dt = np.asarray(res.pos_dtheta[:, :n_samples], np.float32)
         s_dF = np.where(press_ok[:, None], np.asarray(res.pos_dF[:, :n_samples], np.float32), 1.0)
     # 2. estimate Δθ_T [deg].
-    est = jax.vmap(functools.partial(estimate_unchecked, order=order), in_axes=(None, 0, 0, 0, None))(
-        tmap, jnp.asarray(s_dF), jnp.asarray(np.where(press_ok[:, None], s_dt, 1.0)),
-        jnp.asarray(fT, jnp.float32), umbral)
+    est = jax.vmap(
+        functools.partial(estimate_unchecked, order=order), in_axes=(None, 0, 0, 0, None)
+    )(
+        tmap,
+        jnp.asarray(s_dF),
+        jnp.asarray(np.where(press_ok[:, None], s_dt, 1.0)),
+        jnp.asarray(fT, jnp.float32),
+        umbral,
+    )
     dth = np.asarray(est.dtheta)
     ok = press_ok & np.isfinite(dth) & np.isfinite(theta0)
     theta_T = np.where(ok, (np.where(ok, theta0, 0.0) + np.where(ok, dth, 0.0)) / plat.scale, 0.0)
     # 3. VAM target tensions through the force channel.
-    th_c = np.asarray(virtual_angle(params, channel, jnp.asarray(Kv), jnp.asarray(theta_T, jnp.float32),
-                                    jnp.asarray(fT + F0, jnp.float32)))
+    th_c = np.asarray(
+        virtual_angle(
+            params,
+            channel,
+            jnp.asarray(Kv),
+            jnp.asarray(theta_T, jnp.float32),
+            jnp.asarray(fT + F0, jnp.float32),
+        )
+    )
     a0, st0 = J.clip_tensions(vam_apply(vam, jnp.stack([Kv, np.zeros_like(Kv)], axis=-1)))
     a1, st1 = J.clip_tensions(vam_apply(vam, jnp.stack([Kv, th_c.astype(np.float32)], axis=-1)))
     # 4-5. GO + muscles on MJX.
-    state = loop_state(n, a0, a1, go_A=go_A, load=load_v, load_onset=load_onset,
-                       k_newton=plat.co_contraction, params=params)
+    state = loop_state(
+        n,
+        a0,
+        a1,
+        go_A=go_A,
+        load=load_v,
+        load_onset=load_onset,
+        k_newton=plat.co_contraction,
+        params=params,
+    )
     tr = _run_chunks(plat, objs, state, int(steps), batch or n)
 
     t = plat.dt * np.arange(steps, dtype=np.float32)
@@ -520,25 +646,57 @@ def grasp_mjx(plat: Platform, tmap: TopoMap, vam: VAM, objs: laws.Objects, targe
     st_F, ok_F = _settle(dF, t, settle_tol)
     st_th, ok_th = _settle(tr.theta, t, settle_tol)
     finite = ok & np.isfinite(force)
-    status = (np.asarray(est.status) | np.asarray(st0) | np.asarray(st1)
-              | np.where(ok_F & ok_th, STATUS_OK, STATUS_NOT_SETTLED)
-              | np.where(finite, STATUS_OK, STATUS_NONFINITE)
-              | np.where(press_ok, STATUS_OK, STATUS_UNREACHABLE)).astype(np.int32)
+    status = (
+        np.asarray(est.status)
+        | np.asarray(st0)
+        | np.asarray(st1)
+        | np.where(ok_F & ok_th, STATUS_OK, STATUS_NOT_SETTLED)
+        | np.where(finite, STATUS_OK, STATUS_NONFINITE)
+        | np.where(press_ok, STATUS_OK, STATUS_UNREACHABLE)
+    ).astype(np.int32)
     sl = slice(record_every - 1, None, record_every)
     # The commanded tendon tensions of the step (FingerObs carries the net torque).
-    ten = np.clip(plat.co_contraction + np.stack([np.maximum(tr.torque, 0), np.maximum(-tr.torque, 0)], -1)
-                  / plat.moment_arm, 0.0, plat.tension_max)
+    ten = np.clip(
+        plat.co_contraction
+        + np.stack([np.maximum(tr.torque, 0), np.maximum(-tr.torque, 0)], -1) / plat.moment_arm,
+        0.0,
+        plat.tension_max,
+    )
     return MJXGraspOut(
-        force=np.where(finite, force, 0.0), rel_error=np.where(finite, np.abs(force - fT) / fT, np.inf),
-        target_F=fT, K=Kv, dtheta_T=dth, theta0=theta0, theta_cmd=th_c,
-        theta_end=np.where(finite, tr.theta[:, -TAIL:].mean(axis=1) / plat.scale, np.nan), A_start=np.asarray(a0),
-        A_target=np.asarray(a1), overshoot_theta=_overshoot(tr.theta), overshoot_F=_overshoot(dF),
-        settle_time=st_F, settle_time_theta=st_th, t=t[sl], A1=A[:, sl, 0], A2=A[:, sl, 1],
-        theta=tr.theta[:, sl], F=dF[:, sl], tension=ten[:, sl], status=status, estimate=est)
+        force=np.where(finite, force, 0.0),
+        rel_error=np.where(finite, np.abs(force - fT) / fT, np.inf),
+        target_F=fT,
+        K=Kv,
+        dtheta_T=dth,
+        theta0=theta0,
+        theta_cmd=th_c,
+        theta_end=np.where(finite, tr.theta[:, -TAIL:].mean(axis=1) / plat.scale, np.nan),
+        A_start=np.asarray(a0),
+        A_target=np.asarray(a1),
+        overshoot_theta=_overshoot(tr.theta),
+        overshoot_F=_overshoot(dF),
+        settle_time=st_F,
+        settle_time_theta=st_th,
+        t=t[sl],
+        A1=A[:, sl, 0],
+        A2=A[:, sl, 1],
+        theta=tr.theta[:, sl],
+        F=dF[:, sl],
+        tension=ten[:, sl],
+        status=status,
+        estimate=est,
+    )
 
 
-def adapt_vam_mjx(plat: Platform, vam: VAM, out: MJXGraspOut, *, channel: ForceChannel = GEOMETRIC_CHANNEL,
-                  params: J.JointParams = MJX_PARAMS, lr=0.5):
+def adapt_vam_mjx(
+    plat: Platform,
+    vam: VAM,
+    out: MJXGraspOut,
+    *,
+    channel: ForceChannel = GEOMETRIC_CHANNEL,
+    params: J.JointParams = MJX_PARAMS,
+    lr=0.5,
+):
     """Eq. 7 online: adapt the VAM to the grasps it has just commanded.
 
     Each settled grasp is one (s, r) pair of the actuation phase: ``r`` the
@@ -574,7 +732,10 @@ def adapt_vam_mjx(plat: Platform, vam: VAM, out: MJXGraspOut, *, channel: ForceC
         fail(f"lr (Eq. 7 learning rate) must be a positive number, got {lr!r}.")
     use = (np.asarray(out.status) == 0) & np.isfinite(out.theta_end) & np.isfinite(out.force)
     if not use.any():
-        fail("no settled, unflagged grasp to adapt the VAM on (out.status is non-zero for every object).")
+        fail(
+            "no settled, unflagged grasp to adapt the VAM on (out.status is non-zero for every "
+            "object)."
+        )
     th = out.theta_end[use]
     K = np.asarray(out.A_target, np.float64)[use].mean(axis=1)
     kap = np.asarray(J.stiffness_at(params, jnp.asarray(K, jnp.float32)), np.float64)
@@ -582,8 +743,11 @@ def adapt_vam_mjx(plat: Platform, vam: VAM, out: MJXGraspOut, *, channel: ForceC
     s = np.stack([K, th_v], axis=1).astype(np.float32)
     lam = float(np.max(np.sum(s**2, axis=1) + 1.0))  # one step per pair: the rank-one bound |s~|^2
     if not (np.isfinite(lr) and lr * lam < 2.0):
-        fail(f"lr {lr!r} diverges on these pairs: Eq. 7 needs 0 < lr * |s~|^2 < 2 (|s~|^2 up to {lam:.3g}, "
-             f"so lr < {2.0 / lam:.3g}).")
+        fail(
+            f"lr {lr!r} diverges on these pairs: Eq. 7 needs 0 < lr * |s~|^2 < 2 (|s~|^2 up to "
+            f"{lam:.3g}, "
+            f"so lr < {2.0 / lam:.3g})."
+        )
     return vam_adapt(vam, s, np.asarray(out.A_target, np.float32)[use], lr), int(use.sum())
 
 
@@ -595,9 +759,11 @@ def summarize(out: MJXGraspOut) -> dict:
         return {"n": 0, "flagged": int(np.sum(out.status != 0))}
     return {
         "n": int(use.sum()),
-        "median_err_pct": float(100 * np.median(e)), "p95_err_pct": float(100 * np.percentile(e, 95)),
+        "median_err_pct": float(100 * np.median(e)),
+        "p95_err_pct": float(100 * np.percentile(e, 95)),
         "max_overshoot_theta_pct": float(100 * out.overshoot_theta[use].max()),
         "max_overshoot_F_pct": float(100 * out.overshoot_F[use].max()),
-        "median_settle_s": float(np.median(st)), "p95_settle_s": float(np.percentile(st, 95)),
+        "median_settle_s": float(np.median(st)),
+        "p95_settle_s": float(np.percentile(st, 95)),
         "flagged": int(np.sum(out.status != 0)),
     }

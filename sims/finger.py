@@ -19,7 +19,8 @@ Functions are pure and un-jitted (``finger_step``) or one jitted batch call
 from __future__ import annotations
 
 import functools
-from typing import Callable, NamedTuple
+from collections.abc import Callable
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -54,7 +55,7 @@ class FingerObs(NamedTuple):
     torque: jax.Array
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _tendon_jacobian(plat: Platform):
     """``[2, nv]`` Jacobian of the two muscle tendons (length = J · qpos, velocity = J · qvel).
 
@@ -64,7 +65,10 @@ def _tendon_jacobian(plat: Platform):
     """
     mj = plat.mj_model
     if mj.nq != mj.nv or np.any(mj.actuator_trntype != 0):  # 0: mjTRN_JOINT
-        fail("the finger model's muscles must be joint motors on hinge/slide joints (sims/finger.xml).")
+        fail(
+            "the finger model's muscles must be joint motors on hinge/slide joints "
+            "(sims/finger.xml)."
+        )
     jac = np.zeros((mj.nu, mj.nv), np.float32)
     for a in range(mj.nu):
         joint = mj.actuator_trnid[a, 0]
@@ -85,7 +89,9 @@ def finger_init(plat: Platform, theta: float = 0.0):
     """
     _, mjx = _import_mjx()
     d = mjx.make_data(plat.model)
-    return d.replace(qpos=d.qpos.at[plat.qpos_act[0]].set(jnp.asarray(theta, jnp.float32) / plat.scale))
+    return d.replace(
+        qpos=d.qpos.at[plat.qpos_act[0]].set(jnp.asarray(theta, jnp.float32) / plat.scale)
+    )
 
 
 def finger_step(plat: Platform, data, obj: Objects, tensions):
@@ -111,7 +117,7 @@ def finger_step(plat: Platform, data, obj: Objects, tensions):
     return new, FingerObs(out.theta, omega, length, velocity, out.force, out.delta, torque)
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _rollout_fn(plat: Platform):
     def one(obj, tensions, d0):
         def body(d, a):
@@ -146,12 +152,19 @@ def finger_rollout(plat: Platform, objs: Objects, tensions, *, theta0: float = 0
     return _rollout_fn(plat)(objs, jnp.asarray(a), finger_init(plat, theta0))
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _closed_loop_fn(plat: Platform, controller: Callable, steps: int):
     def one(obj, c0, d0):
         jac = jnp.asarray(_tendon_jacobian(plat))
-        obs0 = FingerObs(jnp.asarray(0.0), jnp.asarray(0.0), jac @ d0.qpos, jac @ d0.qvel,
-                         jnp.asarray(0.0), jnp.asarray(0.0), jnp.asarray(0.0))
+        obs0 = FingerObs(
+            jnp.asarray(0.0),
+            jnp.asarray(0.0),
+            jac @ d0.qpos,
+            jac @ d0.qvel,
+            jnp.asarray(0.0),
+            jnp.asarray(0.0),
+            jnp.asarray(0.0),
+        )
         obs0 = obs0._replace(theta=d0.qpos[plat.qpos_act[0]] * plat.scale)
 
         def body(carry, _):
@@ -166,8 +179,9 @@ def _closed_loop_fn(plat: Platform, controller: Callable, steps: int):
     return jax.jit(jax.vmap(one, in_axes=(0, 0, None)))
 
 
-def finger_closed_loop(plat: Platform, objs: Objects, controller: Callable, state0, steps: int, *,
-                       theta0: float = 0.0):
+def finger_closed_loop(
+    plat: Platform, objs: Objects, controller: Callable, state0, steps: int, *, theta0: float = 0.0
+):
     """Closed-loop rollout: ``controller(state, obs) -> (state, tensions)`` every step.
 
     ``controller`` must be a pure JAX function (it is traced once per

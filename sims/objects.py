@@ -10,7 +10,7 @@ stiff rubber (2 mm at 10 N).
 
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 import jax.numpy as jnp
 import numpy as np
@@ -24,7 +24,9 @@ def fail(msg: str):
     raise StiffjaxInputError(msg)
 
 
-def make_objects(key, n: int, families: Sequence[str] = ("power", "exponential"), **ranges) -> Objects:
+def make_objects(
+    key, n: int, families: Sequence[str] = ("power", "exponential"), **ranges
+) -> Objects:
     """Draw ``n`` objects from a key (wraps :func:`stiffjax.laws.sample_objects`).
 
     Args:
@@ -49,7 +51,9 @@ def stiffness(objs: Objects, delta):
     n = jnp.where(is_exp, 1.0, objs.p2)
     # power: k n δ^(n-1) (at δ -> 0 for n < 1 this diverges; n >= 1 here)
     power = objs.p1 * n * jnp.where(delta > 0, delta, 1e-12) ** (n - 1.0)
-    expo = objs.p1 * jnp.where(is_exp, objs.p2, 0.0) * jnp.exp(jnp.where(is_exp, objs.p2, 0.0) * delta)
+    expo = (
+        objs.p1 * jnp.where(is_exp, objs.p2, 0.0) * jnp.exp(jnp.where(is_exp, objs.p2, 0.0) * delta)
+    )
     return jnp.where(is_exp, expo, power)
 
 
@@ -62,23 +66,33 @@ def check_objects(objs, name: str = "objs") -> int:
         non-finite stiffness parameters.
     """
     if not isinstance(objs, Objects):
-        fail(f"{name} must be a stiffjax.laws.Objects batch (from sims.make_objects), got "
-             f"{type(objs).__name__}.")
+        fail(
+            f"{name} must be a stiffjax.laws.Objects batch (from sims.make_objects), got "
+            f"{type(objs).__name__}."
+        )
     shapes = {np.shape(x) for x in objs}
     if len(shapes) != 1 or len(next(iter(shapes))) != 1:
-        fail(f"{name} fields must be 1-D arrays of one length [n_objects], got shapes "
-             f"{[np.shape(x) for x in objs]}: pass a batch, e.g. sims.make_objects(key, n).")
+        fail(
+            f"{name} fields must be 1-D arrays of one length [n_objects], got shapes "
+            f"{[np.shape(x) for x in objs]}: pass a batch, e.g. sims.make_objects(key, n)."
+        )
     n = next(iter(shapes))[0]
     if n < 1:
         fail(f"{name} is an empty batch.")
     if is_concrete(objs):
         fam = np.asarray(objs.family)
         if np.any((fam < 0) | (fam > 2)):
-            fail(f"{name}.family must hold 0 (power), 1 (exponential) or 2 (linear), got {np.unique(fam)}.")
+            fail(
+                f"{name}.family must hold 0 (power), 1 (exponential) or 2 (linear), got "
+                f"{np.unique(fam)}."
+            )
         for field in ("p1", "p2"):
             v = np.asarray(getattr(objs, field))
             if not np.all(np.isfinite(v)) or np.any(v <= 0):
                 i = int(np.argmax(~np.isfinite(v) | (v <= 0)))
-                fail(f"{name}.{field}[{i}] = {v[i]!r}: stiffness parameters must be finite and positive "
-                     "(k or a > 0, n or b > 0); a non-positive stiffness has no force law to press.")
+                fail(
+                    f"{name}.{field}[{i}] = {v[i]!r}: stiffness parameters must be finite and "
+                    "positive "
+                    "(k or a > 0, n or b > 0); a non-positive stiffness has no force law to press."
+                )
     return int(n)

@@ -104,8 +104,15 @@ def _import_mjx():
             with contextlib.redirect_stdout(buf):
                 import mujoco.mjx  # noqa: F401
         finally:  # what else was printed (also if the import failed) is passed through
-            sys.stdout.write("".join(line for line in buf.getvalue().splitlines(keepends=True)
-                                     if not line.startswith(("Failed to import warp", "Failed to import mujoco_warp"))))
+            sys.stdout.write(
+                "".join(
+                    line
+                    for line in buf.getvalue().splitlines(keepends=True)
+                    if not line.startswith(
+                        ("Failed to import warp", "Failed to import mujoco_warp")
+                    )
+                )
+            )
     from mujoco import mjx
 
     return mujoco, mjx
@@ -272,21 +279,60 @@ def finger_tensions(plat: Platform, tau, co_contraction=None):
 
 
 _DEFAULTS = {
-    "gripper": dict(unit="mm", scale=1000.0, press_speed=100.0, press_speed_max=250.0, speed_travel=5.0,
-                    speed_force=10.0, stroke=25.0, force_limit=40.0,
-                    kp=7100.0, effort_max=60.0, stop_accel=3000.0, contact_force=0.05,
-                    co_contraction=0.0, moment_arm=0.0, tension_max=0.0, k_stable=40.0, chunk=128, max_steps=600,
-                    settle_steps=10, stall_steps=20, joints_act=("finger_l", "finger_r"),
-                    joints_obj=("face_l", "face_r"), obj_gain=2000.0),
-    "finger": dict(unit="deg", scale=float(180.0 / np.pi), press_speed=57.29578, press_speed_max=143.23945,
-                   speed_travel=5.0, speed_force=10.0, stroke=15.0,
-                   force_limit=25.0, kp=71.0, effort_max=0.0, stop_accel=1719.0, contact_force=0.05,
-                   co_contraction=2.0, moment_arm=0.01, tension_max=300.0, k_stable=40.0, chunk=128, max_steps=600,
-                   settle_steps=10, stall_steps=20, joints_act=("hinge",), joints_obj=("plate",), obj_gain=1000.0),
+    "gripper": dict(
+        unit="mm",
+        scale=1000.0,
+        press_speed=100.0,
+        press_speed_max=250.0,
+        speed_travel=5.0,
+        speed_force=10.0,
+        stroke=25.0,
+        force_limit=40.0,
+        kp=7100.0,
+        effort_max=60.0,
+        stop_accel=3000.0,
+        contact_force=0.05,
+        co_contraction=0.0,
+        moment_arm=0.0,
+        tension_max=0.0,
+        k_stable=40.0,
+        chunk=128,
+        max_steps=600,
+        settle_steps=10,
+        stall_steps=20,
+        joints_act=("finger_l", "finger_r"),
+        joints_obj=("face_l", "face_r"),
+        obj_gain=2000.0,
+    ),
+    "finger": dict(
+        unit="deg",
+        scale=float(180.0 / np.pi),
+        press_speed=57.29578,
+        press_speed_max=143.23945,
+        speed_travel=5.0,
+        speed_force=10.0,
+        stroke=15.0,
+        force_limit=25.0,
+        kp=71.0,
+        effort_max=0.0,
+        stop_accel=1719.0,
+        contact_force=0.05,
+        co_contraction=2.0,
+        moment_arm=0.01,
+        tension_max=300.0,
+        k_stable=40.0,
+        chunk=128,
+        max_steps=600,
+        settle_steps=10,
+        stall_steps=20,
+        joints_act=("hinge",),
+        joints_obj=("plate",),
+        obj_gain=1000.0,
+    ),
 }
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _load_cached(name: str, overrides: tuple) -> Platform:
     mujoco, mjx = _import_mjx()
     path = os.path.join(_HERE, f"{name}.xml")
@@ -298,7 +344,11 @@ def _load_cached(name: str, overrides: tuple) -> Platform:
     ja, jo = cfg.pop("joints_act"), cfg.pop("joints_obj")
     kd = float(mj.dof_damping[int(mj.joint(ja[0]).dofadr[0])])
     return Platform(
-        name=name, mj_model=mj, model=mjx.put_model(mj), dt=float(mj.opt.timestep), kd=kd,
+        name=name,
+        mj_model=mj,
+        model=mjx.put_model(mj),
+        dt=float(mj.opt.timestep),
+        kd=kd,
         qpos_act=tuple(int(mj.joint(j).qposadr[0]) for j in ja),
         qpos_obj=tuple(int(mj.joint(j).qposadr[0]) for j in jo),
         dof_act=tuple(int(mj.joint(j).dofadr[0]) for j in ja),
@@ -327,7 +377,10 @@ def load(name: str, **overrides) -> Platform:
     allowed = set(_DEFAULTS[name]) - {"joints_act", "joints_obj", "obj_gain"}
     bad = set(overrides) - allowed
     if bad:
-        O.fail(f"unknown platform setting(s) {sorted(bad)} for {name!r}: choose from {sorted(allowed)}.")
+        O.fail(
+            f"unknown platform setting(s) {sorted(bad)} for {name!r}: choose from "
+            f"{sorted(allowed)}."
+        )
     for k, v in overrides.items():
         if not np.isfinite(v) or v <= 0 and k not in ("co_contraction",):
             O.fail(f"platform setting {k} must be finite and positive, got {v!r}.")
@@ -361,7 +414,11 @@ def physics_step(plat: Platform, d, objs, ctrl):
     _, mjx = _import_mjx()
     theta = plat.displacement(d.qpos)
     delta = plat.object_deformation(d.qpos)
-    qfrc = jnp.zeros_like(d.qfrc_applied).at[jnp.asarray(plat.dof_obj)].set(plat.object_force(objs, d.qpos))
+    qfrc = (
+        jnp.zeros_like(d.qfrc_applied)
+        .at[jnp.asarray(plat.dof_obj)]
+        .set(plat.object_force(objs, d.qpos))
+    )
     d = d.replace(ctrl=ctrl, qfrc_applied=qfrc)
     d = mjx.step(plat.model, d)
     return d, StepOut(theta, plat.touch(d.sensordata), delta)
@@ -382,7 +439,9 @@ def press_speeds(plat: Platform, objs):
     truth and the reaches that check it agree).  Pure; works on batches.
     """
     travel = laws.displacement(objs, plat.speed_force)
-    ratio = jnp.clip(travel / plat.speed_travel, 1.0, max(1.0, plat.press_speed_max / plat.press_speed))
+    ratio = jnp.clip(
+        travel / plat.speed_travel, 1.0, max(1.0, plat.press_speed_max / plat.press_speed)
+    )
     return plat.press_speed * ratio
 
 

@@ -65,9 +65,14 @@ FORCE_LIMIT = 4  # the press reached the force limit before finishing
 NOT_SETTLED = 8  # reach: not settled within the step budget, or stalled at the actuators' limit
 NONFINITE = 16  # the simulation produced a non-finite state
 UNFINISHED = 32  # press: step budget spent before every level was crossed
-STATUS_NAMES = {NO_CONTACT: "no contact", STROKE: "end of stroke", FORCE_LIMIT: "force limit",
-                NOT_SETTLED: "not settled", NONFINITE: "non-finite state",
-                UNFINISHED: "step budget spent"}
+STATUS_NAMES = {
+    NO_CONTACT: "no contact",
+    STROKE: "end of stroke",
+    FORCE_LIMIT: "force limit",
+    NOT_SETTLED: "not settled",
+    NONFINITE: "non-finite state",
+    UNFINISHED: "step budget spent",
+}
 
 PRESS, REACH = 0, 1
 
@@ -186,14 +191,34 @@ def _crossings(was_in_contact, in_contact, prev_th, th, th0, prev_max, dF, level
 def _init_rec(dtype=jnp.float32):
     z = jnp.zeros((), dtype)
     nan = jnp.full((), jnp.nan, dtype)
-    return Rec(t=jnp.zeros((), jnp.int32), ref=z, cont_m=jnp.zeros((), bool), th0_m=nan,
-               cont_t=jnp.zeros((), bool), th0_t=nan, prev_th=z, prev_fm=z, prev_ft=z,
-               max_m=z, max_t=z, lev=jnp.full((N_LEVELS,), jnp.nan, dtype),
-               tru=jnp.full((N_TRUTH,), jnp.nan, dtype), ps_i=jnp.zeros((), jnp.int32), ps_target=z,
-               ps_dF=jnp.full((N_POS,), jnp.nan, dtype), ps_dth=jnp.full((N_POS,), jnp.nan, dtype),
-               settle=jnp.zeros((), jnp.int32), stall=jnp.zeros((), jnp.int32), f_acc=z, f_end=nan, th_end=nan,
-               delta_end=nan,
-               done=jnp.zeros((), bool), status=jnp.zeros((), jnp.int32), steps=jnp.zeros((), jnp.int32))
+    return Rec(
+        t=jnp.zeros((), jnp.int32),
+        ref=z,
+        cont_m=jnp.zeros((), bool),
+        th0_m=nan,
+        cont_t=jnp.zeros((), bool),
+        th0_t=nan,
+        prev_th=z,
+        prev_fm=z,
+        prev_ft=z,
+        max_m=z,
+        max_t=z,
+        lev=jnp.full((N_LEVELS,), jnp.nan, dtype),
+        tru=jnp.full((N_TRUTH,), jnp.nan, dtype),
+        ps_i=jnp.zeros((), jnp.int32),
+        ps_target=z,
+        ps_dF=jnp.full((N_POS,), jnp.nan, dtype),
+        ps_dth=jnp.full((N_POS,), jnp.nan, dtype),
+        settle=jnp.zeros((), jnp.int32),
+        stall=jnp.zeros((), jnp.int32),
+        f_acc=z,
+        f_end=nan,
+        th_end=nan,
+        delta_end=nan,
+        done=jnp.zeros((), bool),
+        status=jnp.zeros((), jnp.int32),
+        steps=jnp.zeros((), jnp.int32),
+    )
 
 
 def _step(plat: Platform, shared: Shared, job: Job, speed, d, rec: Rec):
@@ -236,10 +261,12 @@ def _step(plat: Platform, shared: Shared, job: Job, speed, d, rec: Rec):
 
     # Level crossings of the running maximum, on the reading (curve points,
     # force samples) and on the true force (ground truth).
-    a0_m, a1_m, max_m, lev = _crossings(rec.cont_m, cont_m, rec.prev_th, th, th0_m, rec.max_m, fm - fc,
-                                        job.levels, rec.lev)
-    _, _, max_t, tru = _crossings(rec.cont_t, cont_t, rec.prev_th, th, th0_t, rec.max_t, ft - fc,
-                                  job.truth, rec.tru)
+    a0_m, a1_m, max_m, lev = _crossings(
+        rec.cont_m, cont_m, rec.prev_th, th, th0_m, rec.max_m, fm - fc, job.levels, rec.lev
+    )
+    _, _, max_t, tru = _crossings(
+        rec.cont_t, cont_t, rec.prev_th, th, th0_t, rec.max_t, ft - fc, job.truth, rec.tru
+    )
 
     # ---- position-control samples (Eqs. 1-2), interpolated at the commanded Δθ.
     # The raw reading is used (what the robot reads there); up to two
@@ -281,18 +308,45 @@ def _step(plat: Platform, shared: Shared, job: Job, speed, d, rec: Rec):
     # its chunk for the whole step budget).
     stall = jnp.where(is_reach & cont_m & ~still & plat.saturated(ctrl), rec.stall + 1, 0)
     stalled = stall >= plat.stall_steps
-    status = (jnp.where(~cont_m & stroke, NO_CONTACT, 0) | jnp.where(cont_m & stroke & ~press_done, STROKE, 0)
-              | jnp.where(force_lim & ~press_done, FORCE_LIMIT, 0) | jnp.where(finite, 0, NONFINITE))
-    status = jnp.where(is_reach, (status & ~FORCE_LIMIT) | jnp.where(stalled, NOT_SETTLED, 0), status)
+    status = (
+        jnp.where(~cont_m & stroke, NO_CONTACT, 0)
+        | jnp.where(cont_m & stroke & ~press_done, STROKE, 0)
+        | jnp.where(force_lim & ~press_done, FORCE_LIMIT, 0)
+        | jnp.where(finite, 0, NONFINITE)
+    )
+    status = jnp.where(
+        is_reach, (status & ~FORCE_LIMIT) | jnp.where(stalled, NOT_SETTLED, 0), status
+    )
     done_now = jnp.where(is_reach, settled, press_done) | (status != 0)
 
-    new = Rec(t=rec.t + 1, ref=ref, cont_m=cont_m, th0_m=th0_m, cont_t=cont_t, th0_t=th0_t, prev_th=th,
-              prev_fm=fm, prev_ft=ft, max_m=max_m, max_t=max_t, lev=lev, tru=tru, ps_i=ps_i,
-              ps_target=ps_target, ps_dF=ps_dF, ps_dth=ps_dth, settle=settle, stall=stall, f_acc=f_acc,
-              f_end=jnp.where(settled, f_acc / jnp.maximum(settle, 1), rec.f_end),
-              th_end=jnp.where(settled, a1_m, rec.th_end),
-              delta_end=jnp.where(settled, out.delta, rec.delta_end),
-              done=done_now, status=status, steps=rec.t + 1)
+    new = Rec(
+        t=rec.t + 1,
+        ref=ref,
+        cont_m=cont_m,
+        th0_m=th0_m,
+        cont_t=cont_t,
+        th0_t=th0_t,
+        prev_th=th,
+        prev_fm=fm,
+        prev_ft=ft,
+        max_m=max_m,
+        max_t=max_t,
+        lev=lev,
+        tru=tru,
+        ps_i=ps_i,
+        ps_target=ps_target,
+        ps_dF=ps_dF,
+        ps_dth=ps_dth,
+        settle=settle,
+        stall=stall,
+        f_acc=f_acc,
+        f_end=jnp.where(settled, f_acc / jnp.maximum(settle, 1), rec.f_end),
+        th_end=jnp.where(settled, a1_m, rec.th_end),
+        delta_end=jnp.where(settled, out.delta, rec.delta_end),
+        done=done_now,
+        status=status,
+        steps=rec.t + 1,
+    )
     # A done object keeps its records (and, in press mode, holds its position).
     keep = rec.done
     new = jax.tree_util.tree_map(lambda a, b: jnp.where(keep, a, b), rec, new)
@@ -335,15 +389,27 @@ def _run_one(plat: Platform, shared: Shared, max_blocks: int, job: Job) -> Resul
 
     _, rec, _ = jax.lax.while_loop(cond, block, (d0, rec0, jnp.zeros((), jnp.int32)))
     unfinished = ~rec.done
-    status = rec.status | jnp.where(unfinished & (job.mode == REACH), NOT_SETTLED, 0) \
+    status = (
+        rec.status
+        | jnp.where(unfinished & (job.mode == REACH), NOT_SETTLED, 0)
         | jnp.where(unfinished & (job.mode == PRESS), UNFINISHED, 0)
-    return Result(levels_dtheta=rec.lev, truth_dtheta=rec.tru, pos_dF=rec.ps_dF, pos_dtheta=rec.ps_dth,
-                  theta0=rec.th0_m, theta0_true=rec.th0_t, force_end=rec.f_end - shared.contact_force,
-                  dtheta_end=rec.th_end, delta_end=rec.delta_end, status=status,
-                  steps=jnp.where(rec.done, rec.steps, rec.t))
+    )
+    return Result(
+        levels_dtheta=rec.lev,
+        truth_dtheta=rec.tru,
+        pos_dF=rec.ps_dF,
+        pos_dtheta=rec.ps_dth,
+        theta0=rec.th0_m,
+        theta0_true=rec.th0_t,
+        force_end=rec.f_end - shared.contact_force,
+        dtheta_end=rec.th_end,
+        delta_end=rec.delta_end,
+        status=status,
+        steps=jnp.where(rec.done, rec.steps, rec.t),
+    )
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def compiled(plat: Platform, chunk: int, max_blocks: int):
     """The jitted batch program of a platform (cached; jax.jit caches per shape)."""
 
@@ -355,7 +421,9 @@ def compiled(plat: Platform, chunk: int, max_blocks: int):
     return TracedProgram(jax.jit(run), Result, (platform_key(plat), chunk, max_blocks))
 
 
-def run(plat: Platform, jobs: Job, shared: Shared, chunk=None, max_steps=None, batch=None) -> Result:
+def run(
+    plat: Platform, jobs: Job, shared: Shared, chunk=None, max_steps=None, batch=None
+) -> Result:
     """Run a batch of jobs: sort, pad, run in calls of one shape, unpad.
 
     Args:
@@ -394,8 +462,10 @@ def run(plat: Platform, jobs: Job, shared: Shared, chunk=None, max_steps=None, b
     jobs = jax.tree_util.tree_map(lambda x: _host(x)[take], jobs)
     program = compiled(plat, chunk, max_blocks)
     # dispatch every call before reading any result back (asynchronous dispatch)
-    outs = [program(shared, jax.tree_util.tree_map(lambda x: x[i:i + per_call], jobs))
-            for i in range(0, n_pad, per_call)]
+    outs = [
+        program(shared, jax.tree_util.tree_map(lambda x: x[i : i + per_call], jobs))
+        for i in range(0, n_pad, per_call)
+    ]
     out = jax.tree_util.tree_map(lambda *xs: np.concatenate([np.asarray(x) for x in xs]), *outs)
     inverse = np.empty(n, np.int64)
     inverse[order] = np.arange(n)
@@ -427,35 +497,59 @@ def precompile(plat: Platform, batch: int, chunk=None, max_steps=None):
       A ``concurrent.futures.Future`` done when the program is compiled.
     """
     if not isinstance(batch, (int, np.integer)) or batch < 1:
-        raise ValueError(f"precompile needs the fixed call size batch >= 1 of run(..., batch=...), got {batch!r}.")
+        raise ValueError(
+            "precompile needs the fixed call size batch >= 1 of run(..., batch=...), got "
+            f"{batch!r}."
+        )
     chunk, per_call, max_blocks = _call_shape(plat, int(batch), chunk, max_steps, batch)
     return compiled(plat, chunk, max_blocks).precompile(shared_spec(), job_spec(per_call))
 
 
 def job_spec(n: int) -> Job:
     """Shapes and dtypes of ``n`` jobs as :func:`make_jobs` builds them."""
+
     def s(*shape, dtype=np.float32):
         return jax.ShapeDtypeStruct(shape, dtype)
 
-    key = jax.eval_shape(lambda: jax.random.split(jax.random.PRNGKey(0), n))  # the key layout of this JAX
-    return Job(objs=Objects(family=s(n, dtype=np.int32), p1=s(n), p2=s(n)), key=key, mode=s(n, dtype=np.int32),
-               levels=s(n, N_LEVELS), truth=s(n, N_TRUTH), n_pos=s(n, dtype=np.int32), target=s(n), f_safe=s(n))
+    key = jax.eval_shape(
+        lambda: jax.random.split(jax.random.PRNGKey(0), n)
+    )  # the key layout of this JAX
+    return Job(
+        objs=Objects(family=s(n, dtype=np.int32), p1=s(n), p2=s(n)),
+        key=key,
+        mode=s(n, dtype=np.int32),
+        levels=s(n, N_LEVELS),
+        truth=s(n, N_TRUTH),
+        n_pos=s(n, dtype=np.int32),
+        target=s(n),
+        f_safe=s(n),
+    )
 
 
 def shared_spec() -> Shared:
-    """Shapes and dtypes of :func:`make_shared`'s result (float32 scalars, ``N_POS`` coefficients)."""
+    """Shapes and dtypes of :func:`make_shared`'s result (float32 scalars, ``N_POS``
+    coefficients)."""
     scalar = jax.ShapeDtypeStruct((), np.float32)
-    policy = PositionPolicy(coeffs=jax.ShapeDtypeStruct((N_POS,), np.float32), r_max=scalar, r0=scalar,
-                            first_step=scalar, min_step=scalar, max_step=scalar)
-    return Shared(policy=policy, noise_std=scalar, resolution=scalar, saturation=scalar, contact_force=scalar)
+    policy = PositionPolicy(
+        coeffs=jax.ShapeDtypeStruct((N_POS,), np.float32),
+        r_max=scalar,
+        r0=scalar,
+        first_step=scalar,
+        min_step=scalar,
+        max_step=scalar,
+    )
+    return Shared(
+        policy=policy, noise_std=scalar, resolution=scalar, saturation=scalar, contact_force=scalar
+    )
 
 
 def _host(x):
     """A job field as a NumPy array, except JAX arrays NumPy cannot stand in for:
     typed PRNG keys, and arrays split over several devices (a sharded sweep:
     the placement is what partitions the program over the devices)."""
-    if isinstance(x, jax.Array) and (jax.dtypes.issubdtype(x.dtype, jax.dtypes.prng_key)
-                                     or len(x.sharding.device_set) > 1):
+    if isinstance(x, jax.Array) and (
+        jax.dtypes.issubdtype(x.dtype, jax.dtypes.prng_key) or len(x.sharding.device_set) > 1
+    ):
         return x
     x = np.asarray(x)
     return x.astype(jax.dtypes.canonicalize_dtype(x.dtype), copy=False)
@@ -477,19 +571,29 @@ def _predicted_steps(plat: Platform, jobs: Job):
 def make_shared(policy, sensor, contact_force) -> Shared:
     if policy is None:  # a placeholder rule, unused when n_pos = 0 (NumPy: no eager device ops)
         one = np.ones((), np.float32)
-        policy = PositionPolicy(coeffs=np.zeros(1, np.float32), r_max=one, r0=one, first_step=one, min_step=one,
-                                max_step=one)
-    # Eq. 1's coefficients padded with zero high powers to one length (Horner's rule gives the same value
+        policy = PositionPolicy(
+            coeffs=np.zeros(1, np.float32),
+            r_max=one,
+            r0=one,
+            first_step=one,
+            min_step=one,
+            max_step=one,
+        )
+    # Eq. 1's coefficients padded with zero high powers to one length (Horner's rule gives the same
+    # value
     # to the bit for finite slopes), so every sample count runs the same program shape.
     coeffs = np.asarray(policy.coeffs, np.float32)
     if coeffs.shape[-1] > N_POS:
         raise ValueError(f"at most {N_POS} policy coefficients, got {coeffs.shape[-1]}.")
     policy = policy._replace(coeffs=np.pad(coeffs, (0, N_POS - coeffs.shape[-1])))
     policy = jax.tree_util.tree_map(lambda x: jnp.asarray(x, jnp.float32), policy)
-    return Shared(policy=policy, noise_std=jnp.asarray(sensor.noise_std, jnp.float32),
-                  resolution=jnp.asarray(sensor.resolution, jnp.float32),
-                  saturation=jnp.asarray(sensor.saturation, jnp.float32),
-                  contact_force=jnp.asarray(contact_force, jnp.float32))
+    return Shared(
+        policy=policy,
+        noise_std=jnp.asarray(sensor.noise_std, jnp.float32),
+        resolution=jnp.asarray(sensor.resolution, jnp.float32),
+        saturation=jnp.asarray(sensor.saturation, jnp.float32),
+        contact_force=jnp.asarray(contact_force, jnp.float32),
+    )
 
 
 # Small per-request programs (key splits, the stiffness check) run at one of a
@@ -512,14 +616,17 @@ def _split(key, n: int):
     a longer split are exactly ``split(key, n)`` (tested).  Otherwise, or
     for a typed key, it splits at ``n``.
     """
-    raw = isinstance(key, np.ndarray) or not jax.dtypes.issubdtype(jnp.asarray(key).dtype, jax.dtypes.prng_key)
+    raw = isinstance(key, np.ndarray) or not jax.dtypes.issubdtype(
+        jnp.asarray(key).dtype, jax.dtypes.prng_key
+    )
     if not (jax.config.jax_threefry_partitionable and raw):
         return _host(jax.random.split(key, n))
     return np.asarray(jax.random.split(key, bucket(n)))[:n]  # host slice: no compile per n
 
 
-def make_jobs(objs: Objects, key, *, mode=PRESS, levels=None, truth=None, n_pos=0, target=None,
-              f_safe=None) -> Job:
+def make_jobs(
+    objs: Objects, key, *, mode=PRESS, levels=None, truth=None, n_pos=0, target=None, f_safe=None
+) -> Job:
     """Batch of jobs, padding level vectors to the program's fixed sizes.
 
     Fields are NumPy arrays built on the host (see :func:`_host` for the
@@ -536,9 +643,19 @@ def make_jobs(objs: Objects, key, *, mode=PRESS, levels=None, truth=None, n_pos=
         return np.concatenate([x, np.full((n, size - x.shape[-1]), np.inf, np.float32)], axis=1)
 
     keys = _split(key, n)
-    target = np.zeros(n, np.float32) if target is None else np.broadcast_to(np.asarray(target, np.float32), (n,))
+    target = (
+        np.zeros(n, np.float32)
+        if target is None
+        else np.broadcast_to(np.asarray(target, np.float32), (n,))
+    )
     f_safe = np.broadcast_to(np.asarray(np.inf if f_safe is None else f_safe, np.float32), (n,))
-    return Job(objs=Objects(*(_host(x) for x in objs)), key=keys,
-               mode=np.full((n,), mode, np.int32), levels=pad(levels, N_LEVELS, "force levels"),
-               truth=pad(truth, N_TRUTH, "truth levels"), n_pos=np.full((n,), n_pos, np.int32),
-               target=target, f_safe=f_safe)
+    return Job(
+        objs=Objects(*(_host(x) for x in objs)),
+        key=keys,
+        mode=np.full((n,), mode, np.int32),
+        levels=pad(levels, N_LEVELS, "force levels"),
+        truth=pad(truth, N_TRUTH, "truth levels"),
+        n_pos=np.full((n,), n_pos, np.int32),
+        target=target,
+        f_safe=f_safe,
+    )

@@ -35,7 +35,7 @@ _PACKAGES = ("sims", "stiffjax")
 _JAX_OPTIONS = ("jax_enable_x64", "jax_threefry_partitionable", "jax_default_matmul_precision")
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _environment_digest() -> str:
     """Source of the traced packages + versions + tracing options."""
     h = hashlib.sha256()
@@ -48,15 +48,26 @@ def _environment_digest() -> str:
     import jaxlib
     import mujoco
 
-    h.update(repr((jax.__version__, jaxlib.__version__, mujoco.__version__, jax.default_backend(),
-                   [getattr(jax.config, o, None) for o in _JAX_OPTIONS])).encode())
+    h.update(
+        repr(
+            (
+                jax.__version__,
+                jaxlib.__version__,
+                mujoco.__version__,
+                jax.default_backend(),
+                [getattr(jax.config, o, None) for o in _JAX_OPTIONS],
+            )
+        ).encode()
+    )
     return h.hexdigest()
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _background() -> concurrent.futures.ThreadPoolExecutor:
     """The thread that compiles precompiled programs (one worker: they queue behind each other)."""
-    return concurrent.futures.ThreadPoolExecutor(max_workers=1, thread_name_prefix="stiffjax-compile")
+    return concurrent.futures.ThreadPoolExecutor(
+        max_workers=1, thread_name_prefix="stiffjax-compile"
+    )
 
 
 def _folder():
@@ -68,8 +79,11 @@ def _folder():
 
 def platform_key(plat) -> tuple:
     """The platform's scalar constants (the model itself follows from its source)."""
-    return tuple((f.name, repr(getattr(plat, f.name))) for f in dataclasses.fields(plat)
-                 if isinstance(getattr(plat, f.name), (str, int, float, bool, tuple)))
+    return tuple(
+        (f.name, repr(getattr(plat, f.name)))
+        for f in dataclasses.fields(plat)
+        if isinstance(getattr(plat, f.name), (str, int, float, bool, tuple))
+    )
 
 
 class TracedProgram:
@@ -116,7 +130,8 @@ class TracedProgram:
         return self.jitted(*args) if call is False else self.result_type(*call(*leaves))
 
     def precompile(self, *arg_specs) -> concurrent.futures.Future:
-        """Trace (or load) the program for these argument shapes now; compile it in a background thread.
+        """Trace (or load) the program for these argument shapes now; compile it in a background
+        thread.
 
         A cold MJX press program takes seconds to trace (Python, holding the
         GIL: beside other Python work both would only slow down) and more to
@@ -150,12 +165,15 @@ class TracedProgram:
             return self._pending[sig]
 
     def _load_or_export(self, folder, tree, specs, sig):
-        name = hashlib.sha256(repr((_environment_digest(), self.key, sig)).encode()).hexdigest()[:32]
+        name = hashlib.sha256(repr((_environment_digest(), self.key, sig)).encode()).hexdigest()[
+            :32
+        ]
         path = folder / f"{name}.jaxexport"
         try:
             if path.exists():
                 exported = jax.export.deserialize(bytearray(path.read_bytes()))
             else:
+
                 def flat(*leaves):
                     return tuple(self.jitted(*jax.tree_util.tree_unflatten(tree, leaves)))
 
@@ -166,6 +184,8 @@ class TracedProgram:
                 os.replace(tmp, path)  # atomic: a concurrent reader sees all or nothing
             return jax.jit(exported.call)
         except Exception as e:  # an export JAX refuses here (e.g. a custom call): trace as before
-            warnings.warn(f"stiffjax: program not exported ({type(e).__name__}: {e}); tracing it each run",
-                          stacklevel=3)
+            warnings.warn(
+                f"stiffjax: program not exported ({type(e).__name__}: {e}); tracing it each run",
+                stacklevel=3,
+            )
             return False

@@ -62,16 +62,24 @@ _GOLDEN = 0.6180339887498949
 # ---------------------------------------------------------------- helpers
 def _check(name, samples_dF, samples_dtheta, target_dF, min_n):
     """Eager boundary checks (shapes always; values when concrete)."""
-    V.check_ndim("samples_dF", samples_dF, 1,
-                 f"Pass one object's samples [n] to {name}; use jax.vmap for batches.")
+    V.check_ndim(
+        "samples_dF",
+        samples_dF,
+        1,
+        f"Pass one object's samples [n] to {name}; use jax.vmap for batches.",
+    )
     V.check_same_shape("samples_dF", samples_dF, "samples_dtheta", samples_dtheta)
     n = np.shape(samples_dF)[0]
     if n < min_n:
-        V.fail(f"{name} fits a {min_n}-parameter law and needs at least {min_n} samples, got {n}"
-               + (": use linear_fit for a single sample." if min_n > 1 else "."))
+        V.fail(
+            f"{name} fits a {min_n}-parameter law and needs at least {min_n} samples, got {n}"
+            + (": use linear_fit for a single sample." if min_n > 1 else ".")
+        )
     if np.ndim(target_dF) != 0:
-        V.fail(f"target_dF must be a scalar per object, got shape {np.shape(target_dF)}; "
-               "use jax.vmap for batches.")
+        V.fail(
+            f"target_dF must be a scalar per object, got shape {np.shape(target_dF)}; "
+            "use jax.vmap for batches."
+        )
     if V.is_concrete(samples_dF, samples_dtheta):
         V.check_finite_nonneg("samples_dF", samples_dF)
         V.check_finite_nonneg("samples_dtheta", samples_dtheta)
@@ -103,8 +111,10 @@ def _finish(dtheta, d, bad, no_info, flag, with_status):
     dtheta = jnp.where(bad, jnp.nan, dtheta)
     if not with_status:
         return dtheta
-    status = (jnp.where(bad, STATUS_NONFINITE, STATUS_OK)
-              | jnp.where((no_info | flag) & ~bad, STATUS_DEGENERATE, STATUS_OK)).astype(jnp.int32)
+    status = (
+        jnp.where(bad, STATUS_NONFINITE, STATUS_OK)
+        | jnp.where((no_info | flag) & ~bad, STATUS_DEGENERATE, STATUS_OK)
+    ).astype(jnp.int32)
     return dtheta, status
 
 
@@ -158,7 +168,9 @@ def _minimise_1d(loss, grid, iters):
 
     def newton(_, x):
         g, h = d1(x), d2(x)
-        step = jnp.where((h > 0) & jnp.isfinite(g) & jnp.isfinite(h), g / jnp.where(h > 0, h, 1.0), 0.0)
+        step = jnp.where(
+            (h > 0) & jnp.isfinite(g) & jnp.isfinite(h), g / jnp.where(h > 0, h, 1.0), 0.0
+        )
         new = jnp.clip(x - step, a, b)
         # Refuse a step that visibly raises the loss (non-quadratic basin).
         return jnp.where(loss(new) <= loss(x) * (1.0 + 1e-5), new, x)
@@ -202,8 +214,9 @@ def linear_fit(samples_dF, samples_dtheta, target_dF, *, with_status: bool = Fal
 
 
 # ---------------------------------------------------------------- power law
-def power_law_fit(samples_dF, samples_dtheta, target_dF, *, exponent_range=(0.2, 8.0),
-                  with_status: bool = False):
+def power_law_fit(
+    samples_dF, samples_dtheta, target_dF, *, exponent_range=(0.2, 8.0), with_status: bool = False
+):
     """Power law F = k δ^n by linear least squares in log-log.
 
     ``log ΔF = log k + n log Δθ`` over the samples with ΔF > 0 and Δθ > 0;
@@ -243,8 +256,16 @@ def power_law_fit(samples_dF, samples_dtheta, target_dF, *, exponent_range=(0.2,
 
 
 # ---------------------------------------------------------------- force-space fits
-def hunt_crossley_fit(samples_dF, samples_dtheta, target_dF, *, exponent_range=(0.2, 8.0),
-                      grid: int = 33, iters: int = 24, with_status: bool = False):
+def hunt_crossley_fit(
+    samples_dF,
+    samples_dtheta,
+    target_dF,
+    *,
+    exponent_range=(0.2, 8.0),
+    grid: int = 33,
+    iters: int = 24,
+    with_status: bool = False,
+):
     """Static Hunt-Crossley term F = k δ^n, fitted in force space.
 
     Hunt-Crossley contact is ``F = k δ^n + λ δ^n δ̇``; at the quasi-static
@@ -290,14 +311,23 @@ def hunt_crossley_fit(samples_dF, samples_dtheta, target_dF, *, exponent_range=(
     return _finish(dtheta, d, bad, no_info, one, with_status)
 
 
-def exponential_fit(samples_dF, samples_dtheta, target_dF, *, max_curvature: float = 20.0,
-                    grid: int = 41, iters: int = 24, with_status: bool = False):
+def exponential_fit(
+    samples_dF,
+    samples_dtheta,
+    target_dF,
+    *,
+    max_curvature: float = 20.0,
+    grid: int = 41,
+    iters: int = 24,
+    with_status: bool = False,
+):
     """Exponential law F = a (e^{bδ} - 1), least squares in force space.
 
     Written ``F = K h_c(δ / s)`` with ``s = max Δθ``, curvature ``c = b s``
     and ``h_c(u) = expm1(c u) / c`` (which is ``u`` at c = 0, the linear
     limit; ``a = K / c``, ``b = c / s``), so neither a nor b is formed and
-    u in [0, 1] keeps the exponential from overflowing.  For each c, K is closed-form; c is found by a grid (dense
+    u in [0, 1] keeps the exponential from overflowing.  For each c, K is closed-form; c is found by
+    a grid (dense
     near 0) + golden-section search of the force residual on ``[0,
     max_curvature]`` with fixed iteration counts.  Inverse:
     ``Δθ_T = s (ΔF_T / K) log1p(x) / x`` with ``x = c ΔF_T / K``.
@@ -338,9 +368,18 @@ def exponential_fit(samples_dF, samples_dtheta, target_dF, *, max_curvature: flo
 
 
 # ---------------------------------------------------------------- recursive least squares
-def rls_fit(samples_dF, samples_dtheta, target_dF, model: str = "linear", *,
-            forgetting: float = 1.0, prior_weight: float = 1e-6, exponent_range=(0.2, 8.0),
-            return_history: bool = False, with_status: bool = False):
+def rls_fit(
+    samples_dF,
+    samples_dtheta,
+    target_dF,
+    model: str = "linear",
+    *,
+    forgetting: float = 1.0,
+    prior_weight: float = 1e-6,
+    exponent_range=(0.2, 8.0),
+    return_history: bool = False,
+    with_status: bool = False,
+):
     """Recursive least squares over the samples in the order they arrive.
 
     A fixed-shape ``lax.scan``: each sample updates the parameters from its
@@ -383,6 +422,7 @@ def rls_fit(samples_dF, samples_dtheta, target_dF, model: str = "linear", *,
     log_t = jnp.log(jnp.where(t > 0, t, 1.0))
 
     if model == "linear":
+
         def step(state, x):
             k, r = state
             fi, di = x
@@ -409,8 +449,12 @@ def rls_fit(samples_dF, samples_dtheta, target_dF, model: str = "linear", *,
             phi = jnp.stack([jnp.ones_like(lx), lx - rx])
             r_new = lam * r + jnp.outer(phi, phi)
             det = r_new[0, 0] * r_new[1, 1] - r_new[0, 1] * r_new[1, 0]
-            gain = jnp.stack([r_new[1, 1] * phi[0] - r_new[0, 1] * phi[1],
-                              r_new[0, 0] * phi[1] - r_new[1, 0] * phi[0]]) / jnp.where(det > 0, det, 1.0)
+            gain = jnp.stack(
+                [
+                    r_new[1, 1] * phi[0] - r_new[0, 1] * phi[1],
+                    r_new[0, 0] * phi[1] - r_new[1, 0] * phi[0],
+                ]
+            ) / jnp.where(det > 0, det, 1.0)
             th_new = th + gain * (ly - ry - phi @ th)
             th = jnp.where(ok & (det > 0), th_new, th)
             r = jnp.where(ok, r_new, r)
@@ -420,12 +464,16 @@ def rls_fit(samples_dF, samples_dtheta, target_dF, model: str = "linear", *,
             return (th, r, rx, ry, have), (est, ~have)
 
         zero = jnp.zeros((), f.dtype)
-        init = (jnp.asarray([0.0, 1.0], f.dtype), prior_weight * jnp.eye(2, dtype=f.dtype),
-                zero, zero, jnp.asarray(False))
+        init = (
+            jnp.asarray([0.0, 1.0], f.dtype),
+            prior_weight * jnp.eye(2, dtype=f.dtype),
+            zero,
+            zero,
+            jnp.asarray(False),
+        )
         (th, _, _, _, _), (hist, no_info) = jax.lax.scan(step, init, (f, d))
         valid = (f > 0) & (d > 0)
-        flag = no_info.at[-1].set(no_info[-1] | _one_point(d, valid)
-                                  | (th[1] < lo) | (th[1] > hi))
+        flag = no_info.at[-1].set(no_info[-1] | _one_point(d, valid) | (th[1] < lo) | (th[1] > hi))
 
     # No usable sample yet: fall back to the largest Δθ seen so far.
     seen = jax.lax.cummax(d)
@@ -435,14 +483,23 @@ def rls_fit(samples_dF, samples_dtheta, target_dF, model: str = "linear", *,
     out = hist if return_history else hist[-1]
     if not with_status:
         return out
-    status = (jnp.where(bad, STATUS_NONFINITE, STATUS_OK)
-              | jnp.where(flag[-1] & ~bad, STATUS_DEGENERATE, STATUS_OK)).astype(jnp.int32)
+    status = (
+        jnp.where(bad, STATUS_NONFINITE, STATUS_OK)
+        | jnp.where(flag[-1] & ~bad, STATUS_DEGENERATE, STATUS_OK)
+    ).astype(jnp.int32)
     return out, status
 
 
 # ---------------------------------------------------------------- nearest curve
-def nearest_curve(tmap: TopoMap, samples_dF, samples_dtheta, target_dF, *,
-                  extrapolate: bool = False, with_status: bool = False):
+def nearest_curve(
+    tmap: TopoMap,
+    samples_dF,
+    samples_dtheta,
+    target_dF,
+    *,
+    extrapolate: bool = False,
+    with_status: bool = False,
+):
     """The nearest learned column read at the target, without Eqs. 5-6.
 
     Column selection is the estimator's (:func:`stiffjax.estimator.
@@ -467,19 +524,26 @@ def nearest_curve(tmap: TopoMap, samples_dF, samples_dtheta, target_dF, *,
         top = float(tmap.row_dF[-1])
         worst = max(float(np.max(samples_dF)), float(np.asarray(target_dF)))
         if worst > top:
-            V.fail(f"a sample or the target ({worst:.4g}) is above the learned range {top:.4g}: "
-                   "learn curves over a wider force range or pass extrapolate=True.")
+            V.fail(
+                f"a sample or the target ({worst:.4g}) is above the learned range {top:.4g}: "
+                "learn curves over a wider force range or pass extrapolate=True."
+            )
     dtype = tmap.z.dtype
-    f, d, t, bad = _prepare(jnp.asarray(samples_dF, dtype), jnp.asarray(samples_dtheta, dtype),
-                            jnp.asarray(target_dF, dtype))
+    f, d, t, bad = _prepare(
+        jnp.asarray(samples_dF, dtype),
+        jnp.asarray(samples_dtheta, dtype),
+        jnp.asarray(target_dF, dtype),
+    )
     j, _ = select_column(tmap, f, d)
     dtheta = jnp.where(bad, jnp.nan, read_cell(tmap, t, j))
     if not with_status:
         return dtheta
     top = tmap.row_dF[-1]
-    status = (jnp.where(bad, STATUS_NONFINITE, STATUS_OK)
-              | jnp.where(t > top, STATUS_TARGET_EXTRAPOLATED, STATUS_OK)
-              | jnp.where(jnp.any(f > top), STATUS_SAMPLE_EXTRAPOLATED, STATUS_OK)).astype(jnp.int32)
+    status = (
+        jnp.where(bad, STATUS_NONFINITE, STATUS_OK)
+        | jnp.where(t > top, STATUS_TARGET_EXTRAPOLATED, STATUS_OK)
+        | jnp.where(jnp.any(f > top), STATUS_SAMPLE_EXTRAPOLATED, STATUS_OK)
+    ).astype(jnp.int32)
     return dtheta, status
 
 
@@ -495,6 +559,13 @@ MODEL_FITS = {
 }
 
 __all__ = [
-    "MODEL_FITS", "RLS_MODELS", "STATUS_DEGENERATE", "exponential_fit", "hunt_crossley_fit",
-    "linear_fit", "nearest_curve", "power_law_fit", "rls_fit",
+    "MODEL_FITS",
+    "RLS_MODELS",
+    "STATUS_DEGENERATE",
+    "exponential_fit",
+    "hunt_crossley_fit",
+    "linear_fit",
+    "nearest_curve",
+    "power_law_fit",
+    "rls_fit",
 ]

@@ -102,14 +102,18 @@ def select_column(tmap: TopoMap, samples_dF, samples_dtheta):
 
 def _check_inputs(tmap, samples_dF, samples_dtheta, target_dF, umbral, order, extrapolate):
     validate_map(tmap)
-    V.check_ndim("samples_dF", samples_dF, 1, "Pass one object's samples [n]; use jax.vmap for batches.")
+    V.check_ndim(
+        "samples_dF", samples_dF, 1, "Pass one object's samples [n]; use jax.vmap for batches."
+    )
     V.check_same_shape("samples_dF", samples_dF, "samples_dtheta", samples_dtheta)
     n = np.shape(samples_dF)[0]
     if n < 2:
         V.fail(f"estimate needs at least 2 samples, got {n}.")
     if not 1 <= order <= n:
-        V.fail(f"polynomial order {order} (number of coefficients, Eq. 5) must be between 1 and the "
-               f"number of samples ({n}).")
+        V.fail(
+            f"polynomial order {order} (number of coefficients, Eq. 5) must be between 1 and the "
+            f"number of samples ({n})."
+        )
     if np.ndim(target_dF) != 0:
         V.fail(f"target_dF must be a scalar per object, got shape {np.shape(target_dF)}.")
     top = float(tmap.row_dF[-1]) if V.is_concrete(tmap.row_dF) else None
@@ -117,21 +121,35 @@ def _check_inputs(tmap, samples_dF, samples_dtheta, target_dF, umbral, order, ex
         V.check_finite_nonneg("samples_dF", samples_dF)
         V.check_finite_nonneg("samples_dtheta", samples_dtheta)
         if top is not None and not extrapolate and np.max(samples_dF) > top:
-            V.fail(f"a sample's dF {float(np.max(samples_dF)):.4g} is above the learned range {top:.4g}: "
-                   "learn curves over a wider force range or pass extrapolate=True.")
+            V.fail(
+                f"a sample's dF {float(np.max(samples_dF)):.4g} is above the learned range "
+                f"{top:.4g}: "
+                "learn curves over a wider force range or pass extrapolate=True."
+            )
     if V.is_concrete(target_dF):
         t = float(np.asarray(target_dF))
         if not np.isfinite(t) or t <= 0:
             V.fail(f"target_dF must be a positive, finite force increment F_T - F_0, got {t!r}.")
         if top is not None and not extrapolate and t > top:
-            V.fail(f"target_dF {t:.4g} is above the learned range {top:.4g}: learn curves up to that "
-                   "force or pass extrapolate=True.")
+            V.fail(
+                f"target_dF {t:.4g} is above the learned range {top:.4g}: learn curves up to that "
+                "force or pass extrapolate=True."
+            )
     if V.is_concrete(umbral):
         V.check_scalar_range("umbral (percent)", umbral, lo=0.0)
 
 
-def estimate(tmap: TopoMap, samples_dF, samples_dtheta, target_dF, umbral=10.0, *,
-             order: int = 2, norm: str = "training", extrapolate: bool = False) -> Estimate:
+def estimate(
+    tmap: TopoMap,
+    samples_dF,
+    samples_dtheta,
+    target_dF,
+    umbral=10.0,
+    *,
+    order: int = 2,
+    norm: str = "training",
+    extrapolate: bool = False,
+) -> Estimate:
     """Estimate Δθ_T for one unknown object from its initial samples.
 
     Pure and un-jitted; ``jax.vmap(estimate, in_axes=(None, 0, 0, 0, None))``
@@ -160,11 +178,21 @@ def estimate(tmap: TopoMap, samples_dF, samples_dtheta, target_dF, umbral=10.0, 
     _check_inputs(tmap, samples_dF, samples_dtheta, target_dF, umbral, order, extrapolate)
     if norm not in UMBRAL_NORMS:
         V.fail(f"unknown umbral norm {norm!r}: use one of {UMBRAL_NORMS}.")
-    return estimate_unchecked(tmap, samples_dF, samples_dtheta, target_dF, umbral, order=order, norm=norm)
+    return estimate_unchecked(
+        tmap, samples_dF, samples_dtheta, target_dF, umbral, order=order, norm=norm
+    )
 
 
-def estimate_unchecked(tmap: TopoMap, samples_dF, samples_dtheta, target_dF, umbral, *,
-                       order: int = 2, norm: str = "training") -> Estimate:
+def estimate_unchecked(
+    tmap: TopoMap,
+    samples_dF,
+    samples_dtheta,
+    target_dF,
+    umbral,
+    *,
+    order: int = 2,
+    norm: str = "training",
+) -> Estimate:
     """:func:`estimate` without the boundary checks (inner loops, scans)."""
     dtype = tmap.z.dtype
     s_dF = jnp.asarray(samples_dF, dtype)
@@ -188,10 +216,12 @@ def estimate_unchecked(tmap: TopoMap, samples_dF, samples_dtheta, target_dF, umb
     top = tmap.row_dF[-1]
     bad = ~(jnp.all(jnp.isfinite(s_dF)) & jnp.all(jnp.isfinite(s_dt)) & jnp.isfinite(t_dF))
     bad = bad | jnp.any(s_dF < 0) | jnp.any(s_dt < 0) | (t_dF <= 0)
-    status = (jnp.where(t_dF > top, STATUS_TARGET_EXTRAPOLATED, STATUS_OK)
-              | jnp.where(jnp.any(s_dF > top), STATUS_SAMPLE_EXTRAPOLATED, STATUS_OK)
-              | jnp.where(bad, STATUS_NONFINITE, STATUS_OK)
-              | jnp.where(clipped & ~bad, STATUS_EQ6_CLIPPED, STATUS_OK)).astype(jnp.int32)
+    status = (
+        jnp.where(t_dF > top, STATUS_TARGET_EXTRAPOLATED, STATUS_OK)
+        | jnp.where(jnp.any(s_dF > top), STATUS_SAMPLE_EXTRAPOLATED, STATUS_OK)
+        | jnp.where(bad, STATUS_NONFINITE, STATUS_OK)
+        | jnp.where(clipped & ~bad, STATUS_EQ6_CLIPPED, STATUS_OK)
+    ).astype(jnp.int32)
     nan = jnp.asarray(jnp.nan, dtype)
     return Estimate(
         dtheta=jnp.where(bad, nan, dtheta),
@@ -206,14 +236,26 @@ def estimate_unchecked(tmap: TopoMap, samples_dF, samples_dtheta, target_dF, umb
     )
 
 
-def check_batch(tmap: TopoMap, samples_dF, samples_dtheta, target_dF, umbral, *, order: int = 2,
-                norm: str = "training", extrapolate: bool = False):
+def check_batch(
+    tmap: TopoMap,
+    samples_dF,
+    samples_dtheta,
+    target_dF,
+    umbral,
+    *,
+    order: int = 2,
+    norm: str = "training",
+    extrapolate: bool = False,
+):
     """Boundary checks for a batch ``[objects, n]`` (shared by the batched entry points)."""
     validate_map(tmap)
     V.check_ndim("samples_dF", samples_dF, 2, "Shape [objects, n]; use estimate() for one object.")
     V.check_same_shape("samples_dF", samples_dF, "samples_dtheta", samples_dtheta)
     if np.shape(target_dF) != np.shape(samples_dF)[:1]:
-        V.fail(f"target_dF must have shape [objects] = {np.shape(samples_dF)[:1]}, got {np.shape(target_dF)}.")
+        V.fail(
+            f"target_dF must have shape [objects] = {np.shape(samples_dF)[:1]}, got "
+            f"{np.shape(target_dF)}."
+        )
     n = np.shape(samples_dF)[1]
     if n < 2 or not 1 <= order <= n:
         V.fail(f"need >= 2 samples and 1 <= order <= samples, got {n} samples and order {order}.")
@@ -228,13 +270,26 @@ def check_batch(tmap: TopoMap, samples_dF, samples_dtheta, target_dF, umbral, *,
         if V.is_concrete(tmap.row_dF) and not extrapolate:
             top = float(tmap.row_dF[-1])
             if np.max(samples_dF) > top or np.max(t) > top:
-                V.fail(f"samples or targets above the learned range {top:.4g}: pass extrapolate=True to allow.")
+                V.fail(
+                    f"samples or targets above the learned range {top:.4g}: pass extrapolate=True "
+                    "to allow."
+                )
     if V.is_concrete(umbral):
         V.check_scalar_range("umbral (percent)", umbral, lo=0.0)
 
 
-def estimate_batch(tmap: TopoMap, samples_dF, samples_dtheta, target_dF, umbral=10.0, *, order: int = 2,
-                   norm: str = "training", extrapolate: bool = False, chunk: int | None = None) -> Estimate:
+def estimate_batch(
+    tmap: TopoMap,
+    samples_dF,
+    samples_dtheta,
+    target_dF,
+    umbral=10.0,
+    *,
+    order: int = 2,
+    norm: str = "training",
+    extrapolate: bool = False,
+    chunk: int | None = None,
+) -> Estimate:
     """:func:`estimate` for a batch ``[objects, n]``, checked once, optionally chunked.
 
     ``chunk`` bounds the working set: objects are processed ``chunk`` at a
@@ -242,14 +297,25 @@ def estimate_batch(tmap: TopoMap, samples_dF, samples_dtheta, target_dF, umbral=
     per-object column scan of a huge batch never materialises
     ``[objects, n, capacity]`` at once.  Jit the call for speed.
     """
-    check_batch(tmap, samples_dF, samples_dtheta, target_dF, umbral, order=order, norm=norm,
-                extrapolate=extrapolate)
+    check_batch(
+        tmap,
+        samples_dF,
+        samples_dtheta,
+        target_dF,
+        umbral,
+        order=order,
+        norm=norm,
+        extrapolate=extrapolate,
+    )
 
     def one(x):
         return estimate_unchecked(tmap, x[0], x[1], x[2], umbral, order=order, norm=norm)
 
-    xs = (jnp.asarray(samples_dF, tmap.z.dtype), jnp.asarray(samples_dtheta, tmap.z.dtype),
-          jnp.asarray(target_dF, tmap.z.dtype))
+    xs = (
+        jnp.asarray(samples_dF, tmap.z.dtype),
+        jnp.asarray(samples_dtheta, tmap.z.dtype),
+        jnp.asarray(target_dF, tmap.z.dtype),
+    )
     if chunk is None:
         return jax.vmap(one)(xs)
     return jax.lax.map(one, xs, batch_size=chunk)

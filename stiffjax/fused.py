@@ -83,9 +83,32 @@ def _line_at(xs, ys, t):
     return b1 * t + (ym - b1 * xm)
 
 
-def _kernel(meta_ref, ntiles_ref, sdf_ref, sdt_ref, tdf_ref, z_ref, pen_ref,
-            dtheta_ref, dp_ref, col_ref, novel_ref, err_ref, errt_ref, zt_ref, status_ref,
-            *, block, col_tile, n, rows, batch, static_tiles, shared, layout):
+def _kernel(
+    meta_ref,
+    ntiles_ref,
+    sdf_ref,
+    sdt_ref,
+    tdf_ref,
+    z_ref,
+    pen_ref,
+    dtheta_ref,
+    dp_ref,
+    col_ref,
+    novel_ref,
+    err_ref,
+    errt_ref,
+    zt_ref,
+    status_ref,
+    *,
+    block,
+    col_tile,
+    n,
+    rows,
+    batch,
+    static_tiles,
+    shared,
+    layout,
+):
     from jax.experimental import pallas as pl
 
     # Tiles are [block, col_tile] (objects x columns) over the row-major map,
@@ -133,9 +156,13 @@ def _kernel(meta_ref, ntiles_ref, sdf_ref, sdt_ref, tdf_ref, z_ref, pen_ref,
             def ztile(i, w):
                 zz = z_ref[c, i[None, :, None], two]  # [col_tile, block, 2]
                 # a sum of two products, as (1 - w) z_i + w z_i+1 is elsewhere
-                return jnp.sum(zz * jnp.where(two == 0, 1.0 - w[None, :, None], w[None, :, None]), axis=2)
+                return jnp.sum(
+                    zz * jnp.where(two == 0, 1.0 - w[None, :, None], w[None, :, None]), axis=2
+                )
         else:
-            ztile = lambda i, w: z_ref[i, cols] * (1.0 - w[:, None]) + z_ref[i + 1, cols] * w[:, None]
+            ztile = lambda i, w: (
+                z_ref[i, cols] * (1.0 - w[:, None]) + z_ref[i + 1, cols] * w[:, None]
+            )
         # The sum starts from the column's penalty (0 active, +inf inactive):
         # 0 + x is exact, so this is the masked SSE without a select per cell.
         sse = colv(pen_ref[cols])
@@ -181,10 +208,12 @@ def _kernel(meta_ref, ntiles_ref, sdf_ref, sdt_ref, tdf_ref, z_ref, pen_ref,
         any_above = any_above | (x > top)
     bad = ~finite
     ok = jnp.int32(STATUS_OK)
-    status = (jnp.where(t_dF > top, jnp.int32(STATUS_TARGET_EXTRAPOLATED), ok)
-              | jnp.where(any_above, jnp.int32(STATUS_SAMPLE_EXTRAPOLATED), ok)
-              | jnp.where(bad, jnp.int32(STATUS_NONFINITE), ok)
-              | jnp.where(clipped & ~bad, jnp.int32(STATUS_EQ6_CLIPPED), ok))
+    status = (
+        jnp.where(t_dF > top, jnp.int32(STATUS_TARGET_EXTRAPOLATED), ok)
+        | jnp.where(any_above, jnp.int32(STATUS_SAMPLE_EXTRAPOLATED), ok)
+        | jnp.where(bad, jnp.int32(STATUS_NONFINITE), ok)
+        | jnp.where(clipped & ~bad, jnp.int32(STATUS_EQ6_CLIPPED), ok)
+    )
 
     nan = jnp.float32(jnp.nan)
     dtheta_ref[obj] = jnp.where(bad, nan, dtheta)
@@ -198,10 +227,22 @@ def _kernel(meta_ref, ntiles_ref, sdf_ref, sdt_ref, tdf_ref, z_ref, pen_ref,
     status_ref[obj] = status
 
 
-def estimate_fused(tmap: TopoMap, samples_dF, samples_dtheta, target_dF, umbral=10.0, *,
-                   norm: str = "training", extrapolate: bool = False, block: int | None = None,
-                   col_tile: int | None = None, num_warps: int | None = None, num_stages: int | None = None,
-                   layout: str | None = None, interpret: bool | None = None) -> Estimate:
+def estimate_fused(
+    tmap: TopoMap,
+    samples_dF,
+    samples_dtheta,
+    target_dF,
+    umbral=10.0,
+    *,
+    norm: str = "training",
+    extrapolate: bool = False,
+    block: int | None = None,
+    col_tile: int | None = None,
+    num_warps: int | None = None,
+    num_stages: int | None = None,
+    layout: str | None = None,
+    interpret: bool | None = None,
+) -> Estimate:
     """:func:`stiffjax.estimate_batch` (``order=2``) as one fused kernel.
 
     Pure and jittable; the map may be traced.  Only the columns up to the
@@ -246,17 +287,32 @@ def estimate_fused(tmap: TopoMap, samples_dF, samples_dtheta, target_dF, umbral=
         ``block``/``col_tile`` that is not a power of two.
     """
     if np.ndim(samples_dtheta) != 2:
-        V.fail(f"samples_dtheta must have shape [objects, n], got {np.shape(samples_dtheta)}; "
-               "for one object use stiffjax.estimate (or add a leading axis of 1).")
+        V.fail(
+            f"samples_dtheta must have shape [objects, n], got {np.shape(samples_dtheta)}; "
+            "for one object use stiffjax.estimate (or add a leading axis of 1)."
+        )
     shared = np.ndim(samples_dF) == 1
     if shared and np.shape(samples_dF) != np.shape(samples_dtheta)[1:]:
-        V.fail(f"shared samples_dF must have shape [n] = {np.shape(samples_dtheta)[1:]} (one ΔF per sample), "
-               f"got {np.shape(samples_dF)}.")
-    check_batch(tmap, jnp.broadcast_to(samples_dF, np.shape(samples_dtheta)) if shared else samples_dF,
-                samples_dtheta, target_dF, umbral, order=2, norm="training", extrapolate=extrapolate)
+        V.fail(
+            f"shared samples_dF must have shape [n] = {np.shape(samples_dtheta)[1:]} (one ΔF per "
+            "sample), "
+            f"got {np.shape(samples_dF)}."
+        )
+    check_batch(
+        tmap,
+        jnp.broadcast_to(samples_dF, np.shape(samples_dtheta)) if shared else samples_dF,
+        samples_dtheta,
+        target_dF,
+        umbral,
+        order=2,
+        norm="training",
+        extrapolate=extrapolate,
+    )
     if norm not in FUSED_NORMS:
-        V.fail(f"estimate_fused supports norm in {FUSED_NORMS}, got {norm!r}: use estimate_batch for "
-               "the per-object 'bracket' unit.")
+        V.fail(
+            f"estimate_fused supports norm in {FUSED_NORMS}, got {norm!r}: use estimate_batch for "
+            "the per-object 'bracket' unit."
+        )
     block, col_tile, num_warps, layout = resolve_config(shared, block, col_tile, num_warps, layout)
     if layout not in LAYOUTS:
         V.fail(f"layout must be one of {LAYOUTS}, got {layout!r}.")
@@ -270,12 +326,31 @@ def estimate_fused(tmap: TopoMap, samples_dF, samples_dtheta, target_dF, umbral=
     f32 = jnp.float32
     s_dt = jnp.asarray(samples_dtheta, f32)
     ops = map_operands(tmap, umbral, norm=norm, col_tile=col_tile, layout=layout)
-    outs = launch(ops, jnp.asarray(samples_dF, f32), s_dt, jnp.asarray(target_dF, f32), block=block,
-                  col_tile=col_tile, num_warps=num_warps, num_stages=num_stages, layout=layout, interpret=interpret)
+    outs = launch(
+        ops,
+        jnp.asarray(samples_dF, f32),
+        s_dt,
+        jnp.asarray(target_dF, f32),
+        block=block,
+        col_tile=col_tile,
+        num_warps=num_warps,
+        num_stages=num_stages,
+        layout=layout,
+        interpret=interpret,
+    )
     batch = s_dt.shape[0]
     dtheta, dp, col, novel, err, err_t, z_t, status = outs
-    return Estimate(dtheta=dtheta, dp=dp, column=col, novel=novel, err=err, err_target=err_t,
-                    z_target=z_t, umbral_abs=jnp.broadcast_to(ops.meta[2], (batch,)), status=status)
+    return Estimate(
+        dtheta=dtheta,
+        dp=dp,
+        column=col,
+        novel=novel,
+        err=err,
+        err_target=err_t,
+        z_target=z_t,
+        umbral_abs=jnp.broadcast_to(ops.meta[2], (batch,)),
+        status=status,
+    )
 
 
 def resolve_config(shared: bool, block=None, col_tile=None, num_warps=None, layout=None):
@@ -317,7 +392,9 @@ def map_operands(tmap: TopoMap, umbral, *, norm: str, col_tile: int, layout: str
     z = jnp.pad(tmap.z, ((0, 0), (0, ncols - cap)))
     if layout == "pairs":  # [columns, rows, 2]: rows i and i + 1 side by side
         z = jnp.stack([z.T, jnp.concatenate([z.T[:, 1:], z.T[:, -1:]], axis=1)], axis=2)
-    pen = jnp.pad(jnp.where(tmap.active, f32(0), f32(jnp.inf)), (0, ncols - cap), constant_values=jnp.inf)
+    pen = jnp.pad(
+        jnp.where(tmap.active, f32(0), f32(jnp.inf)), (0, ncols - cap), constant_values=jnp.inf
+    )
     # Scan columns [0, last active + 1) only: a static, unrolled tile count
     # when the mask is known at trace time, a run-time loop bound otherwise.
     static_tiles = None
@@ -332,8 +409,19 @@ def map_operands(tmap: TopoMap, umbral, *, norm: str, col_tile: int, layout: str
     return MapOperands(meta, ntiles, z, pen, static_tiles)
 
 
-def launch(ops: MapOperands, s_dF, s_dt, t_dF, *, block: int, col_tile: int, num_warps: int,
-           num_stages: int | None, layout: str, interpret: bool):
+def launch(
+    ops: MapOperands,
+    s_dF,
+    s_dt,
+    t_dF,
+    *,
+    block: int,
+    col_tile: int,
+    num_warps: int,
+    num_stages: int | None,
+    layout: str,
+    interpret: bool,
+):
     """The kernel itself: float32 inputs in, its eight raw outputs back.
 
     Internal, as :func:`map_operands`.  ``s_dF`` is ``[n]`` (shared levels)
@@ -344,16 +432,38 @@ def launch(ops: MapOperands, s_dF, s_dt, t_dF, *, block: int, col_tile: int, num
     f32 = jnp.float32
     batch, n = s_dt.shape
     rows = ops.z.shape[1] if layout == "pairs" else ops.z.shape[0]
-    kernel = functools.partial(_kernel, block=block, col_tile=col_tile, n=n, rows=rows, batch=batch,
-                               static_tiles=ops.static_tiles, shared=s_dF.ndim == 1, layout=layout)
+    kernel = functools.partial(
+        _kernel,
+        block=block,
+        col_tile=col_tile,
+        n=n,
+        rows=rows,
+        batch=batch,
+        static_tiles=ops.static_tiles,
+        shared=s_dF.ndim == 1,
+        layout=layout,
+    )
     vec = lambda dt: jax.ShapeDtypeStruct((batch,), dt)
-    out_shape = (vec(f32), vec(f32), vec(jnp.int32), vec(jnp.bool_), jax.ShapeDtypeStruct((batch, n), f32),
-                 vec(f32), vec(f32), vec(jnp.int32))
+    out_shape = (
+        vec(f32),
+        vec(f32),
+        vec(jnp.int32),
+        vec(jnp.bool_),
+        jax.ShapeDtypeStruct((batch, n), f32),
+        vec(f32),
+        vec(f32),
+        vec(jnp.int32),
+    )
     params = {}
     if not interpret:
         from jax.experimental.pallas import triton as plgpu
 
         params["compiler_params"] = plgpu.CompilerParams(num_warps=num_warps, num_stages=num_stages)
-    return pl.pallas_call(kernel, out_shape=out_shape, grid=(pl.cdiv(batch, block),), interpret=interpret,
-                          name="stiffjax_estimate_fused", **params)(ops.meta, ops.ntiles, s_dF, s_dt, t_dF,
-                                                                    ops.z, ops.pen)
+    return pl.pallas_call(
+        kernel,
+        out_shape=out_shape,
+        grid=(pl.cdiv(batch, block),),
+        interpret=interpret,
+        name="stiffjax_estimate_fused",
+        **params,
+    )(ops.meta, ops.ntiles, s_dF, s_dt, t_dF, ops.z, ops.pen)

@@ -46,7 +46,10 @@ def atomic_write_bytes(path, data: bytes):
         # less the umask), so a map or a result is readable as any file is.
         try:
             os.fchmod(fd, 0o666 & ~_umask())
-        except (AttributeError, OSError):  # no fchmod (Windows < 3.13) or a filesystem without modes
+        except (
+            AttributeError,
+            OSError,
+        ):  # no fchmod (Windows < 3.13) or a filesystem without modes
             pass
         with os.fdopen(fd, "wb") as f:
             f.write(data)
@@ -83,8 +86,10 @@ def load_map(path) -> TopoMap:
             if "__format__" not in f or str(f["__format__"]) != FORMAT:
                 V.fail(f"{path}: not a stiffjax map file.")
             if int(f["__version__"]) > VERSION:
-                V.fail(f"{path}: map format version {int(f['__version__'])} is newer than this "
-                       f"stiffjax ({VERSION}); upgrade stiffjax.")
+                V.fail(
+                    f"{path}: map format version {int(f['__version__'])} is newer than this "
+                    f"stiffjax ({VERSION}); upgrade stiffjax."
+                )
             missing = [n for n in TopoMap._fields if n not in f]
             if missing:
                 V.fail(f"{path}: map file lacks fields {missing}.")

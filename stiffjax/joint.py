@@ -113,8 +113,10 @@ class JointTrajectory(NamedTuple):
 
 def with_gains(params: JointParams, gain1=None, gain2=None) -> JointParams:
     """The same joint with changed muscle gains (a plant change for Eq. 7)."""
-    return params._replace(gain1=params.gain1 if gain1 is None else gain1,
-                           gain2=params.gain2 if gain2 is None else gain2)
+    return params._replace(
+        gain1=params.gain1 if gain1 is None else gain1,
+        gain2=params.gain2 if gain2 is None else gain2,
+    )
 
 
 def check_K(K):
@@ -122,8 +124,10 @@ def check_K(K):
     if V.is_concrete(K):
         k = np.asarray(K)
         if not np.all(np.isfinite(k)) or np.any(k <= 0.0) or np.any(k >= 1.0):
-            V.fail(f"co-contraction K must be in the open interval (0, 1) (both tensions live in "
-                   f"[0, 1] and K is their mean), got {K!r}; the paper uses K = 0.2.")
+            V.fail(
+                f"co-contraction K must be in the open interval (0, 1) (both tensions live in "
+                f"[0, 1] and K is their mean), got {K!r}; the paper uses K = 0.2."
+            )
 
 
 def clip_K(K):
@@ -217,6 +221,7 @@ def bisect_root(g, lo, hi, iters: int):
     ``g(lo) > 0 > g(hi)``; the equilibria of this module (muscle pull minus
     object push) all have that shape.  Returns the bracket's midpoint.
     """
+
     def body(_, lh):
         lo, hi = lh
         mid = 0.5 * (lo + hi)
@@ -284,8 +289,9 @@ def rest_tensions(K):
     return jnp.stack([K, K], axis=-1)
 
 
-def simulate(params: JointParams, tensions, dt: float, obj=None, load=0.0,
-             theta0=0.0, omega0=0.0) -> JointTrajectory:
+def simulate(
+    params: JointParams, tensions, dt: float, obj=None, load=0.0, theta0=0.0, omega0=0.0
+) -> JointTrajectory:
     """Integrate the joint under per-step tension commands (``lax.scan``).
 
     Args:

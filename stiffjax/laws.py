@@ -19,7 +19,8 @@ mode.
 
 from __future__ import annotations
 
-from typing import NamedTuple, Sequence
+from collections.abc import Sequence
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -74,19 +75,34 @@ def make_objects(family, p1, p2) -> Objects:
     p1, p2 = jnp.asarray(p1, jnp.float32), jnp.asarray(p2, jnp.float32)
     if V.is_concrete(family, p1, p2):
         if np.any((np.asarray(family) < 0) | (np.asarray(family) > 2)):
-            V.fail(f"family codes must be 0 (power), 1 (exponential) or 2 (linear), got {np.unique(family)}.")
-        if not (np.all(np.isfinite(p1)) and np.all(np.isfinite(p2))) or np.any(np.asarray(p1) <= 0) \
-                or np.any(np.asarray(p2) <= 0):
-            V.fail("object parameters must be finite and positive (k or a > 0, n or b > 0): a "
-                   "non-positive stiffness has no force law to press against.")
+            V.fail(
+                "family codes must be 0 (power), 1 (exponential) or 2 (linear), got "
+                f"{np.unique(family)}."
+            )
+        if (
+            not (np.all(np.isfinite(p1)) and np.all(np.isfinite(p2)))
+            or np.any(np.asarray(p1) <= 0)
+            or np.any(np.asarray(p2) <= 0)
+        ):
+            V.fail(
+                "object parameters must be finite and positive (k or a > 0, n or b > 0): a "
+                "non-positive stiffness has no force law to press against."
+            )
     family, p1, p2 = jnp.broadcast_arrays(family, p1, p2)
     p2 = jnp.where(family == LINEAR, 1.0, p2)
     return Objects(family, p1, p2)
 
 
-def sample_objects(key, n: int, families: Sequence[str] = ("power", "exponential"), *,
-                   f_ref: float = 10.0, delta_range=(2.0, 12.0), power_n=(1.2, 2.5),
-                   exp_curvature=(1.0, 4.0)) -> Objects:
+def sample_objects(
+    key,
+    n: int,
+    families: Sequence[str] = ("power", "exponential"),
+    *,
+    f_ref: float = 10.0,
+    delta_range=(2.0, 12.0),
+    power_n=(1.2, 2.5),
+    exp_curvature=(1.0, 4.0),
+) -> Objects:
     """Draw ``n`` objects spanning soft foam to stiff rubber.
 
     Every object is parameterised by the deformation ``δ_ref`` at which it
@@ -127,9 +143,15 @@ def sample_objects(key, n: int, families: Sequence[str] = ("power", "exponential
     return Objects(family, p1.astype(jnp.float32), p2.astype(jnp.float32))
 
 
-def training_objects(n: int, families: Sequence[str] = ("power", "exponential"), *,
-                     f_ref: float = 10.0, delta_range=(2.0, 12.0), power_n=(1.2, 2.5),
-                     exp_curvature=(1.0, 4.0)) -> Objects:
+def training_objects(
+    n: int,
+    families: Sequence[str] = ("power", "exponential"),
+    *,
+    f_ref: float = 10.0,
+    delta_range=(2.0, 12.0),
+    power_n=(1.2, 2.5),
+    exp_curvature=(1.0, 4.0),
+) -> Objects:
     """``n`` training objects spread evenly over the range of :func:`sample_objects`.
 
     δ_ref on a geometric grid from stiff to soft, families taken in turn,
@@ -146,8 +168,11 @@ def training_objects(n: int, families: Sequence[str] = ("power", "exponential"),
     u = (np.arange(n) * 0.618034) % 1.0  # low-discrepancy sweep of the shape parameter
     n_exp = power_n[0] + u * (power_n[1] - power_n[0])
     curv = exp_curvature[0] + u * (exp_curvature[1] - exp_curvature[0])
-    p1 = np.where(family == EXPONENTIAL, f_ref / np.expm1(curv),
-                  np.where(family == LINEAR, f_ref / d_ref, f_ref / d_ref**n_exp))
+    p1 = np.where(
+        family == EXPONENTIAL,
+        f_ref / np.expm1(curv),
+        np.where(family == LINEAR, f_ref / d_ref, f_ref / d_ref**n_exp),
+    )
     p2 = np.where(family == EXPONENTIAL, curv / d_ref, np.where(family == LINEAR, 1.0, n_exp))
     return Objects(jnp.asarray(family), jnp.asarray(p1, jnp.float32), jnp.asarray(p2, jnp.float32))
 
@@ -158,8 +183,10 @@ def object_keys(key, n: int):
     on the batch it is simulated in (chunking and device padding keep results)."""
     return jax.vmap(jax.random.fold_in, in_axes=(None, 0))(key, jnp.arange(n))
 
-def learning_curves(objs: Objects, dF_max: float = 10.0, points: int = 32, *,
-                    sensor: SensorModel = IDEAL, key=None):
+
+def learning_curves(
+    objs: Objects, dF_max: float = 10.0, points: int = 32, *, sensor: SensorModel = IDEAL, key=None
+):
     """Press each object from contact in equal displacement steps up to ``dF_max``.
 
     The measured forces go through the sensor model and are kept as their
@@ -206,8 +233,9 @@ def force_samples(objs: Objects, levels, *, sensor: SensorModel = IDEAL, key=Non
     return jnp.broadcast_to(levels, (n_obj, levels.shape[0])), dtheta
 
 
-def position_samples(objs: Objects, policy: PositionPolicy, n: int, *,
-                     sensor: SensorModel = IDEAL, key=None):
+def position_samples(
+    objs: Objects, policy: PositionPolicy, n: int, *, sensor: SensorModel = IDEAL, key=None
+):
     """Position-control sampling with the Eq. 1 increment rule, per object.
 
     Returns:

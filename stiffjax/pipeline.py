@@ -42,7 +42,14 @@ from .go import go_trajectory
 from .sampling import force_levels
 from .sensor import IDEAL, SensorModel
 from .topomap import learn_map, validate_map
-from .types import STATUS_NONFINITE, STATUS_NOT_SETTLED, STATUS_OK, Estimate, PositionPolicy, TopoMap
+from .types import (
+    STATUS_NONFINITE,
+    STATUS_NOT_SETTLED,
+    STATUS_OK,
+    Estimate,
+    PositionPolicy,
+    TopoMap,
+)
 from .vam import VAM, erg_sample, vam_apply, vam_fit
 
 
@@ -93,8 +100,15 @@ class GraspOut(NamedTuple):
 
 
 # ----------------------------------------------------------------- setup
-def learn_vam(key, params: J.JointParams = J.JointParams(), n: int = 256, *,
-              K_range=(0.05, 0.95), noise_std: float = 0.0, load=0.0) -> VAM:
+def learn_vam(
+    key,
+    params: J.JointParams = J.JointParams(),
+    n: int = 256,
+    *,
+    K_range=(0.05, 0.95),
+    noise_std: float = 0.0,
+    load=0.0,
+) -> VAM:
     """VAM learning phase on the free joint: ERG tensions, settled angles, least squares.
 
     Args:
@@ -108,13 +122,15 @@ def learn_vam(key, params: J.JointParams = J.JointParams(), n: int = 256, *,
     Returns:
       The fitted :class:`stiffjax.vam.VAM` mapping ``(K, θ [rad]) -> (A1, A2)``.
     """
-    s, r = erg_sample(key, n, lambda A: J.equilibrium(params, A, load), K_range=K_range,
-                      noise_std=noise_std)
+    s, r = erg_sample(
+        key, n, lambda A: J.equilibrium(params, A, load), K_range=K_range, noise_std=noise_std
+    )
     return vam_fit(s, r)
 
 
-def analytic_map(n_train: int = 8, dF_max: float = 10.0, rows: int = 64, capacity: int = 16,
-                 points: int = 32) -> TopoMap:
+def analytic_map(
+    n_train: int = 8, dF_max: float = 10.0, rows: int = 64, capacity: int = 16, points: int = 32
+) -> TopoMap:
     """A topographic map learned on :func:`stiffjax.laws.training_objects` (noise-free presses)."""
     cdF, cdt = laws.learning_curves(laws.training_objects(n_train), dF_max, points)
     return learn_map(cdF, cdt, rows=rows, capacity=capacity, dF_max=dF_max)
@@ -159,12 +175,29 @@ def _overshoot(x):
 
 
 # ---------------------------------------------------------------- grasp
-def grasp_unchecked(tmap: TopoMap, vam: VAM, objs: laws.Objects, target_F, K, *,
-                    params: J.JointParams = J.JointParams(), key=None, n_samples: int = 3,
-                    span: float = 0.5, policy: PositionPolicy | None = None, umbral=10.0,
-                    order: int = 2, go_A=0.1, t_end: float = 1.0, dt: float = 5e-4, load=0.0,
-                    load_onset=0.0, sensor: SensorModel = IDEAL, settle_tol: float = 0.02,
-                    record_every: int = 10) -> GraspOut:
+def grasp_unchecked(
+    tmap: TopoMap,
+    vam: VAM,
+    objs: laws.Objects,
+    target_F,
+    K,
+    *,
+    params: J.JointParams = J.JointParams(),
+    key=None,
+    n_samples: int = 3,
+    span: float = 0.5,
+    policy: PositionPolicy | None = None,
+    umbral=10.0,
+    order: int = 2,
+    go_A=0.1,
+    t_end: float = 1.0,
+    dt: float = 5e-4,
+    load=0.0,
+    load_onset=0.0,
+    sensor: SensorModel = IDEAL,
+    settle_tol: float = 0.02,
+    record_every: int = 10,
+) -> GraspOut:
     """:func:`grasp` without eager checks (jit it with the keyword arguments static)."""
     key = jax.random.PRNGKey(0) if key is None else key
     n_obj = objs.family.shape[0]
@@ -178,8 +211,9 @@ def grasp_unchecked(tmap: TopoMap, vam: VAM, objs: laws.Objects, target_F, K, *,
     else:
         s_dF, s_dt = laws.position_samples(objs, policy, n_samples, sensor=sensor, key=key)
     # 2. estimate.
-    est = jax.vmap(functools.partial(estimate_unchecked, order=order), in_axes=(None, 0, 0, 0, None))(
-        tmap, s_dF, s_dt, target_F, umbral)
+    est = jax.vmap(
+        functools.partial(estimate_unchecked, order=order), in_axes=(None, 0, 0, 0, None)
+    )(tmap, s_dF, s_dt, target_F, umbral)
     ok_est = jnp.isfinite(est.dtheta) & jnp.isfinite(target_F) & (target_F > 0)
     dtheta_T = jnp.where(ok_est, est.dtheta, 0.0)
     f_safe = jnp.where(ok_est, target_F, 0.0)
@@ -196,29 +230,75 @@ def grasp_unchecked(tmap: TopoMap, vam: VAM, objs: laws.Objects, target_F, K, *,
         st_F, ok_F = _settle(traj.force, t, settle_tol)
         st_th, ok_th = _settle(traj.theta, t, settle_tol)
         st = st | jnp.where(ok_F & ok_th, STATUS_OK, STATUS_NOT_SETTLED)
-        return (traj.force[-1], th_cmd, a_tgt, _overshoot(traj.theta), _overshoot(traj.force), st_F,
-                st_th, tens, traj, st)
+        return (
+            traj.force[-1],
+            th_cmd,
+            a_tgt,
+            _overshoot(traj.theta),
+            _overshoot(traj.force),
+            st_F,
+            st_th,
+            tens,
+            traj,
+            st,
+        )
 
     (f_end, th_cmd, a_tgt, os_th, os_f, st_f, st_th, tens, traj, st_m) = jax.vmap(one)(
-        objs, Kc, dtheta_T, f_safe)
+        objs, Kc, dtheta_T, f_safe
+    )
     rel = jnp.abs(f_end - target_F) / jnp.where(ok_est, target_F, 1.0)
     finite = ok_est & jnp.isfinite(f_end)
-    status = (est.status | st_k | st_m | jnp.where(finite, STATUS_OK, STATUS_NONFINITE)).astype(jnp.int32)
+    status = (est.status | st_k | st_m | jnp.where(finite, STATUS_OK, STATUS_NONFINITE)).astype(
+        jnp.int32
+    )
     sl = slice(record_every - 1, None, record_every)
     return GraspOut(
-        force=f_end, rel_error=jnp.where(finite, rel, jnp.inf), target_F=target_F, K=Kc,
-        dtheta_T=est.dtheta, force_at_estimate=laws.force(objs, dtheta_T), theta_cmd=th_cmd,
-        A_target=a_tgt, overshoot_theta=os_th, overshoot_F=os_f, settle_time=st_f,
-        settle_time_theta=st_th, t=t[sl], A1=tens[:, sl, 0], A2=tens[:, sl, 1],
-        theta=traj.theta[:, sl], F=traj.force[:, sl], status=status, estimate=est)
+        force=f_end,
+        rel_error=jnp.where(finite, rel, jnp.inf),
+        target_F=target_F,
+        K=Kc,
+        dtheta_T=est.dtheta,
+        force_at_estimate=laws.force(objs, dtheta_T),
+        theta_cmd=th_cmd,
+        A_target=a_tgt,
+        overshoot_theta=os_th,
+        overshoot_F=os_f,
+        settle_time=st_f,
+        settle_time_theta=st_th,
+        t=t[sl],
+        A1=tens[:, sl, 0],
+        A2=tens[:, sl, 1],
+        theta=traj.theta[:, sl],
+        F=traj.force[:, sl],
+        status=status,
+        estimate=est,
+    )
 
 
-def grasp(tmap: TopoMap, vam: VAM, objs: laws.Objects, target_F, K, *,
-          params: J.JointParams = J.JointParams(), key=None, n_samples: int = 3, span: float = 0.5,
-          policy: PositionPolicy | None = None, umbral=10.0, order: int = 2, go_A=0.1,
-          t_end: float = 1.0, dt: float = 5e-4, load=0.0, load_onset=0.0,
-          sensor: SensorModel = IDEAL, settle_tol: float = 0.02, record_every: int = 10,
-          extrapolate: bool = False) -> GraspOut:
+def grasp(
+    tmap: TopoMap,
+    vam: VAM,
+    objs: laws.Objects,
+    target_F,
+    K,
+    *,
+    params: J.JointParams = J.JointParams(),
+    key=None,
+    n_samples: int = 3,
+    span: float = 0.5,
+    policy: PositionPolicy | None = None,
+    umbral=10.0,
+    order: int = 2,
+    go_A=0.1,
+    t_end: float = 1.0,
+    dt: float = 5e-4,
+    load=0.0,
+    load_onset=0.0,
+    sensor: SensorModel = IDEAL,
+    settle_tol: float = 0.02,
+    record_every: int = 10,
+    extrapolate: bool = False,
+) -> GraspOut:
     """Grasp a batch of unknown objects with force F_T at co-contraction K (analytic platform).
 
     Pure and un-jitted; for speed jit :func:`grasp_unchecked` with the
@@ -267,22 +347,47 @@ def grasp(tmap: TopoMap, vam: VAM, objs: laws.Objects, target_F, K, *,
     if V.is_concrete(target_F, K):
         f = np.asarray(target_F, np.float64)
         if not np.all(np.isfinite(f)) or np.any(f <= 0):
-            V.fail(f"target_F must be positive and finite (F_T above the contact force F_0 = 0), got {target_F!r}.")
+            V.fail(
+                "target_F must be positive and finite (F_T above the contact force F_0 = 0), got "
+                f"{target_F!r}."
+            )
         top = float(tmap.row_dF[-1])
         if not extrapolate and np.any(f > top):
-            V.fail(f"target_F {float(np.max(f)):.4g} N is above the learned force range {top:.4g} N: "
-                   "learn the map to that force or pass extrapolate=True.")
+            V.fail(
+                f"target_F {float(np.max(f)):.4g} N is above the learned force range {top:.4g} N: "
+                "learn the map to that force or pass extrapolate=True."
+            )
         fmax = np.asarray(J.max_force(params, jnp.asarray(K, jnp.float32)))
         if np.any(np.broadcast_to(f, np.broadcast_shapes(f.shape, fmax.shape)) >= fmax):
-            V.fail(f"target_F {target_F!r} N cannot be reached at K = {K!r}: the muscles saturate at "
-                   f"{float(np.min(fmax)):.4g} N even at zero displacement (tensions in [0, 1], "
-                   "stiffness k(2K)). Raise K towards 0.5 or lower F_T.")
+            V.fail(
+                f"target_F {target_F!r} N cannot be reached at K = {K!r}: the muscles saturate at "
+                f"{float(np.min(fmax)):.4g} N even at zero displacement (tensions in [0, 1], "
+                "stiffness k(2K)). Raise K towards 0.5 or lower F_T."
+            )
     if V.is_concrete(objs):
         laws.make_objects(objs.family, objs.p1, objs.p2)  # validates
-    return grasp_unchecked(tmap, vam, objs, target_F, K, params=params, key=key, n_samples=n_samples,
-                           span=span, policy=policy, umbral=umbral, order=order, go_A=go_A, t_end=t_end,
-                           dt=dt, load=load, load_onset=load_onset, sensor=sensor,
-                           settle_tol=settle_tol, record_every=record_every)
+    return grasp_unchecked(
+        tmap,
+        vam,
+        objs,
+        target_F,
+        K,
+        params=params,
+        key=key,
+        n_samples=n_samples,
+        span=span,
+        policy=policy,
+        umbral=umbral,
+        order=order,
+        go_A=go_A,
+        t_end=t_end,
+        dt=dt,
+        load=load,
+        load_onset=load_onset,
+        sensor=sensor,
+        settle_tol=settle_tol,
+        record_every=record_every,
+    )
 
 
 def summarize(out: GraspOut) -> dict:
@@ -292,9 +397,12 @@ def summarize(out: GraspOut) -> dict:
     return {
         "median_rel_error": float(np.median(e)),
         "p95_rel_error": float(np.percentile(e, 95)),
-        "median_rel_error_estimate": float(np.median(np.abs(np.asarray(out.force_at_estimate)
-                                                            - np.asarray(out.target_F))
-                                                     / np.asarray(out.target_F))),
+        "median_rel_error_estimate": float(
+            np.median(
+                np.abs(np.asarray(out.force_at_estimate) - np.asarray(out.target_F))
+                / np.asarray(out.target_F)
+            )
+        ),
         "max_overshoot_theta": float(np.max(np.asarray(out.overshoot_theta))),
         "max_overshoot_F": float(np.max(np.asarray(out.overshoot_F))),
         "median_settle_s": float(np.median(st)),

@@ -57,7 +57,9 @@ def polyfit(x, y, order: int, weights=None):
     u = (x - xm) / xs
     if order == 2:
         ym = jnp.sum(w * y) / sw
-        slope_u = jnp.sum(w * u * (y - ym)) / jnp.maximum(jnp.sum(w * u * u), jnp.finfo(x.dtype).tiny)
+        slope_u = jnp.sum(w * u * (y - ym)) / jnp.maximum(
+            jnp.sum(w * u * u), jnp.finfo(x.dtype).tiny
+        )
         slope_u = jnp.where(degenerate, 0.0, slope_u)
         c = jnp.stack([ym, slope_u])
     else:

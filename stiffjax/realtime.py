@@ -65,8 +65,16 @@ class RealtimeEstimator:
     refuses it).
     """
 
-    def __init__(self, tmap: TopoMap, umbral: float = 10.0, *, n_samples: int = 3, order: int = 2,
-                 norm: str = "training", extrapolate: bool = False):
+    def __init__(
+        self,
+        tmap: TopoMap,
+        umbral: float = 10.0,
+        *,
+        n_samples: int = 3,
+        order: int = 2,
+        norm: str = "training",
+        extrapolate: bool = False,
+    ):
         validate_map(tmap)
         if norm not in UMBRAL_NORMS:
             V.fail(f"unknown umbral norm {norm!r}: use one of {UMBRAL_NORMS}.")
@@ -83,11 +91,20 @@ class RealtimeEstimator:
         self._map = m
 
         def packed(x):
-            e = estimate_unchecked(m, x[:n], x[n:2 * n], x[2 * n], umbral, order=order, norm=norm)
-            return jnp.stack([e.dtheta, e.dp, e.column.astype(jnp.float32), e.novel.astype(jnp.float32),
-                              e.status.astype(jnp.float32)])
+            e = estimate_unchecked(m, x[:n], x[n : 2 * n], x[2 * n], umbral, order=order, norm=norm)
+            return jnp.stack(
+                [
+                    e.dtheta,
+                    e.dp,
+                    e.column.astype(jnp.float32),
+                    e.novel.astype(jnp.float32),
+                    e.status.astype(jnp.float32),
+                ]
+            )
 
-        self._call = jax.jit(packed).lower(jax.ShapeDtypeStruct((2 * n + 1,), jnp.float32)).compile()
+        self._call = (
+            jax.jit(packed).lower(jax.ShapeDtypeStruct((2 * n + 1,), jnp.float32)).compile()
+        )
         self._buf = np.empty(2 * n + 1, np.float32)
         # Accepted packed input: lo <= [dF, dtheta, target] <= hi, one vectorised test per call.
         # Finite and >= 0 everywhere, target > 0; dF and target <= top unless extrapolating.
@@ -110,23 +127,38 @@ class RealtimeEstimator:
             V.check_ndim("samples_dtheta", samples_dtheta, 1, hint)
             V.check_same_shape("samples_dF", samples_dF, "samples_dtheta", samples_dtheta)
             k = np.shape(samples_dF)[0]
-            V.fail(f"this RealtimeEstimator expects n_samples={n} samples of dF and of dtheta, got {k}: "
-                   f"pass arrays of shape ({n},), or build RealtimeEstimator(tmap, ..., n_samples={k}).")
-        _check_inputs(self._map, np.asarray(samples_dF), np.asarray(samples_dtheta), target_dF, self.umbral,
-                      self.order, self.extrapolate)
+            V.fail(
+                f"this RealtimeEstimator expects n_samples={n} samples of dF and of dtheta, got "
+                f"{k}: "
+                f"pass arrays of shape ({n},), or build RealtimeEstimator(tmap, ..., "
+                f"n_samples={k})."
+            )
+        _check_inputs(
+            self._map,
+            np.asarray(samples_dF),
+            np.asarray(samples_dtheta),
+            target_dF,
+            self.umbral,
+            self.order,
+            self.extrapolate,
+        )
 
     def __call__(self, samples_dF, samples_dtheta, target_dF) -> RealtimeResult:
         n = self.n_samples
         # Shapes: read off arrays directly (np.shape of a list converts it, ~1 µs): lists and
         # scalars-as-arrays take the slower second look, a wrong shape is refused by name.
-        if (getattr(samples_dF, "shape", None) != (n,) or getattr(samples_dtheta, "shape", None) != (n,)
-                or not isinstance(target_dF, (float, int)) and np.ndim(target_dF) != 0):
+        if (
+            getattr(samples_dF, "shape", None) != (n,)
+            or getattr(samples_dtheta, "shape", None) != (n,)
+            or not isinstance(target_dF, (float, int))
+            and np.ndim(target_dF) != 0
+        ):
             samples_dF, samples_dtheta = np.asarray(samples_dF), np.asarray(samples_dtheta)
             if samples_dF.shape != (n,) or samples_dtheta.shape != (n,) or np.ndim(target_dF) != 0:
                 self._refuse(samples_dF, samples_dtheta, target_dF)
         b = self._buf
         b[:n] = samples_dF
-        b[n:2 * n] = samples_dtheta
+        b[n : 2 * n] = samples_dtheta
         b[2 * n] = target_dF
         if not ((self._lo <= b) & (b <= self._hi)).all():
             self._refuse(samples_dF, samples_dtheta, target_dF)

@@ -97,12 +97,15 @@ def sample_position(policy: PositionPolicy, measure, n: int, key):
 
 def ideal_positions(curves_dF, curves_dtheta, levels):
     """Δθ at which each learned curve reaches each ΔF level: ``[objects, n]``."""
+
     def one(cdF, cdt):
         xp = jnp.concatenate([jnp.zeros(1), jax.lax.cummax(cdF)])
         fp = jnp.concatenate([jnp.zeros(1), cdt])
         return jnp.interp(levels, xp, fp)
 
-    return jax.vmap(one)(jnp.asarray(curves_dF, jnp.float32), jnp.asarray(curves_dtheta, jnp.float32))
+    return jax.vmap(one)(
+        jnp.asarray(curves_dF, jnp.float32), jnp.asarray(curves_dtheta, jnp.float32)
+    )
 
 
 def policy_training_pairs(curves_dF, curves_dtheta, n: int, span: float = 0.5, first_step=None):
@@ -126,8 +129,11 @@ def policy_training_pairs(curves_dF, curves_dtheta, n: int, span: float = 0.5, f
         first_step = jnp.min(theta[:, 0])
     first_step = jnp.asarray(first_step, jnp.float32)
     # Force each curve gives at the blind first step.
-    f_first = jax.vmap(lambda cdF, cdt: jnp.interp(first_step, jnp.concatenate([jnp.zeros(1), cdt]),
-                                                   jnp.concatenate([jnp.zeros(1), cdF])))(curves_dF, curves_dtheta)
+    f_first = jax.vmap(
+        lambda cdF, cdt: jnp.interp(
+            first_step, jnp.concatenate([jnp.zeros(1), cdt]), jnp.concatenate([jnp.zeros(1), cdF])
+        )
+    )(curves_dF, curves_dtheta)
     r_first = slope(f_first, first_step)
     # From the blind step, the next ideal position is the first level above
     # the force it reached (a curve that passed every level gives no pair).
@@ -142,8 +148,9 @@ def policy_training_pairs(curves_dF, curves_dtheta, n: int, span: float = 0.5, f
     return r, step, first_step, valid
 
 
-def fit_position_policy(curves_dF, curves_dtheta, n: int = 3, *, span: float = 0.5,
-                        degree=None, first_step=None) -> PositionPolicy:
+def fit_position_policy(
+    curves_dF, curves_dtheta, n: int = 3, *, span: float = 0.5, degree=None, first_step=None
+) -> PositionPolicy:
     """Fit Eq. 1's coefficients on learned curves (Fig. 4).
 
     Args:
@@ -159,14 +166,18 @@ def fit_position_policy(curves_dF, curves_dtheta, n: int = 3, *, span: float = 0
       A :class:`PositionPolicy`.
     """
     if np.ndim(curves_dF) != 2 or np.shape(curves_dF) != np.shape(curves_dtheta):
-        V.fail(f"curves must be [objects, points] pairs of equal shape, got {np.shape(curves_dF)} and "
-               f"{np.shape(curves_dtheta)}.")
+        V.fail(
+            f"curves must be [objects, points] pairs of equal shape, got {np.shape(curves_dF)} and "
+            f"{np.shape(curves_dtheta)}."
+        )
     if n < 2:
         V.fail(f"position-control sampling needs n >= 2 samples, got {n}.")
     if not 0 < span <= 1:
         V.fail(f"span must be in (0, 1], got {span}.")
     degree = n - 1 if degree is None else degree
-    r, step, first_step, valid = policy_training_pairs(curves_dF, curves_dtheta, n, span, first_step)
+    r, step, first_step, valid = policy_training_pairs(
+        curves_dF, curves_dtheta, n, span, first_step
+    )
     r_max = jnp.max(jnp.where(valid, r, 0.0))
     low = valid & (r <= r_max / 2)
     high = valid & ~low
@@ -177,8 +188,11 @@ def fit_position_policy(curves_dF, curves_dtheta, n: int = 3, *, span: float = 0
     w = jnp.where(low, 1.0 / jnp.where(valid, step, 1.0) ** 2, 0.0)
     coeffs = polyfit(r / r_max, step, degree + 1, weights=w)
     big, small = jnp.max(jnp.where(valid, step, -jnp.inf)), jnp.min(jnp.where(valid, step, jnp.inf))
-    r0 = jnp.where(jnp.any(high), jnp.sum(jnp.where(high, step, 0.0)) / jnp.maximum(jnp.sum(high), 1), small)
+    r0 = jnp.where(
+        jnp.any(high), jnp.sum(jnp.where(high, step, 0.0)) / jnp.maximum(jnp.sum(high), 1), small
+    )
     # A polynomial in R extrapolates badly outside the training slopes:
     # clip to the range of ideal steps seen in training.
-    return PositionPolicy(coeffs=coeffs, r_max=r_max, r0=r0, first_step=first_step,
-                          min_step=small, max_step=big)
+    return PositionPolicy(
+        coeffs=coeffs, r_max=r_max, r0=r0, first_step=first_step, min_step=small, max_step=big
+    )

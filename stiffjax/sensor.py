@@ -46,8 +46,11 @@ def check_sensor(sensor, name: str = "sensor"):
     if not V.is_concrete(sensor):
         return
     nonneg = "a finite value >= 0 [N]"
-    for field, want in (("noise_std", nonneg), ("resolution", nonneg),
-                        ("saturation", "a positive force [N] (inf: no saturation)")):
+    for field, want in (
+        ("noise_std", nonneg),
+        ("resolution", nonneg),
+        ("saturation", "a positive force [N] (inf: no saturation)"),
+    ):
         v = np.asarray(getattr(sensor, field), np.float64)
         ok = v.ndim == 0 and (v > 0 if field == "saturation" else np.isfinite(v) and v >= 0)
         if not ok:

@@ -40,13 +40,19 @@ def _check_stream(tmap: TopoMap, stream: Stream, umbral, order: int, norm: str):
     if not isinstance(stream, Stream):
         V.fail(f"expected a stiffjax.Stream, got {type(stream).__name__}.")
     V.check_ndim("stream.samples_dF", stream.samples_dF, 2, "Shape [objects, n_samples].")
-    V.check_same_shape("stream.samples_dF", stream.samples_dF, "stream.samples_dtheta", stream.samples_dtheta)
+    V.check_same_shape(
+        "stream.samples_dF", stream.samples_dF, "stream.samples_dtheta", stream.samples_dtheta
+    )
     V.check_ndim("stream.curves_dF", stream.curves_dF, 2, "Shape [objects, points].")
-    V.check_same_shape("stream.curves_dF", stream.curves_dF, "stream.curves_dtheta", stream.curves_dtheta)
+    V.check_same_shape(
+        "stream.curves_dF", stream.curves_dF, "stream.curves_dtheta", stream.curves_dtheta
+    )
     n_obj, n = np.shape(stream.samples_dF)
     if np.shape(stream.curves_dF)[0] != n_obj or np.shape(stream.target_dF) != (n_obj,):
-        V.fail(f"stream fields disagree on the number of objects: samples {n_obj}, curves "
-               f"{np.shape(stream.curves_dF)[0]}, target_dF {np.shape(stream.target_dF)}.")
+        V.fail(
+            f"stream fields disagree on the number of objects: samples {n_obj}, curves "
+            f"{np.shape(stream.curves_dF)[0]}, target_dF {np.shape(stream.target_dF)}."
+        )
     if n < 2:
         V.fail(f"the stream needs at least 2 samples per object, got {n}.")
     if not 1 <= order <= n:
@@ -57,7 +63,9 @@ def _check_stream(tmap: TopoMap, stream: Stream, umbral, order: int, norm: str):
         for name in ("samples_dF", "samples_dtheta", "curves_dF", "curves_dtheta", "target_dF"):
             V.check_finite_nonneg(f"stream.{name}", getattr(stream, name))
         if np.any(np.asarray(stream.target_dF) <= 0):
-            V.fail("stream.target_dF must be > 0 for every object (F_T above the contact force F_0).")
+            V.fail(
+                "stream.target_dF must be > 0 for every object (F_T above the contact force F_0)."
+            )
     if V.is_concrete(umbral):
         V.check_scalar_range("umbral (percent)", umbral, lo=0.0)
 
@@ -69,12 +77,21 @@ def stream_columns(tmap: TopoMap, stream: Stream):
     all U values under ``vmap``).
     """
     cols, _ = jax.vmap(resample_curve, in_axes=(0, 0, None))(
-        stream.curves_dF, stream.curves_dtheta, tmap.row_dF)
+        stream.curves_dF, stream.curves_dtheta, tmap.row_dF
+    )
     return cols.astype(tmap.z.dtype)
 
 
-def run_stream(tmap: TopoMap, stream: Stream, umbral, *, order: int = 2,
-               norm: str = "training", columns=None, slots: str = "compact") -> StreamOut:
+def run_stream(
+    tmap: TopoMap,
+    stream: Stream,
+    umbral,
+    *,
+    order: int = 2,
+    norm: str = "training",
+    columns=None,
+    slots: str = "compact",
+) -> StreamOut:
     """Estimate a stream of objects in order, growing the map with novel ones.
 
     Args:
@@ -102,17 +119,28 @@ def run_stream(tmap: TopoMap, stream: Stream, umbral, *, order: int = 2,
     n_obj = np.shape(stream.target_dF)[0]
     if slots not in ("compact", "per_object"):
         V.fail(f"slots must be 'compact' or 'per_object', got {slots!r}.")
-    if slots == "per_object" and V.is_concrete(tmap.size) and int(tmap.size) + n_obj > tmap.capacity:
-        V.fail(f"slots='per_object' needs capacity >= size + objects = {int(tmap.size) + n_obj}, "
-               f"got {tmap.capacity}: learn the map with a larger capacity or use slots='compact'.")
+    if (
+        slots == "per_object"
+        and V.is_concrete(tmap.size)
+        and int(tmap.size) + n_obj > tmap.capacity
+    ):
+        V.fail(
+            f"slots='per_object' needs capacity >= size + objects = {int(tmap.size) + n_obj}, "
+            f"got {tmap.capacity}: learn the map with a larger capacity or use slots='compact'."
+        )
     if columns is None:
         columns = stream_columns(tmap, stream)
     dtype = tmap.z.dtype
     umbral = jnp.asarray(umbral, dtype)
 
     size0 = tmap.size
-    xs = (jnp.asarray(stream.samples_dF, dtype), jnp.asarray(stream.samples_dtheta, dtype),
-          jnp.asarray(stream.target_dF, dtype), columns, jnp.arange(n_obj, dtype=jnp.int32))
+    xs = (
+        jnp.asarray(stream.samples_dF, dtype),
+        jnp.asarray(stream.samples_dtheta, dtype),
+        jnp.asarray(stream.target_dF, dtype),
+        columns,
+        jnp.arange(n_obj, dtype=jnp.int32),
+    )
 
     def finish(est, tm_before, tm_after, added, cap_status, col, t_dF, slot):
         # A learned object is estimated from its own new column.
@@ -129,6 +157,7 @@ def run_stream(tmap: TopoMap, stream: Stream, umbral, *, order: int = 2,
         )
 
     if slots == "compact":
+
         def step(tm: TopoMap, x):
             s_dF, s_dt, t_dF, col, _ = x
             est = estimate_unchecked(tm, s_dF, s_dt, t_dF, umbral, order=order, norm=norm)
@@ -143,7 +172,9 @@ def run_stream(tmap: TopoMap, stream: Stream, umbral, *, order: int = 2,
     # and counters.  The columns do not depend on U, so under vmap over U
     # they stay one shared array and no step copies or rewrites a map.
     z_all = jax.lax.dynamic_update_slice_in_dim(tmap.z, columns.T, size0, axis=1)
-    mean_all = jax.lax.dynamic_update_slice_in_dim(tmap.col_mean, mean_over_rows(columns.T), size0, 0)
+    mean_all = jax.lax.dynamic_update_slice_in_dim(
+        tmap.col_mean, mean_over_rows(columns.T), size0, 0
+    )
     base = tmap._replace(z=z_all, col_mean=mean_all)
 
     def step_masked(carry, x):
@@ -156,12 +187,24 @@ def run_stream(tmap: TopoMap, stream: Stream, umbral, *, order: int = 2,
         added = est.novel & room
         j = jnp.minimum(slot, tmap.capacity - 1)
         active = jax.lax.dynamic_update_slice_in_dim(active, (active[j] | added)[None], j, 0)
-        new = tm._replace(active=active, size=size + added.astype(jnp.int32),
-                          dropped=dropped + (est.novel & ~room).astype(jnp.int32))
+        new = tm._replace(
+            active=active,
+            size=size + added.astype(jnp.int32),
+            dropped=dropped + (est.novel & ~room).astype(jnp.int32),
+        )
         cap_status = jnp.where(est.novel & ~room, STATUS_CAPACITY_FULL, 0).astype(jnp.int32)
-        return (new.active, new.size, new.dropped), finish(est, tm, new, added, cap_status, col, t_dF, slot)
+        return (new.active, new.size, new.dropped), finish(
+            est, tm, new, added, cap_status, col, t_dF, slot
+        )
 
-    (active, size, dropped), out = jax.lax.scan(step_masked, (tmap.active, tmap.size, tmap.dropped), xs)
-    final = tmap._replace(z=jnp.where(active[None, :], z_all, tmap.z), active=active, size=size,
-                          col_mean=jnp.where(active, mean_all, tmap.col_mean), dropped=dropped)
+    (active, size, dropped), out = jax.lax.scan(
+        step_masked, (tmap.active, tmap.size, tmap.dropped), xs
+    )
+    final = tmap._replace(
+        z=jnp.where(active[None, :], z_all, tmap.z),
+        active=active,
+        size=size,
+        col_mean=jnp.where(active, mean_all, tmap.col_mean),
+        dropped=dropped,
+    )
     return StreamOut(*out, tmap=final)

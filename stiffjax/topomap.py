@@ -116,8 +116,12 @@ def check_curves(curves_dF, curves_dtheta) -> None:
 
 def _validate_curves(curves_dF, curves_dtheta, two_d=True):
     names = ("curves_dF", "curves_dtheta") if two_d else ("curve_dF", "curve_dtheta")
-    V.check_ndim(names[0], curves_dF, 2 if two_d else 1,
-                 "Pass one curve per row: [n_objects, points]." if two_d else "Pass one curve: [points].")
+    V.check_ndim(
+        names[0],
+        curves_dF,
+        2 if two_d else 1,
+        "Pass one curve per row: [n_objects, points]." if two_d else "Pass one curve: [points].",
+    )
     V.check_same_shape(names[0], curves_dF, names[1], curves_dtheta)
     if np.shape(curves_dF)[-1] < 2:
         V.fail(f"{names[0]}: a curve needs at least 2 points, got {np.shape(curves_dF)[-1]}.")
@@ -128,8 +132,9 @@ def _validate_curves(curves_dF, curves_dtheta, two_d=True):
 
 
 # ---------------------------------------------------------------- learning
-def learn_map(curves_dF, curves_dtheta, rows: int = 64, capacity: int = 256,
-              dF_max=None) -> TopoMap:
+def learn_map(
+    curves_dF, curves_dtheta, rows: int = 64, capacity: int = 256, dF_max=None
+) -> TopoMap:
     """Learning phase: build a map from the pressed curves of training objects.
 
     Each training object was pressed with small joint increments from first
@@ -156,9 +161,14 @@ def learn_map(curves_dF, curves_dtheta, rows: int = 64, capacity: int = 256,
     _validate_curves(curves_dF, curves_dtheta)
     n = np.shape(curves_dF)[0]
     if n < 2:
-        V.fail(f"learn_map needs at least 2 training curves (U is measured between consecutive curves), got {n}.")
+        V.fail(
+            "learn_map needs at least 2 training curves (U is measured between consecutive "
+            f"curves), got {n}."
+        )
     if capacity < n:
-        V.fail(f"capacity={capacity} is smaller than the training set ({n} curves): raise capacity.")
+        V.fail(
+            f"capacity={capacity} is smaller than the training set ({n} curves): raise capacity."
+        )
     if rows < 2:
         V.fail(f"rows must be >= 2, got {rows}.")
     curves_dF = jnp.asarray(curves_dF, jnp.float32)
@@ -216,8 +226,12 @@ def compact_map(tmap: TopoMap, spare: int = 0) -> TopoMap:
     if not V.is_concrete(tmap.size):
         V.fail("compact_map needs a concrete map (call it outside jit).")
     n = int(tmap.size)
-    pad = lambda x, fill: jnp.concatenate([x[..., :n], jnp.full(x.shape[:-1] + (spare,), fill, x.dtype)], axis=-1)
-    return tmap._replace(z=pad(tmap.z, 0), active=pad(tmap.active, False), col_mean=pad(tmap.col_mean, 0))
+    pad = lambda x, fill: jnp.concatenate(
+        [x[..., :n], jnp.full(x.shape[:-1] + (spare,), fill, x.dtype)], axis=-1
+    )
+    return tmap._replace(
+        z=pad(tmap.z, 0), active=pad(tmap.active, False), col_mean=pad(tmap.col_mean, 0)
+    )
 
 
 # ---------------------------------------------------------------- growth
@@ -249,7 +263,9 @@ def add_column(tmap: TopoMap, column, do_add=True, slot=None):
     old = jax.lax.dynamic_slice_in_dim(tmap.z, j, 1, axis=1)[:, 0]
     new = jnp.where(added, column.astype(tmap.z.dtype), old)
     z = jax.lax.dynamic_update_slice_in_dim(tmap.z, new[:, None], j, axis=1)
-    set1 = lambda a, v: jax.lax.dynamic_update_slice_in_dim(a, jnp.reshape(v, (1,)).astype(a.dtype), j, 0)
+    set1 = lambda a, v: jax.lax.dynamic_update_slice_in_dim(
+        a, jnp.reshape(v, (1,)).astype(a.dtype), j, 0
+    )
     out = tmap._replace(
         z=z,
         active=set1(tmap.active, tmap.active[j] | added),
@@ -285,12 +301,17 @@ def add_curve(tmap: TopoMap, curve_dF, curve_dtheta, extrapolate: bool = False) 
     column, short = resample_curve(curve_dF, curve_dtheta, tmap.row_dF)
     if V.is_concrete(tmap.size, curve_dF):
         if int(tmap.size) >= tmap.capacity:
-            V.fail(f"the map is full (capacity {tmap.capacity}): learn it again with a larger capacity "
-                   "or raise the umbral U so fewer objects are added.")
+            V.fail(
+                f"the map is full (capacity {tmap.capacity}): learn it again with a larger "
+                "capacity "
+                "or raise the umbral U so fewer objects are added."
+            )
         if bool(short) and not extrapolate:
-            V.fail(f"curve_dF stops at {float(np.max(curve_dF)):.4g}, short of the learned range "
-                   f"{float(tmap.row_dF[-1]):.4g}: press the object through the whole range, or pass "
-                   "extrapolate=True.")
+            V.fail(
+                f"curve_dF stops at {float(np.max(curve_dF)):.4g}, short of the learned range "
+                f"{float(tmap.row_dF[-1]):.4g}: press the object through the whole range, or pass "
+                "extrapolate=True."
+            )
     new, _, _ = add_column(tmap, column)
     return new
 
@@ -298,12 +319,25 @@ def add_curve(tmap: TopoMap, curve_dF, curve_dtheta, extrapolate: bool = False) 
 def validate_map(tmap: TopoMap):
     """Shape checks of a map passed in by a user (e.g. after :func:`load_map`)."""
     if not isinstance(tmap, TopoMap):
-        V.fail(f"expected a TopoMap (from stiffjax.learn_map or load_map), got {type(tmap).__name__}.")
+        V.fail(
+            f"expected a TopoMap (from stiffjax.learn_map or load_map), got {type(tmap).__name__}."
+        )
     if np.ndim(tmap.z) != 2 or np.shape(tmap.row_dF) != (np.shape(tmap.z)[0],):
-        V.fail(f"malformed TopoMap: z {np.shape(tmap.z)} and row_dF {np.shape(tmap.row_dF)} disagree.")
+        V.fail(
+            f"malformed TopoMap: z {np.shape(tmap.z)} and row_dF {np.shape(tmap.row_dF)} disagree."
+        )
 
 
 __all__ = [
-    "learn_map", "compact_map", "add_curve", "add_column", "read_rows", "read_cell", "resample_curve",
-    "mean_over_rows", "empty_like", "validate_map", "STATUS_SAMPLE_EXTRAPOLATED",
+    "learn_map",
+    "compact_map",
+    "add_curve",
+    "add_column",
+    "read_rows",
+    "read_cell",
+    "resample_curve",
+    "mean_over_rows",
+    "empty_like",
+    "validate_map",
+    "STATUS_SAMPLE_EXTRAPOLATED",
 ]

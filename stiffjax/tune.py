@@ -178,8 +178,10 @@ def check_relax(relax: Relax):
         if V.is_concrete(v):
             v = np.asarray(v)
             if not np.all(np.isfinite(v)) or np.any(v <= 0):
-                V.fail(f"Relax.{name} must be a finite temperature > 0, got {v!r}: a zero temperature "
-                       "is the hard, non-differentiable estimator (evaluate it with hard_objective).")
+                V.fail(
+                    f"Relax.{name} must be a finite temperature > 0, got {v!r}: a zero temperature "
+                    "is the hard, non-differentiable estimator (evaluate it with hard_objective)."
+                )
 
 
 def _check_common(n, order, penalty):
@@ -202,18 +204,28 @@ def params_from_policy(policy: PositionPolicy, umbral) -> TuneParams:
             V.fail(f"policy.{name} must be > 0 to be tuned in log form, got {float(v)!r}.")
     f = jnp.float32 if policy.coeffs.dtype != jnp.float64 else jnp.float64
     log = lambda x: jnp.log(jnp.asarray(x, f))
-    return TuneParams(coeffs=jnp.asarray(policy.coeffs, f), log_first_step=log(policy.first_step),
-                      log_r0=log(policy.r0), log_min_step=log(policy.min_step),
-                      log_max_step=log(policy.max_step), log_umbral=log(umbral))
+    return TuneParams(
+        coeffs=jnp.asarray(policy.coeffs, f),
+        log_first_step=log(policy.first_step),
+        log_r0=log(policy.r0),
+        log_min_step=log(policy.min_step),
+        log_max_step=log(policy.max_step),
+        log_umbral=log(umbral),
+    )
 
 
 def policy_from_params(params: TuneParams, r_max) -> PositionPolicy:
     """The hard Eq. 1 policy (for :func:`stiffjax.sample_position`) of some parameters."""
     lo, hi = jnp.exp(params.log_min_step), jnp.exp(params.log_max_step)
     # The clip range is learned as two free numbers: keep it ordered.
-    return PositionPolicy(coeffs=params.coeffs, r_max=jnp.asarray(r_max, params.coeffs.dtype),
-                          r0=jnp.exp(params.log_r0), first_step=jnp.exp(params.log_first_step),
-                          min_step=jnp.minimum(lo, hi), max_step=jnp.maximum(lo, hi))
+    return PositionPolicy(
+        coeffs=params.coeffs,
+        r_max=jnp.asarray(r_max, params.coeffs.dtype),
+        r0=jnp.exp(params.log_r0),
+        first_step=jnp.exp(params.log_first_step),
+        min_step=jnp.minimum(lo, hi),
+        max_step=jnp.maximum(lo, hi),
+    )
 
 
 def umbral_of(params: TuneParams):
@@ -237,7 +249,8 @@ def soft_clip(x, lo, hi, width):
 
 
 def relaxed_next_step(policy: PositionPolicy, dF, dtheta, relax: Relax):
-    """Smooth Eq. 1: sigmoid switch at R_max / 2 and a soft clip (cf. :func:`stiffjax.next_step`)."""
+    """Smooth Eq. 1: sigmoid switch at R_max / 2 and a soft clip (cf.
+    :func:`stiffjax.next_step`)."""
     r = slope(dF, dtheta)
     poly = polyval(policy.coeffs, r / policy.r_max)
     w = jax.nn.sigmoid((r - policy.r_max / 2) / (relax.branch_temp * policy.r_max))
@@ -286,8 +299,9 @@ def smooth_signed_error(dtheta, z, eps):
     return d * jax.lax.rsqrt(jnp.sqrt(d * d + eps * eps))
 
 
-def relaxed_estimate(tmap: TopoMap, samples_dF, samples_dtheta, target_dF, umbral, relax: Relax, *,
-                     order: int = 2) -> RelaxedEstimate:
+def relaxed_estimate(
+    tmap: TopoMap, samples_dF, samples_dtheta, target_dF, umbral, relax: Relax, *, order: int = 2
+) -> RelaxedEstimate:
     """Smooth Eqs. 3-6 for one object (the "training" umbral norm).
 
     Every active column j gives its own estimate Δθ_T,j and DP_j (what the
@@ -351,8 +365,18 @@ def _true_force(problem: TuneProblem, i_obj, dtheta):
     return _press_interp(problem.press_dF[i_obj], problem.press_dtheta[i_obj], dtheta)
 
 
-def make_problem(tmap: TopoMap, objs: laws.Objects, target_dF, r_max, *, sensor: SensorModel = IDEAL,
-                 points: int = 32, key=None, presses=None, truth=None) -> TuneProblem:
+def make_problem(
+    tmap: TopoMap,
+    objs: laws.Objects,
+    target_dF,
+    r_max,
+    *,
+    sensor: SensorModel = IDEAL,
+    points: int = 32,
+    key=None,
+    presses=None,
+    truth=None,
+) -> TuneProblem:
     """Assemble a :class:`TuneProblem` (eager).
 
     Args:
@@ -376,22 +400,39 @@ def make_problem(tmap: TopoMap, objs: laws.Objects, target_dF, r_max, *, sensor:
     n_obj = int(np.shape(objs.family)[0])
     if np.shape(target_dF) != (n_obj,):
         V.fail(f"target_dF must have shape [objects] = ({n_obj},), got {np.shape(target_dF)}.")
-    if V.is_concrete(target_dF) and (not np.all(np.isfinite(target_dF)) or np.any(np.asarray(target_dF) <= 0)):
+    if V.is_concrete(target_dF) and (
+        not np.all(np.isfinite(target_dF)) or np.any(np.asarray(target_dF) <= 0)
+    ):
         V.fail("target_dF must be positive and finite for every training object.")
     key = jax.random.PRNGKey(0) if key is None else key
     if presses is not None:
         presses = tuple(jnp.asarray(p, tmap.z.dtype) for p in presses)
-        if len(presses) != 2 or np.shape(presses[0]) != np.shape(presses[1]) or np.ndim(presses[0]) != 2 \
-                or np.shape(presses[0])[0] != n_obj:
-            V.fail(f"presses must be two [objects, points] arrays for {n_obj} objects, got shapes "
-                   f"{[np.shape(p) for p in presses]}.")
+        if (
+            len(presses) != 2
+            or np.shape(presses[0]) != np.shape(presses[1])
+            or np.ndim(presses[0]) != 2
+            or np.shape(presses[0])[0] != n_obj
+        ):
+            V.fail(
+                f"presses must be two [objects, points] arrays for {n_obj} objects, got shapes "
+                f"{[np.shape(p) for p in presses]}."
+            )
     if truth is not None:
         truth = jnp.asarray(truth, tmap.z.dtype)
         if np.shape(truth) != (n_obj,):
             V.fail(f"truth must have shape ({n_obj},), got {np.shape(truth)}.")
     # One compiled program (eager op-by-op dispatch would compile dozens).
-    return _problem_core(tmap, objs, target_dF, jnp.asarray(r_max, tmap.z.dtype), sensor, int(points), key,
-                         presses, truth)
+    return _problem_core(
+        tmap,
+        objs,
+        target_dF,
+        jnp.asarray(r_max, tmap.z.dtype),
+        sensor,
+        int(points),
+        key,
+        presses,
+        truth,
+    )
 
 
 @functools.partial(jax.jit, static_argnums=(4, 5))
@@ -403,10 +444,20 @@ def _problem_core(tmap, objs, target_dF, r_max, sensor, points, key, presses, tr
         cdF, cdt = presses
         press_dF, press_dt = presses
     cols, _ = jax.vmap(resample_curve, in_axes=(0, 0, None))(cdF, cdt, tmap.row_dF)
-    own = jax.vmap(lambda c, t: read_cell(tmap._replace(z=c[:, None]), t, 0))(cols.astype(tmap.z.dtype), target_dF)
+    own = jax.vmap(lambda c, t: read_cell(tmap._replace(z=c[:, None]), t, 0))(
+        cols.astype(tmap.z.dtype), target_dF
+    )
     truth = laws.ground_truth(objs, target_dF).astype(tmap.z.dtype) if truth is None else truth
-    return TuneProblem(tmap=tmap, objs=objs, target_dF=target_dF, truth=truth, own_dtheta=own, r_max=r_max,
-                       press_dF=press_dF, press_dtheta=press_dt)
+    return TuneProblem(
+        tmap=tmap,
+        objs=objs,
+        target_dF=target_dF,
+        truth=truth,
+        own_dtheta=own,
+        r_max=r_max,
+        press_dF=press_dF,
+        press_dtheta=press_dt,
+    )
 
 
 # ------------------------------------------------------------- objectives
@@ -438,8 +489,18 @@ def _combine(parts: ObjectiveParts, own_err, penalty, range_penalty):
     return jnp.mean(cost) + range_penalty * jnp.mean(parts.overpress**2)
 
 
-def relaxed_objective(params: TuneParams, problem: TuneProblem, key, relax: Relax = Relax(), *, n: int = 3,
-                      order: int = 2, penalty=0.05, range_penalty=1.0, sensor: SensorModel = IDEAL):
+def relaxed_objective(
+    params: TuneParams,
+    problem: TuneProblem,
+    key,
+    relax: Relax = Relax(),
+    *,
+    n: int = 3,
+    order: int = 2,
+    penalty=0.05,
+    range_penalty=1.0,
+    sensor: SensorModel = IDEAL,
+):
     """The smooth training objective and its parts.
 
     Per object: ``(1 - p) · e + p · (e_own + penalty)``: the relative
@@ -480,13 +541,27 @@ def relaxed_objective(params: TuneParams, problem: TuneProblem, key, relax: Rela
     e = _smooth_abs(est.dtheta - problem.truth) / problem.truth
     own = jnp.abs(problem.own_dtheta - problem.truth) / problem.truth
     over = jax.nn.relu(jnp.max(s_dF, axis=1) / top - 1.0)
-    parts = ObjectiveParts(error=e, p_novel=est.p_novel, final_error=(1 - est.p_novel) * e + est.p_novel * own,
-                           overpress=over, samples_dF=s_dF)
+    parts = ObjectiveParts(
+        error=e,
+        p_novel=est.p_novel,
+        final_error=(1 - est.p_novel) * e + est.p_novel * own,
+        overpress=over,
+        samples_dF=s_dF,
+    )
     return _combine(parts, own, penalty, range_penalty), parts
 
 
-def hard_objective(params: TuneParams, problem: TuneProblem, key, *, n: int = 3, order: int = 2,
-                   penalty=0.05, range_penalty=1.0, sensor: SensorModel = IDEAL):
+def hard_objective(
+    params: TuneParams,
+    problem: TuneProblem,
+    key,
+    *,
+    n: int = 3,
+    order: int = 2,
+    penalty=0.05,
+    range_penalty=1.0,
+    sensor: SensorModel = IDEAL,
+):
     """The same objective with the hard estimator (what is reported).
 
     Sampling by :func:`stiffjax.sample_position` with :func:`stiffjax.next_step`
@@ -516,8 +591,13 @@ def hard_objective(params: TuneParams, problem: TuneProblem, key, *, n: int = 3,
     own = jnp.abs(problem.own_dtheta - problem.truth) / problem.truth
     p = est.novel.astype(e.dtype)
     over = jax.nn.relu(jnp.max(s_dF, axis=1) / top - 1.0)
-    parts = ObjectiveParts(error=e, p_novel=p, final_error=jnp.where(est.novel, own, e), overpress=over,
-                           samples_dF=s_dF)
+    parts = ObjectiveParts(
+        error=e,
+        p_novel=p,
+        final_error=jnp.where(est.novel, own, e),
+        overpress=over,
+        samples_dF=s_dF,
+    )
     return _combine(parts, own, penalty, range_penalty), parts
 
 
@@ -528,10 +608,24 @@ def anneal_relax(relax: Relax, frac, anneal):
     return Relax(*(t * f for t in relax))
 
 
-def tune(params0: TuneParams, problem: TuneProblem, key, *, steps: int = 300, learning_rate: float = 0.02,
-         relax: Relax = Relax(), anneal: float = 0.25, n: int = 3, order: int = 2, penalty=0.05,
-         range_penalty=1.0, sensor: SensorModel = IDEAL, optimizer=None, tune_umbral: bool = True,
-         resample_noise: bool = True) -> TuneResult:
+def tune(
+    params0: TuneParams,
+    problem: TuneProblem,
+    key,
+    *,
+    steps: int = 300,
+    learning_rate: float = 0.02,
+    relax: Relax = Relax(),
+    anneal: float = 0.25,
+    n: int = 3,
+    order: int = 2,
+    penalty=0.05,
+    range_penalty=1.0,
+    sensor: SensorModel = IDEAL,
+    optimizer=None,
+    tune_umbral: bool = True,
+    resample_noise: bool = True,
+) -> TuneResult:
     """Learn the parameters with optax on :func:`relaxed_objective` (a ``lax.scan``).
 
     Args:
@@ -572,13 +666,24 @@ def tune(params0: TuneParams, problem: TuneProblem, key, *, steps: int = 300, le
     if V.is_concrete(range_penalty):
         V.check_scalar_range("range_penalty", range_penalty, lo=0.0)
     if not isinstance(params0, TuneParams):
-        V.fail(f"params0 must be a TuneParams (see params_from_policy), got {type(params0).__name__}.")
+        V.fail(
+            f"params0 must be a TuneParams (see params_from_policy), got {type(params0).__name__}."
+        )
     opt = optimizer or optax.chain(optax.clip_by_global_norm(1.0), optax.adam(learning_rate))
     mask = TuneParams(*([1.0] * 5 + [1.0 if tune_umbral else 0.0]))
 
     def loss_fn(p, k, rel):
-        return relaxed_objective(p, problem, k, rel, n=n, order=order, penalty=penalty,
-                                 range_penalty=range_penalty, sensor=sensor)[0]
+        return relaxed_objective(
+            p,
+            problem,
+            k,
+            rel,
+            n=n,
+            order=order,
+            penalty=penalty,
+            range_penalty=range_penalty,
+            sensor=sensor,
+        )[0]
 
     grad_fn = jax.value_and_grad(loss_fn)
 
@@ -596,8 +701,25 @@ def tune(params0: TuneParams, problem: TuneProblem, key, *, steps: int = 300, le
 
 
 __all__ = [
-    "Relax", "TuneParams", "TuneProblem", "TuneResult", "RelaxedEstimate", "ObjectiveParts", "check_relax",
-    "params_from_policy", "policy_from_params", "umbral_of", "soft_clip", "relaxed_next_step",
-    "relaxed_read_force", "relaxed_sample_position", "smooth_signed_error", "relaxed_estimate",
-    "make_problem", "relaxed_objective", "hard_objective", "anneal_relax", "tune",
+    "Relax",
+    "TuneParams",
+    "TuneProblem",
+    "TuneResult",
+    "RelaxedEstimate",
+    "ObjectiveParts",
+    "check_relax",
+    "params_from_policy",
+    "policy_from_params",
+    "umbral_of",
+    "soft_clip",
+    "relaxed_next_step",
+    "relaxed_read_force",
+    "relaxed_sample_position",
+    "smooth_signed_error",
+    "relaxed_estimate",
+    "make_problem",
+    "relaxed_objective",
+    "hard_objective",
+    "anneal_relax",
+    "tune",
 ]

@@ -35,42 +35,56 @@ def check_ndim(name: str, x, ndim: int, hint: str = ""):
 
 def check_same_shape(name_a: str, a, name_b: str, b):
     if np.shape(a) != np.shape(b):
-        fail(f"{name_a} and {name_b} must have the same shape, got "
-             f"{np.shape(a)} and {np.shape(b)}.")
+        fail(
+            f"{name_a} and {name_b} must have the same shape, got {np.shape(a)} and {np.shape(b)}."
+        )
 
 
 def check_finite_nonneg(name: str, x):
     x = np.asarray(x)
     if not np.all(np.isfinite(x)):
         bad = np.argwhere(~np.isfinite(x))[0].tolist()
-        fail(f"{name} has a non-finite value at index {bad}: remove NaN/inf "
-             "readings (a sensor dropout?) before estimating.")
+        fail(
+            f"{name} has a non-finite value at index {bad}: remove NaN/inf "
+            "readings (a sensor dropout?) before estimating."
+        )
     if np.any(x < 0):
         bad = np.argwhere(x < 0)[0].tolist()
-        fail(f"{name} has a negative value {x[tuple(bad)]!r} at index {bad}: "
-             "increments are measured from first contact and must be >= 0.")
+        fail(
+            f"{name} has a negative value {x[tuple(bad)]!r} at index {bad}: "
+            "increments are measured from first contact and must be >= 0."
+        )
 
 
 def check_increasing_curves(name_dF: str, dF, name_dt: str, dt):
     """Each row must be a press: Δθ strictly increasing, ΔF non-decreasing and rising."""
     dF = np.atleast_2d(np.asarray(dF))
     dt = np.atleast_2d(np.asarray(dt))
-    fix = ("A learning curve must be a press: force rising with displacement. Sort the points by "
-           "displacement and drop repeated or unloading readings.")
+    fix = (
+        "A learning curve must be a press: force rising with displacement. Sort the points by "
+        "displacement and drop repeated or unloading readings."
+    )
     d = np.diff(dt, axis=-1)
     if np.any(d <= 0):
         obj, pt = np.argwhere(d <= 0)[0].tolist()
-        fail(f"{name_dt}: curve {obj} is not strictly increasing between points {pt} and {pt + 1} "
-             f"({dt[obj, pt]!r} -> {dt[obj, pt + 1]!r}). {fix}")
+        fail(
+            f"{name_dt}: curve {obj} is not strictly increasing between points {pt} and {pt + 1} "
+            f"({dt[obj, pt]!r} -> {dt[obj, pt + 1]!r}). {fix}"
+        )
     d = np.diff(dF, axis=-1)
     if np.any(d < 0):
         obj, pt = np.argwhere(d < 0)[0].tolist()
-        fail(f"{name_dF}: force of curve {obj} decreases between points {pt} and {pt + 1} "
-             f"({dF[obj, pt]!r} -> {dF[obj, pt + 1]!r}) while displacement increases. {fix}")
+        fail(
+            f"{name_dF}: force of curve {obj} decreases between points {pt} and {pt + 1} "
+            f"({dF[obj, pt]!r} -> {dF[obj, pt + 1]!r}) while displacement increases. {fix}"
+        )
     flat = dF[:, -1] <= dF[:, 0]
     if np.any(flat):
         obj = int(np.argwhere(flat)[0][0])
-        fail(f"{name_dF}: curve {obj} has no force increase at all ({dF[obj, 0]!r} .. {dF[obj, -1]!r}). {fix}")
+        fail(
+            f"{name_dF}: curve {obj} has no force increase at all ({dF[obj, 0]!r} .. "
+            f"{dF[obj, -1]!r}). {fix}"
+        )
 
 
 def check_scalar_range(name: str, x, lo=None, hi=None, lo_open=False):

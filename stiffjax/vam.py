@@ -34,7 +34,8 @@ Needs JAX and optax only.
 
 from __future__ import annotations
 
-from typing import Callable, NamedTuple
+from collections.abc import Callable
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -93,14 +94,21 @@ def _check_pairs(s, r, min_rows: int):
     V.check_ndim("s", s, 2, "Pass the spatial vectors as [N, inputs].")
     V.check_ndim("r", r, 2, "Pass the motor vectors as [N, outputs].")
     if np.shape(s)[0] != np.shape(r)[0]:
-        V.fail(f"s and r must hold the same number of pairs, got {np.shape(s)[0]} and {np.shape(r)[0]}.")
+        V.fail(
+            f"s and r must hold the same number of pairs, got {np.shape(s)[0]} and "
+            f"{np.shape(r)[0]}."
+        )
     if np.shape(s)[0] < min_rows:
-        V.fail(f"least squares with {np.shape(s)[1]} inputs + bias needs at least {min_rows} "
-               f"pairs, got {np.shape(s)[0]}: draw more ERG samples.")
+        V.fail(
+            f"least squares with {np.shape(s)[1]} inputs + bias needs at least {min_rows} "
+            f"pairs, got {np.shape(s)[0]}: draw more ERG samples."
+        )
     if V.is_concrete(s, r):
         for name, x in (("s", s), ("r", r)):
             if not np.all(np.isfinite(np.asarray(x))):
-                V.fail(f"{name} has non-finite values: drop ERG samples whose plant did not settle.")
+                V.fail(
+                    f"{name} has non-finite values: drop ERG samples whose plant did not settle."
+                )
 
 
 def vam_fit(s, r, ridge: float = 0.0) -> VAM:
@@ -122,8 +130,10 @@ def vam_fit(s, r, ridge: float = 0.0) -> VAM:
     X = augment(s)
     Y = jnp.asarray(r, jnp.float32)
     if V.is_concrete(X) and ridge == 0.0 and np.linalg.matrix_rank(np.asarray(X)) < X.shape[1]:
-        V.fail("the ERG pairs do not span every input direction (rank-deficient s): widen the ERG "
-               "ranges of K and tensions, or pass ridge > 0.")
+        V.fail(
+            "the ERG pairs do not span every input direction (rank-deficient s): widen the ERG "
+            "ranges of K and tensions, or pass ridge > 0."
+        )
     # Normal equations would square the condition number; solve the
     # (optionally ridge-augmented) least-squares problem directly.
     if ridge:
@@ -184,17 +194,21 @@ def vam_step(vam: VAM, s, r, lr) -> VAM:
         non-finite pair, or ``η λ >= 2`` (the update would diverge).
     """
     if np.shape(s)[-1] != vam.inputs or np.shape(r)[-1] != vam.outputs:
-        V.fail(f"this VAM maps {vam.inputs} inputs to {vam.outputs} outputs, got s {np.shape(s)} "
-               f"and r {np.shape(r)}.")
+        V.fail(
+            f"this VAM maps {vam.inputs} inputs to {vam.outputs} outputs, got s {np.shape(s)} "
+            f"and r {np.shape(r)}."
+        )
     if V.is_concrete(s, r, lr):
         if not (np.all(np.isfinite(np.asarray(s))) and np.all(np.isfinite(np.asarray(r)))):
             V.fail("vam_step got a non-finite (s, r) pair: skip readings from an unsettled plant.")
         lam = float(stability_bound(s))
         V.check_scalar_range("lr (Eq. 7 learning rate)", lr, lo=0.0)
         if float(lr) * lam >= 2.0:
-            V.fail(f"learning rate {float(lr):.4g} diverges on these inputs: Eq. 7 is stable only for "
-                   f"lr * |s~|^2 < 2 (here |s~|^2 = {lam:.4g}, so lr < {2.0 / lam:.4g}); lower lr or "
-                   "scale the inputs.")
+            V.fail(
+                f"learning rate {float(lr):.4g} diverges on these inputs: Eq. 7 is stable only for "
+                f"lr * |s~|^2 < 2 (here |s~|^2 = {lam:.4g}, so lr < {2.0 / lam:.4g}); lower lr or "
+                "scale the inputs."
+            )
     return vam_step_unchecked(vam, s, r, lr)
 
 
@@ -211,9 +225,11 @@ def vam_step_unchecked(vam: VAM, s, r, lr) -> VAM:
     E = R - X @ vam.W.T
     dW = lr_eff * (E.T @ X) / X.shape[0]
     W = jnp.where(finite, vam.W + jnp.where(finite, dW, 0.0), vam.W)
-    status = (vam.status
-              | jnp.where(unstable & finite, STATUS_VAM_UNSTABLE, STATUS_OK)
-              | jnp.where(finite, STATUS_OK, STATUS_NONFINITE)).astype(jnp.int32)
+    status = (
+        vam.status
+        | jnp.where(unstable & finite, STATUS_VAM_UNSTABLE, STATUS_OK)
+        | jnp.where(finite, STATUS_OK, STATUS_NONFINITE)
+    ).astype(jnp.int32)
     return VAM(W, status)
 
 
@@ -249,6 +265,7 @@ def vam_adapt(vam: VAM, s, r, lr) -> VAM:
     Returns:
       The final :class:`VAM`.
     """
+
     def body(v, sr):
         return vam_step_unchecked(v, sr[0], sr[1], lr), None
 

@@ -50,12 +50,36 @@ from . import common, platforms
 
 DEFAULT_MODE = {"analytic": "position", "gripper": "position", "finger": "force"}
 FIT_NAMES = tuple(B.MODEL_FITS)
-GROUPS = ("all", "power", "exponential", "linear", "in_envelope", "out_envelope", "interpolate",
-          "extrapolate", "familiar", "unfamiliar")
+GROUPS = (
+    "all",
+    "power",
+    "exponential",
+    "linear",
+    "in_envelope",
+    "out_envelope",
+    "interpolate",
+    "extrapolate",
+    "familiar",
+    "unfamiliar",
+)
 CSV_COLUMNS = [
-    "platform", "mode", "method", "umbral_percent", "noise_percent", "n_samples", "group", "objects",
-    "disp_err_median_percent", "disp_err_p95_percent", "force_err_median_percent", "force_err_p95_percent",
-    "extra_presses_per_object", "map_size", "nonfinite", "estimates_per_s", "stream_objects_per_s",
+    "platform",
+    "mode",
+    "method",
+    "umbral_percent",
+    "noise_percent",
+    "n_samples",
+    "group",
+    "objects",
+    "disp_err_median_percent",
+    "disp_err_p95_percent",
+    "force_err_median_percent",
+    "force_err_p95_percent",
+    "extra_presses_per_object",
+    "map_size",
+    "nonfinite",
+    "estimates_per_s",
+    "stream_objects_per_s",
 ]
 
 
@@ -69,38 +93,94 @@ def method_names(umbrals) -> list[str]:
 
 # ---------------------------------------------------------------- options
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="python -m sweeps.baselines", description=__doc__.split("\n\n")[0],
-                                formatter_class=argparse.ArgumentDefaultsHelpFormatter)
-    p.add_argument("--platform", choices=platforms.PLATFORMS, default="analytic",
-                   help="analytic = exact reference laws (no MuJoCo); gripper/finger = MJX robots (sims)")
-    p.add_argument("--objects", type=int, default=256, help="unknown objects per seed (the stream length)")
-    p.add_argument("--seeds", type=int, default=2, help="independent object sets (pooled in the statistics)")
+    p = argparse.ArgumentParser(
+        prog="python -m sweeps.baselines",
+        description=__doc__.split("\n\n")[0],
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    p.add_argument(
+        "--platform",
+        choices=platforms.PLATFORMS,
+        default="analytic",
+        help="analytic = exact reference laws (no MuJoCo); gripper/finger = MJX robots (sims)",
+    )
+    p.add_argument(
+        "--objects", type=int, default=256, help="unknown objects per seed (the stream length)"
+    )
+    p.add_argument(
+        "--seeds", type=int, default=2, help="independent object sets (pooled in the statistics)"
+    )
     p.add_argument("--seed", type=int, default=0, help="base random seed")
     p.add_argument("--out", default="results/baselines", help="output folder")
-    p.add_argument("--noise", default="0,0.5,1,3", help="sensor noise std levels, %% of full scale (--max-force)")
-    p.add_argument("--samples", default="2,3,5", help="numbers of initial samples n, comma-separated")
-    p.add_argument("--umbrals", default="0,20,100,1e6", help="U values (%%) of the paper's estimator")
-    p.add_argument("--mode", choices=("position", "force"), default=None,
-                   help="sampling mode (default: position for analytic/gripper, force for finger)")
+    p.add_argument(
+        "--noise",
+        default="0,0.5,1,3",
+        help="sensor noise std levels, %% of full scale (--max-force)",
+    )
+    p.add_argument(
+        "--samples", default="2,3,5", help="numbers of initial samples n, comma-separated"
+    )
+    p.add_argument(
+        "--umbrals", default="0,20,100,1e6", help="U values (%%) of the paper's estimator"
+    )
+    p.add_argument(
+        "--mode",
+        choices=("position", "force"),
+        default=None,
+        help="sampling mode (default: position for analytic/gripper, force for finger)",
+    )
     p.add_argument("--order", type=int, default=2, help="Eq. 5 polynomial's number of coefficients")
     p.add_argument("--resolution", type=float, default=0.0, help="sensor resolution [N] (0 = none)")
     p.add_argument("--saturation", type=float, default=25.0, help="sensor saturation [N]")
-    p.add_argument("--max-force", type=float, default=10.0, help="full scale: top of the learned force range [N]")
-    p.add_argument("--targets", default="0.1,0.95", help="target ΔF_T range, fractions of --max-force")
-    p.add_argument("--span", type=float, default=0.5, help="fraction of full scale the initial samples cover")
+    p.add_argument(
+        "--max-force",
+        type=float,
+        default=10.0,
+        help="full scale: top of the learned force range [N]",
+    )
+    p.add_argument(
+        "--targets", default="0.1,0.95", help="target ΔF_T range, fractions of --max-force"
+    )
+    p.add_argument(
+        "--span", type=float, default=0.5, help="fraction of full scale the initial samples cover"
+    )
     p.add_argument("--train", type=int, default=8, help="training objects of the learning phase")
-    p.add_argument("--train-families", default="power,exponential", help="families the map is learned on")
-    p.add_argument("--test-families", default="power,exponential,linear", help="families of the unknown objects")
-    p.add_argument("--delta-range", default="2,12", help="training envelope: δ at full-scale force [mm]")
+    p.add_argument(
+        "--train-families", default="power,exponential", help="families the map is learned on"
+    )
+    p.add_argument(
+        "--test-families",
+        default="power,exponential,linear",
+        help="families of the unknown objects",
+    )
+    p.add_argument(
+        "--delta-range", default="2,12", help="training envelope: δ at full-scale force [mm]"
+    )
     p.add_argument("--wide-range", default="1,24", help="δ range [mm] of the out-of-envelope draw")
-    p.add_argument("--wide-fraction", type=float, default=0.5, help="fraction of objects drawn from --wide-range")
+    p.add_argument(
+        "--wide-fraction",
+        type=float,
+        default=0.5,
+        help="fraction of objects drawn from --wide-range",
+    )
     p.add_argument("--rows", type=int, default=64, help="map rows (ΔF grid)")
     p.add_argument("--points", type=int, default=32, help="points per learning press")
-    p.add_argument("--ref-noise", type=float, default=1.0, help="noise level (%%) of the summary table")
-    p.add_argument("--ref-samples", type=int, default=3, help="n of the summary table and of the timings")
-    p.add_argument("--time-batch", type=int, default=8192, help="objects per timed call (estimates/s)")
+    p.add_argument(
+        "--ref-noise", type=float, default=1.0, help="noise level (%%) of the summary table"
+    )
+    p.add_argument(
+        "--ref-samples", type=int, default=3, help="n of the summary table and of the timings"
+    )
+    p.add_argument(
+        "--time-batch", type=int, default=8192, help="objects per timed call (estimates/s)"
+    )
     p.add_argument("--time-reps", type=int, default=5, help="timed calls per method (median)")
-    p.add_argument("--no-plot", dest="plot", action="store_false", help="skip baselines.png (plot: %(default)s)")
+    p.add_argument(
+        "--no-plot",
+        dest="plot",
+        action="store_false",
+        help="skip baselines.png (plot: %(default)s)",
+    )
     return p
 
 
@@ -108,14 +188,16 @@ def _ints(text: str) -> list[int]:
     try:
         return [int(x) for x in text.split(",") if x.strip()]
     except ValueError:
-        raise SystemExit(f"error: expected comma-separated integers, got {text!r}")
+        raise SystemExit(f"error: expected comma-separated integers, got {text!r}") from None
 
 
 def _families(text: str) -> tuple[str, ...]:
     fam = tuple(f.strip() for f in text.split(",") if f.strip())
     bad = [f for f in fam if f not in laws.FAMILIES]
     if bad or not fam:
-        raise SystemExit(f"error: unknown families {bad or text!r}; choose from {', '.join(laws.FAMILIES)}")
+        raise SystemExit(
+            f"error: unknown families {bad or text!r}; choose from {', '.join(laws.FAMILIES)}"
+        )
     return fam
 
 
@@ -142,7 +224,9 @@ def check_args(args):
     if not args.noise_levels or any(x < 0 for x in args.noise_levels):
         raise SystemExit("error: --noise levels must be >= 0 (percent of full scale)")
     if not args.sample_counts or min(args.sample_counts) < 2:
-        raise SystemExit("error: --samples must be integers >= 2 (two-parameter laws need two samples)")
+        raise SystemExit(
+            "error: --samples must be integers >= 2 (two-parameter laws need two samples)"
+        )
     if any(args.order > n or args.order < 1 for n in args.sample_counts):
         raise SystemExit(f"error: --order {args.order} must be between 1 and every n in --samples")
     if not args.umbral_values or any(u < 0 for u in args.umbral_values):
@@ -164,7 +248,9 @@ def _options(args) -> dict:
 
 
 # ---------------------------------------------------------------- estimation (all methods)
-def estimate_all(tmap, samples_dF, samples_dtheta, curves_dF, curves_dtheta, target_dF, umbrals, order):
+def estimate_all(
+    tmap, samples_dF, samples_dtheta, curves_dF, curves_dtheta, target_dF, umbrals, order
+):
     """Δθ_T of every method on one stream of objects.
 
     Returns:
@@ -172,7 +258,11 @@ def estimate_all(tmap, samples_dF, samples_dtheta, curves_dF, curves_dtheta, tar
       order of :func:`method_names`.
     """
     ests = [jax.vmap(fn)(samples_dF, samples_dtheta, target_dF) for fn in B.MODEL_FITS.values()]
-    ests.append(jax.vmap(B.nearest_curve, in_axes=(None, 0, 0, 0))(tmap, samples_dF, samples_dtheta, target_dF))
+    ests.append(
+        jax.vmap(B.nearest_curve, in_axes=(None, 0, 0, 0))(
+            tmap, samples_dF, samples_dtheta, target_dF
+        )
+    )
     stream = sj.Stream(samples_dF, samples_dtheta, curves_dF, curves_dtheta, target_dF)
     cols = sj.stream_columns(tmap, stream)
     out = jax.vmap(lambda u: sj.run_stream(tmap, stream, u, order=order, columns=cols))(umbrals)
@@ -187,9 +277,15 @@ def draw_objects(key, args):
     common_kw = dict(f_ref=args.max_force)
     parts = []
     if args.objects - n_out:
-        parts.append(laws.sample_objects(k_in, args.objects - n_out, args.test_fams, delta_range=args.delta, **common_kw))
+        parts.append(
+            laws.sample_objects(
+                k_in, args.objects - n_out, args.test_fams, delta_range=args.delta, **common_kw
+            )
+        )
     if n_out:
-        parts.append(laws.sample_objects(k_out, n_out, args.test_fams, delta_range=args.wide, **common_kw))
+        parts.append(
+            laws.sample_objects(k_out, n_out, args.test_fams, delta_range=args.wide, **common_kw)
+        )
     objs = jax.tree_util.tree_map(lambda *xs: jnp.concatenate(xs), *parts)
     perm = jax.random.permutation(k_perm, args.objects)
     return jax.tree_util.tree_map(lambda x: x[perm], objs)
@@ -201,33 +297,63 @@ def _keys(key):
 
 
 def analytic_condition(key, noise_std, *, n, args):
-    """One (seed, noise level) condition on the analytic laws: every method's inputs and the truth."""
-    sensor = sj.SensorModel(noise_std=noise_std, resolution=args.resolution, saturation=args.saturation)
+    """One (seed, noise level) condition on the analytic laws: every method's inputs and the
+    truth."""
+    sensor = sj.SensorModel(
+        noise_std=noise_std, resolution=args.resolution, saturation=args.saturation
+    )
     k = _keys(key)
-    train = laws.training_objects(args.train, args.train_fams, f_ref=args.max_force, delta_range=args.delta)
-    tr_dF, tr_dt = laws.learning_curves(train, args.max_force, args.points, sensor=sensor, key=k["train_curves"])
-    tmap = sj.learn_map(tr_dF, tr_dt, rows=args.rows, capacity=args.train + args.objects, dF_max=args.max_force)
+    train = laws.training_objects(
+        args.train, args.train_fams, f_ref=args.max_force, delta_range=args.delta
+    )
+    tr_dF, tr_dt = laws.learning_curves(
+        train, args.max_force, args.points, sensor=sensor, key=k["train_curves"]
+    )
+    tmap = sj.learn_map(
+        tr_dF, tr_dt, rows=args.rows, capacity=args.train + args.objects, dF_max=args.max_force
+    )
     objs = draw_objects(k["objects"], args)
     lo, hi = args.target_range
-    targets = args.max_force * jax.random.uniform(k["targets"], (args.objects,), minval=lo, maxval=hi)
+    targets = args.max_force * jax.random.uniform(
+        k["targets"], (args.objects,), minval=lo, maxval=hi
+    )
     if args.mode == "force":
         levels = sj.force_levels(args.max_force, n, args.span)
         sdF, sdt = laws.force_samples(objs, levels, sensor=sensor, key=k["samples"])
     else:
         policy = sj.fit_position_policy(tr_dF, tr_dt, n, span=args.span)
         sdF, sdt = laws.position_samples(objs, policy, n, sensor=sensor, key=k["samples"])
-    cdF, cdt = laws.learning_curves(objs, args.max_force, args.points, sensor=sensor, key=k["curves"])
-    return dict(tmap=tmap, samples_dF=sdF, samples_dtheta=sdt, curves_dF=cdF, curves_dtheta=cdt,
-                target_dF=targets, truth=laws.ground_truth(objs, targets), objs=objs,
-                family=objs.family, delta_ref=laws.displacement(objs, args.max_force))
+    cdF, cdt = laws.learning_curves(
+        objs, args.max_force, args.points, sensor=sensor, key=k["curves"]
+    )
+    return dict(
+        tmap=tmap,
+        samples_dF=sdF,
+        samples_dtheta=sdt,
+        curves_dF=cdF,
+        curves_dtheta=cdt,
+        target_dF=targets,
+        truth=laws.ground_truth(objs, targets),
+        objs=objs,
+        family=objs.family,
+        delta_ref=laws.displacement(objs, args.max_force),
+    )
 
 
 def estimate_conditions(data, args):
     """:func:`estimate_all` vmapped over a stack of conditions (one compile per shape)."""
     umbrals = jnp.asarray(args.umbral_values, jnp.float32)
     f = jax.jit(jax.vmap(estimate_all, in_axes=(0, 0, 0, 0, 0, 0, None, None)), static_argnums=7)
-    return f(data["tmap"], data["samples_dF"], data["samples_dtheta"], data["curves_dF"], data["curves_dtheta"],
-             data["target_dF"], umbrals, args.order)
+    return f(
+        data["tmap"],
+        data["samples_dF"],
+        data["samples_dtheta"],
+        data["curves_dF"],
+        data["curves_dtheta"],
+        data["target_dF"],
+        umbrals,
+        args.order,
+    )
 
 
 def run_analytic(args, base_key, n):
@@ -244,7 +370,8 @@ def run_analytic(args, base_key, n):
 
 # ---------------------------------------------------------------- MJX platforms
 def run_mjx(args, base_key, n, plat):
-    """The same study on an MJX platform (:class:`sweeps.platforms.Platform`), one condition at a time.
+    """The same study on an MJX platform (:class:`sweeps.platforms.Platform`), one condition at a
+    time.
 
     Training objects are the analytic grid (as the U sweep uses); unknown
     objects are :func:`draw_objects` (the envelope split).  Target and
@@ -253,14 +380,21 @@ def run_mjx(args, base_key, n, plat):
     of the statistics.
     """
     conds, rows = [(s, x) for s in range(args.seeds) for x in args.noise_levels], []
-    train = laws.training_objects(args.train, args.train_fams, f_ref=args.max_force, delta_range=args.delta)
+    train = laws.training_objects(
+        args.train, args.train_fams, f_ref=args.max_force, delta_range=args.delta
+    )
 
     @jax.jit
     def learn(tr_dF, tr_dt):
         # The learning phase and the sampling rule, compiled once per n.
-        tmap = sj.learn_map(tr_dF, tr_dt, rows=args.rows, capacity=args.train + args.objects,
-                            dF_max=args.max_force)
-        policy = sj.fit_position_policy(tr_dF, tr_dt, n, span=args.span) if args.mode == "position" else None
+        tmap = sj.learn_map(
+            tr_dF, tr_dt, rows=args.rows, capacity=args.train + args.objects, dF_max=args.max_force
+        )
+        policy = (
+            sj.fit_position_policy(tr_dF, tr_dt, n, span=args.span)
+            if args.mode == "position"
+            else None
+        )
         return tmap, policy, sj.force_levels(args.max_force, n, args.span)
 
     @jax.jit
@@ -273,23 +407,45 @@ def run_mjx(args, base_key, n, plat):
     for s, x in conds:
         key = jax.random.fold_in(base_key, s)
         k = _keys(key)
-        sensor = sj.SensorModel(noise_std=x / 100.0 * args.max_force, resolution=args.resolution,
-                                saturation=args.saturation)
-        tr_dF, tr_dt = plat.learning_curves(train, args.max_force, args.points, sensor, k["train_curves"])
+        sensor = sj.SensorModel(
+            noise_std=x / 100.0 * args.max_force,
+            resolution=args.resolution,
+            saturation=args.saturation,
+        )
+        tr_dF, tr_dt = plat.learning_curves(
+            train, args.max_force, args.points, sensor, k["train_curves"]
+        )
         tmap, policy, levels = learn(f32(tr_dF), f32(tr_dt))
         objs, targets = draw(k["objects"], k["targets"])
         # Objects the platform cannot press through come back as NaN rows
         # (flagged by the estimator, left out of the statistics).
-        sdF, sdt = plat.samples(objs, args.mode, n, policy, levels, sensor, k["samples"], on_unreachable="nan")
-        cdF, cdt = plat.learning_curves(objs, args.max_force, args.points, sensor, k["curves"],
-                                        on_unreachable="nan")
+        sdF, sdt = plat.samples(
+            objs, args.mode, n, policy, levels, sensor, k["samples"], on_unreachable="nan"
+        )
+        cdF, cdt = plat.learning_curves(
+            objs, args.max_force, args.points, sensor, k["curves"], on_unreachable="nan"
+        )
         truth = np.asarray(plat.ground_truth(objs, targets), np.float32)
         truth = np.where(np.isfinite(sdt).all(1) & np.isfinite(cdt).all(1), truth, np.nan)
-        rows.append(dict(tmap=tmap, samples_dF=f32(sdF), samples_dtheta=f32(sdt), curves_dF=f32(cdF),
-                         curves_dtheta=f32(cdt), target_dF=targets, truth=f32(truth), family=objs.family,
-                         delta_ref=laws.displacement(objs, args.max_force), objs=objs))
-    data = {k: jax.tree_util.tree_map(lambda *xs: jnp.stack(xs), *[r[k] for r in rows])
-            for k in rows[0] if k != "objs"}
+        rows.append(
+            dict(
+                tmap=tmap,
+                samples_dF=f32(sdF),
+                samples_dtheta=f32(sdt),
+                curves_dF=f32(cdF),
+                curves_dtheta=f32(cdt),
+                target_dF=targets,
+                truth=f32(truth),
+                family=objs.family,
+                delta_ref=laws.displacement(objs, args.max_force),
+                objs=objs,
+            )
+        )
+    data = {
+        k: jax.tree_util.tree_map(lambda *xs: jnp.stack(xs), *[r[k] for r in rows])
+        for k in rows[0]
+        if k != "objs"
+    }
     est, added, size = estimate_conditions(data, args)
     # Drive the platform to every method's estimate: one batched reach per
     # condition (commands past the stroke saturate there).
@@ -312,9 +468,15 @@ def group_masks(family, delta_ref, samples_dF, target_dF, truth, args) -> dict:
         ok = np.isfinite(truth) & (truth > 0)
     trained = np.isin(family, [laws.FAMILIES.index(f) for f in args.train_fams])
     interp = target_dF <= samples_dF.max(axis=-1)
-    m = {"all": ok, "in_envelope": inside, "out_envelope": known & ~inside,
-         "interpolate": interp, "extrapolate": ~interp, "familiar": inside & trained,
-         "unfamiliar": ~(inside & trained)}
+    m = {
+        "all": ok,
+        "in_envelope": inside,
+        "out_envelope": known & ~inside,
+        "interpolate": interp,
+        "extrapolate": ~interp,
+        "familiar": inside & trained,
+        "unfamiliar": ~(inside & trained),
+    }
     for code, name in enumerate(laws.FAMILIES):
         m[name] = family == code
     return {k: v & ok for k, v in m.items()}
@@ -328,9 +490,14 @@ def statistics(args, n, conds, data, est, force, added, size, rates) -> list[dic
     with np.errstate(invalid="ignore", divide="ignore"):
         derr = np.abs(est - truth) / truth * 100.0
         ferr = np.abs(force - target) / target * 100.0
-    masks = group_masks(np.asarray(data["family"]), np.asarray(data["delta_ref"]),
-                        np.asarray(data["samples_dF"]), np.asarray(data["target_dF"]),
-                        np.asarray(data["truth"]), args)
+    masks = group_masks(
+        np.asarray(data["family"]),
+        np.asarray(data["delta_ref"]),
+        np.asarray(data["samples_dF"]),
+        np.asarray(data["target_dF"]),
+        np.asarray(data["truth"]),
+        args,
+    )
     noise_of = np.asarray([x for _, x in conds])
     n_fit = len(FIT_NAMES) + 1
     rows = []
@@ -349,17 +516,27 @@ def statistics(args, n, conds, data, est, force, added, size, rates) -> list[dic
                 u = args.umbral_values[m - n_fit] if paper else None
                 extra = float(added[c, m - n_fit][mask].mean()) if paper else 0.0
                 rate = rates.get(name) if n == args.ref_samples else None
-                rows.append({
-                    "platform": args.platform, "mode": args.mode, "method": name,
-                    "umbral_percent": u, "noise_percent": lvl, "n_samples": n, "group": g, "objects": count,
-                    "disp_err_median_percent": _pct(d, 50), "disp_err_p95_percent": _pct(d, 95),
-                    "force_err_median_percent": _pct(f, 50), "force_err_p95_percent": _pct(f, 95),
-                    "extra_presses_per_object": extra,
-                    "map_size": float(size[c, m - n_fit].mean()) if paper else None,
-                    "nonfinite": int((~fin).sum()),
-                    "estimates_per_s": None if rate is None else rate[0],
-                    "stream_objects_per_s": None if rate is None else rate[1],
-                })
+                rows.append(
+                    {
+                        "platform": args.platform,
+                        "mode": args.mode,
+                        "method": name,
+                        "umbral_percent": u,
+                        "noise_percent": lvl,
+                        "n_samples": n,
+                        "group": g,
+                        "objects": count,
+                        "disp_err_median_percent": _pct(d, 50),
+                        "disp_err_p95_percent": _pct(d, 95),
+                        "force_err_median_percent": _pct(f, 50),
+                        "force_err_p95_percent": _pct(f, 95),
+                        "extra_presses_per_object": extra,
+                        "map_size": float(size[c, m - n_fit].mean()) if paper else None,
+                        "nonfinite": int((~fin).sum()),
+                        "estimates_per_s": None if rate is None else rate[0],
+                        "stream_objects_per_s": None if rate is None else rate[1],
+                    }
+                )
     return rows
 
 
@@ -383,7 +560,8 @@ def _rate(fn, args_, batch, reps):
 
 
 def measure_rates(args, data) -> dict:
-    """Estimates/s of every method: a jitted, vmapped call on ``--time-batch`` objects, after warm-up.
+    """Estimates/s of every method: a jitted, vmapped call on ``--time-batch`` objects, after
+    warm-up.
 
     Inputs are condition 0 (seed 0, first noise level) of the reference n,
     tiled to the batch.  The paper's rows get the rate of ``vmap(estimate)``
@@ -398,15 +576,27 @@ def measure_rates(args, data) -> dict:
     bdF, bdt, btd = tile(sdF), tile(sdt), tile(tdF)
     rates = {}
     for name, fn in B.MODEL_FITS.items():
-        rates[name] = (_rate(jax.jit(jax.vmap(fn)), (bdF, bdt, btd), args.time_batch, args.time_reps), None)
+        rates[name] = (
+            _rate(jax.jit(jax.vmap(fn)), (bdF, bdt, btd), args.time_batch, args.time_reps),
+            None,
+        )
     near = jax.jit(jax.vmap(B.nearest_curve, in_axes=(None, 0, 0, 0)))
-    rates["nearest_curve"] = (_rate(near, (tmap, bdF, bdt, btd), args.time_batch, args.time_reps), None)
-    est = jax.jit(jax.vmap(lambda t, a, b, c: sj.estimate_unchecked(t, a, b, c, 100.0, order=args.order).dtheta,
-                           in_axes=(None, 0, 0, 0)))
+    rates["nearest_curve"] = (
+        _rate(near, (tmap, bdF, bdt, btd), args.time_batch, args.time_reps),
+        None,
+    )
+    est = jax.jit(
+        jax.vmap(
+            lambda t, a, b, c: sj.estimate_unchecked(t, a, b, c, 100.0, order=args.order).dtheta,
+            in_axes=(None, 0, 0, 0),
+        )
+    )
     r_est = _rate(est, (tmap, bdF, bdt, btd), args.time_batch, args.time_reps)
     stream = sj.Stream(sdF, sdt, take(data["curves_dF"]), take(data["curves_dtheta"]), tdF)
     run = jax.jit(lambda t, s, u: sj.run_stream(t, s, u, order=args.order).dtheta)
-    r_stream = _rate(run, (tmap, stream, jnp.float32(args.umbral_values[0])), sdF.shape[0], args.time_reps)
+    r_stream = _rate(
+        run, (tmap, stream, jnp.float32(args.umbral_values[0])), sdF.shape[0], args.time_reps
+    )
     for u in args.umbral_values:
         rates[paper_label(u)] = (r_est, r_stream)
     return rates
@@ -426,29 +616,67 @@ def summary(rows, args, wall) -> str:
     def table(title, cols, body):
         widths = [max(len(c), *(len(b[i]) for b in body)) for i, c in enumerate(cols)]
         print(title, file=out)
-        print("  ".join(c.rjust(w) if i else c.ljust(w) for i, (c, w) in enumerate(zip(cols, widths))), file=out)
+        print(
+            "  ".join(
+                c.rjust(w) if i else c.ljust(w) for i, (c, w) in enumerate(zip(cols, widths))
+            ),
+            file=out,
+        )
         for b in body:
-            print("  ".join(v.rjust(w) if i else v.ljust(w) for i, (v, w) in enumerate(zip(b, widths))), file=out)
+            print(
+                "  ".join(
+                    v.rjust(w) if i else v.ljust(w) for i, (v, w) in enumerate(zip(b, widths))
+                ),
+                file=out,
+            )
         print(file=out)
 
     f = lambda v, p=1: "-" if v is None else (f"{v:.{p}f}" if abs(v) < 1e4 else f"{v:.2e}")
     body = []
     for name in names:
         r = _pick(rows, method=name, group="all", **ref)[0]
-        body.append([name, f(r["disp_err_median_percent"], 2), f(r["disp_err_p95_percent"]),
-                     f(r["force_err_median_percent"], 2), f(r["force_err_p95_percent"]),
-                     f(r["extra_presses_per_object"], 2),
-                     "-" if r["estimates_per_s"] is None else f"{r['estimates_per_s']:.2e}"])
-    stream = _pick(rows, method=paper_label(args.umbral_values[0]), group="all", **ref)[0]["stream_objects_per_s"]
+        body.append(
+            [
+                name,
+                f(r["disp_err_median_percent"], 2),
+                f(r["disp_err_p95_percent"]),
+                f(r["force_err_median_percent"], 2),
+                f(r["force_err_p95_percent"]),
+                f(r["extra_presses_per_object"], 2),
+                "-" if r["estimates_per_s"] is None else f"{r['estimates_per_s']:.2e}",
+            ]
+        )
+    stream = _pick(rows, method=paper_label(args.umbral_values[0]), group="all", **ref)[0][
+        "stream_objects_per_s"
+    ]
     body.append(["(paper stream)", "", "", "", "", "", "-" if stream is None else f"{stream:.2e}"])
-    table(f"Baselines on {args.platform} ({args.mode} control), {args.objects} objects x {args.seeds} seeds, "
-          f"noise {args.ref_noise:g}% FS, n={args.ref_samples}; errors in %, wall {wall:.0f} s -> {args.out}",
-          ["method", "dθ med", "dθ p95", "F med", "F p95", "extra press", "est/s"], body)
+    table(
+        f"Baselines on {args.platform} ({args.mode} control), {args.objects} objects x "
+        f"{args.seeds} seeds, "
+        f"noise {args.ref_noise:g}% FS, n={args.ref_samples}; errors in %, wall {wall:.0f} s -> "
+        f"{args.out}",
+        ["method", "dθ med", "dθ p95", "F med", "F p95", "extra press", "est/s"],
+        body,
+    )
 
-    groups = ("power", "exponential", "linear", "in_envelope", "out_envelope", "interpolate", "extrapolate",
-              "familiar")
-    short = {"in_envelope": "in-env", "out_envelope": "out-env", "interpolate": "interp",
-             "extrapolate": "extrap", "exponential": "expo", "familiar": "famil."}
+    groups = (
+        "power",
+        "exponential",
+        "linear",
+        "in_envelope",
+        "out_envelope",
+        "interpolate",
+        "extrapolate",
+        "familiar",
+    )
+    short = {
+        "in_envelope": "in-env",
+        "out_envelope": "out-env",
+        "interpolate": "interp",
+        "extrapolate": "extrap",
+        "exponential": "expo",
+        "familiar": "famil.",
+    }
     body = []
     for name in names:
         vals = []
@@ -456,18 +684,41 @@ def summary(rows, args, wall) -> str:
             r = _pick(rows, method=name, group=g, **ref)
             vals.append(f(r[0]["disp_err_median_percent"], 2) if r else "-")
         body.append([name] + vals)
-    table("Median dθ error % by object group (same condition; famil. = trained family inside the envelope)", ["method"] + [short.get(g, g) for g in groups],
-          body)
+    table(
+        "Median dθ error % by object group (same condition; famil. = trained family inside the "
+        "envelope)",
+        ["method"] + [short.get(g, g) for g in groups],
+        body,
+    )
 
     body = []
     for name in names:
-        vals = [f(_pick(rows, method=name, group="all", noise_percent=x, n_samples=args.ref_samples)[0]
-                  ["disp_err_median_percent"], 2) for x in args.noise_levels]
-        vals += [f(_pick(rows, method=name, group="all", noise_percent=args.ref_noise, n_samples=k)[0]
-                   ["disp_err_median_percent"], 2) for k in args.sample_counts]
+        vals = [
+            f(
+                _pick(rows, method=name, group="all", noise_percent=x, n_samples=args.ref_samples)[
+                    0
+                ]["disp_err_median_percent"],
+                2,
+            )
+            for x in args.noise_levels
+        ]
+        vals += [
+            f(
+                _pick(rows, method=name, group="all", noise_percent=args.ref_noise, n_samples=k)[0][
+                    "disp_err_median_percent"
+                ],
+                2,
+            )
+            for k in args.sample_counts
+        ]
         body.append([name] + vals)
-    table(f"Median dθ error %: vs noise (n={args.ref_samples}) | vs n (noise {args.ref_noise:g}%)",
-          ["method"] + [f"σ={x:g}%" for x in args.noise_levels] + [f"n={k}" for k in args.sample_counts], body)
+    table(
+        f"Median dθ error %: vs noise (n={args.ref_samples}) | vs n (noise {args.ref_noise:g}%)",
+        ["method"]
+        + [f"σ={x:g}%" for x in args.noise_levels]
+        + [f"n={k}" for k in args.sample_counts],
+        body,
+    )
     return out.getvalue()
 
 
@@ -475,45 +726,91 @@ def plot(rows, path, args):
     plt = common.import_pyplot()
 
     names = method_names(args.umbral_values)
-    style = {name: ("o-" if name in FIT_NAMES else ("s--" if name == "nearest_curve" else "^:")) for name in names}
+    style = {
+        name: ("o-" if name in FIT_NAMES else ("s--" if name == "nearest_curve" else "^:"))
+        for name in names
+    }
     fig, ax = plt.subplots(2, 2, figsize=(12, 8.5))
     a, b, c, d = ax.ravel()
     colour = {name: plt.cm.tab20(i % 20) for i, name in enumerate(names)}
-    for i, name in enumerate(names):
-        ys = [_pick(rows, method=name, group="all", noise_percent=x, n_samples=args.ref_samples)[0]
-              ["disp_err_median_percent"] for x in args.noise_levels]
-        a.plot(args.noise_levels, np.maximum(ys, 1e-4), style[name], color=colour[name], label=name, ms=4)
-        ys = [_pick(rows, method=name, group="all", noise_percent=args.ref_noise, n_samples=k)[0]
-              ["disp_err_median_percent"] for k in args.sample_counts]
+    for name in names:
+        ys = [
+            _pick(rows, method=name, group="all", noise_percent=x, n_samples=args.ref_samples)[0][
+                "disp_err_median_percent"
+            ]
+            for x in args.noise_levels
+        ]
+        a.plot(
+            args.noise_levels,
+            np.maximum(ys, 1e-4),
+            style[name],
+            color=colour[name],
+            label=name,
+            ms=4,
+        )
+        ys = [
+            _pick(rows, method=name, group="all", noise_percent=args.ref_noise, n_samples=k)[0][
+                "disp_err_median_percent"
+            ]
+            for k in args.sample_counts
+        ]
         b.plot(args.sample_counts, np.maximum(ys, 1e-4), style[name], color=colour[name], ms=4)
-    a.set(xlabel="sensor noise std (% of full scale)", ylabel="median |Δθ_T error| (%), 0 drawn at 1e-4",
-          yscale="log",
-          title=f"(a) error vs noise, n = {args.ref_samples}")
-    b.set(xlabel="initial samples n", ylabel="median |Δθ_T error| (%)", yscale="log",
-          title=f"(b) error vs n, noise {args.ref_noise:g}%")
+    a.set(
+        xlabel="sensor noise std (% of full scale)",
+        ylabel="median |Δθ_T error| (%), 0 drawn at 1e-4",
+        yscale="log",
+        title=f"(a) error vs noise, n = {args.ref_samples}",
+    )
+    b.set(
+        xlabel="initial samples n",
+        ylabel="median |Δθ_T error| (%)",
+        yscale="log",
+        title=f"(b) error vs n, noise {args.ref_noise:g}%",
+    )
     a.legend(fontsize=7, ncol=2, title="rls_* overlap their batch fits (λ = 1)", title_fontsize=7)
     groups = ("power", "exponential", "linear", "in_envelope", "out_envelope", "extrapolate")
     width = 0.8 / len(names)
     for i, name in enumerate(names):
         ys = []
         for g in groups:
-            r = _pick(rows, method=name, group=g, noise_percent=args.ref_noise, n_samples=args.ref_samples)
+            r = _pick(
+                rows, method=name, group=g, noise_percent=args.ref_noise, n_samples=args.ref_samples
+            )
             ys.append(r[0]["disp_err_median_percent"] if r else np.nan)
-        c.bar(np.arange(len(groups)) + (i - len(names) / 2) * width, np.maximum(ys, 1e-4), width,
-              color=colour[name])
+        c.bar(
+            np.arange(len(groups)) + (i - len(names) / 2) * width,
+            np.maximum(ys, 1e-4),
+            width,
+            color=colour[name],
+        )
     c.set_xticks(np.arange(len(groups)), groups, fontsize=8)
     c.set(yscale="log", ylabel="median |Δθ_T error| (%)", title="(c) by object group")
-    for i, name in enumerate(names):
-        r = _pick(rows, method=name, group="all", noise_percent=args.ref_noise, n_samples=args.ref_samples)[0]
-        d.scatter(r["extra_presses_per_object"], r["disp_err_p95_percent"], color=colour[name], s=30)
-        d.annotate(name, (r["extra_presses_per_object"], r["disp_err_p95_percent"]), fontsize=7,
-                   xytext=(3, 3), textcoords="offset points")
-    d.set(yscale="log", xlabel="extra full learning presses per object", ylabel="p95 |Δθ_T error| (%)",
-          title="(d) accuracy vs cost")
+    for name in names:
+        r = _pick(
+            rows, method=name, group="all", noise_percent=args.ref_noise, n_samples=args.ref_samples
+        )[0]
+        d.scatter(
+            r["extra_presses_per_object"], r["disp_err_p95_percent"], color=colour[name], s=30
+        )
+        d.annotate(
+            name,
+            (r["extra_presses_per_object"], r["disp_err_p95_percent"]),
+            fontsize=7,
+            xytext=(3, 3),
+            textcoords="offset points",
+        )
+    d.set(
+        yscale="log",
+        xlabel="extra full learning presses per object",
+        ylabel="p95 |Δθ_T error| (%)",
+        title="(d) accuracy vs cost",
+    )
     for x in ax.ravel():
         x.grid(alpha=0.3)
-    fig.suptitle(f"Baselines vs topographic map — {args.platform}, {args.mode} control, "
-                 f"{args.objects} objects × {args.seeds} seeds")
+    fig.suptitle(
+        f"Baselines vs topographic map — {args.platform}, {args.mode} control, "
+        f"{args.objects} objects × {args.seeds} seeds"
+    )
     fig.tight_layout()
     common.save_png(fig, path, dpi=110)
 
@@ -526,8 +823,13 @@ def run(args) -> list[dict]:
     common.enable_compilation_cache()
     t0 = time.time()
     os.makedirs(args.out, exist_ok=True)
-    info = {"options": _options(args), "versions": common.versions(), "argv": sys.argv,
-            "methods": method_names(args.umbral_values), "groups": list(GROUPS)}
+    info = {
+        "options": _options(args),
+        "versions": common.versions(),
+        "argv": sys.argv,
+        "methods": method_names(args.umbral_values),
+        "groups": list(GROUPS),
+    }
     common.atomic_json(os.path.join(args.out, "config.json"), info)
     base = jax.random.PRNGKey(args.seed)
     rows, timing = [], {}

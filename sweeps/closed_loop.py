@@ -1,4 +1,5 @@
-"""Closed loop on the MJX finger: force error, overshoot and settling per K, with and without a load.
+"""Closed loop on the MJX finger: force error, overshoot and settling per K, with and without a
+load.
 
 ``python -m sweeps.closed_loop --objects 32 --out runs/closed_loop`` writes, atomically:
 
@@ -26,26 +27,51 @@ import numpy as np
 
 from . import common as C
 
-COLUMNS = ["K", "load_Nmm", "adapt_round", "n", "median_err_pct", "p95_err_pct", "max_overshoot_theta_pct",
-           "max_overshoot_F_pct", "median_settle_s", "p95_settle_s", "flagged"]
+COLUMNS = [
+    "K",
+    "load_Nmm",
+    "adapt_round",
+    "n",
+    "median_err_pct",
+    "p95_err_pct",
+    "max_overshoot_theta_pct",
+    "max_overshoot_F_pct",
+    "median_settle_s",
+    "p95_settle_s",
+    "flagged",
+]
 
 
 def build_parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="python -m sweeps.closed_loop", description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(
+        prog="python -m sweeps.closed_loop", description=__doc__.splitlines()[0]
+    )
     ap.add_argument("--objects", type=int, default=32)
-    ap.add_argument("--out", default="results/closed_loop", help="output folder (resumes if it exists)")
+    ap.add_argument(
+        "--out", default="results/closed_loop", help="output folder (resumes if it exists)"
+    )
     ap.add_argument("--Ks", default="0.2,0.5", help="comma-separated co-contractions")
     ap.add_argument("--target-force", type=float, default=5.0, help="ΔF_T [N]")
-    ap.add_argument("--load", type=float, default=100.0, help="external torque opposing flexion [N·mm]")
+    ap.add_argument(
+        "--load", type=float, default=100.0, help="external torque opposing flexion [N·mm]"
+    )
     ap.add_argument("--train", type=int, default=8, help="objects the map is learned on")
     ap.add_argument("--erg", type=int, default=32, help="ERG movements of the VAM learning phase")
     ap.add_argument("--go-A", type=float, default=0.05)
-    ap.add_argument("--sampling", choices=("force", "position"), default="force",
-                    help="initial samples by force control (fixed ΔF levels) or position control (Eq. 1)")
+    ap.add_argument(
+        "--sampling",
+        choices=("force", "position"),
+        default="force",
+        help="initial samples by force control (fixed ΔF levels) or position control (Eq. 1)",
+    )
     ap.add_argument("--samples", type=int, default=3, help="initial samples per object")
-    ap.add_argument("--adapt-rounds", type=int, default=1,
-                    help="rounds of grasps after the first, each with the VAM adapted online (Eq. 7) on the "
-                         "previous round's grasps (sims.adapt_vam_mjx)")
+    ap.add_argument(
+        "--adapt-rounds",
+        type=int,
+        default=1,
+        help="rounds of grasps after the first, each with the VAM adapted online (Eq. 7) on the "
+        "previous round's grasps (sims.adapt_vam_mjx)",
+    )
     ap.add_argument("--steps", type=int, default=800)
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--fresh", action="store_true")
@@ -70,9 +96,20 @@ def run(a):
         raise SystemExit(f"error: --samples must be between {lo} and {hi} for {a.sampling} control")
 
     C.enable_compilation_cache()
-    options = dict(objects=a.objects, Ks=Ks, target_force=a.target_force, load=a.load, train=a.train,
-                   erg=a.erg, go_A=a.go_A, steps=a.steps, seed=a.seed, sampling=a.sampling, samples=a.samples,
-                   adapt_rounds=a.adapt_rounds)
+    options = dict(
+        objects=a.objects,
+        Ks=Ks,
+        target_force=a.target_force,
+        load=a.load,
+        train=a.train,
+        erg=a.erg,
+        go_A=a.go_A,
+        steps=a.steps,
+        seed=a.seed,
+        sampling=a.sampling,
+        samples=a.samples,
+        adapt_rounds=a.adapt_rounds,
+    )
     plat = sims.load("finger")
     # One program shape per kind: every press (training, the grasps'
     # sampling) and every settle (VAM, force lever, the grasps' closed loop)
@@ -80,10 +117,16 @@ def run(a):
     batch = a.objects
     # opened first: a folder of other options is refused before the VAM and the lever are learned
     folder = C.RunFolder(a.out, options, extra={"versions": C.versions()}, fresh=a.fresh)
-    vam, vres, used = CL.learn_vam_mjx(plat, jax.random.PRNGKey(a.seed + 100), a.erg, steps=a.steps, batch=batch)
+    vam, vres, used = CL.learn_vam_mjx(
+        plat, jax.random.PRNGKey(a.seed + 100), a.erg, steps=a.steps, batch=batch
+    )
     channel = CL.identify_force_channel(plat, steps=a.steps, batch=batch)
-    folder.record(vam_W=np.asarray(vam.W), vam_residual=np.asarray(vres), vam_settled=used,
-                  force_channel=channel._asdict())
+    folder.record(
+        vam_W=np.asarray(vam.W),
+        vam_residual=np.asarray(vres),
+        vam_settled=used,
+        force_channel=channel._asdict(),
+    )
     train = sims.make_objects(jax.random.PRNGKey(a.seed + 200), a.train)
     cdF, cdt = sims.learning_curves(plat, train, max_force=10.0, points=32, batch=batch)
     tmap = sj.learn_map(cdF, cdt)
@@ -95,35 +138,75 @@ def run(a):
         for load in (0.0, a.load):
             v = vam  # each (K, load) starts from the learned VAM and adapts on its own grasps
             for rnd in range(a.adapt_rounds + 1):
+
                 def compute(K=K, load=load, v=v, rnd=rnd):
-                    o = CL.grasp_mjx(plat, tmap, v, objs, a.target_force, K, channel=channel, load=load,
-                                     go_A=a.go_A, steps=a.steps, key=jax.random.PRNGKey(a.seed + 300),
-                                     n_samples=a.samples, policy=policy, batch=batch)
-                    # the next round's VAM (none after the last; a round with no usable grasp keeps it)
+                    o = CL.grasp_mjx(
+                        plat,
+                        tmap,
+                        v,
+                        objs,
+                        a.target_force,
+                        K,
+                        channel=channel,
+                        load=load,
+                        go_A=a.go_A,
+                        steps=a.steps,
+                        key=jax.random.PRNGKey(a.seed + 300),
+                        n_samples=a.samples,
+                        policy=policy,
+                        batch=batch,
+                    )
+                    # the next round's VAM (none after the last; a round with no usable grasp keeps
+                    # it)
                     final = rnd == a.adapt_rounds or not np.any(o.status == 0)
                     nxt = v if final else CL.adapt_vam_mjx(plat, v, o, channel=channel)[0]
-                    return dict(rel_error=o.rel_error, overshoot_theta=o.overshoot_theta,
-                                overshoot_F=o.overshoot_F, settle_time=o.settle_time, status=o.status,
-                                force=o.force, t=o.t, A1=o.A1[0], A2=o.A2[0], theta=o.theta[0], F=o.F[0],
-                                vam_next=np.asarray(nxt.W), vam_next_status=np.asarray(nxt.status))
+                    return dict(
+                        rel_error=o.rel_error,
+                        overshoot_theta=o.overshoot_theta,
+                        overshoot_F=o.overshoot_F,
+                        settle_time=o.settle_time,
+                        status=o.status,
+                        force=o.force,
+                        t=o.t,
+                        A1=o.A1[0],
+                        A2=o.A2[0],
+                        theta=o.theta[0],
+                        F=o.F[0],
+                        vam_next=np.asarray(nxt.W),
+                        vam_next_status=np.asarray(nxt.status),
+                    )
 
                 r = folder.unit(f"K{K:g}_load{load:g}" + (f"_round{rnd}" if rnd else ""), compute)
                 v = sj.VAM(jnp.asarray(r["vam_next"]), jnp.asarray(r["vam_next_status"]))
                 use = np.isfinite(r["rel_error"])
                 e, st = r["rel_error"][use], r["settle_time"][use]
-                rows.append(dict(K=K, load_Nmm=load, adapt_round=rnd, n=int(use.sum()),
-                                 median_err_pct=100 * np.median(e) if use.any() else np.nan,
-                                 p95_err_pct=100 * np.percentile(e, 95) if use.any() else np.nan,
-                                 max_overshoot_theta_pct=100 * r["overshoot_theta"][use].max() if use.any() else np.nan,
-                                 max_overshoot_F_pct=100 * r["overshoot_F"][use].max() if use.any() else np.nan,
-                                 median_settle_s=np.median(st) if use.any() else np.nan,
-                                 p95_settle_s=np.percentile(st, 95) if use.any() else np.nan,
-                                 flagged=int(np.sum(r["status"] != 0))))
+                rows.append(
+                    dict(
+                        K=K,
+                        load_Nmm=load,
+                        adapt_round=rnd,
+                        n=int(use.sum()),
+                        median_err_pct=100 * np.median(e) if use.any() else np.nan,
+                        p95_err_pct=100 * np.percentile(e, 95) if use.any() else np.nan,
+                        max_overshoot_theta_pct=100 * r["overshoot_theta"][use].max()
+                        if use.any()
+                        else np.nan,
+                        max_overshoot_F_pct=100 * r["overshoot_F"][use].max()
+                        if use.any()
+                        else np.nan,
+                        median_settle_s=np.median(st) if use.any() else np.nan,
+                        p95_settle_s=np.percentile(st, 95) if use.any() else np.nan,
+                        flagged=int(np.sum(r["status"] != 0)),
+                    )
+                )
                 if rnd == 0:
                     trajs[(K, load)] = r
     C.atomic_csv(folder.path("closed_loop.csv"), rows, COLUMNS)
-    C.print_table(rows, COLUMNS, title=f"closed loop on the MJX finger, ΔF_T = {a.target_force:g} N, "
-                                      f"{a.objects} objects")
+    C.print_table(
+        rows,
+        COLUMNS,
+        title=f"closed loop on the MJX finger, ΔF_T = {a.target_force:g} N, {a.objects} objects",
+    )
 
     plt = C.import_pyplot()
 

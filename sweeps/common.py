@@ -16,7 +16,7 @@ import json
 import os
 import platform
 import sys
-from typing import Callable, Iterable
+from collections.abc import Callable, Iterable
 
 import numpy as np
 
@@ -34,7 +34,9 @@ def enable_compilation_cache(path=None):
     """
     import jax
 
-    path = path or os.environ.get("STIFFJAX_JAX_CACHE", os.path.join(os.path.expanduser("~"), ".cache", "stiffjax-jax"))
+    path = path or os.environ.get(
+        "STIFFJAX_JAX_CACHE", os.path.join(os.path.expanduser("~"), ".cache", "stiffjax-jax")
+    )
     try:
         jax.config.update("jax_compilation_cache_dir", path)
         jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
@@ -42,7 +44,7 @@ def enable_compilation_cache(path=None):
         pass
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _ahead():
     import concurrent.futures
 
@@ -67,6 +69,7 @@ def in_background(fn):
     """Run ``fn()`` in the sweep's background thread, after the work already
     queued there (fire and forget: an exception is dropped, the foreground
     redoes that work when it needs it)."""
+
     def work():
         try:
             fn()
@@ -89,8 +92,12 @@ def import_pyplot():
 def versions() -> dict:
     import jax
 
-    out = {"python": sys.version.split()[0], "platform": platform.platform(), "jax": jax.__version__,
-           "numpy": np.__version__}
+    out = {
+        "python": sys.version.split()[0],
+        "platform": platform.platform(),
+        "jax": jax.__version__,
+        "numpy": np.__version__,
+    }
     try:
         import stiffjax
 
@@ -110,7 +117,9 @@ def versions() -> dict:
 
 
 def atomic_json(path, obj):
-    atomic_write_bytes(path, (json.dumps(obj, indent=2, sort_keys=True, default=_jsonable) + "\n").encode())
+    atomic_write_bytes(
+        path, (json.dumps(obj, indent=2, sort_keys=True, default=_jsonable) + "\n").encode()
+    )
 
 
 def _jsonable(x):
@@ -178,11 +187,15 @@ class RunFolder:
         if os.path.exists(cfg_path):
             with open(cfg_path) as f:
                 old = json.load(f).get("options", {})
-            diff = sorted(k for k in set(old) | set(self.config) if old.get(k) != self.config.get(k))
+            diff = sorted(
+                k for k in set(old) | set(self.config) if old.get(k) != self.config.get(k)
+            )
             if diff and not fresh:
                 raise SystemExit(
-                    f"error: {out} holds a sweep with other options (differs in: {', '.join(diff)}). "
-                    "Use another --out, or --fresh to discard it.")
+                    f"error: {out} holds a sweep with other options (differs in: "
+                    f"{', '.join(diff)}). "
+                    "Use another --out, or --fresh to discard it."
+                )
             if diff:
                 for name in os.listdir(out):
                     if name.endswith(".npz"):
@@ -191,7 +204,8 @@ class RunFolder:
         atomic_json(cfg_path, {"options": self.config, **self.extra})
 
     def record(self, **extra):
-        """Add information learned after opening (a fitted model...) to ``config.json``, atomically."""
+        """Add information learned after opening (a fitted model...) to ``config.json``,
+        atomically."""
         self.extra.update(extra)
         atomic_json(self.path("config.json"), {"options": self.config, **self.extra})
 
@@ -231,7 +245,7 @@ def parse_floats(text: str) -> list[float]:
     try:
         return [float(x) for x in text.split(",") if x.strip()]
     except ValueError:
-        raise SystemExit(f"error: expected comma-separated numbers, got {text!r}")
+        raise SystemExit(f"error: expected comma-separated numbers, got {text!r}") from None
 
 
 def check_shared_options(args):
@@ -242,16 +256,24 @@ def check_shared_options(args):
     negative noise std or force range would otherwise run to a plausible
     table, or fail deep in the learning phase with a message about curves.
     """
+
     def has(name):
         return isinstance(getattr(args, name, None), (int, float))
 
     for name, flag in (("noise", "--noise"), ("resolution", "--resolution")):
         if has(name) and not (np.isfinite(getattr(args, name)) and getattr(args, name) >= 0):
-            raise SystemExit(f"error: {flag} must be a finite sensor {name} >= 0 [N], got {getattr(args, name)}")
-    if has("saturation") and not getattr(args, "saturation") > 0:
-        raise SystemExit(f"error: --saturation must be a force > 0 [N] (inf: none), got {args.saturation}")
+            raise SystemExit(
+                f"error: {flag} must be a finite sensor {name} >= 0 [N], got {getattr(args, name)}"
+            )
+    if has("saturation") and not args.saturation > 0:
+        raise SystemExit(
+            f"error: --saturation must be a force > 0 [N] (inf: none), got {args.saturation}"
+        )
     if has("max_force") and not (np.isfinite(args.max_force) and args.max_force > 0):
-        raise SystemExit(f"error: --max-force must be a finite force > 0 [N] (the learned range), got {args.max_force}")
+        raise SystemExit(
+            "error: --max-force must be a finite force > 0 [N] (the learned range), got "
+            f"{args.max_force}"
+        )
     for name in ("rows", "points"):
         if has(name) and getattr(args, name) < 2:
             raise SystemExit(f"error: --{name} must be >= 2, got {getattr(args, name)}")
@@ -260,8 +282,10 @@ def check_shared_options(args):
 
         bad = [f for f in args.families.split(",") if f not in FAMILIES]
         if bad or not args.families:
-            raise SystemExit(f"error: --families: unknown families {bad or args.families!r}; choose from "
-                             f"{', '.join(FAMILIES)}")
+            raise SystemExit(
+                f"error: --families: unknown families {bad or args.families!r}; choose from "
+                f"{', '.join(FAMILIES)}"
+            )
 
 
 def run_cli(run: Callable, args):

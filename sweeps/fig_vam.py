@@ -49,7 +49,10 @@ def tension_data(go_A: float = 0.1, t_end: float = 1.0):
     vam = P.learn_vam(jax.random.PRNGKey(1))
     # A power-law object of medium stiffness: 10 N at 6 mm, exponent 1.8.
     obj = laws.make_objects(jnp.array([laws.POWER]), jnp.array([10.0 / 6.0**1.8]), jnp.array([1.8]))
-    outs = {K: P.grasp(tmap, vam, obj, FIG12_FT, K, go_A=go_A, t_end=t_end, record_every=4) for K in FIG12_KS}
+    outs = {
+        K: P.grasp(tmap, vam, obj, FIG12_FT, K, go_A=go_A, t_end=t_end, record_every=4)
+        for K in FIG12_KS
+    }
     return np.asarray(outs[FIG12_KS[0]].t), outs, obj
 
 
@@ -66,10 +69,18 @@ def make_figures(out_dir: str) -> list[str]:
     for A in GO_AS:
         (line,) = a0.plot(t, g[A], label=f"A = {A:g} s")
         a1.plot(t, p[A], color=line.get_color(), label=f"A = {A:g} s (2 % at {5.29 * A:.2f} s)")
-    a0.set(xlabel="time t [s]", ylabel="G(t)", ylim=(0, 1.02),
-           title="GO modulator  G(t) = t² / (A² + t²)")
-    a1.set(xlabel="time t [s]", ylabel="fraction of tension move done", ylim=(0, 1.02),
-           title="GO-gated tensions  dA/dt = G(t)/A · (A* − A)")
+    a0.set(
+        xlabel="time t [s]",
+        ylabel="G(t)",
+        ylim=(0, 1.02),
+        title="GO modulator  G(t) = t² / (A² + t²)",
+    )
+    a1.set(
+        xlabel="time t [s]",
+        ylabel="fraction of tension move done",
+        ylim=(0, 1.02),
+        title="GO-gated tensions  dA/dt = G(t)/A · (A* − A)",
+    )
     for a in (a0, a1):
         a.axhline(1.0, color="0.6", lw=0.8, ls=":")
         a.grid(alpha=0.3)
@@ -78,8 +89,11 @@ def make_figures(out_dir: str) -> list[str]:
     png = os.path.join(out_dir, "fig09_go.png")
     common.save_png(fig, png, dpi=150)
     csv_path = os.path.join(out_dir, "fig09_go.csv")
-    _write_csv(csv_path, ["t_s"] + [f"G_A{A:g}" for A in GO_AS] + [f"progress_A{A:g}" for A in GO_AS],
-               [t] + [g[A] for A in GO_AS] + [p[A] for A in GO_AS])
+    _write_csv(
+        csv_path,
+        ["t_s"] + [f"G_A{A:g}" for A in GO_AS] + [f"progress_A{A:g}" for A in GO_AS],
+        [t] + [g[A] for A in GO_AS] + [p[A] for A in GO_AS],
+    )
     paths += [png, csv_path]
 
     # ---- Fig. 12: tensions of the opponent controller.
@@ -91,24 +105,39 @@ def make_figures(out_dir: str) -> list[str]:
         axes[0].plot(t, np.asarray(o.A1[0]), ls, color="C0", label=f"A1 agonist, K = {K:g}")
         axes[0].plot(t, np.asarray(o.A2[0]), ls, color="C3", label=f"A2 antagonist, K = {K:g}")
         axes[1].plot(t, np.degrees(np.asarray(o.theta[0])), ls, color="C2", label=f"K = {K:g}")
-        axes[2].plot(t, np.asarray(o.F[0]), ls, color="C1",
-                     label=f"K = {K:g}: {float(o.force[0]):.2f} N ({100 * float(o.rel_error[0]):.1f} %)")
-    axes[0].set(xlabel="time t [s]", ylabel="tension command [0..1]",
-                title="Tensions for the joint opponent controller")
+        axes[2].plot(
+            t,
+            np.asarray(o.F[0]),
+            ls,
+            color="C1",
+            label=f"K = {K:g}: {float(o.force[0]):.2f} N ({100 * float(o.rel_error[0]):.1f} %)",
+        )
+    axes[0].set(
+        xlabel="time t [s]",
+        ylabel="tension command [0..1]",
+        title="Tensions for the joint opponent controller",
+    )
     axes[1].set(xlabel="time t [s]", ylabel="joint angle θ from contact [deg]", title="Joint angle")
     axes[2].axhline(FIG12_FT, color="0.3", lw=0.8, ls=":", label=f"target F_T = {FIG12_FT:g} N")
     axes[2].set(xlabel="time t [s]", ylabel="contact force F [N]", title="Force on the object")
     for a in axes:
         a.grid(alpha=0.3)
         a.legend(fontsize=8, loc="best")
-    fig.suptitle("Fig. 12 — VAM + GO (A = 0.1 s) tensions on the analytic opponent-muscle finger, "
-                 "power-law object (10 N at 6 mm, n = 1.8)")
+    fig.suptitle(
+        "Fig. 12 — VAM + GO (A = 0.1 s) tensions on the analytic opponent-muscle finger, "
+        "power-law object (10 N at 6 mm, n = 1.8)"
+    )
     png = os.path.join(out_dir, "fig12_tensions.png")
     common.save_png(fig, png, dpi=150)
     header, cols = ["t_s"], [t]
     for K, o in outs.items():
         header += [f"A1_K{K:g}", f"A2_K{K:g}", f"theta_rad_K{K:g}", f"F_N_K{K:g}"]
-        cols += [np.asarray(o.A1[0]), np.asarray(o.A2[0]), np.asarray(o.theta[0]), np.asarray(o.F[0])]
+        cols += [
+            np.asarray(o.A1[0]),
+            np.asarray(o.A2[0]),
+            np.asarray(o.theta[0]),
+            np.asarray(o.F[0]),
+        ]
     csv_path = os.path.join(out_dir, "fig12_tensions.csv")
     _write_csv(csv_path, header, cols)
     paths += [png, csv_path]

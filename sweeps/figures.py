@@ -39,7 +39,9 @@ def _csv(path, header, cols):
 def learn(plat, args, sensor):
     fams = tuple(args.families.split(","))
     tobj = plat.training_objects(args.train, fams)
-    cdF, cdt = plat.learning_curves(tobj, args.max_force, args.points, sensor, jax.random.PRNGKey(args.seed))
+    cdF, cdt = plat.learning_curves(
+        tobj, args.max_force, args.points, sensor, jax.random.PRNGKey(args.seed)
+    )
     return tobj, np.asarray(cdF), np.asarray(cdt)
 
 
@@ -55,8 +57,11 @@ def fig2(out, plat, cdF, cdt):
     ax.grid(alpha=0.3)
     _save(fig, os.path.join(out, "fig02_learning_curves.png"))
     n, p = cdF.shape
-    _csv(os.path.join(out, "fig02_learning_curves.csv"), ["object", "point", "dtheta", "dF"],
-         [np.repeat(np.arange(n), p), np.tile(np.arange(p), n), cdt.ravel(), cdF.ravel()])
+    _csv(
+        os.path.join(out, "fig02_learning_curves.csv"),
+        ["object", "point", "dtheta", "dF"],
+        [np.repeat(np.arange(n), p), np.tile(np.arange(p), n), cdt.ravel(), cdF.ravel()],
+    )
 
 
 def fig4(out, plat, cdF, cdt, policy, n):
@@ -66,7 +71,12 @@ def fig4(out, plat, cdF, cdt, policy, n):
     fitted = np.asarray(jax.vmap(lambda x: sj.next_step(policy, x, 1.0))(jnp.asarray(rr)))
     fig, ax = plt.subplots(figsize=(6, 4.5))
     ax.plot(r[valid], step[valid], "o", label="ideal increments of the learned curves")
-    ax.plot(rr, fitted, "-", label=f"Eq. 1 polynomial (degree {policy.coeffs.shape[0] - 1}), R_0 above R_max/2")
+    ax.plot(
+        rr,
+        fitted,
+        "-",
+        label=f"Eq. 1 polynomial (degree {policy.coeffs.shape[0] - 1}), R_0 above R_max/2",
+    )
     ax.axvline(float(policy.r_max) / 2, color="k", ls=":", label="R_max / 2")
     ax.set_xlabel(f"measured slope R = ΔF/Δθ [N/{plat.units}]")
     ax.set_ylabel(f"next joint increment Δθ_(i+1) [{plat.units}]")
@@ -74,8 +84,15 @@ def fig4(out, plat, cdF, cdt, policy, n):
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
     _save(fig, os.path.join(out, "fig04_position_control.png"))
-    _csv(os.path.join(out, "fig04_position_control.csv"), ["R", "ideal_step", "policy_step"],
-         [r[valid], step[valid], np.asarray(jax.vmap(lambda x: sj.next_step(policy, x, 1.0))(jnp.asarray(r[valid])))])
+    _csv(
+        os.path.join(out, "fig04_position_control.csv"),
+        ["R", "ideal_step", "policy_step"],
+        [
+            r[valid],
+            step[valid],
+            np.asarray(jax.vmap(lambda x: sj.next_step(policy, x, 1.0))(jnp.asarray(r[valid]))),
+        ],
+    )
 
 
 def fig5(out, plat, tmap):
@@ -87,53 +104,105 @@ def fig5(out, plat, tmap):
     fig, ax = plt.subplots(figsize=(6, 4.5))
     ax.plot(z[:, a], rows, label=f"learned curve {a}")
     ax.plot(z[:, b], rows, label=f"learned curve {b}")
-    ax.fill_betweenx(rows, z[:, a], z[:, b], alpha=0.3, color="C2",
-                     label="area between consecutive curves (U = 100 %)")
+    ax.fill_betweenx(
+        rows,
+        z[:, a],
+        z[:, b],
+        alpha=0.3,
+        color="C2",
+        label="area between consecutive curves (U = 100 %)",
+    )
     ax.set_xlabel(f"Δθ [{plat.units}]")
     ax.set_ylabel("ΔF [N]")
-    ax.set_title(f"Fig. 5 — umbral unit: mean gap {float(tmap.gap):.3g} (Eq. 3 metric), "
-                 f"{float(tmap.gap_dtheta):.3g} {plat.units} (Δθ)", fontsize=9)
+    ax.set_title(
+        f"Fig. 5 — umbral unit: mean gap {float(tmap.gap):.3g} (Eq. 3 metric), "
+        f"{float(tmap.gap_dtheta):.3g} {plat.units} (Δθ)",
+        fontsize=9,
+    )
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
     _save(fig, os.path.join(out, "fig05_umbral_area.png"))
-    _csv(os.path.join(out, "fig05_umbral_area.csv"), ["dF", f"dtheta_curve{a}", f"dtheta_curve{b}"],
-         [rows, z[:, a], z[:, b]])
+    _csv(
+        os.path.join(out, "fig05_umbral_area.csv"),
+        ["dF", f"dtheta_curve{a}", f"dtheta_curve{b}"],
+        [rows, z[:, a], z[:, b]],
+    )
 
 
 def fig11(out, plat, args, sensor, tmap, policy, cdF, cdt):
     plt = common.import_pyplot()
     # four learned curves, as in the paper's figure
-    m4 = sj.learn_map(cdF[:: max(1, len(cdF) // 4)][:4], cdt[:: max(1, len(cdF) // 4)][:4], rows=tmap.rows,
-                      capacity=8)
+    m4 = sj.learn_map(
+        cdF[:: max(1, len(cdF) // 4)][:4],
+        cdt[:: max(1, len(cdF) // 4)][:4],
+        rows=tmap.rows,
+        capacity=8,
+    )
     objs = plat.make_objects(jax.random.PRNGKey(args.seed + 7), 1, tuple(args.families.split(",")))
-    sdF, sdt = plat.samples(objs, "position", 3, policy, None, sensor, jax.random.PRNGKey(args.seed + 8))
+    sdF, sdt = plat.samples(
+        objs, "position", 3, policy, None, sensor, jax.random.PRNGKey(args.seed + 8)
+    )
     target = 0.8 * float(m4.row_dF[-1])
     e = sj.estimate(m4, sdF[0], sdt[0], target, 1e6)
     truth = float(np.asarray(plat.ground_truth(objs, jnp.asarray([target])))[0])
-    ocdF, ocdt = plat.learning_curves(objs, args.max_force, args.points, sensor, jax.random.PRNGKey(args.seed + 9))
+    ocdF, ocdt = plat.learning_curves(
+        objs, args.max_force, args.points, sensor, jax.random.PRNGKey(args.seed + 9)
+    )
     fig, ax = plt.subplots(figsize=(6, 4.5))
     rows = np.asarray(m4.row_dF)
     for j in range(4):
-        ax.plot(np.asarray(m4.z[:, j]), rows, color="0.6", lw=1, label="learned curves" if j == 0 else None)
-    ax.plot(np.asarray(ocdt[0]), np.asarray(ocdF[0]), "k--", lw=1, label="unknown object (true, not used)")
-    ax.plot(np.asarray(sdt[0]), np.asarray(sdF[0]), "o", color="C0", ms=7, label="3 initial samples")
-    ax.plot([float(e.dtheta)], [target], "*", color="C3", ms=14,
-            label=f"estimate Δθ_T = {float(e.dtheta):.3g} (true {truth:.3g})")
+        ax.plot(
+            np.asarray(m4.z[:, j]),
+            rows,
+            color="0.6",
+            lw=1,
+            label="learned curves" if j == 0 else None,
+        )
+    ax.plot(
+        np.asarray(ocdt[0]),
+        np.asarray(ocdF[0]),
+        "k--",
+        lw=1,
+        label="unknown object (true, not used)",
+    )
+    ax.plot(
+        np.asarray(sdt[0]), np.asarray(sdF[0]), "o", color="C0", ms=7, label="3 initial samples"
+    )
+    ax.plot(
+        [float(e.dtheta)],
+        [target],
+        "*",
+        color="C3",
+        ms=14,
+        label=f"estimate Δθ_T = {float(e.dtheta):.3g} (true {truth:.3g})",
+    )
     ax.axhline(target, color="C3", ls=":", lw=1)
     ax.set_xlabel(f"Δθ [{plat.units}]")
     ax.set_ylabel("ΔF [N]")
-    ax.set_title(f"Fig. 11 — displacement estimation (nearest column {int(e.column)}, DP = {float(e.dp):.3g})")
+    ax.set_title(
+        f"Fig. 11 — displacement estimation (nearest column {int(e.column)}, DP = "
+        f"{float(e.dp):.3g})"
+    )
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
     _save(fig, os.path.join(out, "fig11_estimation.png"))
-    _csv(os.path.join(out, "fig11_estimation.csv"), ["kind", "dtheta", "dF"],
-         [["sample"] * 3 + ["estimate", "truth"], list(np.asarray(sdt[0])) + [float(e.dtheta), truth],
-          list(np.asarray(sdF[0])) + [target, target]])
+    _csv(
+        os.path.join(out, "fig11_estimation.csv"),
+        ["kind", "dtheta", "dF"],
+        [
+            ["sample"] * 3 + ["estimate", "truth"],
+            list(np.asarray(sdt[0])) + [float(e.dtheta), truth],
+            list(np.asarray(sdF[0])) + [target, target],
+        ],
+    )
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="python -m sweeps.figures", description=__doc__.split("\n\n")[0],
-                                formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    p = argparse.ArgumentParser(
+        prog="python -m sweeps.figures",
+        description=__doc__.split("\n\n")[0],
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
     p.add_argument("--platform", choices=platforms.PLATFORMS, default="analytic")
     p.add_argument("--out", default="results/figures")
     p.add_argument("--train", type=int, default=8)
@@ -142,7 +211,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--points", type=int, default=32)
     p.add_argument("--noise", type=float, default=0.01)
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--fig6-objects", type=int, default=256, help="objects per seed of the Fig. 6 sweep")
+    p.add_argument(
+        "--fig6-objects", type=int, default=256, help="objects per seed of the Fig. 6 sweep"
+    )
     p.add_argument("--only", default="2,4,5,6,9,11,12", help="which figures")
     return p
 
@@ -151,8 +222,10 @@ def run(args):
     common.check_shared_options(args)
     os.makedirs(args.out, exist_ok=True)
     # what made these figures (each figure's CSV is beside its PNG)
-    common.atomic_json(os.path.join(args.out, "config.json"),
-                       {"options": vars(args), "versions": common.versions(), "argv": sys.argv})
+    common.atomic_json(
+        os.path.join(args.out, "config.json"),
+        {"options": vars(args), "versions": common.versions(), "argv": sys.argv},
+    )
     common.enable_compilation_cache()
     only = set(args.only.split(","))
     # MJX: the training press, Fig. 11's presses and the Fig. 6 sweep all run
@@ -170,17 +243,33 @@ def run(args):
     if "5" in only:
         fig5(args.out, plat, tmap), done.append("fig05_umbral_area.png")
     if "11" in only:
-        fig11(args.out, plat, args, sensor, tmap, policy, cdF, cdt), done.append("fig11_estimation.png")
+        (
+            fig11(args.out, plat, args, sensor, tmap, policy, cdF, cdt),
+            done.append("fig11_estimation.png"),
+        )
     if "6" in only:
         from . import umbral
 
-        umbral.main(["--platform", args.platform, "--objects", str(args.fig6_objects), "--seeds", "3",
-                     "--out", os.path.join(args.out, "fig6_run"), "--no-progress"])
+        umbral.main(
+            [
+                "--platform",
+                args.platform,
+                "--objects",
+                str(args.fig6_objects),
+                "--seeds",
+                "3",
+                "--out",
+                os.path.join(args.out, "fig6_run"),
+                "--no-progress",
+            ]
+        )
         import shutil
 
         for name in ("fig6.png", "umbral.csv"):
-            shutil.copyfile(os.path.join(args.out, "fig6_run", name),
-                            os.path.join(args.out, "fig06_" + name.replace("fig6", "error_map_size")))
+            shutil.copyfile(
+                os.path.join(args.out, "fig6_run", name),
+                os.path.join(args.out, "fig06_" + name.replace("fig6", "error_map_size")),
+            )
         done.append("fig06_error_map_size.png")
     if only & {"9", "12"}:
         from . import fig_vam

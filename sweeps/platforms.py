@@ -11,7 +11,7 @@ from __future__ import annotations
 import dataclasses
 import threading
 from dataclasses import dataclass
-from typing import Any, Optional
+from typing import Any
 
 import jax
 import jax.numpy as jnp
@@ -50,9 +50,9 @@ class Platform:
     name: str
     units: str  # displacement units of Δθ
     sim: Any = None  # the sims platform for MJX ones
-    batch: Optional[int] = None
+    batch: int | None = None
 
-    def one_program(self) -> "Platform":
+    def one_program(self) -> Platform:
         """This platform running every MJX request as calls of one fixed shape.
 
         The shape is the MJX platform's own vmap chunk (``sims`` ``chunk``:
@@ -102,8 +102,16 @@ class Platform:
             return _learning_curves(objs, max_force, points, sensor=sensor, key=key)
         import sims
 
-        return sims.learning_curves(self.sim, objs, max_force=max_force, points=points, sensor=sensor, key=key,
-                                    on_unreachable=on_unreachable, batch=self.batch)
+        return sims.learning_curves(
+            self.sim,
+            objs,
+            max_force=max_force,
+            points=points,
+            sensor=sensor,
+            key=key,
+            on_unreachable=on_unreachable,
+            batch=self.batch,
+        )
 
     def samples(self, objs, mode, n, policy, levels, sensor, key, on_unreachable="raise"):
         if self.sim is None:
@@ -112,8 +120,18 @@ class Platform:
             return _position_samples(objs, policy, n, sensor=sensor, key=key)
         import sims
 
-        return sims.acquire_samples(self.sim, objs, mode=mode, n=n, policy=policy, levels=levels,
-                                    sensor=sensor, key=key, on_unreachable=on_unreachable, batch=self.batch)
+        return sims.acquire_samples(
+            self.sim,
+            objs,
+            mode=mode,
+            n=n,
+            policy=policy,
+            levels=levels,
+            sensor=sensor,
+            key=key,
+            on_unreachable=on_unreachable,
+            batch=self.batch,
+        )
 
     def ground_truth(self, objs, target_dF):
         if self.sim is None:
@@ -138,20 +156,44 @@ class Platform:
         else:
             import sims
 
-            a = sims.acquire(self.sim, objs, max_force=max_force, points=points,
-                             policy=policy if mode == "position" else None, n=n,
-                             levels=None if mode == "position" else levels, target_force=targets,
-                             sensor=sensor, key=key, batch=self.batch)
+            a = sims.acquire(
+                self.sim,
+                objs,
+                max_force=max_force,
+                points=points,
+                policy=policy if mode == "position" else None,
+                n=n,
+                levels=None if mode == "position" else levels,
+                target_force=targets,
+                sensor=sensor,
+                key=key,
+                batch=self.batch,
+            )
             # (sims clamps a reading just below F_0 to a zero increment)
-            sdF, sdt, cdF, cdt, truth, ok = (a.samples_dF, a.samples_dtheta, a.curves_dF, a.curves_dtheta,
-                                             a.truth_dtheta, a.reachable)
-        return {"samples_dF": sdF, "samples_dtheta": sdt, "curves_dF": cdF, "curves_dtheta": cdt,
-                "target_dF": targets, "truth": truth, "ok": ok}
+            sdF, sdt, cdF, cdt, truth, ok = (
+                a.samples_dF,
+                a.samples_dtheta,
+                a.curves_dF,
+                a.curves_dtheta,
+                a.truth_dtheta,
+                a.reachable,
+            )
+        return {
+            "samples_dF": sdF,
+            "samples_dtheta": sdt,
+            "curves_dF": cdF,
+            "curves_dtheta": cdt,
+            "target_dF": targets,
+            "truth": truth,
+            "ok": ok,
+        }
 
     def reach(self, objs, dtheta):
         """Force increment reached at each Δθ; ``dtheta`` may carry leading axes."""
         if self.sim is None:
-            o = jax.tree_util.tree_map(lambda x: x.reshape((1,) * (dtheta.ndim - 1) + x.shape), objs)
+            o = jax.tree_util.tree_map(
+                lambda x: x.reshape((1,) * (dtheta.ndim - 1) + x.shape), objs
+            )
             return _force(o, dtheta)
         import sims
 
@@ -200,7 +242,10 @@ def load(name: str) -> Platform:
     try:
         import sims
     except ImportError as e:  # pragma: no cover
-        raise SystemExit(f"error: platform {name!r} needs MuJoCo MJX ({e}); install with pip install -e '.[sims]'")
+        raise SystemExit(
+            f"error: platform {name!r} needs MuJoCo MJX ({e}); install with pip install -e "
+            "'.[sims]'"
+        ) from None
     plat = sims.load(name)
     return Platform(name, getattr(plat, "unit", "joint units"), plat)
 

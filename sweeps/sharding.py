@@ -33,7 +33,8 @@ import os
 
 import jax
 import numpy as np
-from jax.sharding import Mesh, NamedSharding, PartitionSpec as P
+from jax.sharding import Mesh, NamedSharding
+from jax.sharding import PartitionSpec as P
 
 import stiffjax as sj
 
@@ -45,9 +46,11 @@ def init_distributed() -> bool:
     addr = os.environ.get("JAX_COORDINATOR_ADDRESS")
     if not addr or jax.process_count() > 1:
         return jax.process_count() > 1
-    jax.distributed.initialize(coordinator_address=addr,
-                               num_processes=int(os.environ["JAX_NUM_PROCESSES"]),
-                               process_id=int(os.environ["JAX_PROCESS_ID"]))
+    jax.distributed.initialize(
+        coordinator_address=addr,
+        num_processes=int(os.environ["JAX_NUM_PROCESSES"]),
+        process_id=int(os.environ["JAX_PROCESS_ID"]),
+    )
     return True
 
 
@@ -118,7 +121,7 @@ def sharded_sweep(tmap0, streams, umbrals, *, order=2, norm="training", devices=
     return unpad(f(tmap0, streams, u_sh), n_u)
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _sweep_program(mesh: Mesh, order, norm, stacked: bool):
     """The jitted sharded sweep, one per (mesh, options): the map and streams
     are arguments, not closure constants, so U groups of one sweep share a
@@ -129,7 +132,9 @@ def _sweep_program(mesh: Mesh, order, norm, stacked: bool):
         return sj.run_stream(tmap0, st, u, order=order, norm=norm, slots="per_object")
 
     per_u = jax.vmap(one, in_axes=(None, 0, None)) if stacked else one
-    sweep = lambda tmap0, streams, us: jax.vmap(lambda u: drop_final_maps(per_u(tmap0, streams, u)))(us)
+    sweep = lambda tmap0, streams, us: jax.vmap(
+        lambda u: drop_final_maps(per_u(tmap0, streams, u))
+    )(us)
     return jax.jit(sweep, out_shardings=NamedSharding(mesh, P(AXIS)))
 
 
@@ -151,5 +156,13 @@ def describe(x) -> str:
     return f"{type(s).__name__}{getattr(s, 'spec', '')} over {len(s.device_set)} device(s)"
 
 
-__all__ = ["init_distributed", "make_mesh", "shard_leading", "sharded_sweep", "sharded_map", "to_host", "unpad",
-           "describe"]
+__all__ = [
+    "init_distributed",
+    "make_mesh",
+    "shard_leading",
+    "sharded_sweep",
+    "sharded_map",
+    "to_host",
+    "unpad",
+    "describe",
+]

@@ -1,4 +1,5 @@
-"""Tune the estimator end to end (Eq. 1 coefficients, first step, R_0, clip range, U) and compare with the paper's.
+"""Tune the estimator end to end (Eq. 1 coefficients, first step, R_0, clip range, U) and compare
+with the paper's.
 
     python -m sweeps.tune --out results/tune                 # analytic laws, CPU, a few minutes
     python -m sweeps.tune --out /tmp/tune --quick            # small CPU version, < 1 min
@@ -54,9 +55,23 @@ from . import common, platforms
 SPLITS = ("train", "heldout", "heldout_family")
 METHODS = ("paper", "tuned", "tuned_same_u", "tuned_learned_u")
 CSV_COLUMNS = [
-    "platform", "method", "split", "objects", "umbral_percent", "error_percent_median", "error_percent_mean",
-    "error_percent_p95", "error_percent_median_interpolated", "error_percent_p95_interpolated", "map_size", "extra_presses", "extra_presses_per_object", "novel_fraction",
-    "sample_force_top_percent_median", "sample_extrapolated_fraction", "negative_sample_fraction",
+    "platform",
+    "method",
+    "split",
+    "objects",
+    "umbral_percent",
+    "error_percent_median",
+    "error_percent_mean",
+    "error_percent_p95",
+    "error_percent_median_interpolated",
+    "error_percent_p95_interpolated",
+    "map_size",
+    "extra_presses",
+    "extra_presses_per_object",
+    "novel_fraction",
+    "sample_force_top_percent_median",
+    "sample_extrapolated_fraction",
+    "negative_sample_fraction",
     "nonfinite_estimates",
 ]
 NON_RESULT = {"out", "fresh", "plot"}
@@ -65,45 +80,97 @@ QUICK = {"objects": 48, "heldout": 48, "steps": 60, "rows": 32}
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="python -m sweeps.tune", description=__doc__.split("\n\n")[0],
-                                formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    p = argparse.ArgumentParser(
+        prog="python -m sweeps.tune",
+        description=__doc__.split("\n\n")[0],
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
     p.add_argument("--out", required=True, help="output folder (resumes if it exists)")
-    p.add_argument("--quick", action="store_true",
-                   help="small CPU version (< 1 min): " + ", ".join(f"--{k} {v}" for k, v in QUICK.items()))
-    p.add_argument("--platform", choices=platforms.PLATFORMS, default="analytic",
-                   help="analytic = exact reference laws; gripper/finger = MJX robots (needs the sims package)")
+    p.add_argument(
+        "--quick",
+        action="store_true",
+        help="small CPU version (< 1 min): " + ", ".join(f"--{k} {v}" for k, v in QUICK.items()),
+    )
+    p.add_argument(
+        "--platform",
+        choices=platforms.PLATFORMS,
+        default="analytic",
+        help="analytic = exact reference laws; gripper/finger = MJX robots (needs sims)",
+    )
     p.add_argument("--seed", type=int, default=0, help="base random seed (objects, targets, noise)")
-    p.add_argument("--train", type=int, default=8, help="learning-set objects of the map (and the paper fit)")
+    p.add_argument(
+        "--train", type=int, default=8, help="learning-set objects of the map (and the paper fit)"
+    )
     p.add_argument("--objects", type=int, default=256, help="tuning (train split) objects")
     p.add_argument("--heldout", type=int, default=256, help="objects of each held-out split")
-    p.add_argument("--families", default="power,exponential", help="families of the learning set and train split")
-    p.add_argument("--heldout-families", default="linear", help="families of the heldout_family split")
-    p.add_argument("--heldout-delta-range", default="1.5,16",
-                   help="δ_ref range [mm at --max-force] of the heldout_family split (training: 2,12)")
-    p.add_argument("--samples", type=int, default=3, help="initial samples per object (the paper: 3)")
+    p.add_argument(
+        "--families",
+        default="power,exponential",
+        help="families of the learning set and train split",
+    )
+    p.add_argument(
+        "--heldout-families", default="linear", help="families of the heldout_family split"
+    )
+    p.add_argument(
+        "--heldout-delta-range",
+        default="1.5,16",
+        help="δ_ref range [mm at --max-force] of the heldout_family split (training: 2,12)",
+    )
+    p.add_argument(
+        "--samples", type=int, default=3, help="initial samples per object (the paper: 3)"
+    )
     p.add_argument("--order", type=int, default=2, help="Eq. 5 polynomial's number of coefficients")
-    p.add_argument("--umbral", type=float, default=50.0, help="the paper's U [%%] (tuning starts from it)")
-    p.add_argument("--penalty", type=float, default=0.05,
-                   help="cost of one novel object (extra press + column) in relative-error units")
-    p.add_argument("--range-penalty", type=float, default=1.0, help="weight of the samples-over-range hinge")
+    p.add_argument(
+        "--umbral", type=float, default=50.0, help="the paper's U [%%] (tuning starts from it)"
+    )
+    p.add_argument(
+        "--penalty",
+        type=float,
+        default=0.05,
+        help="cost of one novel object (extra press + column) in relative-error units",
+    )
+    p.add_argument(
+        "--range-penalty", type=float, default=1.0, help="weight of the samples-over-range hinge"
+    )
     p.add_argument("--steps", type=int, default=300, help="adam steps")
     p.add_argument("--lr", type=float, default=0.02, help="adam learning rate")
     p.add_argument("--anneal", type=float, default=0.25, help="final / initial temperature ratio")
-    p.add_argument("--column-temp", type=float, default=_R.column_temp, help="softmin temperature (columns)")
-    p.add_argument("--novelty-temp", type=float, default=_R.novelty_temp, help="sigmoid width of DP > U")
-    p.add_argument("--branch-temp", type=float, default=_R.branch_temp, help="sigmoid width of R <= R_max/2")
+    p.add_argument(
+        "--column-temp", type=float, default=_R.column_temp, help="softmin temperature (columns)"
+    )
+    p.add_argument(
+        "--novelty-temp", type=float, default=_R.novelty_temp, help="sigmoid width of DP > U"
+    )
+    p.add_argument(
+        "--branch-temp", type=float, default=_R.branch_temp, help="sigmoid width of R <= R_max/2"
+    )
     p.add_argument("--clip-temp", type=float, default=_R.clip_temp, help="soft clip width")
     p.add_argument("--sqrt-eps", type=float, default=_R.sqrt_eps, help="smoothing of Eq. 3's sqrt")
-    p.add_argument("--fixed-umbral", action="store_true", help="do not learn U (only the sampling policy)")
+    p.add_argument(
+        "--fixed-umbral", action="store_true", help="do not learn U (only the sampling policy)"
+    )
     p.add_argument("--noise", type=float, default=0.01, help="sensor noise std [N]")
     p.add_argument("--resolution", type=float, default=0.005, help="sensor resolution [N]")
     p.add_argument("--saturation", type=float, default=25.0, help="sensor saturation [N]")
-    p.add_argument("--max-force", type=float, default=10.0, help="top of the learned force range [N]")
-    p.add_argument("--targets", default="0.1,0.95", help="target ΔF_T range as fractions of --max-force")
+    p.add_argument(
+        "--max-force", type=float, default=10.0, help="top of the learned force range [N]"
+    )
+    p.add_argument(
+        "--targets", default="0.1,0.95", help="target ΔF_T range as fractions of --max-force"
+    )
     p.add_argument("--rows", type=int, default=64, help="map rows")
     p.add_argument("--points", type=int, default=32, help="points per learning press")
-    p.add_argument("--fresh", action="store_true", help="discard an existing folder's results if options differ")
-    p.add_argument("--no-plot", dest="plot", action="store_false", help="skip fig_tune_policy.png (plot: %(default)s)")
+    p.add_argument(
+        "--fresh",
+        action="store_true",
+        help="discard an existing folder's results if options differ",
+    )
+    p.add_argument(
+        "--no-plot",
+        dest="plot",
+        action="store_false",
+        help="skip fig_tune_policy.png (plot: %(default)s)",
+    )
     return p
 
 
@@ -122,15 +189,20 @@ def _check_args(args):
     if args.objects < 2 or args.heldout < 2 or args.train < 2:
         raise SystemExit("error: --objects and --heldout must be >= 2 and --train >= 2")
     if args.samples < 2 or not 1 <= args.order <= args.samples:
-        raise SystemExit(f"error: need --samples >= 2 and 1 <= --order <= --samples, got {args.samples}, {args.order}")
+        raise SystemExit(
+            f"error: need --samples >= 2 and 1 <= --order <= --samples, got {args.samples}, "
+            f"{args.order}"
+        )
     if args.steps <= 0 or args.lr <= 0 or not 0 < args.anneal <= 1:
         raise SystemExit("error: --steps and --lr must be > 0 and --anneal in (0, 1]")
     if args.umbral <= 0 or args.penalty < 0 or args.range_penalty < 0:
         raise SystemExit("error: --umbral must be > 0, --penalty and --range-penalty >= 0")
     temps = (args.column_temp, args.novelty_temp, args.branch_temp, args.clip_temp, args.sqrt_eps)
     if min(temps) <= 0:
-        raise SystemExit("error: every temperature (--column-temp, --novelty-temp, --branch-temp, --clip-temp, "
-                         "--sqrt-eps) must be > 0")
+        raise SystemExit(
+            "error: every temperature (--column-temp, --novelty-temp, --branch-temp, --clip-temp, "
+            "--sqrt-eps) must be > 0"
+        )
     lo, hi = common.parse_floats(args.targets)
     if not 0 < lo < hi <= 1:
         raise SystemExit("error: --targets must be lo,hi with 0 < lo < hi <= 1")
@@ -139,20 +211,24 @@ def _check_args(args):
         raise SystemExit("error: --heldout-delta-range must be lo,hi with 0 < lo < hi")
     bad = [f for f in args.heldout_families.split(",") if f not in laws.FAMILIES]
     if bad:
-        raise SystemExit(f"error: --heldout-families: unknown families {bad}; choose from {', '.join(laws.FAMILIES)}")
+        raise SystemExit(
+            f"error: --heldout-families: unknown families {bad}; choose from "
+            f"{', '.join(laws.FAMILIES)}"
+        )
     common.check_shared_options(args)  # --families, the sensor, --max-force, --rows, --points
 
 
 # ------------------------------------------------------------ evaluation
 def umbral_grid(u_paper, u_learned):
-    """U values every stream is run at: the two named ones, a log grid and a fine grid around the paper's U
+    """U values every stream is run at: the two named ones, a log grid and a fine grid around the
+    paper's U
     (for the equal-map-size match)."""
     grid = np.geomspace(0.25, 5000.0, 161)
     fine = np.linspace(u_paper / 4, u_paper * 4, 301)
     return np.concatenate([[u_paper, u_learned], grid, fine]).astype(np.float32)
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _streams_jit(order):
     def run(tmap, stream, us):
         out = jax.vmap(lambda u: sj.run_stream(tmap, stream, u, order=order))(us)
@@ -180,20 +256,35 @@ def _row(args, method, split, u, dtheta, novel, size, status, truth, s_dF, negat
     known = err[~novel]  # objects estimated by Eq. 6 (not pressed and learned)
     pct = lambda v, q: float(np.percentile(v, q)) if v.size else float("nan")
     return {
-        "platform": args.platform, "method": method, "split": split, "objects": n_obj,
-        "umbral_percent": float(u), "error_percent_median": float(np.median(err)),
-        "error_percent_mean": float(np.mean(err)), "error_percent_p95": float(np.percentile(err, 95)),
-        "error_percent_median_interpolated": pct(known, 50), "error_percent_p95_interpolated": pct(known, 95),
-        "map_size": int(size), "extra_presses": extra, "extra_presses_per_object": extra / n_obj,
+        "platform": args.platform,
+        "method": method,
+        "split": split,
+        "objects": n_obj,
+        "umbral_percent": float(u),
+        "error_percent_median": float(np.median(err)),
+        "error_percent_mean": float(np.mean(err)),
+        "error_percent_p95": float(np.percentile(err, 95)),
+        "error_percent_median_interpolated": pct(known, 50),
+        "error_percent_p95_interpolated": pct(known, 95),
+        "map_size": int(size),
+        "extra_presses": extra,
+        "extra_presses_per_object": extra / n_obj,
         "novel_fraction": float(np.mean(novel)),
-        "sample_force_top_percent_median": float(np.median(np.max(s_dF, axis=1)) / args.max_force * 100.0),
-        "sample_extrapolated_fraction": float(np.mean((np.asarray(status) & sj.STATUS_SAMPLE_EXTRAPOLATED) > 0)),
-        "negative_sample_fraction": float(np.mean(negative)), "nonfinite_estimates": nonfinite,
+        "sample_force_top_percent_median": float(
+            np.median(np.max(s_dF, axis=1)) / args.max_force * 100.0
+        ),
+        "sample_extrapolated_fraction": float(
+            np.mean((np.asarray(status) & sj.STATUS_SAMPLE_EXTRAPOLATED) > 0)
+        ),
+        "negative_sample_fraction": float(np.mean(negative)),
+        "nonfinite_estimates": nonfinite,
     }
 
 
 def split_objects(plat, args, split, key):
-    families = tuple((args.heldout_families if split == "heldout_family" else args.families).split(","))
+    families = tuple(
+        (args.heldout_families if split == "heldout_family" else args.families).split(",")
+    )
     n = args.objects if split == "train" else args.heldout
     delta = common.parse_floats(args.heldout_delta_range) if split == "heldout_family" else None
     k_obj, k_tgt = jax.random.split(key)
@@ -210,8 +301,10 @@ def _targets(key, n, lo, hi):
 # Jitted once per shape (eagerly they dispatch op by op).
 _learn_map = jax.jit(sj.learn_map, static_argnames=("rows", "capacity"))
 _fit_policy = jax.jit(sj.fit_position_policy, static_argnums=(2,))
-tune_jit = jax.jit(T.tune, static_argnames=("steps", "n", "order", "sensor", "optimizer", "tune_umbral",
-                                            "resample_noise"))
+tune_jit = jax.jit(
+    T.tune,
+    static_argnames=("steps", "n", "order", "sensor", "optimizer", "tune_umbral", "resample_noise"),
+)
 hard_jit = jax.jit(T.hard_objective, static_argnames=("n", "order", "sensor"))
 
 
@@ -227,21 +320,33 @@ def run(args) -> list[dict]:
     # MJX: every press (learning set, split presses and truths, samples) runs
     # as calls of one program shape, compiled once.
     plat = platforms.load(args.platform).one_program()
-    sensor = sj.SensorModel(noise_std=args.noise, resolution=args.resolution, saturation=args.saturation)
-    folder = common.RunFolder(args.out, _config(args), fresh=args.fresh,
-                              extra={"versions": common.versions(), "argv": sys.argv, "seed": args.seed})
+    sensor = sj.SensorModel(
+        noise_std=args.noise, resolution=args.resolution, saturation=args.saturation
+    )
+    folder = common.RunFolder(
+        args.out,
+        _config(args),
+        fresh=args.fresh,
+        extra={"versions": common.versions(), "argv": sys.argv, "seed": args.seed},
+    )
     base = jax.random.PRNGKey(args.seed)
     families = tuple(args.families.split(","))
 
     # Learning phase (both methods share it): the map and the paper's Eq. 1 fit.
     def learn():
         tobj = plat.training_objects(args.train, families)
-        cdF, cdt = plat.learning_curves(tobj, args.max_force, args.points, sensor, jax.random.fold_in(base, 10_000))
+        cdF, cdt = plat.learning_curves(
+            tobj, args.max_force, args.points, sensor, jax.random.fold_in(base, 10_000)
+        )
         return {"curves_dF": cdF, "curves_dtheta": cdt}
 
     tr = folder.unit("learn", learn)
-    sj.learn_map(tr["curves_dF"][:2, :2], tr["curves_dtheta"][:2, :2], rows=2, capacity=2)  # eager input checks
-    tmap_small = _learn_map(tr["curves_dF"], tr["curves_dtheta"], rows=args.rows, capacity=args.train)
+    sj.learn_map(
+        tr["curves_dF"][:2, :2], tr["curves_dtheta"][:2, :2], rows=2, capacity=2
+    )  # eager input checks
+    tmap_small = _learn_map(
+        tr["curves_dF"], tr["curves_dtheta"], rows=args.rows, capacity=args.train
+    )
     paper_policy = _fit_policy(tr["curves_dF"], tr["curves_dtheta"], args.samples)
     p_paper = T.params_from_policy(paper_policy, args.umbral)
 
@@ -252,36 +357,77 @@ def run(args) -> list[dict]:
         objs, targets = split_objects(plat, args, split, k)
 
         def sim(objs=objs, targets=targets, k=k):
-            cdF, cdt = plat.learning_curves(objs, args.max_force, args.points, sensor, jax.random.fold_in(k, 3))
-            return {"curves_dF": cdF, "curves_dtheta": cdt, "target_dF": targets,
-                    "truth": plat.ground_truth(objs, targets)}
+            cdF, cdt = plat.learning_curves(
+                objs, args.max_force, args.points, sensor, jax.random.fold_in(k, 3)
+            )
+            return {
+                "curves_dF": cdF,
+                "curves_dtheta": cdt,
+                "target_dF": targets,
+                "truth": plat.ground_truth(objs, targets),
+            }
 
         data[split] = {**folder.unit(f"data_{split}", sim), "objs": objs}
 
     # Tuning (always on a differentiable measurement, see the module doc).
-    relax = T.Relax(args.column_temp, args.novelty_temp, args.branch_temp, args.clip_temp, args.sqrt_eps)
+    relax = T.Relax(
+        args.column_temp, args.novelty_temp, args.branch_temp, args.clip_temp, args.sqrt_eps
+    )
     d = data["train"]
-    ok = np.isfinite(np.asarray(d["truth"]))  # MJX: an object whose target was not reachable has no truth
+    ok = np.isfinite(
+        np.asarray(d["truth"])
+    )  # MJX: an object whose target was not reachable has no truth
     if not ok.all():
-        print(f"note: {int((~ok).sum())} training objects without a finite ground truth are left out of tuning")
-        d = {k: (jax.tree_util.tree_map(lambda x: x[ok], v) if k == "objs" else np.asarray(v)[ok])
-             for k, v in d.items()}
+        print(
+            f"note: {int((~ok).sum())} training objects without a finite ground truth are left out "
+            "of tuning"
+        )
+        d = {
+            k: (jax.tree_util.tree_map(lambda x: x[ok], v) if k == "objs" else np.asarray(v)[ok])
+            for k, v in d.items()
+        }
     presses = None if args.platform == "analytic" else (d["curves_dF"], d["curves_dtheta"])
-    problem = T.make_problem(tmap_small, d["objs"], d["target_dF"], paper_policy.r_max, sensor=sensor,
-                             points=args.points, key=jax.random.fold_in(jax.random.fold_in(base, 1), 3),
-                             presses=presses, truth=d["truth"])
+    problem = T.make_problem(
+        tmap_small,
+        d["objs"],
+        d["target_dF"],
+        paper_policy.r_max,
+        sensor=sensor,
+        points=args.points,
+        key=jax.random.fold_in(jax.random.fold_in(base, 1), 3),
+        presses=presses,
+        truth=d["truth"],
+    )
     t_tune = time.time()
 
     def do_tune():
-        res = tune_jit(p_paper, problem, jax.random.fold_in(base, 20_000), steps=args.steps,
-                       learning_rate=args.lr, relax=relax, anneal=args.anneal, n=args.samples, order=args.order,
-                       penalty=args.penalty, range_penalty=args.range_penalty, sensor=sensor,
-                       tune_umbral=not args.fixed_umbral)
+        res = tune_jit(
+            p_paper,
+            problem,
+            jax.random.fold_in(base, 20_000),
+            steps=args.steps,
+            learning_rate=args.lr,
+            relax=relax,
+            anneal=args.anneal,
+            n=args.samples,
+            order=args.order,
+            penalty=args.penalty,
+            range_penalty=args.range_penalty,
+            sensor=sensor,
+            tune_umbral=not args.fixed_umbral,
+        )
         kw = dict(n=args.samples, order=args.order, sensor=sensor)
         k_hard = jax.random.fold_in(base, 30_000)
-        hard = lambda p: hard_jit(p, problem, k_hard, penalty=args.penalty, range_penalty=args.range_penalty, **kw)[0]
-        return {**{f"p_{k}": v for k, v in res.params._asdict().items()}, "loss": res.loss,
-                "grad_norm": res.grad_norm, "hard_paper": hard(p_paper), "hard_tuned": hard(res.params)}
+        hard = lambda p: hard_jit(
+            p, problem, k_hard, penalty=args.penalty, range_penalty=args.range_penalty, **kw
+        )[0]
+        return {
+            **{f"p_{k}": v for k, v in res.params._asdict().items()},
+            "loss": res.loss,
+            "grad_norm": res.grad_norm,
+            "hard_paper": hard(p_paper),
+            "hard_tuned": hard(res.params),
+        }
 
     tu = folder.unit("tuned", do_tune)
     t_tune = time.time() - t_tune
@@ -295,53 +441,126 @@ def run(args) -> list[dict]:
     rows = []
     for i, split in enumerate(SPLITS):
         d = data[split]
-        tmap = _learn_map(tr["curves_dF"], tr["curves_dtheta"], rows=args.rows,
-                            capacity=args.train + d["truth"].shape[0])
+        tmap = _learn_map(
+            tr["curves_dF"],
+            tr["curves_dtheta"],
+            rows=args.rows,
+            capacity=args.train + d["truth"].shape[0],
+        )
         k_s = jax.random.fold_in(jax.random.fold_in(base, i + 1), 2)
         res = {}
         for method, pol in policies.items():
+
             def ev(pol=pol):
-                s_dF, s_dt = plat.samples(d["objs"], "position", args.samples, pol, None, sensor, k_s)
-                # A reading below the contact force F_0 (sensor noise on a barely loaded soft object, MJX)
-                # is "no load yet": ΔF = 0, not a negative increment the estimator rejects as bad input.
+                s_dF, s_dt = plat.samples(
+                    d["objs"], "position", args.samples, pol, None, sensor, k_s
+                )
+                # A reading below the contact force F_0 (sensor noise on a barely loaded soft
+                # object, MJX)
+                # is "no load yet": ΔF = 0, not a negative increment the estimator rejects as bad
+                # input.
                 negative = jnp.asarray(s_dF) < 0
                 s_dF = jnp.maximum(jnp.asarray(s_dF), 0.0)
-                st = sj.Stream(s_dF, jnp.asarray(s_dt), jnp.asarray(d["curves_dF"]), jnp.asarray(d["curves_dtheta"]),
-                               jnp.asarray(d["target_dF"]))
+                st = sj.Stream(
+                    s_dF,
+                    jnp.asarray(s_dt),
+                    jnp.asarray(d["curves_dF"]),
+                    jnp.asarray(d["curves_dtheta"]),
+                    jnp.asarray(d["target_dF"]),
+                )
                 # Paper too on the whole grid: one compiled program for both methods.
                 dth, nov, size, status = streams(tmap, st, jnp.asarray(us))
-                return {"samples_dF": s_dF, "dtheta": dth, "novel": nov, "size": size, "status": status,
-                        "negative": negative}
+                return {
+                    "samples_dF": s_dF,
+                    "dtheta": dth,
+                    "novel": nov,
+                    "size": size,
+                    "status": status,
+                    "negative": negative,
+                }
 
             res[method] = folder.unit(f"eval_{split}_{method}", ev)
         truth = np.asarray(d["truth"])
         pa, tu_ = res["paper"], res["tuned"]
         j = matched_index(tu_["size"], int(pa["size"][0]), us)
-        for method, r, k in (("paper", pa, 0), ("tuned", tu_, j), ("tuned_same_u", tu_, 0),
-                             ("tuned_learned_u", tu_, 1)):
-            rows.append(_row(args, method, split, us[k], r["dtheta"][k], r["novel"][k], r["size"][k],
-                             r["status"][k], truth, r["samples_dF"], r["negative"]))
+        for method, r, k in (
+            ("paper", pa, 0),
+            ("tuned", tu_, j),
+            ("tuned_same_u", tu_, 0),
+            ("tuned_learned_u", tu_, 1),
+        ):
+            rows.append(
+                _row(
+                    args,
+                    method,
+                    split,
+                    us[k],
+                    r["dtheta"][k],
+                    r["novel"][k],
+                    r["size"][k],
+                    r["status"][k],
+                    truth,
+                    r["samples_dF"],
+                    r["negative"],
+                )
+            )
 
     common.atomic_csv(folder.path("tune.csv"), rows, CSV_COLUMNS)
     if args.plot:
-        plot_policy(folder.path("fig_tune_policy.png"), args, tr, paper_policy, policies["tuned"], tu, plat.units)
+        plot_policy(
+            folder.path("fig_tune_policy.png"),
+            args,
+            tr,
+            paper_policy,
+            policies["tuned"],
+            tu,
+            plat.units,
+        )
     wall = time.time() - t0
-    common.atomic_json(folder.path("summary.json"), {
-        "wall_s": wall, "tune_s": t_tune, "umbral_learned": u_learned,
-        "hard_objective_train": {"paper": float(tu["hard_paper"]), "tuned": float(tu["hard_tuned"])},
-        "params": {"paper": _policy_dict(paper_policy, args.umbral),
-                   "tuned": _policy_dict(policies["tuned"], u_learned)}})
-    common.print_table(rows, ["method", "split", "umbral_percent", "error_percent_median", "error_percent_p95",
-                              "error_percent_median_interpolated", "map_size", "extra_presses"],
-                       title=f"tune ({args.platform}; hard objective on train: paper {float(tu['hard_paper']):.4f}"
-                             f" -> tuned {float(tu['hard_tuned']):.4f}) in {wall:.1f} s -> {args.out}")
+    common.atomic_json(
+        folder.path("summary.json"),
+        {
+            "wall_s": wall,
+            "tune_s": t_tune,
+            "umbral_learned": u_learned,
+            "hard_objective_train": {
+                "paper": float(tu["hard_paper"]),
+                "tuned": float(tu["hard_tuned"]),
+            },
+            "params": {
+                "paper": _policy_dict(paper_policy, args.umbral),
+                "tuned": _policy_dict(policies["tuned"], u_learned),
+            },
+        },
+    )
+    common.print_table(
+        rows,
+        [
+            "method",
+            "split",
+            "umbral_percent",
+            "error_percent_median",
+            "error_percent_p95",
+            "error_percent_median_interpolated",
+            "map_size",
+            "extra_presses",
+        ],
+        title=f"tune ({args.platform}; hard objective on train: paper {float(tu['hard_paper']):.4f}"
+        f" -> tuned {float(tu['hard_tuned']):.4f}) in {wall:.1f} s -> {args.out}",
+    )
     return rows
 
 
 def _policy_dict(pol, u):
-    return {"coeffs": np.asarray(pol.coeffs).tolist(), "r_max": float(pol.r_max), "r0": float(pol.r0),
-            "first_step": float(pol.first_step), "min_step": float(pol.min_step),
-            "max_step": float(pol.max_step), "umbral_percent": float(u)}
+    return {
+        "coeffs": np.asarray(pol.coeffs).tolist(),
+        "r_max": float(pol.r_max),
+        "r0": float(pol.r0),
+        "first_step": float(pol.first_step),
+        "min_step": float(pol.min_step),
+        "max_step": float(pol.max_step),
+        "umbral_percent": float(u),
+    }
 
 
 def plot_policy(path, args, tr, paper, tuned, tu, units):
@@ -353,11 +572,22 @@ def plot_policy(path, args, tr, paper, tuned, tu, units):
     r_hi = float(max(np.max(r[valid]), float(paper.r_max)) * 1.15)
     grid = jnp.linspace(1e-3, r_hi, 400)
     hard = lambda pol: np.asarray(sj.next_step(pol, grid, jnp.ones_like(grid)))  # R = ΔF / 1
-    low = np.asarray(grid) <= float(paper.r_max) / 2  # the raw polynomial only acts below the R_0 switch
+    low = (
+        np.asarray(grid) <= float(paper.r_max) / 2
+    )  # the raw polynomial only acts below the R_0 switch
     raw = lambda pol: np.where(low, np.asarray(sj.polyval(pol.coeffs, grid / pol.r_max)), np.nan)
     fig, (a, b) = plt.subplots(1, 2, figsize=(11.5, 4.3))
-    a.scatter(r[valid], step[valid], s=18, c="0.4", label="ideal increments of the learning curves (Fig. 4 data)")
-    for pol, name, c in ((paper, "hand-fitted (paper)", "C0"), (tuned, "tuned (gradient, optax)", "C3")):
+    a.scatter(
+        r[valid],
+        step[valid],
+        s=18,
+        c="0.4",
+        label="ideal increments of the learning curves (Fig. 4 data)",
+    )
+    for pol, name, c in (
+        (paper, "hand-fitted (paper)", "C0"),
+        (tuned, "tuned (gradient, optax)", "C3"),
+    ):
         a.plot(grid, hard(pol), color=c, lw=2, label=f"{name}: Eq. 1 step (clipped, R_0 branch)")
         a.plot(grid, raw(pol), color=c, lw=1, ls="--", alpha=0.6, label=f"{name}: raw polynomial")
         a.axhline(float(pol.first_step), color=c, ls=":", lw=1, label=f"{name}: first step Δθ_1")
@@ -371,7 +601,9 @@ def plot_policy(path, args, tr, paper, tuned, tu, units):
     a.legend(fontsize=6.5, loc="upper right")
     a.grid(alpha=0.3)
     loss = np.asarray(tu["loss"])
-    b.plot(np.arange(loss.size), loss, color="C3", label="relaxed objective (annealed temperatures)")
+    b.plot(
+        np.arange(loss.size), loss, color="C3", label="relaxed objective (annealed temperatures)"
+    )
     b.axhline(float(tu["hard_paper"]), color="C0", ls="--", label="hard objective, paper")
     b.axhline(float(tu["hard_tuned"]), color="C3", ls="--", label="hard objective, tuned")
     b.set_xlabel("adam step")
@@ -379,7 +611,10 @@ def plot_policy(path, args, tr, paper, tuned, tu, units):
     b.set_title("(b) training objective")
     b.legend(fontsize=8)
     b.grid(alpha=0.3)
-    fig.suptitle(f"End-to-end tuning ({args.platform}, {args.objects} training objects, {args.samples} samples)")
+    fig.suptitle(
+        f"End-to-end tuning ({args.platform}, {args.objects} training objects, {args.samples} "
+        "samples)"
+    )
     fig.tight_layout()
     common.save_png(fig, path)
 

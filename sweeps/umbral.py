@@ -35,8 +35,18 @@ from . import common, platforms
 
 DEFAULT_UMBRALS = "0,5,10,15,20,30,40,50,60,70,80,90,100,125,150,200,300,500"
 CSV_COLUMNS = [
-    "umbral_percent", "seed", "objects", "error_percent_median", "error_percent_mean", "error_percent_p95",
-    "force_error_percent_median", "force_error_percent_p95", "force_unreached_fraction", "map_size", "novel_fraction", "dropped",
+    "umbral_percent",
+    "seed",
+    "objects",
+    "error_percent_median",
+    "error_percent_mean",
+    "error_percent_p95",
+    "force_error_percent_median",
+    "force_error_percent_p95",
+    "force_unreached_fraction",
+    "map_size",
+    "novel_fraction",
+    "dropped",
     "e_sensor_percent",
 ]
 # Options that do not change the numbers (compared on resume without them).
@@ -44,36 +54,81 @@ NON_RESULT = {"out", "fresh", "no_progress", "devices", "plot", "u_batch"}
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="python -m sweeps.umbral", description=__doc__.split("\n\n")[0],
-                                formatter_class=argparse.ArgumentDefaultsHelpFormatter)
-    p.add_argument("--platform", choices=platforms.PLATFORMS, default="analytic",
-                   help="analytic = exact reference laws (no MuJoCo); gripper/finger = MJX robots")
-    p.add_argument("--objects", type=int, default=512, help="unknown objects per seed (the stream length)")
-    p.add_argument("--umbrals", default=DEFAULT_UMBRALS, help="U values in percent, comma-separated")
-    p.add_argument("--seeds", type=int, default=3, help="independent object sets / orders (error band)")
+    p = argparse.ArgumentParser(
+        prog="python -m sweeps.umbral",
+        description=__doc__.split("\n\n")[0],
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    p.add_argument(
+        "--platform",
+        choices=platforms.PLATFORMS,
+        default="analytic",
+        help="analytic = exact reference laws (no MuJoCo); gripper/finger = MJX robots",
+    )
+    p.add_argument(
+        "--objects", type=int, default=512, help="unknown objects per seed (the stream length)"
+    )
+    p.add_argument(
+        "--umbrals", default=DEFAULT_UMBRALS, help="U values in percent, comma-separated"
+    )
+    p.add_argument(
+        "--seeds", type=int, default=3, help="independent object sets / orders (error band)"
+    )
     p.add_argument("--seed", type=int, default=0, help="base random seed")
     p.add_argument("--out", default="results/fig6", help="output folder (resumes if it exists)")
-    p.add_argument("--mode", choices=("position", "force"), default="position",
-                   help="sampling mode: position control (Eqs. 1-2) or force control")
-    p.add_argument("--samples", type=int, default=3, help="initial samples per object (the paper: 3)")
-    p.add_argument("--order", type=int, default=2, help="Eq. 5 polynomial's number of coefficients (2 = line)")
-    p.add_argument("--norm", choices=UMBRAL_NORMS,
-                   default="training", help="what U = 100%% stands for (see stiffjax.umbral_unit)")
+    p.add_argument(
+        "--mode",
+        choices=("position", "force"),
+        default="position",
+        help="sampling mode: position control (Eqs. 1-2) or force control",
+    )
+    p.add_argument(
+        "--samples", type=int, default=3, help="initial samples per object (the paper: 3)"
+    )
+    p.add_argument(
+        "--order", type=int, default=2, help="Eq. 5 polynomial's number of coefficients (2 = line)"
+    )
+    p.add_argument(
+        "--norm",
+        choices=UMBRAL_NORMS,
+        default="training",
+        help="what U = 100%% stands for (see stiffjax.umbral_unit)",
+    )
     p.add_argument("--noise", type=float, default=0.01, help="sensor noise std [N]")
     p.add_argument("--resolution", type=float, default=0.005, help="sensor resolution [N]")
     p.add_argument("--saturation", type=float, default=25.0, help="sensor saturation [N]")
-    p.add_argument("--max-force", type=float, default=10.0, help="top of the learned force range [N]")
-    p.add_argument("--targets", default="0.1,0.95", help="target ΔF_T range as fractions of --max-force")
+    p.add_argument(
+        "--max-force", type=float, default=10.0, help="top of the learned force range [N]"
+    )
+    p.add_argument(
+        "--targets", default="0.1,0.95", help="target ΔF_T range as fractions of --max-force"
+    )
     p.add_argument("--train", type=int, default=8, help="training objects of the learning phase")
-    p.add_argument("--families", default="power,exponential", help="object families (power, exponential, linear)")
+    p.add_argument(
+        "--families",
+        default="power,exponential",
+        help="object families (power, exponential, linear)",
+    )
     p.add_argument("--rows", type=int, default=64, help="map rows (ΔF grid)")
     p.add_argument("--points", type=int, default=32, help="points per learning press")
-    p.add_argument("--chunk", type=int, default=0, help="objects per simulation chunk (0 = platform default)")
-    p.add_argument("--u-batch", type=int, default=6, help="U values per estimation call (0 = all at once)")
-    p.add_argument("--devices", default="1", help="'1' (one device) or 'all' local devices (sharded)")
-    p.add_argument("--fresh", action="store_true", help="discard an existing folder's results if options differ")
+    p.add_argument(
+        "--chunk", type=int, default=0, help="objects per simulation chunk (0 = platform default)"
+    )
+    p.add_argument(
+        "--u-batch", type=int, default=6, help="U values per estimation call (0 = all at once)"
+    )
+    p.add_argument(
+        "--devices", default="1", help="'1' (one device) or 'all' local devices (sharded)"
+    )
+    p.add_argument(
+        "--fresh",
+        action="store_true",
+        help="discard an existing folder's results if options differ",
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
-    p.add_argument("--no-plot", dest="plot", action="store_false", help="skip fig6.png (plot: %(default)s)")
+    p.add_argument(
+        "--no-plot", dest="plot", action="store_false", help="skip fig6.png (plot: %(default)s)"
+    )
     return p
 
 
@@ -85,14 +140,18 @@ def _check_args(args):
     if args.objects < 1 or args.seeds < 1 or args.train < 2:
         raise SystemExit("error: --objects and --seeds must be >= 1 and --train >= 2")
     if not 1 <= args.order <= args.samples:
-        raise SystemExit(f"error: --order {args.order} must be between 1 and --samples {args.samples}")
+        raise SystemExit(
+            f"error: --order {args.order} must be between 1 and --samples {args.samples}"
+        )
     lo, hi = common.parse_floats(args.targets)
     if not 0 < lo < hi <= 1:
         raise SystemExit("error: --targets must be lo,hi with 0 < lo < hi <= 1")
     if any(u < 0 for u in common.parse_floats(args.umbrals)):
         raise SystemExit("error: --umbrals must be >= 0")
     if args.u_batch < 0 or args.chunk < 0:
-        raise SystemExit("error: --u-batch and --chunk must be >= 0 (0 = all U at once / the platform's default)")
+        raise SystemExit(
+            "error: --u-batch and --chunk must be >= 0 (0 = all U at once / the platform's default)"
+        )
     common.check_shared_options(args)
 
 
@@ -123,8 +182,12 @@ def run(args) -> list[dict]:
     families = tuple(args.families.split(","))
     show = not args.no_progress
     # (first: a folder of other options is refused before anything compiles)
-    folder = common.RunFolder(args.out, _config(args), extra={"versions": common.versions(), "argv": sys.argv},
-                              fresh=args.fresh)
+    folder = common.RunFolder(
+        args.out,
+        _config(args),
+        extra={"versions": common.versions(), "argv": sys.argv},
+        fresh=args.fresh,
+    )
     chunk = args.chunk or (args.objects if plat.sim is None else 256)
     n_chunks = math.ceil(args.objects / chunk)
     if args.devices == "1":  # (a sharded sweep's programs take sharded arguments)
@@ -133,8 +196,11 @@ def run(args) -> list[dict]:
         # programs in the background (XLA) while drawing the objects.  Not
         # when every press is already saved (a resumed sweep): a compile in
         # flight would only hold up the exit.
-        presses = ["train", *(f"sim_s{s}_c{c}" for s in range(args.seeds) for c in range(n_chunks)),
-                   *(f"reach_s{s}" for s in range(args.seeds))]
+        presses = [
+            "train",
+            *(f"sim_s{s}_c{c}" for s in range(args.seeds) for c in range(n_chunks)),
+            *(f"reach_s{s}" for s in range(args.seeds)),
+        ]
         if not all(folder.has(u) for u in presses):
             plat.start_compile()
         for jitted, a, kw in ahead_specs(args, umbrals):
@@ -156,14 +222,17 @@ def run(args) -> list[dict]:
     # Learning phase: training objects pressed on the same platform.
     def learn():
         tobj = plat.training_objects(args.train, families)
-        cdF, cdt = plat.learning_curves(tobj, args.max_force, args.points, sensor, jax.random.fold_in(base, 10_000))
+        cdF, cdt = plat.learning_curves(
+            tobj, args.max_force, args.points, sensor, jax.random.fold_in(base, 10_000)
+        )
         return {"curves_dF": cdF, "curves_dtheta": cdt}
 
     tr = folder.unit("train", learn)
     # the checks learn_map makes on concrete curves (NumPy), without running it eagerly op by op
     sj.check_curves(tr["curves_dF"], tr["curves_dtheta"])
-    tmap0 = platforms.learn_map(tr["curves_dF"], tr["curves_dtheta"], rows=args.rows,
-                                capacity=args.train + args.objects)
+    tmap0 = platforms.learn_map(
+        tr["curves_dF"], tr["curves_dtheta"], rows=args.rows, capacity=args.train + args.objects
+    )
     policy = platforms.fit_position_policy(tr["curves_dF"], tr["curves_dtheta"], args.samples)
     # force-control levels (position control chooses its own displacements)
     levels = sj.force_levels(tmap0.row_dF[-1], args.samples) if args.mode == "force" else None
@@ -171,7 +240,9 @@ def run(args) -> list[dict]:
     sims_per_seed = []
     work = [(s, c) for s in range(args.seeds) for c in range(n_chunks)]
     t_sim = time.time()
-    for s, c in common.progress(work, total=len(work), desc=f"simulate {args.platform}", enable=show):
+    for s, c in common.progress(
+        work, total=len(work), desc=f"simulate {args.platform}", enable=show
+    ):
         seed_key = jax.random.fold_in(base, s)
         objs, targets = seed_objects(s)
         sl = slice(c * chunk, min((c + 1) * chunk, args.objects))
@@ -179,14 +250,28 @@ def run(args) -> list[dict]:
 
         def sim_chunk_of(objs_c, targets_c, c=c, seed_key=seed_key):
             k = jax.random.fold_in(jax.random.fold_in(seed_key, 1), c)
-            return plat.acquire(objs_c, targets_c, mode=args.mode, n=args.samples, policy=policy, levels=levels,
-                                max_force=args.max_force, points=args.points, sensor=sensor, key=k)
+            return plat.acquire(
+                objs_c,
+                targets_c,
+                mode=args.mode,
+                n=args.samples,
+                policy=policy,
+                levels=levels,
+                max_force=args.max_force,
+                points=args.points,
+                sensor=sensor,
+                key=k,
+            )
 
         if args.devices != "1":  # split the chunk's objects over the devices
             from . import sharding
 
-            unit = folder.unit(f"sim_s{s}_c{c}", lambda: sharding.sharded_map(
-                lambda tree: sim_chunk_of(*tree), (part, targets[sl]), args.devices))
+            unit = folder.unit(
+                f"sim_s{s}_c{c}",
+                lambda: sharding.sharded_map(
+                    lambda tree: sim_chunk_of(*tree), (part, targets[sl]), args.devices
+                ),
+            )
         else:
             unit = folder.unit(f"sim_s{s}_c{c}", lambda: sim_chunk_of(part, targets[sl]))
         if c == 0:
@@ -196,32 +281,52 @@ def run(args) -> list[dict]:
 
     # The cheap part: every seed's stream and a group of U values in one
     # call (vmap over U and seeds of the scan); groups give progress + resume.
-    data = [{k: np.concatenate([u[k] for u in sims_per_seed[s]]) for k in sims_per_seed[s][0]}
-            for s in range(args.seeds)]
+    data = [
+        {k: np.concatenate([u[k] for u in sims_per_seed[s]]) for k in sims_per_seed[s][0]}
+        for s in range(args.seeds)
+    ]
     # Objects the platform could not press through (MJX: unreachable, not
     # settled) never enter a stream; streams are cut to a common length so
     # the seeds stack.
     keep = min(int(np.sum(d["ok"])) for d in data)
     if keep < args.objects:
-        print(f"note: {args.objects - keep} object(s) per seed dropped (not pressed through)", file=sys.stderr)
+        print(
+            f"note: {args.objects - keep} object(s) per seed dropped (not pressed through)",
+            file=sys.stderr,
+        )
     for d in data:
         idx = np.flatnonzero(d["ok"])[:keep]
         d.update({k: v[idx] for k, v in d.items()})
         d["index"] = idx
-    streams = sj.Stream(*(np.stack([d[k] for d in data]) for k in (
-        "samples_dF", "samples_dtheta", "curves_dF", "curves_dtheta", "target_dF")))
+    streams = sj.Stream(
+        *(
+            np.stack([d[k] for d in data])
+            for k in ("samples_dF", "samples_dtheta", "curves_dF", "curves_dtheta", "target_dF")
+        )
+    )
     group = args.u_batch or len(umbrals)
     n_groups = math.ceil(len(umbrals) / group)
     t_est = time.time()
     parts = []
-    for g in common.progress(range(n_groups), total=n_groups, desc=f"estimate ({len(umbrals)} U)", enable=show):
-        us = umbrals[g * group:(g + 1) * group]
-        us_padded = np.concatenate([us, np.repeat(us[-1:], group - len(us))])  # one compile for all groups
+    for g in common.progress(
+        range(n_groups), total=n_groups, desc=f"estimate ({len(umbrals)} U)", enable=show
+    ):
+        us = umbrals[g * group : (g + 1) * group]
+        us_padded = np.concatenate(
+            [us, np.repeat(us[-1:], group - len(us))]
+        )  # one compile for all groups
 
         def est(us=us, us_padded=us_padded):
             out = _run_sweep(tmap0, streams, us_padded, args)
-            return {"dtheta": out.dtheta, "novel": out.novel, "added": out.added, "map_size": out.map_size,
-                    "status": out.status, "dropped": out.tmap.dropped, "umbral": us_padded}
+            return {
+                "dtheta": out.dtheta,
+                "novel": out.novel,
+                "added": out.added,
+                "map_size": out.map_size,
+                "status": out.status,
+                "dropped": out.tmap.dropped,
+                "umbral": us_padded,
+            }
 
         e = folder.unit(f"est_g{g}_of{n_groups}", est)
         parts.append({k: v[: len(us)] for k, v in e.items()})
@@ -231,7 +336,9 @@ def run(args) -> list[dict]:
         objs, _ = seed_objects(s)
         objs = jax.tree_util.tree_map(lambda x: x[data[s]["index"]], objs)
         e = {k: v[:, s] for k, v in e_all.items() if k != "umbral"}
-        reach = folder.unit(f"reach_s{s}", lambda: {"force": plat.reach(objs, jnp.asarray(e["dtheta"]))})
+        reach = folder.unit(
+            f"reach_s{s}", lambda: {"force": plat.reach(objs, jnp.asarray(e["dtheta"]))}
+        )
         rows += _stats(s, umbrals, e, reach["force"], data[s], tmap0, sensor)
     t_est = time.time() - t_est
 
@@ -239,8 +346,15 @@ def run(args) -> list[dict]:
     if args.plot:
         plot_fig6(rows, folder.path("fig6.png"), args)
     wall = time.time() - t_start
-    common.atomic_json(folder.path("timing.json"), {"wall_s": wall, "simulate_s": t_sim, "estimate_s": t_est,
-                                                    "device": common.versions()["device_kind"]})
+    common.atomic_json(
+        folder.path("timing.json"),
+        {
+            "wall_s": wall,
+            "simulate_s": t_sim,
+            "estimate_s": t_est,
+            "device": common.versions()["device_kind"],
+        },
+    )
     summary(rows, args, wall)
     return rows
 
@@ -250,20 +364,25 @@ def ahead_specs(args, umbrals):
     they will have (``jax.ShapeDtypeStruct`` leaves), to compile ahead
     (:func:`sweeps.common.compile_ahead`).  The stream sweep's assume every
     object pressed through (the usual case; otherwise it compiles when called)."""
+
     def f32(*shape):
         return jax.ShapeDtypeStruct(shape, np.float32)
 
     curves = (f32(args.train, args.points),) * 2
     capacity = args.train + args.objects
-    tmap = jax.eval_shape(functools.partial(sj.learn_map, rows=args.rows, capacity=capacity), *curves)
+    tmap = jax.eval_shape(
+        functools.partial(sj.learn_map, rows=args.rows, capacity=capacity), *curves
+    )
     s, k, n, p = args.seeds, args.objects, args.samples, args.points
     streams = sj.Stream(f32(s, k, n), f32(s, k, n), f32(s, k, p), f32(s, k, p), f32(s, k))
     one = sj.Stream(*(f32(*x.shape[1:]) for x in streams))
     group = args.u_batch or len(umbrals)
-    return [(platforms.learn_map, curves, {"rows": args.rows, "capacity": capacity}),
-            (platforms.fit_position_policy, (*curves, args.samples), {}),
-            (_sweep_jit, (tmap, streams, f32(group)), {"order": args.order, "norm": args.norm}),
-            (platforms.stream_columns, (tmap, one), {})]
+    return [
+        (platforms.learn_map, curves, {"rows": args.rows, "capacity": capacity}),
+        (platforms.fit_position_policy, (*curves, args.samples), {}),
+        (_sweep_jit, (tmap, streams, f32(group)), {"order": args.order, "norm": args.norm}),
+        (platforms.stream_columns, (tmap, one), {}),
+    ]
 
 
 def _run_sweep(tmap0, streams, umbrals, args):
@@ -271,8 +390,9 @@ def _run_sweep(tmap0, streams, umbrals, args):
     if args.devices != "1":
         from . import sharding
 
-        return sharding.sharded_sweep(tmap0, streams, umbrals, order=args.order, norm=args.norm,
-                                      devices=args.devices)
+        return sharding.sharded_sweep(
+            tmap0, streams, umbrals, order=args.order, norm=args.norm, devices=args.devices
+        )
     return _sweep_jit(tmap0, streams, jnp.asarray(umbrals), order=args.order, norm=args.norm)
 
 
@@ -280,8 +400,10 @@ def sweep_fn(tmap0, streams, umbrals, order=2, norm="training"):
     """vmap over U (outer) and seeds (inner) of :func:`stiffjax.run_stream`."""
     # capacity = training + objects, so every object can own a slot: the
     # copy-free per_object scan (identical estimates).
-    per_seed = jax.vmap(lambda st, u: sj.run_stream(tmap0, st, u, order=order, norm=norm, slots="per_object"),
-                        in_axes=(0, None))
+    per_seed = jax.vmap(
+        lambda st, u: sj.run_stream(tmap0, st, u, order=order, norm=norm, slots="per_object"),
+        in_axes=(0, None),
+    )
     return drop_final_maps(jax.vmap(per_seed, in_axes=(None, 0))(streams, umbrals))
 
 
@@ -309,33 +431,61 @@ def _stats(seed, umbrals, e, force, data, tmap0, sensor):
     ferr = np.where(unreached, np.inf, ferr)
     # Predicted sensor floor: a force error of one sensor sigma moves Δθ_T by
     # sigma · dΔθ/dF (slope of the object's own curve at the target).
-    cols = np.asarray(platforms.stream_columns(tmap0, sj.Stream(*(data[k] for k in (
-        "samples_dF", "samples_dtheta", "curves_dF", "curves_dtheta", "target_dF")))))
-    row_dF = np.asarray(tmap0.row_dF)  # host copy: float32 arithmetic as on the device, no eager ops
+    cols = np.asarray(
+        platforms.stream_columns(
+            tmap0,
+            sj.Stream(
+                *(
+                    data[k]
+                    for k in (
+                        "samples_dF",
+                        "samples_dtheta",
+                        "curves_dF",
+                        "curves_dtheta",
+                        "target_dF",
+                    )
+                )
+            ),
+        )
+    )
+    row_dF = np.asarray(
+        tmap0.row_dF
+    )  # host copy: float32 arithmetic as on the device, no eager ops
     step = float(row_dF[1] - row_dF[0])
     i = np.clip((data["target_dF"] / step).astype(int), 0, cols.shape[1] - 2)
     slope = (cols[np.arange(len(i)), i + 1] - cols[np.arange(len(i)), i]) / step
     e_sensor = float(np.median(float(sensor_floor(sensor)) * np.abs(slope) / data["truth"] * 100.0))
     rows = []
     for k, u in enumerate(umbrals):
-        rows.append({
-            "umbral_percent": float(u), "seed": seed, "objects": int(truth.shape[1]),
-            "error_percent_median": float(np.median(err[k])), "error_percent_mean": float(np.mean(err[k])),
-            "error_percent_p95": float(np.percentile(err[k], 95)),
-            "force_error_percent_median": float(np.median(ferr[k])),
-            "force_error_percent_p95": float(np.percentile(ferr[k], 95)),
-            "force_unreached_fraction": float(np.mean(unreached[k])),
-            "map_size": int(e["map_size"][k, -1]), "novel_fraction": float(np.mean(e["novel"][k])),
-            "dropped": int(np.asarray(e["dropped"]).reshape(-1)[k]), "e_sensor_percent": e_sensor,
-        })
+        rows.append(
+            {
+                "umbral_percent": float(u),
+                "seed": seed,
+                "objects": int(truth.shape[1]),
+                "error_percent_median": float(np.median(err[k])),
+                "error_percent_mean": float(np.mean(err[k])),
+                "error_percent_p95": float(np.percentile(err[k], 95)),
+                "force_error_percent_median": float(np.median(ferr[k])),
+                "force_error_percent_p95": float(np.percentile(ferr[k], 95)),
+                "force_unreached_fraction": float(np.mean(unreached[k])),
+                "map_size": int(e["map_size"][k, -1]),
+                "novel_fraction": float(np.mean(e["novel"][k])),
+                "dropped": int(np.asarray(e["dropped"]).reshape(-1)[k]),
+                "e_sensor_percent": e_sensor,
+            }
+        )
     return rows
 
 
 def aggregate(rows, key):
     us = sorted({r["umbral_percent"] for r in rows})
     vals = [[r[key] for r in rows if r["umbral_percent"] == u] for u in us]
-    return np.array(us), np.array([np.mean(v) for v in vals]), np.array([np.min(v) for v in vals]), \
-        np.array([np.max(v) for v in vals])
+    return (
+        np.array(us),
+        np.array([np.mean(v) for v in vals]),
+        np.array([np.min(v) for v in vals]),
+        np.array([np.max(v) for v in vals]),
+    )
 
 
 def plot_fig6(rows, path, args):
@@ -363,23 +513,35 @@ def plot_fig6(rows, path, args):
     b.set_title("(b) Topographic map dimension vs U")
     b.legend(fontsize=8)
     b.grid(alpha=0.3)
-    fig.suptitle(f"Fig. 6 — {args.platform}, {args.objects} objects × {args.seeds} seeds, "
-                 f"{args.mode} control, {args.samples} samples")
+    fig.suptitle(
+        f"Fig. 6 — {args.platform}, {args.objects} objects × {args.seeds} seeds, "
+        f"{args.mode} control, {args.samples} samples"
+    )
     fig.tight_layout()
     common.save_png(fig, path)
 
 
 def summary(rows, args, wall):
-    cols = ["umbral_percent", "error_percent_median", "error_percent_p95", "force_error_percent_median",
-            "map_size", "novel_fraction"]
+    cols = [
+        "umbral_percent",
+        "error_percent_median",
+        "error_percent_p95",
+        "force_error_percent_median",
+        "map_size",
+        "novel_fraction",
+    ]
     u, em, _, _ = aggregate(rows, "error_percent_median")
     _, ep, _, _ = aggregate(rows, "error_percent_p95")
     _, fe, _, _ = aggregate(rows, "force_error_percent_median")
     _, ms, _, _ = aggregate(rows, "map_size")
     _, nf, _, _ = aggregate(rows, "novel_fraction")
     table = [dict(zip(cols, vals)) for vals in zip(u, em, ep, fe, ms, nf)]
-    common.print_table(table, cols, title=f"Fig. 6 sweep ({args.platform}, {args.objects} objects, "
-                                           f"mean of {args.seeds} seeds) in {wall:.1f} s -> {args.out}")
+    common.print_table(
+        table,
+        cols,
+        title=f"Fig. 6 sweep ({args.platform}, {args.objects} objects, "
+        f"mean of {args.seeds} seeds) in {wall:.1f} s -> {args.out}",
+    )
 
 
 def main(argv=None):

@@ -31,7 +31,9 @@ class Map:
         self.capacity = capacity
         order = np.argsort([area_mean(c) for c in self.cols])
         s = [self.cols[k] for k in order]
-        self.gap = np.mean([area_mean(np.sqrt(np.abs(s[k + 1] ** 2 - s[k] ** 2))) for k in range(n - 1)])
+        self.gap = np.mean(
+            [area_mean(np.sqrt(np.abs(s[k + 1] ** 2 - s[k] ** 2))) for k in range(n - 1)]
+        )
 
     def read(self, j, dF):
         r = self.rows
@@ -47,7 +49,10 @@ def signed_err(dt, z):
 
 
 def estimate(m, s_dF, s_dt, target, umbral, order=2):
-    sse = [sum((s_dt[n] - m.read(j, s_dF[n])) ** 2 for n in range(len(s_dF))) for j in range(len(m.cols))]
+    sse = [
+        sum((s_dt[n] - m.read(j, s_dF[n])) ** 2 for n in range(len(s_dF)))
+        for j in range(len(m.cols))
+    ]
     j = int(np.argmin(sse))
     err = np.array([signed_err(s_dt[n], m.read(j, s_dF[n])) for n in range(len(s_dF))])
     dp = np.max(np.abs(err))

@@ -1,4 +1,5 @@
-"""Baselines: closed-form recovery, NumPy references, vmap/jit, degenerate input, the study script."""
+"""Baselines: closed-form recovery, NumPy references, vmap/jit, degenerate input, the study
+script."""
 
 import csv
 import json
@@ -26,10 +27,14 @@ PAD = 16  # every batched call below is padded to [PAD, 3]: one compile for the 
 
 @pytest.fixture(scope="module")
 def fits():
-    """``fits(f, d, t) -> {name: (Δθ_T [N], status [N])}``, every model fit at once, compiled once."""
-    compiled = jax.jit(lambda f, d, t: {
-        name: jax.vmap(lambda a, b, c, fn=fn: fn(a, b, c, with_status=True))(f, d, t)
-        for name, fn in B.MODEL_FITS.items()})
+    """``fits(f, d, t) -> {name: (Δθ_T [N], status [N])}``, every model fit at once, compiled
+    once."""
+    compiled = jax.jit(
+        lambda f, d, t: {
+            name: jax.vmap(lambda a, b, c, fn=fn: fn(a, b, c, with_status=True))(f, d, t)
+            for name, fn in B.MODEL_FITS.items()
+        }
+    )
 
     def call(f, d, t):
         f, d, t = (jnp.asarray(x, jnp.float32) for x in (f, d, t))
@@ -68,7 +73,8 @@ def _noisy_jit(seed, noise):
 
 
 def _noisy(seed=0, noise=0.05):
-    """8 objects of every family, 3 noisy force-control samples each, targets in 1..10 N (one compile)."""
+    """8 objects of every family, 3 noisy force-control samples each, targets in 1..10 N (one
+    compile)."""
     return _noisy_jit(seed, noise)
 
 
@@ -109,7 +115,9 @@ def test_power_and_linear_fit_match_numpy(fits):
     _, sdF, sdt, t = _noisy()
     f, d, tt = (np.asarray(x, np.float64) for x in (sdF, sdt, t))
     ref_pow = [_np_power(f[i], d[i], tt[i]) for i in range(len(tt))]
-    ref_lin = [tt[i] / np.linalg.lstsq(d[i][:, None], f[i], rcond=None)[0][0] for i in range(len(tt))]
+    ref_lin = [
+        tt[i] / np.linalg.lstsq(d[i][:, None], f[i], rcond=None)[0][0] for i in range(len(tt))
+    ]
     np.testing.assert_allclose(fits(sdF, sdt, t)["power_law"][0], ref_pow, rtol=2e-5)
     np.testing.assert_allclose(fits(sdF, sdt, t)["linear"][0], ref_lin, rtol=2e-6)
     # RLS with λ = 1 is the batch fit, sample by sample.
@@ -127,7 +135,11 @@ def _dense_profile(f, d, t, kind):
     else:
         p = np.linspace(0.0, 20.0, 400_001)
         with np.errstate(invalid="ignore", divide="ignore"):
-            h = np.where(p[:, None] > 0, np.expm1(p[:, None] * u[None, :]) / np.where(p > 0, p, 1)[:, None], u)
+            h = np.where(
+                p[:, None] > 0,
+                np.expm1(p[:, None] * u[None, :]) / np.where(p > 0, p, 1)[:, None],
+                u,
+            )
     k = (h @ f) / np.sum(h * h, axis=1)
     sse = np.sum((f[None, :] - k[:, None] * h) ** 2, axis=1)
     i = int(np.argmin(sse))
@@ -167,7 +179,9 @@ def test_rls_forgetting_matches_weighted_least_squares():
     lam = 0.7
     f, d, tt = (np.asarray(x, np.float64) for x in (sdF, sdt, t))
     w = lam ** np.arange(f.shape[1] - 1, -1, -1)
-    both = jax.jit(jax.vmap(lambda a, b, c: [B.rls_fit(a, b, c, m, forgetting=lam) for m in B.RLS_MODELS]))
+    both = jax.jit(
+        jax.vmap(lambda a, b, c: [B.rls_fit(a, b, c, m, forgetting=lam) for m in B.RLS_MODELS])
+    )
     lin, pw = both(sdF, sdt, t)
     np.testing.assert_allclose(lin, tt * np.sum(w * d * d, 1) / np.sum(w * f * d, 1), rtol=1e-5)
     ref = []
@@ -180,11 +194,15 @@ def test_rls_forgetting_matches_weighted_least_squares():
 def test_rls_history_is_online(fits):
     f = jnp.asarray([1.0, 2.2, 3.1])
     d = jnp.asarray([0.5, 0.8, 1.0])
-    lin, pw = jax.jit(lambda a, b: [B.rls_fit(a, b, 6.0, m, return_history=True) for m in B.RLS_MODELS])(f, d)
+    lin, pw = jax.jit(
+        lambda a, b: [B.rls_fit(a, b, 6.0, m, return_history=True) for m in B.RLS_MODELS]
+    )(f, d)
     batch = fits(f[None], d[None], jnp.asarray([6.0]))
     assert lin.shape == pw.shape == (3,)
     # After one sample the only information is the secant through it.
-    assert float(lin[0]) == pytest.approx(3.0, rel=1e-6) and float(pw[0]) == pytest.approx(3.0, rel=1e-5)
+    assert float(lin[0]) == pytest.approx(3.0, rel=1e-6) and float(pw[0]) == pytest.approx(
+        3.0, rel=1e-5
+    )
     # After two: the spring's least squares, and the power law through both points.
     assert float(lin[1]) == pytest.approx(6.0 * (0.25 + 0.64) / (0.5 + 2.2 * 0.8), rel=1e-6)
     n_two = np.log(2.2) / np.log(0.8 / 0.5)
@@ -212,7 +230,10 @@ def test_nearest_curve_matches_numpy_reference(small_map):
     got = jax.jit(jax.vmap(B.nearest_curve, in_axes=(None, 0, 0, 0)))(tmap, sdF, sdt, t)
     for i in range(len(t)):
         s_dF, s_dt = np.asarray(sdF[i], float), np.asarray(sdt[i], float)
-        sse = [sum((s_dt[k] - ref.read(j, s_dF[k])) ** 2 for k in range(3)) for j in range(len(ref.cols))]
+        sse = [
+            sum((s_dt[k] - ref.read(j, s_dF[k])) ** 2 for k in range(3))
+            for j in range(len(ref.cols))
+        ]
         j = int(np.argmin(sse))
         assert float(got[i]) == pytest.approx(ref.read(j, float(t[i])), rel=1e-5, abs=1e-6)
 
@@ -221,8 +242,12 @@ def test_nearest_curve_is_the_estimator_without_error_interpolation(small_map):
     train, _, _, tmap = small_map
     obj = jax.tree_util.tree_map(lambda x: x[2:3], train)
     sdF, sdt = laws.force_samples(obj, LEVELS)
-    both = jax.jit(lambda tm, a, b, t: (sj.estimate_unchecked(tm, a, b, t, 100.0),
-                                        B.nearest_curve(tm, a, b, t, extrapolate=True, with_status=True)))
+    both = jax.jit(
+        lambda tm, a, b, t: (
+            sj.estimate_unchecked(tm, a, b, t, 100.0),
+            B.nearest_curve(tm, a, b, t, extrapolate=True, with_status=True),
+        )
+    )
     est, (got, status) = both(tmap, sdF[0], sdt[0], 7.0)
     assert int(est.column) == 2 and int(status) == 0
     assert float(got) == pytest.approx(float(est.z_target), rel=1e-6)
@@ -237,25 +262,31 @@ def test_nearest_curve_is_the_estimator_without_error_interpolation(small_map):
 def test_vmap_equals_loop_and_jit_equals_eager(fits, small_map):
     _, sdF, sdt, t = _noisy(seed=13)
     tmap = small_map[3]
-    fns = dict(B.MODEL_FITS, nearest_curve=lambda a, b, c: B.nearest_curve(tmap, a, b, c, extrapolate=True))
+    fns = dict(
+        B.MODEL_FITS, nearest_curve=lambda a, b, c: B.nearest_curve(tmap, a, b, c, extrapolate=True)
+    )
     one = jax.jit(lambda a, b, c: {name: fn(a, b, c) for name, fn in fns.items()})
     loop = [one(sdF[i], sdt[i], t[i]) for i in range(len(t))]
     batched = fits(sdF, sdt, t)
     batched["nearest_curve"] = (jax.vmap(fns["nearest_curve"])(sdF, sdt, t),)
     for name in fns:
         # float32: vmapped and single-object programs fuse differently (~1e-6).
-        np.testing.assert_allclose(batched[name][0], [x[name] for x in loop], rtol=1e-5, err_msg=name)
+        np.testing.assert_allclose(
+            batched[name][0], [x[name] for x in loop], rtol=1e-5, err_msg=name
+        )
     for name in ("linear", "power_law"):  # eager (un-jitted) path, cheap ones
-        assert float(B.MODEL_FITS[name](sdF[0], sdt[0], t[0])) == pytest.approx(float(loop[0][name]), rel=1e-6)
+        assert float(B.MODEL_FITS[name](sdF[0], sdt[0], t[0])) == pytest.approx(
+            float(loop[0][name]), rel=1e-6
+        )
 
 
 # ---------------------------------------------------------------- degenerate and bad input
 DEGENERATE = [
     # (samples_dF, samples_dtheta, expected Δθ_T at ΔF_T = 5)
-    ([0.0, 0.0, 0.0], [0.0, 0.0, 0.0], 0.0),   # nothing happened
-    ([1.0, 2.0, 3.0], [0.0, 0.0, 0.0], 0.0),   # force without motion: infinitely stiff
-    ([0.0, 0.0, 0.0], [1.0, 2.0, 3.0], 3.0),   # motion without force: the largest Δθ seen
-    ([2.0, 2.0, 2.0], [1.0, 1.0, 1.0], 2.5),   # one point thrice: the secant through it
+    ([0.0, 0.0, 0.0], [0.0, 0.0, 0.0], 0.0),  # nothing happened
+    ([1.0, 2.0, 3.0], [0.0, 0.0, 0.0], 0.0),  # force without motion: infinitely stiff
+    ([0.0, 0.0, 0.0], [1.0, 2.0, 3.0], 3.0),  # motion without force: the largest Δθ seen
+    ([2.0, 2.0, 2.0], [1.0, 1.0, 1.0], 2.5),  # one point thrice: the secant through it
 ]
 
 
@@ -305,9 +336,30 @@ def test_eager_bad_input_raises_clear_errors(small_map):
 
 
 # ---------------------------------------------------------------- the study script
-STUDY = ["--objects", "12", "--seeds", "1", "--noise", "0,2", "--samples", "3", "--umbrals", "0,1e6",
-         "--train", "4", "--time-batch", "24", "--time-reps", "1", "--points", "12", "--rows", "16",
-         "--mode", "position"]
+STUDY = [
+    "--objects",
+    "12",
+    "--seeds",
+    "1",
+    "--noise",
+    "0,2",
+    "--samples",
+    "3",
+    "--umbrals",
+    "0,1e6",
+    "--train",
+    "4",
+    "--time-batch",
+    "24",
+    "--time-reps",
+    "1",
+    "--points",
+    "12",
+    "--rows",
+    "16",
+    "--mode",
+    "position",
+]
 
 
 def _fake_rates(args, data):
@@ -315,7 +367,10 @@ def _fake_rates(args, data):
     # measures them; this checks their plumbing into the table).
     from sweeps import baselines as S
 
-    return {name: (1.0e6, 2.0e3 if name.startswith("paper") else None) for name in S.method_names(args.umbral_values)}
+    return {
+        name: (1.0e6, 2.0e3 if name.startswith("paper") else None)
+        for name in S.method_names(args.umbral_values)
+    }
 
 
 @pytest.fixture(scope="module")
@@ -342,11 +397,15 @@ def test_study_writes_csv_config_and_png(study):
     assert len(table) == len(rows) and set(S.CSV_COLUMNS) <= set(table[0])
     assert {r["method"] for r in table} == set(names)
     cfg = json.loads((out / "config.json").read_text())
-    assert cfg["options"]["objects"] == 12 and "jax" in cfg["versions"] and "wall_s" in cfg["timing"]
+    assert (
+        cfg["options"]["objects"] == 12 and "jax" in cfg["versions"] and "wall_s" in cfg["timing"]
+    )
     assert "paper U=0%" in cfg["summary"]
     assert os.path.getsize(out / "baselines.png") > 1000
     assert not [p for p in os.listdir(out) if p.startswith(".tmp")]
-    get = lambda m, x: next(r for r in rows if r["method"] == m and r["noise_percent"] == x and r["group"] == "all")
+    get = lambda m, x: next(
+        r for r in rows if r["method"] == m and r["noise_percent"] == x and r["group"] == "all"
+    )
     # U = 0 learns every object (one extra press each); U = 1e6 none.
     assert get("paper U=0%", 0.0)["extra_presses_per_object"] == 1.0
     assert get("paper U=1e+06%", 0.0)["extra_presses_per_object"] == 0.0
@@ -357,7 +416,8 @@ def test_study_writes_csv_config_and_png(study):
 
 
 def test_mjx_branch_with_a_fake_sims_reproduces_the_analytic_study(study, tmp_path, monkeypatch):
-    """The platform branch's plumbing, with ``sims`` replaced by the analytic laws behind its API."""
+    """The platform branch's plumbing, with ``sims`` replaced by the analytic laws behind its
+    API."""
     import types
 
     from sweeps import baselines as S
@@ -366,29 +426,57 @@ def test_mjx_branch_with_a_fake_sims_reproduces_the_analytic_study(study, tmp_pa
     position = jax.jit(laws.position_samples, static_argnames=("n",))
     fake = types.ModuleType("sims")
     fake.load = lambda name: types.SimpleNamespace(name=name, stroke=float("inf"), chunk=64)
-    fake.learning_curves = lambda plat, objs, max_force, points, sensor, key, on_unreachable, batch: curves(
-        objs, dF_max=max_force, points=points, sensor=sensor, key=key)
-    fake.acquire_samples = lambda plat, objs, mode, n, policy, levels, sensor, key, on_unreachable, batch: (
-        laws.force_samples(objs, levels, sensor=sensor, key=key) if mode == "force"
-        else position(objs, policy, n=n, sensor=sensor, key=key))
-    fake.ground_truth = lambda plat, objs, target_force, batch: (laws.ground_truth(objs, target_force), None)
+    fake.learning_curves = (
+        lambda plat, objs, max_force, points, sensor, key, on_unreachable, batch: curves(
+            objs, dF_max=max_force, points=points, sensor=sensor, key=key
+        )
+    )
+    fake.acquire_samples = (
+        lambda plat, objs, mode, n, policy, levels, sensor, key, on_unreachable, batch: (
+            laws.force_samples(objs, levels, sensor=sensor, key=key)
+            if mode == "force"
+            else position(objs, policy, n=n, sensor=sensor, key=key)
+        )
+    )
+    fake.ground_truth = lambda plat, objs, target_force, batch: (
+        laws.ground_truth(objs, target_force),
+        None,
+    )
     fake.reach = lambda plat, objs, dtheta, batch: laws.force(objs, dtheta)
     monkeypatch.setitem(sys.modules, "sims", fake)
     monkeypatch.setattr(S, "measure_rates", _fake_rates)
-    rows = S.run(S.build_parser().parse_args(STUDY + ["--platform", "finger", "--out", str(tmp_path), "--no-plot"]))
+    rows = S.run(
+        S.build_parser().parse_args(
+            STUDY + ["--platform", "finger", "--out", str(tmp_path), "--no-plot"]
+        )
+    )
     ref = study[1]
     assert len(rows) == len(ref)
     for r, q in zip(rows, ref):
         assert r["platform"] == "finger" and (r["method"], r["group"]) == (q["method"], q["group"])
-        for col in ("disp_err_median_percent", "disp_err_p95_percent", "force_err_median_percent",
-                    "extra_presses_per_object", "objects"):
-            assert r[col] == pytest.approx(q[col], rel=1e-3, abs=1e-4), (r["method"], r["group"], col)
+        for col in (
+            "disp_err_median_percent",
+            "disp_err_p95_percent",
+            "force_err_median_percent",
+            "extra_presses_per_object",
+            "objects",
+        ):
+            assert r[col] == pytest.approx(q[col], rel=1e-3, abs=1e-4), (
+                r["method"],
+                r["group"],
+                col,
+            )
 
 
 def test_study_refuses_bad_options():
     from sweeps import baselines as S
 
-    for bad in (["--samples", "1,3"], ["--noise", "-1"], ["--targets", "0.5,2"], ["--test-families", "cubic"]):
+    for bad in (
+        ["--samples", "1,3"],
+        ["--noise", "-1"],
+        ["--targets", "0.5,2"],
+        ["--test-families", "cubic"],
+    ):
         with pytest.raises(SystemExit):
             S.check_args(S.build_parser().parse_args(bad))
 

@@ -14,7 +14,8 @@ from stiffjax.estimator import UMBRAL_NORMS
 
 
 def _write_curves(path, objs, points=20, stop=None):
-    """One press per object up to 10 N; ``stop={k: F}`` ends object k's press at F (a short press)."""
+    """One press per object up to 10 N; ``stop={k: F}`` ends object k's press at F (a short
+    press)."""
     cdF, cdt = laws.learning_curves(objs, 10.0, points)
     lines = ["# training presses", "object,dF,dtheta"]
     for k in range(cdF.shape[0]):
@@ -41,24 +42,32 @@ def test_learn_then_estimate_json(learned, capsys):
     d, objs = learned
     one = jax.tree_util.tree_map(lambda x: x[2:3], objs)  # a training object: recovered
     sdF, sdt = laws.force_samples(one, sj.force_levels(10.0, 3))
-    (d / "s.csv").write_text("dF,dtheta\n" + "\n".join(f"{a},{b}" for a, b in zip(sdF[0], sdt[0])) + "\n")
+    (d / "s.csv").write_text(
+        "dF,dtheta\n" + "\n".join(f"{a},{b}" for a, b in zip(sdF[0], sdt[0])) + "\n"
+    )
     capsys.readouterr()
-    assert cli.main(["estimate", str(d / "map.npz"), str(d / "s.csv"), "--force", "6.0", "--json"]) == 0
+    assert (
+        cli.main(["estimate", str(d / "map.npz"), str(d / "s.csv"), "--force", "6.0", "--json"])
+        == 0
+    )
     res = json.loads(capsys.readouterr().out)
     truth = float(laws.ground_truth(jax.tree_util.tree_map(lambda x: x[0], one), 6.0))
     assert res["column"] == 2 and not res["novel"] and res["status"] == "ok"
     assert abs(res["dtheta"] - truth) / truth < 5e-3
 
 
-@pytest.mark.parametrize("content, match", [
-    ("", "empty"),
-    ("object,dF\nA,1\n", "missing column"),
-    ("object,dF,dtheta\nA,1,x\nA,2,2\n", "row 2: column dtheta is 'x', not a number"),
-    ("object,dF,dtheta\nA,1,1\nA,0.5,2\nB,1,1\nB,2,2\n", "row 3: object 'A': dF falls"),
-    ("object,dF,dtheta\nA,1,1\nA,2,1\nB,1,1\nB,2,2\n", "dtheta 1.0 does not increase"),
-    ("object,dF,dtheta\nA,1,1\nA,2,2\n", "needs >= 2 training objects"),
-    ("object,dF,dtheta\nA,1,1\nB,1,1\nA,2,2\nB,2,2\n", "not together"),
-])
+@pytest.mark.parametrize(
+    "content, match",
+    [
+        ("", "empty"),
+        ("object,dF\nA,1\n", "missing column"),
+        ("object,dF,dtheta\nA,1,x\nA,2,2\n", "row 2: column dtheta is 'x', not a number"),
+        ("object,dF,dtheta\nA,1,1\nA,0.5,2\nB,1,1\nB,2,2\n", "row 3: object 'A': dF falls"),
+        ("object,dF,dtheta\nA,1,1\nA,2,1\nB,1,1\nB,2,2\n", "dtheta 1.0 does not increase"),
+        ("object,dF,dtheta\nA,1,1\nA,2,2\n", "needs >= 2 training objects"),
+        ("object,dF,dtheta\nA,1,1\nB,1,1\nA,2,2\nB,2,2\n", "not together"),
+    ],
+)
 def test_learn_bad_files(tmp_path, capsys, content, match):
     f = tmp_path / "bad.csv"
     f.write_text(content)
@@ -75,7 +84,10 @@ def test_estimate_bad_inputs(learned, tmp_path, capsys):
     assert cli.main(["estimate", str(d / "map.npz"), str(tmp_path / "s.csv"), "--force", "5"]) == 2
     assert "one sample" in capsys.readouterr().err
     (tmp_path / "s.csv").write_text("dF,dtheta\n1,1\n2,2\n")
-    assert cli.main(["estimate", str(tmp_path / "nomap.npz"), str(tmp_path / "s.csv"), "--force", "5"]) == 2
+    assert (
+        cli.main(["estimate", str(tmp_path / "nomap.npz"), str(tmp_path / "s.csv"), "--force", "5"])
+        == 2
+    )
     assert "no such map" in capsys.readouterr().err
     assert cli.main(["estimate", str(d / "map.npz"), str(tmp_path / "s.csv"), "--force", "50"]) == 2
     assert "above the learned range" in capsys.readouterr().err
@@ -103,11 +115,15 @@ def test_noisy_sensor_logs_learn_as_running_maximum(tmp_path, capsys):
     assert cli.main(["learn", str(log), "--out", str(out)]) == cli.EXIT_BAD_INPUT
     assert "--noise SIGMA" in capsys.readouterr().err and not out.exists()
     assert cli.main(["learn", str(log), "--out", str(out), "--noise", "0.02"]) == 0
-    # reference: readings to 6 decimals, clipped at 0, running maximum, the repeated Δθ merged, resampled
+    # reference: readings to 6 decimals, clipped at 0, running maximum, the repeated Δθ merged,
+    # resampled
     ref_dF, ref_dt = [], []
     for f, th in raw:
         f = np.maximum.accumulate(np.clip(np.round(f, 6), 0.0, None))
-        f, th = np.delete(f, 4), np.delete(np.round(th, 6), 4)  # reading 5 keeps the larger (running max)
+        f, th = (
+            np.delete(f, 4),
+            np.delete(np.round(th, 6), 4),
+        )  # reading 5 keeps the larger (running max)
         grid = np.linspace(th[0], th[-1], 39)
         ref_dF.append(np.interp(grid, th, f))
         ref_dt.append(grid)
@@ -128,13 +144,33 @@ def test_noisy_logs_still_refuse_an_unloading_and_far_negative_samples(tmp_path,
     s.write_text("dF,dtheta\n-0.03,0.5\n0.3,1.6\n0.9,3.2\n")
     assert cli.main(["estimate", str(tmp_path / "m.npz"), str(s), "--force", "1.0", "--json"]) == 2
     assert "--noise SIGMA" in capsys.readouterr().err
-    assert cli.main(["estimate", str(tmp_path / "m.npz"), str(s), "--force", "1.0", "--noise", "0.005"]) == 2
+    assert (
+        cli.main(
+            ["estimate", str(tmp_path / "m.npz"), str(s), "--force", "1.0", "--noise", "0.005"]
+        )
+        == 2
+    )
     assert "more than 4 sigma" in capsys.readouterr().err
     capsys.readouterr()
-    assert cli.main(["estimate", str(tmp_path / "m.npz"), str(s), "--force", "1.0", "--noise", "0.02",
-                     "--json"]) == 0
+    assert (
+        cli.main(
+            [
+                "estimate",
+                str(tmp_path / "m.npz"),
+                str(s),
+                "--force",
+                "1.0",
+                "--noise",
+                "0.02",
+                "--json",
+            ]
+        )
+        == 0
+    )
     res = json.loads(capsys.readouterr().out)
-    ref = sj.estimate(sj.load_map(tmp_path / "m.npz"), np.array([0.0, 0.3, 0.9]), np.array([0.5, 1.6, 3.2]), 1.0)
+    ref = sj.estimate(
+        sj.load_map(tmp_path / "m.npz"), np.array([0.0, 0.3, 0.9]), np.array([0.5, 1.6, 3.2]), 1.0
+    )
     assert res["dtheta"] == pytest.approx(float(ref.dtheta), rel=1e-6)
 
 
@@ -146,7 +182,9 @@ def test_noise_allowance_is_four_sigma(tmp_path, capsys, dip, ok):
     f[6] = f[5] - dip * sigma  # a dip below the running maximum
     g = np.linspace(0.0, 3.0, 11)
     g[0] = -dip * sigma  # a first reading below F_0
-    rows = [f"A,{a:.6f},{b:.6f}" for a, b in zip(f, th)] + [f"B,{a:.6f},{b:.6f}" for a, b in zip(g, th)]
+    rows = [f"A,{a:.6f},{b:.6f}" for a, b in zip(f, th)] + [
+        f"B,{a:.6f},{b:.6f}" for a, b in zip(g, th)
+    ]
     log = tmp_path / "c.csv"
     log.write_text("object,dF,dtheta\n" + "\n".join(rows) + "\n")
     rc = cli.main(["learn", str(log), "--out", str(tmp_path / "m.npz"), "--noise", str(sigma)])
@@ -167,15 +205,21 @@ def test_noise_only_press_is_refused(tmp_path, capsys):
     assert "no force increase" in capsys.readouterr().err and not (tmp_path / "m.npz").exists()
 
 
-@pytest.mark.parametrize("flags, match", [
-    (["--force", "nan"], "--force must be a positive, finite force [N], got nan"),
-    (["--force", "-1"], "--force must be a positive, finite force [N], got -1.0"),
-    (["--force", "5", "--contact-force", "6"], "--force 5 must be above --contact-force 6"),
-    (["--force", "5", "--umbral", "-5"], "--umbral must be a finite percentage >= 0"),
-    (["--force", "5", "--umbral", "inf"], "--umbral must be a finite percentage >= 0"),
-    (["--force", "5", "--order", "0"], "--order must be >= 1 (the number of polynomial coefficients"),
-    (["--force", "5", "--noise", "-1"], "--noise must be"),
-])
+@pytest.mark.parametrize(
+    "flags, match",
+    [
+        (["--force", "nan"], "--force must be a positive, finite force [N], got nan"),
+        (["--force", "-1"], "--force must be a positive, finite force [N], got -1.0"),
+        (["--force", "5", "--contact-force", "6"], "--force 5 must be above --contact-force 6"),
+        (["--force", "5", "--umbral", "-5"], "--umbral must be a finite percentage >= 0"),
+        (["--force", "5", "--umbral", "inf"], "--umbral must be a finite percentage >= 0"),
+        (
+            ["--force", "5", "--order", "0"],
+            "--order must be >= 1 (the number of polynomial coefficients",
+        ),
+        (["--force", "5", "--noise", "-1"], "--noise must be"),
+    ],
+)
 def test_estimate_flags_checked_first_and_named(tmp_path, capsys, flags, match):
     """A bad flag is named as the flag, before any file is read (neither file exists here)."""
     m, s = tmp_path / "nomap.npz", tmp_path / "samples.csv"
@@ -187,10 +231,16 @@ def test_estimate_flags_checked_first_and_named(tmp_path, capsys, flags, match):
 
 def test_learn_flags_checked_first_and_named(tmp_path, capsys):
     log = tmp_path / "nocurves.csv"
-    for flags, match in [(["--rows", "1"], "--rows must be >= 2"), (["--points", "-5"], "--points must be >= 2"),
-                         (["--capacity", "-1"], "--capacity must be >= 0"),
-                         (["--dF-max", "nan"], "--dF-max must be a positive, finite")]:
-        assert cli.main(["learn", str(log), "--out", str(tmp_path / "m.npz"), *flags]) == cli.EXIT_BAD_INPUT
+    for flags, match in [
+        (["--rows", "1"], "--rows must be >= 2"),
+        (["--points", "-5"], "--points must be >= 2"),
+        (["--capacity", "-1"], "--capacity must be >= 0"),
+        (["--dF-max", "nan"], "--dF-max must be a positive, finite"),
+    ]:
+        assert (
+            cli.main(["learn", str(log), "--out", str(tmp_path / "m.npz"), *flags])
+            == cli.EXIT_BAD_INPUT
+        )
         err = capsys.readouterr().err
         assert match in err and "cannot open" not in err and len(err.strip().splitlines()) == 1
     assert not (tmp_path / "m.npz").exists()
@@ -202,10 +252,16 @@ def test_estimate_flags_against_the_files_name_the_flag(learned, tmp_path, capsy
     _write_samples(s)
     assert cli.main(["estimate", str(d / "map.npz"), str(s), "--force", "5", "--order", "7"]) == 2
     err = capsys.readouterr().err
-    assert "--order 7 needs >= 7 samples, the file has 3" in err and str(s) in err and "polynomial order" not in err
+    assert (
+        "--order 7 needs >= 7 samples, the file has 3" in err
+        and str(s) in err
+        and "polynomial order" not in err
+    )
     assert cli.main(["estimate", str(d / "map.npz"), str(s), "--force", "50"]) == 2
     err = capsys.readouterr().err
-    assert "--force 50" in err and "above the learned range 0..10" in err and str(d / "map.npz") in err
+    assert (
+        "--force 50" in err and "above the learned range 0..10" in err and str(d / "map.npz") in err
+    )
     assert "target_dF" not in err and "--extrapolate" in err
 
 
@@ -227,9 +283,15 @@ def test_norm_choices_come_from_the_library(learned, tmp_path, capsys):
     with pytest.raises(SystemExit) as e:
         cli.main(["estimate", str(d / "map.npz"), str(s), "--force", "5", "--norm", "bogus"])
     err = capsys.readouterr().err
-    assert e.value.code == 2 and "invalid choice: 'bogus'" in err and all(repr(n) in err for n in UMBRAL_NORMS)
+    assert (
+        e.value.code == 2
+        and "invalid choice: 'bogus'" in err
+        and all(repr(n) in err for n in UMBRAL_NORMS)
+    )
     for norm in UMBRAL_NORMS:
-        assert cli.main(["estimate", str(d / "map.npz"), str(s), "--force", "5", "--norm", norm]) == 0
+        assert (
+            cli.main(["estimate", str(d / "map.npz"), str(s), "--force", "5", "--norm", norm]) == 0
+        )
 
 
 def test_non_map_file_is_named_as_such(learned, tmp_path, capsys):
@@ -237,11 +299,17 @@ def test_non_map_file_is_named_as_such(learned, tmp_path, capsys):
     _write_samples(s)
     np.save(tmp_path / "arr.npy", np.ones(3))
     np.savez(tmp_path / "other.npz", a=np.ones(3))
-    (tmp_path / "cut.npz").write_bytes((learned[0] / "map.npz").read_bytes()[:100])  # a truncated map
+    (tmp_path / "cut.npz").write_bytes(
+        (learned[0] / "map.npz").read_bytes()[:100]
+    )  # a truncated map
     for bad in [s, tmp_path / "arr.npy", tmp_path / "other.npz", tmp_path / "cut.npz", tmp_path]:
         assert cli.main(["estimate", str(bad), str(s), "--force", "5"]) == cli.EXIT_BAD_INPUT
         err = capsys.readouterr().err
-        assert f"{bad}: not a stiffjax map" in err and "stiffjax learn" in err and len(err.strip().splitlines()) == 1
+        assert (
+            f"{bad}: not a stiffjax map" in err
+            and "stiffjax learn" in err
+            and len(err.strip().splitlines()) == 1
+        )
         assert "pickle" not in err and "cannot read" not in err
 
 
@@ -254,8 +322,14 @@ def test_learn_warns_about_a_short_press(tmp_path, capsys):
     io = capsys.readouterr()
     info = json.loads(io.out)
     assert info["dF_max"] < 4.6 and len(io.err.strip().splitlines()) == 1
-    assert "warning" in io.err and f"'obj3' (top dF {info['dF_max']:.4g})" in io.err and "'obj2'" not in io.err
-    assert "median top force 10" in io.err and "press it through the full range or drop it" in io.err
+    assert (
+        "warning" in io.err
+        and f"'obj3' (top dF {info['dF_max']:.4g})" in io.err
+        and "'obj2'" not in io.err
+    )
+    assert (
+        "median top force 10" in io.err and "press it through the full range or drop it" in io.err
+    )
     # the warning changes nothing: the same map as the library learns from the same presses
     labels, curves = cli.read_curves(str(log))
     ref = sj.learn_map(*cli._common_grid(curves, 20), rows=64, capacity=64)
@@ -271,45 +345,65 @@ def test_learn_warns_when_dF_max_extrapolates_presses(tmp_path, capsys):
     capsys.readouterr()
     assert cli.main(["learn", str(log), "--out", str(out), "--dF-max", "8"]) == 0
     err = capsys.readouterr().err
-    assert "--dF-max 8 is above the top force of 1 object" in err and "'obj3'" in err and "'obj2'" not in err
+    assert (
+        "--dF-max 8 is above the top force of 1 object" in err
+        and "'obj3'" in err
+        and "'obj2'" not in err
+    )
     _write_curves(log, objs)  # every press reaches 8 N: no warning
-    assert cli.main(["learn", str(log), "--out", str(out), "--dF-max", "8"]) == 0 and capsys.readouterr().err == ""
+    assert (
+        cli.main(["learn", str(log), "--out", str(out), "--dF-max", "8"]) == 0
+        and capsys.readouterr().err == ""
+    )
 
 
 # --- many grasps in one samples.csv (an object column) ---
 
 
 def _write_log(path, groups, force=None):
-    """``groups``: [(label, dF, dtheta)], rows in that order; ``force={label: F_T}`` adds a force column."""
+    """``groups``: [(label, dF, dtheta)], rows in that order; ``force={label: F_T}`` adds a force
+    column."""
     lines = ["# a log of grasps", "object,dF,dtheta" + (",force" if force else "")]
     for label, f, d in groups:
-        lines += [f"{label},{a!r},{b!r}" + (f",{force[label]}" if force else "") for a, b in zip(f, d)]
+        lines += [
+            f"{label},{a!r},{b!r}" + (f",{force[label]}" if force else "") for a, b in zip(f, d)
+        ]
     path.write_text("\n".join(lines) + "\n")
 
 
 @pytest.fixture(scope="module")
 def grasps(learned):
-    """Two training objects and three drawn ones, sampled at 3 and at 4 force levels: {n: [(dF, dtheta)]}."""
+    """Two training objects and three drawn ones, sampled at 3 and at 4 force levels: {n: [(dF,
+    dtheta)]}."""
     _, objs = learned
     known = jax.tree_util.tree_map(lambda x: x[np.array([1, 4])], objs)
-    drawn = jax.jit(laws.sample_objects, static_argnums=1)(jax.random.PRNGKey(7), 3)  # jit: eager is ~1 s
+    drawn = jax.jit(laws.sample_objects, static_argnums=1)(
+        jax.random.PRNGKey(7), 3
+    )  # jit: eager is ~1 s
     both = jax.tree_util.tree_map(lambda a, b: np.concatenate([a, b]), known, drawn)
     out = {}
     for n in (3, 4):
         sdF, sdt = jax.jit(laws.force_samples)(both, sj.force_levels(10.0, n))
         # the values the CSV holds (6 decimals), read back as the CLI reads them
-        out[n] = [([float(f"{a:.6f}") for a in f], [float(f"{b:.6f}") for b in d])
-                  for f, d in zip(np.asarray(sdF), np.asarray(sdt))]
+        out[n] = [
+            ([float(f"{a:.6f}") for a in f], [float(f"{b:.6f}") for b in d])
+            for f, d in zip(np.asarray(sdF), np.asarray(sdt))
+        ]
     return out
 
 
-_estimate_one = jax.jit(sj.estimate, static_argnames=("order", "norm", "extrapolate"))  # eager: ~3 s a shape
+_estimate_one = jax.jit(
+    sj.estimate, static_argnames=("order", "norm", "extrapolate")
+)  # eager: ~3 s a shape
 
 
 def _reference(learned, samples, targets):
     """``sj.estimate`` on each object's samples, one call per object."""
     tmap = sj.load_map(learned[0] / "map.npz")
-    return [_estimate_one(tmap, np.array(f), np.array(d), t, 10.0) for (f, d), t in zip(samples, targets)]
+    return [
+        _estimate_one(tmap, np.array(f), np.array(d), t, 10.0)
+        for (f, d), t in zip(samples, targets)
+    ]
 
 
 def _check_csv(out, labels, refs):
@@ -332,7 +426,9 @@ def test_estimate_many_objects_matches_estimate_per_object(learned, grasps, tmp_
     log = tmp_path / "log.csv"
     _write_log(log, [(label, f, t) for label, (f, t) in zip(labels, samples)])
     refs = _reference(learned, samples, [6.0] * 5)
-    assert not any(bool(e.novel) for e in refs[:2]) and any(bool(e.novel) for e in refs[2:])  # both cases
+    assert not any(bool(e.novel) for e in refs[:2]) and any(
+        bool(e.novel) for e in refs[2:]
+    )  # both cases
     capsys.readouterr()
     assert cli.main(["estimate", str(d / "map.npz"), str(log), "--force", "6"]) == 0
     _check_csv(capsys.readouterr().out, labels, refs)
@@ -345,12 +441,16 @@ def test_estimate_many_objects_matches_estimate_per_object(learned, grasps, tmp_
     single = json.loads(capsys.readouterr().out)
     assert set(recs[2]) == {"object", *single} and recs[2]["column"] == single["column"]
     for r, e in zip(recs, refs):
-        assert r["dtheta"] == pytest.approx(float(e.dtheta), rel=1e-5) and r["column"] == int(e.column)
+        assert r["dtheta"] == pytest.approx(float(e.dtheta), rel=1e-5) and r["column"] == int(
+            e.column
+        )
         assert r["novel"] == bool(e.novel) and r["status"] == sj.describe_status(int(e.status))
         assert r["target_dF"] == 6.0 and r["umbral_percent"] == 10.0
 
 
-def test_estimate_mixed_sample_counts_one_batch_per_count(learned, grasps, tmp_path, capsys, monkeypatch):
+def test_estimate_mixed_sample_counts_one_batch_per_count(
+    learned, grasps, tmp_path, capsys, monkeypatch
+):
     d, _ = learned
     counts = [3, 4, 4, 3, 4]
     samples = [grasps[n][k] for k, n in enumerate(counts)]
@@ -387,34 +487,81 @@ def test_estimate_force_column_is_each_objects_target(learned, grasps, tmp_path,
     capsys.readouterr()
     assert cli.main(["estimate", str(d / "map.npz"), str(log), "--contact-force", "0.5"]) == 0
     _check_csv(capsys.readouterr().out, labels, refs)
-    assert cli.main(["estimate", str(d / "map.npz"), str(log), "--contact-force", "0.5", "--json"]) == 0
-    assert [r["target_dF"] for r in json.loads(capsys.readouterr().out)] == [forces[k] - 0.5 for k in labels]
+    assert (
+        cli.main(["estimate", str(d / "map.npz"), str(log), "--contact-force", "0.5", "--json"])
+        == 0
+    )
+    assert [r["target_dF"] for r in json.loads(capsys.readouterr().out)] == [
+        forces[k] - 0.5 for k in labels
+    ]
 
 
-@pytest.mark.parametrize("rows, flags, match", [
-    ("A,1,1\nA,2,2\nB,1,1\nC,1,1\nC,2,2\n", ["--force", "5"],
-     "row 5: object 'B' has a single sample; the estimator needs >= 2"),
-    ("A,1,1\nA,2,2\nB,1,1\nA,3,3\n", ["--force", "5"], "row 6: rows of object 'A' are not together"),
-    ("A,1,1,5\nA,2,2,5\nB,1,1,5\nB,2,2,6\n", [], "row 6: object 'B': force 6 differs from 5 (row 5)"),
-    ("A,1,1,5\nA,2,2,5\n", ["--force", "5"], "both --force 5 and a force column"),
-    ("A,1,1\nA,2,2\n", [], "--force is required"),
-    ("A,1,1,5\nA,2,2,5\nB,1,1,12\nB,2,2,12\n", [], "row 5: object 'B': force 12: the target dF"),
-    ("A,1,1\nA,2,2\nA,3,3\nB,1,1\nB,2,2\n", ["--force", "5", "--order", "3"],
-     "row 6: object 'B': --order 3 needs >= 3 samples, the object has 2"),
-    ("A,1,1\nA,2,2\nB,1,1\nB,11,2\n", ["--force", "5"], "row 6: object 'B': a sample's dF 11 is above"),
-    ("A,1,1\nA,2,2\nB,-0.01,1\nB,2,2\n", ["--force", "5"], "row 5: object 'B': column dF is -0.01"),
-    ("A,1,1,5\nA,2,2,5\nB,1,1,0.5\nB,2,2,0.5\n", ["--contact-force", "1"],
-     "row 5: object 'B': column force 0.5 must be above --contact-force 1"),
-])
-def test_estimate_many_objects_errors_name_the_object(learned, tmp_path, capsys, rows, flags, match):
+@pytest.mark.parametrize(
+    "rows, flags, match",
+    [
+        (
+            "A,1,1\nA,2,2\nB,1,1\nC,1,1\nC,2,2\n",
+            ["--force", "5"],
+            "row 5: object 'B' has a single sample; the estimator needs >= 2",
+        ),
+        (
+            "A,1,1\nA,2,2\nB,1,1\nA,3,3\n",
+            ["--force", "5"],
+            "row 6: rows of object 'A' are not together",
+        ),
+        (
+            "A,1,1,5\nA,2,2,5\nB,1,1,5\nB,2,2,6\n",
+            [],
+            "row 6: object 'B': force 6 differs from 5 (row 5)",
+        ),
+        ("A,1,1,5\nA,2,2,5\n", ["--force", "5"], "both --force 5 and a force column"),
+        ("A,1,1\nA,2,2\n", [], "--force is required"),
+        (
+            "A,1,1,5\nA,2,2,5\nB,1,1,12\nB,2,2,12\n",
+            [],
+            "row 5: object 'B': force 12: the target dF",
+        ),
+        (
+            "A,1,1\nA,2,2\nA,3,3\nB,1,1\nB,2,2\n",
+            ["--force", "5", "--order", "3"],
+            "row 6: object 'B': --order 3 needs >= 3 samples, the object has 2",
+        ),
+        (
+            "A,1,1\nA,2,2\nB,1,1\nB,11,2\n",
+            ["--force", "5"],
+            "row 6: object 'B': a sample's dF 11 is above",
+        ),
+        (
+            "A,1,1\nA,2,2\nB,-0.01,1\nB,2,2\n",
+            ["--force", "5"],
+            "row 5: object 'B': column dF is -0.01",
+        ),
+        (
+            "A,1,1,5\nA,2,2,5\nB,1,1,0.5\nB,2,2,0.5\n",
+            ["--contact-force", "1"],
+            "row 5: object 'B': column force 0.5 must be above --contact-force 1",
+        ),
+    ],
+)
+def test_estimate_many_objects_errors_name_the_object(
+    learned, tmp_path, capsys, rows, flags, match
+):
     d, _ = learned
     log = tmp_path / "log.csv"
     force = rows.splitlines()[0].count(",") == 3
     log.write_text("# grasps\nobject,dF,dtheta" + (",force" if force else "") + "\n" + rows)
     out = tmp_path / "res.csv"
-    assert cli.main(["estimate", str(d / "map.npz"), str(log), *flags, "--out", str(out)]) == cli.EXIT_BAD_INPUT
+    assert (
+        cli.main(["estimate", str(d / "map.npz"), str(log), *flags, "--out", str(out)])
+        == cli.EXIT_BAD_INPUT
+    )
     io_ = capsys.readouterr()
-    assert match in io_.err and len(io_.err.strip().splitlines()) == 1 and io_.out == "" and not out.exists()
+    assert (
+        match in io_.err
+        and len(io_.err.strip().splitlines()) == 1
+        and io_.out == ""
+        and not out.exists()
+    )
     assert "extrapolate=True" not in io_.err and "target_dF" not in io_.err
 
 
@@ -423,10 +570,14 @@ def test_estimate_noise_lets_an_objects_sample_dip_below_contact(learned, tmp_pa
     log = tmp_path / "log.csv"
     log.write_text("object,dF,dtheta\nA,1,1\nA,2,2\nB,-0.01,1\nB,2,2\n")
     capsys.readouterr()
-    assert cli.main(["estimate", str(d / "map.npz"), str(log), "--force", "5", "--noise", "0.01"]) == 0
+    assert (
+        cli.main(["estimate", str(d / "map.npz"), str(log), "--force", "5", "--noise", "0.01"]) == 0
+    )
     row = list(csv.DictReader(io.StringIO(capsys.readouterr().out)))[1]
     ref = _reference(learned, [([0.0, 2.0], [1.0, 2.0])], [5.0])[0]
-    assert row["object"] == "B" and float(row["dtheta"]) == pytest.approx(float(ref.dtheta), rel=1e-5)
+    assert row["object"] == "B" and float(row["dtheta"]) == pytest.approx(
+        float(ref.dtheta), rel=1e-5
+    )
 
 
 def test_estimate_out_writes_the_file_not_stdout(learned, grasps, tmp_path, capsys):
@@ -438,24 +589,42 @@ def test_estimate_out_writes_the_file_not_stdout(learned, grasps, tmp_path, caps
         assert cli.main(["estimate", str(d / "map.npz"), str(log), "--force", "6", *fmt]) == 0
         shown = capsys.readouterr().out
         out = tmp_path / "results" / ("r.json" if fmt else "r.csv")
-        assert cli.main(["estimate", str(d / "map.npz"), str(log), "--force", "6", *fmt, "--out", str(out)]) == 0
+        assert (
+            cli.main(
+                ["estimate", str(d / "map.npz"), str(log), "--force", "6", *fmt, "--out", str(out)]
+            )
+            == 0
+        )
         io_ = capsys.readouterr()
         assert io_.out == "" and io_.err == "" and out.read_text() == shown
         assert [p.name for p in out.parent.iterdir() if p.name.startswith(".tmp-")] == []
 
 
 def test_one_object_file_output_unchanged(learned, tmp_path, capsys):
-    """No object column: the one-object text and JSON, byte for byte as before (and --force still needed)."""
+    """No object column: the one-object text and JSON, byte for byte as before (and --force still
+    needed)."""
     d, _ = learned
     s = tmp_path / "s.csv"
     _write_samples(s)
-    e = sj.estimate(sj.load_map(d / "map.npz"), np.array([1.0, 2, 3]), np.array([1.0, 2, 3]), 5.0, 10.0)
+    e = sj.estimate(
+        sj.load_map(d / "map.npz"), np.array([1.0, 2, 3]), np.array([1.0, 2, 3]), 5.0, 10.0
+    )
     assert bool(e.novel) and int(e.status) == 0
-    text = (f"dtheta_T = {float(e.dtheta):.6g}  (target dF 5, nearest column {int(e.column)}, "
-            f"DP {float(e.dp):.4g} vs U_abs {float(e.umbral_abs):.4g})\n"
-            "novel object: DP > U; press it through the whole range and add it to the map\n")
-    rec = {"dtheta": float(e.dtheta), "dp": float(e.dp), "column": int(e.column), "novel": True,
-           "umbral_percent": 10.0, "umbral_abs": float(e.umbral_abs), "target_dF": 5.0, "status": "ok"}
+    text = (
+        f"dtheta_T = {float(e.dtheta):.6g}  (target dF 5, nearest column {int(e.column)}, "
+        f"DP {float(e.dp):.4g} vs U_abs {float(e.umbral_abs):.4g})\n"
+        "novel object: DP > U; press it through the whole range and add it to the map\n"
+    )
+    rec = {
+        "dtheta": float(e.dtheta),
+        "dp": float(e.dp),
+        "column": int(e.column),
+        "novel": True,
+        "umbral_percent": 10.0,
+        "umbral_abs": float(e.umbral_abs),
+        "target_dF": 5.0,
+        "status": "ok",
+    }
     capsys.readouterr()
     assert cli.main(["estimate", str(d / "map.npz"), str(s), "--force", "5"]) == 0
     assert capsys.readouterr().out == text
@@ -465,7 +634,9 @@ def test_one_object_file_output_unchanged(learned, tmp_path, capsys):
     assert "--force is required" in capsys.readouterr().err
 
 
-def test_one_object_file_with_a_force_column_warns_it_is_not_read(learned, grasps, tmp_path, capsys):
+def test_one_object_file_with_a_force_column_warns_it_is_not_read(
+    learned, grasps, tmp_path, capsys
+):
     d, _ = learned
     s = tmp_path / "one.csv"
     f, t = grasps[3][0]
@@ -473,4 +644,7 @@ def test_one_object_file_with_a_force_column_warns_it_is_not_read(learned, grasp
     capsys.readouterr()
     assert cli.main(["estimate", str(d / "map.npz"), str(s), "--force", "5", "--json"]) == 0
     io = capsys.readouterr()
-    assert json.loads(io.out)["target_dF"] == 5.0 and "force column is ignored without an object column" in io.err
+    assert (
+        json.loads(io.out)["target_dF"] == 5.0
+        and "force column is ignored without an object column" in io.err
+    )

@@ -32,11 +32,23 @@ def setup():
     cdF, cdt = sims.learning_curves(plat, objs, max_force=10.0, points=32)
     tmap = sj.learn_map(cdF, cdt)
     vam, res, used = CL.learn_vam_mjx(plat, jax.random.PRNGKey(0), 12, batch=N)
-    channel = CL.identify_force_channel(plat, batch=N, k_obj=(0.5, 1.0, 2.0, 4.0),
-                                        commands=((0.2, 0.12), (0.5, 0.12)))
-    out = {K: CL.grasp_mjx(plat, tmap, vam, objs, F_T, K, channel=channel, batch=N) for K in (0.2, 0.5)}
-    return dict(plat=plat, objs=objs, tmap=tmap, vam=vam, res=res, used=used, channel=channel, out=out,
-                curves=(cdF, cdt))
+    channel = CL.identify_force_channel(
+        plat, batch=N, k_obj=(0.5, 1.0, 2.0, 4.0), commands=((0.2, 0.12), (0.5, 0.12))
+    )
+    out = {
+        K: CL.grasp_mjx(plat, tmap, vam, objs, F_T, K, channel=channel, batch=N) for K in (0.2, 0.5)
+    }
+    return dict(
+        plat=plat,
+        objs=objs,
+        tmap=tmap,
+        vam=vam,
+        res=res,
+        used=used,
+        channel=channel,
+        out=out,
+        curves=(cdF, cdt),
+    )
 
 
 def test_vam_learned_on_mjx_is_the_muscle_inverse(setup):
@@ -63,7 +75,8 @@ def test_reaches_target_force_without_overshoot(setup, K):
     # "Without any oscillations": no overshoot beyond the float32 jitter (0.5 %).
     assert np.all(o.overshoot_F < 5e-3) and np.all(o.overshoot_theta < 5e-3)
     assert np.all(o.settle_time < 0.6) and np.all(o.settle_time > 0.05)
-    # The tensions follow GO monotonically from (K, K) to the target, position from their difference.
+    # The tensions follow GO monotonically from (K, K) to the target, position from their
+    # difference.
     np.testing.assert_allclose(o.A_start, K, atol=2e-3)
     assert np.all(np.diff(o.A1, axis=1) >= -1e-6) and np.all(np.diff(o.A2, axis=1) <= 1e-6)
     np.testing.assert_allclose(o.A1 + o.A2, 2 * K, atol=3e-3)
@@ -83,8 +96,17 @@ def test_external_load_lowers_force_as_predicted_less_at_larger_K(setup):
     load = 100.0  # N·mm = 1 N at the fingertip
     drops = {}
     for K in (0.2, 0.5):
-        o = CL.grasp_mjx(s["plat"], s["tmap"], s["vam"], s["objs"], F_T, K, channel=s["channel"],
-                         load=load, batch=N)
+        o = CL.grasp_mjx(
+            s["plat"],
+            s["tmap"],
+            s["vam"],
+            s["objs"],
+            F_T,
+            K,
+            channel=s["channel"],
+            load=load,
+            batch=N,
+        )
         pred = np.asarray(CL.predicted_force(CL.MJX_PARAMS, s["objs"], K, o.theta_cmd, load=load))
         np.testing.assert_allclose(o.force + s["plat"].contact_force, pred, rtol=1e-2)
         drop = s["out"][K].force - o.force
@@ -120,30 +142,58 @@ def test_max_force_matches_muscle_limits():
 
 
 def test_position_control_sampling_grasp(setup):
-    """Position-control samples (Eq. 1 online): the estimate is the estimator's on the samples the same
+    """Position-control samples (Eq. 1 online): the estimate is the estimator's on the samples the
+    same
     press gives through sims.acquire_samples, and the grasp reaches F_T as force control does."""
     s = setup
     policy = sj.fit_position_policy(*s["curves"], 3)
     key = jax.random.PRNGKey(5)
-    o = CL.grasp_mjx(s["plat"], s["tmap"], s["vam"], s["objs"], F_T, 0.5, channel=s["channel"], batch=N,
-                     policy=policy, key=key)
-    sdF, sdt = sims.acquire_samples(s["plat"], s["objs"], mode="position", n=3, policy=policy, key=key, batch=N)
+    o = CL.grasp_mjx(
+        s["plat"],
+        s["tmap"],
+        s["vam"],
+        s["objs"],
+        F_T,
+        0.5,
+        channel=s["channel"],
+        batch=N,
+        policy=policy,
+        key=key,
+    )
+    sdF, sdt = sims.acquire_samples(
+        s["plat"], s["objs"], mode="position", n=3, policy=policy, key=key, batch=N
+    )
     assert np.all(np.diff(sdt, axis=1) > 0) and np.all(np.diff(sdF, axis=1) > 0)
     ref = sj.estimate_batch(s["tmap"], sdF, sdt, np.full(N, F_T, np.float32))
     np.testing.assert_allclose(o.dtheta_T, np.asarray(ref.dtheta), rtol=1e-6)
     assert np.all(o.status == 0)
-    assert np.max(o.rel_error) < 0.03  # the force-control grasps' tolerance (on objects the map knows)
+    assert (
+        np.max(o.rel_error) < 0.03
+    )  # the force-control grasps' tolerance (on objects the map knows)
     with pytest.raises(StiffjaxInputError, match="PositionPolicy"):
-        CL.grasp_mjx(s["plat"], s["tmap"], s["vam"], s["objs"], F_T, 0.5, channel=s["channel"], policy="eq1")
+        CL.grasp_mjx(
+            s["plat"], s["tmap"], s["vam"], s["objs"], F_T, 0.5, channel=s["channel"], policy="eq1"
+        )
     for pol in (None, policy):  # Eq. 5's line needs two samples, whichever control took them
         with pytest.raises(StiffjaxInputError, match="n_samples"):
-            CL.grasp_mjx(s["plat"], s["tmap"], s["vam"], s["objs"], F_T, 0.5, channel=s["channel"], policy=pol,
-                         n_samples=1)
+            CL.grasp_mjx(
+                s["plat"],
+                s["tmap"],
+                s["vam"],
+                s["objs"],
+                F_T,
+                0.5,
+                channel=s["channel"],
+                policy=pol,
+                n_samples=1,
+            )
 
 
 def test_online_eq7_learns_an_external_load(setup):
-    """A 100 N·mm load the VAM never saw costs ~10 % of F_T; Eq. 7 on one round of grasps' own (θ, F)
-    readings brings the next round back within the no-load tolerance (prototype: 10-17 % -> < 1 %)."""
+    """A 100 N·mm load the VAM never saw costs ~10 % of F_T; Eq. 7 on one round of grasps' own (θ,
+    F)
+    readings brings the next round back within the no-load tolerance (prototype: 10-17 % -> < 1
+    %)."""
     s = setup
     args = (s["plat"], s["tmap"])
     kw = dict(channel=s["channel"], batch=N, load=100.0)
@@ -156,13 +206,15 @@ def test_online_eq7_learns_an_external_load(setup):
     # the pairs are the ones the grasps produced: adapting on settled no-load grasps barely moves W
     again, _ = CL.adapt_vam_mjx(s["plat"], s["vam"], s["out"][0.2], channel=s["channel"])
     assert np.max(np.abs(np.asarray(again.W) - np.asarray(s["vam"].W))) < 0.2 * np.max(
-        np.abs(np.asarray(vam.W) - np.asarray(s["vam"].W)))
+        np.abs(np.asarray(vam.W) - np.asarray(s["vam"].W))
+    )
     with pytest.raises(StiffjaxInputError, match="diverges"):
         CL.adapt_vam_mjx(s["plat"], s["vam"], first, channel=s["channel"], lr=5.0)
 
 
 def test_closed_loop_sweep_adapts_online_and_resumes(tmp_path, monkeypatch):
-    """sweeps.closed_loop: round 1 grasps with the VAM adapted on round 0's (the load's error shrinks), and
+    """sweeps.closed_loop: round 1 grasps with the VAM adapted on round 0's (the load's error
+    shrinks), and
     a rerun into the same folder recomputes nothing and writes the same CSV."""
     import json
     import os
@@ -182,7 +234,11 @@ def test_closed_loop_sweep_adapts_online_and_resumes(tmp_path, monkeypatch):
     assert {p: os.stat(out / p).st_mtime_ns for p in saved} == saved
     assert (out / "closed_loop.csv").read_text() == csv
     with pytest.raises(SystemExit, match="--samples"):
-        S.run(S.build_parser().parse_args([*argv, "--sampling", "position", "--samples", "1", "--fresh"]))
+        S.run(
+            S.build_parser().parse_args(
+                [*argv, "--sampling", "position", "--samples", "1", "--fresh"]
+            )
+        )
     cfg = json.loads((out / "config.json").read_text())
     assert np.asarray(cfg["vam_W"]).shape == (2, 3) and cfg["force_channel"]["c0"] > 90
     # a folder of other options is refused before anything is learned on MJX

@@ -1,4 +1,5 @@
-"""Displacement neural estimator: hand cases, NumPy reference, analytic objects, batching, bad input."""
+"""Displacement neural estimator: hand cases, NumPy reference, analytic objects, batching, bad
+input."""
 
 import os
 
@@ -121,8 +122,12 @@ def test_saved_files_get_the_umask_mode_not_mkstemps_0600(tmp_path):
     """A map (and every atomically written result) is readable as open() would have made it."""
     old = os.umask(0o022)
     try:
-        sj.save_map(tmp_path / "a.npz", sj.learn_map(*laws.learning_curves(laws.training_objects(2), F_MAX, 8),
-                                                     rows=8, capacity=2))
+        sj.save_map(
+            tmp_path / "a.npz",
+            sj.learn_map(
+                *laws.learning_curves(laws.training_objects(2), F_MAX, 8), rows=8, capacity=2
+            ),
+        )
         os.umask(0o027)
         from stiffjax.io import atomic_write_bytes
 
@@ -133,17 +138,22 @@ def test_saved_files_get_the_umask_mode_not_mkstemps_0600(tmp_path):
     assert (tmp_path / "b.bin").stat().st_mode & 0o777 == 0o640
 
 
-@pytest.mark.parametrize("kw, match", [
-    (dict(noise_std=-0.01), r"sensor.noise_std must be a finite value >= 0 \[N\], got -0.01"),
-    (dict(resolution=float("nan")), "sensor.resolution must be a finite value >= 0"),
-    (dict(saturation=0.0), "sensor.saturation must be a positive force"),
-])
+@pytest.mark.parametrize(
+    "kw, match",
+    [
+        (dict(noise_std=-0.01), r"sensor.noise_std must be a finite value >= 0 \[N\], got -0.01"),
+        (dict(resolution=float("nan")), "sensor.resolution must be a finite value >= 0"),
+        (dict(saturation=0.0), "sensor.saturation must be a positive force"),
+    ],
+)
 def test_functions_taking_a_sensor_refuse_bad_concrete_values(kw, match):
     objs = laws.training_objects(2)
     bad = sj.SensorModel(**kw)
-    for call in (lambda: laws.learning_curves(objs, F_MAX, 8, sensor=bad),
-                 lambda: laws.force_samples(objs, sj.force_levels(F_MAX, 3), sensor=bad),
-                 lambda: sj.check_sensor(bad)):
+    for call in (
+        lambda: laws.learning_curves(objs, F_MAX, 8, sensor=bad),
+        lambda: laws.force_samples(objs, sj.force_levels(F_MAX, 3), sensor=bad),
+        lambda: sj.check_sensor(bad),
+    ):
         with pytest.raises(sj.StiffjaxInputError, match=match):
             call()
     with pytest.raises(sj.StiffjaxInputError, match="must be a stiffjax.SensorModel, got tuple"):
@@ -151,21 +161,31 @@ def test_functions_taking_a_sensor_refuse_bad_concrete_values(kw, match):
 
 
 def test_sensor_model_stays_a_plain_pytree_jax_can_rebuild():
-    """JAX rebuilds it from arrays, tracers and in_axes placeholders: its constructor checks nothing."""
+    """JAX rebuilds it from arrays, tracers and in_axes placeholders: its constructor checks
+    nothing."""
     s = sj.SensorModel(noise_std=0.0, resolution=0.0, saturation=1.0)
-    batched = jax.vmap(lambda sen: sen.noise_std + sen.saturation,
-                       in_axes=(sj.SensorModel(0, None, None),))(sj.SensorModel(jnp.array([0.1, 0.2]), 0.0, 1.0))
+    batched = jax.vmap(
+        lambda sen: sen.noise_std + sen.saturation, in_axes=(sj.SensorModel(0, None, None),)
+    )(sj.SensorModel(jnp.array([0.1, 0.2]), 0.0, 1.0))
     np.testing.assert_allclose(np.asarray(batched), [1.1, 1.2], rtol=1e-6)
     assert jax.tree_util.tree_map(lambda _: 0, s) == sj.SensorModel(0, 0, 0)
-    traced = jax.jit(lambda a: laws.learning_curves(laws.training_objects(2), F_MAX, 8,
-                                                    sensor=sj.SensorModel(a, 0.0, 25.0))[0])(0.0)
+    traced = jax.jit(
+        lambda a: laws.learning_curves(
+            laws.training_objects(2), F_MAX, 8, sensor=sj.SensorModel(a, 0.0, 25.0)
+        )[0]
+    )(0.0)
     assert traced.shape == (2, 8)  # a traced sensor passes the check (the values are not known)
 
 
-@pytest.mark.parametrize("args, match", [
-    ((10.0, 0), "n >= 1"), ((10.0, 3.0), "an integer number of samples"),
-    ((-10.0, 3), "dF_max must be finite and > 0"), ((10.0, 3, 0.0), "span must be finite and > 0"),
-])
+@pytest.mark.parametrize(
+    "args, match",
+    [
+        ((10.0, 0), "n >= 1"),
+        ((10.0, 3.0), "an integer number of samples"),
+        ((-10.0, 3), "dF_max must be finite and > 0"),
+        ((10.0, 3, 0.0), "span must be finite and > 0"),
+    ],
+)
 def test_force_levels_refuses_empty_or_negative_levels(args, match):
     with pytest.raises(sj.StiffjaxInputError, match=match):
         sj.force_levels(*args)
@@ -187,10 +207,17 @@ def test_estimate_matches_numpy_reference(train, tmap):
     _, st = _random_stream(jax.random.PRNGKey(11), 64)
     for order in (1, 2, 3):
         est = jax.vmap(lambda a, b, c: sj.estimate(tmap, a, b, c, 50.0, order=order))(
-            st.samples_dF, st.samples_dtheta, st.target_dF)
+            st.samples_dF, st.samples_dtheta, st.target_dF
+        )
         for k in range(64):
-            r = npref.estimate(ref, np.asarray(st.samples_dF[k], float), np.asarray(st.samples_dtheta[k], float),
-                               float(st.target_dF[k]), 50.0, order)
+            r = npref.estimate(
+                ref,
+                np.asarray(st.samples_dF[k], float),
+                np.asarray(st.samples_dtheta[k], float),
+                float(st.target_dF[k]),
+                50.0,
+                order,
+            )
             assert int(est.column[k]) == r["column"]
             np.testing.assert_allclose(est.err[k], r["err"], rtol=1e-3, atol=1e-3)
             np.testing.assert_allclose(est.dp[k], r["dp"], rtol=1e-3, atol=1e-4)
@@ -204,7 +231,9 @@ def test_run_stream_matches_numpy_reference(train):
     tmap = sj.learn_map(cdF, cdt, rows=64, capacity=30)  # small capacity: overflow is exercised
     _, st = _random_stream(jax.random.PRNGKey(12), 40)
     out = sj.run_stream(tmap, st, 20.0)
-    ref = npref.run_stream(npref.Map(cdF, cdt, capacity=30), *(np.asarray(a, float) for a in st), 20.0)
+    ref = npref.run_stream(
+        npref.Map(cdF, cdt, capacity=30), *(np.asarray(a, float) for a in st), 20.0
+    )
     np.testing.assert_array_equal(out.novel, ref["novel"])
     np.testing.assert_array_equal(out.added, ref["added"])
     np.testing.assert_array_equal(out.map_size, ref["map_size"])
@@ -236,8 +265,10 @@ def test_object_between_two_learned_ones_is_interpolated(train, tmap):
     objs, _, _ = train
     # halfway (in δ_ref and shape) between training objects 2 and 4 (both power laws)
     n_mid = 0.5 * (float(objs.p2[2]) + float(objs.p2[4]))
-    d_mid = np.sqrt(float(laws.displacement(jax.tree_util.tree_map(lambda x: x[2], objs), F_MAX))
-                    * float(laws.displacement(jax.tree_util.tree_map(lambda x: x[4], objs), F_MAX)))
+    d_mid = np.sqrt(
+        float(laws.displacement(jax.tree_util.tree_map(lambda x: x[2], objs), F_MAX))
+        * float(laws.displacement(jax.tree_util.tree_map(lambda x: x[4], objs), F_MAX))
+    )
     mid = laws.make_objects(0, F_MAX / d_mid**n_mid, n_mid)
     one = jax.tree_util.tree_map(lambda x: x[None], mid)
     sdF, sdt = laws.force_samples(one, sj.force_levels(F_MAX, 3))
@@ -252,7 +283,9 @@ def test_object_between_two_learned_ones_is_interpolated(train, tmap):
 @pytest.fixture(scope="module")
 def sweep(tmap):
     objs, st = _random_stream(jax.random.PRNGKey(21), 120)
-    big = sj.learn_map(*laws.learning_curves(laws.training_objects(8), F_MAX, 32), rows=64, capacity=140)
+    big = sj.learn_map(
+        *laws.learning_curves(laws.training_objects(8), F_MAX, 32), rows=64, capacity=140
+    )
     umbrals = jnp.array([0.0, 10.0, 30.0, 100.0, 300.0, 1e6])
     out = jax.jit(jax.vmap(sj.run_stream, in_axes=(None, None, 0)))(big, st, umbrals)
     return objs, st, umbrals, out
@@ -281,7 +314,9 @@ def test_map_size_non_increasing_and_error_trend_in_umbral(sweep):
 
 def test_vmap_over_umbral_and_streams_equals_unbatched(sweep):
     _, st, umbrals, out = sweep
-    big = sj.learn_map(*laws.learning_curves(laws.training_objects(8), F_MAX, 32), rows=64, capacity=140)
+    big = sj.learn_map(
+        *laws.learning_curves(laws.training_objects(8), F_MAX, 32), rows=64, capacity=140
+    )
     single = sj.run_stream(big, st, umbrals[2])
     np.testing.assert_allclose(out.dtheta[2], single.dtheta, rtol=1e-5, atol=1e-6)
     np.testing.assert_array_equal(out.map_size[2], single.map_size)
@@ -297,7 +332,9 @@ def test_vmap_over_umbral_and_streams_equals_unbatched(sweep):
 
 def test_per_object_slots_equal_compact(sweep):
     _, st, umbrals, out = sweep
-    big = sj.learn_map(*laws.learning_curves(laws.training_objects(8), F_MAX, 32), rows=64, capacity=140)
+    big = sj.learn_map(
+        *laws.learning_curves(laws.training_objects(8), F_MAX, 32), rows=64, capacity=140
+    )
     fast = jax.jit(jax.vmap(lambda u: sj.run_stream(big, st, u, slots="per_object")))(umbrals)
     np.testing.assert_allclose(fast.dtheta, out.dtheta, rtol=1e-6, atol=1e-6)
     for name in ("novel", "added", "map_size", "status"):
@@ -308,20 +345,26 @@ def test_per_object_slots_equal_compact(sweep):
     zp = np.asarray(fast.tmap.z[k])[:, np.asarray(fast.tmap.active[k])]
     np.testing.assert_allclose(zc, zp, rtol=1e-6)
     with pytest.raises(sj.StiffjaxInputError, match="per_object"):
-        sj.run_stream(sj.learn_map(*laws.learning_curves(laws.training_objects(8), F_MAX, 32), capacity=20),
-                      st, 10.0, slots="per_object")
+        sj.run_stream(
+            sj.learn_map(*laws.learning_curves(laws.training_objects(8), F_MAX, 32), capacity=20),
+            st,
+            10.0,
+            slots="per_object",
+        )
 
 
 def test_jit_and_vmap_estimate_equal_unbatched(tmap):
     _, st = _random_stream(jax.random.PRNGKey(5), 16)
     batched = jax.jit(jax.vmap(sj.estimate, in_axes=(None, 0, 0, 0, None)))(
-        tmap, st.samples_dF, st.samples_dtheta, st.target_dF, 20.0)
+        tmap, st.samples_dF, st.samples_dtheta, st.target_dF, 20.0
+    )
     for k in (0, 7, 15):
         e = sj.estimate(tmap, st.samples_dF[k], st.samples_dtheta[k], st.target_dF[k], 20.0)
         for a, b in zip(e, batched):
             np.testing.assert_allclose(np.asarray(a), np.asarray(b[k]), rtol=1e-5, atol=1e-6)
     over_u = jax.vmap(sj.estimate, in_axes=(None, None, None, None, 0))(
-        tmap, st.samples_dF[0], st.samples_dtheta[0], st.target_dF[0], jnp.array([0.0, 20.0, 1e9]))
+        tmap, st.samples_dF[0], st.samples_dtheta[0], st.target_dF[0], jnp.array([0.0, 20.0, 1e9])
+    )
     assert over_u.novel.tolist()[0] and not over_u.novel.tolist()[2]
 
 
@@ -333,8 +376,11 @@ def test_bracket_norm(train, tmap):
     order = np.argsort(np.asarray(tmap.col_mean[:8]))
     pos = int(np.where(order == 3)[0][0])
     z = np.asarray(tmap.z)
-    gaps = [npref.area_mean(np.sqrt(np.abs(z[:, 3] ** 2 - z[:, order[p]] ** 2)))
-            for p in (pos - 1, pos + 1) if 0 <= p < 8]
+    gaps = [
+        npref.area_mean(np.sqrt(np.abs(z[:, 3] ** 2 - z[:, order[p]] ** 2)))
+        for p in (pos - 1, pos + 1)
+        if 0 <= p < 8
+    ]
     np.testing.assert_allclose(e.umbral_abs, np.mean(gaps), rtol=1e-4)
 
 
@@ -352,19 +398,29 @@ def test_position_policy_spreads_samples(train):
 
 
 # ------------------------------------------------------------- bad input
-@pytest.mark.parametrize("case, match", [
-    ("nan_sample", "non-finite"),
-    ("neg_sample", "negative"),
-    ("one_sample", "at least 2 samples"),
-    ("order_high", "polynomial order"),
-    ("target_out", "above the learned range"),
-    ("target_zero", "positive"),
-    ("umbral_neg", "umbral"),
-    ("shape", "same shape"),
-    ("norm", "unknown umbral norm"),
-])
+@pytest.mark.parametrize(
+    "case, match",
+    [
+        ("nan_sample", "non-finite"),
+        ("neg_sample", "negative"),
+        ("one_sample", "at least 2 samples"),
+        ("order_high", "polynomial order"),
+        ("target_out", "above the learned range"),
+        ("target_zero", "positive"),
+        ("umbral_neg", "umbral"),
+        ("shape", "same shape"),
+        ("norm", "unknown umbral norm"),
+    ],
+)
 def test_estimate_bad_input(tmap, case, match):
-    s = dict(s_dF=np.array([1.0, 2.0, 3.0]), s_dt=np.array([1.0, 1.5, 2.0]), t=5.0, u=10.0, order=2, norm="training")
+    s = dict(
+        s_dF=np.array([1.0, 2.0, 3.0]),
+        s_dt=np.array([1.0, 1.5, 2.0]),
+        t=5.0,
+        u=10.0,
+        order=2,
+        norm="training",
+    )
     if case == "nan_sample":
         s["s_dF"] = np.array([1.0, np.nan, 3.0])
     elif case == "neg_sample":
@@ -395,7 +451,9 @@ def test_eq6_without_real_root_falls_back_and_flags(tmap):
 
 
 def test_extrapolation_allowed_when_asked(tmap):
-    e = sj.estimate(tmap, np.array([1.0, 2.0, 3.0]), np.array([1.0, 1.5, 2.0]), 12.0, 10.0, extrapolate=True)
+    e = sj.estimate(
+        tmap, np.array([1.0, 2.0, 3.0]), np.array([1.0, 1.5, 2.0]), 12.0, 10.0, extrapolate=True
+    )
     assert int(e.status) & sj.STATUS_TARGET_EXTRAPOLATED and np.isfinite(float(e.dtheta))
 
 
@@ -410,14 +468,17 @@ def test_jit_path_flags_instead_of_raising(tmap):
     assert int(e.status) == sj.STATUS_OK
 
 
-@pytest.mark.parametrize("case, match", [
-    ("not_monotone", "decreases"),
-    ("dt_repeat", "strictly increasing"),
-    ("one_curve", "at least 2 training curves"),
-    ("capacity", "capacity"),
-    ("nan", "non-finite"),
-    ("ndim", "2 dimension"),
-])
+@pytest.mark.parametrize(
+    "case, match",
+    [
+        ("not_monotone", "decreases"),
+        ("dt_repeat", "strictly increasing"),
+        ("one_curve", "at least 2 training curves"),
+        ("capacity", "capacity"),
+        ("nan", "non-finite"),
+        ("ndim", "2 dimension"),
+    ],
+)
 def test_learn_map_bad_input(case, match):
     dF = np.array([[1.0, 2.0, 3.0], [2.0, 4.0, 6.0]])
     dt = np.array([[1.0, 2.0, 3.0], [1.0, 2.0, 3.0]])
@@ -461,7 +522,9 @@ def test_add_curve_capacity_overflow():
     m2 = jax.jit(sj.add_curve)(m, jnp.asarray(dF[0]), jnp.asarray(dt[0]))
     assert int(m2.size) == 2 and int(m2.dropped) == 1
     with pytest.raises(sj.StiffjaxInputError, match="short of the learned range"):
-        sj.add_curve(sj.learn_map(dF, dt, rows=8, capacity=3), np.array([0.5, 1.0]), np.array([0.5, 1.0]))
+        sj.add_curve(
+            sj.learn_map(dF, dt, rows=8, capacity=3), np.array([0.5, 1.0]), np.array([0.5, 1.0])
+        )
 
 
 def test_run_stream_bad_input(tmap):
@@ -494,7 +557,9 @@ def test_laws_inverse_exact():
     objs = laws.sample_objects(jax.random.PRNGKey(9), 500, ("power", "exponential", "linear"))
     f = jnp.linspace(0.1, 10.0, 7)
     o = jax.tree_util.tree_map(lambda x: x[:, None], objs)
-    np.testing.assert_allclose(laws.force(o, laws.displacement(o, f)), jnp.broadcast_to(f, (500, 7)), rtol=2e-4)
+    np.testing.assert_allclose(
+        laws.force(o, laws.displacement(o, f)), jnp.broadcast_to(f, (500, 7)), rtol=2e-4
+    )
     # every object pushes back with 10 N somewhere in 2..12 mm
     d = np.asarray(laws.displacement(objs, 10.0))
     assert d.min() >= 2.0 - 1e-3 and d.max() <= 12.0 + 1e-3

@@ -33,8 +33,9 @@ def tmap(curves):
 def batch():
     # 333 objects: not a multiple of any block, so the clamped tail is exercised
     objs = laws.sample_objects(jax.random.PRNGKey(7), 333)
-    sdF, sdt = laws.force_samples(objs, sj.force_levels(F_MAX, 3), sensor=sj.SensorModel(),
-                                  key=jax.random.PRNGKey(8))
+    sdF, sdt = laws.force_samples(
+        objs, sj.force_levels(F_MAX, 3), sensor=sj.SensorModel(), key=jax.random.PRNGKey(8)
+    )
     tgt = jax.random.uniform(jax.random.PRNGKey(9), (333,), minval=0.5, maxval=9.5)
     return np.asarray(sdF), np.asarray(sdt), np.asarray(tgt)
 
@@ -54,16 +55,25 @@ def pos_batch(curves):
     # position control: every object has its own ΔF_n, so the kernel gathers different rows per lane
     objs = laws.sample_objects(jax.random.PRNGKey(17), 333)
     policy = sj.fit_position_policy(*curves, n=3)
-    sdF, sdt = laws.position_samples(objs, policy, 3, sensor=sj.SensorModel(), key=jax.random.PRNGKey(18))
+    sdF, sdt = laws.position_samples(
+        objs, policy, 3, sensor=sj.SensorModel(), key=jax.random.PRNGKey(18)
+    )
     tgt = jax.random.uniform(jax.random.PRNGKey(19), (333,), minval=0.5, maxval=9.5)
     sdF = np.asarray(sdF)
     assert len(np.unique(np.floor(sdF[:, 0] / (F_MAX / 63)))) > 5  # the rows really differ
     return sdF, np.asarray(sdt), np.asarray(tgt)
 
 
-@pytest.mark.parametrize("kw", [{}, dict(block=64, col_tile=4, num_warps=1, layout="rows"),
-                                dict(block=32, col_tile=16, layout="rows"), dict(block=32, col_tile=4, layout="pairs"),
-                                dict(block=64, col_tile=16, layout="pairs")])
+@pytest.mark.parametrize(
+    "kw",
+    [
+        {},
+        dict(block=64, col_tile=4, num_warps=1, layout="rows"),
+        dict(block=32, col_tile=16, layout="rows"),
+        dict(block=32, col_tile=4, layout="pairs"),
+        dict(block=64, col_tile=16, layout="pairs"),
+    ],
+)
 def test_fused_per_object_levels_equal_vmap_estimate(tmap, pos_batch, kw):
     # some stiff objects' last samples lie above the map: flagged, extrapolated, and compared too
     out = estimate_fused(tmap, *pos_batch, 100.0, extrapolate=True, **kw)
@@ -75,10 +85,14 @@ def test_fused_per_object_levels_equal_vmap_estimate(tmap, pos_batch, kw):
 @pytest.mark.parametrize("layout", ["rows", "pairs"])
 def test_fused_traced_map_divergent_and_shared_levels(tmap, pos_batch, batch, layout):
     # a traced map: the column loop's bound is a run-time value (fori_loop), for both input kinds
-    f = jax.jit(lambda m, *a: estimate_fused(m, *a, 100.0, extrapolate=True, layout=layout, col_tile=8))
+    f = jax.jit(
+        lambda m, *a: estimate_fused(m, *a, 100.0, extrapolate=True, layout=layout, col_tile=8)
+    )
     assert_same(f(tmap, *pos_batch), sj.estimate_batch(tmap, *pos_batch, 100.0, extrapolate=True))
     sdF, sdt, tgt = batch
-    assert_same(f(tmap, sdF[0], sdt, tgt), sj.estimate_batch(tmap, sdF, sdt, tgt, 100.0, extrapolate=True))
+    assert_same(
+        f(tmap, sdF[0], sdt, tgt), sj.estimate_batch(tmap, sdF, sdt, tgt, 100.0, extrapolate=True)
+    )
 
 
 @pytest.mark.parametrize("layout", ["rows", "pairs"])
@@ -92,9 +106,13 @@ def test_fused_ties_pick_the_first_column_like_argmin(curves, pos_batch, layout)
     m = m._replace(active=jnp.asarray(act), size=jnp.asarray(int(act.sum()), jnp.int32))
     ref = sj.estimate_batch(m, *pos_batch, 100.0, extrapolate=True)
     col = np.asarray(ref.column)
-    assert set(np.unique(col)) <= {2, 3, 4, 5, 6} and len(np.unique(col)) > 1  # later copies never chosen
+    assert (
+        set(np.unique(col)) <= {2, 3, 4, 5, 6} and len(np.unique(col)) > 1
+    )  # later copies never chosen
     for col_tile in (4, 16):
-        out = estimate_fused(m, *pos_batch, 100.0, extrapolate=True, layout=layout, col_tile=col_tile)
+        out = estimate_fused(
+            m, *pos_batch, 100.0, extrapolate=True, layout=layout, col_tile=col_tile
+        )
         assert_same(out, ref)
 
 
@@ -102,16 +120,22 @@ def test_fused_shared_levels_equal_per_object_levels(tmap, batch):
     sdF, sdt, tgt = batch
     assert np.all(sdF == sdF[0])  # force control: the same ΔF_n for every object
     out = estimate_fused(tmap, sdF[0], sdt, tgt, 100.0)
-    assert_same(estimate_fused(tmap, sdF[0], sdt, tgt, 100.0, layout="pairs"), out)  # over the paired map
+    assert_same(
+        estimate_fused(tmap, sdF[0], sdt, tgt, 100.0, layout="pairs"), out
+    )  # over the paired map
     ref = sj.estimate_batch(tmap, sdF, sdt, tgt, 100.0)
     assert_same(out, ref)
-    np.testing.assert_array_equal(np.asarray(out.column), np.asarray(estimate_fused(tmap, *batch, 100.0).column))
+    np.testing.assert_array_equal(
+        np.asarray(out.column), np.asarray(estimate_fused(tmap, *batch, 100.0).column)
+    )
     bad = sdF[0].copy()
     bad[1] = np.nan  # a bad shared level is bad for every object
     with pytest.raises(sj.StiffjaxInputError, match="non-finite"):
         estimate_fused(tmap, bad, sdt, tgt, 100.0)
     flagged = jax.jit(lambda a: estimate_fused(tmap, a, sdt, tgt, 100.0))(bad)
-    assert np.all(np.asarray(flagged.status) & sj.STATUS_NONFINITE) and np.all(np.isnan(np.asarray(flagged.dtheta)))
+    assert np.all(np.asarray(flagged.status) & sj.STATUS_NONFINITE) and np.all(
+        np.isnan(np.asarray(flagged.dtheta))
+    )
     with pytest.raises(sj.StiffjaxInputError, match=r"shape \[n\]"):
         estimate_fused(tmap, sdF[0, :2], sdt, tgt, 100.0)
 
@@ -121,7 +145,9 @@ def test_fused_equals_vmap_estimate(tmap, batch, block, col_tile):
     out = estimate_fused(tmap, *batch, 100.0, block=block, col_tile=col_tile)
     ref = sj.estimate_batch(tmap, *batch, 100.0)
     assert out.dtheta.shape == (333,) and out.err.shape == (333, 3)
-    assert 0.05 < float(np.mean(np.asarray(ref.novel))) < 0.95  # the decision is exercised both ways
+    assert (
+        0.05 < float(np.mean(np.asarray(ref.novel))) < 0.95
+    )  # the decision is exercised both ways
     assert_same(out, ref)
 
 
@@ -129,7 +155,9 @@ def test_fused_equals_numpy_reference(curves, tmap, batch):
     m = npref.Map(*curves, rows=64, capacity=200)
     out = estimate_fused(tmap, *batch, 10.0)
     for i in range(0, 333, 37):
-        r = npref.estimate(m, batch[0][i].astype(float), batch[1][i].astype(float), float(batch[2][i]), 10.0)
+        r = npref.estimate(
+            m, batch[0][i].astype(float), batch[1][i].astype(float), float(batch[2][i]), 10.0
+        )
         assert int(out.column[i]) == r["column"]
         assert bool(out.novel[i]) == r["novel"]
         np.testing.assert_allclose(float(out.dtheta[i]), r["dtheta"], rtol=1e-4)
@@ -141,9 +169,15 @@ def test_fused_skips_inactive_columns_anywhere(tmap, batch):
     act = np.asarray(tmap.active).copy()
     act[[0, 5, 17]] = False
     m = tmap._replace(active=jnp.asarray(act), size=jnp.asarray(int(act.sum()), jnp.int32))
-    out = estimate_fused(m, *batch, 10.0, col_tile=16, layout="pairs")  # concrete map: unrolled tiles
-    traced = jax.jit(lambda m, *a: estimate_fused(m, *a, 10.0, col_tile=16, layout="pairs"))(m, *batch)  # run-time
-    traced_rows = jax.jit(lambda m, *a: estimate_fused(m, *a, 10.0, col_tile=8, layout="rows"))(m, *batch)
+    out = estimate_fused(
+        m, *batch, 10.0, col_tile=16, layout="pairs"
+    )  # concrete map: unrolled tiles
+    traced = jax.jit(lambda m, *a: estimate_fused(m, *a, 10.0, col_tile=16, layout="pairs"))(
+        m, *batch
+    )  # run-time
+    traced_rows = jax.jit(lambda m, *a: estimate_fused(m, *a, 10.0, col_tile=8, layout="rows"))(
+        m, *batch
+    )
     ref = sj.estimate_batch(m, *batch, 10.0)
     assert not np.isin(np.asarray(out.column), [0, 5, 17]).any()
     assert_same(out, ref)
@@ -163,7 +197,10 @@ def test_fused_under_jit_flags_bad_input_like_estimate(tmap, batch):
     good[[3, 10]] = False
     assert_same(out, ref, good)
     assert np.isnan(float(out.dtheta[3])) and np.isnan(float(out.dtheta[10]))
-    assert int(out.status[3]) & sj.STATUS_NONFINITE and int(out.status[20]) & sj.STATUS_TARGET_EXTRAPOLATED
+    assert (
+        int(out.status[3]) & sj.STATUS_NONFINITE
+        and int(out.status[20]) & sj.STATUS_TARGET_EXTRAPOLATED
+    )
 
 
 def test_fused_dtheta_norm(tmap, batch):
@@ -172,8 +209,15 @@ def test_fused_dtheta_norm(tmap, batch):
     assert_same(out, ref)
 
 
-@pytest.mark.parametrize("kw,msg", [({"norm": "bracket"}, "bracket"), ({"block": 48}, "power of two"),
-                                    ({"col_tile": 0}, "power of two"), ({"layout": "cols"}, "layout")])
+@pytest.mark.parametrize(
+    "kw,msg",
+    [
+        ({"norm": "bracket"}, "bracket"),
+        ({"block": 48}, "power of two"),
+        ({"col_tile": 0}, "power of two"),
+        ({"layout": "cols"}, "layout"),
+    ],
+)
 def test_fused_rejects_unsupported_options(tmap, batch, kw, msg):
     with pytest.raises(sj.StiffjaxInputError, match=msg):
         estimate_fused(tmap, *batch, 10.0, **kw)
@@ -184,5 +228,9 @@ def test_fused_checks_inputs_like_estimate_batch(tmap, batch):
         estimate_fused(tmap, batch[0], batch[1], -batch[2], 10.0)
     with pytest.raises(sj.StiffjaxInputError, match="shape"):
         estimate_fused(tmap, batch[0], batch[1][:5], batch[2], 10.0)
-    with pytest.raises(sj.StiffjaxInputError, match=r"\[objects, n\].*for one object use stiffjax.estimate"):
-        estimate_fused(tmap, batch[0][0], batch[1][0], batch[2][0], 10.0)  # one object's samples, unbatched
+    with pytest.raises(
+        sj.StiffjaxInputError, match=r"\[objects, n\].*for one object use stiffjax.estimate"
+    ):
+        estimate_fused(
+            tmap, batch[0][0], batch[1][0], batch[2][0], 10.0
+        )  # one object's samples, unbatched

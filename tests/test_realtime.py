@@ -32,14 +32,19 @@ def rt_extrap(tmap):
 def assert_same(r, e):
     assert r.status == int(e.status)
     assert r.column == int(e.column) and r.novel == bool(e.novel)
-    np.testing.assert_allclose([r.dtheta, r.dp], [float(e.dtheta), float(e.dp)], rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(
+        [r.dtheta, r.dp], [float(e.dtheta), float(e.dp)], rtol=1e-5, atol=1e-6
+    )
 
 
-@pytest.mark.parametrize("s_dF, s_dt, t", [
-    (S_DF, S_DT, 5.0),
-    (np.array([0.5, 3.0, 7.0]), np.array([0.4, 2.0, 4.5]), 9.0),
-    ([1.0, 2.0, 3.0], [1.0, 1.5, 2.0], np.float32(4.0)),  # lists and a NumPy scalar
-])
+@pytest.mark.parametrize(
+    "s_dF, s_dt, t",
+    [
+        (S_DF, S_DT, 5.0),
+        (np.array([0.5, 3.0, 7.0]), np.array([0.4, 2.0, 4.5]), 9.0),
+        ([1.0, 2.0, 3.0], [1.0, 1.5, 2.0], np.float32(4.0)),  # lists and a NumPy scalar
+    ],
+)
 def test_agrees_with_estimate(tmap, rt, s_dF, s_dt, t):
     assert_same(rt(s_dF, s_dt, t), sj.estimate(tmap, np.asarray(s_dF), np.asarray(s_dt), t, 10.0))
 
@@ -50,11 +55,14 @@ def test_wrong_sample_count_is_a_clear_input_error(rt, k):
         rt(np.arange(1.0, k + 1), np.arange(1.0, k + 1), 5.0)
 
 
-@pytest.mark.parametrize("s_dF, s_dt, t, match", [
-    (S_DF, S_DT[:2], 5.0, "same shape"),
-    (S_DF[None], S_DT[None], 5.0, "1 dimension"),
-    (S_DF, S_DT, np.array([5.0, 6.0]), "scalar"),
-])
+@pytest.mark.parametrize(
+    "s_dF, s_dt, t, match",
+    [
+        (S_DF, S_DT[:2], 5.0, "same shape"),
+        (S_DF[None], S_DT[None], 5.0, "1 dimension"),
+        (S_DF, S_DT, np.array([5.0, 6.0]), "scalar"),
+    ],
+)
 def test_bad_shapes_refused_like_estimate(tmap, rt, s_dF, s_dt, t, match):
     with pytest.raises(sj.StiffjaxInputError, match=match):
         sj.estimate(tmap, s_dF, s_dt, t, 10.0)
@@ -66,7 +74,9 @@ def test_target_above_range_refused_by_default(tmap, rt):
     t = 1.5 * F_MAX
     with pytest.raises(sj.StiffjaxInputError) as ref:
         sj.estimate(tmap, S_DF, S_DT, t, 10.0)
-    with pytest.raises(sj.StiffjaxInputError, match="above the learned range.*extrapolate=True") as got:
+    with pytest.raises(
+        sj.StiffjaxInputError, match="above the learned range.*extrapolate=True"
+    ) as got:
         rt(S_DF, S_DT, t)
     assert str(got.value) == str(ref.value)
 
@@ -79,8 +89,20 @@ def test_extrapolate_allows_and_flags_like_estimate(tmap, rt_extrap, s_dF, t):
     assert r.status & (sj.STATUS_TARGET_EXTRAPOLATED | sj.STATUS_SAMPLE_EXTRAPOLATED)
 
 
-@pytest.mark.parametrize("case", ["sample_above", "nan_dF", "inf_dt", "neg_dt", "neg_dF", "target_zero",
-                                  "target_neg", "target_nan", "target_inf"])
+@pytest.mark.parametrize(
+    "case",
+    [
+        "sample_above",
+        "nan_dF",
+        "inf_dt",
+        "neg_dt",
+        "neg_dF",
+        "target_zero",
+        "target_neg",
+        "target_nan",
+        "target_inf",
+    ],
+)
 def test_bad_values_refused_with_estimates_message(tmap, rt, case):
     s_dF, s_dt, t = S_DF.copy(), S_DT.copy(), 5.0
     if case == "sample_above":
@@ -94,7 +116,9 @@ def test_bad_values_refused_with_estimates_message(tmap, rt, case):
     elif case == "neg_dF":
         s_dF[0] = -0.5
     else:
-        t = {"target_zero": 0.0, "target_neg": -2.0, "target_nan": np.nan, "target_inf": np.inf}[case]
+        t = {"target_zero": 0.0, "target_neg": -2.0, "target_nan": np.nan, "target_inf": np.inf}[
+            case
+        ]
     with pytest.raises(sj.StiffjaxInputError) as ref:
         sj.estimate(tmap, s_dF, s_dt, t, 10.0)
     with pytest.raises(sj.StiffjaxInputError) as got:

@@ -12,7 +12,11 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
 def _run(args, devices=4, code=None):
-    env = dict(os.environ, XLA_FLAGS=f"--xla_force_host_platform_device_count={devices}", JAX_PLATFORMS="cpu")
+    env = dict(
+        os.environ,
+        XLA_FLAGS=f"--xla_force_host_platform_device_count={devices}",
+        JAX_PLATFORMS="cpu",
+    )
     cmd = [sys.executable, "-c", code] if code else [sys.executable, "-m", "sweeps.umbral", *args]
     res = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=600)
     assert res.returncode == 0, res.stderr[-3000:]
@@ -27,7 +31,16 @@ def _rows(path):
 @pytest.fixture(scope="module")
 def sweeps(tmp_path_factory):
     d = tmp_path_factory.mktemp("shard")
-    common = ["--objects", "37", "--umbrals", "0,10,50,100,1000", "--seeds", "2", "--no-progress", "--no-plot"]
+    common = [
+        "--objects",
+        "37",
+        "--umbrals",
+        "0,10,50,100,1000",
+        "--seeds",
+        "2",
+        "--no-progress",
+        "--no-plot",
+    ]
     _run([*common, "--devices", "1", "--out", str(d / "one")])
     _run([*common, "--devices", "all", "--out", str(d / "all")])
     return d
@@ -39,7 +52,8 @@ def test_sharded_csv_equals_single_device(sweeps):
     for a, b in zip(one, many):
         assert a["objects"] == b["objects"] == "37"  # padding never reaches the statistics
         for k in a:
-            # float32 rounding only: one ulp of Δθ (~1e-7 relative) moves an error in percent by ~1e-5
+            # float32 rounding only: one ulp of Δθ (~1e-7 relative) moves an error in percent by
+            # ~1e-5
             assert float(a[k]) == pytest.approx(float(b[k]), rel=1e-4, abs=5e-5), k
 
 
@@ -57,7 +71,8 @@ def test_arrays_are_really_split():
         assert len(sh.p1.sharding.device_set) == 4
         assert {s.data.shape for s in sh.p1.addressable_shards} == {(10,)}
         f = laws.force(sh, 3.0)                      # the physics stays split
-        assert len(f.sharding.device_set) == 4 and {s.data.shape for s in f.addressable_shards} == {(10,)}
+        assert len(f.sharding.device_set) == 4 and {s.data.shape for s in f.addressable_shards} ==
+        {(10,)}
         # the U sweep: streams split over devices, result equal to one device
         train = laws.training_objects(4)
         tmap = sj.learn_map(*laws.learning_curves(train, 10.0, 16), rows=16, capacity=50)

@@ -17,7 +17,7 @@ import pytest
 try:  # an editable install made before sims/__init__.py existed maps sims as a namespace
     import sims
 
-    sims.load
+    _ = sims.load
 except AttributeError:  # pragma: no cover - environment fix-up
     sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
     for k in [k for k in sys.modules if k == "sims" or k.startswith("sims.")]:
@@ -50,7 +50,9 @@ def _obj(objs, i):
 
 def _object_dtheta(plat, objs, dF):
     """Independent reference: Δθ from first contact that deforms each object to F_0 + ΔF."""
-    d1 = np.asarray(displacement(jax.tree_util.tree_map(lambda x: x[:, None], objs), FC + np.asarray(dF)))
+    d1 = np.asarray(
+        displacement(jax.tree_util.tree_map(lambda x: x[:, None], objs), FC + np.asarray(dF))
+    )
     d0 = np.asarray(displacement(objs, FC))[:, None]
     if plat.name == "gripper":
         return d1 - d0  # closing = object deformation (mm)
@@ -136,11 +138,16 @@ def test_force_sampling_hits_levels_within_resolution(plat, objs):
     np.testing.assert_array_equal(sdF, np.broadcast_to(levels, (N, 3)))
     # where the samples were taken (absolute positions) against the true force
     # there, from a dense noise-free press of the same objects
-    q = G.run(plat, G.make_jobs(objs, jax.random.PRNGKey(0), levels=levels),
-              G.make_shared(None, coarse, FC))
+    q = G.run(
+        plat,
+        G.make_jobs(objs, jax.random.PRNGKey(0), levels=levels),
+        G.make_shared(None, coarse, FC),
+    )
     pos = np.asarray(q.theta0)[:, None] + sdt
     dense = np.linspace(0.1, 6.0, 64)
-    r = G.run(plat, G.make_jobs(objs, jax.random.PRNGKey(0), levels=dense), G.make_shared(None, IDEAL, FC))
+    r = G.run(
+        plat, G.make_jobs(objs, jax.random.PRNGKey(0), levels=dense), G.make_shared(None, IDEAL, FC)
+    )
     pos_true = np.asarray(r.theta0)[:, None] + np.asarray(r.levels_dtheta)
     f_true = np.array([np.interp(p, pt, dense) for p, pt in zip(pos, pos_true)])
     assert np.all(np.abs(f_true - levels) <= coarse.resolution + 1e-3)
@@ -156,10 +163,17 @@ def test_press_speed_scales_with_compliance_and_evens_out_press_lengths(plat, ob
     ratio = np.clip(travel / plat.speed_travel, 1.0, plat.press_speed_max / plat.press_speed)
     np.testing.assert_allclose(v, plat.press_speed * ratio, rtol=1e-6)
     assert np.all(v[0::2] == plat.press_speed) and np.all(v[1::2] > 1.5 * plat.press_speed)
-    res = G.run(plat, G.make_jobs(objs, jax.random.PRNGKey(0), levels=[10.0]), G.make_shared(None, IDEAL, FC))
+    res = G.run(
+        plat,
+        G.make_jobs(objs, jax.random.PRNGKey(0), levels=[10.0]),
+        G.make_shared(None, IDEAL, FC),
+    )
     assert np.all(np.asarray(res.status) == 0)
-    # steps to 10 N: about speed_travel at press_speed for the soft ones (plus contact), fewer for stiff ones
-    v_mm = plat.press_speed if plat.name == "gripper" else np.radians(plat.press_speed) * TIP * 1e3  # mm/s
+    # steps to 10 N: about speed_travel at press_speed for the soft ones (plus contact), fewer for
+    # stiff ones
+    v_mm = (
+        plat.press_speed if plat.name == "gripper" else np.radians(plat.press_speed) * TIP * 1e3
+    )  # mm/s
     at_base = plat.speed_travel / (v_mm * plat.dt)
     assert np.all(np.asarray(res.steps) < 1.3 * at_base), (res.steps, at_base)
 
@@ -171,15 +185,23 @@ def test_reach_stalled_at_the_actuators_limit_stops_early(plat, objs, curves):
     _, cdt = curves
     target = np.array(cdt[:, 15])
     target[0] = 0.5 * plat.stroke  # object 0 (stiff) there needs far more than the actuators hold
-    res = G.run(plat, G.make_jobs(objs, jax.random.PRNGKey(0), mode=G.REACH, target=target),
-                G.make_shared(None, IDEAL, FC))
+    res = G.run(
+        plat,
+        G.make_jobs(objs, jax.random.PRNGKey(0), mode=G.REACH, target=target),
+        G.make_shared(None, IDEAL, FC),
+    )
     status, steps = np.asarray(res.status), np.asarray(res.steps)
     assert status[0] == G.NOT_SETTLED and steps[0] < plat.max_steps // 2, (status, steps)
     assert np.isnan(res.force_end[0])
     assert np.all(status[1:] == 0)
-    ref = G.run(plat, G.make_jobs(objs, jax.random.PRNGKey(0), mode=G.REACH, target=cdt[:, 15]),
-                G.make_shared(None, IDEAL, FC))
-    np.testing.assert_allclose(np.asarray(res.force_end)[1:], np.asarray(ref.force_end)[1:], rtol=1e-6)
+    ref = G.run(
+        plat,
+        G.make_jobs(objs, jax.random.PRNGKey(0), mode=G.REACH, target=cdt[:, 15]),
+        G.make_shared(None, IDEAL, FC),
+    )
+    np.testing.assert_allclose(
+        np.asarray(res.force_end)[1:], np.asarray(ref.force_end)[1:], rtol=1e-6
+    )
 
 
 # ------------------------------------------------------------ ground truth
@@ -192,12 +214,14 @@ def test_ground_truth_inverts_reach(plat, objs):
     press, _ = sims.ground_truth(plat, objs, target, refine=0)
     np.testing.assert_allclose(sims.reach(plat, objs, press), target, rtol=0.015)
     # and it is the object's law (independent reference)
-    ref = np.array([_object_dtheta(plat, _obj_batch(objs, i), [[t]])[0, 0] for i, t in enumerate(target)])
+    ref = np.array(
+        [_object_dtheta(plat, _obj_batch(objs, i), [[t]])[0, 0] for i, t in enumerate(target)]
+    )
     np.testing.assert_allclose(truth, ref, rtol=0.03, atol=0.02)
 
 
 def _obj_batch(objs, i):
-    return jax.tree_util.tree_map(lambda x: x[i:i + 1], objs)
+    return jax.tree_util.tree_map(lambda x: x[i : i + 1], objs)
 
 
 def test_acquire_one_press_matches_separate_calls(plat, objs, curves):
@@ -221,14 +245,26 @@ def test_noisy_position_samples_never_read_below_contact():
 
     plat = sims.load("gripper")
     tr = laws.training_objects(8)
-    policy = sj.fit_position_policy(*sims.learning_curves(plat, tr, max_force=10.0, points=32, sensor=IDEAL), n=3)
+    policy = sj.fit_position_policy(
+        *sims.learning_curves(plat, tr, max_force=10.0, points=32, sensor=IDEAL), n=3
+    )
     policy = policy._replace(first_step=policy.first_step * 0.05)
     objs = laws.sample_objects(jax.random.PRNGKey(5), 64)
-    sdF, _ = sims.acquire_samples(plat, objs, mode="position", n=3, policy=policy, sensor=SensorModel(0.1, 0.0),
-                                  key=jax.random.PRNGKey(1), on_unreachable="nan")
+    sdF, _ = sims.acquire_samples(
+        plat,
+        objs,
+        mode="position",
+        n=3,
+        policy=policy,
+        sensor=SensorModel(0.1, 0.0),
+        key=jax.random.PRNGKey(1),
+        on_unreachable="nan",
+    )
     ok = np.isfinite(sdF)
     assert ok.mean() > 0.9
-    assert np.all(sdF[ok] >= 0.0) and np.any(sdF[ok] == 0.0)  # without the clamp: 3 negative samples here
+    assert np.all(sdF[ok] >= 0.0) and np.any(
+        sdF[ok] == 0.0
+    )  # without the clamp: 3 negative samples here
 
 
 def test_policies_of_any_degree_share_one_program_shape_and_value(curves):
@@ -241,7 +277,9 @@ def test_policies_of_any_degree_share_one_program_shape_and_value(curves):
         shapes.add(tuple(np.shape(x) for x in jax.tree_util.tree_leaves(shared)))
         dF = r * 1.0  # a slope r at dθ = 1
         ref = np.asarray(sj.next_step(pol, dF, np.ones_like(r)))
-        np.testing.assert_array_equal(np.asarray(sj.next_step(shared.policy, dF, np.ones_like(r))), ref)  # bitwise
+        np.testing.assert_array_equal(
+            np.asarray(sj.next_step(shared.policy, dF, np.ones_like(r))), ref
+        )  # bitwise
         steps.append(ref)
     assert len(shapes) == 1  # one compiled press for every sample count
     assert not np.array_equal(steps[0], steps[2])  # the degrees really differ
@@ -258,11 +296,20 @@ def test_batched_equals_unbatched_and_keys_are_deterministic(objs):
     assert not np.array_equal(a[1], c[1])
     # one object alone (a vmap of width 1) gives what it gives inside the batch
     i = 3
-    single = G.run(plat, G.make_jobs(_obj_batch(objs, i), jax.random.PRNGKey(0), levels=[2.0, 5.0]),
-                   G.make_shared(None, IDEAL, FC), chunk=1)
-    batch = G.run(plat, G.make_jobs(objs, jax.random.PRNGKey(0), levels=[2.0, 5.0]), G.make_shared(None, IDEAL, FC))
-    np.testing.assert_allclose(np.asarray(single.levels_dtheta)[0, :2], np.asarray(batch.levels_dtheta)[i, :2],
-                               rtol=1e-5)
+    single = G.run(
+        plat,
+        G.make_jobs(_obj_batch(objs, i), jax.random.PRNGKey(0), levels=[2.0, 5.0]),
+        G.make_shared(None, IDEAL, FC),
+        chunk=1,
+    )
+    batch = G.run(
+        plat,
+        G.make_jobs(objs, jax.random.PRNGKey(0), levels=[2.0, 5.0]),
+        G.make_shared(None, IDEAL, FC),
+    )
+    np.testing.assert_allclose(
+        np.asarray(single.levels_dtheta)[0, :2], np.asarray(batch.levels_dtheta)[i, :2], rtol=1e-5
+    )
     k = jax.random.PRNGKey(11)
     o1, o2 = sims.make_objects(k, 5), sims.make_objects(k, 5)
     for x, y in zip(o1, o2):
@@ -276,7 +323,9 @@ def test_fixed_call_shape_pads_and_splits_without_recompiling(objs):
     new press program is compiled and every object's result is unchanged
     (bit for bit on CPU; the tolerance is float32 rounding)."""
     plat = sims.load("gripper")
-    cdF, cdt = sims.learning_curves(plat, objs, max_force=10.0, points=32, sensor=IDEAL)  # compiles shape N
+    cdF, cdt = sims.learning_curves(
+        plat, objs, max_force=10.0, points=32, sensor=IDEAL
+    )  # compiles shape N
     dth = cdt[:, 15]
     ref = sims.reach(plat, objs, dth)
     idx = np.array([5, 0, 3, 1, 4, 2, 0, 5, 3])  # 9 requests: two calls of N
@@ -318,8 +367,9 @@ def test_bad_inputs_raise_clear_value_errors(objs):
     with pytest.raises(ValueError, match="stroke"):
         sims.reach(g, objs, 100.0)
     with pytest.raises(ValueError, match="too stiff"):
-        stiff = objs._replace(family=objs.family.at[0].set(2), p1=objs.p1.at[0].set(500.0),
-                              p2=objs.p2.at[0].set(1.0))
+        stiff = objs._replace(
+            family=objs.family.at[0].set(2), p1=objs.p1.at[0].set(500.0), p2=objs.p2.at[0].set(1.0)
+        )
         sims.learning_curves(g, stiff)
     with pytest.raises(ValueError, match="PositionPolicy"):
         sims.acquire_samples(g, objs, mode="position")
@@ -333,7 +383,9 @@ def test_unreachable_object_is_flagged_not_made_up(objs):
     f = sims.load("finger")
     # object 1 becomes a very soft linear spring: 5 N needs 50 mm, the
     # finger's stroke (15 degrees) gives the tip 26 mm
-    soft = objs._replace(family=objs.family.at[1].set(2), p1=objs.p1.at[1].set(0.1), p2=objs.p2.at[1].set(1.0))
+    soft = objs._replace(
+        family=objs.family.at[1].set(2), p1=objs.p1.at[1].set(0.1), p2=objs.p2.at[1].set(1.0)
+    )
     truth, ok = sims.ground_truth(f, soft, 5.0)
     assert not ok[1] and np.isnan(truth[1])
     assert ok[[0, 2, 3, 4, 5]].all() and np.all(np.isfinite(truth[[0, 2, 3, 4, 5]]))
@@ -364,7 +416,9 @@ def test_finger_tension_rollout_torque_balance_and_cocontraction(objs):
     omega = np.radians(np.asarray(obs.omega[:, 5]))  # while moving
     np.testing.assert_allclose(obs.velocity[:, 5, 0], -0.01 * omega, rtol=1e-4)
     # lengths at the step's start, the same instant as theta (not one step behind)
-    np.testing.assert_allclose(obs.length[:, 5, 0], -0.01 * np.radians(np.asarray(obs.theta[:, 5])), rtol=1e-5)
+    np.testing.assert_allclose(
+        obs.length[:, 5, 0], -0.01 * np.radians(np.asarray(obs.theta[:, 5])), rtol=1e-5
+    )
     with pytest.raises(ValueError, match="tensions must be"):
         sims.finger_rollout(f, objs, np.zeros((N, steps, 3)))
 
@@ -379,11 +433,14 @@ def test_batched_like_keeps_every_value_under_vmap_and_outside():
         np.testing.assert_array_equal(np.asarray(y), np.broadcast_to(np.asarray(x), y.shape))
     assert np.all(np.signbit(np.asarray(out[0][:, 0])))  # -0.0 stays -0.0
     same = _batched_like(jnp.int32(1), tree)  # outside vmap: the identity
-    assert all(np.array_equal(np.asarray(a), np.asarray(b), equal_nan=True) for a, b in zip(same, tree))
+    assert all(
+        np.array_equal(np.asarray(a), np.asarray(b), equal_nan=True) for a, b in zip(same, tree)
+    )
 
 
 def test_program_specs_match_the_jobs_and_shared_inputs_run_builds():
-    """sims.program.precompile compiles for job_spec/shared_spec: they must be what make_jobs/make_shared give."""
+    """sims.program.precompile compiles for job_spec/shared_spec: they must be what
+    make_jobs/make_shared give."""
     from stiffjax import laws
 
     def spec(tree):
@@ -400,9 +457,11 @@ def test_program_specs_match_the_jobs_and_shared_inputs_run_builds():
 
 @pytest.mark.parametrize("n", [1, 5, 4096, 70000])
 def test_job_keys_are_the_split_of_n_whatever_size_computes_them(n):
-    """make_jobs splits at a bucketed size (fewer compiles): the keys must be jax.random.split(key, n)."""
+    """make_jobs splits at a bucketed size (fewer compiles): the keys must be jax.random.split(key,
+    n)."""
     key = jax.random.PRNGKey(11)
     np.testing.assert_array_equal(G._split(key, n), np.asarray(jax.random.split(key, n)))
     typed = jax.random.key(11)
-    np.testing.assert_array_equal(jax.random.key_data(G._split(typed, 3)),
-                                  jax.random.key_data(jax.random.split(typed, 3)))
+    np.testing.assert_array_equal(
+        jax.random.key_data(G._split(typed, 3)), jax.random.key_data(jax.random.split(typed, 3))
+    )

@@ -10,7 +10,17 @@ import pytest
 import stiffjax as sj
 from sweeps import umbral
 
-SMALL = ["--objects", "60", "--umbrals", "0,20,100,1000", "--seeds", "2", "--u-batch", "2", "--no-progress"]
+SMALL = [
+    "--objects",
+    "60",
+    "--umbrals",
+    "0,20,100,1000",
+    "--seeds",
+    "2",
+    "--u-batch",
+    "2",
+    "--no-progress",
+]
 
 
 def _rows(path):
@@ -60,33 +70,49 @@ def test_other_options_into_same_folder_refused(done):
         umbral.main([*SMALL, "--out", str(done), "--noise", "0.05"])
 
 
-@pytest.mark.parametrize("args, match", [
-    (["--order", "4"], "--order"),
-    (["--targets", "0.5,0.2"], "--targets"),
-    (["--umbrals", "0,-5"], "--umbrals"),
-    (["--umbrals", "0,x"], "comma-separated"),
-    (["--noise", "-1"], "--noise must be a finite sensor noise >= 0"),  # ran to a plausible table before
-    (["--saturation", "0"], "--saturation must be a force > 0"),
-    (["--max-force", "-1"], "--max-force must be a finite force > 0"),  # failed later, naming the curves
-    (["--u-batch", "-1"], "--u-batch and --chunk must be >= 0"),  # an IndexError before
-    (["--families", "power,rubber"], r"--families: unknown families \['rubber'\]"),
-])
+@pytest.mark.parametrize(
+    "args, match",
+    [
+        (["--order", "4"], "--order"),
+        (["--targets", "0.5,0.2"], "--targets"),
+        (["--umbrals", "0,-5"], "--umbrals"),
+        (["--umbrals", "0,x"], "comma-separated"),
+        (
+            ["--noise", "-1"],
+            "--noise must be a finite sensor noise >= 0",
+        ),  # ran to a plausible table before
+        (["--saturation", "0"], "--saturation must be a force > 0"),
+        (
+            ["--max-force", "-1"],
+            "--max-force must be a finite force > 0",
+        ),  # failed later, naming the curves
+        (["--u-batch", "-1"], "--u-batch and --chunk must be >= 0"),  # an IndexError before
+        (["--families", "power,rubber"], r"--families: unknown families \['rubber'\]"),
+    ],
+)
 def test_bad_options(tmp_path, args, match):
     with pytest.raises(SystemExit, match=match):
         umbral.main([*SMALL, "--out", str(tmp_path / "x"), *args])
 
 
 def test_programs_compiled_ahead_get_the_shapes_the_sweep_calls_them_with(tmp_path, monkeypatch):
-    """umbral.ahead_specs compiles learn_map, fit_position_policy, the stream sweep and stream_columns in
-    the background: that only pays if its specs (shape, dtype, weak type, static options) are the calls'."""
+    """umbral.ahead_specs compiles learn_map, fit_position_policy, the stream sweep and
+    stream_columns in
+    the background: that only pays if its specs (shape, dtype, weak type, static options) are the
+    calls'."""
     import jax
 
     from sweeps import platforms
 
     def spec(tree):
         return jax.tree_util.tree_map(  # a static option (an int) stands for itself
-            lambda x: (tuple(np.shape(x)), str(np.dtype(x.dtype)), bool(getattr(x, "weak_type", False)))
-            if hasattr(x, "dtype") else x, tree)
+            lambda x: (
+                (tuple(np.shape(x)), str(np.dtype(x.dtype)), bool(getattr(x, "weak_type", False)))
+                if hasattr(x, "dtype")
+                else x
+            ),
+            tree,
+        )
 
     calls = {}
 
@@ -98,11 +124,27 @@ def test_programs_compiled_ahead_get_the_shapes_the_sweep_calls_them_with(tmp_pa
         g.lower = f.lower  # compile_ahead lowers the real function
         return g
 
-    for mod, name in ((platforms, "learn_map"), (platforms, "fit_position_policy"),
-                      (platforms, "stream_columns"), (umbral, "_sweep_jit")):
+    for mod, name in (
+        (platforms, "learn_map"),
+        (platforms, "fit_position_policy"),
+        (platforms, "stream_columns"),
+        (umbral, "_sweep_jit"),
+    ):
         monkeypatch.setattr(mod, name, recording(name, getattr(mod, name)))
-    argv = ["--objects", "20", "--umbrals", "0,50,300", "--seeds", "2", "--u-batch", "2", "--no-progress",
-            "--no-plot", "--out", str(tmp_path / "s")]
+    argv = [
+        "--objects",
+        "20",
+        "--umbrals",
+        "0,50,300",
+        "--seeds",
+        "2",
+        "--u-batch",
+        "2",
+        "--no-progress",
+        "--no-plot",
+        "--out",
+        str(tmp_path / "s"),
+    ]
     args = umbral.build_parser().parse_args(argv)
     ahead = umbral.ahead_specs(args, np.asarray([0, 50, 300], np.float32))
     umbral.main(argv)
@@ -114,11 +156,14 @@ def test_programs_compiled_ahead_get_the_shapes_the_sweep_calls_them_with(tmp_pa
 
 def test_library_refusal_is_one_line_not_a_traceback(tmp_path, monkeypatch, capsys):
     """A StiffjaxInputError raised inside a sweep ends it as SystemExit("error: <its message>")."""
+
     def refuse(args):
         sj.check_sensor(sj.SensorModel(noise_std=-1.0))
 
     monkeypatch.setattr(umbral, "run", refuse)
-    with pytest.raises(SystemExit, match=r"^error: sensor.noise_std must be a finite value >= 0") as e:
+    with pytest.raises(
+        SystemExit, match=r"^error: sensor.noise_std must be a finite value >= 0"
+    ) as e:
         umbral.main([*SMALL, "--out", str(tmp_path / "x")])
     assert e.value.__cause__ is None and e.value.__suppress_context__
 
@@ -131,7 +176,9 @@ def test_figures_script_writes_figs_2_9_12(tmp_path):
     figures.main(["--out", str(tmp_path), "--only", "2,9,12"])
     assert json.loads((tmp_path / "config.json").read_text())["options"]["only"] == "2,9,12"
     for name in ("fig02_learning_curves", "fig09_go", "fig12_tensions"):
-        assert (tmp_path / f"{name}.png").stat().st_size > 10_000 and (tmp_path / f"{name}.csv").exists()
+        assert (tmp_path / f"{name}.png").stat().st_size > 10_000 and (
+            tmp_path / f"{name}.csv"
+        ).exists()
     curves = np.genfromtxt(tmp_path / "fig02_learning_curves.csv", delimiter=",", names=True)
     for o in np.unique(curves["object"]):
         c = curves[curves["object"] == o]
@@ -139,11 +186,14 @@ def test_figures_script_writes_figs_2_9_12(tmp_path):
     go = np.genfromtxt(tmp_path / "fig09_go.csv", delimiter=",", names=True)
     t = go["t_s"]
     for A in (0.05, 0.1, 0.2, 0.4):
-        np.testing.assert_allclose(go[f"G_A{A:g}".replace(".", "")], t**2 / (A**2 + t**2), rtol=1e-5, atol=1e-7)
+        np.testing.assert_allclose(
+            go[f"G_A{A:g}".replace(".", "")], t**2 / (A**2 + t**2), rtol=1e-5, atol=1e-7
+        )
 
 
 def test_resumed_sweep_starts_no_press_compile(done, monkeypatch):
-    """Every press unit saved: the press program is not compiled in the background (it would only hold up
+    """Every press unit saved: the press program is not compiled in the background (it would only
+    hold up
     the exit); the CSV is rewritten the same."""
     from sweeps import platforms
 

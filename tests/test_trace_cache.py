@@ -1,4 +1,5 @@
-"""sims.trace_cache: a stored trace replaces tracing in a later process, and never serves a stale program."""
+"""sims.trace_cache: a stored trace replaces tracing in a later process, and never serves a stale
+program."""
 
 from typing import NamedTuple
 
@@ -37,7 +38,9 @@ def folder(tmp_path, monkeypatch):
 
 
 def args(n=5):
-    return In(x=np.linspace(0.0, 1.0, n, dtype=np.float32), k=np.arange(n, dtype=np.uint32)), jnp.float32(2.0)
+    return In(
+        x=np.linspace(0.0, 1.0, n, dtype=np.float32), k=np.arange(n, dtype=np.uint32)
+    ), jnp.float32(2.0)
 
 
 def test_second_process_loads_instead_of_tracing(folder):
@@ -57,8 +60,12 @@ def test_second_process_loads_instead_of_tracing(folder):
 def test_other_shapes_or_keys_get_their_own_entry(folder):
     traces = []
     trace_cache.TracedProgram(make(traces), Out, key=("k", 1))(*args(5))
-    trace_cache.TracedProgram(make(traces), Out, key=("k", 1))(*args(7))  # new shape: traced, stored
-    trace_cache.TracedProgram(make(traces), Out, key=("k", 2))(*args(5))  # new static key: traced, stored
+    trace_cache.TracedProgram(make(traces), Out, key=("k", 1))(
+        *args(7)
+    )  # new shape: traced, stored
+    trace_cache.TracedProgram(make(traces), Out, key=("k", 2))(
+        *args(5)
+    )  # new static key: traced, stored
     assert len(traces) == 3 and len(list(folder.glob("*.jaxexport"))) == 3
 
 
@@ -92,7 +99,9 @@ def test_platform_key_sees_constants_not_the_model():
     g = sims.load("gripper")
     key = dict(trace_cache.platform_key(g))
     assert key["name"] == "'gripper'" and "model" not in key
-    assert trace_cache.platform_key(sims.load("gripper", press_speed=50.0)) != trace_cache.platform_key(g)
+    assert trace_cache.platform_key(
+        sims.load("gripper", press_speed=50.0)
+    ) != trace_cache.platform_key(g)
 
 
 @pytest.fixture

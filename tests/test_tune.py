@@ -15,8 +15,12 @@ from stiffjax import tune as T
 from sweeps import platforms
 from sweeps import tune as S
 
-SENSOR = sj.SensorModel(noise_std=0.01, resolution=0.005, saturation=25.0)  # the sweep's default sensor
-SMOOTH_SENSOR = sj.SensorModel(noise_std=0.01, resolution=0.0, saturation=25.0)  # no rounding: FD-able
+SENSOR = sj.SensorModel(
+    noise_std=0.01, resolution=0.005, saturation=25.0
+)  # the sweep's default sensor
+SMOOTH_SENSOR = sj.SensorModel(
+    noise_std=0.01, resolution=0.0, saturation=25.0
+)  # no rounding: FD-able
 N_OBJ = S.QUICK["objects"]
 
 
@@ -31,8 +35,17 @@ def setup():
     objs = plat.make_objects(jax.random.PRNGKey(2), N_OBJ, ("power", "exponential"))
     targets = S._targets(jax.random.PRNGKey(3), N_OBJ, 1.0, 9.5)
     truth = jax.jit(laws.ground_truth)(objs, targets)
-    problem = T.make_problem(tmap, objs, targets, policy.r_max, sensor=SENSOR, points=32,
-                             key=jax.random.PRNGKey(4), presses=None, truth=truth)
+    problem = T.make_problem(
+        tmap,
+        objs,
+        targets,
+        policy.r_max,
+        sensor=SENSOR,
+        points=32,
+        key=jax.random.PRNGKey(4),
+        presses=None,
+        truth=truth,
+    )
     return tmap, policy, problem, T.params_from_policy(policy, 50.0)
 
 
@@ -50,15 +63,26 @@ def test_relaxations_tend_to_the_hard_path(setup):
     x = jnp.linspace(-3.0, 9.0, 50)
     np.testing.assert_allclose(T.soft_clip(x, 0.5, 4.0, 1e-4), np.clip(x, 0.5, 4.0), atol=2e-4)
     dF, dth = jnp.linspace(0.05, 9.0, 40), jnp.full(40, 1.0)  # slopes on both sides of R_max / 2
-    np.testing.assert_allclose(T.relaxed_next_step(policy, dF, dth, cold), sj.next_step(policy, dF, dth),
-                               rtol=1e-3, atol=1e-4)
+    np.testing.assert_allclose(
+        T.relaxed_next_step(policy, dF, dth, cold),
+        sj.next_step(policy, dF, dth),
+        rtol=1e-3,
+        atol=1e-4,
+    )
     z = jnp.linspace(0.1, 5.0, 30)
-    np.testing.assert_allclose(T.smooth_signed_error(3.0, z, 1e-6), sj.signed_error(3.0, z), atol=1e-3)
+    np.testing.assert_allclose(
+        T.smooth_signed_error(3.0, z, 1e-6), sj.signed_error(3.0, z), atol=1e-3
+    )
     # Whole estimator: softmin + sigmoid at tiny temperature == argmin + DP > U.
-    sdF, sdt = platforms.load("analytic").samples(problem.objs, "position", 3, policy, None, SENSOR,
-                                                  jax.random.PRNGKey(5))
-    both = jax.jit(lambda a, b, t: (T.relaxed_estimate(tmap, a, b, t, 50.0, cold),
-                                    sj.estimate_unchecked(tmap, a, b, t, 50.0)))
+    sdF, sdt = platforms.load("analytic").samples(
+        problem.objs, "position", 3, policy, None, SENSOR, jax.random.PRNGKey(5)
+    )
+    both = jax.jit(
+        lambda a, b, t: (
+            T.relaxed_estimate(tmap, a, b, t, 50.0, cold),
+            sj.estimate_unchecked(tmap, a, b, t, 50.0),
+        )
+    )
     soft, hard = jax.vmap(both)(sdF, sdt, problem.target_dF)
     np.testing.assert_allclose(soft.dtheta, hard.dtheta, rtol=2e-3, atol=2e-3)
     np.testing.assert_allclose(soft.dp, hard.dp, rtol=2e-3, atol=2e-3)
@@ -71,9 +95,12 @@ def test_relaxed_sampling_matches_hard_sampling_forward(setup):
     cold = T.Relax(1e-6, 1e-6, 1e-6, 1e-6, 1e-6)
     obj = jax.tree_util.tree_map(lambda a: a[0], problem.objs)
     k = jax.random.PRNGKey(6)
-    hard = sj.sample_position(policy, lambda kk, d: sj.read_force(SENSOR, kk, laws.force(obj, d)), 3, k)
-    soft = T.relaxed_sample_position(policy, lambda kk, d: T.relaxed_read_force(SENSOR, kk, laws.force(obj, d)),
-                                     3, k, cold)
+    hard = sj.sample_position(
+        policy, lambda kk, d: sj.read_force(SENSOR, kk, laws.force(obj, d)), 3, k
+    )
+    soft = T.relaxed_sample_position(
+        policy, lambda kk, d: T.relaxed_read_force(SENSOR, kk, laws.force(obj, d)), 3, k, cold
+    )
     np.testing.assert_allclose(soft[1], hard[1], rtol=1e-4)
     np.testing.assert_allclose(soft[0], hard[0], atol=6e-3)  # one quantum of the sensor at most
 
@@ -83,13 +110,17 @@ def test_soft_clip_and_straight_through_keep_gradients(setup):
     # A step far above max_step: the hard clip has zero gradient, the soft one does not.
     big = policy._replace(coeffs=policy.coeffs.at[0].set(20.0))
     g_hard = jax.grad(lambda c: sj.next_step(big._replace(coeffs=c), 0.1, 1.0))(big.coeffs)
-    g_soft = jax.grad(lambda c: T.relaxed_next_step(big._replace(coeffs=c), 0.1, 1.0, T.Relax()))(big.coeffs)
+    g_soft = jax.grad(lambda c: T.relaxed_next_step(big._replace(coeffs=c), 0.1, 1.0, T.Relax()))(
+        big.coeffs
+    )
     assert np.all(np.asarray(g_hard) == 0) and np.abs(g_soft[0]) > 1e-6
     # Quantised reading: rounding kills the gradient, straight-through passes it.
     k = jax.random.PRNGKey(0)
     assert float(jax.grad(lambda f: sj.read_force(SENSOR, k, f))(3.0)) == 0.0
     assert float(jax.grad(lambda f: T.relaxed_read_force(SENSOR, k, f))(3.0)) == pytest.approx(1.0)
-    assert float(T.relaxed_read_force(SENSOR, k, 3.0)) == pytest.approx(float(sj.read_force(SENSOR, k, 3.0)))
+    assert float(T.relaxed_read_force(SENSOR, k, 3.0)) == pytest.approx(
+        float(sj.read_force(SENSOR, k, 3.0))
+    )
 
 
 # ------------------------------------------------- gradients vs finite differences
@@ -97,14 +128,25 @@ def test_relaxed_objective_gradient_matches_central_differences(setup):
     _, _, problem, p0 = setup
     with jax.enable_x64(True):
         f64 = lambda t: jax.tree_util.tree_map(
-            lambda a: jnp.asarray(a, jnp.float64) if jnp.issubdtype(jnp.asarray(a).dtype, jnp.floating) else a, t)
+            lambda a: (
+                jnp.asarray(a, jnp.float64)
+                if jnp.issubdtype(jnp.asarray(a).dtype, jnp.floating)
+                else a
+            ),
+            t,
+        )
         prob, p = f64(problem), f64(p0)
         sub = jax.tree_util.tree_map(lambda a: a[:12], prob._replace(tmap=None, r_max=None))
         prob = sub._replace(tmap=prob.tmap, r_max=prob.r_max)
         relax = T.Relax(0.1, 0.2, 0.05, 0.05, 0.05)
         key = jax.random.PRNGKey(7)
-        vg = jax.jit(jax.value_and_grad(lambda q: T.relaxed_objective(q, prob, key, relax, penalty=0.05,
-                                                                      sensor=SMOOTH_SENSOR)[0]))
+        vg = jax.jit(
+            jax.value_and_grad(
+                lambda q: T.relaxed_objective(
+                    q, prob, key, relax, penalty=0.05, sensor=SMOOTH_SENSOR
+                )[0]
+            )
+        )
         f = lambda q: vg(q)[0]
         g = vg(p)[1]
         leaves, tree = jax.tree_util.tree_flatten(p)
@@ -117,7 +159,12 @@ def test_relaxed_objective_gradient_matches_central_differences(setup):
         for v in dirs:
             parts = np.split(v, np.cumsum(sizes)[:-1])
             step = lambda s: jax.tree_util.tree_unflatten(
-                tree, [jnp.asarray(x + s * d.reshape(np.shape(x)), jnp.float64) for x, d in zip(leaves, parts)])
+                tree,
+                [
+                    jnp.asarray(x + s * d.reshape(np.shape(x)), jnp.float64)
+                    for x, d in zip(leaves, parts)
+                ],
+            )
             fd = (float(f(step(h))) - float(f(step(-h)))) / (2 * h)
             ad = float(flat_g @ v)
             assert fd == pytest.approx(ad, rel=1e-4, abs=1e-7), (v, fd, ad)
@@ -128,17 +175,39 @@ def test_tuned_beats_paper_on_training_set(setup):
     _, policy, problem, p0 = setup
     key = jax.random.PRNGKey(8)
     # Same call (and compile) as the sweep's --quick run.
-    res = S.tune_jit(p0, problem, key, steps=S.QUICK["steps"], learning_rate=0.02, relax=T.Relax(), anneal=0.25,
-                     n=3, order=2, penalty=0.05, range_penalty=1.0, sensor=SENSOR, tune_umbral=True)
+    res = S.tune_jit(
+        p0,
+        problem,
+        key,
+        steps=S.QUICK["steps"],
+        learning_rate=0.02,
+        relax=T.Relax(),
+        anneal=0.25,
+        n=3,
+        order=2,
+        penalty=0.05,
+        range_penalty=1.0,
+        sensor=SENSOR,
+        tune_umbral=True,
+    )
     assert res.loss.shape == (S.QUICK["steps"],) and np.all(np.isfinite(res.loss))
     assert float(np.mean(res.loss[-10:])) < 0.95 * float(np.mean(res.loss[:3]))
-    hard = lambda p: S.hard_jit(p, problem, jax.random.PRNGKey(9), penalty=0.05, range_penalty=1.0, n=3, order=2,
-                                sensor=SENSOR)
+    hard = lambda p: S.hard_jit(
+        p,
+        problem,
+        jax.random.PRNGKey(9),
+        penalty=0.05,
+        range_penalty=1.0,
+        n=3,
+        order=2,
+        sensor=SENSOR,
+    )
     (l_paper, paper), (l_tuned, tuned) = hard(p0), hard(res.params)
     # The hard (argmin, DP > U) estimator with the learned parameters, on the training objects.
     assert float(l_tuned) < 0.95 * float(l_paper)
-    assert float(np.mean(tuned.final_error)) < float(np.mean(paper.final_error)) or \
-        float(np.mean(tuned.p_novel)) < float(np.mean(paper.p_novel))
+    assert float(np.mean(tuned.final_error)) < float(np.mean(paper.final_error)) or float(
+        np.mean(tuned.p_novel)
+    ) < float(np.mean(paper.p_novel))
     # The learned policy is a valid hard Eq. 1 policy the rest of stiffjax takes.
     pol = T.policy_from_params(res.params, policy.r_max)
     assert isinstance(pol, sj.PositionPolicy) and float(pol.min_step) < float(pol.max_step)
@@ -183,13 +252,26 @@ def _rows(path):
 def test_quick_sweep_runs_and_writes_outputs(quick):
     out = quick
     rows = _rows(out / "tune.csv")
-    assert {"method", "split", "error_percent_median", "error_percent_p95", "extra_presses", "map_size"} <= set(rows[0])
+    assert {
+        "method",
+        "split",
+        "error_percent_median",
+        "error_percent_p95",
+        "extra_presses",
+        "map_size",
+    } <= set(rows[0])
     assert {r["method"] for r in rows} >= {"paper", "tuned"}
     assert {r["split"] for r in rows} >= {"train", "heldout", "heldout_family"}
     by = {(r["method"], r["split"]): r for r in rows}
-    for split in ("train", "heldout", "heldout_family"):  # equal map size: tuned never grows the map more
+    for split in (
+        "train",
+        "heldout",
+        "heldout_family",
+    ):  # equal map size: tuned never grows the map more
         assert int(by[("tuned", split)]["map_size"]) <= int(by[("paper", split)]["map_size"])
-        assert int(by[("paper", split)]["extra_presses"]) == int(by[("paper", split)]["map_size"]) - 8
+        assert (
+            int(by[("paper", split)]["extra_presses"]) == int(by[("paper", split)]["map_size"]) - 8
+        )
     for r in rows:
         assert 0 <= float(r["error_percent_median"]) <= float(r["error_percent_p95"])
     cfg = json.loads((out / "config.json").read_text())
@@ -198,15 +280,20 @@ def test_quick_sweep_runs_and_writes_outputs(quick):
     assert summ["hard_objective_train"]["tuned"] < summ["hard_objective_train"]["paper"]
     assert summ["params"]["paper"]["umbral_percent"] == 50.0
     assert (out / "fig_tune_policy.png").stat().st_size > 20_000
-    assert not [p for p in out.iterdir() if p.name.startswith(".tmp-")]  # atomic writes left no temp files
+    assert not [
+        p for p in out.iterdir() if p.name.startswith(".tmp-")
+    ]  # atomic writes left no temp files
 
 
-@pytest.mark.parametrize("argv, msg", [
-    (["--steps", "0"], "steps"),
-    (["--column-temp", "0"], "temperature"),
-    (["--umbral", "-5"], "umbral"),
-    (["--families", "wood"], "unknown families"),
-])
+@pytest.mark.parametrize(
+    "argv, msg",
+    [
+        (["--steps", "0"], "steps"),
+        (["--column-temp", "0"], "temperature"),
+        (["--umbral", "-5"], "umbral"),
+        (["--families", "wood"], "unknown families"),
+    ],
+)
 def test_sweep_rejects_bad_options(tmp_path, argv, msg):
     with pytest.raises(SystemExit, match=msg):
         S.main(["--out", str(tmp_path / "x"), "--quick", *argv])

@@ -1,4 +1,5 @@
-"""Motor command generator: VAM (least squares, Eq. 7, optax), GO, opponent-muscle joint, pipeline."""
+"""Motor command generator: VAM (least squares, Eq. 7, optax), GO, opponent-muscle joint,
+pipeline."""
 
 import functools
 
@@ -34,7 +35,9 @@ def test_lstsq_recovers_linear_map_exactly():
     np.testing.assert_allclose(vam.W, W_true, atol=2e-5)
     assert float(jnp.max(VM.vam_residual(vam, s, r))) < 1e-5
     # vam_apply vmaps and matches the batch form.
-    np.testing.assert_allclose(jax.vmap(lambda x: VM.vam_apply(vam, x))(s), VM.vam_apply(vam, s), atol=1e-6)
+    np.testing.assert_allclose(
+        jax.vmap(lambda x: VM.vam_apply(vam, x))(s), VM.vam_apply(vam, s), atol=1e-6
+    )
 
 
 def test_lstsq_with_noise_reaches_noise_level():
@@ -42,7 +45,11 @@ def test_lstsq_with_noise_reaches_noise_level():
     W_true = np.array([[0.7, -1.3, 0.25], [0.2, 0.9, -0.4]], np.float32)
     n, sigma = 2000, 0.05
     s = jax.random.uniform(k1, (n, 2), minval=-1, maxval=1)
-    r = np.asarray(s) @ W_true[:, :2].T + W_true[:, 2] + sigma * np.asarray(jax.random.normal(k2, (n, 2)))
+    r = (
+        np.asarray(s) @ W_true[:, :2].T
+        + W_true[:, 2]
+        + sigma * np.asarray(jax.random.normal(k2, (n, 2)))
+    )
     vam = VM.vam_fit(s, r)
     np.testing.assert_allclose(vam.W, _numpy_lstsq(s, r), atol=1e-4)  # independent reference
     res = np.asarray(VM.vam_residual(vam, s, r))
@@ -61,10 +68,13 @@ def test_erg_on_joint_learns_the_opponent_map():
     np.testing.assert_allclose(vam.W, [[1, 1 / (2 * ts), 0], [1, -1 / (2 * ts), 0]], atol=1e-4)
     # The learned map is the plant's exact inverse.
     K, th = jnp.array([0.2, 0.5, 0.7]), jnp.array([0.1, -0.3, 0.4])
-    np.testing.assert_allclose(VM.vam_apply(vam, jnp.stack([K, th], -1)), J.tensions_for(PARAMS, K, th),
-                               atol=1e-4)
+    np.testing.assert_allclose(
+        VM.vam_apply(vam, jnp.stack([K, th], -1)), J.tensions_for(PARAMS, K, th), atol=1e-4
+    )
     # With a noisy position readout the fit residual is the noise mapped to tensions.
-    s2, r2 = VM.erg_sample(jax.random.PRNGKey(3), 2000, lambda A: J.equilibrium(PARAMS, A), noise_std=0.01)
+    s2, r2 = VM.erg_sample(
+        jax.random.PRNGKey(3), 2000, lambda A: J.equilibrium(PARAMS, A), noise_std=0.01
+    )
     res = np.asarray(VM.vam_residual(VM.vam_fit(s2, r2), s2, r2))
     assert np.all(res < 0.01 / (2 * ts) * 1.2) and np.all(res > 0.01 / (2 * ts) * 0.7)
 
@@ -128,8 +138,9 @@ def test_eq7_reconverges_under_external_load():
     vam = P.learn_vam(jax.random.PRNGKey(4))
     load = 150.0  # N·mm, 3 N at the fingertip
     before = _reach_error(vam, PARAMS, load)
-    s, r = VM.erg_sample(jax.random.PRNGKey(6), 1500, lambda A: J.equilibrium(PARAMS, A, load),
-                         K_range=(0.25, 0.35))
+    s, r = VM.erg_sample(
+        jax.random.PRNGKey(6), 1500, lambda A: J.equilibrium(PARAMS, A, load), K_range=(0.25, 0.35)
+    )
     after = _reach_error(VM.vam_adapt(vam, s, r, 0.3), PARAMS, load)
     assert before > 0.02 and after < before / 10
 
@@ -155,7 +166,9 @@ def test_diverging_learning_rate_raises_or_flags():
         VM.vam_step(vam, jnp.array([jnp.nan, 1.0]), r, 0.1)
     # Optax path: a diverging step is caught by the finite check too.
     opt = VM.vam_optax(1e30)
-    vo, _ = VM.vam_step_optax(VM.vam_from_weights(np.ones((2, 3)) * 1e10), opt, opt.init(vam.W), s, r)
+    vo, _ = VM.vam_step_optax(
+        VM.vam_from_weights(np.ones((2, 3)) * 1e10), opt, opt.init(vam.W), s, r
+    )
     assert np.all(np.isfinite(vo.W))
 
 
@@ -235,8 +248,11 @@ def test_simulate_settles_to_static_equilibrium_with_object():
     np.testing.assert_allclose(kap * (tc - eq), PARAMS.lever * F + 20.0, rtol=1e-4)
     np.testing.assert_allclose(traj.force[-1], F, rtol=1e-4)
     # At rest the muscle torque balances contact and load.
-    np.testing.assert_allclose(J.joint_torque(PARAMS, A[0], A[1], traj.theta[-1], traj.omega[-1]),
-                               PARAMS.lever * traj.force[-1] + 20.0, rtol=1e-3)
+    np.testing.assert_allclose(
+        J.joint_torque(PARAMS, A[0], A[1], traj.theta[-1], traj.omega[-1]),
+        PARAMS.lever * traj.force[-1] + 20.0,
+        rtol=1e-3,
+    )
     assert np.all(np.isfinite(traj.theta))
 
 
@@ -302,8 +318,9 @@ def test_pipeline_external_load(setup):
     # A stiffer joint (larger K) loses less force to the same load.
     assert np.all(np.abs(errs[0.5]) < np.abs(errs[0.2]))
     # Eq. 7 on loaded ERG data at the operating K restores the unloaded result.
-    s, r = VM.erg_sample(jax.random.PRNGKey(9), 800, lambda A: J.equilibrium(PARAMS, A, 100.0),
-                         K_range=(0.15, 0.25))
+    s, r = VM.erg_sample(
+        jax.random.PRNGKey(9), 800, lambda A: J.equilibrium(PARAMS, A, 100.0), K_range=(0.15, 0.25)
+    )
     adapted = VM.vam_adapt(vam, s, r, 0.3)
     out = run(tmap, adapted, objs, 8.0, 0.2, load=100.0)
     np.testing.assert_allclose(out.force, free.force, rtol=0.02)
