@@ -1,4 +1,4 @@
-"""Stiffness estimator and joint displacement generator (Eqs. 3-6).
+"""Stiffness estimator (Eqs. 3-4) and the entry points of the displacement estimate.
 
 From n initial samples (ΔF_n, Δθ_n) of an unknown object:
 
@@ -6,10 +6,12 @@ From n initial samples (ΔF_n, Δθ_n) of an unknown object:
    over the active columns (the rows are "activated" directly by ΔF_n);
 2. err_n, Eq. 3, in the signed form ``sign(Δθ² - Z²) sqrt(|Δθ² - Z²|)``
    (the paper's square root of a difference that can be negative);
-3. DP = max_n |err_n|, Eq. 4, compared with the umbral U;
-4. a polynomial through (ΔF_n, err_n) evaluated at ΔF_T gives err_T, Eq. 5;
-5. Δθ_T = sqrt(max(0, sign(err_T) err_T² + Z_T²)), Eq. 6, the exact inverse
-   of step 2 at the target row.
+3. DP = max_n |err_n|, Eq. 4, compared with the umbral U: DP > U is novel;
+4. the joint displacement generator turns the samples, the column read at
+   them and at ΔF_T into Δθ_T (:mod:`stiffjax.displacement`): by default a
+   monotone interpolant of the samples shaped by the column
+   (``generator="monotone"``), or Eqs. 5-6 as written (``"paper"``: a
+   least-squares polynomial of err_n at ΔF_T, inverted through Z_T).
 """
 
 from __future__ import annotations
@@ -19,17 +21,26 @@ import jax.numpy as jnp
 import numpy as np
 
 from . import validate as V
+from .displacement import GENERATORS, invert_error, monotone_displacement, paper_displacement
 from .polynomial import polyfit, polyval
+from .status import Status
 from .topomap import curve_distance, mean_over_rows, read_cell, read_rows, validate_map
-from .types import (
-    STATUS_EQ6_CLIPPED,
-    STATUS_NONFINITE,
-    STATUS_OK,
-    STATUS_SAMPLE_EXTRAPOLATED,
-    STATUS_TARGET_EXTRAPOLATED,
-    Estimate,
-    TopoMap,
-)
+from .types import Estimate, TopoMap
+
+__all__ = [
+    "GENERATORS",
+    "UMBRAL_NORMS",
+    "check_batch",
+    "check_inputs",
+    "check_options",
+    "estimate",
+    "estimate_batch",
+    "estimate_unchecked",
+    "invert_error",
+    "select_column",
+    "signed_error",
+    "umbral_unit",
+]
 
 UMBRAL_NORMS = ("training", "training_dtheta", "bracket")
 
@@ -42,11 +53,6 @@ def signed_error(dtheta, z):
     """
     d = (dtheta - z) * (dtheta + z)  # = Δθ² - Z², without float32 cancellation
     return jnp.sign(d) * jnp.sqrt(jnp.abs(d))
-
-
-def invert_error(err, z):
-    """Eq. 6: ``Δθ = sqrt(max(0, sign(err) err² + Z²))``, inverse of Eq. 3."""
-    return jnp.sqrt(jnp.maximum(0.0, jnp.sign(err) * err**2 + z**2))
 
 
 def umbral_unit(tmap: TopoMap, column, norm: str = "training"):
@@ -100,20 +106,56 @@ def select_column(tmap: TopoMap, samples_dF, samples_dtheta):
     return j, jnp.take(zs, j, axis=1)
 
 
-def _check_inputs(tmap, samples_dF, samples_dtheta, target_dF, umbral, order, extrapolate):
-    validate_map(tmap)
-    V.check_ndim(
-        "samples_dF", samples_dF, 1, "Pass one object's samples [n]; use jax.vmap for batches."
-    )
-    V.check_same_shape("samples_dF", samples_dF, "samples_dtheta", samples_dtheta)
-    n = np.shape(samples_dF)[0]
+def check_options(n: int, order: int, norm: str, generator: str) -> None:
+    """Refuse a sample count, Eq. 5 order, umbral norm or generator the estimator cannot use.
+
+    Raises:
+      StiffjaxInputError: ``n < 2``; ``order`` outside ``1..n``; an unknown
+        ``norm`` or ``generator``; ``order != 2`` with the monotone generator
+        (``order`` is the paper path's Eq. 5 polynomial).
+    """
     if n < 2:
-        V.fail(f"estimate needs at least 2 samples, got {n}.")
+        V.fail(f"the estimator needs at least 2 samples per object, got {n}.")
     if not 1 <= order <= n:
         V.fail(
             f"polynomial order {order} (number of coefficients, Eq. 5) must be between 1 and the "
             f"number of samples ({n})."
         )
+    if norm not in UMBRAL_NORMS:
+        V.fail(f"unknown umbral norm {norm!r}: use one of {UMBRAL_NORMS}.")
+    if generator not in GENERATORS:
+        V.fail(f"unknown displacement generator {generator!r}: use one of {GENERATORS}.")
+    if generator == "monotone" and order != 2:
+        V.fail(
+            f"order={order} sets Eq. 5's least-squares polynomial, which only generator='paper' "
+            "uses; the monotone generator interpolates the samples piecewise. Pass "
+            "generator='paper' with this order, or leave order at 2."
+        )
+
+
+def check_inputs(
+    tmap,
+    samples_dF,
+    samples_dtheta,
+    target_dF,
+    umbral,
+    *,
+    order=2,
+    norm="training",
+    generator="monotone",
+    extrapolate=False,
+) -> None:
+    """The boundary checks of :func:`estimate` for one object (shapes always, values when concrete).
+
+    Raises:
+      StiffjaxInputError: what :func:`estimate` refuses, with what to fix.
+    """
+    validate_map(tmap)
+    V.check_ndim(
+        "samples_dF", samples_dF, 1, "Pass one object's samples [n]; use jax.vmap for batches."
+    )
+    V.check_same_shape("samples_dF", samples_dF, "samples_dtheta", samples_dtheta)
+    check_options(np.shape(samples_dF)[0], order, norm, generator)
     if np.ndim(target_dF) != 0:
         V.fail(f"target_dF must be a scalar per object, got shape {np.shape(target_dF)}.")
     top = float(tmap.row_dF[-1]) if V.is_concrete(tmap.row_dF) else None
@@ -148,6 +190,7 @@ def estimate(
     *,
     order: int = 2,
     norm: str = "training",
+    generator: str = "monotone",
     extrapolate: bool = False,
 ) -> Estimate:
     """Estimate Δθ_T for one unknown object from its initial samples.
@@ -157,29 +200,48 @@ def estimate(
 
     Args:
       tmap: the learned map.
-      samples_dF, samples_dtheta: ``[n]`` initial samples from contact.
+      samples_dF, samples_dtheta: ``[n]`` initial samples from contact, in
+        press order.
       target_dF: ΔF_T = F_T - F_0 (> 0).
       umbral: U in percent of the umbral unit (see :func:`umbral_unit`).
-      order: Eq. 5 polynomial's number of coefficients ("orden"); 2 = line.
-      norm: umbral normalisation, ``"training"`` or ``"bracket"``.
+      order: Eq. 5 polynomial's number of coefficients ("orden"; 2 = line),
+        for ``generator="paper"``.
+      norm: umbral normalisation (:data:`UMBRAL_NORMS`).
+      generator: the joint displacement generator,
+        ``"monotone"`` (default: Δθ_T never falls as ΔF_T rises, lies between
+        the samples around ΔF_T and is continuous in it) or ``"paper"``
+        (Eqs. 5-6 as written); see :mod:`stiffjax.displacement`.
       extrapolate: allow samples/target above the learned ΔF range (the
         last row segment is extended and a status bit set).
 
     Returns:
-      An :class:`Estimate`.  When Eq. 6 has no real root the nearest
-      column's Z_T is returned with ``STATUS_EQ6_CLIPPED``.  Under ``jit``,
-      problems set ``status`` bits;
-      non-finite or negative input gives ``dtheta = NaN`` *with*
-      ``STATUS_NONFINITE`` set, never a silent NaN.
+      An :class:`Estimate`.  Under ``jit``, problems set ``status`` bits
+      (:class:`stiffjax.Status`); non-finite or negative input gives
+      ``dtheta = NaN`` *with* ``Status.NONFINITE`` set, never a silent NaN.
 
     Raises:
       StiffjaxInputError: (eager calls) bad shapes or values, see module doc.
     """
-    _check_inputs(tmap, samples_dF, samples_dtheta, target_dF, umbral, order, extrapolate)
-    if norm not in UMBRAL_NORMS:
-        V.fail(f"unknown umbral norm {norm!r}: use one of {UMBRAL_NORMS}.")
+    check_inputs(
+        tmap,
+        samples_dF,
+        samples_dtheta,
+        target_dF,
+        umbral,
+        order=order,
+        norm=norm,
+        generator=generator,
+        extrapolate=extrapolate,
+    )
     return estimate_unchecked(
-        tmap, samples_dF, samples_dtheta, target_dF, umbral, order=order, norm=norm
+        tmap,
+        samples_dF,
+        samples_dtheta,
+        target_dF,
+        umbral,
+        order=order,
+        norm=norm,
+        generator=generator,
     )
 
 
@@ -192,6 +254,7 @@ def estimate_unchecked(
     *,
     order: int = 2,
     norm: str = "training",
+    generator: str = "monotone",
 ) -> Estimate:
     """:func:`estimate` without the boundary checks (inner loops, scans)."""
     dtype = tmap.z.dtype
@@ -204,23 +267,28 @@ def estimate_unchecked(
     u_abs = jnp.asarray(umbral, dtype) / 100.0 * umbral_unit(tmap, j, norm)
     # U = 0 learns every object, even one that matches a column exactly.
     novel = (dp > u_abs) | (u_abs <= 0)
-    err_t = polyval(polyfit(s_dF, err, order), t_dF)
     z_t = read_cell(tmap, t_dF, j)
-    # Eq. 6 has no real root when err_T < -Z_T (an extrapolated error more
-    # negative than the column allows): it would command zero motion.  Fall
-    # back to the nearest column's Z_T and flag it.
-    radicand = jnp.sign(err_t) * err_t**2 + z_t**2
-    clipped = radicand <= 0
-    dtheta = jnp.where(clipped, z_t, invert_error(err_t, z_t))
+    if generator == "paper":
+        err_t = polyval(polyfit(s_dF, err, order), t_dF)
+        dtheta, gen_status = paper_displacement(err_t, z_t)
+    else:
+        n = s_dF.shape[0]
+        dtheta, gen_status = monotone_displacement(
+            [s_dF[k] for k in range(n)],
+            [s_dt[k] for k in range(n)],
+            [z_n[k] for k in range(n)],
+            t_dF,
+            z_t,
+        )
+        err_t = signed_error(dtheta, z_t)  # Eq. 3 of the result: Eq. 6 inverts it to dtheta
 
     top = tmap.row_dF[-1]
     bad = ~(jnp.all(jnp.isfinite(s_dF)) & jnp.all(jnp.isfinite(s_dt)) & jnp.isfinite(t_dF))
     bad = bad | jnp.any(s_dF < 0) | jnp.any(s_dt < 0) | (t_dF <= 0)
     status = (
-        jnp.where(t_dF > top, STATUS_TARGET_EXTRAPOLATED, STATUS_OK)
-        | jnp.where(jnp.any(s_dF > top), STATUS_SAMPLE_EXTRAPOLATED, STATUS_OK)
-        | jnp.where(bad, STATUS_NONFINITE, STATUS_OK)
-        | jnp.where(clipped & ~bad, STATUS_EQ6_CLIPPED, STATUS_OK)
+        jnp.where(t_dF > top, int(Status.TARGET_EXTRAPOLATED), 0)
+        | jnp.where(jnp.any(s_dF > top), int(Status.SAMPLE_EXTRAPOLATED), 0)
+        | jnp.where(bad, int(Status.NONFINITE), gen_status)
     ).astype(jnp.int32)
     nan = jnp.asarray(jnp.nan, dtype)
     return Estimate(
@@ -245,6 +313,7 @@ def check_batch(
     *,
     order: int = 2,
     norm: str = "training",
+    generator: str = "monotone",
     extrapolate: bool = False,
 ):
     """Boundary checks for a batch ``[objects, n]`` (shared by the batched entry points)."""
@@ -256,11 +325,7 @@ def check_batch(
             f"target_dF must have shape [objects] = {np.shape(samples_dF)[:1]}, got "
             f"{np.shape(target_dF)}."
         )
-    n = np.shape(samples_dF)[1]
-    if n < 2 or not 1 <= order <= n:
-        V.fail(f"need >= 2 samples and 1 <= order <= samples, got {n} samples and order {order}.")
-    if norm not in UMBRAL_NORMS:
-        V.fail(f"unknown umbral norm {norm!r}: use one of {UMBRAL_NORMS}.")
+    check_options(np.shape(samples_dF)[1], order, norm, generator)
     if V.is_concrete(samples_dF, samples_dtheta, target_dF):
         V.check_finite_nonneg("samples_dF", samples_dF)
         V.check_finite_nonneg("samples_dtheta", samples_dtheta)
@@ -287,6 +352,7 @@ def estimate_batch(
     *,
     order: int = 2,
     norm: str = "training",
+    generator: str = "monotone",
     extrapolate: bool = False,
     chunk: int | None = None,
 ) -> Estimate:
@@ -305,11 +371,14 @@ def estimate_batch(
         umbral,
         order=order,
         norm=norm,
+        generator=generator,
         extrapolate=extrapolate,
     )
 
     def one(x):
-        return estimate_unchecked(tmap, x[0], x[1], x[2], umbral, order=order, norm=norm)
+        return estimate_unchecked(
+            tmap, x[0], x[1], x[2], umbral, order=order, norm=norm, generator=generator
+        )
 
     xs = (
         jnp.asarray(samples_dF, tmap.z.dtype),

@@ -36,16 +36,10 @@ import jax.numpy as jnp
 import numpy as np
 
 from . import validate as V
-from .estimator import check_batch, invert_error, signed_error
-from .types import (
-    STATUS_EQ6_CLIPPED,
-    STATUS_NONFINITE,
-    STATUS_OK,
-    STATUS_SAMPLE_EXTRAPOLATED,
-    STATUS_TARGET_EXTRAPOLATED,
-    Estimate,
-    TopoMap,
-)
+from .displacement import monotone_displacement, paper_displacement
+from .estimator import check_batch, signed_error
+from .status import Status
+from .types import Estimate, TopoMap
 
 FUSED_NORMS = ("training", "training_dtheta")
 # Default (block, col_tile, num_warps, layout) per input kind, measured on an
@@ -62,7 +56,7 @@ DEFAULT_CONFIG = {"shared": (64, 4, 1, "rows"), "per_object": (128, 8, 4, "pairs
 LAYOUTS = ("rows", "pairs")
 
 
-def _line_at(xs, ys, t):
+def line_at(xs, ys, t):
     """Eq. 5 with ``order=2``: least-squares line through ``(xs[k], ys[k])`` at ``t``.
 
     ``xs``/``ys`` are tuples of equal-shape arrays (one per sample): the kernel
@@ -108,6 +102,7 @@ def _kernel(
     static_tiles,
     shared,
     layout,
+    generator,
 ):
     from jax.experimental import pallas as pl
 
@@ -194,12 +189,14 @@ def _kernel(
     err = [signed_error(d, z) for d, z in zip(dt, z_n)]
     dp = functools.reduce(jnp.maximum, [jnp.abs(e) for e in err])
     novel = (dp > u_abs) | (u_abs <= 0)
-    err_t = _line_at(dF, err, t_dF)
     it, wt = coords(t_dF)
     z_t = interp(it, wt, j)
-    radicand = jnp.sign(err_t) * err_t**2 + z_t**2
-    clipped = radicand <= 0
-    dtheta = jnp.where(clipped, z_t, invert_error(err_t, z_t))
+    if generator == "paper":
+        err_t = line_at(dF, err, t_dF)
+        dtheta, gen_status = paper_displacement(err_t, z_t)
+    else:
+        dtheta, gen_status = monotone_displacement(dF, dt, z_n, t_dF, z_t)
+        err_t = signed_error(dtheta, z_t)
 
     finite = jnp.isfinite(t_dF) & (t_dF > 0)
     any_above = jnp.zeros((block,), jnp.bool_)
@@ -207,12 +204,11 @@ def _kernel(
         finite = finite & jnp.isfinite(x) & jnp.isfinite(d) & (x >= 0) & (d >= 0)
         any_above = any_above | (x > top)
     bad = ~finite
-    ok = jnp.int32(STATUS_OK)
+    ok = jnp.int32(0)
     status = (
-        jnp.where(t_dF > top, jnp.int32(STATUS_TARGET_EXTRAPOLATED), ok)
-        | jnp.where(any_above, jnp.int32(STATUS_SAMPLE_EXTRAPOLATED), ok)
-        | jnp.where(bad, jnp.int32(STATUS_NONFINITE), ok)
-        | jnp.where(clipped & ~bad, jnp.int32(STATUS_EQ6_CLIPPED), ok)
+        jnp.where(t_dF > top, jnp.int32(Status.TARGET_EXTRAPOLATED), ok)
+        | jnp.where(any_above, jnp.int32(Status.SAMPLE_EXTRAPOLATED), ok)
+        | jnp.where(bad, jnp.int32(Status.NONFINITE), gen_status.astype(jnp.int32))
     )
 
     nan = jnp.float32(jnp.nan)
@@ -235,6 +231,7 @@ def estimate_fused(
     umbral=10.0,
     *,
     norm: str = "training",
+    generator: str = "monotone",
     extrapolate: bool = False,
     block: int | None = None,
     col_tile: int | None = None,
@@ -262,6 +259,8 @@ def estimate_fused(
       umbral: U in percent (a scalar shared by the batch).
       norm: ``"training"`` or ``"training_dtheta"`` (see
         :func:`stiffjax.umbral_unit`).
+      generator: as in :func:`stiffjax.estimate` (``"paper"`` with Eq. 5's
+        straight line, ``order=2``).
       extrapolate: as in :func:`stiffjax.estimate`.
       block: objects per kernel program (a power of two).
       col_tile: columns scanned per step (a power of two; the map is padded).
@@ -306,6 +305,7 @@ def estimate_fused(
         umbral,
         order=2,
         norm="training",
+        generator=generator,
         extrapolate=extrapolate,
     )
     if norm not in FUSED_NORMS:
@@ -336,6 +336,7 @@ def estimate_fused(
         num_warps=num_warps,
         num_stages=num_stages,
         layout=layout,
+        generator=generator,
         interpret=interpret,
     )
     batch = s_dt.shape[0]
@@ -421,6 +422,7 @@ def launch(
     num_stages: int | None,
     layout: str,
     interpret: bool,
+    generator: str = "monotone",
 ):
     """The kernel itself: float32 inputs in, its eight raw outputs back.
 
@@ -442,6 +444,7 @@ def launch(
         static_tiles=ops.static_tiles,
         shared=s_dF.ndim == 1,
         layout=layout,
+        generator=generator,
     )
     vec = lambda dt: jax.ShapeDtypeStruct((batch,), dt)
     out_shape = (

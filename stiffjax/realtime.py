@@ -16,7 +16,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from . import validate as V
-from .estimator import UMBRAL_NORMS, _check_inputs, estimate_unchecked
+from .estimator import check_inputs, check_options, estimate_unchecked
 from .topomap import compact_map, validate_map
 from .types import TopoMap
 
@@ -40,7 +40,7 @@ class RealtimeEstimator:
         after :func:`stiffjax.add_curve`, build a new estimator.
       umbral: U in percent.
       n_samples: number of initial samples per call.
-      order, norm, extrapolate: as in :func:`stiffjax.estimate`; with
+      order, norm, generator, extrapolate: as in :func:`stiffjax.estimate`; with
         ``extrapolate=False`` (default) a sample ΔF or a target above the
         map's learned range (``self.top``) is refused, with ``True`` it is
         allowed and flagged in ``status`` (``STATUS_SAMPLE_EXTRAPOLATED``,
@@ -49,7 +49,7 @@ class RealtimeEstimator:
     Calling it with ``(samples_dF, samples_dtheta, target_dF)`` returns a
     :class:`RealtimeResult` of Python scalars, equal to
     ``sj.estimate(tmap, samples_dF, samples_dtheta, target_dF, umbral,
-    order=order, norm=norm, extrapolate=extrapolate)`` (same ``status``
+    order=order, norm=norm, generator=generator, extrapolate=extrapolate)`` (same ``status``
     bits).  It refuses what :func:`stiffjax.estimate` refuses, with the same
     :class:`StiffjaxInputError` and message: samples that are not two
     ``[n_samples]`` vectors (the message names the expected count), a
@@ -73,25 +73,34 @@ class RealtimeEstimator:
         n_samples: int = 3,
         order: int = 2,
         norm: str = "training",
+        generator: str = "monotone",
         extrapolate: bool = False,
     ):
         validate_map(tmap)
-        if norm not in UMBRAL_NORMS:
-            V.fail(f"unknown umbral norm {norm!r}: use one of {UMBRAL_NORMS}.")
-        if not 1 <= order <= n_samples or n_samples < 2:
-            V.fail(f"need n_samples >= 2 and 1 <= order <= n_samples, got {n_samples}, {order}.")
+        check_options(n_samples, order, norm, generator)
         V.check_scalar_range("umbral (percent)", umbral, lo=0.0)
         m = compact_map(tmap)
         n = n_samples
         self.n_samples = n
         self.order = order
+        self.norm = norm
+        self.generator = generator
         self.umbral = umbral
         self.extrapolate = bool(extrapolate)
         self.top = float(m.row_dF[-1])
         self._map = m
 
         def packed(x):
-            e = estimate_unchecked(m, x[:n], x[n : 2 * n], x[2 * n], umbral, order=order, norm=norm)
+            e = estimate_unchecked(
+                m,
+                x[:n],
+                x[n : 2 * n],
+                x[2 * n],
+                umbral,
+                order=order,
+                norm=norm,
+                generator=generator,
+            )
             return jnp.stack(
                 [
                     e.dtheta,
@@ -133,14 +142,16 @@ class RealtimeEstimator:
                 f"pass arrays of shape ({n},), or build RealtimeEstimator(tmap, ..., "
                 f"n_samples={k})."
             )
-        _check_inputs(
+        check_inputs(
             self._map,
             np.asarray(samples_dF),
             np.asarray(samples_dtheta),
             target_dF,
             self.umbral,
-            self.order,
-            self.extrapolate,
+            order=self.order,
+            norm=self.norm,
+            generator=self.generator,
+            extrapolate=self.extrapolate,
         )
 
     def __call__(self, samples_dF, samples_dtheta, target_dF) -> RealtimeResult:

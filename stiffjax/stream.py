@@ -20,7 +20,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from . import validate as V
-from .estimator import UMBRAL_NORMS, estimate_unchecked
+from .estimator import check_options, estimate_unchecked
 from .topomap import add_column, mean_over_rows, resample_curve, row_coords, validate_map
 from .types import STATUS_CAPACITY_FULL, Stream, StreamOut, TopoMap
 
@@ -35,7 +35,7 @@ class _Step(NamedTuple):
     status: jax.Array
 
 
-def _check_stream(tmap: TopoMap, stream: Stream, umbral, order: int, norm: str):
+def _check_stream(tmap: TopoMap, stream: Stream, umbral, order: int, norm: str, generator: str):
     validate_map(tmap)
     if not isinstance(stream, Stream):
         V.fail(f"expected a stiffjax.Stream, got {type(stream).__name__}.")
@@ -53,12 +53,7 @@ def _check_stream(tmap: TopoMap, stream: Stream, umbral, order: int, norm: str):
             f"stream fields disagree on the number of objects: samples {n_obj}, curves "
             f"{np.shape(stream.curves_dF)[0]}, target_dF {np.shape(stream.target_dF)}."
         )
-    if n < 2:
-        V.fail(f"the stream needs at least 2 samples per object, got {n}.")
-    if not 1 <= order <= n:
-        V.fail(f"polynomial order {order} must be between 1 and the number of samples ({n}).")
-    if norm not in UMBRAL_NORMS:
-        V.fail(f"unknown umbral norm {norm!r}: use one of {UMBRAL_NORMS}.")
+    check_options(n, order, norm, generator)
     if V.is_concrete(stream):
         for name in ("samples_dF", "samples_dtheta", "curves_dF", "curves_dtheta", "target_dF"):
             V.check_finite_nonneg(f"stream.{name}", getattr(stream, name))
@@ -89,6 +84,7 @@ def run_stream(
     *,
     order: int = 2,
     norm: str = "training",
+    generator: str = "monotone",
     columns=None,
     slots: str = "compact",
 ) -> StreamOut:
@@ -98,8 +94,9 @@ def run_stream(
       tmap: the learned map (its free capacity is where novel objects go).
       stream: the objects, see :class:`Stream`.
       umbral: U in percent (scalar; ``vmap`` over it for a sweep).
-      order: Eq. 5 polynomial's number of coefficients.
+      order: Eq. 5 polynomial's number of coefficients (``generator="paper"``).
       norm: umbral normalisation (:func:`stiffjax.estimator.umbral_unit`).
+      generator: the joint displacement generator (:func:`stiffjax.estimate`).
       columns: optional precomputed :func:`stream_columns` (a sweep passes it
         so the resampling is shared across U and seeds).
       slots: where novel objects go.  ``"compact"``: the next free column
@@ -115,7 +112,7 @@ def run_stream(
     Returns:
       :class:`StreamOut` with per-object results and the final map.
     """
-    _check_stream(tmap, stream, umbral, order, norm)
+    _check_stream(tmap, stream, umbral, order, norm, generator)
     n_obj = np.shape(stream.target_dF)[0]
     if slots not in ("compact", "per_object"):
         V.fail(f"slots must be 'compact' or 'per_object', got {slots!r}.")
@@ -160,7 +157,9 @@ def run_stream(
 
         def step(tm: TopoMap, x):
             s_dF, s_dt, t_dF, col, _ = x
-            est = estimate_unchecked(tm, s_dF, s_dt, t_dF, umbral, order=order, norm=norm)
+            est = estimate_unchecked(
+                tm, s_dF, s_dt, t_dF, umbral, order=order, norm=norm, generator=generator
+            )
             new, added, cap_status = add_column(tm, col, est.novel)
             return new, finish(est, tm, new, added, cap_status, col, t_dF, tm.size)
 
@@ -181,7 +180,9 @@ def run_stream(
         active, size, dropped = carry
         s_dF, s_dt, t_dF, col, k = x
         tm = base._replace(active=active, size=size, dropped=dropped)
-        est = estimate_unchecked(tm, s_dF, s_dt, t_dF, umbral, order=order, norm=norm)
+        est = estimate_unchecked(
+            tm, s_dF, s_dt, t_dF, umbral, order=order, norm=norm, generator=generator
+        )
         slot = size0 + k
         room = slot < tmap.capacity
         added = est.novel & room

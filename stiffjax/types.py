@@ -20,40 +20,26 @@ from typing import NamedTuple
 
 import jax
 
+from .status import STATUS_TEXT, Status, describe_status  # noqa: F401 (re-exported)
+
 Array = jax.Array
 
-# Status bits returned under jit/vmap, where raising is impossible.  Eager
-# calls with concrete arrays raise ``StiffjaxInputError`` instead.
-STATUS_OK = 0
-STATUS_TARGET_EXTRAPOLATED = 1  # target ΔF outside the learned row range
-STATUS_SAMPLE_EXTRAPOLATED = 2  # a sample ΔF outside the learned row range
-STATUS_NONFINITE = 4  # non-finite or negative input: result set to NaN
-STATUS_CAPACITY_FULL = 8  # novel object not added: map at capacity
-STATUS_UNREACHABLE = 16  # the joint command needs tensions outside [0, 1]: clipped
-STATUS_K_RANGE = 32  # co-contraction K outside (0, 1): clipped
-STATUS_VAM_UNSTABLE = 64  # learning rate past the Eq. 7 stability bound: step clamped
-STATUS_NOT_SETTLED = 128  # the joint had not settled by the end of the run
-STATUS_DEGENERATE = 256  # a baseline fit had too little information (equal/zero samples)
-STATUS_EQ6_CLIPPED = 512  # Eq. 6 radicand < 0 (err_T < -Z_T): nearest column's Z_T used instead
-STATUS_NAMES = {
-    STATUS_TARGET_EXTRAPOLATED: "target outside learned range",
-    STATUS_SAMPLE_EXTRAPOLATED: "sample outside learned range",
-    STATUS_NONFINITE: "non-finite or negative input",
-    STATUS_CAPACITY_FULL: "map full, novel object not added",
-    STATUS_UNREACHABLE: "tensions clipped: target not reachable",
-    STATUS_K_RANGE: "co-contraction K outside (0, 1)",
-    STATUS_VAM_UNSTABLE: "VAM learning rate clamped to its stability bound",
-    STATUS_NOT_SETTLED: "joint not settled",
-    STATUS_DEGENERATE: "degenerate samples for the fit",
-    STATUS_EQ6_CLIPPED: "Eq. 6 had no real root: nearest curve used",
-}
-
-
-def describe_status(status: int) -> str:
-    """Human-readable text for a status bitfield (``"ok"`` when zero)."""
-    status = int(status)
-    parts = [name for bit, name in STATUS_NAMES.items() if status & bit]
-    return ", ".join(parts) if parts else "ok"
+# Status bits (one vocabulary for stiffjax and sims: :mod:`stiffjax.status`).
+# Eager calls with concrete arrays raise ``StiffjaxInputError`` instead.
+STATUS_OK = Status.OK
+STATUS_TARGET_EXTRAPOLATED = Status.TARGET_EXTRAPOLATED
+STATUS_SAMPLE_EXTRAPOLATED = Status.SAMPLE_EXTRAPOLATED
+STATUS_NONFINITE = Status.NONFINITE
+STATUS_CAPACITY_FULL = Status.CAPACITY_FULL
+STATUS_UNREACHABLE = Status.UNREACHABLE
+STATUS_K_RANGE = Status.K_RANGE
+STATUS_VAM_UNSTABLE = Status.VAM_UNSTABLE
+STATUS_NOT_SETTLED = Status.NOT_SETTLED
+STATUS_DEGENERATE = Status.DEGENERATE
+STATUS_EQ6_CLIPPED = Status.EQ6_CLIPPED
+STATUS_SAMPLES_UNORDERED = Status.SAMPLES_UNORDERED
+STATUS_EXPONENT_CLIPPED = Status.EXPONENT_CLIPPED
+STATUS_NAMES = STATUS_TEXT
 
 
 class TopoMap(NamedTuple):

@@ -66,10 +66,13 @@ def estimate(m, s_dF, s_dt, target, umbral, order=2):
     return dict(dtheta=dtheta, dp=dp, column=j, novel=novel, err=err)
 
 
-def run_stream(m, s_dF, s_dt, c_dF, c_dt, targets, umbral, order=2):
+def run_stream(m, s_dF, s_dt, c_dF, c_dt, targets, umbral, order=2, generator="paper"):
     out = dict(dtheta=[], novel=[], added=[], map_size=[], column=[])
     for k in range(len(targets)):
-        e = estimate(m, s_dF[k], s_dt[k], targets[k], umbral, order)
+        if generator == "paper":
+            e = estimate(m, s_dF[k], s_dt[k], targets[k], umbral, order)
+        else:
+            e = estimate_monotone(m, s_dF[k], s_dt[k], targets[k], umbral)
         added = e["novel"] and len(m.cols) < m.capacity
         if added:
             m.cols.append(resample(c_dF[k], c_dt[k], m.rows))
@@ -82,3 +85,53 @@ def run_stream(m, s_dF, s_dt, c_dF, c_dt, targets, umbral, order=2):
         out["map_size"].append(len(m.cols))
         out["column"].append(col)
     return {k: np.array(v) for k, v in out.items()}
+
+
+# --- the monotone displacement generator (stiffjax.displacement), from its specification:
+# knots (0, 0) and the samples (running maxima along the press); between the two knots around
+# the target the object is a power of the chosen column, Δθ = Δθ_a (Z_T / Z_a)^p with
+# p = ln(Δθ_b/Δθ_a) / ln(Z_b/Z_a); below the first sample the column scaled through it;
+# beyond the last sample the last segment's exponent (capped at EXPONENT_MAX) from the last
+# sample.  Interpretation (the paper's Eq. 5 is a least-squares polynomial in ΔF): chosen by
+# stiffjax so that Δθ_T is monotone, bracketed and continuous; this reference shares only
+# that specification with the code.
+EXPONENT_MAX = 4.0
+
+
+def monotone(s_dF, s_dt, z_at, target):
+    """Δθ_T for samples (s_dF, s_dt), ``z_at(F)`` the chosen column read at F."""
+    F, T = [0.0], [0.0]
+    for f, t in zip(s_dF, s_dt):
+        F.append(max(F[-1], float(f)))
+        T.append(max(T[-1], float(t)))
+    n = len(s_dF)
+    Z = [0.0] + [z_at(f) for f in F[1:]]
+    zt = z_at(target)
+    above = sum(1 for f in F[1:] if f <= target)
+    if above == 0:  # first-contact segment: the column scaled through the first sample
+        if Z[1] > 0:
+            return min(max(T[1] * zt / Z[1], 0.0), T[1])
+        return T[1] * target / F[1] if F[1] > 0 else T[1]
+    a = min(above, n - 1)
+    b = a + 1
+    beyond = above == n
+    if Z[a] > 0 and T[a] > 0 and np.log(Z[b] / Z[a]) > 1e-4:
+        p = np.log(T[b] / T[a]) / np.log(Z[b] / Z[a])
+        if beyond:
+            return max(T[b] * (zt / Z[b]) ** min(p, EXPONENT_MAX), T[b])
+        return min(max(T[a] * (zt / Z[a]) ** p, T[a]), T[b])
+    if Z[b] > Z[a]:
+        v = T[a] + (T[b] - T[a]) * (zt - Z[a]) / (Z[b] - Z[a])
+    elif F[b] > F[a]:
+        v = T[a] + (T[b] - T[a]) * (target - F[a]) / (F[b] - F[a])
+    else:
+        v = T[b]
+    return max(v, T[b]) if beyond else min(max(v, T[a]), T[b])
+
+
+def estimate_monotone(m, s_dF, s_dt, target, umbral):
+    """:func:`estimate` with the monotone generator (column choice and DP as in the paper)."""
+    e = estimate(m, s_dF, s_dt, target, umbral)
+    j = e["column"]
+    e["dtheta"] = monotone(s_dF, s_dt, lambda f: m.read(j, f), target)
+    return e

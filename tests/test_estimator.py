@@ -201,38 +201,51 @@ def _random_stream(key, n, sensor=sj.SensorModel(), families=("power", "exponent
     return objs, sj.Stream(sdF, sdt, cdF, cdt, tgt)
 
 
-def test_estimate_matches_numpy_reference(train, tmap):
+def _check_against_reference(est, r, k):
+    assert int(est.column[k]) == r["column"]
+    np.testing.assert_allclose(est.err[k], r["err"], rtol=1e-3, atol=1e-3)
+    np.testing.assert_allclose(est.dp[k], r["dp"], rtol=1e-3, atol=1e-4)
+    np.testing.assert_allclose(est.dtheta[k], r["dtheta"], rtol=2e-3, atol=1e-3)
+
+
+@pytest.mark.parametrize(
+    "generator,order", [("paper", 1), ("paper", 2), ("paper", 3), ("monotone", 2)]
+)
+def test_estimate_matches_numpy_reference(train, tmap, generator, order):
     _, cdF, cdt = train
     ref = npref.Map(cdF, cdt)
     _, st = _random_stream(jax.random.PRNGKey(11), 64)
-    for order in (1, 2, 3):
-        est = jax.vmap(lambda a, b, c: sj.estimate(tmap, a, b, c, 50.0, order=order))(
-            st.samples_dF, st.samples_dtheta, st.target_dF
+    est = jax.vmap(
+        lambda a, b, c: sj.estimate(tmap, a, b, c, 50.0, order=order, generator=generator)
+    )(st.samples_dF, st.samples_dtheta, st.target_dF)
+    for k in range(64):
+        args = (
+            ref,
+            np.asarray(st.samples_dF[k], float),
+            np.asarray(st.samples_dtheta[k], float),
+            float(st.target_dF[k]),
+            50.0,
         )
-        for k in range(64):
-            r = npref.estimate(
-                ref,
-                np.asarray(st.samples_dF[k], float),
-                np.asarray(st.samples_dtheta[k], float),
-                float(st.target_dF[k]),
-                50.0,
-                order,
-            )
-            assert int(est.column[k]) == r["column"]
-            np.testing.assert_allclose(est.err[k], r["err"], rtol=1e-3, atol=1e-3)
-            np.testing.assert_allclose(est.dp[k], r["dp"], rtol=1e-3, atol=1e-4)
-            np.testing.assert_allclose(est.dtheta[k], r["dtheta"], rtol=2e-3, atol=1e-3)
-            if abs(r["dp"] - 0.5 * ref.gap) > 1e-3:
-                assert bool(est.novel[k]) == r["novel"]
+        if generator == "paper":
+            r = npref.estimate(*args, order)
+        else:
+            r = npref.estimate_monotone(*args)
+        _check_against_reference(est, r, k)
+        if abs(r["dp"] - 0.5 * ref.gap) > 1e-3:
+            assert bool(est.novel[k]) == r["novel"]
 
 
-def test_run_stream_matches_numpy_reference(train):
+@pytest.mark.parametrize("generator", ["monotone", "paper"])
+def test_run_stream_matches_numpy_reference(train, generator):
     _, cdF, cdt = train
     tmap = sj.learn_map(cdF, cdt, rows=64, capacity=30)  # small capacity: overflow is exercised
     _, st = _random_stream(jax.random.PRNGKey(12), 40)
-    out = sj.run_stream(tmap, st, 20.0)
+    out = sj.run_stream(tmap, st, 20.0, generator=generator)
     ref = npref.run_stream(
-        npref.Map(cdF, cdt, capacity=30), *(np.asarray(a, float) for a in st), 20.0
+        npref.Map(cdF, cdt, capacity=30),
+        *(np.asarray(a, float) for a in st),
+        20.0,
+        generator=generator,
     )
     np.testing.assert_array_equal(out.novel, ref["novel"])
     np.testing.assert_array_equal(out.added, ref["added"])
@@ -443,11 +456,29 @@ def test_estimate_bad_input(tmap, case, match):
         sj.estimate(tmap, s["s_dF"], s["s_dt"], s["t"], s["u"], order=s["order"], norm=s["norm"])
 
 
-def test_eq6_without_real_root_falls_back_and_flags(tmap):
-    # samples far stiffer than column 0 at high force, falling err: err_T < -Z_T at a high target
-    e = sj.estimate(tmap, np.array([1.0, 4.0, 5.0]), np.array([0.2, 0.25, 0.26]), 9.9, 1e9)
+STIFFENING = (np.array([1.0, 4.0, 5.0]), np.array([0.2, 0.25, 0.26]))  # far stiffer than column 0
+
+
+def test_paper_eq6_without_real_root_falls_back_and_flags(tmap):
+    # falling err: err_T < -Z_T at a high target, so Eq. 6 has no real root
+    e = sj.estimate(tmap, *STIFFENING, 9.9, 1e9, generator="paper")
     assert int(e.status) & sj.STATUS_EQ6_CLIPPED
     assert float(e.dtheta) == pytest.approx(float(e.z_target)) and float(e.dtheta) > 0
+
+
+def test_stiffening_object_is_monotone_bracketed_and_unflagged(tmap):
+    # the paper path on these samples: 0.317 at 3 N, 0.300 at 4 N, 0.205 at 5 N, 0.049 at 5.5 N,
+    # then a jump to the column's Z_T with EQ6_CLIPPED: the monotone generator has none of it
+    targets = np.array([0.5, 1.0, 3.0, 4.0, 5.0, 5.5, 5.6, 7.0, 9.9])
+    d = np.array([float(sj.estimate(tmap, *STIFFENING, t, 1e9).dtheta) for t in targets])
+    paper = np.array(
+        [float(sj.estimate(tmap, *STIFFENING, t, 1e9, generator="paper").dtheta) for t in targets]
+    )
+    assert np.any(np.diff(paper) < 0)  # the failure this generator removes
+    assert np.all(np.diff(d) >= 0)
+    np.testing.assert_allclose(d[[1, 3, 4]], STIFFENING[1], rtol=1e-6)  # through the samples
+    assert 0.2 < d[2] < 0.25 and d[5] >= 0.26 and d[0] < 0.2
+    assert d[-1] < 0.35  # a stiffening object stays stiff beyond its last sample
 
 
 def test_extrapolation_allowed_when_asked(tmap):

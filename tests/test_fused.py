@@ -45,9 +45,15 @@ def assert_same(out, ref, good=None):
     np.testing.assert_array_equal(np.asarray(out.column)[good], np.asarray(ref.column)[good])
     np.testing.assert_array_equal(np.asarray(out.status), np.asarray(ref.status))
     np.testing.assert_array_equal(np.asarray(out.novel), np.asarray(ref.novel))
-    for f in ("dtheta", "dp", "err", "err_target", "z_target", "umbral_abs"):
+    for f in ("dtheta", "dp", "err", "z_target", "umbral_abs"):
         a, b = np.asarray(getattr(out, f))[good], np.asarray(getattr(ref, f))[good]
         np.testing.assert_allclose(a, b, rtol=2e-5, atol=2e-5, err_msg=f)
+    # err_T = sign(Δθ² - Z²) sqrt|Δθ² - Z²| of the result cancels where Δθ_T ~ Z_T: compare
+    # its square, the part of Eq. 6 it carries, against the scale of Z_T²
+    sq = lambda e: np.sign(e) * np.asarray(e, np.float64) ** 2
+    scale = np.asarray(ref.z_target, np.float64)[good] ** 2 + 1e-6
+    a, b = sq(np.asarray(out.err_target)[good]), sq(np.asarray(ref.err_target)[good])
+    np.testing.assert_array_less(np.abs(a - b), 1e-4 * scale, err_msg="err_target")
 
 
 @pytest.fixture(scope="module")
@@ -151,11 +157,21 @@ def test_fused_equals_vmap_estimate(tmap, batch, block, col_tile):
     assert_same(out, ref)
 
 
+@pytest.mark.parametrize("layout", ["rows", "pairs"])
+def test_fused_paper_generator_equals_vmap_estimate(tmap, pos_batch, batch, layout):
+    for b in (pos_batch, batch):
+        kw = {"generator": "paper", "extrapolate": True}
+        out = estimate_fused(tmap, *b, 30.0, layout=layout, **kw)
+        ref = sj.estimate_batch(tmap, *b, 30.0, **kw)
+        assert_same(out, ref)
+    assert np.any(np.asarray(ref.status) & sj.STATUS_EQ6_CLIPPED)  # the fallback runs too
+
+
 def test_fused_equals_numpy_reference(curves, tmap, batch):
     m = npref.Map(*curves, rows=64, capacity=200)
     out = estimate_fused(tmap, *batch, 10.0)
     for i in range(0, 333, 37):
-        r = npref.estimate(
+        r = npref.estimate_monotone(
             m, batch[0][i].astype(float), batch[1][i].astype(float), float(batch[2][i]), 10.0
         )
         assert int(out.column[i]) == r["column"]
