@@ -138,7 +138,7 @@ def monotone_displacement(samples_dF, samples_dtheta, samples_z, target_dF, z_ta
     log_z = jnp.log(pos(Zb) / pos(Za))
     power_ok = (s > 0) & (Za > 0) & (Ta > 0) & (log_z > _LOG_RATIO_MIN)
     p = jnp.log(pos(Tb) / pos(Ta)) / jnp.where(power_ok, log_z, 1.0)
-    capped = power_ok & beyond & (p > EXPONENT_MAX)
+    capped = power_ok & beyond & (p > EXPONENT_MAX) & (target_dF > Fb)  # (at Fb: no change)
     p = jnp.where(beyond, jnp.minimum(p, EXPONENT_MAX), p)
     # anchored at b beyond the samples (so a capped exponent keeps Δθ_n), at a inside
     Tr, Zr = jnp.where(beyond, Tb, Ta), jnp.where(beyond, Zb, Za)
