@@ -20,7 +20,7 @@ batch of unknown objects:
    :func:`sims.finger_closed_loop`;
 
 and returns the reached force, the A1, A2, θ, F trajectories, the error
-``|ΔF - F_T| / F_T``, overshoot and settling time (:class:`MJXGraspOut`).
+``|ΔF - F_T| / F_T``, overshoot and settling time (:class:`stiffjax.grasp_metrics.GraspOut`).
 
 Muscle model on MJX.  The MJX finger has no stiffness of its own (its
 tendons are pure motors, torque ``0.01 m (T1 - T2)``), so the FLETE muscle
@@ -77,26 +77,22 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from stiffjax import grasp_metrics, laws
 from stiffjax import joint as J
-from stiffjax import laws
-from stiffjax.estimator import estimate_unchecked
+from stiffjax.estimator import check_options, estimate_unchecked
 from stiffjax.go import go_progress
+from stiffjax.grasp_metrics import GraspOut, learned_fields, overshoot, settle_time
 from stiffjax.sampling import force_levels
 from stiffjax.sensor import SensorModel
+from stiffjax.status import Status
+from stiffjax.stream import run_stream
 from stiffjax.topomap import validate_map
-from stiffjax.types import (
-    STATUS_NONFINITE,
-    STATUS_NOT_SETTLED,
-    STATUS_OK,
-    STATUS_UNREACHABLE,
-    Estimate,
-    PositionPolicy,
-    TopoMap,
-)
+from stiffjax.types import PositionPolicy, Stream, TopoMap
 from stiffjax.vam import VAM, vam_adapt, vam_apply, vam_fit
 
 from . import program as G
 from .acquire import DEFAULT_SENSOR, _f_safe
+from .acquire import learning_curves as press_curves
 from .finger import FingerObs, _check_finger, finger_closed_loop
 from .objects import check_objects, fail, stiffness
 from .platforms import Platform, finger_tensions
@@ -145,52 +141,6 @@ class ForceChannel(NamedTuple):
 
 
 GEOMETRIC_CHANNEL = ForceChannel(TIP_MM, -TIP_MM / 2.0, 0.0, 0)  # 100 cos θ to second order
-
-
-class MJXGraspOut(NamedTuple):
-    """Per-object results of :func:`grasp_mjx` (NumPy; leading axis objects, ``T'`` recorded steps).
-
-    Attributes:
-      force: reached ΔF [N] (mean of the last 20 steps, above F_0).
-      rel_error: ``|force - F_T| / F_T`` (inf for a flagged, unusable object).
-      target_F, K: F_T [N] and co-contraction.
-      dtheta_T: the estimator's Δθ_T [deg]; theta0: measured first contact [deg].
-      theta_cmd: virtual angle θ_c [rad]; A_start, A_target: ``[2]`` tensions.
-      theta_end: hinge angle at the end of the grasp [rad] (mean of the last
-        20 steps; NaN where the grasp is unusable: press unreachable or a
-        non-finite result).
-      overshoot_theta, overshoot_F: ``max(0, (max x - x_end) / x_end)``.
-      settle_time, settle_time_theta: time [s] after which F (θ) stays within
-        ``settle_tol`` of its end value.
-      t: ``[T']`` times [s]; A1, A2: ``[n, T']`` muscle commands in [0, 1];
-      theta: ``[n, T']`` hinge angle [deg]; F: ``[n, T']`` ΔF [N];
-      tension: ``[n, T', 2]`` MJX tendon tensions [N].
-      status: int32 bits: estimator | UNREACHABLE | K_RANGE | NOT_SETTLED | NONFINITE.
-      estimate: the batched :class:`stiffjax.Estimate`.
-    """
-
-    force: np.ndarray
-    rel_error: np.ndarray
-    target_F: np.ndarray
-    K: np.ndarray
-    dtheta_T: np.ndarray
-    theta0: np.ndarray
-    theta_cmd: np.ndarray
-    theta_end: np.ndarray
-    A_start: np.ndarray
-    A_target: np.ndarray
-    overshoot_theta: np.ndarray
-    overshoot_F: np.ndarray
-    settle_time: np.ndarray
-    settle_time_theta: np.ndarray
-    t: np.ndarray
-    A1: np.ndarray
-    A2: np.ndarray
-    theta: np.ndarray
-    F: np.ndarray
-    tension: np.ndarray
-    status: np.ndarray
-    estimate: Estimate
 
 
 # ------------------------------------------------------------ controller
@@ -436,20 +386,6 @@ def max_force(params: J.JointParams, K, channel: ForceChannel = GEOMETRIC_CHANNE
     return top * np.asarray(J.stiffness_at(params, jnp.asarray(K, jnp.float32))) / channel.c0
 
 
-def _settle(x, t, tol):
-    end = x[:, -1:]
-    out = np.abs(x - end) > tol * np.maximum(np.abs(end), 1e-9)
-    T = x.shape[1]
-    idx = np.where(out.any(axis=1), T - 1 - np.argmax(out[:, ::-1], axis=1), -1)
-    settled = idx < T - 1 - T // 20
-    return np.where(idx < 0, 0.0, t[np.minimum(idx + 1, T - 1)]), settled
-
-
-def _overshoot(x):
-    end = x[:, -1]
-    return np.maximum(0.0, (x.max(axis=1) - end) / np.maximum(np.abs(end), 1e-9))
-
-
 def grasp_mjx(
     plat: Platform,
     tmap: TopoMap,
@@ -466,6 +402,9 @@ def grasp_mjx(
     policy: PositionPolicy | None = None,
     umbral=10.0,
     order: int = 2,
+    generator: str = "monotone",
+    learn_novel: bool = True,
+    learn_points: int = 32,
     go_A=0.05,
     steps: int = STEPS,
     load=0.0,
@@ -474,7 +413,7 @@ def grasp_mjx(
     settle_tol: float = 0.02,
     batch: int | None = None,
     record_every: int = 1,
-) -> MJXGraspOut:
+) -> GraspOut:
     """Grasp a batch of unknown objects with ΔF = F_T at co-contraction K on the MJX finger.
 
     Eager driver (sampling press, estimator, then one compiled closed loop
@@ -498,7 +437,12 @@ def grasp_mjx(
         on the map's training curves, ``n = n_samples``) for position-control
         samples instead: each increment chosen online by Eq. 1 from the
         measured slope of Eq. 2 (Section 3.1), ``span`` unused.
-      umbral, order: estimator settings.
+      umbral, order, generator: estimator settings (:func:`stiffjax.estimate`).
+      learn_novel: the paper's rule (default): the objects come in order and
+        one the map finds novel (DP > U) is pressed through the map's force
+        range on the finger (``learn_points`` readings), added as a column
+        and grasped from it (the result's ``learned``, ``presses``, ``tmap``);
+        ``False``: every object is grasped from the map as given.
       go_A: GO coefficient [s] (the move is done at about 5.3 A).
       steps: closed-loop steps (1 ms each).
       load, load_onset: external torque opposing flexion [N·mm] from
@@ -510,7 +454,7 @@ def grasp_mjx(
       record_every: keep every k-th step of the trajectories.
 
     Returns:
-      :class:`MJXGraspOut`.
+      :class:`stiffjax.grasp_metrics.GraspOut` (NumPy fields).
 
     Raises:
       StiffjaxInputError: not the finger; K outside (0, 1); F_T not positive,
@@ -521,6 +465,9 @@ def grasp_mjx(
     _check_finger(plat)
     validate_map(tmap)
     n = check_objects(objs)
+    if not isinstance(n_samples, (int, np.integer)) or n_samples < 2:
+        fail(f"n_samples must be an integer >= 2 (Eq. 5 needs two samples), got {n_samples!r}.")
+    check_options(int(n_samples), order, "training", generator)
     if not isinstance(vam, VAM) or vam.inputs != 2 or vam.outputs != 2:
         fail("vam must be a stiffjax VAM mapping (K, theta) -> (A1, A2) (W of shape [2, 3]).")
     J.check_K(K)
@@ -600,16 +547,40 @@ def grasp_mjx(
     else:
         s_dt = np.asarray(res.pos_dtheta[:, :n_samples], np.float32)
         s_dF = np.where(press_ok[:, None], np.asarray(res.pos_dF[:, :n_samples], np.float32), 1.0)
-    # 2. estimate Δθ_T [deg].
-    est = jax.vmap(
-        functools.partial(estimate_unchecked, order=order), in_axes=(None, 0, 0, 0, None)
-    )(
-        tmap,
-        jnp.asarray(s_dF),
-        jnp.asarray(np.where(press_ok[:, None], s_dt, 1.0)),
-        jnp.asarray(fT, jnp.float32),
-        umbral,
-    )
+    # 2. estimate Δθ_T [deg], objects in order: a novel one is pressed through the range,
+    # added to the map and grasped from its own column (the paper's rule).
+    s_dt = np.where(press_ok[:, None], s_dt, 1.0)
+    if learn_novel:
+        k_press = jax.random.fold_in(key, 1)
+        cdF, cdt = press_curves(
+            plat,
+            objs,
+            max_force=top,
+            points=int(learn_points),
+            sensor=sensor,
+            key=k_press,
+            on_unreachable="nan",
+            batch=batch,
+        )
+        # (an object the finger cannot press through has NaN rows: the stream never adds it)
+        stream = Stream(
+            np.asarray(s_dF, np.float32),
+            s_dt,
+            cdF.astype(np.float32),
+            cdt.astype(np.float32),
+            fT.astype(np.float32),
+        )
+        est = run_stream(tmap, stream, umbral, order=order, generator=generator)
+        novel, learned, map_size, presses = (np.asarray(x) for x in learned_fields(est))
+        tmap_out = est.tmap
+    else:
+        one = functools.partial(estimate_unchecked, order=order, generator=generator)
+        est = jax.vmap(one, in_axes=(None, 0, 0, 0, None))(
+            tmap, jnp.asarray(s_dF), jnp.asarray(s_dt), jnp.asarray(fT, jnp.float32), umbral
+        )
+        novel, learned = np.asarray(est.novel), np.zeros(n, bool)
+        map_size, presses = np.full(n, int(tmap.size)), np.ones(n, np.int32)
+        tmap_out = tmap
     dth = np.asarray(est.dtheta)
     ok = press_ok & np.isfinite(dth) & np.isfinite(theta0)
     theta_T = np.where(ok, (np.where(ok, theta0, 0.0) + np.where(ok, dth, 0.0)) / plat.scale, 0.0)
@@ -643,16 +614,16 @@ def grasp_mjx(
     A = np.asarray(a0)[:, None, :] + prog * (np.asarray(a1) - np.asarray(a0))[:, None, :]
     dF = tr.force - F0
     force = dF[:, -TAIL:].mean(axis=1)
-    st_F, ok_F = _settle(dF, t, settle_tol)
-    st_th, ok_th = _settle(tr.theta, t, settle_tol)
+    st_F, ok_F = (np.asarray(x) for x in settle_time(dF, t, settle_tol))
+    st_th, ok_th = (np.asarray(x) for x in settle_time(tr.theta, t, settle_tol))
     finite = ok & np.isfinite(force)
     status = (
         np.asarray(est.status)
         | np.asarray(st0)
         | np.asarray(st1)
-        | np.where(ok_F & ok_th, STATUS_OK, STATUS_NOT_SETTLED)
-        | np.where(finite, STATUS_OK, STATUS_NONFINITE)
-        | np.where(press_ok, STATUS_OK, STATUS_UNREACHABLE)
+        | np.where(ok_F & ok_th, 0, int(Status.NOT_SETTLED))
+        | np.where(finite, 0, int(Status.NONFINITE))
+        | np.where(press_ok, 0, int(Status.UNREACHABLE))
     ).astype(np.int32)
     sl = slice(record_every - 1, None, record_every)
     # The commanded tendon tensions of the step (FingerObs carries the net torque).
@@ -662,7 +633,7 @@ def grasp_mjx(
         0.0,
         plat.tension_max,
     )
-    return MJXGraspOut(
+    return GraspOut(
         force=np.where(finite, force, 0.0),
         rel_error=np.where(finite, np.abs(force - fT) / fT, np.inf),
         target_F=fT,
@@ -673,8 +644,8 @@ def grasp_mjx(
         theta_end=np.where(finite, tr.theta[:, -TAIL:].mean(axis=1) / plat.scale, np.nan),
         A_start=np.asarray(a0),
         A_target=np.asarray(a1),
-        overshoot_theta=_overshoot(tr.theta),
-        overshoot_F=_overshoot(dF),
+        overshoot_theta=np.asarray(overshoot(tr.theta)),
+        overshoot_F=np.asarray(overshoot(dF)),
         settle_time=st_F,
         settle_time_theta=st_th,
         t=t[sl],
@@ -684,14 +655,18 @@ def grasp_mjx(
         F=dF[:, sl],
         tension=ten[:, sl],
         status=status,
-        estimate=est,
+        novel=novel,
+        learned=learned,
+        map_size=map_size,
+        presses=presses,
+        tmap=tmap_out,
     )
 
 
 def adapt_vam_mjx(
     plat: Platform,
     vam: VAM,
-    out: MJXGraspOut,
+    out: GraspOut,
     *,
     channel: ForceChannel = GEOMETRIC_CHANNEL,
     params: J.JointParams = MJX_PARAMS,
@@ -751,19 +726,4 @@ def adapt_vam_mjx(
     return vam_adapt(vam, s, np.asarray(out.A_target, np.float32)[use], lr), int(use.sum())
 
 
-def summarize(out: MJXGraspOut) -> dict:
-    """Median / p95 force error, worst overshoot, median / p95 settling time over usable objects."""
-    use = np.isfinite(out.rel_error)
-    e, st = out.rel_error[use], out.settle_time[use]
-    if not use.any():
-        return {"n": 0, "flagged": int(np.sum(out.status != 0))}
-    return {
-        "n": int(use.sum()),
-        "median_err_pct": float(100 * np.median(e)),
-        "p95_err_pct": float(100 * np.percentile(e, 95)),
-        "max_overshoot_theta_pct": float(100 * out.overshoot_theta[use].max()),
-        "max_overshoot_F_pct": float(100 * out.overshoot_F[use].max()),
-        "median_settle_s": float(np.median(st)),
-        "p95_settle_s": float(np.percentile(st, 95)),
-        "flagged": int(np.sum(out.status != 0)),
-    }
+summarize = grasp_metrics.summarize

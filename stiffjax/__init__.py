@@ -18,7 +18,19 @@ Every function is pure and un-jitted: compose ``jax.jit``/``jax.vmap`` as you
 need.  Importing stiffjax needs JAX and NumPy only (no MuJoCo).
 """
 
-from . import baselines, displacement, go, joint, laws, pipeline, sensor, status, tune, vam
+from . import (
+    baselines,
+    displacement,
+    go,
+    grasp_metrics,
+    joint,
+    laws,
+    pipeline,
+    sensor,
+    status,
+    tune,
+    vam,
+)
 from .baselines import (
     exponential_fit,
     hunt_crossley_fit,
@@ -143,6 +155,7 @@ __all__ = [
     "go_signal",
     "go_trajectory",
     "grasp",
+    "grasp_metrics",
     "hunt_crossley_fit",
     "invert_error",
     "joint",

@@ -6,7 +6,10 @@ target force F_T and the co-contraction K, and a batch of unknown objects
 
 1. samples it (force control at n levels, or the Eq. 1 position policy)
    through the sensor model;
-2. estimates Δθ_T with the topographic map (Eqs. 3-6);
+2. estimates Δθ_T with the topographic map (Eqs. 3-6); an object the map
+   finds novel (DP > U) is pressed through the force range, added as a new
+   column and grasped from its own column (the paper's rule; the objects
+   come one after another, as a :func:`stiffjax.run_stream`);
 3. turns ``(K, θ_c)`` into target tensions with the VAM, where
    ``θ_c = Δθ_T / L + L F_T / κ(K)`` is the angle the compliant joint must
    aim at to hold F_T at Δθ_T (:func:`stiffjax.joint.virtual_target`);
@@ -28,75 +31,24 @@ joint angle in rad (``θ = δ / L``), force in N, torque in N·mm, time in s.
 from __future__ import annotations
 
 import functools
-from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
+from . import grasp_metrics, laws
 from . import joint as J
-from . import laws
 from . import validate as V
-from .estimator import estimate_unchecked
+from .estimator import check_options, estimate_unchecked
 from .go import go_trajectory
+from .grasp_metrics import GraspOut, learned_fields, overshoot, settle_time
 from .sampling import force_levels
 from .sensor import IDEAL, SensorModel
+from .status import Status
+from .stream import run_stream
 from .topomap import learn_map, validate_map
-from .types import (
-    STATUS_NONFINITE,
-    STATUS_NOT_SETTLED,
-    STATUS_OK,
-    Estimate,
-    PositionPolicy,
-    TopoMap,
-)
+from .types import PositionPolicy, Stream, TopoMap
 from .vam import VAM, erg_sample, vam_apply, vam_fit
-
-
-class GraspOut(NamedTuple):
-    """Per-object results of :func:`grasp` (leading axis: objects; ``T'`` recorded steps).
-
-    Attributes:
-      force: reached contact force at the end of the run [N].
-      rel_error: ``|force - F_T| / F_T``.
-      target_F: F_T [N].
-      K: co-contraction used (after clipping).
-      dtheta_T: the estimator's Δθ_T [mm].
-      force_at_estimate: the object's true force at Δθ_T [N] (the force a
-        perfect position servo would reach: isolates the estimator's error).
-      theta_cmd: virtual target angle θ_c [rad] sent to the VAM.
-      A_target: ``[2]`` target tensions (A1, A2) after clipping.
-      overshoot_theta, overshoot_F: ``max(0, (max x - x_end) / x_end)``.
-      settle_time: time [s] after which F stays within ``settle_tol`` of its
-        final value (the run's end if it never does, with a status bit).
-      settle_time_theta: the same for θ.
-      t: ``[T']`` recorded times [s] (shared by all objects).
-      A1, A2, theta, F: ``[T']`` trajectories.
-      status: int32 bits: estimator bits | ``STATUS_UNREACHABLE`` (tensions
-        clipped) | ``STATUS_K_RANGE`` | ``STATUS_NOT_SETTLED`` |
-        ``STATUS_NONFINITE``.
-      estimate: the batched :class:`stiffjax.Estimate`.
-    """
-
-    force: jax.Array
-    rel_error: jax.Array
-    target_F: jax.Array
-    K: jax.Array
-    dtheta_T: jax.Array
-    force_at_estimate: jax.Array
-    theta_cmd: jax.Array
-    A_target: jax.Array
-    overshoot_theta: jax.Array
-    overshoot_F: jax.Array
-    settle_time: jax.Array
-    settle_time_theta: jax.Array
-    t: jax.Array
-    A1: jax.Array
-    A2: jax.Array
-    theta: jax.Array
-    F: jax.Array
-    status: jax.Array
-    estimate: Estimate
 
 
 # ----------------------------------------------------------------- setup
@@ -129,7 +81,7 @@ def learn_vam(
 
 
 def analytic_map(
-    n_train: int = 8, dF_max: float = 10.0, rows: int = 64, capacity: int = 16, points: int = 32
+    n_train: int = 8, dF_max: float = 10.0, rows: int = 64, capacity: int = 64, points: int = 32
 ) -> TopoMap:
     """A topographic map learned on :func:`stiffjax.laws.training_objects` (noise-free presses)."""
     cdF, cdt = laws.learning_curves(laws.training_objects(n_train), dF_max, points)
@@ -160,20 +112,6 @@ def plan_tensions(vam: VAM, params: J.JointParams, K, theta_T, F_T, t, go_A):
     return go_trajectory(t, a_start, a_tgt, go_A), a_start, a_tgt, theta_cmd, st0 | st1
 
 
-def _settle(x, t, tol):
-    """Time after which ``x`` stays within ``tol |x_end|`` of ``x_end``, and whether it did."""
-    end = x[-1]
-    out = jnp.abs(x - end) > tol * jnp.maximum(jnp.abs(end), 1e-9)
-    idx = jnp.max(jnp.where(out, jnp.arange(x.shape[0]), -1))
-    settled = idx < x.shape[0] - 1 - x.shape[0] // 20  # in band over the last 5 % at least
-    return jnp.where(idx < 0, 0.0, t[jnp.minimum(idx + 1, x.shape[0] - 1)]), settled
-
-
-def _overshoot(x):
-    end = x[-1]
-    return jnp.maximum(0.0, (jnp.max(x) - end) / jnp.maximum(jnp.abs(end), 1e-9))
-
-
 # ---------------------------------------------------------------- grasp
 def grasp_unchecked(
     tmap: TopoMap,
@@ -189,6 +127,9 @@ def grasp_unchecked(
     policy: PositionPolicy | None = None,
     umbral=10.0,
     order: int = 2,
+    generator: str = "monotone",
+    learn_novel: bool = True,
+    learn_points: int = 32,
     go_A=0.1,
     t_end: float = 1.0,
     dt: float = 5e-4,
@@ -200,6 +141,7 @@ def grasp_unchecked(
 ) -> GraspOut:
     """:func:`grasp` without eager checks (jit it with the keyword arguments static)."""
     key = jax.random.PRNGKey(0) if key is None else key
+    k_samples, k_press = jax.random.split(key)
     n_obj = objs.family.shape[0]
     target_F = jnp.broadcast_to(jnp.asarray(target_F, jnp.float32), (n_obj,))
     Kc, st_k = J.clip_K(jnp.broadcast_to(jnp.asarray(K, jnp.float32), (n_obj,)))
@@ -207,13 +149,30 @@ def grasp_unchecked(
     # 1. samples (F_0 = 0: the joint starts in contact with no force).
     if policy is None:
         levels = force_levels(tmap.row_dF[-1], n_samples, span)
-        s_dF, s_dt = laws.force_samples(objs, levels, sensor=sensor, key=key)
+        s_dF, s_dt = laws.force_samples(objs, levels, sensor=sensor, key=k_samples)
     else:
-        s_dF, s_dt = laws.position_samples(objs, policy, n_samples, sensor=sensor, key=key)
-    # 2. estimate.
-    est = jax.vmap(
-        functools.partial(estimate_unchecked, order=order), in_axes=(None, 0, 0, 0, None)
-    )(tmap, s_dF, s_dt, target_F, umbral)
+        s_dF, s_dt = laws.position_samples(objs, policy, n_samples, sensor=sensor, key=k_samples)
+    # 2. estimate, objects in order; a novel one is pressed through the range, added to
+    # the map and grasped from its own column (the paper's rule)
+    if learn_novel:
+        cdF, cdt = laws.learning_curves(
+            objs, tmap.row_dF[-1], learn_points, sensor=sensor, key=k_press
+        )
+        est = run_stream(
+            tmap,
+            Stream(s_dF, s_dt, cdF, cdt, target_F),
+            umbral,
+            order=order,
+            generator=generator,
+        )
+        novel, learned, map_size, presses = learned_fields(est)
+        tmap_out = est.tmap
+    else:
+        one_est = functools.partial(estimate_unchecked, order=order, generator=generator)
+        est = jax.vmap(one_est, in_axes=(None, 0, 0, 0, None))(tmap, s_dF, s_dt, target_F, umbral)
+        novel, learned = est.novel, jnp.zeros(n_obj, bool)
+        map_size, presses = jnp.full(n_obj, tmap.size), jnp.ones(n_obj, jnp.int32)
+        tmap_out = tmap
     ok_est = jnp.isfinite(est.dtheta) & jnp.isfinite(target_F) & (target_F > 0)
     dtheta_T = jnp.where(ok_est, est.dtheta, 0.0)
     f_safe = jnp.where(ok_est, target_F, 0.0)
@@ -224,18 +183,21 @@ def grasp_unchecked(
 
     def one(obj, K1, dth, fT):
         # 3-4. VAM + GO.
-        tens, _, a_tgt, th_cmd, st = plan_tensions(vam, params, K1, dth / params.lever, fT, t, go_A)
+        tens, a_st, a_tgt, th_cmd, st = plan_tensions(
+            vam, params, K1, dth / params.lever, fT, t, go_A
+        )
         # 5. joint against the object.
         traj = J.simulate(params, tens, dt, obj=obj, load=load_traj)
-        st_F, ok_F = _settle(traj.force, t, settle_tol)
-        st_th, ok_th = _settle(traj.theta, t, settle_tol)
-        st = st | jnp.where(ok_F & ok_th, STATUS_OK, STATUS_NOT_SETTLED)
+        st_F, ok_F = settle_time(traj.force, t, settle_tol)
+        st_th, ok_th = settle_time(traj.theta, t, settle_tol)
+        st = st | jnp.where(ok_F & ok_th, 0, int(Status.NOT_SETTLED))
         return (
             traj.force[-1],
             th_cmd,
+            a_st,
             a_tgt,
-            _overshoot(traj.theta),
-            _overshoot(traj.force),
+            overshoot(traj.theta),
+            overshoot(traj.force),
             st_F,
             st_th,
             tens,
@@ -243,14 +205,12 @@ def grasp_unchecked(
             st,
         )
 
-    (f_end, th_cmd, a_tgt, os_th, os_f, st_f, st_th, tens, traj, st_m) = jax.vmap(one)(
+    (f_end, th_cmd, a_st, a_tgt, os_th, os_f, st_f, st_th, tens, traj, st_m) = jax.vmap(one)(
         objs, Kc, dtheta_T, f_safe
     )
     rel = jnp.abs(f_end - target_F) / jnp.where(ok_est, target_F, 1.0)
     finite = ok_est & jnp.isfinite(f_end)
-    status = (est.status | st_k | st_m | jnp.where(finite, STATUS_OK, STATUS_NONFINITE)).astype(
-        jnp.int32
-    )
+    status = est.status | st_k | st_m | jnp.where(finite, 0, int(Status.NONFINITE))
     sl = slice(record_every - 1, None, record_every)
     return GraspOut(
         force=f_end,
@@ -258,8 +218,8 @@ def grasp_unchecked(
         target_F=target_F,
         K=Kc,
         dtheta_T=est.dtheta,
-        force_at_estimate=laws.force(objs, dtheta_T),
         theta_cmd=th_cmd,
+        A_start=a_st,
         A_target=a_tgt,
         overshoot_theta=os_th,
         overshoot_F=os_f,
@@ -270,8 +230,13 @@ def grasp_unchecked(
         A2=tens[:, sl, 1],
         theta=traj.theta[:, sl],
         F=traj.force[:, sl],
-        status=status,
-        estimate=est,
+        status=status.astype(jnp.int32),
+        novel=novel,
+        learned=learned,
+        map_size=map_size,
+        presses=presses,
+        tmap=tmap_out,
+        force_at_estimate=laws.force(objs, dtheta_T),
     )
 
 
@@ -289,6 +254,9 @@ def grasp(
     policy: PositionPolicy | None = None,
     umbral=10.0,
     order: int = 2,
+    generator: str = "monotone",
+    learn_novel: bool = True,
+    learn_points: int = 32,
     go_A=0.1,
     t_end: float = 1.0,
     dt: float = 5e-4,
@@ -316,7 +284,13 @@ def grasp(
       n_samples, span: force-control sampling: n levels over the lower
         ``span`` of the force range (ignored when ``policy`` is given).
       policy: a :class:`stiffjax.PositionPolicy` for position-control sampling.
-      umbral, order: estimator settings (Eqs. 4-5).
+      umbral, order, generator: estimator settings (:func:`stiffjax.estimate`).
+      learn_novel: the paper's rule (default): objects come in order, and
+        one the map finds novel (DP > U) is pressed through the force range
+        (``learn_points`` readings), added as a new column and grasped from
+        it; the map's free capacity is where they go (once full, novel
+        objects keep their interpolated estimate, flagged CAPACITY_FULL).
+        ``False``: every object is grasped from the map as given.
       go_A: GO coefficient A [s] (the move is done at about 5.3 A).
       t_end, dt: duration and time step [s].
       load, load_onset: external load torque τ_ext [N·mm] opposing flexion,
@@ -327,7 +301,8 @@ def grasp(
       extrapolate: allow F_T above the learned force range.
 
     Returns:
-      A :class:`GraspOut`.
+      A :class:`GraspOut` (``learned``, ``presses`` and ``tmap`` say what
+      was learned; ``stiffjax.grasp_metrics.summarize`` gives the numbers).
 
     Raises:
       StiffjaxInputError: K outside (0, 1); F_T not positive, above the
@@ -342,6 +317,12 @@ def grasp(
         V.fail(f"need dt > 0 and t_end > dt, got dt={dt}, t_end={t_end}.")
     if record_every < 1:
         V.fail(f"record_every must be >= 1, got {record_every}.")
+    check_options(n_samples, order, "training", generator)
+    if not isinstance(learn_points, (int, np.integer)) or learn_points < 2:
+        V.fail(
+            f"learn_points (readings of a press through the range) must be >= 2, got "
+            f"{learn_points!r}."
+        )
     if V.is_concrete(go_A):
         V.check_scalar_range("go_A (GO coefficient, s)", go_A, lo=0.0, lo_open=True)
     if V.is_concrete(target_F, K):
@@ -379,6 +360,9 @@ def grasp(
         policy=policy,
         umbral=umbral,
         order=order,
+        generator=generator,
+        learn_novel=learn_novel,
+        learn_points=learn_points,
         go_A=go_A,
         t_end=t_end,
         dt=dt,
@@ -390,22 +374,4 @@ def grasp(
     )
 
 
-def summarize(out: GraspOut) -> dict:
-    """Median / p95 force error, worst overshoot, median / p95 settling time (NumPy floats)."""
-    e = np.asarray(out.rel_error)
-    st = np.asarray(out.settle_time)
-    return {
-        "median_rel_error": float(np.median(e)),
-        "p95_rel_error": float(np.percentile(e, 95)),
-        "median_rel_error_estimate": float(
-            np.median(
-                np.abs(np.asarray(out.force_at_estimate) - np.asarray(out.target_F))
-                / np.asarray(out.target_F)
-            )
-        ),
-        "max_overshoot_theta": float(np.max(np.asarray(out.overshoot_theta))),
-        "max_overshoot_F": float(np.max(np.asarray(out.overshoot_F))),
-        "median_settle_s": float(np.median(st)),
-        "p95_settle_s": float(np.percentile(st, 95)),
-        "flagged": int(np.sum(np.asarray(out.status) != 0)),
-    }
+summarize = grasp_metrics.summarize

@@ -55,8 +55,12 @@ def _check_stream(tmap: TopoMap, stream: Stream, umbral, order: int, norm: str, 
         )
     check_options(n, order, norm, generator)
     if V.is_concrete(stream):
-        for name in ("samples_dF", "samples_dtheta", "curves_dF", "curves_dtheta", "target_dF"):
+        for name in ("samples_dF", "samples_dtheta", "target_dF"):
             V.check_finite_nonneg(f"stream.{name}", getattr(stream, name))
+        c_dF, c_dt = np.asarray(stream.curves_dF), np.asarray(stream.curves_dtheta)
+        missing = np.all(np.isnan(c_dF), axis=1) & np.all(np.isnan(c_dt), axis=1)
+        for name, c in (("curves_dF", c_dF), ("curves_dtheta", c_dt)):
+            V.check_finite_nonneg(f"stream.{name} (objects with a press)", c[~missing])
         if np.any(np.asarray(stream.target_dF) <= 0):
             V.fail(
                 "stream.target_dF must be > 0 for every object (F_T above the contact force F_0)."
@@ -67,6 +71,9 @@ def _check_stream(tmap: TopoMap, stream: Stream, umbral, order: int, norm: str, 
 
 def stream_columns(tmap: TopoMap, stream: Stream):
     """Every stream object's curve resampled onto the map's rows: ``[objects, rows]``.
+
+    An object with no press through the range (its curve rows all NaN) gets
+    a NaN column: :func:`run_stream` never adds it.
 
     Independent of U, so it is computed once outside the scan (and once for
     all U values under ``vmap``).
@@ -92,7 +99,10 @@ def run_stream(
 
     Args:
       tmap: the learned map (its free capacity is where novel objects go).
-      stream: the objects, see :class:`Stream`.
+      stream: the objects, see :class:`Stream`.  An object that was not
+        pressed through the range has its curve rows all NaN: it is
+        estimated like any other, but never added (``added`` False, also
+        when novel; not counted in ``dropped``).
       umbral: U in percent (scalar; ``vmap`` over it for a sweep).
       order: Eq. 5 polynomial's number of coefficients (``generator="paper"``).
       norm: umbral normalisation (:func:`stiffjax.estimator.umbral_unit`).
@@ -128,6 +138,8 @@ def run_stream(
     if columns is None:
         columns = stream_columns(tmap, stream)
     dtype = tmap.z.dtype
+    pressed = jnp.all(jnp.isfinite(columns), axis=1)  # objects with a press through the range
+    columns = jnp.where(pressed[:, None], columns, 0.0).astype(dtype)
     umbral = jnp.asarray(umbral, dtype)
 
     size0 = tmap.size
@@ -137,6 +149,7 @@ def run_stream(
         jnp.asarray(stream.target_dF, dtype),
         columns,
         jnp.arange(n_obj, dtype=jnp.int32),
+        pressed,
     )
 
     def finish(est, tm_before, tm_after, added, cap_status, col, t_dF, slot):
@@ -156,11 +169,11 @@ def run_stream(
     if slots == "compact":
 
         def step(tm: TopoMap, x):
-            s_dF, s_dt, t_dF, col, _ = x
+            s_dF, s_dt, t_dF, col, _, ok = x
             est = estimate_unchecked(
                 tm, s_dF, s_dt, t_dF, umbral, order=order, norm=norm, generator=generator
             )
-            new, added, cap_status = add_column(tm, col, est.novel)
+            new, added, cap_status = add_column(tm, col, est.novel & ok)
             return new, finish(est, tm, new, added, cap_status, col, t_dF, tm.size)
 
         final, out = jax.lax.scan(step, tmap, xs)
@@ -178,22 +191,23 @@ def run_stream(
 
     def step_masked(carry, x):
         active, size, dropped = carry
-        s_dF, s_dt, t_dF, col, k = x
+        s_dF, s_dt, t_dF, col, k, ok = x
         tm = base._replace(active=active, size=size, dropped=dropped)
         est = estimate_unchecked(
             tm, s_dF, s_dt, t_dF, umbral, order=order, norm=norm, generator=generator
         )
         slot = size0 + k
         room = slot < tmap.capacity
-        added = est.novel & room
+        want = est.novel & ok
+        added = want & room
         j = jnp.minimum(slot, tmap.capacity - 1)
         active = jax.lax.dynamic_update_slice_in_dim(active, (active[j] | added)[None], j, 0)
         new = tm._replace(
             active=active,
             size=size + added.astype(jnp.int32),
-            dropped=dropped + (est.novel & ~room).astype(jnp.int32),
+            dropped=dropped + (want & ~room).astype(jnp.int32),
         )
-        cap_status = jnp.where(est.novel & ~room, STATUS_CAPACITY_FULL, 0).astype(jnp.int32)
+        cap_status = jnp.where(want & ~room, STATUS_CAPACITY_FULL, 0).astype(jnp.int32)
         return (new.active, new.size, new.dropped), finish(
             est, tm, new, added, cap_status, col, t_dF, slot
         )

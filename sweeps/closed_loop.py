@@ -5,17 +5,25 @@ load.
 
 * ``closed_loop.csv``: one row per (K, load, adaptation round): median /
   p95 force error [%], worst overshoot of θ and F [%], median / p95
-  settling time [s], flagged.  Round 0 grasps with the VAM learned by ERG;
-  round r > 0 with that VAM adapted online (Eq. 7,
-  :func:`sims.closed_loop.adapt_vam_mjx`) on round r - 1's grasps;
+  settling time [s], flagged, and what the paper's novelty rule learned
+  (novel and learned fractions, presses per object, final map size).
+  Round 0 grasps with the VAM learned by ERG; round r > 0 with that VAM
+  adapted online (Eq. 7, :func:`sims.closed_loop.adapt_vam_mjx`) on round
+  r - 1's grasps;
 * ``config.json``: options, versions, the VAM fit residual and the
   identified force lever;
 * ``closed_loop_traj.png``: A1, A2, θ, F trajectories on MJX of one object
   at each K (solid: no load, dashed: with the load);
 * one ``.npz`` per (K, load, round) (resumable).
 
-The map is learned on ``--train`` objects, the grasps use other,
-unknown objects (``--seed``); the VAM is learned by ERG on MJX
+The map is learned on ``--train`` objects; the grasps use other, unknown
+objects (``--seed``: a different key; the sweep checks that none is a
+training object).  A grasped object the map finds novel (DP > U) is pressed
+through the range, added and grasped from its own column
+(``--no-learn``: grasped from the map as learned).  The default target,
+6.5 N, lies between force-control sample levels (1.67, 3.33, 5 N with
+three samples): at ``--target-force 5`` the last sample is the target
+itself.  The VAM is learned by ERG on MJX
 (:func:`sims.closed_loop.learn_vam_mjx`).
 """
 
@@ -39,6 +47,10 @@ COLUMNS = [
     "median_settle_s",
     "p95_settle_s",
     "flagged",
+    "novel_fraction",
+    "learned_fraction",
+    "presses_per_object",
+    "map_size",
 ]
 
 
@@ -51,7 +63,20 @@ def build_parser() -> argparse.ArgumentParser:
         "--out", default="results/closed_loop", help="output folder (resumes if it exists)"
     )
     ap.add_argument("--Ks", default="0.2,0.5", help="comma-separated co-contractions")
-    ap.add_argument("--target-force", type=float, default=5.0, help="ΔF_T [N]")
+    ap.add_argument(
+        "--target-force",
+        type=float,
+        default=6.5,
+        help="ΔF_T [N] (6.5: between the force-control sample levels 1.67, 3.33, 5 N)",
+    )
+    ap.add_argument("--umbral", type=float, default=10.0, help="U [%%] of the novelty decision")
+    ap.add_argument(
+        "--no-learn",
+        dest="learn",
+        action="store_false",
+        help="grasp novel objects from the map as learned instead of pressing them through and "
+        "adding them (the paper's rule)",
+    )
     ap.add_argument(
         "--load", type=float, default=100.0, help="external torque opposing flexion [N·mm]"
     )
@@ -109,6 +134,8 @@ def run(a):
         sampling=a.sampling,
         samples=a.samples,
         adapt_rounds=a.adapt_rounds,
+        umbral=a.umbral,
+        learn=a.learn,
     )
     plat = sims.load("finger")
     # One program shape per kind: every press (training, the grasps'
@@ -132,6 +159,11 @@ def run(a):
     tmap = sj.learn_map(cdF, cdt)
     policy = sj.fit_position_policy(cdF, cdt, a.samples) if a.sampling == "position" else None
     objs = sims.make_objects(jax.random.PRNGKey(a.seed), a.objects)
+    same = np.isin(np.asarray(objs.p1), np.asarray(train.p1)) & np.isin(
+        np.asarray(objs.p2), np.asarray(train.p2)
+    )
+    if same.any():
+        raise SystemExit(f"error: --seed {a.seed} draws training objects {np.flatnonzero(same)}")
 
     rows, trajs = [], {}
     for K in Ks:
@@ -155,6 +187,8 @@ def run(a):
                         n_samples=a.samples,
                         policy=policy,
                         batch=batch,
+                        umbral=a.umbral,
+                        learn_novel=a.learn,
                     )
                     # the next round's VAM (none after the last; a round with no usable grasp keeps
                     # it)
@@ -174,31 +208,16 @@ def run(a):
                         F=o.F[0],
                         vam_next=np.asarray(nxt.W),
                         vam_next_status=np.asarray(nxt.status),
+                        novel=o.novel,
+                        learned=o.learned,
+                        presses=o.presses,
+                        map_size=o.map_size,
                     )
 
                 r = folder.unit(f"K{K:g}_load{load:g}" + (f"_round{rnd}" if rnd else ""), compute)
                 v = sj.VAM(jnp.asarray(r["vam_next"]), jnp.asarray(r["vam_next_status"]))
-                use = np.isfinite(r["rel_error"])
-                e, st = r["rel_error"][use], r["settle_time"][use]
-                rows.append(
-                    dict(
-                        K=K,
-                        load_Nmm=load,
-                        adapt_round=rnd,
-                        n=int(use.sum()),
-                        median_err_pct=100 * np.median(e) if use.any() else np.nan,
-                        p95_err_pct=100 * np.percentile(e, 95) if use.any() else np.nan,
-                        max_overshoot_theta_pct=100 * r["overshoot_theta"][use].max()
-                        if use.any()
-                        else np.nan,
-                        max_overshoot_F_pct=100 * r["overshoot_F"][use].max()
-                        if use.any()
-                        else np.nan,
-                        median_settle_s=np.median(st) if use.any() else np.nan,
-                        p95_settle_s=np.percentile(st, 95) if use.any() else np.nan,
-                        flagged=int(np.sum(r["status"] != 0)),
-                    )
-                )
+                summary = summarize_unit(r)
+                rows.append(dict(K=K, load_Nmm=load, adapt_round=rnd, **summary))
                 if rnd == 0:
                     trajs[(K, load)] = r
     C.atomic_csv(folder.path("closed_loop.csv"), rows, COLUMNS)
@@ -229,6 +248,15 @@ def run(a):
     C.save_png(fig, folder.path("closed_loop_traj.png"), dpi=130)
     print(folder.path("closed_loop.csv"))
     return rows
+
+
+def summarize_unit(r) -> dict:
+    """One CSV row's numbers from a saved grasp unit (:func:`stiffjax.grasp_metrics.summarize`
+    on the fields the unit keeps; NaN where no grasp was usable)."""
+    from stiffjax.grasp_metrics import GraspOut, summarize
+
+    res = summarize(GraspOut(**{f: r.get(f) for f in GraspOut._fields}))
+    return {k: res.get(k, np.nan) for k in COLUMNS[3:]}
 
 
 def main(argv=None):

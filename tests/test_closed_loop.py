@@ -159,6 +159,7 @@ def test_position_control_sampling_grasp(setup):
         batch=N,
         policy=policy,
         key=key,
+        learn_novel=False,  # every object from the map: the estimate on those samples
     )
     sdF, sdt = sims.acquire_samples(
         s["plat"], s["objs"], mode="position", n=3, policy=policy, key=key, batch=N
@@ -187,6 +188,34 @@ def test_position_control_sampling_grasp(setup):
                 policy=pol,
                 n_samples=1,
             )
+
+
+def test_novel_objects_are_pressed_through_added_and_grasped_from_their_press(setup):
+    """The paper's rule on MJX: U = 0 finds every object novel; each is pressed through the
+    map's range, added, and its Δθ_T read from that press at F_T (checked against a direct
+    sims.learning_curves press of the same objects and key); a huge U learns none."""
+    s = setup
+    key = jax.random.PRNGKey(7)
+    args = (s["plat"], s["tmap"], s["vam"], s["objs"], F_T, 0.2)
+    every = CL.grasp_mjx(*args, channel=s["channel"], batch=N, key=key, umbral=0.0)
+    none = CL.grasp_mjx(*args, channel=s["channel"], batch=N, key=key, umbral=1e9)
+    n0 = int(s["tmap"].size)
+    assert np.all(every.learned) and not np.any(none.learned)
+    np.testing.assert_array_equal(every.presses, 2)
+    np.testing.assert_array_equal(none.presses, 1)
+    np.testing.assert_array_equal(every.map_size, n0 + 1 + np.arange(N))
+    assert int(every.tmap.size) == n0 + N and int(none.tmap.size) == n0
+    top = float(s["tmap"].row_dF[-1])
+    cdF, cdt = sims.learning_curves(
+        s["plat"], s["objs"], max_force=top, points=32, key=jax.random.fold_in(key, 1), batch=N
+    )
+    rows = np.asarray(s["tmap"].row_dF)
+    for i in range(N):  # the object's own press, on the map's rows, read at F_T
+        col = np.interp(rows, np.r_[0.0, np.maximum.accumulate(cdF[i])], np.r_[0.0, cdt[i]])
+        np.testing.assert_allclose(every.dtheta_T[i], np.interp(F_T, rows, col), rtol=1e-4)
+    assert np.all(every.status == 0) and np.all(every.rel_error < 0.03)
+    summary = sj.grasp_metrics.summarize(every)
+    assert summary["learned_fraction"] == 1.0 and summary["presses_per_object"] == 2.0
 
 
 def test_online_eq7_learns_an_external_load(setup):

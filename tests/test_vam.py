@@ -273,8 +273,8 @@ def setup():
     objs = laws.sample_objects(jax.random.PRNGKey(2), 16)
     jitted = jax.jit(functools.partial(P.grasp_unchecked, t_end=0.8, go_A=0.08))
 
-    def run(tmap, vam, objs, target_F, K, load=0.0):  # same signature every call: one compile
-        return jitted(tmap, vam, objs, target_F, K, load=load)
+    def run(tmap, vam, objs, target_F, K, load=0.0, umbral=10.0):  # one compile per shape
+        return jitted(tmap, vam, objs, target_F, K, load=load, umbral=umbral)
 
     return tmap, vam, objs, run
 
@@ -345,3 +345,31 @@ def test_pipeline_bad_input(setup):
     assert np.all(np.asarray(out.status) & J.STATUS_K_RANGE) and np.all(np.isfinite(out.force))
     out = run(tmap, vam, objs, jnp.nan, 0.2)
     assert np.all(np.asarray(out.status) & STATUS_NONFINITE) and np.all(np.isfinite(out.theta))
+
+
+def test_pipeline_learns_novel_objects_the_papers_way(setup):
+    """DP > U: the object is pressed through the range, added, then grasped from its own
+    column; U = 0 learns every object, a huge U none, and learn_novel=False keeps the map."""
+    tmap, vam, objs, run = setup
+    n0 = int(tmap.size)
+    every = run(tmap, vam, objs, 8.0, 0.2, umbral=0.0)
+    none = run(tmap, vam, objs, 8.0, 0.2, umbral=1e9)
+    assert np.all(np.asarray(every.learned)) and not np.any(np.asarray(none.learned))
+    np.testing.assert_array_equal(np.asarray(every.map_size), n0 + 1 + np.arange(16))
+    np.testing.assert_array_equal(np.asarray(every.presses), 2)
+    np.testing.assert_array_equal(np.asarray(none.presses), 1)
+    assert int(every.tmap.size) == n0 + 16 and int(none.tmap.size) == n0
+    # a learned object is grasped from its own press: at the sensor-free press's accuracy
+    e_own = np.abs(np.asarray(every.force_at_estimate) - 8.0) / 8.0
+    e_map = np.abs(np.asarray(none.force_at_estimate) - 8.0) / 8.0
+    assert np.max(e_own) < 0.01 < np.max(e_map)
+    assert np.median(every.rel_error) < np.median(none.rel_error)
+    # the same object twice: learned the first time, known the second (its 32-point press,
+    # resampled onto the rows, puts its own samples up to ~11 % of the gap off its column)
+    twice = jax.tree_util.tree_map(lambda x: jnp.concatenate([x[:8], x[:8]]), objs)
+    rep = run(tmap, vam, twice, 8.0, 0.2, umbral=20.0)
+    assert np.asarray(rep.learned)[:8].sum() > 0 and not np.asarray(rep.learned)[8:].any()
+    two = jax.tree_util.tree_map(lambda x: x[:2], objs)
+    kept = P.grasp(tmap, vam, two, 8.0, 0.2, umbral=0.0, learn_novel=False, t_end=0.2)
+    assert np.all(np.asarray(kept.novel)) and not np.any(np.asarray(kept.learned))
+    assert int(kept.tmap.size) == n0
