@@ -71,8 +71,8 @@ def test_arrays_are_really_split():
         assert len(sh.p1.sharding.device_set) == 4
         assert {s.data.shape for s in sh.p1.addressable_shards} == {(10,)}
         f = laws.force(sh, 3.0)                      # the physics stays split
-        assert len(f.sharding.device_set) == 4 and {s.data.shape for s in f.addressable_shards} ==
-        {(10,)}
+        assert len(f.sharding.device_set) == 4
+        assert {s.data.shape for s in f.addressable_shards} == {(10,)}
         # the U sweep: streams split over devices, result equal to one device
         train = laws.training_objects(4)
         tmap = sj.learn_map(*laws.learning_curves(train, 10.0, 16), rows=16, capacity=50)
