@@ -138,16 +138,14 @@ def _np_estimator(tmap):
 
 
 # ------------------------------------------------------------------ throughput
-# (block, col_tile, num_warps); the first is stiffjax.fused's default
+# (block, col_tile, num_warps) of the fused kernel over its per-object layout (the inputs here are
+# [objects, n]); the first is the default (stiffjax.fused.DEFAULT_CONFIG["per_object"])
 FUSED_CONFIGS = (
+    (128, 8, 4),
+    (128, 4, 2),
+    (64, 4, 1),
+    (256, 4, 4),
     (32, 16, 2),
-    (64, 16, 4),
-    (32, 32, 4),
-    (64, 32, 4),
-    (128, 16, 4),
-    (32, 8, 2),
-    (16, 16, 1),
-    (256, 16, 8),
 )
 
 
@@ -452,6 +450,9 @@ def main(argv=None):
     )
     p.add_argument("--calls", type=int, default=2000)
     p.add_argument(
+        "--check-objects", type=int, default=1_000_000, help="objects per kind in fused_check"
+    )
+    p.add_argument(
         "--no-fused", action="store_true", help="skip the Pallas kernel in the throughput section"
     )
     p.add_argument("--out", default="results/bench")
@@ -478,7 +479,7 @@ def main(argv=None):
         )
         print(markdown("Throughput, vmap(estimate) and the fused kernel", res["throughput"]))
     if "fused_check" in sections:
-        res["fused_check"] = check_fused(tmap)
+        res["fused_check"] = check_fused(tmap, args.check_objects)
         print(json.dumps(res["fused_check"]))
     if "roofline" in sections:
         res["roofline"] = roofline()

@@ -1,32 +1,26 @@
 """Grid of `stiffjax.estimate_fused` kernel configurations, and one-config runs for Nsight Compute.
 
     python -m benchmarks.fused_tune --grid --batches 10000000,30000000 --out DIR   # timing table
-    python -m benchmarks.fused_tune --grid --inputs shared,position --configs '32,16,2,0;64,4,1,0'
-    --batches 30000000
-    ncu --kernel-name regex:estimate_fused --launch-skip 2 --launch-count 1 --set full \\
-        python -m benchmarks.fused_tune --one 32,16,2,0 --batches 10000000          # counters of
-        one launch
+    python -m benchmarks.fused_tune --grid --kernel-alone --inputs position,force,shared \
+        --configs 'default;128,4,2,0,p;64,4,1,0,r' --batches 30000000
+    ncu --kernel-name regex:estimate_fused --launch-skip 2 --launch-count 1 --set full \
+        python -m benchmarks.fused_tune --one default --inputs position --batches 10000000
 
-A configuration is ``block,col_tile,num_warps,num_stages[,layout]`` (num_stages 0 = Triton's
-default; layout
-``r`` rows or ``p`` pairs; absent = the kind's default; session 5's recorded grids also have ``c``,
-the map
-transposed without pairing, and session 6's ``q``, rows paired without transposing: both slower than
-``p`` for
-every input kind and removed).  Session 3's
-recorded grids also have ``,paired[,unroll]`` fields: two kernel variants measured slower than the
-best plain
-configuration for every input kind and then removed (rows i, i + 1 interleaved so one load brings
-both; column
-tiles per loop trip).  Map as `benchmarks.estimator` (capacity 256, 64 active).  Inputs
-(``--inputs``): ``force``, the
-benchmark's force-control samples as ``[objects, n]`` (every object has the same ΔF_n, so the
-kernel's row
-gathers are broadcasts); ``shared``, the same samples with ΔF passed once as ``[n]`` (the kernel's
-shared-levels
-path); ``position``, position-control samples (Eqs. 1-2: every object its own ΔF_n, divergent
-gathers;
-extrapolate=True since stiff objects' last samples can pass the map's top).
+A configuration is ``block,col_tile,num_warps,num_stages[,layout]``: ``num_stages`` 0 is Triton's
+default; ``layout`` is ``r`` (the row-major map) or ``p`` (the map transposed with rows i and i + 1
+side by side), absent = the input kind's default layout.  ``default`` alone is the kind's default
+configuration (`stiffjax.fused.DEFAULT_CONFIG`).  Every row of a grid says whether its result is
+bit-identical to the first configuration's (Δθ_T and column of every object).  ``--kernel-alone``
+also times `stiffjax.fused.launch` on map operands prepared outside the timed call, i.e. the call
+without the map preparation and output glue.
+
+Map as `benchmarks.estimator` (capacity 256, 64 active columns).  Inputs (``--inputs``):
+
+* ``force``: the benchmark's force-control samples as ``[objects, n]`` (every object has the same
+  ΔF_n, so the kernel's row gathers are broadcasts);
+* ``shared``: the same samples with ΔF passed once as ``[n]`` (the kernel's shared-levels path);
+* ``position``: position-control samples (Eqs. 1-2): every object its own ΔF_n, divergent gathers;
+  ``extrapolate=True``, since stiff objects' last samples can pass the map's top.
 """
 
 from __future__ import annotations
@@ -43,6 +37,7 @@ from benchmarks.estimator import objects, setup, timeit
 from stiffjax import laws
 
 GRID = (
+    "default",
     "32,16,2,0",
     "64,16,4,0",
     "32,16,2,1",
@@ -69,14 +64,19 @@ GRID = (
 
 
 def parse(cfg):
+    """``block,col_tile,num_warps,num_stages[,layout]`` (or ``default``) as keyword arguments."""
+    if cfg == "default":
+        return dict(block=None, col_tile=None, num_warps=None, num_stages=None, layout=None)
     f = cfg.split(",")
-    blk, ct, w, st = (int(x) for x in f[:4])
     layouts = {"r": "rows", "p": "pairs"}
-    if len(f) > 5 or (len(f) == 5 and f[4] not in layouts):
+    try:
+        blk, ct, w, st = (int(x) for x in f[:4])
+    except ValueError:
+        blk = None
+    if blk is None or len(f) not in (4, 5) or (len(f) == 5 and f[4] not in layouts):
         raise SystemExit(
-            f"configuration {cfg!r}: the fifth field is the layout, r or p (session 5's 'c', "
-            "session 6's 'q' and "
-            "session 3's paired/unroll fields were removed with their kernel variants)"
+            f"fused_tune: configuration {cfg!r}: write block,col_tile,num_warps,num_stages[,layout]"
+            " with integers and layout r (rows) or p (pairs), e.g. 128,8,4,0,p; or 'default'"
         )
     layout = layouts[f[4]] if len(f) == 5 else None
     return dict(block=blk, col_tile=ct, num_warps=w, num_stages=st or None, layout=layout)
@@ -119,7 +119,7 @@ def kernel_fn(cfg, shared):
             num_warps=warps,
             num_stages=kw["num_stages"],
             layout=layout,
-            interpret=False,
+            interpret=jax.default_backend() != "gpu",
         )
     )
     return prepare, run

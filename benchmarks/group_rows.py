@@ -1,27 +1,21 @@
-"""Would grouping objects by map row bring position-control samples to 10^10 estimates/s?  (#10,
-session 7)
+"""Does grouping position-control objects by map row before the fused kernel pay?
 
     python -m benchmarks.group_rows --batch 30000000 --out DIR
 
 Position-control samples give every object its own ΔF_n, so each lane of the fused kernel gathers
-its own map
-rows, and the kernel is bound by L1 gathers (BENCHMARKS §2a″).  Objects that share their rows would
-make those
-gathers broadcasts.  This measures, on the benchmark's position inputs
+its own map rows, and the kernel is bound by those L1 gathers.  Objects that share their rows would
+make the gathers broadcasts.  This measures, on the benchmark's position inputs
 (`benchmarks.fused_tune.inputs`):
 
 - ``plain``: `estimate_fused` as it is (the default configuration);
 - ``argsort``: `jnp.argsort` of one int32 row key per object alone (the least a grouping costs);
 - ``grouped``: the whole grouped call: the key, the argsort, the inputs gathered into that order,
-the kernel,
-  and the outputs scattered back to the caller's order (checked equal to ``plain``);
+  the kernel, and the outputs scattered back to the caller's order (checked equal to ``plain``);
 - ``presorted``: the kernel on inputs already in row order (the upper bound, if a caller's objects
-came
-  grouped), for the default configuration and the row-major (rows) one.
+  came grouped), for the default configuration and two row-major (``rows``) ones.
 
 The key is the three samples' row indices, ``i1 * R^2 + i2 * R + i3`` (R rows), so that equal keys
-share all
-three rows.  Not part of the library: it decides whether grouping belongs in `estimate_fused`.
+share all three rows.
 """
 
 from __future__ import annotations

@@ -1,25 +1,22 @@
 """The MJX press program's cold start, stage by stage: trace, lower, export, compile.
 
-    python -m benchmarks.press_stages --platform finger            # one fresh process, JSON on
-    stdout
-    XLA_FLAGS=--xla_gpu_force_compilation_parallelism=1 python -m benchmarks.press_stages --platform
-    finger
+    python -m benchmarks.press_stages --platform finger    # one fresh process, one JSON line
+    XLA_FLAGS=--xla_gpu_autotune_level=0 python -m benchmarks.press_stages --platform finger
 
-A cold Fig. 6 sweep waits for this program before its first press (BENCHMARKS.md section 4a: trace
-and
-compile are its critical path).  This times each stage once, in a process with an empty compilation
-cache, for
-the fixed call shape the sweeps use (``Platform.one_program``: the platform's vmap chunk):
+A cold Fig. 6 sweep waits for this program before its first press: its trace and compile are the
+sweep's critical path.  This times each stage once, in a process with the persistent compilation
+cache off, for the fixed call shape the sweeps use (``Platform.one_program``: the platform's vmap
+chunk):
 
 * ``trace``: ``jax.jit(...).trace`` of the batch program (jaxpr: Python, the MJX step under
-``vmap``);
+  ``vmap``);
 * ``lower``: that trace to StableHLO;
 * ``export``: ``sims.trace_cache``'s export of the same program (what a cold sweep does instead of
-the two
-  above; the jaxpr is cached by then, so this is its lowering and wrapping) and its serialization;
-* ``compile``: XLA's compile of the lowering, with the persistent cache off.
+  the two above; the jaxpr is cached by then, so this is its lowering and wrapping) and its
+  serialization;
+* ``compile``: XLA's compile of the lowering.
 
-Sizes: jaxpr equations at the top level, StableHLO characters.
+Sizes: StableHLO characters, serialized export bytes.
 """
 
 from __future__ import annotations

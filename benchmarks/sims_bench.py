@@ -25,10 +25,9 @@ Measures, for one platform and a list of batch sizes:
 
 Usage::
 
-    python benchmarks/sims_bench.py --platform gripper --batch 64 1024 --out sims_gripper.json
-    python benchmarks/sims_bench.py --platform finger --batch 4096 65536 --chunk 65536 --c-batch
-    4096 \\
-        --out sims_finger_gpu.json
+    python -m benchmarks.sims_bench --platform gripper --batch 64 1024 --out sims_gripper.json
+    python -m benchmarks.sims_bench --platform finger --batch 4096 65536 --chunk 65536 \\
+        --c-batch 4096 --skip-separate --out sims_finger.json
 
 It prints a table and writes JSON (``--out``).  Compile times are reported
 separately from run times; pass ``--cache DIR`` to enable JAX's persistent
@@ -43,19 +42,15 @@ import json
 import os
 import platform as pyplatform
 import statistics
-import sys
 import time
 
+import jax
+import jax.numpy as jnp
 import numpy as np
 
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-
-import jax  # noqa: E402
-import jax.numpy as jnp  # noqa: E402
-
-import sims  # noqa: E402
-import stiffjax as sj  # noqa: E402
-from sims import program as G  # noqa: E402
+import sims
+import stiffjax as sj
+from sims import program as G
 
 LEVELS = 32
 TARGET = 5.0
@@ -246,15 +241,15 @@ class _NumpyPress:
         """Update the recorder with this step's (θ, force); returns the done mask."""
         live = ~self.done
         fc = self.fc
-        new = ~self.cont & (f >= fc) & live
+        touch = ~self.cont & (f >= fc) & live  # first contact at this step
         den = np.where(f - self.prev_f > 0, f - self.prev_f, 1.0)
         cross0 = self.prev_th + np.clip((fc - self.prev_f) / den, 0, 1) * (th - self.prev_th)
-        self.th0 = np.where(new, cross0, self.th0)
+        self.th0 = np.where(touch, cross0, self.th0)
         a0 = np.where(self.cont, self.prev_th - self.th0, 0.0)
         a1 = th - self.th0
         m0 = np.where(self.cont, self.maxf, 0.0)
         f0 = np.where(self.cont, self.prev_f - fc, 0.0)
-        cont = self.cont | new
+        cont = self.cont | touch
         m1 = np.where(cont, np.maximum(m0, f - fc), 0.0)
         for arr, lv in ((self.lev, self.levels), (self.tru, self.truth)):
             hit = cont[:, None] & live[:, None] & np.isnan(arr) & (m1[:, None] >= lv[None, :])
@@ -262,7 +257,7 @@ class _NumpyPress:
             x = a0[:, None] + np.clip((lv[None, :] - m0[:, None]) / dm, 0, 1) * (a1 - a0)[:, None]
             arr[hit] = x[hit]
         # position samples (Eq. 1), up to two per step; the first target is set at contact
-        self.ps_t = np.where(new & (self.ps_i == 0), self.pol["first_step"], self.ps_t)
+        self.ps_t = np.where(touch & (self.ps_i == 0), self.pol["first_step"], self.ps_t)
         for _ in range(2):
             take = cont & live & (self.ps_i < self.n_pos) & (a1 >= self.ps_t) & (a1 > a0)
             s = np.clip((self.ps_t - a0) / np.where(a1 > a0, a1 - a0, 1.0), 0, 1)
