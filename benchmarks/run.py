@@ -105,8 +105,8 @@ def suite(name: str, doc: str, gpu: bool = False):
 class Context:
     """What a suite needs: card, size, folders, environment; runs its commands, keeps results."""
 
-    def __init__(self, name, card, size, out, work, env, log, timeout_factor=1.0):
-        self.name, self.card, self.size = name, card, size
+    def __init__(self, name, card, size, out, work, env, log, timeout_factor=1.0, meta=None):
+        self.name, self.card, self.size, self.meta = name, card, size, dict(meta or {})
         self.out, self.work, self.env = Path(out), Path(work), env
         self.log, self.timeout_factor = log, timeout_factor
 
@@ -501,7 +501,7 @@ def fig6(ctx):
                 wall = t.get("wall_s", float("nan"))
                 rows.append(Row(f"{plat} {n:,} x {seeds} {run}", wall, "s", note))
     path = ctx.scratch("fig6.json")
-    Path(path).write_text(json.dumps(dict(runs=timings), indent=1))
+    Path(path).write_text(json.dumps(dict(meta=ctx.meta, runs=timings), indent=1))
     ctx.keep(path, "fig6", "json")
     return rows
 
@@ -510,7 +510,7 @@ def fig6(ctx):
 def fig6_default(ctx):
     t, proc, _ = _sweep(ctx, "analytic", 512, 3, "default", "jc_default", 900)
     path = ctx.scratch("fig6_default.json")
-    Path(path).write_text(json.dumps(dict(t, process_s=proc), indent=1))
+    Path(path).write_text(json.dumps(dict(t, process_s=proc, meta=ctx.meta), indent=1))
     ctx.keep(path, "fig6_default", "json")
     wall = t.get("wall_s", float("nan"))
     return [Row("analytic 512 x 3, cold", wall, "s", f"process {proc:.1f} s")]
@@ -576,9 +576,11 @@ def memory(ctx):
 @suite("tests", "the test suite, cold (empty compilation cache), wall time")
 def tests(ctx):
     env = {"STIFFJAX_JAX_CACHE": ctx.scratch("jc")}
-    d = ctx.py("-m", "pytest", "-q", "-p", "no:cacheprovider", timeout=1800, env=env)
+    args = ("-m", "pytest", "-q", "-p", "no:cacheprovider")
+    d = ctx.py(*args, timeout=1800, env=env, label="pytest -q, empty compilation cache")
     closing = [ln for ln in d.output.splitlines() if re.search(r"\d+ (passed|failed)", ln)]
-    res = dict(rc=d.rc, wall_s=d.wall_s, summary=closing[-1].strip("= ") if closing else "")
+    summary = closing[-1].strip("= ") if closing else ""
+    res = dict(rc=d.rc, wall_s=d.wall_s, summary=summary, meta=ctx.meta)
     path = ctx.scratch("tests.json")
     Path(path).write_text(json.dumps(res, indent=1))
     ctx.keep(path, "tests", "json")
@@ -636,6 +638,8 @@ def main(argv=None):
     out.mkdir(parents=True, exist_ok=True)
     work = Path(a.work) if a.work else Path(tempfile.mkdtemp(prefix="stiffjax-bench-"))
     commit = git_commit()
+    meta = dict(date=time.strftime("%Y-%m-%d"), commit=commit, device=info["kind"], card=card)
+    meta.update(size=size, jax=info["jax"], mujoco=info["mujoco"], cpu_cores=os.cpu_count())
     head = (
         f"{time.strftime('%Y-%m-%d')}, commit {commit}, {info['kind']} ({card}), size {size}, "
         f"jax {info['jax']}, mujoco {info['mujoco']}, {os.cpu_count()} CPU cores"
@@ -658,7 +662,7 @@ def main(argv=None):
             logp = out / f"{name.replace('-', '_')}_{card}.log"
             with open(logp, "w") as log:
                 log.write(f"# {head}\n")
-                ctx = Context(name, card, size, out, sw, env, log, a.timeout_factor)
+                ctx = Context(name, card, size, out, sw, env, log, a.timeout_factor, meta)
                 t0 = time.perf_counter()
                 try:
                     rows = s.fn(ctx)
