@@ -108,7 +108,8 @@ def _timed(fn):
 
 # ------------------------------------------------------------------ NumPy reference
 def _np_estimator(tmap):
-    """Vectorised-per-object NumPy estimator (float32 like the JAX one), a loop-free baseline."""
+    """Vectorised-per-object NumPy estimator (float32 like the JAX one, the default monotone
+    generator), a loop-free baseline."""
     z = np.asarray(tmap.z)[:, : int(tmap.size)]
     step = float(tmap.row_dF[1] - tmap.row_dF[0])
     gap = float(tmap.gap)
@@ -124,15 +125,40 @@ def _np_estimator(tmap):
         d = s_dt**2 - zn**2
         err = np.sign(d) * np.sqrt(np.abs(d))
         dp = np.abs(err).max(1)
-        x, y = s_dF, err
-        xm, ym = x.mean(1, keepdims=True), y.mean(1, keepdims=True)
-        b = ((x - xm) * (y - ym)).sum(1) / np.maximum(((x - xm) ** 2).sum(1), 1e-30)
-        err_t = ym[:, 0] + b * (tgt - xm[:, 0])
         pt = tgt / step
         it = np.clip(np.floor(pt), 0, R - 2).astype(int)
         tt = pt - it
         zt = z[it, j] * (1 - tt) + z[it + 1, j] * tt
-        return np.sqrt(np.maximum(0, np.sign(err_t) * err_t**2 + zt**2)), dp > umbral / 100 * gap
+        # the monotone generator (stiffjax.displacement): knots (0, 0) and the samples' running
+        # maxima; a power of the column between the knots around the target, the column scaled
+        # through the first sample below it, the last segment's exponent (capped) beyond
+        zero = np.zeros((len(tgt), 1), s_dF.dtype)
+        kF = np.concatenate([zero, np.maximum.accumulate(s_dF, 1)], 1)
+        kT = np.concatenate([zero, np.maximum.accumulate(s_dt, 1)], 1)
+        kZ = np.concatenate([zero, np.maximum.accumulate(zn, 1)], 1)
+        n = s_dF.shape[1]
+        above = (kF[:, 1:] <= tgt[:, None]).sum(1)
+        a = np.minimum(above, n - 1)
+        rows_ = np.arange(len(tgt))
+        Fa, Ta, Za = kF[rows_, a], kT[rows_, a], kZ[rows_, a]
+        Fb, Tb, Zb = kF[rows_, a + 1], kT[rows_, a + 1], kZ[rows_, a + 1]
+        beyond = above >= n
+        with np.errstate(divide="ignore", invalid="ignore"):
+            lz = np.log(np.where(Zb > 0, Zb, 1) / np.where(Za > 0, Za, 1))
+            power_ok = (a > 0) & (Za > 0) & (Ta > 0) & (lz > 1e-4)
+            p = np.log(np.where(Tb > 0, Tb, 1) / np.where(Ta > 0, Ta, 1)) / np.where(
+                power_ok, lz, 1
+            )
+            p = np.where(beyond, np.minimum(p, 4.0), p)
+            Tr, Zr = np.where(beyond, Tb, Ta), np.where(beyond, Zb, Za)
+            power = Tr * (np.where(zt > 0, zt, 1) / np.where(Zr > 0, Zr, 1)) ** p
+            lin_z = Ta + (Tb - Ta) * (zt - Za) / np.where(Zb > Za, Zb - Za, 1)
+            lin_f = np.where(
+                Fb > Fa, Ta + (Tb - Ta) * (tgt - Fa) / np.where(Fb > Fa, Fb - Fa, 1), Tb
+            )
+        v = np.where(power_ok, np.where(zt > 0, power, 0), np.where(Zb > Za, lin_z, lin_f))
+        v = np.where(beyond, np.maximum(v, Tb), np.clip(v, Ta, Tb))
+        return v, dp > umbral / 100 * gap
 
     return run
 
@@ -172,7 +198,7 @@ def xla_batched(tmap, sdF, sdt, tgt, umbral=10.0):
     the sum of squares unrolled into one expression, the chosen column re-read
     by a second gather, so the only consumer of the ``[B, C]`` reads is the
     argmin (a candidate for one reduction fusion).  A benchmark variant."""
-    from stiffjax.fused import _line_at
+    from stiffjax.displacement import monotone_displacement
     from stiffjax.topomap import row_coords
 
     i, w = row_coords(tmap, sdF)
@@ -183,12 +209,10 @@ def xla_batched(tmap, sdF, sdt, tgt, umbral=10.0):
         sse = sse + (sdt[:, k, None] - zk) ** 2
     j = jnp.argmin(jnp.where(tmap.active, sse, jnp.inf), axis=1)
     zn = tmap.z[i, j[:, None]] * (1 - w) + tmap.z[i + 1, j[:, None]] * w
-    err = sj.signed_error(sdt, zn)
-    err_t = _line_at(tuple(sdF.T), tuple(err.T), tgt)
     it, wt = row_coords(tmap, tgt)
     zt = tmap.z[it, j] * (1 - wt) + tmap.z[it + 1, j] * wt
-    rad = jnp.sign(err_t) * err_t**2 + zt**2
-    return jnp.where(rad <= 0, zt, sj.invert_error(err_t, zt))
+    dtheta, _ = monotone_displacement(tuple(sdF.T), tuple(sdt.T), tuple(zn.T), tgt, zt)
+    return dtheta
 
 
 def bench_throughput(
