@@ -176,6 +176,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--time-reps", type=int, default=5, help="timed calls per method (median)")
     p.add_argument(
+        "--no-timing",
+        dest="timing",
+        action="store_false",
+        help="skip the estimates/s measurement (its columns are left empty)",
+    )
+    p.add_argument(
         "--no-plot",
         dest="plot",
         action="store_false",
@@ -838,7 +844,7 @@ def run(args) -> list[dict]:
         res = run_analytic(args, base, n) if plat.sim is None else run_mjx(args, base, n, plat)
         timing[f"simulate_estimate_n{n}_s"] = time.time() - t
         rates = {}
-        if n == args.ref_samples:
+        if n == args.ref_samples and args.timing:
             t = time.time()
             rates = measure_rates(args, res[1])
             timing["rates_s"] = time.time() - t

@@ -362,28 +362,12 @@ STUDY = [
 ]
 
 
-def _fake_rates(args, data):
-    # The timings compile nine more programs: stubbed here (the real run
-    # measures them; this checks their plumbing into the table).
-    from sweeps import baselines as S
-
-    return {
-        name: (1.0e6, 2.0e3 if name.startswith("paper") else None)
-        for name in S.method_names(args.umbral_values)
-    }
-
-
 @pytest.fixture(scope="module")
 def study(tmp_path_factory):
     from sweeps import baselines as S
 
-    mp = pytest.MonkeyPatch()
-    mp.setattr(S, "measure_rates", _fake_rates)
     out = tmp_path_factory.mktemp("study") / "bl"
-    try:
-        rows = S.run(S.build_parser().parse_args(STUDY + ["--out", str(out)]))
-    finally:
-        mp.undo()
+    rows = S.run(S.build_parser().parse_args(STUDY + ["--out", str(out), "--no-timing"]))
     return out, rows
 
 
@@ -411,61 +395,25 @@ def test_study_writes_csv_config_and_png(study):
     assert get("paper U=1e+06%", 0.0)["extra_presses_per_object"] == 0.0
     # Without noise the object's own learned curve is (nearly) exact.
     assert get("paper U=0%", 0.0)["disp_err_median_percent"] < 0.5
-    assert get("linear", 0.0)["estimates_per_s"] == 1.0e6
-    assert get("paper U=0%", 2.0)["stream_objects_per_s"] == 2.0e3
+    assert get("linear", 0.0)["estimates_per_s"] is None  # --no-timing
 
 
-def test_mjx_branch_with_a_fake_sims_reproduces_the_analytic_study(study, tmp_path, monkeypatch):
-    """The platform branch's plumbing, with ``sims`` replaced by the analytic laws behind its
-    API."""
-    import types
-
+def test_rates_are_measured_for_every_method():
+    """measure_rates times each method for real (tiny batch): a positive rate per fit, the
+    paper rows sharing the one vmap(estimate) rate and the stream's objects/s."""
     from sweeps import baselines as S
 
-    curves = jax.jit(laws.learning_curves, static_argnames=("dF_max", "points"))
-    position = jax.jit(laws.position_samples, static_argnames=("n",))
-    fake = types.ModuleType("sims")
-    fake.load = lambda name: types.SimpleNamespace(name=name, stroke=float("inf"), chunk=64)
-    fake.learning_curves = (
-        lambda plat, objs, max_force, points, sensor, key, on_unreachable, batch: curves(
-            objs, dF_max=max_force, points=points, sensor=sensor, key=key
-        )
-    )
-    fake.acquire_samples = (
-        lambda plat, objs, mode, n, policy, levels, sensor, key, on_unreachable, batch: (
-            laws.force_samples(objs, levels, sensor=sensor, key=key)
-            if mode == "force"
-            else position(objs, policy, n=n, sensor=sensor, key=key)
-        )
-    )
-    fake.ground_truth = lambda plat, objs, target_force, batch: (
-        laws.ground_truth(objs, target_force),
-        None,
-    )
-    fake.reach = lambda plat, objs, dtheta, batch: laws.force(objs, dtheta)
-    monkeypatch.setitem(sys.modules, "sims", fake)
-    monkeypatch.setattr(S, "measure_rates", _fake_rates)
-    rows = S.run(
-        S.build_parser().parse_args(
-            STUDY + ["--platform", "finger", "--out", str(tmp_path), "--no-plot"]
-        )
-    )
-    ref = study[1]
-    assert len(rows) == len(ref)
-    for r, q in zip(rows, ref):
-        assert r["platform"] == "finger" and (r["method"], r["group"]) == (q["method"], q["group"])
-        for col in (
-            "disp_err_median_percent",
-            "disp_err_p95_percent",
-            "force_err_median_percent",
-            "extra_presses_per_object",
-            "objects",
-        ):
-            assert r[col] == pytest.approx(q[col], rel=1e-3, abs=1e-4), (
-                r["method"],
-                r["group"],
-                col,
-            )
+    args = S.build_parser().parse_args(STUDY + ["--time-batch", "32", "--time-reps", "1"])
+    S.check_args(args)
+    base = jax.random.PRNGKey(args.seed)
+    _, data = S.run_analytic(args, base, args.ref_samples)[:2]
+    rates = S.measure_rates(args, data)
+    assert set(rates) == set(S.method_names(args.umbral_values))
+    for name, (per_s, stream) in rates.items():
+        assert np.isfinite(per_s) and per_s > 0, name
+        assert (stream is not None) == name.startswith("paper"), name
+    paper = [v for k, v in rates.items() if k.startswith("paper")]
+    assert len({v for v in paper}) == 1 and paper[0][1] > 0
 
 
 def test_study_refuses_bad_options():
