@@ -47,6 +47,7 @@ CSV_COLUMNS = [
     "map_size",
     "novel_fraction",
     "dropped",
+    "unpressed",
     "e_sensor_percent",
 ]
 # Options that do not change the numbers (compared on resume without them).
@@ -289,6 +290,7 @@ def run(args) -> list[dict]:
     # settled) never enter a stream; streams are cut to a common length so
     # the seeds stack.
     keep = min(int(np.sum(d["ok"])) for d in data)
+    unpressed = [args.objects - int(np.sum(d["ok"])) for d in data]  # per seed, a CSV column
     if keep < args.objects:
         print(
             f"note: {args.objects - keep} object(s) per seed dropped (not pressed through)",
@@ -339,7 +341,7 @@ def run(args) -> list[dict]:
         reach = folder.unit(
             f"reach_s{s}", lambda: {"force": plat.reach(objs, jnp.asarray(e["dtheta"]))}
         )
-        rows += _stats(s, umbrals, e, reach["force"], data[s], tmap0, sensor)
+        rows += _stats(s, umbrals, e, reach["force"], data[s], tmap0, sensor, unpressed[s])
     t_est = time.time() - t_est
 
     common.atomic_csv(folder.path("umbral.csv"), rows, CSV_COLUMNS)
@@ -419,7 +421,7 @@ def drop_final_maps(out: sj.StreamOut) -> sj.StreamOut:
 _sweep_jit = jax.jit(sweep_fn, static_argnames=("order", "norm"))
 
 
-def _stats(seed, umbrals, e, force, data, tmap0, sensor):
+def _stats(seed, umbrals, e, force, data, tmap0, sensor, unpressed=0):
     truth = data["truth"][None, :]
     err = np.abs(e["dtheta"] - truth) / truth * 100.0
     err = np.where(np.isfinite(err), err, np.inf)  # a flagged (NaN) estimate counts as a failure
@@ -471,6 +473,7 @@ def _stats(seed, umbrals, e, force, data, tmap0, sensor):
                 "map_size": int(e["map_size"][k, -1]),
                 "novel_fraction": float(np.mean(e["novel"][k])),
                 "dropped": int(np.asarray(e["dropped"]).reshape(-1)[k]),
+                "unpressed": int(unpressed),
                 "e_sensor_percent": e_sensor,
             }
         )
@@ -511,6 +514,9 @@ def plot_fig6(rows, path, args):
     b.set_xlabel("umbral U (%)")
     b.set_ylabel("map size (learned curves)")
     b.set_title("(b) Topographic map dimension vs U")
+    lost = max(int(r.get("unpressed", 0)) for r in rows)
+    if lost:  # objects the platform could not press through never enter the stream
+        b.plot([], [], " ", label=f"{lost} object(s) per seed not pressed through (left out)")
     b.legend(fontsize=8)
     b.grid(alpha=0.3)
     fig.suptitle(
