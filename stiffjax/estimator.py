@@ -45,14 +45,18 @@ __all__ = [
 UMBRAL_NORMS = ("training", "training_dtheta", "bracket")
 
 
-def signed_error(dtheta, z):
+def signed_error(dtheta, z, eps=None):
     """Eq. 3 in signed form: ``sign(Δθ² - Z²) · sqrt(|Δθ² - Z²|)``.
 
     Positive when the object is softer than the column (more displacement
-    for the same force), negative when stiffer.
+    for the same force), negative when stiffer.  With ``eps`` the signed
+    square root is smoothed near 0, ``d / (d² + eps²)^{1/4}`` (``d = Δθ² - Z²``,
+    a finite slope at 0; :mod:`stiffjax.tune`'s relaxation).
     """
     d = (dtheta - z) * (dtheta + z)  # = Δθ² - Z², without float32 cancellation
-    return jnp.sign(d) * jnp.sqrt(jnp.abs(d))
+    if eps is None:
+        return jnp.sign(d) * jnp.sqrt(jnp.abs(d))
+    return d * jax.lax.rsqrt(jnp.sqrt(d * d + eps * eps))
 
 
 def umbral_unit(tmap: TopoMap, column, norm: str = "training"):

@@ -273,14 +273,17 @@ def virtual_target(params: JointParams, K, theta_T, F_T):
     return theta_T + params.lever * F_T / stiffness_at(params, K)
 
 
-def max_force(params: JointParams, K, theta_T=0.0):
+def max_force(params: JointParams, K, theta_T=0.0, lever=None):
     """Largest force the joint can hold at ``theta_T`` with co-contraction K [N].
 
     The tension difference is at most ``2 min(K, 1 - K)``, so
-    ``θ_c <= 2 θ_s min(K, 1 - K)`` (nominal gains).
+    ``θ_c <= 2 θ_s min(K, 1 - K)`` (nominal gains).  ``lever`` [mm]: the
+    force's lever about the joint (default ``params.lever``; the MJX finger
+    passes its identified force channel's ``c0``).
     """
     top = 2.0 * params.theta_span * jnp.minimum(K, 1.0 - K)
-    return (top - theta_T) * stiffness_at(params, K) / params.lever
+    arm = params.lever if lever is None else lever
+    return (top - theta_T) * stiffness_at(params, K) / arm
 
 
 def rest_tensions(K):

@@ -56,23 +56,32 @@ def slope(dF, dtheta):
     return dF / jnp.maximum(dtheta, jnp.finfo(jnp.result_type(dtheta, jnp.float32)).tiny)
 
 
-def next_step(policy: PositionPolicy, dF, dtheta):
+def next_step(policy: PositionPolicy, dF, dtheta, *, branch=None, clip=None):
     """Eq. 1: the next displacement step from the current sample.
 
     Args:
       policy: fitted :class:`PositionPolicy`.
       dF, dtheta: the last sample (measured force, commanded displacement).
+      branch: optional ``branch(R, R_max) -> w`` in [0, 1], the weight of the
+        stiff-object step R_0 (default: the paper's switch ``R > R_max / 2``);
+        :mod:`stiffjax.tune` passes a sigmoid.
+      clip: optional ``clip(step, lo, hi)`` (default ``jnp.clip``); the
+        tuner passes a soft clip.
 
     Returns:
       The step, clipped to ``[min_step, max_step]``, to add to ``dtheta``.
     """
     r = slope(dF, dtheta)
     poly = polyval(policy.coeffs, r / policy.r_max)
-    step = jnp.where(r <= policy.r_max / 2, poly, policy.r0)
-    return jnp.clip(step, policy.min_step, policy.max_step)
+    if branch is None:
+        step = jnp.where(r <= policy.r_max / 2, poly, policy.r0)
+    else:
+        w = branch(r, policy.r_max)
+        step = (1.0 - w) * poly + w * policy.r0
+    return (jnp.clip if clip is None else clip)(step, policy.min_step, policy.max_step)
 
 
-def sample_position(policy: PositionPolicy, measure, n: int, key):
+def sample_position(policy: PositionPolicy, measure, n: int, key, *, step=None):
     """Position-controlled sampling of one object (a scan over n presses).
 
     Args:
@@ -81,17 +90,21 @@ def sample_position(policy: PositionPolicy, measure, n: int, key):
         to ``dtheta`` from contact and read the force increment.
       n: number of samples (static).
       key: ``jax.random`` key for the measurement noise.
+      step: optional ``step(policy, dF, dtheta)`` in place of
+        :func:`next_step` (the tuner's relaxed rule).
 
     Returns:
       ``(samples_dF [n], samples_dtheta [n])``.
     """
     keys = jax.random.split(key, n)
+    step = next_step if step is None else step
 
     def body(dtheta, k):
         dF = measure(k, dtheta)
-        return dtheta + next_step(policy, dF, dtheta), (dF, dtheta)
+        return dtheta + step(policy, dF, dtheta), (dF, dtheta)
 
-    _, (dF, dth) = jax.lax.scan(body, jnp.asarray(policy.first_step, jnp.float32), keys)
+    start = jnp.asarray(policy.first_step, jnp.result_type(policy.coeffs, jnp.float32))
+    _, (dF, dth) = jax.lax.scan(body, start, keys)
     return dF, dth
 
 

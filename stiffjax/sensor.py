@@ -60,12 +60,17 @@ def check_sensor(sensor, name: str = "sensor"):
 IDEAL = SensorModel(noise_std=0.0, resolution=0.0, saturation=float("inf"))
 
 
-def read_force(sensor: SensorModel, key, force):
-    """The sensor's reading of a true force (any shape; one key for all)."""
+def read_force(sensor: SensorModel, key, force, *, quantize=None):
+    """The sensor's reading of a true force (any shape; one key for all).
+
+    ``quantize`` (default ``jnp.round``) rounds to whole resolution steps;
+    :mod:`stiffjax.tune` passes a straight-through rounding.
+    """
     force = jnp.asarray(force)
     noisy = force + sensor.noise_std * jax.random.normal(key, force.shape, force.dtype)
     res = jnp.asarray(sensor.resolution, force.dtype)
-    q = jnp.where(res > 0, jnp.round(noisy / jnp.where(res > 0, res, 1.0)) * res, noisy)
+    rnd = jnp.round if quantize is None else quantize
+    q = jnp.where(res > 0, rnd(noisy / jnp.where(res > 0, res, 1.0)) * res, noisy)
     return jnp.clip(q, 0.0, sensor.saturation)
 
 

@@ -129,7 +129,18 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="sampling mode (default: position for analytic/gripper, force for finger)",
     )
-    p.add_argument("--order", type=int, default=2, help="Eq. 5 polynomial's number of coefficients")
+    p.add_argument(
+        "--generator",
+        choices=sj.GENERATORS,
+        default="monotone",
+        help="the map's joint displacement generator (see stiffjax.displacement)",
+    )
+    p.add_argument(
+        "--order",
+        type=int,
+        default=2,
+        help="Eq. 5 polynomial's number of coefficients (--generator paper)",
+    )
     p.add_argument("--resolution", type=float, default=0.0, help="sensor resolution [N] (0 = none)")
     p.add_argument("--saturation", type=float, default=25.0, help="sensor saturation [N]")
     p.add_argument(
@@ -233,6 +244,8 @@ def check_args(args):
         raise SystemExit(
             "error: --samples must be integers >= 2 (two-parameter laws need two samples)"
         )
+    if args.generator == "monotone" and args.order != 2:
+        raise SystemExit("error: --order applies to --generator paper (Eq. 5's polynomial)")
     if any(args.order > n or args.order < 1 for n in args.sample_counts):
         raise SystemExit(f"error: --order {args.order} must be between 1 and every n in --samples")
     if not args.umbral_values or any(u < 0 for u in args.umbral_values):
@@ -255,7 +268,15 @@ def _options(args) -> dict:
 
 # ---------------------------------------------------------------- estimation (all methods)
 def estimate_all(
-    tmap, samples_dF, samples_dtheta, curves_dF, curves_dtheta, target_dF, umbrals, order
+    tmap,
+    samples_dF,
+    samples_dtheta,
+    curves_dF,
+    curves_dtheta,
+    target_dF,
+    umbrals,
+    order,
+    generator="monotone",
 ):
     """Δθ_T of every method on one stream of objects.
 
@@ -271,7 +292,9 @@ def estimate_all(
     )
     stream = sj.Stream(samples_dF, samples_dtheta, curves_dF, curves_dtheta, target_dF)
     cols = sj.stream_columns(tmap, stream)
-    out = jax.vmap(lambda u: sj.run_stream(tmap, stream, u, order=order, columns=cols))(umbrals)
+    out = jax.vmap(
+        lambda u: sj.run_stream(tmap, stream, u, order=order, generator=generator, columns=cols)
+    )(umbrals)
     return jnp.concatenate([jnp.stack(ests), out.dtheta]), out.added, out.map_size[:, -1]
 
 
@@ -349,7 +372,10 @@ def analytic_condition(key, noise_std, *, n, args):
 def estimate_conditions(data, args):
     """:func:`estimate_all` vmapped over a stack of conditions (one compile per shape)."""
     umbrals = jnp.asarray(args.umbral_values, jnp.float32)
-    f = jax.jit(jax.vmap(estimate_all, in_axes=(0, 0, 0, 0, 0, 0, None, None)), static_argnums=7)
+    f = jax.jit(
+        jax.vmap(estimate_all, in_axes=(0, 0, 0, 0, 0, 0, None, None, None)),
+        static_argnums=(7, 8),
+    )
     return f(
         data["tmap"],
         data["samples_dF"],
@@ -359,6 +385,7 @@ def estimate_conditions(data, args):
         data["target_dF"],
         umbrals,
         args.order,
+        args.generator,
     )
 
 
@@ -593,13 +620,19 @@ def measure_rates(args, data) -> dict:
     )
     est = jax.jit(
         jax.vmap(
-            lambda t, a, b, c: sj.estimate_unchecked(t, a, b, c, 100.0, order=args.order).dtheta,
+            lambda t, a, b, c: (
+                sj.estimate_unchecked(
+                    t, a, b, c, 100.0, order=args.order, generator=args.generator
+                ).dtheta
+            ),
             in_axes=(None, 0, 0, 0),
         )
     )
     r_est = _rate(est, (tmap, bdF, bdt, btd), args.time_batch, args.time_reps)
     stream = sj.Stream(sdF, sdt, take(data["curves_dF"]), take(data["curves_dtheta"]), tdF)
-    run = jax.jit(lambda t, s, u: sj.run_stream(t, s, u, order=args.order).dtheta)
+    run = jax.jit(
+        lambda t, s, u: sj.run_stream(t, s, u, order=args.order, generator=args.generator).dtheta
+    )
     r_stream = _rate(
         run, (tmap, stream, jnp.float32(args.umbral_values[0])), sdF.shape[0], args.time_reps
     )

@@ -71,6 +71,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     ap.add_argument("--umbral", type=float, default=10.0, help="U [%%] of the novelty decision")
     ap.add_argument(
+        "--generator",
+        choices=("monotone", "paper"),
+        default="monotone",
+        help="the map's joint displacement generator (see stiffjax.displacement)",
+    )
+    ap.add_argument(
         "--no-learn",
         dest="learn",
         action="store_false",
@@ -136,6 +142,7 @@ def run(a):
         adapt_rounds=a.adapt_rounds,
         umbral=a.umbral,
         learn=a.learn,
+        generator=a.generator,
     )
     plat = sims.load("finger")
     # One program shape per kind: every press (training, the grasps'
@@ -189,6 +196,7 @@ def run(a):
                         batch=batch,
                         umbral=a.umbral,
                         learn_novel=a.learn,
+                        generator=a.generator,
                     )
                     # the next round's VAM (none after the last; a round with no usable grasp keeps
                     # it)

@@ -102,7 +102,9 @@ def unpad(tree, n: int):
     return jax.tree_util.tree_map(lambda x: to_host(x)[:n], tree)
 
 
-def sharded_sweep(tmap0, streams, umbrals, *, order=2, norm="training", devices="all"):
+def sharded_sweep(
+    tmap0, streams, umbrals, *, order=2, norm="training", generator="monotone", devices="all"
+):
     """``vmap(run_stream)`` over U (and seeds) with the U axis split over the devices.
 
     Args:
@@ -117,19 +119,21 @@ def sharded_sweep(tmap0, streams, umbrals, *, order=2, norm="training", devices=
     u_sh, n_u = shard_leading(np.asarray(umbrals, np.float32), mesh)
     everywhere = NamedSharding(mesh, P())  # every device scans every stream for its share of U
     tmap0, streams = jax.device_put((tmap0, streams), everywhere)
-    f = _sweep_program(mesh, order, norm, np.ndim(streams.target_dF) == 2)
+    f = _sweep_program(mesh, order, norm, generator, np.ndim(streams.target_dF) == 2)
     return unpad(f(tmap0, streams, u_sh), n_u)
 
 
 @functools.cache
-def _sweep_program(mesh: Mesh, order, norm, stacked: bool):
+def _sweep_program(mesh: Mesh, order, norm, generator, stacked: bool):
     """The jitted sharded sweep, one per (mesh, options): the map and streams
     are arguments, not closure constants, so U groups of one sweep share a
     compile (and no stream is baked into the program)."""
     from .umbral import drop_final_maps
 
     def one(tmap0, st, u):
-        return sj.run_stream(tmap0, st, u, order=order, norm=norm, slots="per_object")
+        return sj.run_stream(
+            tmap0, st, u, order=order, norm=norm, generator=generator, slots="per_object"
+        )
 
     per_u = jax.vmap(one, in_axes=(None, 0, None)) if stacked else one
     sweep = lambda tmap0, streams, us: jax.vmap(

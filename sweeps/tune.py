@@ -119,7 +119,18 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--samples", type=int, default=3, help="initial samples per object (the paper: 3)"
     )
-    p.add_argument("--order", type=int, default=2, help="Eq. 5 polynomial's number of coefficients")
+    p.add_argument(
+        "--generator",
+        choices=sj.GENERATORS,
+        default="monotone",
+        help="the map's joint displacement generator (see stiffjax.displacement)",
+    )
+    p.add_argument(
+        "--order",
+        type=int,
+        default=2,
+        help="Eq. 5 polynomial's number of coefficients (--generator paper)",
+    )
     p.add_argument(
         "--umbral", type=float, default=50.0, help="the paper's U [%%] (tuning starts from it)"
     )
@@ -188,6 +199,8 @@ def _apply_quick(args, argv):
 def _check_args(args):
     if args.objects < 2 or args.heldout < 2 or args.train < 2:
         raise SystemExit("error: --objects and --heldout must be >= 2 and --train >= 2")
+    if args.generator == "monotone" and args.order != 2:
+        raise SystemExit("error: --order applies to --generator paper (Eq. 5's polynomial)")
     if args.samples < 2 or not 1 <= args.order <= args.samples:
         raise SystemExit(
             f"error: need --samples >= 2 and 1 <= --order <= --samples, got {args.samples}, "
@@ -229,9 +242,11 @@ def umbral_grid(u_paper, u_learned):
 
 
 @functools.cache
-def _streams_jit(order):
+def _streams_jit(order, generator):
     def run(tmap, stream, us):
-        out = jax.vmap(lambda u: sj.run_stream(tmap, stream, u, order=order))(us)
+        out = jax.vmap(lambda u: sj.run_stream(tmap, stream, u, order=order, generator=generator))(
+            us
+        )
         return out.dtheta, out.novel, out.map_size[:, -1], out.status
 
     return jax.jit(run)
@@ -303,9 +318,18 @@ _learn_map = jax.jit(sj.learn_map, static_argnames=("rows", "capacity"))
 _fit_policy = jax.jit(sj.fit_position_policy, static_argnums=(2,))
 tune_jit = jax.jit(
     T.tune,
-    static_argnames=("steps", "n", "order", "sensor", "optimizer", "tune_umbral", "resample_noise"),
+    static_argnames=(
+        "steps",
+        "n",
+        "order",
+        "generator",
+        "sensor",
+        "optimizer",
+        "tune_umbral",
+        "resample_noise",
+    ),
 )
-hard_jit = jax.jit(T.hard_objective, static_argnames=("n", "order", "sensor"))
+hard_jit = jax.jit(T.hard_objective, static_argnames=("n", "order", "generator", "sensor"))
 
 
 # ------------------------------------------------------------ the run
@@ -411,12 +435,13 @@ def run(args) -> list[dict]:
             anneal=args.anneal,
             n=args.samples,
             order=args.order,
+            generator=args.generator,
             penalty=args.penalty,
             range_penalty=args.range_penalty,
             sensor=sensor,
             tune_umbral=not args.fixed_umbral,
         )
-        kw = dict(n=args.samples, order=args.order, sensor=sensor)
+        kw = dict(n=args.samples, order=args.order, generator=args.generator, sensor=sensor)
         k_hard = jax.random.fold_in(base, 30_000)
         hard = lambda p: hard_jit(
             p, problem, k_hard, penalty=args.penalty, range_penalty=args.range_penalty, **kw
@@ -437,7 +462,7 @@ def run(args) -> list[dict]:
     us = umbral_grid(args.umbral, u_learned)
 
     # Hard evaluation: each split as a stream, both policies from the same noise.
-    streams = _streams_jit(args.order)
+    streams = _streams_jit(args.order, args.generator)
     rows = []
     for i, split in enumerate(SPLITS):
         d = data[split]

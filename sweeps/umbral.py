@@ -87,7 +87,17 @@ def build_parser() -> argparse.ArgumentParser:
         "--samples", type=int, default=3, help="initial samples per object (the paper: 3)"
     )
     p.add_argument(
-        "--order", type=int, default=2, help="Eq. 5 polynomial's number of coefficients (2 = line)"
+        "--generator",
+        choices=sj.GENERATORS,
+        default="monotone",
+        help="joint displacement generator: monotone (Δθ_T never falls as ΔF_T rises) or paper "
+        "(Eqs. 5-6 as written); see stiffjax.displacement",
+    )
+    p.add_argument(
+        "--order",
+        type=int,
+        default=2,
+        help="Eq. 5 polynomial's number of coefficients (2 = line; --generator paper)",
     )
     p.add_argument(
         "--norm",
@@ -140,6 +150,8 @@ def _config(args) -> dict:
 def _check_args(args):
     if args.objects < 1 or args.seeds < 1 or args.train < 2:
         raise SystemExit("error: --objects and --seeds must be >= 1 and --train >= 2")
+    if args.generator == "monotone" and args.order != 2:
+        raise SystemExit("error: --order applies to --generator paper (Eq. 5's polynomial)")
     if not 1 <= args.order <= args.samples:
         raise SystemExit(
             f"error: --order {args.order} must be between 1 and --samples {args.samples}"
@@ -382,7 +394,7 @@ def ahead_specs(args, umbrals):
     return [
         (platforms.learn_map, curves, {"rows": args.rows, "capacity": capacity}),
         (platforms.fit_position_policy, (*curves, args.samples), {}),
-        (_sweep_jit, (tmap, streams, f32(group)), {"order": args.order, "norm": args.norm}),
+        (_sweep_jit, (tmap, streams, f32(group)), _estimator_kw(args)),
         (platforms.stream_columns, (tmap, one), {}),
     ]
 
@@ -393,17 +405,24 @@ def _run_sweep(tmap0, streams, umbrals, args):
         from . import sharding
 
         return sharding.sharded_sweep(
-            tmap0, streams, umbrals, order=args.order, norm=args.norm, devices=args.devices
+            tmap0, streams, umbrals, devices=args.devices, **_estimator_kw(args)
         )
-    return _sweep_jit(tmap0, streams, jnp.asarray(umbrals), order=args.order, norm=args.norm)
+    return _sweep_jit(tmap0, streams, jnp.asarray(umbrals), **_estimator_kw(args))
 
 
-def sweep_fn(tmap0, streams, umbrals, order=2, norm="training"):
+def _estimator_kw(args) -> dict:
+    """The estimator's options of a sweep (order, norm, generator), as keywords."""
+    return {"order": args.order, "norm": args.norm, "generator": args.generator}
+
+
+def sweep_fn(tmap0, streams, umbrals, order=2, norm="training", generator="monotone"):
     """vmap over U (outer) and seeds (inner) of :func:`stiffjax.run_stream`."""
     # capacity = training + objects, so every object can own a slot: the
     # copy-free per_object scan (identical estimates).
     per_seed = jax.vmap(
-        lambda st, u: sj.run_stream(tmap0, st, u, order=order, norm=norm, slots="per_object"),
+        lambda st, u: sj.run_stream(
+            tmap0, st, u, order=order, norm=norm, generator=generator, slots="per_object"
+        ),
         in_axes=(0, None),
     )
     return drop_final_maps(jax.vmap(per_seed, in_axes=(None, 0))(streams, umbrals))
@@ -418,7 +437,7 @@ def drop_final_maps(out: sj.StreamOut) -> sj.StreamOut:
 
 
 # jitted once, next to the function (as sweeps.platforms does), not per U group
-_sweep_jit = jax.jit(sweep_fn, static_argnames=("order", "norm"))
+_sweep_jit = jax.jit(sweep_fn, static_argnames=("order", "norm", "generator"))
 
 
 def _stats(seed, umbrals, e, force, data, tmap0, sensor, unpressed=0):

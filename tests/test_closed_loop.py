@@ -9,6 +9,7 @@ press program and the closed loop compile once each.
 """
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 import pytest
 
@@ -137,7 +138,8 @@ def test_max_force_matches_muscle_limits():
     K = np.array([0.1, 0.2, 0.5, 0.8])
     p = CL.MJX_PARAMS
     ref = 2 * p.theta_span * np.minimum(K, 1 - K) * (p.k0 + 2 * p.k1 * K) / 100.0
-    np.testing.assert_allclose(CL.max_force(p, K), ref, rtol=1e-6)
+    lever = CL.GEOMETRIC_CHANNEL.c0
+    np.testing.assert_allclose(J.max_force(p, jnp.asarray(K), lever=lever), ref, rtol=1e-6)
     np.testing.assert_allclose(np.asarray(J.stiffness_at(p, 0.2)), 12000.0)
 
 
