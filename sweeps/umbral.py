@@ -31,7 +31,7 @@ import stiffjax as sj
 from stiffjax.estimator import UMBRAL_NORMS
 from stiffjax.sensor import sensor_floor
 
-from . import common, platforms
+from . import common, platforms, sharding
 
 DEFAULT_UMBRALS = "0,5,10,15,20,30,40,50,60,70,80,90,100,125,150,200,300,500"
 CSV_COLUMNS = [
@@ -119,7 +119,9 @@ def build_parser() -> argparse.ArgumentParser:
         "--u-batch", type=int, default=6, help="U values per estimation call (0 = all at once)"
     )
     p.add_argument(
-        "--devices", default="1", help="'1' (one device) or 'all' local devices (sharded)"
+        "--devices",
+        default="1",
+        help="'1' (one device) or 'all' devices (sharded; several processes: see sweeps.sharding)",
     )
     p.add_argument(
         "--fresh",
@@ -168,10 +170,7 @@ def draw_objects(plat, args, seed_key):
 
 def run(args) -> list[dict]:
     _check_args(args)
-    if args.devices != "1":
-        from . import sharding
-
-        sharding.init_distributed()
+    sharding.init_distributed(args.devices)  # (JAX_COORDINATOR_ADDRESS set: before any JAX call)
     common.enable_compilation_cache()
     t_start = time.time()
     # MJX: every press of the sweep (training objects, acquisition chunks,
@@ -181,9 +180,9 @@ def run(args) -> list[dict]:
     umbrals = np.asarray(common.parse_floats(args.umbrals), np.float32)
     sensor = platforms.sensor_from(args.noise, args.resolution, args.saturation)
     families = tuple(args.families.split(","))
-    show = not args.no_progress
+    show = not args.no_progress and sharding.is_writer()  # (one bar of a multi-process run)
     # (first: a folder of other options is refused before anything compiles)
-    folder = common.RunFolder(
+    folder = sharding.run_folder(  # (several processes: process 0's folder, see sharding)
         args.out,
         _config(args),
         extra={"versions": common.versions(), "argv": sys.argv},
@@ -238,18 +237,16 @@ def run(args) -> list[dict]:
     # force-control levels (position control chooses its own displacements)
     levels = sj.force_levels(tmap0.row_dF[-1], args.samples) if args.mode == "force" else None
 
-    sims_per_seed = []
     work = [(s, c) for s in range(args.seeds) for c in range(n_chunks)]
     t_sim = time.time()
-    for s, c in common.progress(
-        work, total=len(work), desc=f"simulate {args.platform}", enable=show
-    ):
+
+    def sim_unit(s, c):  # (name, compute) of one chunk's simulation
         seed_key = jax.random.fold_in(base, s)
         objs, targets = seed_objects(s)
         sl = slice(c * chunk, min((c + 1) * chunk, args.objects))
         part = jax.tree_util.tree_map(lambda x: x[sl], objs)
 
-        def sim_chunk_of(objs_c, targets_c, c=c, seed_key=seed_key):
+        def sim_chunk_of(objs_c, targets_c):
             k = jax.random.fold_in(jax.random.fold_in(seed_key, 1), c)
             return plat.acquire(
                 objs_c,
@@ -264,20 +261,19 @@ def run(args) -> list[dict]:
                 key=k,
             )
 
-        if args.devices != "1":  # split the chunk's objects over the devices
-            from . import sharding
-
-            unit = folder.unit(
-                f"sim_s{s}_c{c}",
-                lambda: sharding.sharded_map(
-                    lambda tree: sim_chunk_of(*tree), (part, targets[sl]), args.devices
-                ),
+        if args.devices != "1":  # split the chunk's objects over the (process's) devices
+            return f"sim_s{s}_c{c}", lambda: sharding.sharded_map(
+                lambda tree: sim_chunk_of(*tree), (part, targets[sl]), args.devices
             )
-        else:
-            unit = folder.unit(f"sim_s{s}_c{c}", lambda: sim_chunk_of(part, targets[sl]))
-        if c == 0:
-            sims_per_seed.append([])
-        sims_per_seed[s].append(unit)
+        return f"sim_s{s}_c{c}", lambda: sim_chunk_of(part, targets[sl])
+
+    # (several processes: each simulates its share of the chunks, see sharding.ProcessFolder)
+    sims = sharding.units(
+        folder,
+        [sim_unit(s, c) for s, c in work],
+        lambda it: common.progress(it, desc=f"simulate {args.platform}", enable=show),
+    )
+    sims_per_seed = [sims[s * n_chunks : (s + 1) * n_chunks] for s in range(args.seeds)]
     t_sim = time.time() - t_sim
 
     # The cheap part: every seed's stream and a group of U values in one
@@ -333,17 +329,25 @@ def run(args) -> list[dict]:
         e = folder.unit(f"est_g{g}_of{n_groups}", est)
         parts.append({k: v[: len(us)] for k, v in e.items()})
     e_all = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}  # [U, S, ...]
-    rows = []
-    for s in range(args.seeds):
+
+    def seed_out(s):  # seed s's objects in stream order, and their estimates
         objs, _ = seed_objects(s)
         objs = jax.tree_util.tree_map(lambda x: x[data[s]["index"]], objs)
-        e = {k: v[:, s] for k, v in e_all.items() if k != "umbral"}
-        reach = folder.unit(
-            f"reach_s{s}", lambda: {"force": plat.reach(objs, jnp.asarray(e["dtheta"]))}
-        )
-        rows += _stats(s, umbrals, e, reach["force"], data[s], tmap0, sensor, unpressed[s])
-    t_est = time.time() - t_est
+        return objs, {k: v[:, s] for k, v in e_all.items() if k != "umbral"}
 
+    def reach_unit(s):
+        objs, e = seed_out(s)
+        return f"reach_s{s}", lambda: {"force": plat.reach(objs, jnp.asarray(e["dtheta"]))}
+
+    # (several processes: each reaches its share of the seeds)
+    reaches = sharding.units(folder, [reach_unit(s) for s in range(args.seeds)])
+    if not sharding.is_writer():  # a multi-process run: process 0 writes and reports
+        return []
+    rows = []
+    for s in range(args.seeds):
+        e = seed_out(s)[1]
+        rows += _stats(s, umbrals, e, reaches[s]["force"], data[s], tmap0, sensor, unpressed[s])
+    t_est = time.time() - t_est
     common.atomic_csv(folder.path("umbral.csv"), rows, CSV_COLUMNS)
     if args.plot:
         plot_fig6(rows, folder.path("fig6.png"), args)
@@ -390,8 +394,6 @@ def ahead_specs(args, umbrals):
 def _run_sweep(tmap0, streams, umbrals, args):
     """StreamOut with leading axes [U, seeds] for stacked ``streams`` [seeds, ...]."""
     if args.devices != "1":
-        from . import sharding
-
         return sharding.sharded_sweep(
             tmap0, streams, umbrals, order=args.order, norm=args.norm, devices=args.devices
         )
@@ -552,7 +554,8 @@ def summary(rows, args, wall):
 
 def main(argv=None):
     args = build_parser().parse_args(argv)
-    common.run_cli(run, args)
+    with sharding.fail_fast():  # (one process of several: an error ends it at once)
+        common.run_cli(run, args)
 
 
 if __name__ == "__main__":
