@@ -65,8 +65,7 @@ class Processes:
                 env=env,
                 stdout=f,
                 stderr=subprocess.STDOUT,
-                start_new_session=True,
-                preexec_fn=launch.die_with_parent,  # (Linux: gone even if pytest is killed)
+                start_new_session=True,  # (no preexec_fn: a fork of this JAX process runs no code)
             )
         )
 
