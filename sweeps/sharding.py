@@ -94,7 +94,8 @@ def distributed_env() -> tuple[str, int, int] | None:
 
 
 def dist_timeout() -> int:
-    """Seconds a process waits for a missing peer (``STIFFJAX_DIST_TIMEOUT_S``, default 100)."""
+    """Seconds before a process that stopped answering counts as dead
+    (``STIFFJAX_DIST_TIMEOUT_S``, default 100: JAX's heartbeat timeout)."""
     text = os.environ.get(TIMEOUT_ENV, "100")
     try:
         t = int(float(text))
@@ -137,7 +138,9 @@ def init_distributed(devices="all") -> bool:
         process_id=i,
         initialization_timeout=max(timeout, 60),  # (every peer's imports, on a loaded box)
         heartbeat_timeout_seconds=timeout,
-        shutdown_timeout_seconds=timeout,
+        # (JAX's 300 s: at a normal exit the others wait there for process 0's last writes;
+        # a dead peer is seen by the heartbeat, and fail_fast skips the wait)
+        shutdown_timeout_seconds=max(timeout, 300),
     )
     return n > 1
 
