@@ -64,6 +64,9 @@ from jax.sharding import Mesh, NamedSharding
 from jax.sharding import PartitionSpec as P
 
 import stiffjax as sj
+from stiffjax.io import atomic_write_bytes
+
+from . import common
 
 AXIS = "objects"
 ENV = ("JAX_COORDINATOR_ADDRESS", "JAX_NUM_PROCESSES", "JAX_PROCESS_ID")
@@ -245,8 +248,6 @@ class ProcessFolder:
     """
 
     def __init__(self, out: str, config: dict, extra: dict | None = None, fresh: bool = False):
-        from . import common
-
         self.out = out
         self.computed = 0
         self.folder, error = None, ""
@@ -272,16 +273,16 @@ class ProcessFolder:
 
     def _load(self, name: str) -> dict:
         data = None
-        if self.folder:
+        if self.folder:  # (the file's bytes: an .npz, as broadcast)
             with open(self.path(name + ".npz"), "rb") as f:
                 data = f.read()
         return _from_npz_bytes(broadcast_bytes(data))
 
-    def _save(self, name: str, result: dict):
-        from . import common
-
+    def _save(self, name: str, data: bytes) -> dict:
+        """Unit ``name``'s arrays from its broadcast ``.npz`` bytes, saved by process 0."""
         if self.folder:
-            common.atomic_npz(self.path(name + ".npz"), **result)
+            atomic_write_bytes(self.path(name + ".npz"), data)
+        return _from_npz_bytes(data)
 
     def _computed_one(self):
         self.computed += 1
@@ -294,8 +295,7 @@ class ProcessFolder:
         if self.has(name):
             return self._load(name)
         mine = compute()
-        result = _from_npz_bytes(broadcast_bytes(_npz_bytes(mine) if is_writer() else None))
-        self._save(name, result)
+        result = self._save(name, broadcast_bytes(_npz_bytes(mine) if is_writer() else None))
         self._computed_one()
         return result
 
@@ -320,8 +320,7 @@ class ProcessFolder:
             mine = items[rnd[me]][1]() if me < len(rnd) else None
             for owner, i in enumerate(rnd):
                 data = broadcast_bytes(_npz_bytes(mine) if owner == me else None, source=owner)
-                out[i] = _from_npz_bytes(data)
-                self._save(items[i][0], out[i])
+                out[i] = self._save(items[i][0], data)
             if me < len(rnd):
                 self._computed_one()
         return out
@@ -332,8 +331,6 @@ def run_folder(out: str, config: dict, extra: dict | None = None, fresh: bool = 
     run, a :class:`ProcessFolder` in a multi-process one."""
     if jax.process_count() > 1:
         return ProcessFolder(out, config, extra=extra, fresh=fresh)
-    from . import common
-
     return common.RunFolder(out, config, extra=extra, fresh=fresh)
 
 
