@@ -38,7 +38,7 @@ BY_HAND = ("JAX_COORDINATOR_ADDRESS=", "JAX_NUM_PROCESSES=", "JAX_PROCESS_ID=")
 LAUNCH = "python -m sweeps.launch --processes 2 --cpu-devices 2 -- python -m sweeps.umbral"
 LIMIT_S = 300  # per launch: the sweeps take 10-90 s on a loaded 2-core box
 DIST_TIMEOUT_S = 10  # STIFFJAX_DIST_TIMEOUT_S of the processes: how long a lost peer may go unseen
-EXACT = ("umbral_percent", "seed", "objects", "map_size", "novel_fraction", "dropped")
+EXACT = ("umbral_percent", "seed", "objects", "map_size", "novel_fraction", "dropped", "unpressed")
 
 
 def _env(**extra):
