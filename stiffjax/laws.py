@@ -69,7 +69,7 @@ def displacement(objs: Objects, f):
     return jnp.where(is_exp, expo, power)
 
 
-def make_objects(family, p1, p2) -> Objects:
+def objects_from_params(family, p1, p2) -> Objects:
     """Objects from explicit parameters, validated (eager) and broadcast."""
     family = jnp.asarray(family, jnp.int32)
     p1, p2 = jnp.asarray(p1, jnp.float32), jnp.asarray(p2, jnp.float32)

@@ -346,7 +346,7 @@ def grasp(
                 "stiffness k(2K)). Raise K towards 0.5 or lower F_T."
             )
     if V.is_concrete(objs):
-        laws.make_objects(objs.family, objs.p1, objs.p2)  # validates
+        laws.objects_from_params(objs.family, objs.p1, objs.p2)  # validates
     return grasp_unchecked(
         tmap,
         vam,

@@ -48,7 +48,9 @@ def tension_data(go_A: float = 0.1, t_end: float = 1.0):
     tmap = P.analytic_map()
     vam = P.learn_vam(jax.random.PRNGKey(1))
     # A power-law object of medium stiffness: 10 N at 6 mm, exponent 1.8.
-    obj = laws.make_objects(jnp.array([laws.POWER]), jnp.array([10.0 / 6.0**1.8]), jnp.array([1.8]))
+    obj = laws.objects_from_params(
+        jnp.array([laws.POWER]), jnp.array([10.0 / 6.0**1.8]), jnp.array([1.8])
+    )
     outs = {
         K: P.grasp(tmap, vam, obj, FIG12_FT, K, go_A=go_A, t_end=t_end, record_every=4)
         for K in FIG12_KS

@@ -48,7 +48,7 @@ def fits():
 
 
 def _samples(family, p1, p2, levels=LEVELS):
-    objs = laws.make_objects(family, p1, p2)
+    objs = laws.objects_from_params(family, p1, p2)
     sdF, sdt = laws.force_samples(objs, levels)
     return objs, sdF, sdt
 

@@ -96,7 +96,7 @@ def test_gap_matches_reference(train, tmap):
 
 
 def test_add_curve_grows_and_is_used(train, tmap):
-    objs = laws.make_objects(1, 0.4, 0.5)  # an exponential object unlike the training set
+    objs = laws.objects_from_params(1, 0.4, 0.5)  # an exponential object unlike the training set
     cdF, cdt = laws.learning_curves(jax.tree_util.tree_map(lambda x: x[None], objs), F_MAX, 40)
     m2 = sj.add_curve(tmap, cdF[0], cdt[0])
     assert int(m2.size) == int(tmap.size) + 1 and bool(m2.active[int(tmap.size)])
@@ -282,7 +282,7 @@ def test_object_between_two_learned_ones_is_interpolated(train, tmap):
         float(laws.displacement(jax.tree_util.tree_map(lambda x: x[2], objs), F_MAX))
         * float(laws.displacement(jax.tree_util.tree_map(lambda x: x[4], objs), F_MAX))
     )
-    mid = laws.make_objects(0, F_MAX / d_mid**n_mid, n_mid)
+    mid = laws.objects_from_params(0, F_MAX / d_mid**n_mid, n_mid)
     one = jax.tree_util.tree_map(lambda x: x[None], mid)
     sdF, sdt = laws.force_samples(one, sj.force_levels(F_MAX, 3))
     e = sj.estimate(tmap, sdF[0], sdt[0], 8.0, 100.0)
@@ -579,7 +579,7 @@ def test_load_map_errors(tmp_path):
 
 def test_objects_bad_params():
     with pytest.raises(sj.StiffjaxInputError, match="positive"):
-        laws.make_objects(0, -1.0, 2.0)
+        laws.objects_from_params(0, -1.0, 2.0)
     with pytest.raises(sj.StiffjaxInputError, match="families"):
         laws.sample_objects(jax.random.PRNGKey(0), 4, ("rubberish",))
 

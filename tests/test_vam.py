@@ -235,7 +235,7 @@ def test_joint_factorises_position_and_stiffness():
 
 
 def test_simulate_settles_to_static_equilibrium_with_object():
-    obj = laws.make_objects(laws.POWER, 10.0 / 4.0**1.8, 1.8)  # 10 N at 4 mm
+    obj = laws.objects_from_params(laws.POWER, 10.0 / 4.0**1.8, 1.8)  # 10 N at 4 mm
     A = jnp.array([0.32, 0.08])
     dt, T = 5e-4, 1200
     traj = J.simulate(PARAMS, jnp.tile(A, (T, 1)), dt, obj=obj, load=20.0)
