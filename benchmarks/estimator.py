@@ -326,9 +326,8 @@ def check_fused(tmap, n=1_000_000):
     """Fused kernel vs vmap(estimate) on the same objects: the worst disagreement.
 
     Three input kinds (see ``benchmarks.fused_tune``): force-control samples per object, the same
-    with the
-    ΔF levels shared (``[n]``), and position-control samples (per-object ΔF, extrapolate=True).
-    """
+    with the ΔF levels shared (``[n]``), and position-control samples (per-object ΔF,
+    extrapolate=True)."""
     from benchmarks.fused_tune import inputs
     from stiffjax.fused import estimate_fused
 

@@ -96,9 +96,8 @@ def kernel_fn(cfg, shared):
     call.
 
     Returns (prepare, run): ``prepare(tmap)`` gives the operands once, ``run(ops, sdF, sdt, tgt)``
-    the raw
-    outputs.  The column loop keeps its run-time bound, as in :func:`fn` (the map is traced there).
-    """
+    the raw outputs.  The column loop keeps its run-time bound, as in :func:`fn` (the map is traced
+    there)."""
     from stiffjax import fused
 
     kw = parse(cfg)

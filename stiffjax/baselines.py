@@ -326,10 +326,10 @@ def exponential_fit(
     Written ``F = K h_c(δ / s)`` with ``s = max Δθ``, curvature ``c = b s``
     and ``h_c(u) = expm1(c u) / c`` (which is ``u`` at c = 0, the linear
     limit; ``a = K / c``, ``b = c / s``), so neither a nor b is formed and
-    u in [0, 1] keeps the exponential from overflowing.  For each c, K is closed-form; c is found by
-    a grid (dense
-    near 0) + golden-section search of the force residual on ``[0,
-    max_curvature]`` with fixed iteration counts.  Inverse:
+    u in [0, 1] keeps the exponential from overflowing.  For each c, K is
+    closed-form; c is found by a grid (dense near 0) + golden-section search
+    of the force residual on ``[0, max_curvature]`` with fixed iteration
+    counts.  Inverse:
     ``Δθ_T = s (ΔF_T / K) log1p(x) / x`` with ``x = c ΔF_T / K``.
 
     Args:

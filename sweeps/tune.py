@@ -234,8 +234,7 @@ def _check_args(args):
 # ------------------------------------------------------------ evaluation
 def umbral_grid(u_paper, u_learned):
     """U values every stream is run at: the two named ones, a log grid and a fine grid around the
-    paper's U
-    (for the equal-map-size match)."""
+    paper's U (for the equal-map-size match)."""
     grid = np.geomspace(0.25, 5000.0, 161)
     fine = np.linspace(u_paper / 4, u_paper * 4, 301)
     return np.concatenate([[u_paper, u_learned], grid, fine]).astype(np.float32)

@@ -145,8 +145,8 @@ def test_max_force_matches_muscle_limits():
 
 def test_position_control_sampling_grasp(setup):
     """Position-control samples (Eq. 1 online): the estimate is the estimator's on the samples the
-    same
-    press gives through sims.acquire_samples, and the grasp reaches F_T as force control does."""
+    same press gives through sims.acquire_samples, and the grasp reaches F_T as force control does.
+    """
     s = setup
     policy = sj.fit_position_policy(*s["curves"], 3)
     key = jax.random.PRNGKey(5)
@@ -222,8 +222,7 @@ def test_novel_objects_are_pressed_through_added_and_grasped_from_their_press(se
 
 def test_online_eq7_learns_an_external_load(setup):
     """A 100 N·mm load the VAM never saw costs ~10 % of F_T; Eq. 7 on one round of grasps' own (θ,
-    F)
-    readings brings the next round back within the no-load tolerance (prototype: 10-17 % -> < 1
+    F) readings brings the next round back within the no-load tolerance (prototype: 10-17 % -> < 1
     %)."""
     s = setup
     args = (s["plat"], s["tmap"])
@@ -245,8 +244,7 @@ def test_online_eq7_learns_an_external_load(setup):
 
 def test_closed_loop_sweep_adapts_online_and_resumes(tmp_path, monkeypatch):
     """sweeps.closed_loop: round 1 grasps with the VAM adapted on round 0's (the load's error
-    shrinks), and
-    a rerun into the same folder recomputes nothing and writes the same CSV."""
+    shrinks), and a rerun into the same folder recomputes nothing and writes the same CSV."""
     import json
     import os
 

@@ -97,9 +97,8 @@ def test_bad_options(tmp_path, args, match):
 
 def test_programs_compiled_ahead_get_the_shapes_the_sweep_calls_them_with(tmp_path, monkeypatch):
     """umbral.ahead_specs compiles learn_map, fit_position_policy, the stream sweep and
-    stream_columns in
-    the background: that only pays if its specs (shape, dtype, weak type, static options) are the
-    calls'."""
+    stream_columns in the background: that only pays if its specs (shape, dtype, weak type, static
+    options) are the calls'."""
     import jax
 
     from sweeps import platforms
@@ -193,8 +192,7 @@ def test_figures_script_writes_figs_2_9_12(tmp_path):
 
 def test_resumed_sweep_starts_no_press_compile(done, monkeypatch):
     """Every press unit saved: the press program is not compiled in the background (it would only
-    hold up
-    the exit); the CSV is rewritten the same."""
+    hold up the exit); the CSV is rewritten the same."""
     from sweeps import platforms
 
     calls = []
