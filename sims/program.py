@@ -88,6 +88,7 @@ BLOCK = 5
 
 
 def describe(status) -> str:
+    """Human-readable text for a press program's status bits (``"ok"`` when zero)."""
     status = int(status)
     names = [n for b, n in STATUS_NAMES.items() if status & b]
     return ", ".join(names) if names else "ok"

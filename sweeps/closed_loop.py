@@ -58,6 +58,13 @@ def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(
         prog="python -m sweeps.closed_loop", description=__doc__.splitlines()[0]
     )
+    ap.add_argument(
+        "--platform",
+        choices=("finger", "analytic"),
+        default="finger",
+        help="finger: the MJX finger (VAM learned by ERG on MJX); analytic: the opponent-muscle "
+        "joint of stiffjax.joint against the reference laws (stiffjax.grasp)",
+    )
     ap.add_argument("--objects", type=int, default=32)
     ap.add_argument(
         "--out", default="results/closed_loop", help="output folder (resumes if it exists)"
@@ -99,9 +106,9 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument(
         "--adapt-rounds",
         type=int,
-        default=1,
+        default=None,
         help="rounds of grasps after the first, each with the VAM adapted online (Eq. 7) on the "
-        "previous round's grasps (sims.adapt_vam_mjx)",
+        "previous round's grasps (sims.adapt_vam_mjx; the MJX finger only, default 1)",
     )
     ap.add_argument("--steps", type=int, default=800)
     ap.add_argument("--seed", type=int, default=1)
@@ -110,9 +117,13 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def run(a):
+    if a.adapt_rounds is None:
+        a.adapt_rounds = 1 if a.platform == "finger" else 0
     if a.objects < 1 or a.adapt_rounds < 0:
         raise SystemExit("error: --objects must be >= 1 and --adapt-rounds >= 0")
     Ks = C.parse_floats(a.Ks)
+    if a.platform == "analytic":
+        return run_analytic(a, Ks)
 
     import jax
     import jax.numpy as jnp
@@ -144,6 +155,8 @@ def run(a):
         learn=a.learn,
         generator=a.generator,
     )
+    if a.platform != "finger":
+        options["platform"] = a.platform
     plat = sims.load("finger")
     # One program shape per kind: every press (training, the grasps'
     # sampling) and every settle (VAM, force lever, the grasps' closed loop)
@@ -202,24 +215,8 @@ def run(a):
                     # it)
                     final = rnd == a.adapt_rounds or not np.any(o.status == 0)
                     nxt = v if final else CL.adapt_vam_mjx(plat, v, o, channel=channel)[0]
-                    return dict(
-                        rel_error=o.rel_error,
-                        overshoot_theta=o.overshoot_theta,
-                        overshoot_F=o.overshoot_F,
-                        settle_time=o.settle_time,
-                        status=o.status,
-                        force=o.force,
-                        t=o.t,
-                        A1=o.A1[0],
-                        A2=o.A2[0],
-                        theta=o.theta[0],
-                        F=o.F[0],
-                        vam_next=np.asarray(nxt.W),
-                        vam_next_status=np.asarray(nxt.status),
-                        novel=o.novel,
-                        learned=o.learned,
-                        presses=o.presses,
-                        map_size=o.map_size,
+                    return grasp_unit(
+                        o, vam_next=np.asarray(nxt.W), vam_next_status=np.asarray(nxt.status)
                     )
 
                 r = folder.unit(f"K{K:g}_load{load:g}" + (f"_round{rnd}" if rnd else ""), compute)
@@ -228,15 +225,18 @@ def run(a):
                 rows.append(dict(K=K, load_Nmm=load, adapt_round=rnd, **summary))
                 if rnd == 0:
                     trajs[(K, load)] = r
+    return write_outputs(a, Ks, folder, rows, trajs, "MJX finger", "hinge angle θ [deg]")
+
+
+def write_outputs(a, Ks, folder, rows, trajs, where, theta_label):
+    """The CSV, the printed table and the trajectory figure of object 0 at each (K, load)."""
     C.atomic_csv(folder.path("closed_loop.csv"), rows, COLUMNS)
     C.print_table(
         rows,
         COLUMNS,
-        title=f"closed loop on the MJX finger, ΔF_T = {a.target_force:g} N, {a.objects} objects",
+        title=f"closed loop on the {where}, ΔF_T = {a.target_force:g} N, {a.objects} objects",
     )
-
     plt = C.import_pyplot()
-
     fig, ax = plt.subplots(1, 3, figsize=(14, 4), constrained_layout=True)
     for i, K in enumerate(Ks):
         for load, ls in ((0.0, "-"), (a.load, "--")):
@@ -248,14 +248,108 @@ def run(a):
             ax[2].plot(r["t"], r["F"], ls, color=f"C{2 * i}", label=tag)
     ax[2].axhline(a.target_force, color="0.3", lw=0.8, ls=":", label="F_T")
     ax[0].set(xlabel="t [s]", ylabel="muscle command [0..1]", title="VAM + GO tensions")
-    ax[1].set(xlabel="t [s]", ylabel="hinge angle θ [deg]", title="MJX finger angle")
-    ax[2].set(xlabel="t [s]", ylabel="ΔF [N]", title="fingertip force (object 0)")
+    ax[1].set(xlabel="t [s]", ylabel=theta_label, title=f"{where}: joint angle")
+    ax[2].set(xlabel="t [s]", ylabel="ΔF [N]", title="contact force (object 0)")
     for x in ax:
         x.grid(alpha=0.3)
         x.legend(fontsize=7)
     C.save_png(fig, folder.path("closed_loop_traj.png"), dpi=130)
     print(folder.path("closed_loop.csv"))
     return rows
+
+
+def grasp_unit(o, **extra) -> dict:
+    """What a (K, load) unit keeps of a :class:`stiffjax.GraspOut`: the summary's fields and
+    object 0's trajectories."""
+    keep = (
+        "rel_error",
+        "overshoot_theta",
+        "overshoot_F",
+        "settle_time",
+        "status",
+        "force",
+        "novel",
+        "learned",
+        "presses",
+        "map_size",
+    )
+    return {
+        **{k: np.asarray(getattr(o, k)) for k in keep},
+        "t": np.asarray(o.t),
+        **{k: np.asarray(getattr(o, k))[0] for k in ("A1", "A2", "theta", "F")},
+        **extra,
+    }
+
+
+def run_analytic(a, Ks):
+    """The closed loop of :func:`stiffjax.grasp`: the opponent-muscle joint of
+    :mod:`stiffjax.joint` against the reference laws, VAM learned by ERG on that joint."""
+    import functools
+
+    import jax
+
+    import stiffjax as sj
+    from stiffjax import laws
+    from stiffjax import pipeline as P
+
+    if a.adapt_rounds:
+        raise SystemExit("error: --adapt-rounds applies to the MJX finger (sims.adapt_vam_mjx)")
+    C.enable_compilation_cache()
+    options = dict(
+        platform="analytic",
+        objects=a.objects,
+        Ks=Ks,
+        target_force=a.target_force,
+        load=a.load,
+        train=a.train,
+        erg=a.erg,
+        go_A=a.go_A,
+        seed=a.seed,
+        sampling=a.sampling,
+        samples=a.samples,
+        umbral=a.umbral,
+        learn=a.learn,
+        generator=a.generator,
+    )
+    folder = C.RunFolder(a.out, options, extra={"versions": C.versions()}, fresh=a.fresh)
+    tmap = P.analytic_map(n_train=a.train, capacity=a.train + a.objects)
+    vam = P.learn_vam(jax.random.PRNGKey(a.seed + 100), n=max(a.erg, 16))
+    train = laws.training_objects(a.train)
+    policy = None
+    if a.sampling == "position":
+        policy = sj.fit_position_policy(*laws.learning_curves(train, 10.0, 32), a.samples)
+    objs = laws.sample_objects(jax.random.PRNGKey(a.seed), a.objects)
+    grasp = jax.jit(
+        functools.partial(
+            P.grasp_unchecked,
+            n_samples=a.samples,
+            umbral=a.umbral,
+            generator=a.generator,
+            learn_novel=a.learn,
+            go_A=a.go_A,
+        )
+    )
+    rows, trajs = [], {}
+    for K in Ks:
+        for load in (0.0, a.load):
+
+            def compute(K=K, load=load):
+                o = grasp(
+                    tmap,
+                    vam,
+                    objs,
+                    a.target_force,
+                    K,
+                    load=load,
+                    policy=policy,
+                    key=jax.random.PRNGKey(a.seed + 300),
+                )
+                return grasp_unit(o)
+
+            r = folder.unit(f"K{K:g}_load{load:g}", compute)
+            rows.append(dict(K=K, load_Nmm=load, adapt_round=0, **summarize_unit(r)))
+            trajs[(K, load)] = r
+    return write_outputs(a, Ks, folder, rows, trajs, "analytic joint", "joint angle θ [rad]")
 
 
 def summarize_unit(r) -> dict:

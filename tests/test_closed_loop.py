@@ -276,3 +276,26 @@ def test_closed_loop_sweep_adapts_online_and_resumes(tmp_path, monkeypatch):
     with pytest.raises(SystemExit, match="other options"):
         S.run(S.build_parser().parse_args([*argv, "--target-force", "4"]))
     assert calls == []
+
+
+def test_closed_loop_sweep_on_the_analytic_joint(tmp_path):
+    """sweeps.closed_loop --platform analytic: stiffjax.grasp's study, no MuJoCo in the loop;
+    U = 0 learns every object (two presses each), --no-learn none."""
+    import csv
+
+    from sweeps import closed_loop as S
+
+    base = ["--platform", "analytic", "--objects", "8", "--Ks", "0.3", "--umbral", "0"]
+    S.main([*base, "--out", str(tmp_path / "learn")])
+    S.main([*base, "--no-learn", "--out", str(tmp_path / "keep")])
+    rows = {
+        k: list(csv.DictReader(open(tmp_path / k / "closed_loop.csv"))) for k in ("learn", "keep")
+    }
+    assert [float(r["load_Nmm"]) for r in rows["learn"]] == [0.0, 100.0]
+    learn, keep = rows["learn"][0], rows["keep"][0]
+    assert float(learn["learned_fraction"]) == 1.0 and float(learn["presses_per_object"]) == 2.0
+    assert float(keep["learned_fraction"]) == 0.0 and int(keep["map_size"]) == 8
+    assert int(learn["map_size"]) == 16
+    assert float(learn["median_err_pct"]) < float(keep["median_err_pct"])
+    with pytest.raises(SystemExit):
+        S.main([*base, "--adapt-rounds", "1", "--out", str(tmp_path / "x")])
