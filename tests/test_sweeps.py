@@ -248,3 +248,19 @@ def test_mjx_sweep_resumes_with_the_same_csv(mjx_done, tmp_path, monkeypatch):
     monkeypatch.delenv("STIFFJAX_ABORT_AFTER_UNITS")
     umbral.main([*MJX_SMALL, "--out", str(out)])
     assert (out / "umbral.csv").read_text() == (mjx_done / "umbral.csv").read_text()
+
+
+def test_consistency_study_counts_what_the_paper_path_gets_wrong(tmp_path):
+    from sweeps import consistency
+
+    rows = consistency.run(
+        consistency.build_parser().parse_args(
+            ["--objects", "40", "--targets", "12", "--out", str(tmp_path)]
+        )
+    )
+    by = {(r["generator"], r["sampling"]): r for r in rows}
+    for mode in ("force", "position"):
+        assert by[("monotone", mode)]["non_monotone"] == 0
+        assert by[("monotone", mode)]["bracket_violations"] == 0
+    assert by[("paper", "force")]["non_monotone"] > 0  # the failure, reproduced
+    assert _rows(tmp_path / "consistency.csv")[0]["generator"] == "monotone"
