@@ -14,7 +14,7 @@ load.
   identified force lever;
 * ``closed_loop_traj.png``: A1, A2, θ, F trajectories on MJX of one object
   at each K (solid: no load, dashed: with the load);
-* one ``.npz`` per (K, load, round) (resumable).
+* ``units/``: one ``.npz`` per (K, load, round) (resumable).
 
 The map is learned on ``--train`` objects; the grasps use other, unknown
 objects (``--seed``: a different key; the sweep checks that none is a

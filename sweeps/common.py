@@ -1,7 +1,8 @@
 """Shared plumbing of the sweep scripts: run folders, atomic files, resume, progress.
 
-A run folder holds ``config.json`` (every option, versions, device, seed) and
-one ``.npz`` per finished unit of work.  A rerun with the same options finds
+A run folder holds its deliverables at the top (the CSV, ``config.json`` with
+every option, versions, device and seed, figures, ``timing.json``) and, in
+``units/``, one ``.npz`` per finished unit of work.  A rerun with the same options finds
 those files and skips their work; a rerun with other options into the same
 folder is refused (the results would mix).  Every file is written through a
 temporary file and ``os.replace``, so Ctrl-C loses only the unit in flight.
@@ -171,6 +172,9 @@ def _fmt(v):
 class RunFolder:
     """A sweep's output folder with resumable, atomically written units.
 
+    Deliverables (the CSV, ``config.json``, figures, ``timing.json``) sit at
+    the top of the folder; the resume units in its ``units/`` subfolder.
+
     Args:
       out: the folder.
       config: options that determine the results (compared on resume).
@@ -180,6 +184,7 @@ class RunFolder:
 
     def __init__(self, out: str, config: dict, extra: dict | None = None, fresh: bool = False):
         self.out = out
+        self.units_dir = os.path.join(out, "units")
         self.computed = 0
         os.makedirs(out, exist_ok=True)
         self.config = json.loads(json.dumps(config, default=_jsonable))
@@ -196,10 +201,10 @@ class RunFolder:
                     f"{', '.join(diff)}). "
                     "Use another --out, or --fresh to discard it."
                 )
-            if diff:
-                for name in os.listdir(out):
+            if diff and os.path.isdir(self.units_dir):
+                for name in os.listdir(self.units_dir):
                     if name.endswith(".npz"):
-                        os.unlink(os.path.join(out, name))
+                        os.unlink(os.path.join(self.units_dir, name))
         self.extra = dict(extra or {})
         atomic_json(cfg_path, {"options": self.config, **self.extra})
 
@@ -210,11 +215,16 @@ class RunFolder:
         atomic_json(self.path("config.json"), {"options": self.config, **self.extra})
 
     def path(self, name: str) -> str:
+        """A deliverable's path (top of the folder)."""
         return os.path.join(self.out, name)
+
+    def unit_path(self, name: str) -> str:
+        """Resume unit ``name``'s file (in ``units/``)."""
+        return os.path.join(self.units_dir, name + ".npz")
 
     def unit(self, name: str, compute: Callable[[], dict]) -> dict:
         """Load unit ``name`` if saved, else compute it and save it atomically."""
-        p = self.path(name + ".npz")
+        p = self.unit_path(name)
         if os.path.exists(p):
             return load_npz(p)
         result = {k: np.asarray(v) for k, v in compute().items()}
@@ -226,7 +236,7 @@ class RunFolder:
         return result
 
     def has(self, name: str) -> bool:
-        return os.path.exists(self.path(name + ".npz"))
+        return os.path.exists(self.unit_path(name))
 
 
 def progress(iterable: Iterable, total: int | None = None, desc: str = "", enable: bool = True):

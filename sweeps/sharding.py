@@ -263,6 +263,9 @@ class ProcessFolder:
     def path(self, name: str) -> str:
         return os.path.join(self.out, name)
 
+    def unit_path(self, name: str) -> str:
+        return os.path.join(self.out, "units", name + ".npz")
+
     def saved(self, names: list[str]) -> list[bool]:
         """Which of ``names`` are saved units (process 0's folder, agreed by every process)."""
         flags = bytes(self.folder.has(n) for n in names) if self.folder else None
@@ -274,14 +277,14 @@ class ProcessFolder:
     def _load(self, name: str) -> dict:
         data = None
         if self.folder:  # (the file's bytes: an .npz, as broadcast)
-            with open(self.path(name + ".npz"), "rb") as f:
+            with open(self.unit_path(name), "rb") as f:
                 data = f.read()
         return _from_npz_bytes(broadcast_bytes(data))
 
     def _save(self, name: str, data: bytes) -> dict:
         """Unit ``name``'s arrays from its broadcast ``.npz`` bytes, saved by process 0."""
         if self.folder:
-            atomic_write_bytes(self.path(name + ".npz"), data)
+            atomic_write_bytes(self.unit_path(name), data)
         return _from_npz_bytes(data)
 
     def _computed_one(self):

@@ -30,8 +30,8 @@ Methods (rows of ``tune.csv``):
 
 Outputs in ``--out``: ``tune.csv``, ``config.json`` (options, versions,
 seed), ``fig_tune_policy.png`` (the learned vs hand-fitted Eq. 1 step over
-the learning curves' ideal increments, and the training objective), and the
-``.npz`` units a rerun resumes from.
+the learning curves' ideal increments, and the training objective), and in
+``units/`` the ``.npz`` units a rerun resumes from.
 """
 
 from __future__ import annotations

@@ -11,8 +11,8 @@ stream.  Each seed draws its own objects, noise and order (error bands).
 
 Outputs in ``--out``: ``umbral.csv`` (one row per U and seed),
 ``config.json`` (options, versions, device), ``fig6.png`` (a: error % vs U
-with the seed band and the sensor floor e_sensor; b: map size vs U), and the
-``.npz`` units a rerun resumes from.
+with the seed band and the sensor floor e_sensor; b: map size vs U),
+``timing.json``, and in ``units/`` the ``.npz`` units a rerun resumes from.
 """
 
 from __future__ import annotations

@@ -257,10 +257,11 @@ def test_closed_loop_sweep_adapts_online_and_resumes(tmp_path, monkeypatch):
     assert sorted(by) == [(0.0, 0), (0.0, 1), (100.0, 0), (100.0, 1)]
     assert by[(100.0, 0)]["median_err_pct"] > 5.0
     assert by[(100.0, 1)]["median_err_pct"] < by[(100.0, 0)]["median_err_pct"] / 5
-    saved = {p: os.stat(out / p).st_mtime_ns for p in os.listdir(out) if p.endswith(".npz")}
+    u = out / "units"
+    saved = {p: os.stat(u / p).st_mtime_ns for p in os.listdir(u) if p.endswith(".npz")}
     csv = (out / "closed_loop.csv").read_text()
     S.run(S.build_parser().parse_args(argv))
-    assert {p: os.stat(out / p).st_mtime_ns for p in saved} == saved
+    assert saved and {p: os.stat(u / p).st_mtime_ns for p in saved} == saved
     assert (out / "closed_loop.csv").read_text() == csv
     with pytest.raises(SystemExit, match="--samples"):
         S.run(

@@ -145,7 +145,15 @@ def killed(tmp_path_factory):
             cmd = [sys.executable, "-m", "sweeps.umbral", *SWEEP, "--devices", "all"]
             ps.start([*cmd, "--out", str(out)], env)
         codes, at = ps.wait()
-    return out, codes, at, ps, sorted(os.listdir(out))  # (the folder before a rerun)
+    return out, codes, at, ps, _listing(out)  # (the folder before a rerun)
+
+
+def _listing(out):
+    """The folder's deliverables and its resume units (``units/``)."""
+    units = out / "units"
+    return sorted(os.listdir(out)) + sorted(
+        f"units/{n}" for n in (os.listdir(units) if units.is_dir() else [])
+    )
 
 
 def test_a_dead_process_stops_the_others(killed):
@@ -157,14 +165,20 @@ def test_a_dead_process_stops_the_others(killed):
         "process 0 of 2 stopped" in text or "JAX distributed service detected fatal errors" in text
     ), text
     # the units finished before the death, saved by process 0 (sim_s1_c0 computed by process 1)
-    assert left == ["config.json", "sim_s0_c0.npz", "sim_s1_c0.npz", "train.npz"]
+    assert left == [
+        "config.json",
+        "units",
+        "units/sim_s0_c0.npz",
+        "units/sim_s1_c0.npz",
+        "units/train.npz",
+    ]
 
 
 @pytest.fixture(scope="module")
 def resumed(killed, tmp_path_factory):
     """The same sweep rerun into the same folder, through the launcher."""
     out, *_ = killed
-    saved = {n: os.stat(out / n).st_mtime_ns for n in os.listdir(out) if n.endswith(".npz")}
+    saved = {n: os.stat(out / n).st_mtime_ns for n in _listing(out) if n.endswith(".npz")}
     cmd = [sys.executable if w == "python" else w for w in LAUNCH.split()]
     at = cmd.index("--")  # (the launcher kills its processes before this test would)
     cmd = [*cmd[:at], "--timeout", str(LIMIT_S - 30), *cmd[at:], *SWEEP, "--devices", "all"]
@@ -182,7 +196,7 @@ def test_rerun_resumes_and_csv_equals_one_process(resumed, reference):
     # only process 0 reports (process 1's lines are prefixed by the launcher) and writes: the
     # folder is the one a one-process sweep writes
     assert "Fig. 6 sweep" in text and "[process 1] Fig. 6" not in text
-    assert sorted(os.listdir(out)) == sorted(os.listdir(reference.parent))
+    assert _listing(out) == _listing(reference.parent)
 
 
 MJX = ["--platform", "gripper", "--objects", "9", "--umbrals", "0,100", "--seeds", "2"]

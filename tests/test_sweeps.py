@@ -57,11 +57,14 @@ def test_resume_after_interrupt_gives_same_csv(done, tmp_path, monkeypatch):
     monkeypatch.setenv("STIFFJAX_ABORT_AFTER_UNITS", "3")
     with pytest.raises(KeyboardInterrupt):
         umbral.main([*SMALL, "--out", str(out)])
-    saved = {p: os.stat(out / p).st_mtime_ns for p in os.listdir(out) if p.endswith(".npz")}
+    units = out / "units"  # resume units below the deliverables
+    saved = {p: os.stat(units / p).st_mtime_ns for p in os.listdir(units) if p.endswith(".npz")}
     assert len(saved) == 3 and not (out / "umbral.csv").exists()
+    assert not [p for p in os.listdir(out) if p.endswith(".npz")]
     monkeypatch.delenv("STIFFJAX_ABORT_AFTER_UNITS")
     umbral.main([*SMALL, "--out", str(out)])
-    assert all(os.stat(out / p).st_mtime_ns == t for p, t in saved.items())  # nothing recomputed
+    assert all(os.stat(units / p).st_mtime_ns == t for p, t in saved.items())  # nothing recomputed
+    assert {"umbral.csv", "config.json", "fig6.png", "timing.json", "units"} <= set(os.listdir(out))
     assert (out / "umbral.csv").read_text() == (done / "umbral.csv").read_text()
 
 
