@@ -50,7 +50,7 @@ from .estimator import (
 )
 from .fused import estimate_fused
 from .go import go_progress, go_signal, go_trajectory
-from .io import load_map, save_map
+from .io import load_map, load_map_labels, save_map
 from .joint import JointParams
 from .pipeline import GraspOut, grasp, learn_vam, plan_tensions
 from .polynomial import polyfit, polyval
@@ -164,6 +164,7 @@ __all__ = [
     "learn_vam",
     "linear_fit",
     "load_map",
+    "load_map_labels",
     "monotone_displacement",
     "nearest_curve",
     "next_step",

@@ -13,6 +13,8 @@ from .types import TopoMap
 
 FORMAT = "stiffjax.TopoMap"
 VERSION = 1
+# optional: the names of the active columns (a map written without them reads the same)
+LABELS = "__labels__"
 
 
 def _umask() -> int:
@@ -62,14 +64,43 @@ def atomic_write_bytes(path, data: bytes):
         raise
 
 
-def save_map(path, tmap: TopoMap):
-    """Save a map to an ``.npz`` file, atomically."""
+def save_map(path, tmap: TopoMap, labels=None):
+    """Save a map to an ``.npz`` file, atomically.
+
+    Args:
+      path: the file to write.
+      tmap: the map.
+      labels: optional names of the active columns, one string per column
+        ``0 .. size-1`` (e.g. the objects a command line learned), read back
+        with :func:`load_map_labels`; ``""`` for a column without a name.
+
+    Raises:
+      StiffjaxInputError: ``labels`` of another length than ``tmap.size``.
+    """
     import io
 
     buf = io.BytesIO()
     arrays = {name: np.asarray(getattr(tmap, name)) for name in TopoMap._fields}
-    np.savez(buf, __format__=np.asarray(FORMAT), __version__=np.asarray(VERSION), **arrays)
+    extra = {}
+    if labels is not None:
+        labels = [str(x) for x in labels]
+        if len(labels) != int(tmap.size):
+            V.fail(
+                f"save_map: {len(labels)} labels for a map of {int(tmap.size)} columns: give one "
+                "per active column."
+            )
+        extra[LABELS] = np.asarray(labels, dtype=str)
+    np.savez(buf, __format__=np.asarray(FORMAT), __version__=np.asarray(VERSION), **arrays, **extra)
     atomic_write_bytes(path, buf.getvalue())
+
+
+def load_map_labels(path) -> list[str] | None:
+    """The column labels :func:`save_map` stored with a map, or None if it stored none.
+
+    Call after :func:`load_map` (which reports a missing or foreign file).
+    """
+    with np.load(os.fspath(path), allow_pickle=False) as f:
+        return [str(x) for x in f[LABELS]] if LABELS in f else None
 
 
 def load_map(path) -> TopoMap:

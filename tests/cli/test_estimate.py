@@ -1,4 +1,4 @@
-"""The `stiffjax` console script on real-looking CSV logs."""
+"""``stiffjax estimate`` on real-looking CSV logs: one object, many objects, flags, errors."""
 
 import csv
 import io
@@ -12,30 +12,7 @@ import stiffjax as sj
 from stiffjax import cli, laws
 from stiffjax.estimator import UMBRAL_NORMS
 
-
-def _write_curves(path, objs, points=20, stop=None):
-    """One press per object up to 10 N; ``stop={k: F}`` ends object k's press at F (a short
-    press)."""
-    cdF, cdt = laws.learning_curves(objs, 10.0, points)
-    lines = ["# training presses", "object,dF,dtheta"]
-    for k in range(cdF.shape[0]):
-        f, d = np.asarray(cdF[k]), np.asarray(cdt[k])
-        keep = f <= (stop or {}).get(k, np.inf)
-        lines += [f"obj{k},{a:.6f},{b:.6f}" for a, b in zip(f[keep], d[keep])]
-    path.write_text("\n".join(lines) + "\n")
-
-
-def _write_samples(path, rows=((1, 1), (2, 2), (3, 3))):
-    path.write_text("dF,dtheta\n" + "\n".join(f"{a},{b}" for a, b in rows) + "\n")
-
-
-@pytest.fixture(scope="module")
-def learned(tmp_path_factory):
-    d = tmp_path_factory.mktemp("cli")
-    objs = laws.training_objects(6)
-    _write_curves(d / "curves.csv", objs)
-    assert cli.main(["learn", str(d / "curves.csv"), "--out", str(d / "map.npz")]) == 0
-    return d, objs
+from .files import write_log, write_samples
 
 
 def test_learn_then_estimate_json(learned, capsys):
@@ -56,28 +33,6 @@ def test_learn_then_estimate_json(learned, capsys):
     assert abs(res["dtheta"] - truth) / truth < 5e-3
 
 
-@pytest.mark.parametrize(
-    "content, match",
-    [
-        ("", "empty"),
-        ("object,dF\nA,1\n", "missing column"),
-        ("object,dF,dtheta\nA,1,x\nA,2,2\n", "row 2: column dtheta is 'x', not a number"),
-        ("object,dF,dtheta\nA,1,1\nA,0.5,2\nB,1,1\nB,2,2\n", "row 3: object 'A': dF falls"),
-        ("object,dF,dtheta\nA,1,1\nA,2,1\nB,1,1\nB,2,2\n", "dtheta 1.0 does not increase"),
-        ("object,dF,dtheta\nA,1,1\nA,2,2\n", "needs >= 2 training objects"),
-        ("object,dF,dtheta\nA,1,1\nB,1,1\nA,2,2\nB,2,2\n", "not together"),
-    ],
-)
-def test_learn_bad_files(tmp_path, capsys, content, match):
-    f = tmp_path / "bad.csv"
-    f.write_text(content)
-    out = tmp_path / "map.npz"
-    assert cli.main(["learn", str(f), "--out", str(out)]) == cli.EXIT_BAD_INPUT
-    err = capsys.readouterr().err
-    assert match in err and str(f) in err and len(err.strip().splitlines()) == 1
-    assert not out.exists()
-
-
 def test_estimate_bad_inputs(learned, tmp_path, capsys):
     d, _ = learned
     (tmp_path / "s.csv").write_text("dF,dtheta\n1,1\n")
@@ -91,118 +46,6 @@ def test_estimate_bad_inputs(learned, tmp_path, capsys):
     assert "no such map" in capsys.readouterr().err
     assert cli.main(["estimate", str(d / "map.npz"), str(tmp_path / "s.csv"), "--force", "50"]) == 2
     assert "above the learned range" in capsys.readouterr().err
-
-
-def _noisy_log(path, sigma, seed=0, dip_at=None):
-    """Power-law presses read by a noisy sensor (ΔF may dip and start below 0), one repeated Δθ."""
-    rng = np.random.default_rng(seed)
-    lines, raw = ["object,dF,dtheta"], []
-    for o, k in enumerate([0.5, 1.0, 2.0, 4.0]):
-        th = np.linspace(0.0, 10.0, 40)
-        th[5] = th[4]  # the encoder did not move between two readings
-        f = k * th**1.5 / 10 + rng.normal(0.0, sigma, th.size)
-        if dip_at is not None and o == 1:
-            f[dip_at] -= 10 * sigma
-        raw.append((f, th))
-        lines += [f"obj{o},{a:.6f},{b:.6f}" for a, b in zip(f, th)]
-    path.write_text("\n".join(lines) + "\n")
-    return raw
-
-
-def test_noisy_sensor_logs_learn_as_running_maximum(tmp_path, capsys):
-    log, out = tmp_path / "curves.csv", tmp_path / "map.npz"
-    raw = _noisy_log(log, 0.02)
-    assert cli.main(["learn", str(log), "--out", str(out)]) == cli.EXIT_BAD_INPUT
-    assert "--noise SIGMA" in capsys.readouterr().err and not out.exists()
-    assert cli.main(["learn", str(log), "--out", str(out), "--noise", "0.02"]) == 0
-    # reference: readings to 6 decimals, clipped at 0, running maximum, the repeated Δθ merged,
-    # resampled
-    ref_dF, ref_dt = [], []
-    for f, th in raw:
-        f = np.maximum.accumulate(np.clip(np.round(f, 6), 0.0, None))
-        f, th = (
-            np.delete(f, 4),
-            np.delete(np.round(th, 6), 4),
-        )  # reading 5 keeps the larger (running max)
-        grid = np.linspace(th[0], th[-1], 39)
-        ref_dF.append(np.interp(grid, th, f))
-        ref_dt.append(grid)
-    ref = sj.learn_map(np.array(ref_dF), np.array(ref_dt), rows=64, capacity=64)
-    got = sj.load_map(out)
-    np.testing.assert_allclose(np.asarray(got.z), np.asarray(ref.z), rtol=1e-6, atol=1e-6)
-    np.testing.assert_array_equal(np.asarray(got.active), np.asarray(ref.active))
-
-
-def test_noisy_logs_still_refuse_an_unloading_and_far_negative_samples(tmp_path, capsys):
-    log = tmp_path / "curves.csv"
-    _noisy_log(log, 0.02, dip_at=20)  # a 10-sigma dip: the press backed off
-    assert cli.main(["learn", str(log), "--out", str(tmp_path / "m.npz"), "--noise", "0.02"]) == 2
-    assert "backed off" in capsys.readouterr().err
-    _noisy_log(log, 0.02)
-    assert cli.main(["learn", str(log), "--out", str(tmp_path / "m.npz"), "--noise", "0.02"]) == 0
-    s = tmp_path / "s.csv"
-    s.write_text("dF,dtheta\n-0.03,0.5\n0.3,1.6\n0.9,3.2\n")
-    assert cli.main(["estimate", str(tmp_path / "m.npz"), str(s), "--force", "1.0", "--json"]) == 2
-    assert "--noise SIGMA" in capsys.readouterr().err
-    assert (
-        cli.main(
-            ["estimate", str(tmp_path / "m.npz"), str(s), "--force", "1.0", "--noise", "0.005"]
-        )
-        == 2
-    )
-    assert "more than 4 sigma" in capsys.readouterr().err
-    capsys.readouterr()
-    assert (
-        cli.main(
-            [
-                "estimate",
-                str(tmp_path / "m.npz"),
-                str(s),
-                "--force",
-                "1.0",
-                "--noise",
-                "0.02",
-                "--json",
-            ]
-        )
-        == 0
-    )
-    res = json.loads(capsys.readouterr().out)
-    ref = sj.estimate(
-        sj.load_map(tmp_path / "m.npz"), np.array([0.0, 0.3, 0.9]), np.array([0.5, 1.6, 3.2]), 1.0
-    )
-    assert res["dtheta"] == pytest.approx(float(ref.dtheta), rel=1e-6)
-
-
-@pytest.mark.parametrize("dip, ok", [(3.9, True), (4.1, False)])
-def test_noise_allowance_is_four_sigma(tmp_path, capsys, dip, ok):
-    sigma = 0.05
-    th = np.linspace(0.0, 5.0, 11)
-    f = np.linspace(0.0, 4.0, 11)
-    f[6] = f[5] - dip * sigma  # a dip below the running maximum
-    g = np.linspace(0.0, 3.0, 11)
-    g[0] = -dip * sigma  # a first reading below F_0
-    rows = [f"A,{a:.6f},{b:.6f}" for a, b in zip(f, th)] + [
-        f"B,{a:.6f},{b:.6f}" for a, b in zip(g, th)
-    ]
-    log = tmp_path / "c.csv"
-    log.write_text("object,dF,dtheta\n" + "\n".join(rows) + "\n")
-    rc = cli.main(["learn", str(log), "--out", str(tmp_path / "m.npz"), "--noise", str(sigma)])
-    assert (rc == 0) == ok and (tmp_path / "m.npz").exists() == ok
-    if not ok:
-        assert "4 sigma" in capsys.readouterr().err
-
-
-def test_noise_only_press_is_refused(tmp_path, capsys):
-    """The running maximum of pure noise creeps up: a rise within 4 sigma is no press."""
-    rng = np.random.default_rng(1)
-    th = np.linspace(0.0, 5.0, 20)
-    rows = [f"A,{a:.6f},{b:.6f}" for a, b in zip(np.linspace(0, 4, 20), th)]
-    rows += [f"B,{abs(a):.6f},{b:.6f}" for a, b in zip(rng.normal(0, 0.02, 20), th)]
-    log = tmp_path / "c.csv"
-    log.write_text("object,dF,dtheta\n" + "\n".join(rows) + "\n")
-    assert cli.main(["learn", str(log), "--out", str(tmp_path / "m.npz"), "--noise", "0.1"]) == 2
-    assert "no force increase" in capsys.readouterr().err and not (tmp_path / "m.npz").exists()
 
 
 @pytest.mark.parametrize(
@@ -229,27 +72,10 @@ def test_estimate_flags_checked_first_and_named(tmp_path, capsys, flags, match):
     assert str(s) not in err and "target_dF" not in err and "umbral (percent)" not in err
 
 
-def test_learn_flags_checked_first_and_named(tmp_path, capsys):
-    log = tmp_path / "nocurves.csv"
-    for flags, match in [
-        (["--rows", "1"], "--rows must be >= 2"),
-        (["--points", "-5"], "--points must be >= 2"),
-        (["--capacity", "-1"], "--capacity must be >= 0"),
-        (["--dF-max", "nan"], "--dF-max must be a positive, finite"),
-    ]:
-        assert (
-            cli.main(["learn", str(log), "--out", str(tmp_path / "m.npz"), *flags])
-            == cli.EXIT_BAD_INPUT
-        )
-        err = capsys.readouterr().err
-        assert match in err and "cannot open" not in err and len(err.strip().splitlines()) == 1
-    assert not (tmp_path / "m.npz").exists()
-
-
 def test_estimate_flags_against_the_files_name_the_flag(learned, tmp_path, capsys):
     d, _ = learned
     s = tmp_path / "s.csv"
-    _write_samples(s)
+    write_samples(s)
     assert cli.main(["estimate", str(d / "map.npz"), str(s), "--force", "5", "--order", "7"]) == 2
     err = capsys.readouterr().err
     assert (
@@ -279,7 +105,7 @@ def test_help_documents_order_norm_rows(capsys):
 def test_norm_choices_come_from_the_library(learned, tmp_path, capsys):
     d, _ = learned
     s = tmp_path / "s.csv"
-    _write_samples(s)
+    write_samples(s)
     with pytest.raises(SystemExit) as e:
         cli.main(["estimate", str(d / "map.npz"), str(s), "--force", "5", "--norm", "bogus"])
     err = capsys.readouterr().err
@@ -296,7 +122,7 @@ def test_norm_choices_come_from_the_library(learned, tmp_path, capsys):
 
 def test_non_map_file_is_named_as_such(learned, tmp_path, capsys):
     s = tmp_path / "samples.csv"
-    _write_samples(s)
+    write_samples(s)
     np.save(tmp_path / "arr.npy", np.ones(3))
     np.savez(tmp_path / "other.npz", a=np.ones(3))
     (tmp_path / "cut.npz").write_bytes(
@@ -311,85 +137,6 @@ def test_non_map_file_is_named_as_such(learned, tmp_path, capsys):
             and len(err.strip().splitlines()) == 1
         )
         assert "pickle" not in err and "cannot read" not in err
-
-
-def test_learn_warns_about_a_short_press(tmp_path, capsys):
-    objs = laws.training_objects(6)
-    log, out = tmp_path / "curves.csv", tmp_path / "map.npz"
-    _write_curves(log, objs, stop={3: 4.6})
-    capsys.readouterr()
-    assert cli.main(["learn", str(log), "--out", str(out), "--json"]) == 0
-    io = capsys.readouterr()
-    info = json.loads(io.out)
-    assert info["dF_max"] < 4.6 and len(io.err.strip().splitlines()) == 1
-    assert (
-        "warning" in io.err
-        and f"'obj3' (top dF {info['dF_max']:.4g})" in io.err
-        and "'obj2'" not in io.err
-    )
-    assert (
-        "median top force 10" in io.err and "press it through the full range or drop it" in io.err
-    )
-    # the warning changes nothing: the same map as the library learns from the same presses
-    labels, curves = cli.read_curves(str(log))
-    ref = sj.learn_map(*cli._common_grid(curves, 20), rows=64, capacity=64)
-    np.testing.assert_array_equal(np.asarray(sj.load_map(out).z), np.asarray(ref.z))
-    _write_curves(log, objs)  # full presses: no warning
-    assert cli.main(["learn", str(log), "--out", str(out)]) == 0 and capsys.readouterr().err == ""
-
-
-def test_learn_warns_when_dF_max_extrapolates_presses(tmp_path, capsys):
-    objs = laws.training_objects(6)
-    log, out = tmp_path / "curves.csv", tmp_path / "map.npz"
-    _write_curves(log, objs, stop={3: 4.6})
-    capsys.readouterr()
-    assert cli.main(["learn", str(log), "--out", str(out), "--dF-max", "8"]) == 0
-    err = capsys.readouterr().err
-    assert (
-        "--dF-max 8 is above the top force of 1 object" in err
-        and "'obj3'" in err
-        and "'obj2'" not in err
-    )
-    _write_curves(log, objs)  # every press reaches 8 N: no warning
-    assert (
-        cli.main(["learn", str(log), "--out", str(out), "--dF-max", "8"]) == 0
-        and capsys.readouterr().err == ""
-    )
-
-
-# --- many grasps in one samples.csv (an object column) ---
-
-
-def _write_log(path, groups, force=None):
-    """``groups``: [(label, dF, dtheta)], rows in that order; ``force={label: F_T}`` adds a force
-    column."""
-    lines = ["# a log of grasps", "object,dF,dtheta" + (",force" if force else "")]
-    for label, f, d in groups:
-        lines += [
-            f"{label},{a!r},{b!r}" + (f",{force[label]}" if force else "") for a, b in zip(f, d)
-        ]
-    path.write_text("\n".join(lines) + "\n")
-
-
-@pytest.fixture(scope="module")
-def grasps(learned):
-    """Two training objects and three drawn ones, sampled at 3 and at 4 force levels: {n: [(dF,
-    dtheta)]}."""
-    _, objs = learned
-    known = jax.tree_util.tree_map(lambda x: x[np.array([1, 4])], objs)
-    drawn = jax.jit(laws.sample_objects, static_argnums=1)(
-        jax.random.PRNGKey(7), 3
-    )  # jit: eager is ~1 s
-    both = jax.tree_util.tree_map(lambda a, b: np.concatenate([a, b]), known, drawn)
-    out = {}
-    for n in (3, 4):
-        sdF, sdt = jax.jit(laws.force_samples)(both, sj.force_levels(10.0, n))
-        # the values the CSV holds (6 decimals), read back as the CLI reads them
-        out[n] = [
-            ([float(f"{a:.6f}") for a in f], [float(f"{b:.6f}") for b in d])
-            for f, d in zip(np.asarray(sdF), np.asarray(sdt))
-        ]
-    return out
 
 
 _estimate_one = jax.jit(
@@ -424,7 +171,7 @@ def test_estimate_many_objects_matches_estimate_per_object(learned, grasps, tmp_
     labels = ["known-1", "known-4", "cup", "sponge", "ball"]
     samples = grasps[3]
     log = tmp_path / "log.csv"
-    _write_log(log, [(label, f, t) for label, (f, t) in zip(labels, samples)])
+    write_log(log, [(label, f, t) for label, (f, t) in zip(labels, samples)])
     refs = _reference(learned, samples, [6.0] * 5)
     assert not any(bool(e.novel) for e in refs[:2]) and any(
         bool(e.novel) for e in refs[2:]
@@ -436,7 +183,7 @@ def test_estimate_many_objects_matches_estimate_per_object(learned, grasps, tmp_
     recs = json.loads(capsys.readouterr().out)
     assert [r["object"] for r in recs] == labels
     one = tmp_path / "one.csv"
-    _write_samples(one, list(zip(*samples[2])))
+    write_samples(one, list(zip(*samples[2])))
     assert cli.main(["estimate", str(d / "map.npz"), str(one), "--force", "6", "--json"]) == 0
     single = json.loads(capsys.readouterr().out)
     assert set(recs[2]) == {"object", *single} and recs[2]["column"] == single["column"]
@@ -456,7 +203,7 @@ def test_estimate_mixed_sample_counts_one_batch_per_count(
     samples = [grasps[n][k] for k, n in enumerate(counts)]
     labels = [f"g{k}" for k in range(5)]
     log = tmp_path / "log.csv"
-    _write_log(log, [(label, f, t) for label, (f, t) in zip(labels, samples)])
+    write_log(log, [(label, f, t) for label, (f, t) in zip(labels, samples)])
     refs = _reference(learned, samples, [5.0] * 5)
     calls = []
     batch = sj.estimate_batch
@@ -482,7 +229,7 @@ def test_estimate_force_column_is_each_objects_target(learned, grasps, tmp_path,
     forces = {"a": 3.5, "b": 5, "c": 6.25, "d": 8, "e": 9.5}
     samples = [grasps[3][0], grasps[4][1], grasps[3][2], grasps[3][3], grasps[4][4]]
     log = tmp_path / "log.csv"
-    _write_log(log, [(label, f, t) for label, (f, t) in zip(labels, samples)], force=forces)
+    write_log(log, [(label, f, t) for label, (f, t) in zip(labels, samples)], force=forces)
     refs = _reference(learned, samples, [forces[k] - 0.5 for k in labels])
     capsys.readouterr()
     assert cli.main(["estimate", str(d / "map.npz"), str(log), "--contact-force", "0.5"]) == 0
@@ -583,7 +330,7 @@ def test_estimate_noise_lets_an_objects_sample_dip_below_contact(learned, tmp_pa
 def test_estimate_out_writes_the_file_not_stdout(learned, grasps, tmp_path, capsys):
     d, _ = learned
     log = tmp_path / "log.csv"
-    _write_log(log, [(f"g{k}", f, t) for k, (f, t) in enumerate(grasps[3])])
+    write_log(log, [(f"g{k}", f, t) for k, (f, t) in enumerate(grasps[3])])
     for fmt in ([], ["--json"]):
         capsys.readouterr()
         assert cli.main(["estimate", str(d / "map.npz"), str(log), "--force", "6", *fmt]) == 0
@@ -605,7 +352,7 @@ def test_one_object_file_output_unchanged(learned, tmp_path, capsys):
     needed)."""
     d, _ = learned
     s = tmp_path / "s.csv"
-    _write_samples(s)
+    write_samples(s)
     e = sj.estimate(
         sj.load_map(d / "map.npz"), np.array([1.0, 2, 3]), np.array([1.0, 2, 3]), 5.0, 10.0
     )

@@ -1,0 +1,77 @@
+"""``stiffjax`` command line: learn a map from a robot's presses, estimate grasps, grow the map.
+
+    stiffjax learn INPUT --out map.npz
+    stiffjax estimate map.npz INPUT --force 5.0 [--json] [--out FILE]
+    stiffjax add map.npz INPUT [--out-map FILE]
+    stiffjax stream map.npz INPUT --force 5.0 --umbral 0,10,100 [--out FILE]
+                    [--out-map FILE] [--fig6 DIR]
+
+INPUT is a CSV file or a ROS 2 bag (below).
+
+CSV files (a header row, comma-separated, ``#`` comment lines allowed):
+
+* ``curves.csv`` (learn) and ``presses.csv`` (add): full presses, one row
+  per reading, columns ``object,dF,dtheta``: an object label (any text; rows
+  of one object together, in press order), the force increment from first
+  contact ΔF = F - F_0 [N] and the joint displacement from first contact Δθ
+  (mm, rad... the map keeps your unit).  Each object needs >= 2 readings with
+  Δθ strictly increasing and ΔF not decreasing.  ``add`` refuses a press
+  that stops short of the map's force range or whose label the map has.
+* ``samples.csv`` (estimate): the unknown object's initial samples, columns
+  ``dF,dtheta`` (same units), >= 2 rows.  A log of many grasps adds an
+  ``object`` column (``object,dF,dtheta``, rows of one object together, in
+  sampling order, >= 2 per object; counts may differ) and optionally a
+  ``force`` column: that object's desired grasp force F_T [N], the same on
+  all its rows, instead of ``--force``.  The output is then one row per
+  object, in file order: CSV ``object,dtheta,dp,column,novel,status,flags``
+  (status: the STATUS_* bitfield, 0 = ok; flags: its names joined by ``|``)
+  or, with ``--json``, a list of the one-object JSON records plus ``object``.
+* ``log.csv`` (stream): the objects met one after another, columns
+  ``object,kind,dF,dtheta`` and optionally ``force`` (as in samples.csv):
+  rows of one object together, objects in time order; ``kind`` is
+  ``sample`` for its initial samples (the same number for every object) or
+  ``press`` for the readings of its full press, where the robot pressed it
+  through the map's range (an object without press rows is estimated and
+  never learned).  The output is one row per object and U: CSV
+  ``object,umbral,target_dF,dtheta,dp,column,novel,pressed,learned,map_size,
+  status,flags,measured_dtheta,error_percent`` (measured_dtheta: the
+  object's own press at the target, where it has one; error_percent: the
+  estimate's error against it), or a JSON list of the same records.
+
+Raw readings of a noisy force sensor: pass ``--noise SIGMA`` (its standard
+deviation [N]) to any command.  A ΔF down to -4 SIGMA (a reading just
+past contact, below F_0) then counts as 0, and a press's ΔF is its running
+maximum: dips of up to 4 SIGMA below it are noise.  The simulated platforms
+record curves the same way.  A repeated Δθ reading is merged into the one
+before it.  A deeper dip is still an error: the press backed off (unloading).
+
+ROS 2 bags (``pip install 'stiffjax[ros]'``): a rosbag2 folder (sqlite3 or
+MCAP storage) or one ``.db3``/``.mcap`` file, with a
+``sensor_msgs/msg/JointState`` topic (``--joint-topic``, ``--joint NAME``)
+and a force topic (``--force-topic``: ``geometry_msgs/msg/WrenchStamped`` or
+``geometry_msgs/msg/Wrench``, component ``--axis``, or
+``std_msgs/msg/Float64``); each defaults to the bag's only topic of its
+type.  Times are the bag's time stamps; the joint's position is
+interpolated at each force reading.  A press begins where the force rises
+through ``--contact-force F0`` (the sensor tared to 0 off contact; with
+``--noise``, F0 must be above 4 SIGMA) and lasts until the force falls back
+to F0 - 4 SIGMA; its first contact is the crossing (ΔF = F - F0, Δθ from
+the joint's position there, in the direction it moved) and the press is its
+readings up to the force peak, checked and cleaned exactly as a CSV press.
+Each press is one object, named ``BAG@SECONDS`` after its crossing.
+``learn`` and ``add`` take the presses; ``estimate`` and ``stream`` sample
+each press at ``--samples N`` force levels (its first reading at or above
+F0 + SPAN x dF_max x k/N, k = 1..N, ``--sample-span SPAN``, default 3 and
+0.5), and ``stream`` learns a novel press if it covers the map's range.
+Errors name the bag, topic and time stamp.
+
+Errors name the file, the row (or time stamp) and the fix, exit with status
+2 and write nothing.  The map covers ΔF up to the smallest top force of the
+presses: ``learn`` warns when a press stops below 90 % of the median top
+force.
+"""
+
+from .errors import EXIT_BAD_INPUT, CliError
+from .main import build_parser, main
+
+__all__ = ["CliError", "EXIT_BAD_INPUT", "build_parser", "main"]

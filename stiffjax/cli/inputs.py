@@ -1,0 +1,161 @@
+"""What the commands read, from a CSV file or a ROS 2 bag: presses, samples, stream objects.
+
+Both kinds of file become the same :class:`~stiffjax.cli.readings.Press` and
+:class:`~stiffjax.cli.readings.Samples`, through the same checks.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from . import bags
+from . import readings as R
+from .errors import CliError
+from .tables import group_by_object, read_table
+
+
+class StreamObject(NamedTuple):
+    """One object of a stream: its samples and, if the robot pressed it through, its press.
+
+    ``press`` is the full press the stream may learn (None: samples only);
+    ``record`` any press of it that reaches the target (the measured Δθ the
+    estimate is compared with), None if there is none.
+    """
+
+    samples: R.Samples
+    press: R.Press | None
+    record: R.Press | None
+
+
+# ------------------------------------------------------------------ presses
+def presses(path: str, args, noise: float) -> list[R.Press]:
+    """Full presses, one per object: ``object,dF,dtheta`` rows or a bag's contacts."""
+    if bags.is_bag(path):
+        return bag_presses(path, args, noise)
+    rows = read_table(path, ["object", "dF", "dtheta"])
+    order, groups = group_by_object(path, rows)
+    found = {label: R.csv_readings(path, groups[label], noise) for label in order}
+    return [R.press(path, label, found[label], noise) for label in order]
+
+
+def bag_presses(path: str, args, noise: float) -> list[R.Press]:
+    f0 = getattr(args, "contact_force", None) or 0.0
+    series = bags.read_series(path, args)
+    return [
+        R.press(path, c.label, bags.contact_readings(path, c, noise), noise)
+        for c in bags.cut_contacts(path, series, f0, noise)
+    ]
+
+
+# ------------------------------------------------------------------ samples
+def csv_samples(path: str, rows: list[dict], noise: float, force, contact_force: float):
+    """A samples file's rows -> [Samples]: one object (no ``object`` column, label None) or
+    one per object; ``force`` None reads each object's F_T from its ``force`` column."""
+    if "object" not in rows[0]:
+        return [R.samples(path, None, R.csv_readings(path, rows, noise))]
+    order, groups = group_by_object(path, rows, keep="each object's samples")
+    out = []
+    for label in order:
+        g = groups[label]
+        forces = None
+        if force is None:
+            forces = [R.grasp_force(path, r, label, contact_force) for r in g]
+        s = R.samples(path, label, R.csv_readings(path, g, noise, label))
+        out.append(s._replace(force=R.same_force(path, label, g, forces) if forces else None))
+    return out
+
+
+def sample_levels(args, tmap) -> np.ndarray:
+    """The force levels a bag's presses are sampled at (``--samples``, ``--sample-span``)."""
+    from ..sampling import force_levels
+
+    n = args.n_samples or 3
+    span = args.sample_span or 0.5
+    return np.asarray(force_levels(float(tmap.row_dF[-1]), n, span), float)
+
+
+def sampled(path: str, p: R.Press, levels) -> R.Samples:
+    """A bag press's samples at ``levels``: it must reach every one."""
+    s = R.at_levels(p, levels)
+    if len(s.dF) < len(levels):
+        raise CliError(
+            f"{path}: {p.at[0]}: object {p.label!r}: the press reaches dF {p.dF[-1]:.4g}, "
+            f"{len(s.dF)} of the {len(levels)} sample levels "
+            f"{', '.join(f'{v:.4g}' for v in levels)}: lower --sample-span or --samples, or "
+            "leave the contact out of the bag."
+        )
+    return s
+
+
+def bag_samples(path: str, args, noise: float, tmap) -> list[R.Samples]:
+    levels = sample_levels(args, tmap)
+    return [sampled(path, p, levels) for p in bag_presses(path, args, noise)]
+
+
+# ------------------------------------------------------------------ streams
+LOG_COLUMNS = ["object", "kind", "dF", "dtheta"]
+KINDS = ("sample", "press")
+
+
+def stream_objects(path: str, args, noise: float, tmap, map_path: str) -> list[StreamObject]:
+    """A stream log in time order: CSV ``object,kind,dF,dtheta[,force]`` or a bag."""
+    top = float(tmap.row_dF[-1])
+    if bags.is_bag(path):
+        levels = sample_levels(args, tmap)
+        return [
+            StreamObject(sampled(path, p, levels), p if p.dF[-1] >= top else None, p)
+            for p in bag_presses(path, args, noise)
+        ]
+    rows = read_table(path, LOG_COLUMNS)
+    check_force_source(path, rows, args.force)
+    order, groups = group_by_object(path, rows, keep="each object's samples and press")
+    out = []
+    for label in order:
+        g = groups[label]
+        for r in g:
+            if r["kind"] not in KINDS:
+                raise CliError(
+                    f"{path}: row {r['_row']}: object {label!r}: column kind is {r['kind']!r}; "
+                    "use sample (an initial sample) or press (a reading of its full press)."
+                )
+        srows = [r for r in g if r["kind"] == "sample"]
+        prows = [r for r in g if r["kind"] == "press"]
+        if not srows:
+            raise CliError(
+                f"{path}: row {g[0]['_row']}: object {label!r} has no sample rows; every object "
+                "of a stream is estimated from its samples (kind sample) first."
+            )
+        forces = None
+        if args.force is None:
+            forces = [R.grasp_force(path, r, label, args.contact_force) for r in g]
+        s = R.samples(path, label, R.csv_readings(path, srows, noise, label))
+        s = s._replace(force=R.same_force(path, label, g, forces) if forces else None)
+        p = (
+            R.press(path, label, R.csv_readings(path, prows, noise, label), noise)
+            if prows
+            else None
+        )
+        if p is not None and p.dF[-1] < top:
+            raise CliError(
+                f"{path}: {p.at[-1]}: object {label!r}: its press stops at dF {p.dF[-1]:.4g}, "
+                f"short of the learned range 0..{top:.4g} of {map_path}: press it through the "
+                "whole range, or drop its press rows (it is then estimated, never learned)."
+            )
+        out.append(StreamObject(s, p, p))
+    return out
+
+
+def check_force_source(path: str, rows: list[dict], force) -> None:
+    """Every object's target from exactly one of --force and a ``force`` column."""
+    if "force" in rows[0] and force is not None:
+        raise CliError(
+            f"{path}: both --force {force:g} and a force column (a target per object) are "
+            "given: drop --force, or drop the column."
+        )
+    if "force" not in rows[0] and force is None:
+        raise CliError(
+            f"--force is required for {path}: the desired grasp force F_T [N] of every object; or "
+            "add a force column, a target per object."
+        )

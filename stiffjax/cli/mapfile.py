@@ -1,0 +1,58 @@
+"""Map files on the command line: reading one (or saying why it is not a map), writing one
+atomically with the names of its columns, and how much room it has left."""
+
+from __future__ import annotations
+
+import os
+import zipfile
+
+from ..io import load_map, load_map_labels, save_map
+from ..validate import StiffjaxInputError
+from .errors import CliError
+
+
+def read(path: str, usage: str):
+    """``(map, column labels)``; a file that is not a readable map is reported as such.
+
+    ``usage`` is the command's synopsis, quoted in the error (e.g.
+    ``stiffjax estimate MAP.npz SAMPLES.csv``).  Columns without a stored
+    label (a map saved from Python without labels) are named ``""``.
+    """
+    not_map = (
+        f"{path}: not a stiffjax map (expected the .npz written by `stiffjax learn` or "
+        f"stiffjax.save_map); the command is `{usage}`."
+    )
+    if os.path.isfile(path) and not os.access(path, os.R_OK):  # is_zipfile would say "not a map"
+        raise CliError(f"{path}: cannot read the map file (permission denied).")
+    # an .npz is a zip: anything else (a CSV, a .npy, a truncated download) cannot be a map
+    if os.path.isdir(path) or (os.path.exists(path) and not zipfile.is_zipfile(path)):
+        raise CliError(not_map)
+    try:
+        tmap = load_map(path)
+    except StiffjaxInputError as e:
+        if "cannot read map file" in str(e) or "not a stiffjax map" in str(e):
+            raise CliError(not_map) from None
+        raise CliError(str(e)) from None
+    labels = load_map_labels(path)
+    size = int(tmap.size)
+    if labels is None or len(labels) != size:
+        labels = (labels or [])[:size] + [""] * (size - len(labels or []))
+    return tmap, labels
+
+
+def write(path: str, tmap, labels, flag: str) -> None:
+    """Save atomically (a crash leaves the old file); ``flag`` names where the path came from."""
+    try:
+        save_map(path, tmap, labels)
+    except OSError as e:
+        raise CliError(f"{flag} {path}: cannot write ({e.strerror or e}).") from None
+
+
+def room(tmap) -> str:
+    """``"N of C columns free"``."""
+    return f"{tmap.capacity - int(tmap.size)} of {tmap.capacity} columns free"
+
+
+def name(labels, column: int) -> str:
+    """A column's label, or ``column J`` where the map stores none."""
+    return labels[column] if column < len(labels) and labels[column] else f"column {column}"

@@ -1,0 +1,229 @@
+"""Flags several commands share: their argparse definitions, their checks, and the keywords
+they become in the library's calls.
+
+Every check runs before any file is read and names the flag (the library
+would name its keyword).  :func:`estimator_options` is the one place that
+turns flags into the estimator's keyword arguments: an estimator option the
+command line grows (a new flag) is added there and reaches every estimate,
+batch and stream the commands run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import functools
+
+import numpy as np
+
+from ..estimator import UMBRAL_NORMS
+from .errors import CliError
+
+NOISE_HELP = (
+    "force sensor noise std [N]: tolerate readings that noisy: dF down to -4 SIGMA counts as 0, "
+    "a press's dF is its running maximum (dips up to 4 SIGMA are noise), a repeated dtheta is "
+    "merged (see --help-csv)"
+)
+
+
+def estimator_options(args) -> dict:
+    """The estimator keywords of ``stiffjax estimate``/``stream``, for every library call they
+    make (:func:`stiffjax.estimate`, :func:`stiffjax.estimate_batch`,
+    :func:`stiffjax.run_stream`)."""
+    return {"order": args.order, "norm": args.norm}
+
+
+def jitted(fn, **static):
+    """``jax.jit(fn)`` with keyword arguments ``static`` bound (estimator options are
+    strings and ints: static), compiled once per process per function and options."""
+    return _jitted(fn, tuple(sorted(static.items())))
+
+
+@functools.lru_cache(maxsize=16)
+def _jitted(fn, static):
+    import jax
+
+    return jax.jit(functools.partial(fn, **dict(static)))
+
+
+# ------------------------------------------------------------------ argparse
+def add_noise(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--noise", type=float, default=0.0, metavar="SIGMA", help=NOISE_HELP)
+
+
+def add_estimator(p: argparse.ArgumentParser) -> None:
+    """--force, --contact-force, --order, --norm, --extrapolate (``estimate`` and ``stream``)."""
+    p.add_argument(
+        "--force",
+        type=float,
+        default=None,
+        help="desired grasp force F_T [N] (of every object); required unless the samples file "
+        "has object and force columns",
+    )
+    p.add_argument(
+        "--contact-force",
+        type=float,
+        default=0.0,
+        metavar="F0",
+        help="F_0 the samples' dF is measured from (target dF = F_T - F_0; default 0); in a bag "
+        "also the force at which contact begins (see --help-csv)",
+    )
+    p.add_argument(
+        "--order",
+        type=int,
+        default=2,
+        help="number of polynomial coefficients of Eq. 5 fitted through the samples' errors, "
+        "not the degree: 1 = a constant, 2 = a straight line (default), 3 = a parabola; "
+        "at most the number of samples",
+    )
+    p.add_argument(
+        "--norm",
+        choices=UMBRAL_NORMS,
+        default="training",
+        help="what U = 100%% stands for, one of %(choices)s (default %(default)s; "
+        "see stiffjax.umbral_unit)",
+    )
+    p.add_argument(
+        "--extrapolate",
+        action="store_true",
+        help="allow samples and target above the learned dF range (flagged in the status)",
+    )
+
+
+def add_bag(p: argparse.ArgumentParser, *, contact_force: bool, samples: bool) -> None:
+    """The flags that read a ROS 2 bag (see ``stiffjax --help-csv``)."""
+    g = p.add_argument_group(
+        "ROS 2 bags (INPUT a bag folder, .mcap or .db3 file; needs stiffjax[ros])"
+    )
+    g.add_argument(
+        "--joint-topic",
+        default=None,
+        metavar="TOPIC",
+        help="sensor_msgs/msg/JointState topic (default: the bag's only one)",
+    )
+    g.add_argument(
+        "--joint",
+        default=None,
+        metavar="NAME",
+        help="the pressing joint's name in it (default: its only joint)",
+    )
+    g.add_argument(
+        "--force-topic",
+        default=None,
+        metavar="TOPIC",
+        help="geometry_msgs/msg/WrenchStamped, geometry_msgs/msg/Wrench or std_msgs/msg/Float64 "
+        "force topic (default: the bag's only one)",
+    )
+    g.add_argument(
+        "--axis",
+        default=None,
+        choices=("x", "y", "z", "-x", "-y", "-z"),
+        help="the wrench's force component pressing the object, '-' to negate it (default z; "
+        "for a Float64 topic only the sign counts)",
+    )
+    if contact_force:
+        g.add_argument(
+            "--contact-force",
+            type=float,
+            default=None,
+            metavar="F0",
+            help="force [N] at which contact begins: a press starts where the force rises "
+            "through F0 and its dF is measured from F0 (default 0)",
+        )
+    if samples:
+        g.add_argument(
+            "--samples",
+            dest="n_samples",
+            type=int,
+            default=None,
+            metavar="N",
+            help="initial samples per press: its readings at N force levels F0 + span x "
+            "dF_max x k/N, k = 1..N (stiffjax.force_levels; default 3)",
+        )
+        g.add_argument(
+            "--sample-span",
+            type=float,
+            default=None,
+            metavar="SPAN",
+            help="fraction of the map's range dF_max the samples cover (default 0.5)",
+        )
+
+
+# ------------------------------------------------------------------ checks
+def check_noise(args) -> float:
+    if not (np.isfinite(4.0 * args.noise) and args.noise >= 0):
+        raise CliError(f"--noise must be a sensor noise std >= 0 [N], got {args.noise}.")
+    return float(args.noise)
+
+
+def check_estimator(args) -> None:
+    """--force, --contact-force, --order (``--umbral`` is each command's own)."""
+    if args.force is not None and not (np.isfinite(args.force) and args.force > 0):
+        raise CliError(f"--force must be a positive, finite force [N], got {args.force}.")
+    if not np.isfinite(args.contact_force):
+        raise CliError(f"--contact-force must be a finite force [N], got {args.contact_force}.")
+    if args.force is not None and args.force <= args.contact_force:
+        raise CliError(
+            f"--force {args.force:g} must be above --contact-force {args.contact_force:g}: "
+            "the target is the increment F_T - F_0 from first contact."
+        )
+
+
+def check_order(args) -> None:
+    if args.order < 1:
+        raise CliError(
+            "--order must be >= 1 (the number of polynomial coefficients of Eq. 5: 1 = a "
+            f"constant, 2 = a straight line), got {args.order}."
+        )
+
+
+def check_umbral(value: float, flag: str = "--umbral") -> float:
+    if not (np.isfinite(value) and value >= 0):
+        raise CliError(
+            f"{flag} must be a finite percentage >= 0 (U; 0 = every object is novel), got {value}."
+        )
+    return float(value)
+
+
+def check_points(args) -> None:
+    if args.points != 0 and args.points < 2:
+        raise CliError(
+            "--points must be >= 2 (readings per press; 0 = the longest press's), got "
+            f"{args.points}."
+        )
+
+
+BAG_ONLY = ("joint_topic", "joint", "force_topic", "axis", "n_samples", "sample_span")
+
+
+def check_bag(args, path: str, bag: bool, noise: float, contact_bag_only: bool = False) -> None:
+    """Bag flags on a bag, not on a CSV file; a contact force above the noise.
+
+    ``contact_bag_only``: the command's --contact-force reads bags only
+    (``learn``, ``add``: their CSV gives increments from contact).
+    """
+    names = BAG_ONLY + (("contact_force",) if contact_bag_only else ())
+    given = [name for name in names if getattr(args, name, None) is not None]
+    if not bag:
+        if given:
+            flag = "--" + {"n_samples": "samples"}.get(given[0], given[0]).replace("_", "-")
+            raise CliError(
+                f"{flag} reads a ROS 2 bag, and {path} is not one (a bag folder, .mcap or .db3 "
+                f"file): drop {flag}, or pass the bag."
+            )
+        return
+    f0 = getattr(args, "contact_force", None) or 0.0
+    if not np.isfinite(f0):
+        raise CliError(f"--contact-force must be a finite force [N], got {f0}.")
+    if noise > 0 and f0 <= 4.0 * noise:
+        raise CliError(
+            f"--contact-force {f0:g} is within 4 sigma = {4.0 * noise:g} of a resting sensor's "
+            f"0: noise alone would start contacts in {path}; set --contact-force above "
+            f"{4.0 * noise:g} (the sensor tared to 0 off contact)."
+        )
+    if getattr(args, "samples", None) is not None and args.samples < 2:
+        raise CliError(f"--samples must be >= 2 (initial samples per press), got {args.samples}.")
+    span = getattr(args, "sample_span", None)
+    if span is not None and not (np.isfinite(span) and 0 < span <= 1):
+        raise CliError(
+            f"--sample-span must be in (0, 1] (the fraction of the map's range), got {span}."
+        )

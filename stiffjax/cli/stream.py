@@ -1,0 +1,286 @@
+"""``stiffjax stream MAP LOG --umbral U[,U...]``: the actuation phase on a log, in time order.
+
+Each object is estimated from its samples with the map as it stands; a
+novel one (DP > U) that the robot pressed through is learned, its press a
+new column, before the next object (the paper's loop).  Objects with
+samples only are estimated and never learned.  This is
+:func:`stiffjax.run_stream` step by step (one object at a time inside one
+``lax.scan``, so an object without a press can skip the learning), for all
+U values at once (``vmap``): with a press for every object the results are
+``run_stream``'s own.
+
+Several U values give a small Fig. 6 of the log (``--fig6 DIR``): the
+estimate's error against each object's own measured press at the target,
+and the map's size, per U.
+"""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+
+from . import bags, inputs, mapfile, options, report
+from .errors import CliError, library_errors
+from .estimate import check_objects
+from .readings import dtheta_at, press_grid
+
+USAGE = "stiffjax stream MAP.npz LOG.csv --umbral U"
+
+
+def add_parser(sub) -> None:
+    s = sub.add_parser(
+        "stream",
+        help="estimate a log's objects in order, learning the novel ones (LOG.csv or a bag)",
+        description="The actuation phase on a log in time order: each object is estimated "
+        "with the map as it stands; a novel one (DP > U) with a full press is added to the map "
+        "before the next.",
+    )
+    s.add_argument("map", metavar="MAP", help="the map to start from (.npz)")
+    s.add_argument(
+        "log",
+        metavar="INPUT",
+        help="LOG.csv (object,kind,dF,dtheta[,force]; kind sample or press) or a bag",
+    )
+    s.add_argument(
+        "--umbral",
+        default="10",
+        metavar="U[,U...]",
+        help="U in percent, or several comma-separated for a Fig. 6 (default 10)",
+    )
+    options.add_estimator(s)
+    options.add_noise(s)
+    s.add_argument(
+        "--points",
+        type=int,
+        default=0,
+        help="readings per press after resampling (as `stiffjax learn`; default the longest "
+        "press's)",
+    )
+    s.add_argument("--json", action="store_true", help="print JSON instead of CSV")
+    s.add_argument(
+        "--out", default=None, metavar="FILE", help="write the per-object results to FILE"
+    )
+    s.add_argument(
+        "--out-map",
+        default=None,
+        metavar="FILE",
+        help="write the grown map to FILE (one --umbral value)",
+    )
+    s.add_argument(
+        "--fig6",
+        default=None,
+        metavar="DIR",
+        help="write DIR/fig6.csv and DIR/fig6.png: error and map size per U",
+    )
+    options.add_bag(s, contact_force=False, samples=True)
+
+
+def check_flags(args) -> tuple[float, list[float]]:
+    """Flag values, before any file is read -> (noise std, U values)."""
+    options.check_estimator(args)
+    umbrals = []
+    for text in args.umbral.split(","):
+        try:
+            u = float(text)
+        except ValueError:
+            raise CliError(
+                f"--umbral {args.umbral}: {text.strip()!r} is not a number; give U in percent, "
+                "or several separated by commas (0,10,100)."
+            ) from None
+        umbrals.append(options.check_umbral(u))
+    if args.out_map and len(umbrals) > 1:
+        raise CliError(
+            f"--out-map writes one grown map: give one --umbral value, not {args.umbral}."
+        )
+    options.check_order(args)
+    options.check_points(args)
+    noise = options.check_noise(args)
+    options.check_bag(args, args.log, bags.is_bag(args.log), noise)
+    return noise, umbrals
+
+
+def run(args) -> int:
+    import jax
+    import jax.numpy as jnp
+
+    import stiffjax as sj
+
+    noise, umbrals = check_flags(args)
+    tmap, labels = mapfile.read(args.map, USAGE)
+    path = args.log
+    if bags.is_bag(path) and args.force is None:
+        raise CliError(
+            f"--force is required for {path}: the desired grasp force F_T [N] of every press."
+        )
+    objs = inputs.stream_objects(path, args, noise, tmap, args.map)
+    samples = [o.samples for o in objs]
+    n = len(samples[0].dF)
+    for s in samples:
+        if len(s.dF) != n:
+            raise CliError(
+                f"{path}: {s.at[0]}: object {s.label!r} has {len(s.dF)} samples, the first "
+                f"object {samples[0].label!r} {n}: a stream estimates every object from the same "
+                "number of samples."
+            )
+    targets = check_objects(args, tmap, samples, path)
+    if args.out_map:
+        known = {label: j for j, label in enumerate(labels) if label}
+        for o in objs:
+            if o.press is not None and o.samples.label in known:
+                raise CliError(
+                    f"{path}: {o.press.at[0]}: object {o.samples.label!r} is already column "
+                    f"{known[o.samples.label]} of {args.map}: rename it, or drop its press (a "
+                    "column is learned once)."
+                )
+    learnable = np.array([o.press is not None for o in objs])
+    full = [o.press for o in objs if o.press is not None]
+    points = args.points or max([len(p.dF) for p in full], default=2)
+    curves = np.zeros((len(objs), 2, points))
+    curves[:, 0] = np.linspace(0.0, 1.0, points)  # (no press: a stand-in never learned)
+    curves[:, 1] = np.linspace(0.0, 1.0, points)
+    if full:
+        curves[learnable] = np.stack(press_grid(full, points), axis=1)
+    stream = sj.Stream(
+        samples_dF=np.stack([s.dF for s in samples]),
+        samples_dtheta=np.stack([s.dtheta for s in samples]),
+        curves_dF=curves[:, 0],
+        curves_dtheta=curves[:, 1],
+        target_dF=np.asarray(targets),
+    )
+    with library_errors(f"{path}: "):
+        final, steps = options.jitted(grow_over_umbrals, **options.estimator_options(args))(
+            tmap, stream, jnp.asarray(learnable), jnp.asarray(umbrals, jnp.float32)
+        )
+    final, steps = jax.device_get((final, steps))
+    rows, figure = tables(objs, targets, umbrals, steps, final)
+    if args.out_map:
+        added = [o.samples.label for o, a in zip(objs, steps.added[0]) if a]
+        one = jax.tree_util.tree_map(lambda x: x[0], final)
+        mapfile.write(args.out_map, one, labels + added, "--out-map")
+    if args.fig6:
+        report.write(
+            os.path.join(args.fig6, "fig6.csv"), report.fig6_csv(figure).encode(), "--fig6"
+        )
+        report.fig6_png(
+            figure,
+            os.path.join(args.fig6, "fig6.png"),
+            f"Fig. 6 of {os.path.basename(os.path.normpath(path))}: {len(objs)} objects, "
+            f"map of {int(tmap.size)} columns",
+            int(tmap.size),
+        )
+    text = report.stream(rows, args.json)
+    report.emit(args.out, text)
+    if args.out is not None:
+        for r in figure:
+            print(
+                f"U {r['umbral_percent']:g} %: {r['novel']} of {r['objects']} objects novel, "
+                f"{r['learned']} learned, map {r['map_size']} columns"
+                + (f" ({r['dropped']} not added: map full)" if r["dropped"] else "")
+                + (
+                    f", median error {r['error_percent_median']:.3g} % over {r['measured']} "
+                    "measured"
+                    if r["measured"]
+                    else ""
+                )
+            )
+    return 0
+
+
+def grow(tmap, stream, learnable, umbral, **opts):
+    """The paper's loop over a stream for one U: ``(final map, per-object steps)``.
+
+    Object k is estimated with the map as it stands; if ``learnable[k]`` it
+    is a one-object :func:`stiffjax.run_stream` step (a novel object is
+    added), else a :func:`stiffjax.estimate_batch` call (never added).
+    Under ``vmap`` both run and the step is selected.
+    """
+    import jax
+    import jax.numpy as jnp
+
+    import stiffjax as sj
+
+    columns = sj.stream_columns(tmap, stream)
+
+    def step(tm, x):
+        s_dF, s_dt, c_dF, c_dt, t_dF, col, ok = x
+        one = sj.Stream(s_dF[None], s_dt[None], c_dF[None], c_dt[None], t_dF[None])
+
+        def learn(tm):
+            out = sj.run_stream(tm, one, umbral, columns=col[None], **opts)
+            return out.tmap, sj.StreamOut(*(a[0] for a in out[:-1]), tmap=None)
+
+        def keep(tm):
+            e = sj.estimate_batch(
+                tm, one.samples_dF, one.samples_dtheta, one.target_dF, umbral, **opts
+            )
+            return tm, sj.StreamOut(
+                dtheta=e.dtheta[0],
+                dp=e.dp[0],
+                column=e.column[0],
+                novel=e.novel[0],
+                added=jnp.zeros((), bool),
+                map_size=tm.size,
+                status=e.status[0],
+                tmap=None,
+            )
+
+        return jax.lax.cond(ok, learn, keep, tm)
+
+    return jax.lax.scan(step, tmap, (*stream, columns, learnable))
+
+
+def grow_over_umbrals(tmap, stream, learnable, umbrals, **opts):
+    """:func:`grow` for every U (``vmap``): maps and steps get a leading U axis."""
+    import jax
+
+    return jax.vmap(lambda u: grow(tmap, stream, learnable, u, **opts))(umbrals)
+
+
+def tables(objs, targets, umbrals, steps, final):
+    """Per-object rows (object-major within each U) and the Fig. 6 rows."""
+    rows, figure = [], []
+    measured = [None if o.record is None else dtheta_at(o.record, t) for o, t in zip(objs, targets)]
+    for u_i, u in enumerate(umbrals):
+        errors = []
+        for k, o in enumerate(objs):
+            d = float(steps.dtheta[u_i, k])
+            m = measured[k]
+            err = None if m is None or m <= 0 else abs(d - m) / m * 100.0
+            if err is not None:
+                errors.append(err)
+            status = int(steps.status[u_i, k])
+            rows.append(
+                {
+                    "object": o.samples.label,
+                    "umbral": u,
+                    "target_dF": float(targets[k]),
+                    "dtheta": d,
+                    "dp": float(steps.dp[u_i, k]),
+                    "column": int(steps.column[u_i, k]),
+                    "novel": bool(steps.novel[u_i, k]),
+                    "pressed": o.press is not None,
+                    "learned": bool(steps.added[u_i, k]),
+                    "map_size": int(steps.map_size[u_i, k]),
+                    "status": status,
+                    "flags": report.flags(status),
+                    "measured_dtheta": m,
+                    "error_percent": err,
+                }
+            )
+        e = np.asarray(errors)
+        figure.append(
+            {
+                "umbral_percent": u,
+                "objects": len(objs),
+                "novel": int(np.sum(steps.novel[u_i])),
+                "learned": int(np.sum(steps.added[u_i])),
+                "map_size": int(final.size[u_i]),
+                "dropped": int(final.dropped[u_i]),
+                "measured": len(errors),
+                "error_percent_median": float(np.median(e)) if len(e) else None,
+                "error_percent_p95": float(np.percentile(e, 95)) if len(e) else None,
+                "error_percent_max": float(np.max(e)) if len(e) else None,
+            }
+        )
+    return rows, figure
