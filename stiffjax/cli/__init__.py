@@ -57,7 +57,8 @@ through ``--contact-force F0`` (the sensor tared to 0 off contact; with
 ``--noise``, F0 must be above 4 SIGMA) and lasts until the force falls back
 to F0 - 4 SIGMA; its first contact is the crossing (ΔF = F - F0, Δθ from
 the joint's position there, in the direction it moved) and the press is its
-readings up to the force peak, checked and cleaned exactly as a CSV press.
+readings up to the joint's deepest position (first reached; holding and
+unloading follow), checked and cleaned exactly as a CSV press.
 Each press is one object, named ``BAG@SECONDS`` after its crossing.
 ``learn`` and ``add`` take the presses; ``estimate`` and ``stream`` sample
 each press at ``--samples N`` force levels (its first reading at or above

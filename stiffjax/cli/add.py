@@ -13,7 +13,7 @@ import json
 from . import bags, mapfile, options
 from .errors import CliError, library_errors
 from .inputs import presses
-from .readings import press_grid
+from .readings import covers, press_grid
 
 USAGE = "stiffjax add MAP.npz PRESSES.csv"
 
@@ -67,7 +67,7 @@ def run(args) -> int:
                 f"{path}: {p.at[0]}: object {p.label!r} is already column {known[p.label]} of "
                 f"{args.map}: rename it, or leave it out (a column is learned once)."
             )
-        if p.dF[-1] < top:
+        if not covers(p, top):
             raise CliError(
                 f"{path}: {p.at[-1]}: object {p.label!r}: its press stops at dF {p.dF[-1]:.4g}, "
                 f"short of the learned range 0..{top:.4g} of {args.map}: press it through the "
@@ -80,9 +80,12 @@ def run(args) -> int:
             f"{free}, or learn the map again with a larger --capacity."
         )
     dF, dt = press_grid(found, args.points or max(len(p.dF) for p in found))
+    # jitted (one compile, not one per eager op): the checks it would skip are made above;
+    # covers() allowed a float32 rounding short of the top, extended by that much
+    add = options.jitted(sj.add_curve, extrapolate=True)
     for p, f, d in zip(found, dF, dt):
         with library_errors(f"{path}: object {p.label!r}: "):
-            tmap = sj.add_curve(tmap, f, d)
+            tmap = add(tmap, f, d)
     out = args.out_map or args.map
     mapfile.write(
         out, tmap, labels + [p.label for p in found], "--out-map" if args.out_map else "MAP"

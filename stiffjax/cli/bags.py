@@ -16,9 +16,9 @@ contact force F0 (a reading above F0 after one at or below it) and the
 contact lasts until the force falls to F0 - 4 sigma (``--noise``; F0 itself
 without noise).  Its first contact is the crossing itself, interpolated
 between the two readings: ΔF = F - F0 and Δθ = θ - θ(crossing), measured
-in the direction the joint moved while the force rose.  The press is the
-contact's readings up to its force peak (what follows is holding or
-unloading).  Its readings then go through exactly the checks and noise
+in the direction the joint moved up to the force's peak.  The press is the
+contact's readings up to the joint's deepest position, where first reached
+(what follows is holding or unloading).  Its readings then go through exactly the checks and noise
 handling of a CSV press (:mod:`stiffjax.cli.readings`).  Contacts too short
 or too weak to be a press (a single reading, or a rise within 4 sigma) are
 skipped with a warning; a contact under way when the bag starts is skipped.
@@ -220,23 +220,26 @@ def cut_contacts(path: str, series: Series, f0: float, noise: float) -> list[Con
     for k in starts:
         after = ends[ends > k]
         e = int(after[0]) if len(after) else len(F)
-        peak = k + int(np.argmax(F[k:e]))
-        if peak == k or F[peak] - f0 <= tol:
-            weak.append(k)
-            continue
         # first contact: where the force crossed F0, between readings k-1 and k
         frac = (f0 - F[k - 1]) / (F[k] - F[k - 1])
         t_c = float(t[k - 1] - t0) + frac * float(t[k] - t[k - 1])
         theta0 = float(np.interp(t_c, (series.joint_t - t0).astype(float), series.joint_pos))
-        d = series.theta[k : peak + 1] - theta0
-        direction = -1.0 if d[-1] < 0 else 1.0
+        # the joint presses the way it moved up to the force's peak; the press ends where it is
+        # deepest (first reached): what follows is holding or unloading
+        d = series.theta[k:e] - theta0
+        direction = -1.0 if d[int(np.argmax(F[k:e]))] < 0 else 1.0
+        end = k + int(np.argmax(direction * d))
+        if end == k or F[k : end + 1].max() - f0 <= tol:
+            weak.append(k)
+            continue
+        d = direction * d[: end - k + 1]
         label = f"{stem}@{(t_c + float(t0)) / 1e9:.3f}"
         out.append(
             Contact(
                 label,
                 [
-                    Reading(stamp(t[i]), float(F[i] - f0), float(direction * d[i - k]))
-                    for i in range(k, peak + 1)
+                    Reading(stamp(t[i]), float(F[i] - f0), float(d[i - k]))
+                    for i in range(k, end + 1)
                 ],
             )
         )

@@ -105,7 +105,7 @@ def stream_objects(path: str, args, noise: float, tmap, map_path: str) -> list[S
     if bags.is_bag(path):
         levels = sample_levels(args, tmap)
         return [
-            StreamObject(sampled(path, p, levels), p if p.dF[-1] >= top else None, p)
+            StreamObject(sampled(path, p, levels), p if R.covers(p, top) else None, p)
             for p in bag_presses(path, args, noise)
         ]
     rows = read_table(path, LOG_COLUMNS)
@@ -137,7 +137,7 @@ def stream_objects(path: str, args, noise: float, tmap, map_path: str) -> list[S
             if prows
             else None
         )
-        if p is not None and p.dF[-1] < top:
+        if p is not None and not R.covers(p, top):
             raise CliError(
                 f"{path}: {p.at[-1]}: object {label!r}: its press stops at dF {p.dF[-1]:.4g}, "
                 f"short of the learned range 0..{top:.4g} of {map_path}: press it through the "

@@ -86,7 +86,9 @@ def run(args) -> int:
     dF, dt = press_grid(found, points)
     capacity = args.capacity or max(4 * len(found), 64)
     with library_errors(f"{args.curves}: "):
-        tmap = sj.learn_map(dF, dt, rows=args.rows, capacity=capacity, dF_max=args.dF_max)
+        sj.check_curves(dF, dt)  # the value checks a jitted learn_map skips (flags: checked)
+        learn = options.jitted(sj.learn_map, rows=args.rows, capacity=capacity)
+        tmap = learn(dF, dt, dF_max=args.dF_max)
     mapfile.write(args.out, tmap, labels, "--out")
     tops = [float(p.dF[-1]) for p in found]
     if args.dF_max is None:  # the range is the smallest top force: say which press set it

@@ -117,8 +117,8 @@ def add_bag(p: argparse.ArgumentParser, *, contact_force: bool, samples: bool) -
         "--axis",
         default=None,
         choices=("x", "y", "z", "-x", "-y", "-z"),
-        help="the wrench's force component pressing the object, '-' to negate it (default z; "
-        "for a Float64 topic only the sign counts)",
+        help="the wrench's force component that presses the object, negated with a '-' "
+        "written --axis=-z (default z; for a Float64 topic only the sign counts)",
     )
     if contact_force:
         g.add_argument(
@@ -220,8 +220,8 @@ def check_bag(args, path: str, bag: bool, noise: float, contact_bag_only: bool =
             f"0: noise alone would start contacts in {path}; set --contact-force above "
             f"{4.0 * noise:g} (the sensor tared to 0 off contact)."
         )
-    if getattr(args, "samples", None) is not None and args.samples < 2:
-        raise CliError(f"--samples must be >= 2 (initial samples per press), got {args.samples}.")
+    if getattr(args, "n_samples", None) is not None and args.n_samples < 2:
+        raise CliError(f"--samples must be >= 2 (initial samples per press), got {args.n_samples}.")
     span = getattr(args, "sample_span", None)
     if span is not None and not (np.isfinite(span) and 0 < span <= 1):
         raise CliError(

@@ -230,6 +230,16 @@ def at_levels(p: Press, levels) -> Samples:
     return Samples(p.label, [p.at[i] for i in idx], p.dF[idx], p.dtheta[idx], None)
 
 
+# a press covers a map's range if its top reaches it to this relative precision (a map is
+# float32: a press of float32 readings may stop one rounding below the top it set)
+COVER_RTOL = 1e-5
+
+
+def covers(p: Press, top: float) -> bool:
+    """Whether the press reaches a map's top force ``row_dF[-1]`` (to ``COVER_RTOL``)."""
+    return float(p.dF[-1]) >= top * (1.0 - COVER_RTOL)
+
+
 def dtheta_at(p: Press, target_dF: float):
     """The press's own Δθ at ``target_dF`` (linear between readings), None past its top."""
     if target_dF > p.dF[-1]:

@@ -1,0 +1,152 @@
+"""``stiffjax add``: novel objects' presses become columns, all or nothing, atomically."""
+
+import json
+import os
+import re
+import subprocess
+import sys
+
+import jax
+import numpy as np
+import pytest
+
+import stiffjax as sj
+from stiffjax import cli, laws
+
+from .files import write_curves
+
+
+@pytest.fixture(scope="module")
+def maps(tmp_path_factory):
+    """A map of 6 training objects (capacity 9), and presses of 3 novel ones."""
+    d = tmp_path_factory.mktemp("add")
+    train = laws.training_objects(6)
+    novel = jax.jit(laws.sample_objects, static_argnums=1)(jax.random.PRNGKey(3), 3)
+    write_curves(d / "train.csv", train)
+    write_curves(d / "novel.csv", novel)
+    assert (
+        cli.main(["learn", str(d / "train.csv"), "--out", str(d / "map.npz"), "--capacity", "9"])
+        == 0
+    )
+    return d, train, novel
+
+
+def relabel(src, dst, prefix):
+    """Copy a presses file naming its objects PREFIX0, PREFIX1, ... instead of obj0, obj1, ..."""
+    dst.write_text(re.sub(r"\nobj(\d)", rf"\n{prefix}\1", src.read_text()))
+
+
+def test_add_appends_the_columns_learn_gives(maps, tmp_path, capsys):
+    d, train, novel = maps
+    relabel(d / "novel.csv", tmp_path / "novel.csv", "new")
+    grown = tmp_path / "grown.npz"
+    capsys.readouterr()
+    argv = ["add", str(d / "map.npz"), str(tmp_path / "novel.csv"), "--out-map", str(grown)]
+    assert cli.main([*argv, "--json"]) == 0
+    info = json.loads(capsys.readouterr().out)
+    assert info == {
+        "map": str(grown),
+        "added": ["new0", "new1", "new2"],
+        "size": 9,
+        "capacity": 9,
+        "free": 0,
+    }
+    # the same presses learned with the training ones give the same columns
+    both = tmp_path / "both.csv"
+    both.write_text(
+        (d / "train.csv").read_text()
+        + "\n".join((tmp_path / "novel.csv").read_text().splitlines()[2:])
+        + "\n"
+    )
+    assert (
+        cli.main(["learn", str(both), "--out", str(tmp_path / "ref.npz"), "--capacity", "9"]) == 0
+    )
+    got, ref, old = (sj.load_map(p) for p in (grown, tmp_path / "ref.npz", d / "map.npz"))
+    np.testing.assert_allclose(np.asarray(got.z), np.asarray(ref.z), rtol=1e-6, atol=1e-7)
+    np.testing.assert_array_equal(np.asarray(got.active), np.asarray(ref.active))
+    assert float(got.gap) == float(old.gap)  # U's unit stays the training set's
+    assert sj.load_map_labels(grown) == [f"obj{k}" for k in range(6)] + ["new0", "new1", "new2"]
+    capsys.readouterr()
+    assert (
+        cli.main(
+            [
+                "add",
+                str(d / "map.npz"),
+                str(tmp_path / "novel.csv"),
+                "--out-map",
+                str(tmp_path / "g2.npz"),
+            ]
+        )
+        == 0
+    )
+    assert (
+        capsys.readouterr().out
+        == f"added 3 objects to {tmp_path / 'g2.npz'}: 9 columns, 0 of 9 columns free\n"
+    )
+
+
+def test_refused_presses_leave_the_map_unchanged(maps, tmp_path, capsys):
+    d, train, novel = maps
+    m = tmp_path / "map.npz"
+    m.write_bytes((d / "map.npz").read_bytes())
+    before = m.read_bytes()
+    write_curves(tmp_path / "short.csv", novel, stop={1: 7.0})
+    relabel(tmp_path / "short.csv", tmp_path / "short.csv", "new")
+    relabel(d / "novel.csv", tmp_path / "dup.csv", "new")
+    (tmp_path / "dup.csv").write_text((tmp_path / "dup.csv").read_text().replace("new2,", "obj4,"))
+    write_curves(tmp_path / "many.csv", laws.training_objects(4))
+    relabel(tmp_path / "many.csv", tmp_path / "many.csv", "more")
+    cases = [
+        ("short.csv", "object 'new1': its press stops at dF", "short of the learned range 0..10"),
+        ("dup.csv", "object 'obj4' is already column 4 of", "rename it, or leave it out"),
+        (
+            "many.csv",
+            "4 presses for 3 of 9 columns free in",
+            "add at most 3, or learn the map again with a larger --capacity",
+        ),
+    ]
+    for name, what, fix in cases:
+        assert cli.main(["add", str(m), str(tmp_path / name)]) == cli.EXIT_BAD_INPUT
+        err = capsys.readouterr().err
+        assert (
+            what in err
+            and fix in err
+            and str(tmp_path / name) in err
+            and len(err.strip().splitlines()) == 1
+        ), err
+        assert m.read_bytes() == before
+    rows = [line.split(",") for line in (tmp_path / "short.csv").read_text().splitlines()[2:]]
+    last = max(i for i, r in enumerate(rows) if r[0] == "new1") + 3  # its last row's line
+    assert cli.main(["add", str(m), str(tmp_path / "short.csv")]) == 2
+    assert f"row {last}: object 'new1'" in capsys.readouterr().err
+
+
+def test_interrupted_add_leaves_the_map_intact(maps, tmp_path, capsys, monkeypatch):
+    d, _, _ = maps
+    m = tmp_path / "map.npz"
+    m.write_bytes((d / "map.npz").read_bytes())
+    before = m.read_bytes()
+    relabel(d / "novel.csv", tmp_path / "novel.csv", "new")
+
+    # Ctrl-C while the new map is being written (its bytes in a temporary file, not renamed)
+    def interrupted(src, dst):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(os, "replace", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        cli.main(["add", str(m), str(tmp_path / "novel.csv")])
+    monkeypatch.undo()
+    assert m.read_bytes() == before
+    assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".tmp-")] == []
+    # the process killed outright while the new map is being written (after its bytes, before
+    # the rename): the old map stays, whole
+    code = (
+        "import os, sys; from stiffjax.cli import main\n"
+        "os.fsync = lambda fd: os._exit(9)\n"
+        f"main(['add', {str(m)!r}, {str(tmp_path / 'novel.csv')!r}])\n"
+    )
+    env = {**os.environ, "JAX_PLATFORMS": "cpu"}
+    assert subprocess.run([sys.executable, "-c", code], env=env).returncode == 9
+    assert m.read_bytes() == before and sj.load_map_labels(m) == [f"obj{k}" for k in range(6)]
+    assert cli.main(["add", str(m), str(tmp_path / "novel.csv")]) == 0  # and it then adds
+    assert int(sj.load_map(m).size) == 9
