@@ -50,6 +50,7 @@ def check_flags(args) -> float:
     options.check_order(args)
     noise = options.check_noise(args)
     options.check_bag(args, args.samples, bags.is_bag(args.samples), noise)
+    options.check_bag_target(args, args.samples, bags.is_bag(args.samples))
     return noise
 
 
@@ -60,10 +61,6 @@ def run(args) -> int:
     tmap, _ = mapfile.read(args.map, USAGE)
     path = args.samples
     if bags.is_bag(path):
-        if args.force is None:
-            raise CliError(
-                f"--force is required for {path}: the desired grasp force F_T [N] of every press."
-            )
         objs = inputs.bag_samples(path, args, noise, tmap)
     else:
         rows = read_table(path, ["dF", "dtheta"])

@@ -56,8 +56,8 @@ def add_estimator(p: argparse.ArgumentParser) -> None:
         "--force",
         type=float,
         default=None,
-        help="desired grasp force F_T [N] (of every object); required unless the samples file "
-        "has object and force columns",
+        help="desired grasp force F_T [N] (of every object); required unless the CSV input has "
+        "object and force columns (a target per object)",
     )
     p.add_argument(
         "--contact-force",
@@ -226,4 +226,12 @@ def check_bag(args, path: str, bag: bool, noise: float, contact_bag_only: bool =
     if span is not None and not (np.isfinite(span) and 0 < span <= 1):
         raise CliError(
             f"--sample-span must be in (0, 1] (the fraction of the map's range), got {span}."
+        )
+
+
+def check_bag_target(args, path: str, bag: bool) -> None:
+    """A bag has no force column: its presses' target is --force."""
+    if bag and args.force is None:
+        raise CliError(
+            f"--force is required for {path}: the desired grasp force F_T [N] of every press."
         )

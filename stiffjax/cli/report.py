@@ -117,6 +117,24 @@ def fig6_csv(rows: list[dict]) -> str:
     return csv_text(FIG6_COLUMNS, [[r[c] for c in FIG6_COLUMNS] for r in rows])
 
 
+def fig6_summary(rows: list[dict]) -> str:
+    """One line per U: novel, learned, map size, median error."""
+    out = []
+    for r in rows:
+        line = (
+            f"U {r['umbral_percent']:g} %: {r['novel']} of {r['objects']} objects novel, "
+            f"{r['learned']} learned, map {r['map_size']} columns"
+        )
+        if r["dropped"]:
+            line += f" ({r['dropped']} not added: map full)"
+        if r["measured"]:
+            line += (
+                f", median error {r['error_percent_median']:.3g} % over {r['measured']} measured"
+            )
+        out.append(line + "\n")
+    return "".join(out)
+
+
 def fig6_png(rows: list[dict], path: str, title: str, learned_size: int) -> bool:
     """The small Fig. 6 (a: error vs U, b: map size vs U) as a PNG; False without matplotlib."""
     try:

@@ -97,6 +97,7 @@ def check_flags(args) -> tuple[float, list[float]]:
     options.check_points(args)
     noise = options.check_noise(args)
     options.check_bag(args, args.log, bags.is_bag(args.log), noise)
+    options.check_bag_target(args, args.log, bags.is_bag(args.log))
     return noise, umbrals
 
 
@@ -104,50 +105,12 @@ def run(args) -> int:
     import jax
     import jax.numpy as jnp
 
-    import stiffjax as sj
-
     noise, umbrals = check_flags(args)
     tmap, labels = mapfile.read(args.map, USAGE)
     path = args.log
-    if bags.is_bag(path) and args.force is None:
-        raise CliError(
-            f"--force is required for {path}: the desired grasp force F_T [N] of every press."
-        )
     objs = inputs.stream_objects(path, args, noise, tmap, args.map)
-    samples = [o.samples for o in objs]
-    n = len(samples[0].dF)
-    for s in samples:
-        if len(s.dF) != n:
-            raise CliError(
-                f"{path}: {s.at[0]}: object {s.label!r} has {len(s.dF)} samples, the first "
-                f"object {samples[0].label!r} {n}: a stream estimates every object from the same "
-                "number of samples."
-            )
-    targets = check_objects(args, tmap, samples, path)
-    if args.out_map:
-        known = {label: j for j, label in enumerate(labels) if label}
-        for o in objs:
-            if o.press is not None and o.samples.label in known:
-                raise CliError(
-                    f"{path}: {o.press.at[0]}: object {o.samples.label!r} is already column "
-                    f"{known[o.samples.label]} of {args.map}: rename it, or drop its press (a "
-                    "column is learned once)."
-                )
-    learnable = np.array([o.press is not None for o in objs])
-    full = [o.press for o in objs if o.press is not None]
-    points = args.points or max([len(p.dF) for p in full], default=2)
-    curves = np.zeros((len(objs), 2, points))
-    curves[:, 0] = np.linspace(0.0, 1.0, points)  # (no press: a stand-in never learned)
-    curves[:, 1] = np.linspace(0.0, 1.0, points)
-    if full:
-        curves[learnable] = np.stack(press_grid(full, points), axis=1)
-    stream = sj.Stream(
-        samples_dF=np.stack([s.dF for s in samples]),
-        samples_dtheta=np.stack([s.dtheta for s in samples]),
-        curves_dF=curves[:, 0],
-        curves_dtheta=curves[:, 1],
-        target_dF=np.asarray(targets),
-    )
+    targets = check_stream(args, tmap, labels, objs)
+    stream, learnable = as_stream(objs, targets, args.points)
     with library_errors(f"{path}: "):
         final, steps = options.jitted(grow_over_umbrals, **options.estimator_options(args))(
             tmap, stream, jnp.asarray(learnable), jnp.asarray(umbrals, jnp.float32)
@@ -162,29 +125,65 @@ def run(args) -> int:
         report.write(
             os.path.join(args.fig6, "fig6.csv"), report.fig6_csv(figure).encode(), "--fig6"
         )
+        name = os.path.basename(os.path.normpath(path))
         report.fig6_png(
             figure,
             os.path.join(args.fig6, "fig6.png"),
-            f"Fig. 6 of {os.path.basename(os.path.normpath(path))}: {len(objs)} objects, "
-            f"map of {int(tmap.size)} columns",
+            f"Fig. 6 of {name}: {len(objs)} objects, map of {int(tmap.size)} columns",
             int(tmap.size),
         )
-    text = report.stream(rows, args.json)
-    report.emit(args.out, text)
-    if args.out is not None:
-        for r in figure:
-            print(
-                f"U {r['umbral_percent']:g} %: {r['novel']} of {r['objects']} objects novel, "
-                f"{r['learned']} learned, map {r['map_size']} columns"
-                + (f" ({r['dropped']} not added: map full)" if r["dropped"] else "")
-                + (
-                    f", median error {r['error_percent_median']:.3g} % over {r['measured']} "
-                    "measured"
-                    if r["measured"]
-                    else ""
-                )
-            )
+    report.emit(args.out, report.stream(rows, args.json))
+    if args.out is not None:  # stdout is free: say what happened per U
+        print(report.fig6_summary(figure), end="")
     return 0
+
+
+def check_stream(args, tmap, labels, objs) -> list[float]:
+    """Equal sample counts, the estimate's checks, and (with --out-map) no press of an object
+    the map has learned already -> the targets ΔF_T."""
+    samples = [o.samples for o in objs]
+    n = len(samples[0].dF)
+    for s in samples:
+        if len(s.dF) != n:
+            raise CliError(
+                f"{args.log}: {s.at[0]}: object {s.label!r} has {len(s.dF)} samples, the first "
+                f"object {samples[0].label!r} {n}: a stream estimates every object from the same "
+                "number of samples."
+            )
+    targets = check_objects(args, tmap, samples, args.log)
+    if args.out_map:
+        known = {label: j for j, label in enumerate(labels) if label}
+        for o in objs:
+            if o.press is not None and o.samples.label in known:
+                raise CliError(
+                    f"{args.log}: {o.press.at[0]}: object {o.samples.label!r} is already column "
+                    f"{known[o.samples.label]} of {args.map}: rename it, or drop its press (a "
+                    "column is learned once)."
+                )
+    return targets
+
+
+def as_stream(objs, targets, points: int):
+    """The objects as a :class:`stiffjax.Stream` (presses resampled as ``learn`` does) and
+    the mask of those with a press.  An object without one gets a stand-in press, never
+    learned (the stream's arrays have one shape)."""
+    import stiffjax as sj
+
+    learnable = np.array([o.press is not None for o in objs])
+    full = [o.press for o in objs if o.press is not None]
+    points = points or max([len(p.dF) for p in full], default=2)
+    curves = np.zeros((len(objs), 2, points))
+    curves[:, :] = np.linspace(0.0, 1.0, points)
+    if full:
+        curves[learnable] = np.stack(press_grid(full, points), axis=1)
+    stream = sj.Stream(
+        samples_dF=np.stack([o.samples.dF for o in objs]),
+        samples_dtheta=np.stack([o.samples.dtheta for o in objs]),
+        curves_dF=curves[:, 0],
+        curves_dtheta=curves[:, 1],
+        target_dF=np.asarray(targets),
+    )
+    return stream, learnable
 
 
 def grow(tmap, stream, learnable, umbral, **opts):
@@ -193,7 +192,8 @@ def grow(tmap, stream, learnable, umbral, **opts):
     Object k is estimated with the map as it stands; if ``learnable[k]`` it
     is a one-object :func:`stiffjax.run_stream` step (a novel object is
     added), else a :func:`stiffjax.estimate_batch` call (never added).
-    Under ``vmap`` both run and the step is selected.
+    ``learnable`` is the same for every U, so under the U ``vmap`` the
+    ``lax.cond`` stays a branch.
     """
     import jax
     import jax.numpy as jnp
