@@ -51,8 +51,3 @@ def write(path: str, tmap, labels, flag: str) -> None:
 def room(tmap) -> str:
     """``"N of C columns free"``."""
     return f"{tmap.capacity - int(tmap.size)} of {tmap.capacity} columns free"
-
-
-def name(labels, column: int) -> str:
-    """A column's label, or ``column J`` where the map stores none."""
-    return labels[column] if column < len(labels) and labels[column] else f"column {column}"
