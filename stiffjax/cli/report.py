@@ -7,7 +7,7 @@ import json
 import sys
 
 from ..io import atomic_write_bytes
-from ..types import STATUS_NAMES, describe_status
+from ..status import STATUS_TEXT, describe_status
 from .errors import CliError, warn
 from .tables import csv_text
 
@@ -44,7 +44,7 @@ FIG6_COLUMNS = [
 
 def flags(status: int) -> str:
     """The names of a status bitfield's bits, joined by ``|`` (empty when ok)."""
-    return "|".join(name for bit, name in STATUS_NAMES.items() if status & bit)
+    return "|".join(name for bit, name in STATUS_TEXT.items() if status & bit)
 
 
 def record(e, umbral: float, target: float) -> dict:
