@@ -15,6 +15,7 @@ import functools
 
 import numpy as np
 
+from ..displacement import GENERATORS
 from ..estimator import UMBRAL_NORMS
 from .errors import CliError
 
@@ -29,7 +30,7 @@ def estimator_options(args) -> dict:
     """The estimator keywords of ``stiffjax estimate``/``stream``, for every library call they
     make (:func:`stiffjax.estimate`, :func:`stiffjax.estimate_batch`,
     :func:`stiffjax.run_stream`)."""
-    return {"order": args.order, "norm": args.norm}
+    return {"order": args.order, "norm": args.norm, "generator": args.generator}
 
 
 def jitted(fn, **static):
@@ -51,7 +52,8 @@ def add_noise(p: argparse.ArgumentParser) -> None:
 
 
 def add_estimator(p: argparse.ArgumentParser) -> None:
-    """--force, --contact-force, --order, --norm, --extrapolate (``estimate`` and ``stream``)."""
+    """--force, --contact-force, --generator, --order, --norm, --extrapolate (``estimate`` and
+    ``stream``)."""
     p.add_argument(
         "--force",
         type=float,
@@ -68,12 +70,20 @@ def add_estimator(p: argparse.ArgumentParser) -> None:
         "also the force at which contact begins (see --help-csv)",
     )
     p.add_argument(
+        "--generator",
+        choices=GENERATORS,
+        default="monotone",
+        help="the joint displacement generator, one of %(choices)s: monotone (default; the "
+        "estimate never falls as the target rises and lies between the samples around it) or "
+        "paper (Eqs. 5-6 as written, with --order)",
+    )
+    p.add_argument(
         "--order",
         type=int,
         default=2,
-        help="number of polynomial coefficients of Eq. 5 fitted through the samples' errors, "
-        "not the degree: 1 = a constant, 2 = a straight line (default), 3 = a parabola; "
-        "at most the number of samples",
+        help="with --generator paper: number of polynomial coefficients of Eq. 5 fitted through "
+        "the samples' errors, not the degree: 1 = a constant, 2 = a straight line (default), "
+        "3 = a parabola; at most the number of samples",
     )
     p.add_argument(
         "--norm",
@@ -169,6 +179,12 @@ def check_estimator(args) -> None:
 
 
 def check_order(args) -> None:
+    if args.order != 2 and args.generator != "paper":
+        raise CliError(
+            f"--order {args.order} sets Eq. 5's least-squares polynomial, which only "
+            "--generator paper uses (the monotone generator interpolates the samples): add "
+            "--generator paper, or leave --order at 2."
+        )
     if args.order < 1:
         raise CliError(
             "--order must be >= 1 (the number of polynomial coefficients of Eq. 5: 1 = a "

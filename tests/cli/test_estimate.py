@@ -57,7 +57,7 @@ def test_estimate_bad_inputs(learned, tmp_path, capsys):
         (["--force", "5", "--umbral", "-5"], "--umbral must be a finite percentage >= 0"),
         (["--force", "5", "--umbral", "inf"], "--umbral must be a finite percentage >= 0"),
         (
-            ["--force", "5", "--order", "0"],
+            ["--force", "5", "--order", "0", "--generator", "paper"],
             "--order must be >= 1 (the number of polynomial coefficients",
         ),
         (["--force", "5", "--noise", "-1"], "--noise must be"),
@@ -76,7 +76,10 @@ def test_estimate_flags_against_the_files_name_the_flag(learned, tmp_path, capsy
     d, _ = learned
     s = tmp_path / "s.csv"
     write_samples(s)
-    assert cli.main(["estimate", str(d / "map.npz"), str(s), "--force", "5", "--order", "7"]) == 2
+    argv = ["estimate", str(d / "map.npz"), str(s), "--force", "5"]
+    assert cli.main([*argv, "--order", "7"]) == 2  # a paper-path option without the paper path
+    assert "--order 7 sets Eq. 5's least-squares polynomial" in capsys.readouterr().err
+    assert cli.main([*argv, "--order", "7", "--generator", "paper"]) == 2
     err = capsys.readouterr().err
     assert (
         "--order 7 needs >= 7 samples, the file has 3" in err
@@ -270,7 +273,7 @@ def test_estimate_force_column_is_each_objects_target(learned, grasps, tmp_path,
         ),
         (
             "A,1,1\nA,2,2\nA,3,3\nB,1,1\nB,2,2\n",
-            ["--force", "5", "--order", "3"],
+            ["--force", "5", "--order", "3", "--generator", "paper"],
             "row 6: object 'B': --order 3 needs >= 3 samples, the object has 2",
         ),
         (
