@@ -1,10 +1,15 @@
 """A low-latency entry point for a robot's control loop (one object at a time).
 
-``jax.jit(estimate)`` pays per call for flattening the map pytree, a dozen
-argument transfers and nine result arrays.  :class:`RealtimeEstimator`
-compiles once, ahead of time, a function of a single packed input vector
-with the map baked in as a constant, and returns a single packed vector: one
-transfer each way, so a call costs little more than the dispatch itself.
+:class:`RealtimeEstimator` keeps the map in host buffers and estimates one
+object per call with :mod:`stiffjax.host_estimator`'s scalar loops compiled
+by numba (``pip install stiffjax[realtime]``): host arrays in, Python scalars
+out, no XLA dispatch, a few microseconds a call.  :meth:`~RealtimeEstimator.add_curve`
+learns a novel object in place (a resample and one column write, well under
+a millisecond), so the map grows inside the loop.
+
+Without numba it falls back to ``backend="xla"``: one ahead-of-time compiled
+XLA call with the map baked in (one packed vector each way, about a hundred
+microseconds on a small CPU), where ``add_curve`` recompiles.
 """
 
 from __future__ import annotations
@@ -15,13 +20,15 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from . import host_estimator as H
 from . import validate as V
 from .estimator import check_inputs, check_options, estimate_unchecked
-from .topomap import compact_map, validate_map
+from .topomap import validate_map
 from .types import TopoMap
 
-_F32_MAX = float(np.finfo(np.float32).max)
-_F32_TINY = float(np.nextafter(np.float32(0), np.float32(1)))  # smallest float32 > 0
+BACKENDS = ("auto", "numba", "python", "xla")
+_ND = np.ndarray
+_F64 = np.dtype(np.float64)
 
 
 class RealtimeResult(NamedTuple):
@@ -32,12 +39,23 @@ class RealtimeResult(NamedTuple):
     status: int
 
 
+def check_curve(curve_dF, curve_dtheta) -> None:
+    """The checks :func:`stiffjax.add_curve` makes on one press, with its messages."""
+    V.check_ndim("curve_dF", curve_dF, 1, "Pass one curve: [points].")
+    V.check_same_shape("curve_dF", curve_dF, "curve_dtheta", curve_dtheta)
+    if np.shape(curve_dF)[-1] < 2:
+        V.fail(f"curve_dF: a curve needs at least 2 points, got {np.shape(curve_dF)[-1]}.")
+    V.check_finite_nonneg("curve_dF", curve_dF)
+    V.check_finite_nonneg("curve_dtheta", curve_dtheta)
+    V.check_increasing_curves("curve_dF", curve_dF, "curve_dtheta", curve_dtheta)
+
+
 class RealtimeEstimator:
-    """Compiled single-object estimator for a fixed map, U and sample count.
+    """Single-object estimator for a map, U and sample count, for a control loop.
 
     Args:
-      tmap: the learned map (compacted to its active columns internally);
-        after :func:`stiffjax.add_curve`, build a new estimator.
+      tmap: the learned map (its active columns are copied to host buffers of
+        the map's capacity; free columns are room for :meth:`add_curve`).
       umbral: U in percent.
       n_samples: number of initial samples per call.
       order, norm, generator, extrapolate: as in :func:`stiffjax.estimate`; with
@@ -45,24 +63,27 @@ class RealtimeEstimator:
         map's learned range (``self.top``) is refused, with ``True`` it is
         allowed and flagged in ``status`` (``STATUS_SAMPLE_EXTRAPOLATED``,
         ``STATUS_TARGET_EXTRAPOLATED``).
+      backend: ``"numba"`` (:mod:`stiffjax.host_estimator` compiled; its first
+        build takes seconds and is cached on disk), ``"xla"`` (one compiled
+        XLA call), ``"python"`` (the numba code run as Python: a slow
+        reference), or ``"auto"`` (default): numba if it is installed, else xla.
 
     Calling it with ``(samples_dF, samples_dtheta, target_dF)`` returns a
-    :class:`RealtimeResult` of Python scalars, equal to
+    :class:`RealtimeResult` of Python scalars, equal (to float32 rounding) to
     ``sj.estimate(tmap, samples_dF, samples_dtheta, target_dF, umbral,
-    order=order, norm=norm, generator=generator, extrapolate=extrapolate)`` (same ``status``
-    bits).  It refuses what :func:`stiffjax.estimate` refuses, with the same
-    :class:`StiffjaxInputError` and message: samples that are not two
-    ``[n_samples]`` vectors (the message names the expected count), a
+    order=order, norm=norm, generator=generator, extrapolate=extrapolate)``, same
+    ``status`` bits, where ``tmap`` is the map with every :meth:`add_curve` so
+    far (:meth:`to_map`).  It refuses what :func:`stiffjax.estimate` refuses,
+    with the same :class:`StiffjaxInputError` and message: samples that are
+    not two ``[n_samples]`` vectors (the message names the expected count), a
     non-scalar target, non-finite or negative samples, a target that is not
     positive and finite, and (unless ``extrapolate``) samples or target above
-    the learned range.  The checks are NumPy/Python checks on the host values
-    (a shape compare and one vectorised bound test of the packed float32
-    input, cheaper than a dispatch); only a failing call runs
-    :func:`stiffjax.estimate`'s own validation to word the error.  The
-    bound test sees the float32 values the compiled call gets, so an input
-    within float32 rounding of a bound is judged as rounded (a target of
-    ``top + 1e-9`` is ``top``: accepted, where :func:`stiffjax.estimate`
-    refuses it).
+    the learned range.  The fast test runs on the float32 values the
+    estimate computes with (a shape compare in Python, the bound test inside
+    the compiled call); only a failing call runs :func:`stiffjax.estimate`'s
+    own validation to word the error.  An input within float32 rounding of a
+    bound is judged as rounded (a target of ``top + 1e-9`` is ``top``:
+    accepted, where :func:`stiffjax.estimate` refuses it).
     """
 
     def __init__(
@@ -75,20 +96,146 @@ class RealtimeEstimator:
         norm: str = "training",
         generator: str = "monotone",
         extrapolate: bool = False,
+        backend: str = "auto",
     ):
         validate_map(tmap)
         check_options(n_samples, order, norm, generator)
         V.check_scalar_range("umbral (percent)", umbral, lo=0.0)
-        m = compact_map(tmap)
-        n = n_samples
-        self.n_samples = n
+        if backend not in BACKENDS:
+            V.fail(f"unknown backend {backend!r}: use one of {BACKENDS}.")
+        if backend == "auto":
+            backend = "numba" if H.numba_available() else "xla"
+        if backend == "numba" and not H.numba_available():
+            V.fail(
+                "backend='numba' needs numba: pip install 'stiffjax[realtime]', or pass "
+                "backend='xla'."
+            )
+        self.backend = backend
+        self.n_samples = n = int(n_samples)
         self.order = order
         self.norm = norm
         self.generator = generator
         self.umbral = umbral
         self.extrapolate = bool(extrapolate)
-        self.top = float(m.row_dF[-1])
-        self._map = m
+        self._shape = (n,)
+
+        # Host buffers: the active columns first, in map order; free capacity after them.
+        z = np.asarray(tmap.z, np.float32)
+        active = np.flatnonzero(np.asarray(tmap.active))
+        self._rows, self._capacity = z.shape
+        self._size = len(active)
+        self._z = np.zeros(z.shape, np.float32)
+        self._z[:, : self._size] = z[:, active]
+        self._col_mean = np.zeros(self._capacity, np.float32)
+        self._col_mean[: self._size] = np.asarray(tmap.col_mean, np.float32)[active]
+        # the column each buffer slot holds in the map's numbering (added ones: its free slots)
+        free = np.setdiff1d(np.arange(self._capacity), active)
+        self._numbers = np.concatenate([active, free]).astype(np.int64)
+        self._identity = bool(np.array_equal(self._numbers, np.arange(self._capacity)))
+        self._map = tmap
+        self._added = 0
+        row_dF = np.asarray(tmap.row_dF, np.float32)
+        self._row_dF = row_dF
+        self.top = float(row_dF[-1])
+        meta = np.zeros(H.META_LEN)
+        meta[H.M_STEP] = float(row_dF[1] - row_dF[0])  # float32 difference, as row_coords
+        meta[H.M_TOP] = self.top
+        meta[H.M_GAP] = float(np.float32(tmap.gap))
+        meta[H.M_GAP_DTHETA] = float(np.float32(tmap.gap_dtheta))
+        meta[H.M_UMBRAL] = float(np.float32(umbral))
+        meta[H.M_F_HI] = H.F32_MAX if self.extrapolate else self.top
+        meta[H.M_SIZE] = self._size
+        meta[H.M_ORDER] = order
+        meta[H.M_NORM] = H.NORM_CODES[norm]
+        meta[H.M_GENERATOR] = H.GENERATOR_CODES[generator]
+        self._meta = meta
+        if backend == "xla":
+            self._build_xla()
+        else:
+            self._kernel = H.compiled() if backend == "numba" else H.estimate_one
+            x = np.full(n, 0.5 * self.top)
+            self._kernel(self._z, self._col_mean, self._meta, x, x, 0.5 * self.top)
+
+    # ------------------------------------------------------------ state
+    @property
+    def size(self) -> int:
+        """Number of learned columns (grows with :meth:`add_curve`)."""
+        return self._size
+
+    @property
+    def capacity(self) -> int:
+        return self._capacity
+
+    def to_map(self) -> TopoMap:
+        """The map this estimator holds: the one given, with every :meth:`add_curve` since."""
+        m = self._map
+        if not self._added:
+            return m
+        k0 = self._size - self._added
+        slots = self._numbers[k0 : self._size]
+        z = np.asarray(m.z, np.float32).copy()
+        z[:, slots] = self._z[:, k0 : self._size]
+        col_mean = np.asarray(m.col_mean, np.float32).copy()
+        col_mean[slots] = self._col_mean[k0 : self._size]
+        active = np.asarray(m.active).copy()
+        active[slots] = True
+        return m._replace(
+            z=jnp.asarray(z),
+            active=jnp.asarray(active),
+            size=jnp.asarray(int(m.size) + self._added, jnp.int32),
+            col_mean=jnp.asarray(col_mean),
+        )
+
+    def add_curve(self, curve_dF, curve_dtheta, extrapolate: bool = False) -> int:
+        """Learn a novel object in place: its full press becomes a new column.
+
+        Same checks, errors and column as :func:`stiffjax.add_curve` (the map's
+        next free slot); the next call already reads the new column.  With the
+        numba backend this is a resample and one column write (well under a
+        millisecond); with ``backend="xla"`` the call is recompiled.
+
+        Returns:
+          The new column's number (as ``column`` of a later result reports it).
+
+        Raises:
+          StiffjaxInputError: bad curve, curve short of the range, map full.
+        """
+        check_curve(curve_dF, curve_dtheta)
+        if self._size >= self._capacity:
+            V.fail(
+                f"the map is full (capacity {self._capacity}): learn it again with a larger "
+                "capacity "
+                "or raise the umbral U so fewer objects are added."
+            )
+        col, short = H.resample(curve_dF, curve_dtheta, self._row_dF)
+        if short and not extrapolate:
+            V.fail(
+                f"curve_dF stops at {float(np.max(curve_dF)):.4g}, short of the learned range "
+                f"{self.top:.4g}: press the object through the whole range, or pass "
+                "extrapolate=True."
+            )
+        k = self._size
+        self._z[:, k] = col
+        c = col.astype(np.float64)
+        self._col_mean[k] = (c.sum() - 0.5 * (c[0] + c[-1])) / (self._rows - 1)
+        self._size = k + 1
+        self._meta[H.M_SIZE] = self._size
+        self._added += 1
+        if self.backend == "xla":
+            self._build_xla()
+        return int(self._numbers[k])
+
+    # ------------------------------------------------------------ estimate
+    def _build_xla(self):
+        n = self.n_samples
+        z = jnp.asarray(self._z[:, : self._size])
+        m = self._map._replace(
+            z=z,
+            active=jnp.ones(self._size, bool),
+            size=jnp.asarray(self._size, jnp.int32),
+            col_mean=jnp.asarray(self._col_mean[: self._size]),
+        )
+        order, norm, generator, umbral = self.order, self.norm, self.generator, self.umbral
 
         def packed(x):
             e = estimate_unchecked(
@@ -111,16 +258,11 @@ class RealtimeEstimator:
                 ]
             )
 
-        self._call = (
-            jax.jit(packed).lower(jax.ShapeDtypeStruct((2 * n + 1,), jnp.float32)).compile()
-        )
+        self._xla = jax.jit(packed).lower(jax.ShapeDtypeStruct((2 * n + 1,), jnp.float32)).compile()
         self._buf = np.empty(2 * n + 1, np.float32)
-        # Accepted packed input: lo <= [dF, dtheta, target] <= hi, one vectorised test per call.
-        # Finite and >= 0 everywhere, target > 0; dF and target <= top unless extrapolating.
-        # NaN fails both comparisons and inf fails <= float32 max.
-        f_hi = _F32_MAX if self.extrapolate else self.top
-        self._lo = np.array([0.0] * (2 * n) + [_F32_TINY], np.float32)
-        self._hi = np.array([f_hi] * n + [_F32_MAX] * n + [f_hi], np.float32)
+        f_hi = self._meta[H.M_F_HI]
+        self._lo = np.array([0.0] * (2 * n) + [H.F32_TINY], np.float32)
+        self._hi = np.array([f_hi] * n + [H.F32_MAX] * n + [f_hi], np.float32)
 
     def _refuse(self, samples_dF, samples_dtheta, target_dF):
         """A call failed the fast checks: raise :func:`stiffjax.estimate`'s error for it.
@@ -142,6 +284,7 @@ class RealtimeEstimator:
                 f"pass arrays of shape ({n},), or build RealtimeEstimator(tmap, ..., "
                 f"n_samples={k})."
             )
+        # (estimate's value checks read only the map's row range: any map with those rows)
         check_inputs(
             self._map,
             np.asarray(samples_dF),
@@ -155,23 +298,54 @@ class RealtimeEstimator:
         )
 
     def __call__(self, samples_dF, samples_dtheta, target_dF) -> RealtimeResult:
-        n = self.n_samples
-        # Shapes: read off arrays directly (np.shape of a list converts it, ~1 µs): lists and
-        # scalars-as-arrays take the slower second look, a wrong shape is refused by name.
-        if (
-            getattr(samples_dF, "shape", None) != (n,)
-            or getattr(samples_dtheta, "shape", None) != (n,)
-            or not isinstance(target_dF, (float, int))
-            and np.ndim(target_dF) != 0
+        a, b, t = samples_dF, samples_dtheta, target_dF
+        # Shapes: read off float64 vectors directly (np.shape of a list converts it, ~1 µs);
+        # anything else takes the slower second look, a wrong shape is refused by name.
+        if not (
+            type(a) is _ND
+            and type(b) is _ND
+            and a.dtype is _F64
+            and b.dtype is _F64
+            and a.shape == self._shape
+            and b.shape == self._shape
         ):
-            samples_dF, samples_dtheta = np.asarray(samples_dF), np.asarray(samples_dtheta)
-            if samples_dF.shape != (n,) or samples_dtheta.shape != (n,) or np.ndim(target_dF) != 0:
-                self._refuse(samples_dF, samples_dtheta, target_dF)
-        b = self._buf
-        b[:n] = samples_dF
-        b[n : 2 * n] = samples_dtheta
-        b[2 * n] = target_dF
-        if not ((self._lo <= b) & (b <= self._hi)).all():
-            self._refuse(samples_dF, samples_dtheta, target_dF)
-        out = np.asarray(self._call(b))
-        return RealtimeResult(float(out[0]), float(out[1]), int(out[2]), bool(out[3]), int(out[4]))
+            a, b = np.asarray(a), np.asarray(b)
+            if a.shape != self._shape or b.shape != self._shape:
+                self._refuse(a, b, t)
+            a, b = a.astype(np.float64, copy=False), b.astype(np.float64, copy=False)
+        if type(t) is not float:
+            if np.ndim(t) != 0:
+                self._refuse(a, b, t)
+            t = float(t)
+        if self.backend == "xla":
+            return self._call_xla(a, b, t)
+        ok, dtheta, dp, j, novel, status = self._kernel(
+            self._z, self._col_mean, self._meta, a, b, t
+        )
+        if not ok:
+            self._refuse(a, b, t)
+        if not self._identity:
+            j = self._numbers[j]
+        if self.backend == "python":  # (numba returns Python scalars)
+            dtheta, dp, j, novel, status = (
+                float(dtheta),
+                float(dp),
+                int(j),
+                bool(novel),
+                int(status),
+            )
+        return RealtimeResult(dtheta, dp, j, novel, status)
+
+    def _call_xla(self, a, b, t) -> RealtimeResult:
+        n = self.n_samples
+        buf = self._buf
+        buf[:n] = a
+        buf[n : 2 * n] = b
+        buf[2 * n] = t
+        if not ((self._lo <= buf) & (buf <= self._hi)).all():
+            self._refuse(a, b, t)
+        out = np.asarray(self._xla(buf))
+        j = int(out[2])
+        if not self._identity:
+            j = int(self._numbers[j])
+        return RealtimeResult(float(out[0]), float(out[1]), j, bool(out[3]), int(out[4]))

@@ -1,13 +1,27 @@
-"""RealtimeEstimator: agrees with sj.estimate and refuses what it refuses, with the same errors."""
+"""RealtimeEstimator and its host twin of the estimator (stiffjax.host_estimator).
 
+The twin is held against stiffjax.estimate on thousands of random objects covering every guard
+(both generators, every umbral norm, Eq. 5 orders 1-4, novelty, status bits): against the
+float32 JAX estimate users get, to float32 rounding, and against the same JAX code run in float64
+on the same float32 data, to float64 rounding (where float32 JAX itself is ill-conditioned: Eq. 5
+of order >= 3, a segment barely above the linear threshold).  RealtimeEstimator refuses what
+sj.estimate refuses, with the same errors, and its add_curve equals sj.add_curve.
+"""
+
+import jax
+import jax.numpy as jnp
 import numpy as np
 import pytest
 
 import stiffjax as sj
+from stiffjax import displacement
+from stiffjax import host_estimator as H
 
 F_MAX = 10.0
 S_DF = np.array([1.0, 2.0, 3.0])
 S_DT = np.array([1.0, 1.5, 2.0])
+NUMBA = H.numba_available()
+needs_numba = pytest.mark.skipif(not NUMBA, reason="numba not installed (stiffjax[realtime])")
 
 
 @pytest.fixture(scope="module")
@@ -29,26 +43,318 @@ def rt_extrap(tmap):
     return sj.RealtimeEstimator(tmap, 10.0, extrapolate=True)
 
 
-def assert_same(r, e):
+def assert_same(r, e, atol=1e-6):
     assert r.status == int(e.status)
     assert r.column == int(e.column) and r.novel == bool(e.novel)
     np.testing.assert_allclose(
-        [r.dtheta, r.dp], [float(e.dtheta), float(e.dp)], rtol=1e-5, atol=1e-6
+        [r.dtheta, r.dp], [float(e.dtheta), float(e.dp)], rtol=1e-5, atol=atol
     )
 
 
+# ------------------------------------------------------------- random maps and objects
+def random_map(rng, n, capacity, rows=64):
+    """A map learned from ``n`` random nonlinear presses up to F_MAX (NumPy curves)."""
+    cdF = np.tile(np.linspace(0.0, F_MAX, 32), (n, 1))
+    k = np.sort(rng.uniform(0.3, 12.0, n))[:, None]
+    a = rng.uniform(0.5, 1.3, (n, 1))
+    c = rng.uniform(0.0, 0.1, (n, 1))
+    return sj.learn_map(cdF, (cdF / k) ** a + c * cdF, rows=rows, capacity=capacity)
+
+
+def random_objects(rng, m, top, n=3):
+    """``m`` objects' samples ``[m, n]`` and targets ``[m]`` (float32) with every case the
+    estimator guards: unordered samples, a sample at zero, a steep last segment (the exponent
+    cap), objects stiffer than the map (Eq. 6 without a root), two samples at one force,
+    targets below the first sample, and forces above the learned range (a fifth of them)."""
+    sdF = np.sort(rng.uniform(0.02 * top, top, (m, n)), axis=1)
+    up = rng.random(m) < 0.2
+    sdF[up] *= 1.2
+    k = rng.uniform(0.2, 15.0, (m, 1))
+    a = rng.uniform(0.4, 1.5, (m, 1))
+    sdt = np.abs((sdF / k) ** a * (1 + 0.02 * rng.standard_normal((m, n))))
+    tgt = rng.uniform(0.02 * top, top, m) * np.where(rng.random(m) < 0.2, 1.4, 1.0)
+    case = rng.integers(0, 10, m)
+    r = np.arange(m)
+    col = rng.integers(0, n - 1, m)
+    for arr in (sdF, sdt):  # unordered: two neighbours swapped
+        pick = (case == 1) & (rng.random(m) < 0.6)
+        i, j = r[pick], col[pick]
+        arr[i, j], arr[i, j + 1] = arr[i, j + 1].copy(), arr[i, j].copy()
+    sdF[(case == 2) & (rng.random(m) < 0.5), 0] = 0.0
+    sdt[(case == 2) & (rng.random(m) < 0.5), 0] = 0.0
+    sdt[case == 3, -1] *= rng.uniform(2.0, 8.0, (case == 3).sum())
+    sdt[case == 4] *= rng.uniform(0.02, 0.3, ((case == 4).sum(), 1))
+    sdF[case == 5, 1] = sdF[case == 5, 0]
+    low = case == 6
+    tgt[low] = rng.uniform(0.0, 1.0, low.sum()) * sdF[low, 0] + 1e-3
+    return sdF.astype(np.float32), sdt.astype(np.float32), tgt.astype(np.float32)
+
+
+def meta_for(tmap, umbral, order, norm, generator, step=None):
+    """The twin's parameters as RealtimeEstimator builds them (every force accepted)."""
+    row_dF = np.asarray(tmap.row_dF, np.float32)
+    meta = np.zeros(H.META_LEN)
+    meta[H.M_STEP] = float(row_dF[1] - row_dF[0]) if step is None else step
+    meta[H.M_TOP] = float(row_dF[-1])
+    meta[H.M_GAP] = float(tmap.gap)
+    meta[H.M_GAP_DTHETA] = float(tmap.gap_dtheta)
+    meta[H.M_UMBRAL] = umbral
+    meta[H.M_F_HI] = H.F32_MAX
+    meta[H.M_SIZE] = int(tmap.size)
+    meta[H.M_ORDER] = order
+    meta[H.M_NORM] = H.NORM_CODES[norm]
+    meta[H.M_GENERATOR] = H.GENERATOR_CODES[generator]
+    return meta
+
+
+def twin(kernel, tmap, meta, sdF, sdt, tgt):
+    z, cm = np.array(tmap.z, np.float32), np.array(tmap.col_mean, np.float32)
+    res = [
+        kernel(z, cm, meta, sdF[i].astype(float), sdt[i].astype(float), float(tgt[i]))
+        for i in range(len(tgt))
+    ]
+    names = ("accepted", "dtheta", "dp", "column", "novel", "status")
+    return {k: np.array([r[c] for r in res]) for c, k in enumerate(names)}
+
+
+def sse(tmap, s_dF, s_dt, j):
+    """Σ_n (Δθ_n - Z_j(ΔF_n))² in float64 (to judge a near tie between two columns)."""
+    z = np.asarray(tmap.z, np.float64)
+    pos = s_dF / float(tmap.row_dF[1] - tmap.row_dF[0])
+    i = np.clip(np.floor(pos), 0, z.shape[0] - 2).astype(int)
+    t = pos - i
+    return float(np.sum((s_dt - (z[i, j] * (1 - t) + z[i + 1, j] * t)) ** 2))
+
+
+def assert_twin_matches(tw, e, tmap, sdF, sdt, rtol, rtol_all):
+    """Discrete results equal (but for near ties, judged in float64), values to ``rtol`` for
+    99 % of the objects and ``rtol_all`` for every one."""
+    col, ecol = tw["column"], np.asarray(e.column)
+    tie = np.zeros(len(col), bool)
+    for i in np.flatnonzero(col != ecol):
+        a, b = (sse(tmap, sdF[i].astype(float), sdt[i].astype(float), j) for j in (col[i], ecol[i]))
+        assert abs(a - b) <= 1e-5 * max(a, b), f"object {i}: column {col[i]} vs {ecol[i]}"
+        tie[i] = True
+    ok = ~tie
+    assert tie.mean() < 0.01
+    u_abs, dp = np.asarray(e.umbral_abs), np.asarray(e.dp)
+    near = np.abs(dp - u_abs) <= 1e-5 * np.abs(u_abs)
+    np.testing.assert_array_equal(tw["novel"][ok & ~near], np.asarray(e.novel)[ok & ~near])
+    np.testing.assert_array_equal(tw["status"][ok], np.asarray(e.status)[ok])
+    for name in ("dtheta", "dp"):
+        got, ref = tw[name][ok], np.asarray(getattr(e, name), np.float64)[ok]
+        close = np.isclose(got, ref, rtol=rtol, atol=1e-6)
+        assert close.mean() >= 0.99, f"{name}: {np.sum(~close)} of {len(ref)} beyond {rtol}"
+        np.testing.assert_allclose(got, ref, rtol=rtol_all, atol=1e-6, err_msg=name)
+
+
+@pytest.fixture(scope="module")
+def kernel():
+    return H.compiled() if NUMBA else H.estimate_one
+
+
+@pytest.fixture(scope="module")
+def cases():
+    rng = np.random.default_rng(7)
+    tmap = random_map(rng, 20, capacity=28)
+    top = float(tmap.row_dF[-1])
+    return tmap, random_objects(rng, 2000, top), random_objects(rng, 500, top, n=4)
+
+
+def jax_batch(tmap, objs, umbral, generator, norm, order):
+    f = jax.jit(
+        jax.vmap(
+            lambda a, b, c: sj.estimate_unchecked(
+                tmap, a, b, c, umbral, order=order, norm=norm, generator=generator
+            )
+        )
+    )
+    return f(*objs)
+
+
+@pytest.mark.parametrize(
+    "generator, norm, order",
+    [
+        ("monotone", "training", 2),
+        ("monotone", "bracket", 2),
+        ("paper", "training_dtheta", 2),
+        ("paper", "bracket", 1),
+    ],
+)
+def test_twin_equals_float32_estimate(cases, kernel, generator, norm, order):
+    tmap, objs, _ = cases
+    e = jax_batch(tmap, objs, 300.0, generator, norm, order)
+    tw = twin(kernel, tmap, meta_for(tmap, 300.0, order, norm, generator), *objs)
+    assert np.all(tw["accepted"])
+    assert_twin_matches(tw, e, tmap, *objs[:2], rtol=1e-4, rtol_all=3e-3)
+    # every guard was met: extrapolation, both generator bits, Eq. 6's fallback
+    bits = np.bitwise_or.reduce(tw["status"])
+    want = sj.Status.TARGET_EXTRAPOLATED | sj.Status.SAMPLE_EXTRAPOLATED
+    if generator == "monotone":
+        want |= sj.Status.SAMPLES_UNORDERED | sj.Status.EXPONENT_CLIPPED
+    else:
+        want |= sj.Status.EQ6_CLIPPED
+    assert bits & want == want
+    assert 0.1 < np.mean(tw["novel"]) < 0.9, np.mean(tw["novel"])
+
+
+@pytest.mark.parametrize(
+    "generator, norm, order, n",
+    [
+        ("monotone", "training_dtheta", 2, 3),
+        ("paper", "bracket", 2, 3),
+        ("paper", "training", 3, 3),
+        ("paper", "training", 4, 4),
+    ],
+)
+def test_twin_equals_float64_estimate(cases, kernel, generator, norm, order, n):
+    tmap, objs3, objs4 = cases
+    objs = objs3 if n == 3 else objs4
+    with jax.enable_x64(True):
+        m64 = tmap._replace(
+            z=jnp.asarray(np.asarray(tmap.z), jnp.float64),
+            row_dF=jnp.asarray(np.asarray(tmap.row_dF), jnp.float64),
+            col_mean=jnp.asarray(np.asarray(tmap.col_mean), jnp.float64),
+            gap=jnp.asarray(float(tmap.gap), jnp.float64),
+            gap_dtheta=jnp.asarray(float(tmap.gap_dtheta), jnp.float64),
+        )
+        e = jax_batch(m64, tuple(o.astype(np.float64) for o in objs), 300.0, generator, norm, order)
+        e = jax.tree_util.tree_map(np.asarray, e)
+        step = float(m64.row_dF[1] - m64.row_dF[0])
+    tw = twin(kernel, tmap, meta_for(tmap, 300.0, order, norm, generator, step=step), *objs)
+    # (the twin rounds dtheta and dp to float32 at the end)
+    assert_twin_matches(tw, e, tmap, *objs[:2], rtol=1e-6, rtol_all=1e-6)
+
+
+def test_twin_as_python_equals_compiled(cases, kernel):
+    tmap, objs, _ = cases
+    objs = tuple(o[:150] for o in objs)
+    for generator, norm, order in (("monotone", "bracket", 2), ("paper", "training", 3)):
+        meta = meta_for(tmap, 300.0, order, norm, generator)
+        a, b = twin(kernel, tmap, meta, *objs), twin(H.estimate_one, tmap, meta, *objs)
+        for name in a:
+            np.testing.assert_array_equal(a[name], b[name])
+
+
+def test_twin_constants_are_the_estimators():
+    assert H.LOG_RATIO_MIN == displacement._LOG_RATIO_MIN
+    assert H.EXPONENT_MAX == displacement.EXPONENT_MAX
+    assert tuple(H.NORM_CODES) == sj.estimator.UMBRAL_NORMS
+
+
+# ------------------------------------------------------------- RealtimeEstimator
 @pytest.mark.parametrize(
     "s_dF, s_dt, t",
     [
         (S_DF, S_DT, 5.0),
         (np.array([0.5, 3.0, 7.0]), np.array([0.4, 2.0, 4.5]), 9.0),
         ([1.0, 2.0, 3.0], [1.0, 1.5, 2.0], np.float32(4.0)),  # lists and a NumPy scalar
+        (S_DF.astype(np.float32), np.arange(6.0)[::2] * 0.5 + 1.0, 5),  # float32, a strided view
     ],
 )
 def test_agrees_with_estimate(tmap, rt, s_dF, s_dt, t):
     assert_same(rt(s_dF, s_dt, t), sj.estimate(tmap, np.asarray(s_dF), np.asarray(s_dt), t, 10.0))
 
 
+def test_result_is_python_scalars(rt):
+    r = rt(S_DF, S_DT, 5.0)
+    assert [type(v) for v in r] == [float, float, int, bool, int]
+
+
+def test_a_target_the_float32_cast_zeroes_is_flagged_like_estimate(tmap, rt):
+    # estimate accepts 1e-50 (> 0) and computes with float32 0: NaN with NONFINITE
+    r, e = rt(S_DF, S_DT, 1e-50), sj.estimate(tmap, S_DF, S_DT, 1e-50, 10.0)
+    assert r.status == int(e.status) and r.status & sj.Status.NONFINITE
+    assert np.isnan(r.dtheta) and np.isnan(float(e.dtheta)) and not r.novel
+
+
+@pytest.mark.parametrize("backend", ["xla", "python"])
+def test_other_backends_agree_and_refuse(tmap, backend):
+    r = sj.RealtimeEstimator(tmap, 10.0, generator="paper", norm="bracket", backend=backend)
+    for s_dF, s_dt, t in [(S_DF, S_DT, 5.0), (np.array([0.5, 3.0, 7.0]), S_DT * 2, 9.0)]:
+        e = sj.estimate(tmap, s_dF, s_dt, t, 10.0, generator="paper", norm="bracket")
+        assert_same(r(s_dF, s_dt, t), e)
+    with pytest.raises(sj.StiffjaxInputError, match="above the learned range"):
+        r(S_DF, S_DT, 2 * F_MAX)
+
+
+def test_unknown_backend_refused(tmap):
+    with pytest.raises(sj.StiffjaxInputError, match="unknown backend"):
+        sj.RealtimeEstimator(tmap, backend="gpu")
+
+
+def test_map_with_gaps_reports_the_maps_column_numbers(tmap):
+    active = np.asarray(tmap.active).copy()
+    active[[1, 4]] = False
+    gappy = tmap._replace(active=jnp.asarray(active), size=jnp.asarray(6, jnp.int32))
+    r = sj.RealtimeEstimator(gappy, 10.0)
+    rng = np.random.default_rng(3)
+    sdF, sdt, tgt = random_objects(rng, 40, F_MAX)
+    e = jax_batch(gappy, (sdF, sdt, np.minimum(tgt, F_MAX)), 10.0, "monotone", "training", 2)
+    fast = [
+        r(sdF[i], sdt[i], float(min(tgt[i], F_MAX))) for i in range(40) if sdF[i].max() <= F_MAX
+    ]
+    keep = sdF.max(1) <= F_MAX
+    np.testing.assert_array_equal([f.column for f in fast], np.asarray(e.column)[keep])
+    assert not set(np.asarray(e.column)[keep]) & {1, 4}
+
+
+# ------------------------------------------------------------- learning in the loop
+def test_add_curve_equals_sj_add_curve(tmap):
+    r = sj.RealtimeEstimator(tmap, 10.0, norm="bracket")
+    cdF = np.linspace(0.0, F_MAX, 40)
+    curves = [(cdF, (cdF / k) ** 0.9 + 0.02 * cdF) for k in (1.7, 3.3, 0.9)]
+    ref = tmap
+    for i, (a, b) in enumerate(curves):
+        assert r.add_curve(a, b) == 8 + i
+        ref = sj.add_curve(ref, a, b)
+    assert r.size == 11
+    m = r.to_map()
+    np.testing.assert_allclose(m.z, ref.z, rtol=1e-6, atol=1e-6)
+    np.testing.assert_allclose(m.col_mean, ref.col_mean, rtol=1e-6)
+    np.testing.assert_array_equal(m.active, ref.active)
+    assert int(m.size) == int(ref.size) and int(m.dropped) == int(ref.dropped)
+    # an object like the first added curve is now estimated from it
+    s_dF = np.array([2.0, 4.0, 6.0])
+    s_dt = (s_dF / 1.7) ** 0.9 + 0.02 * s_dF
+    got, e = r(s_dF, s_dt, 7.0), sj.estimate(ref, s_dF, s_dt, 7.0, 10.0, norm="bracket")
+    # (DP of an object on a column, sqrt|Δθ² - Z²| with Δθ ~ Z, moves by 1e-4 relative
+    # with the last bit of Z: the column resampled in NumPy or in JAX)
+    assert_same(got, e, atol=1e-5)
+    assert got.column == 8 and not got.novel
+
+
+def test_add_curve_refuses_like_sj_add_curve(tmap):
+    r = sj.RealtimeEstimator(tmap, 10.0)
+    cdF = np.linspace(0.0, F_MAX, 16)
+    bad = [
+        (cdF, cdF[::-1]),  # not a press
+        (cdF[:, None], cdF[:, None]),  # not one curve
+        (cdF[:1], cdF[:1]),  # one point
+        (cdF, np.where(cdF > 5, np.nan, cdF)),  # a dropout
+        (cdF * 0.5, np.linspace(0.0, 3.0, 16)),  # short of the range
+    ]
+    for a, b in bad:
+        with pytest.raises(sj.StiffjaxInputError) as ref:
+            sj.add_curve(tmap, a, b)
+        with pytest.raises(sj.StiffjaxInputError) as got:
+            r.add_curve(a, b)
+        assert str(got.value) == str(ref.value)
+    full = sj.RealtimeEstimator(sj.compact_map(tmap), 10.0)
+    with pytest.raises(sj.StiffjaxInputError, match="the map is full"):
+        full.add_curve(cdF, np.linspace(0.0, 3.0, 16))
+    assert r.size == 8  # nothing was added
+
+
+def test_add_curve_on_the_xla_backend(tmap):
+    r = sj.RealtimeEstimator(tmap, 10.0, backend="xla")
+    cdF = np.linspace(0.0, F_MAX, 40)
+    r.add_curve(cdF, (cdF / 1.7) ** 0.9)
+    ref = sj.add_curve(tmap, cdF, (cdF / 1.7) ** 0.9)
+    assert_same(r(S_DF, S_DT, 5.0), sj.estimate(ref, S_DF, S_DT, 5.0, 10.0))
+
+
+# ------------------------------------------------------------- refusals
 @pytest.mark.parametrize("k", [2, 4])
 def test_wrong_sample_count_is_a_clear_input_error(rt, k):
     with pytest.raises(sj.StiffjaxInputError, match=r"n_samples=3.*shape \(3,\)"):
