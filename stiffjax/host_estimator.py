@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import functools
 import math
+from typing import NamedTuple
 
 import numpy as np
 
@@ -324,18 +325,62 @@ def estimate_one(z, col_mean, meta, samples_dF, samples_dtheta, target_dF):
     return accepted, f32(dtheta), f32(dp), j, novel, status | gen_status
 
 
-def resample(curve_dF, curve_dtheta, row_dF):
-    """:func:`stiffjax.topomap.resample_curve` in NumPy: ``([rows] float32 column, short)``."""
-    xp = np.concatenate([[0.0], np.maximum.accumulate(np.asarray(curve_dF, np.float32))])
-    fp = np.concatenate([[0.0], np.asarray(curve_dtheta, np.float32)]).astype(np.float64)
-    xp = xp.astype(np.float64)
-    rows = np.asarray(row_dF, np.float64)
-    col = np.interp(rows, xp, fp)
-    dx = xp[-1] - xp[-2]
-    slope = (fp[-1] - fp[-2]) / dx if dx > 0 else 0.0
-    above = rows > xp[-1]
-    col[above] = fp[-1] + slope * (rows[above] - xp[-1])
-    return col.astype(np.float32), bool(above.any())
+LEARNED, BAD_CURVE, SHORT, FULL = range(4)
+
+
+def learn_column(z, col_mean, meta, row_dF, curve_dF, curve_dtheta, extrapolate):
+    """:func:`stiffjax.add_curve` in place: the press resampled into column ``meta[M_SIZE]``.
+
+    Checks the values :func:`stiffjax.add_curve` checks (finite, >= 0, Δθ
+    strictly increasing, ΔF non-decreasing and rising), resamples as
+    :func:`stiffjax.topomap.resample_curve` (first contact prepended, running
+    maximum of ΔF, linear between points and along the last segment above
+    them; on the float32-rounded press, like the JAX path), and writes the
+    column, its row mean and the new size, unless it returns a refusal.
+
+    Returns:
+      ``LEARNED``, or what refused it: ``BAD_CURVE``, ``SHORT`` (the press
+      stops below the learned range and ``extrapolate`` is False) or ``FULL``.
+    """
+    n = curve_dF.shape[0]
+    size = int(meta[M_SIZE])
+    for k in range(n):
+        f, d = curve_dF[k], curve_dtheta[k]
+        if not (math.isfinite(f) and math.isfinite(d) and f >= 0.0 and d >= 0.0):
+            return BAD_CURVE
+        if k > 0 and (d <= curve_dtheta[k - 1] or f < curve_dF[k - 1]):
+            return BAD_CURVE
+    if n < 2 or curve_dF[n - 1] <= curve_dF[0]:
+        return BAD_CURVE
+    if size >= z.shape[1]:
+        return FULL
+    xs = np.empty(n + 1)
+    ys = np.empty(n + 1)
+    xs[0], ys[0] = 0.0, 0.0
+    for k in range(n):
+        xs[k + 1] = max(f32(curve_dF[k]), xs[k])
+        ys[k + 1] = f32(curve_dtheta[k])
+    rows = z.shape[0]
+    if row_dF[rows - 1] > xs[n] and not extrapolate:
+        return SHORT
+    dx = xs[n] - xs[n - 1]
+    slope = (ys[n] - ys[n - 1]) / dx if dx > 0 else 0.0
+    seg = 0
+    total = 0.0
+    for r in range(rows):
+        x = np.float64(row_dF[r])
+        if x > xs[n]:
+            v = ys[n] + slope * (x - xs[n])
+        else:
+            while seg < n - 1 and xs[seg + 1] <= x:  # xs[seg] <= x < xs[seg + 1] (or the last)
+                seg += 1
+            w = xs[seg + 1] - xs[seg]  # (jnp.interp: a zero-width segment reads its start)
+            v = ys[seg] + (ys[seg + 1] - ys[seg]) * (x - xs[seg]) / w if w > 0 else ys[seg]
+        z[r, size] = v
+        total += np.float64(z[r, size]) * (0.5 if r == 0 or r == rows - 1 else 1.0)
+    col_mean[size] = total / (rows - 1)
+    meta[M_SIZE] = size + 1
+    return LEARNED
 
 
 def numba_available() -> bool:
@@ -360,9 +405,15 @@ _HELPERS = (
 )
 
 
+class Compiled(NamedTuple):
+    estimate_one: object
+    learn_column: object
+
+
 @functools.cache
-def compiled():
-    """:func:`estimate_one` compiled by numba (cached on disk; the first build takes seconds).
+def compiled() -> Compiled:
+    """:func:`estimate_one` and :func:`learn_column` compiled by numba (cached on disk; the
+    first build takes seconds).
 
     The helpers it calls are compiled with it (numba resolves them as module
     globals, so they are rebound here to their compiled versions in a private
@@ -392,5 +443,17 @@ def compiled():
         nt.float64[:],
         nt.float64,
     )
-    fn = estimate_one
-    return jit(sig)(types.FunctionType(fn.__code__, ns, fn.__name__, fn.__defaults__))
+    learn_sig = (
+        nt.float32[:, ::1],
+        nt.float32[::1],
+        nt.float64[::1],
+        nt.float32[::1],
+        nt.float64[:],
+        nt.float64[:],
+        nt.boolean,
+    )
+    fns = [
+        jit(signature)(types.FunctionType(fn.__code__, ns, fn.__name__, fn.__defaults__))
+        for fn, signature in ((estimate_one, sig), (learn_column, learn_sig))
+    ]
+    return Compiled(*fns)

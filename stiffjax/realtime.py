@@ -4,8 +4,8 @@
 object per call with :mod:`stiffjax.host_estimator`'s scalar loops compiled
 by numba (``pip install stiffjax[realtime]``): host arrays in, Python scalars
 out, no XLA dispatch, a few microseconds a call.  :meth:`~RealtimeEstimator.add_curve`
-learns a novel object in place (a resample and one column write, well under
-a millisecond), so the map grows inside the loop.
+learns a novel object in place (its press checked, resampled and written as
+one more column by one compiled call), so the map grows inside the loop.
 
 Without numba it falls back to ``backend="xla"``: one ahead-of-time compiled
 XLA call with the map baked in (one packed vector each way, about a hundred
@@ -134,7 +134,7 @@ class RealtimeEstimator:
         self._identity = bool(np.array_equal(self._numbers, np.arange(self._capacity)))
         self._map = tmap
         self._added = 0
-        row_dF = np.asarray(tmap.row_dF, np.float32)
+        row_dF = np.array(tmap.row_dF, np.float32)  # (a writable copy: numba takes no read-only)
         self._row_dF = row_dF
         self.top = float(row_dF[-1])
         meta = np.zeros(H.META_LEN)
@@ -149,10 +149,12 @@ class RealtimeEstimator:
         meta[H.M_NORM] = H.NORM_CODES[norm]
         meta[H.M_GENERATOR] = H.GENERATOR_CODES[generator]
         self._meta = meta
+        fns = H.compiled() if backend == "numba" else H
+        self._learn = fns.learn_column
         if backend == "xla":
             self._build_xla()
         else:
-            self._kernel = H.compiled() if backend == "numba" else H.estimate_one
+            self._kernel = fns.estimate_one
             x = np.full(n, 0.5 * self.top)
             self._kernel(self._z, self._col_mean, self._meta, x, x, 0.5 * self.top)
 
@@ -191,8 +193,9 @@ class RealtimeEstimator:
 
         Same checks, errors and column as :func:`stiffjax.add_curve` (the map's
         next free slot); the next call already reads the new column.  With the
-        numba backend this is a resample and one column write (well under a
-        millisecond); with ``backend="xla"`` the call is recompiled.
+        numba backend this is one compiled call (the checks, the resample, the
+        column write: microseconds); with ``backend="xla"`` the call is then
+        recompiled.
 
         Returns:
           The new column's number (as ``column`` of a later result reports it).
@@ -200,26 +203,28 @@ class RealtimeEstimator:
         Raises:
           StiffjaxInputError: bad curve, curve short of the range, map full.
         """
-        check_curve(curve_dF, curve_dtheta)
-        if self._size >= self._capacity:
+        V.check_ndim("curve_dF", curve_dF, 1, "Pass one curve: [points].")
+        V.check_same_shape("curve_dF", curve_dF, "curve_dtheta", curve_dtheta)
+        a = np.asarray(curve_dF, np.float64)
+        b = np.asarray(curve_dtheta, np.float64)
+        k = self._size
+        code = self._learn(self._z, self._col_mean, self._meta, self._row_dF, a, b, extrapolate)
+        if code == H.BAD_CURVE:
+            check_curve(curve_dF, curve_dtheta)
+            V.fail("curve refused: not a press of increasing force and displacement.")
+        if code == H.FULL:
             V.fail(
                 f"the map is full (capacity {self._capacity}): learn it again with a larger "
                 "capacity "
                 "or raise the umbral U so fewer objects are added."
             )
-        col, short = H.resample(curve_dF, curve_dtheta, self._row_dF)
-        if short and not extrapolate:
+        if code == H.SHORT:
             V.fail(
                 f"curve_dF stops at {float(np.max(curve_dF)):.4g}, short of the learned range "
                 f"{self.top:.4g}: press the object through the whole range, or pass "
                 "extrapolate=True."
             )
-        k = self._size
-        self._z[:, k] = col
-        c = col.astype(np.float64)
-        self._col_mean[k] = (c.sum() - 0.5 * (c[0] + c[-1])) / (self._rows - 1)
         self._size = k + 1
-        self._meta[H.M_SIZE] = self._size
         self._added += 1
         if self.backend == "xla":
             self._build_xla()

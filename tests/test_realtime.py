@@ -150,7 +150,7 @@ def assert_twin_matches(tw, e, tmap, sdF, sdt, rtol, rtol_all):
 
 @pytest.fixture(scope="module")
 def kernel():
-    return H.compiled() if NUMBA else H.estimate_one
+    return H.compiled().estimate_one if NUMBA else H.estimate_one
 
 
 @pytest.fixture(scope="module")
@@ -322,6 +322,26 @@ def test_add_curve_equals_sj_add_curve(tmap):
     # with the last bit of Z: the column resampled in NumPy or in JAX)
     assert_same(got, e, atol=1e-5)
     assert got.column == 8 and not got.novel
+
+
+def test_learned_columns_equal_sj_add_curve_on_edge_presses(tmap):
+    rng = np.random.default_rng(5)
+    cdF = np.linspace(0.0, F_MAX, 24)
+    presses = [
+        (np.r_[cdF[:-1], cdF[-2]], np.linspace(0.0, 9.0, 24)),  # last two at one force
+        (np.r_[0.0, 0.0, 0.0, cdF[3:]], np.linspace(0.1, 5.0, 24)),  # flat start
+        (np.linspace(0.0, 2 * F_MAX / 63 * 63, 64), np.linspace(0.0, 4.0, 64)),  # on the rows
+        (cdF * 0.7, np.sqrt(cdF) + 0.1 * cdF),  # short: extrapolated
+        (np.sort(rng.uniform(0, F_MAX, 32)), np.cumsum(rng.uniform(0.01, 0.3, 32))),
+    ]
+    for backend in ("numba", "python") if NUMBA else ("python",):
+        r, ref = sj.RealtimeEstimator(tmap, 10.0, backend=backend), tmap
+        for a, b in presses:
+            r.add_curve(a, b, extrapolate=True)
+            ref = sj.add_curve(ref, a, b, extrapolate=True)
+        m = r.to_map()
+        np.testing.assert_allclose(m.z, ref.z, rtol=2e-6, atol=1e-6)
+        np.testing.assert_allclose(m.col_mean, ref.col_mean, rtol=2e-6, atol=1e-6)
 
 
 def test_add_curve_refuses_like_sj_add_curve(tmap):
