@@ -21,8 +21,20 @@ import numpy as np
 
 from . import validate as V
 from .estimator import check_options, estimate_unchecked
-from .topomap import add_column, mean_over_rows, resample_curve, row_coords, validate_map
+from .topomap import (
+    add_column,
+    mean_over_rows,
+    read_rows,
+    resample_curve,
+    row_coords,
+    validate_map,
+)
 from .types import STATUS_CAPACITY_FULL, Stream, StreamOut, TopoMap
+
+# Objects per iteration of the per_object scan's loop (lax.scan's unroll): a step is a few
+# small kernels, so on an accelerator the loop's own cost per iteration is a large part of it;
+# unrolling multiplies the compile time.  benchmarks/stream_scan.py --unroll measures both.
+SCAN_UNROLL = 1
 
 
 class _Step(NamedTuple):
@@ -180,21 +192,27 @@ def run_stream(
         return StreamOut(*out, tmap=final)
 
     # per_object: every candidate column (the map's + one per stream object)
-    # is written once, before the scan; the scan carries only the active mask
-    # and counters.  The columns do not depend on U, so under vmap over U
-    # they stay one shared array and no step copies or rewrites a map.
+    # is written once, before the scan; the scan carries the active mask,
+    # counters and the next object's column errors.  The columns do not
+    # depend on U, so under vmap over U they stay one shared array and no
+    # step copies or rewrites a map.
     z_all = jax.lax.dynamic_update_slice_in_dim(tmap.z, columns.T, size0, axis=1)
     mean_all = jax.lax.dynamic_update_slice_in_dim(
         tmap.col_mean, mean_over_rows(columns.T), size0, 0
     )
     base = tmap._replace(z=z_all, col_mean=mean_all)
 
+    # Each step also computes the next object's squared errors over every column (they do not
+    # depend on the mask) and carries them: its masked argmin then reads a finished [C] vector,
+    # which no compiler can fuse back into (and recompute in) every U's reduction.
+    nxt = lambda a: jnp.concatenate([a[1:], a[-1:]])
+    xs = (*xs, nxt(xs[0]), nxt(xs[1]))
+
     def step_masked(carry, x):
-        active, size, dropped = carry
-        s_dF, s_dt, t_dF, col, k, ok = x
-        tm = base._replace(active=active, size=size, dropped=dropped)
-        est = estimate_unchecked(
-            tm, s_dF, s_dt, t_dF, umbral, order=order, norm=norm, generator=generator
+        active, size, dropped, sse = carry
+        s_dF, s_dt, t_dF, col, k, ok, next_dF, next_dt = x
+        est, tm = _estimate_over(
+            base, active, sse, s_dF, s_dt, t_dF, umbral, order, norm, generator
         )
         slot = size0 + k
         room = slot < tmap.capacity
@@ -208,12 +226,12 @@ def run_stream(
             dropped=dropped + (want & ~room).astype(jnp.int32),
         )
         cap_status = jnp.where(want & ~room, STATUS_CAPACITY_FULL, 0).astype(jnp.int32)
-        return (new.active, new.size, new.dropped), finish(
-            est, tm, new, added, cap_status, col, t_dF, slot
-        )
+        carry = (new.active, new.size, new.dropped, column_errors(base, next_dF, next_dt))
+        return carry, finish(est, tm, new, added, cap_status, col, t_dF, slot)
 
-    (active, size, dropped), out = jax.lax.scan(
-        step_masked, (tmap.active, tmap.size, tmap.dropped), xs
+    sse0 = column_errors(base, xs[0][0], xs[1][0])
+    (active, size, dropped, _), out = jax.lax.scan(
+        step_masked, (tmap.active, tmap.size, tmap.dropped, sse0), xs, unroll=SCAN_UNROLL
     )
     final = tmap._replace(
         z=jnp.where(active[None, :], z_all, tmap.z),
@@ -223,3 +241,54 @@ def run_stream(
         dropped=dropped,
     )
     return StreamOut(*out, tmap=final)
+
+
+def column_errors(tmap: TopoMap, samples_dF, samples_dtheta):
+    """``[capacity]`` Σ_n (Δθ_n - Z_j(ΔF_n))²: what
+    :func:`stiffjax.estimator.select_column` minimises over the active columns,
+    computed as it computes it (inactive columns included)."""
+    dtype = tmap.z.dtype
+    f, d = jnp.asarray(samples_dF, dtype), jnp.asarray(samples_dtheta, dtype)
+    zs = read_rows(tmap, f)  # [n, C]: the rows around each sample, interpolated
+    return jnp.sum((d[:, None] - zs) ** 2, axis=0)
+
+
+def _estimate_over(base: TopoMap, active, sse, s_dF, s_dt, t_dF, umbral, order, norm, generator):
+    """:func:`stiffjax.estimate_unchecked` against ``base`` with the mask ``active``, moving
+    only what the decision reads.
+
+    The nearest column is the first active one of least ``sse``
+    (:func:`column_errors` of these samples), as
+    :func:`stiffjax.estimator.select_column` chooses it; everything after the
+    choice runs on a view of the map holding only the chosen column (and, for
+    the ``"bracket"`` norm, its two neighbours in stiffness order), through
+    :func:`estimate_unchecked` itself, so Eqs. 3-6, the umbral unit and the
+    status bits are the estimator's own.
+
+    Under ``vmap`` over U (the sweep) the mask is the only per-U input:
+    ``sse`` is computed once per stream, and each U's share of a step is a
+    masked argmin over its mask.
+
+    Returns:
+      ``(Estimate, the map with mask active)``; ``Estimate.column`` indexes ``base``.
+    """
+    tm = base._replace(active=active)
+    j = jnp.argmin(jnp.where(active, sse, jnp.inf)).astype(jnp.int32)
+    cols = j[None]
+    keep = jnp.ones(1, bool)
+    if norm == "bracket":  # the neighbours umbral_unit reads, chosen as it chooses them
+        m = base.col_mean
+        below = jnp.where(active & (m < m[j]), m, -jnp.inf)
+        above = jnp.where(active & (m > m[j]), m, jnp.inf)
+        jb, ja = jnp.argmax(below), jnp.argmin(above)
+        cols = jnp.stack([j, jb.astype(jnp.int32), ja.astype(jnp.int32)])
+        keep = jnp.stack([True, jnp.isfinite(below[jb]), jnp.isfinite(above[ja])])
+    view = base._replace(
+        z=jnp.take(base.z, cols, axis=1),
+        active=keep,
+        col_mean=jnp.take(base.col_mean, cols),
+    )
+    est = estimate_unchecked(
+        view, s_dF, s_dt, t_dF, umbral, order=order, norm=norm, generator=generator
+    )
+    return est._replace(column=jnp.take(cols, est.column)), tm
