@@ -239,6 +239,57 @@ class RunFolder:
         return os.path.exists(self.unit_path(name))
 
 
+# Device bytes one object of an MJX simulation chunk keeps resident until the chunk is read
+# back (sims.program.run dispatches all its calls first): its Job and Result, ~0.7 kB, with
+# margin.  The press program's own working set is fixed by its call size, not by the chunk.
+CHUNK_BYTES_PER_OBJECT = 2048
+CPU_CHUNK = 256  # objects per simulation chunk on a CPU (progress and resume granularity)
+
+
+def choose_chunk(call_size: int | None, objects: int, previous: int | None = None):
+    """Objects per simulation chunk of an MJX sweep when ``--chunk`` is 0: ``(chunk, why)``.
+
+    On a CPU, :data:`CPU_CHUNK`.  On an accelerator, as many as a quarter of
+    the device's free memory holds at :data:`CHUNK_BYTES_PER_OBJECT` each, in
+    whole calls of the press program (``call_size`` objects each: a chunk
+    smaller than that is padded up to it and pays for a whole call), and at
+    most all of them: a sweep of 65,536 objects on an H200 took 52.8 s to
+    simulate in chunks of 256 (each one padded call of 16,384) and 1.2 s in one.
+    ``previous``, a choice recorded in the run folder being resumed, is kept:
+    the chunk sets the sensor-noise keys, so a resume must not change it.
+    """
+    import jax
+
+    if previous:
+        return int(previous), "recorded in the run folder (resumed)"
+    dev = jax.devices()[0]
+    if dev.platform == "cpu" or not call_size:
+        return min(objects, CPU_CHUNK), f"CPU default ({CPU_CHUNK})"
+    stats = dev.memory_stats() or {}
+    limit = stats.get("bytes_limit")
+    if not limit or jax.process_count() > 1:  # (processes must agree: no free-memory reading)
+        return objects, f"all objects ({dev.device_kind})"
+    free = limit - stats.get("bytes_in_use", 0)
+    fits = int(0.25 * free // CHUNK_BYTES_PER_OBJECT) // call_size * call_size
+    chunk = min(objects, max(call_size, fits))
+    return chunk, (
+        f"{dev.device_kind}: {free / 2**30:.1f} GiB free, {CHUNK_BYTES_PER_OBJECT} B/object, "
+        f"calls of {call_size}"
+    )
+
+
+def recorded(out: str, options: dict, key: str):
+    """``key`` from ``out/config.json`` when that folder holds a sweep of these options
+    (one a rerun resumes), else None."""
+    try:
+        with open(os.path.join(out, "config.json")) as f:
+            cfg = json.load(f)
+    except (OSError, ValueError):
+        return None
+    same = cfg.get("options") == json.loads(json.dumps(options, default=_jsonable))
+    return cfg.get(key) if same else None
+
+
 def progress(iterable: Iterable, total: int | None = None, desc: str = "", enable: bool = True):
     """tqdm progress bar when available and wanted, else the plain iterable."""
     if not enable:

@@ -123,7 +123,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--rows", type=int, default=64, help="map rows (ΔF grid)")
     p.add_argument("--points", type=int, default=32, help="points per learning press")
     p.add_argument(
-        "--chunk", type=int, default=0, help="objects per simulation chunk (0 = platform default)"
+        "--chunk",
+        type=int,
+        default=0,
+        help="objects per simulation chunk (0: chosen from the device and its free memory, "
+        "recorded in config.json)",
     )
     p.add_argument(
         "--u-batch", type=int, default=6, help="U values per estimation call (0 = all at once)"
@@ -194,13 +198,25 @@ def run(args) -> list[dict]:
     families = tuple(args.families.split(","))
     show = not args.no_progress and sharding.is_writer()  # (one bar of a multi-process run)
     # (first: a folder of other options is refused before anything compiles)
+    previous = None if args.fresh else common.recorded(args.out, _config(args), "chunk_chosen")
     folder = sharding.run_folder(  # (several processes: process 0's folder, see sharding)
         args.out,
         _config(args),
         extra={"versions": common.versions(), "argv": sys.argv},
         fresh=args.fresh,
     )
-    chunk = args.chunk or (args.objects if plat.sim is None else 256)
+    if args.chunk:
+        chunk, why = args.chunk, "--chunk"
+    elif plat.sim is None:
+        chunk, why = args.objects, "analytic: all objects"
+    else:
+        chunk, why = common.choose_chunk(plat.batch, args.objects, previous)
+    # (a multi-process run's writer records it; the others hold no config.json)
+    record = getattr(folder, "record", None) or getattr(
+        getattr(folder, "folder", None), "record", None
+    )
+    if record:
+        record(chunk_chosen=chunk, chunk_why=why)
     n_chunks = math.ceil(args.objects / chunk)
     if args.devices == "1":  # (a sharded sweep's programs take sharded arguments)
         # Cold, the press program's trace + compile is most of a GPU sweep's
