@@ -15,7 +15,7 @@ a short table printed last):
   (default 65,536) analytic position-control streams, with the bytes-moved
   roofline: per step the rows around each sample's force over every
   candidate column (``2 n x capacity`` float32 per seed) plus each (U, seed)
-  mask (``capacity`` bytes, read twice by the two-pass argmin), against the
+  mask (``capacity`` bytes, read by the argmin), against the
   measured time: achieved GB/s and the fraction of the card's bandwidth.
   The reference is timed too with ``--reference-scan`` (slow at 65,536).
   Also the device memory of the compiled sweep (XLA's ``memory_analysis``)
@@ -199,10 +199,11 @@ def section_stream(n_u=21, n_seeds=16, n_obj=4096):
 
 
 def scan_bytes(n_obj, capacity, n_seeds, n_u, n=3):
-    """Bytes one sweep's scan moves: per step, 2n interpolation rows over every candidate
-    column per seed (float32) and every (U, seed) mask twice (bool, two-pass argmin)."""
+    """Bytes one sweep's scan must move: per step, 2n interpolation rows over every candidate
+    column per seed (float32) and every (U, seed) mask (bool, read by the argmin; its one-byte
+    update is left out), the rest (the chosen column's few cells, scalars) being negligible."""
     rows = n_seeds * 2 * n * capacity * 4
-    masks = n_seeds * n_u * capacity * 2
+    masks = n_seeds * n_u * capacity
     return {
         "per_step": rows + masks,
         "rows_per_step": rows,
