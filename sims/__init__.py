@@ -14,6 +14,13 @@ does.  A typical sweep::
     truth, ok = sims.ground_truth(plat, objs, target_force=5.0)
     reached = sims.reach(plat, objs, truth)          # ΔF at a displacement
 
+Physics objects (pin beds whose stiffness comes from MuJoCo's contact
+solver, :mod:`sims.physical`) go through the same calls on the pin-bed
+platform::
+
+    plat = sims.load("gripper", objects="physics")
+    objs = sims.make_objects(key, 4096, families=("foam", "layered", "viscoelastic"))
+
 Units: ΔF in N above the first-contact force F_0 (``plat.contact_force``);
 Δθ from first contact in mm of gripper closing or degrees of finger angle.
 See :mod:`sims.platforms` (models, numerics), :mod:`sims.program` (the one
@@ -21,7 +28,7 @@ compiled press program), :mod:`sims.acquire` (this API) and
 :mod:`sims.finger` (tension-driven finger for the joint controller).
 """
 
-from . import closed_loop
+from . import closed_loop, physical
 from .acquire import (
     DEFAULT_SENSOR,
     Acquisition,
@@ -34,11 +41,17 @@ from .acquire import (
 )
 from .closed_loop import adapt_vam_mjx, grasp_mjx, identify_force_channel, learn_vam_mjx
 from .finger import FingerObs, finger_closed_loop, finger_init, finger_rollout, finger_step
-from .objects import check_objects, make_objects, stiffness
-from .platforms import PLATFORMS, Platform, finger_tensions, load, physics_step
+from .objects import ALL_FAMILIES, check_objects, make_objects, object_source, stiffness
+from .physical import PhysicsObjects
+from .platforms import PLATFORMS, Platform, finger_tensions, load, object_model, physics_step
 from .program import STATUS_NAMES, describe
 
 __all__ = [
+    "ALL_FAMILIES",
+    "PhysicsObjects",
+    "object_model",
+    "object_source",
+    "physical",
     "Acquisition",
     "DEFAULT_SENSOR",
     "adapt_vam_mjx",

@@ -24,6 +24,16 @@ Default sensors: the acquisitions a robot makes through its tactile sensor
 resolution, 25 N saturation); :func:`ground_truth` and :func:`reach` measure
 the physics itself (true contact force, ``IDEAL`` contact detection).
 
+Physics objects (pin beds of :mod:`sims.physical`, on a platform loaded
+with ``objects="physics"``) go through the same functions.  Their ground
+truth is found by settled reaches alone (:func:`ground_truth`): a secant
+search on the settled force, started from the press's own crossing, until
+the settled force is within ``truth_rtol`` (0.1 %) of ΔF_T; a viscoelastic
+object's reach holds its target for its family's hold (0.2 s) before it may
+settle, so its truth is the displacement whose force *after that hold* is
+ΔF_T.  An object whose search does not converge is flagged unreachable
+(NaN), never given a made-up number.
+
 These functions are eager wrappers (they validate concrete inputs and raise
 ``ValueError`` with a message saying what to fix); compose jit/vmap with
 :func:`sims.program.run` if you need to.
@@ -42,6 +52,7 @@ from stiffjax.sampling import force_levels
 from stiffjax.sensor import IDEAL, SensorModel, check_sensor
 from stiffjax.types import PositionPolicy, Stream
 
+from . import physical as PH
 from . import program as G
 from .objects import check_objects, fail, stiffness
 from .platforms import Platform
@@ -81,6 +92,24 @@ def _check_platform(plat):
         )
 
 
+def _check_objects_for(plat: Platform, objs) -> int:
+    """The batch size of ``objs``, which must be of the platform's object source."""
+    if plat.physics:
+        if not PH.is_physics(objs):
+            fail(
+                f"this {plat.name} presses physics objects (sims.load(..., objects='physics')): "
+                "draw them with sims.make_objects(key, n, families=('foam', 'layered', "
+                "'viscoelastic')), or load the law platform for law objects."
+            )
+        return PH.check_objects(objs, grid=plat.grid)
+    if PH.is_physics(objs):
+        fail(
+            f"physics objects need the pin-bed platform: sims.load({plat.name!r}, "
+            "objects='physics')."
+        )
+    return check_objects(objs)
+
+
 def _check_force_top(plat: Platform, top, sensor: SensorModel, what: str):
     top = float(top)
     if not np.isfinite(top) or top <= 0:
@@ -108,7 +137,12 @@ def _stiffness_at_force(objs: Objects, force):
 
 
 def _check_stiffness(plat: Platform, objs: Objects, top):
-    """Reject objects too stiff for the timestep at the top of their press."""
+    """Reject objects too stiff for the timestep at the top of their press.
+
+    Law objects only: a physics object's springs are bounded where it is
+    made (:func:`sims.physical.check_objects`), and it has no law to ask."""
+    if plat.physics:
+        return
     force = np.asarray(top, np.float32) + np.float32(plat.contact_force)
     n = int(np.shape(objs.family)[0])
     # padded (copies of the last object) to the bucketed size: one compile serves every request
@@ -190,7 +224,7 @@ def learning_curves(
       :func:`stiffjax.learn_map` / :class:`stiffjax.Stream`.
     """
     _check_platform(plat)
-    n = check_objects(objs)
+    n = _check_objects_for(plat, objs)
     check_sensor(sensor)
     _check_choice("on_unreachable", on_unreachable, ("raise", "nan"))
     if not isinstance(points, (int, np.integer)) or not 2 <= points <= G.N_LEVELS:
@@ -252,7 +286,7 @@ def acquire_samples(
       ``(samples_dF, samples_dtheta)`` NumPy ``[n_obj, n]``.
     """
     _check_platform(plat)
-    check_objects(objs)
+    _check_objects_for(plat, objs)
     check_sensor(sensor)
     _check_choice("mode", mode, ("position", "force"))
     _check_choice("on_unreachable", on_unreachable, ("raise", "nan"))
@@ -305,7 +339,7 @@ def ground_truth(
     target_force,
     *,
     sensor: SensorModel = DEFAULT_SENSOR,
-    refine: int = 1,
+    refine: int | None = None,
     chunk: int | None = None,
     batch: int | None = None,
 ):
@@ -321,15 +355,19 @@ def ground_truth(
       target_force: ΔF_T [N], scalar or ``[n]``.
       sensor: the robot's sensor: ΔF_T + F_0 above its saturation is refused
         (the truth itself uses the true force).
-      refine: secant refinements through settled reaches (0 = press only).
+      refine: secant refinements through settled reaches (law objects:
+        default 1, 0 = press only; physics objects: at most this many
+        reaches, default :data:`TRUTH_REACHES`, stopping once the settled
+        force is within :data:`TRUTH_RTOL` of ΔF_T).
       chunk, batch: as in :func:`learning_curves`.
 
     Returns:
       ``(dtheta [n], reachable [n] bool)``; unreachable objects (too soft for
-      the stroke, or the actuators' force limit) get NaN and False.
+      the stroke, or the actuators' force limit; physics objects: also a
+      search that did not converge) get NaN and False.
     """
     _check_platform(plat)
-    n = check_objects(objs)
+    n = _check_objects_for(plat, objs)
     check_sensor(sensor)
     target = _per_object(target_force, n, "target_force")
     if not np.all(np.isfinite(target)) or np.any(target <= 0):
@@ -349,13 +387,116 @@ def ground_truth(
     )
     ok = np.asarray(res.status) == 0
     dth = np.array(res.truth_dtheta[:, 0], np.float64)
+    if plat.physics:
+        reaches = TRUTH_REACHES if refine is None else int(refine)
+        dth, ok = settled_truth(plat, objs, target, dth, ok, reaches, chunk=chunk, batch=batch)
+        return dth.astype(np.float32), ok
     slope = (target - lo) / np.maximum(dth - np.asarray(res.truth_dtheta[:, 1]), 1e-9)
-    for _ in range(int(refine)):
+    for _ in range(1 if refine is None else int(refine)):
         f, st = _reach(plat, objs, np.where(ok, dth, 0.0), chunk, batch)
         ok &= st == 0
         dth = dth + (target - f) / slope
     dth[~ok] = np.nan
     return dth.astype(np.float32), ok
+
+
+TRUTH_RTOL = 1e-3  # physics truth: settled force within 0.1 % of ΔF_T
+TRUTH_REACHES = 8  # physics truth: most settled reaches per object
+
+
+def settled_truth(
+    plat: Platform,
+    objs,
+    target,
+    guess,
+    ok,
+    reaches: int = TRUTH_REACHES,
+    *,
+    rtol: float = TRUTH_RTOL,
+    chunk=None,
+    batch=None,
+    return_residual: bool = False,
+    reach_fn=None,
+):
+    """The Δθ whose *settled* force is ΔF_T, by settled reaches alone (no formula).
+
+    A safeguarded secant search per object on ``Δθ -> reach(Δθ)``: it starts
+    from the contact point (ΔF = 0 at Δθ = 0, by the definition of contact)
+    and ``guess`` (the press's crossing), keeps the bracket of the reaches
+    below and above ΔF_T, and bisects when a secant step leaves it.  Each
+    round reaches only the objects not yet within ``rtol``.
+
+    Args:
+      plat, objs: platform and ``[n]`` objects.
+      target: ``[n]`` ΔF_T [N].
+      guess: ``[n]`` first Δθ (NaN or non-positive: the search starts from
+        the stroke's tenth).
+      ok: ``[n]`` bool, objects to search (others stay NaN).
+      reaches: at most this many reaches per object.
+      rtol: relative tolerance on the settled force.
+      chunk, batch: as in :func:`learning_curves`.
+      return_residual: also return the ``[n]`` relative residual
+        ``(F - ΔF_T) / ΔF_T`` of the last reach.
+      reach_fn: ``reach_fn(objs, dtheta) -> (ΔF, status)``, the settled
+        reach to search with (default: this platform's MJX reach;
+        :mod:`sims.cpress` passes MuJoCo C's).
+
+    Returns:
+      ``(dtheta [n] float64, converged [n] bool)`` (NaN where not converged),
+      and the residuals if asked.
+    """
+    if reach_fn is None:
+        reach_fn = lambda o, x: _reach(plat, o, x, chunk, batch)  # noqa: E731
+    target = np.asarray(target, np.float64)
+    n = target.shape[0]
+    ok = np.asarray(ok, bool).copy()
+    x = np.where(np.isfinite(guess) & (np.asarray(guess) > 0), guess, 0.1 * plat.stroke)
+    x = np.minimum(np.asarray(x, np.float64), plat.stroke)
+    lo_x, lo_f = np.zeros(n), np.zeros(n)  # contact: ΔF = 0 at Δθ = 0
+    hi_x, hi_f = np.full(n, np.inf), np.full(n, np.nan)
+    prev_x, prev_f = np.zeros(n), np.zeros(n)
+    resid = np.full(n, np.nan)
+    done = ~ok
+    converged = np.zeros(n, bool)
+    for _ in range(int(reaches)):
+        idx = np.flatnonzero(~done)
+        if idx.size == 0:
+            break
+        sub = jax.tree_util.tree_map(lambda a: np.asarray(a)[idx], objs)
+        f, st = reach_fn(sub, x[idx])
+        bad = st != 0
+        ok[idx[bad]] = False
+        done[idx[bad]] = True
+        idx, f = idx[~bad], f[~bad]
+        t = target[idx]
+        resid[idx] = (f - t) / t
+        good = np.abs(f - t) <= rtol * t
+        converged[idx[good]] = True
+        done[idx[good]] = True
+        xi = x[idx]
+        below = f < t
+        new_lo = below & (xi >= lo_x[idx])
+        lo_x[idx], lo_f[idx] = np.where(new_lo, xi, lo_x[idx]), np.where(new_lo, f, lo_f[idx])
+        new_hi = ~below & (xi <= hi_x[idx])
+        hi_x[idx], hi_f[idx] = np.where(new_hi, xi, hi_x[idx]), np.where(new_hi, f, hi_f[idx])
+        # secant through this reach and the previous one (the contact point first)
+        px, pf = prev_x[idx], prev_f[idx]
+        den = np.where(np.abs(f - pf) > 1e-12, f - pf, np.nan)
+        nxt = xi + (t - f) * (xi - px) / den
+        lo, hi = lo_x[idx], hi_x[idx]
+        inside = np.isfinite(nxt) & (nxt > lo) & (nxt < hi)
+        mid = np.where(np.isfinite(hi), 0.5 * (lo + hi), np.minimum(2.0 * xi, plat.stroke))
+        nxt = np.where(inside, nxt, mid)
+        prev_x[idx], prev_f[idx] = xi, f
+        # a target past the stroke cannot be held: that object is unreachable
+        over = nxt > plat.stroke
+        ok[idx[over]] = False
+        done[idx[over]] = True
+        x[idx] = np.minimum(nxt, plat.stroke)
+    ok &= converged
+    # the last reach of a converged object is its answer (x moved on after it)
+    out = np.where(ok, prev_x, np.nan)
+    return (out, ok, resid) if return_residual else (out, ok)
 
 
 def reach(
@@ -388,7 +529,7 @@ def reach(
       settled), and the statuses if asked.
     """
     _check_platform(plat)
-    n = check_objects(objs)
+    n = _check_objects_for(plat, objs)
     dtheta = _per_object(dtheta, n, "dtheta")
     given = np.isfinite(dtheta)
     if np.any(dtheta[given] < 0) or np.any(dtheta[given] > plat.stroke):
@@ -431,7 +572,7 @@ def acquire(
       :class:`Acquisition` (NumPy arrays, NaN where an object did not finish).
     """
     _check_platform(plat)
-    n_obj = check_objects(objs)
+    n_obj = _check_objects_for(plat, objs)
     check_sensor(sensor)
     if not isinstance(points, (int, np.integer)) or not 2 <= points <= G.N_LEVELS:
         fail(f"points must be an integer in [2, {G.N_LEVELS}], got {points!r}.")
@@ -480,6 +621,10 @@ def acquire(
             np.array(res.pos_dtheta[:, :n_pos], np.float64),
         )
     truth = np.array(res.truth_dtheta[:, 0], np.float64)
+    if plat.physics:  # the press's crossing starts the search on settled reaches
+        truth, found = settled_truth(plat, objs, target, truth, ok, chunk=chunk, batch=batch)
+        status = np.where(ok & ~found, G.NOT_SETTLED, status)
+        ok = ok & found
     for a in (cdF, cdt, sdF, sdt):
         a[~ok] = np.nan
     truth[~ok] = np.nan
@@ -503,8 +648,13 @@ def to_stream(acq: Acquisition, target_dF) -> Stream:
 
 # ---------------------------------------------------------------- helpers
 def _reach(plat, objs, dtheta, chunk, batch=None):
+    hold = PH.hold_steps(objs.family, plat.dt) if plat.physics else 0
     jobs = G.make_jobs(
-        objs, jax.random.PRNGKey(0), mode=G.REACH, target=np.asarray(dtheta, np.float32)
+        objs,
+        jax.random.PRNGKey(0),
+        mode=G.REACH,
+        target=np.asarray(dtheta, np.float32),
+        hold=hold,
     )
     res = G.run(
         plat, jobs, G.make_shared(None, IDEAL, plat.contact_force), chunk=chunk, batch=batch

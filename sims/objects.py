@@ -1,5 +1,10 @@
 """Objects with nonlinear stiffness for the simulated platforms.
 
+Two sources, chosen by family name in :func:`make_objects`: the law
+families below, and the physics families of :mod:`sims.physical` (``foam``,
+``layered``, ``viscoelastic``: pin beds whose stiffness comes from MuJoCo's
+contact solver and passive elements).
+
 The laws are those of :mod:`stiffjax.laws` (power / "potential"
 ``F = k δ^n``, exponential ``F = a (e^{bδ} - 1)``, linear ``F = k δ``), with
 the deformation δ in mm and F in N; the platforms apply them to their object
@@ -19,28 +24,65 @@ from stiffjax import laws
 from stiffjax.laws import EXPONENTIAL, Objects
 from stiffjax.validate import StiffjaxInputError, is_concrete
 
+from . import physical
+
 
 def fail(msg: str):
     raise StiffjaxInputError(msg)
 
 
-def make_objects(
-    key, n: int, families: Sequence[str] = ("power", "exponential"), **ranges
-) -> Objects:
-    """Draw ``n`` objects from a key (wraps :func:`stiffjax.laws.sample_objects`).
+ALL_FAMILIES = laws.FAMILIES + physical.FAMILIES
+
+
+def object_source(families: Sequence[str]) -> str:
+    """``"law"`` or ``"physics"``: the source of a set of family names.
+
+    Raises:
+      StiffjaxInputError: an unknown name, no names, or names of both sources
+        (they run on different models and cannot share one batch).
+    """
+    families = tuple(families)
+    unknown = [f for f in families if f not in ALL_FAMILIES]
+    if unknown or not families:
+        fail(
+            f"unknown object families {unknown or list(families)}: choose law families "
+            f"{laws.FAMILIES} or physics families {physical.FAMILIES}."
+        )
+    phys = {f in physical.FAMILIES for f in families}
+    if len(phys) > 1:
+        fail(
+            f"families {list(families)} mix law and physics objects: they run on different "
+            "models, so draw (and press) each source in its own batch."
+        )
+    return "physics" if phys.pop() else "law"
+
+
+def make_objects(key, n: int, families: Sequence[str] = ("power", "exponential"), **ranges):
+    """Draw ``n`` objects from a key.
+
+    Law families wrap :func:`stiffjax.laws.sample_objects`; physics families
+    (``"foam"``, ``"layered"``, ``"viscoelastic"``) draw pin beds with
+    :func:`sims.physical.make_objects` (press them on
+    ``sims.load(name, objects="physics")``).
 
     Args:
       key: ``jax.random`` key; the same key gives the same objects.
       n: number of objects.
-      families: names from ``("power", "exponential", "linear")``.
-      ranges: ``f_ref``, ``delta_range`` (mm at ``f_ref``), ``power_n``,
-        ``exp_curvature``, as in :func:`stiffjax.laws.sample_objects`.
+      families: names from ``("power", "exponential", "linear")`` or from
+        ``("foam", "layered", "viscoelastic")`` (not both).
+      ranges: law families: ``f_ref``, ``delta_range`` (mm at ``f_ref``),
+        ``power_n``, ``exp_curvature``, as in
+        :func:`stiffjax.laws.sample_objects`; physics families: ``grid`` and
+        the ranges of :data:`sims.physical.DEFAULT_RANGES`.
 
     Returns:
-      :class:`stiffjax.laws.Objects` with ``[n]`` fields.
+      :class:`stiffjax.laws.Objects` or :class:`sims.physical.PhysicsObjects`
+      with ``[n]`` leading axes.
     """
     if not isinstance(n, (int, np.integer)) or n < 1:
         fail(f"n must be a positive integer number of objects, got {n!r}.")
+    if object_source(families) == "physics":
+        return physical.make_objects(key, int(n), tuple(families), **ranges)
     return laws.sample_objects(key, int(n), families, **ranges)
 
 

@@ -56,6 +56,21 @@ first-point maxima, set by stiff objects, unchanged at 9.99 % / 9.78 %).
 +9 % / +22 %), 6 mm (<= 63 steps) less.  Changing speed *within* a press is
 no way out: the 20 g face's inertia reads m·a (0.02 N per m/s²).
 
+Physics objects (:mod:`sims.physical`): ``load(name, objects="physics")``
+is the same robot pressing a pin bed (``sims.physical.scene_xml``): the
+object is MuJoCo bodies, passive springs, dampers and friction contacts, its
+parameters batched into the ``mjx.Model`` (:func:`object_model`), and no
+force law is evaluated while it is pressed.  Its force channel is the
+constraint force on the actuated joints (what a joint torque sensor reads:
+the gripper's mean finger load; the finger's hinge torque over the 10 cm
+lever), its press runs at ``press_speed`` for every object (there is no law
+to scale the speed by), gravity is on (the robot compensates its own
+weight), and the pad/pin contacts have friction (condim 3, pyramidal) and
+are softer than the law models' (time constant 6 ms, impedance 0.9-0.95,
+8 Newton iterations: with the law models' contacts the redundant friction
+rows of 1 g pins are not resolved and the reading chatters by newtons; see
+:mod:`sims.physical`).
+
 Controllers (pure JAX, one step at a time):
 
 * a position servo with *load compensation*: the command adds the previous
@@ -85,6 +100,7 @@ import numpy as np
 from stiffjax import laws
 
 from . import objects as O
+from . import physical as PH
 
 _HERE = os.path.dirname(os.path.abspath(__file__))
 
@@ -204,6 +220,15 @@ class Platform:
     dof_act: tuple
     dof_obj: tuple
     obj_gain: float  # mm of law deformation per model unit of object joint
+    objects: str = "law"  # "law" (a force law through qfrc_applied) or "physics" (a pin bed)
+    grid: tuple = ()  # physics: pins per side of the bed
+    layout: object = None  # physics: the bed's sims.physical.Layout
+    lever: float = 0.0  # finger + physics: tip lever [m] the hinge torque is read over
+
+    @property
+    def physics(self) -> bool:
+        """Whether this platform presses physics objects (pin beds)."""
+        return self.objects == "physics"
 
     # ------------------------------------------------------------ physics
     def displacement(self, qpos):
@@ -214,8 +239,11 @@ class Platform:
         return self.scale * q[0]  # hinge angle, deg
 
     def object_deformation(self, qpos):
-        """The object's deformation δ [mm] (gripper: both faces together)."""
+        """The object's deformation δ [mm] (gripper: both faces together; a
+        pin bed: its most compressed pin)."""
         q = qpos[jnp.asarray(self.qpos_obj)]
+        if self.physics:
+            return 1e3 * jnp.max(q)
         return self.obj_gain * jnp.sum(q) / (2.0 if self.name == "gripper" else 1.0)
 
     def object_force(self, objs, qpos):
@@ -231,6 +259,15 @@ class Platform:
     def touch(self, sensordata):
         """The platform's force channel: mean of the pad sensors [N]."""
         return jnp.mean(sensordata)
+
+    def joint_load(self, qfrc_constraint):
+        """Physics platforms' force channel [N]: the constraint load on the
+        actuated joints (gripper: mean of both fingers; finger: hinge torque
+        over ``lever``), read at the start-of-step state like the touch sensor."""
+        load = -qfrc_constraint[jnp.asarray(self.dof_act)]
+        if self.name == "gripper":
+            return jnp.mean(load)
+        return load[0] / self.lever
 
     # ------------------------------------------------------------ control
     def servo(self, d, ref, vref):
@@ -332,12 +369,27 @@ _DEFAULTS = {
 }
 
 
+# Physics platforms: the same robot constants, a longer step budget (a
+# viscoelastic reach holds its target 0.2 s before it may settle).
+_PHYSICS = {"max_steps": 800}
+
+
 @functools.cache
-def _load_cached(name: str, overrides: tuple) -> Platform:
+def _load_cached(name: str, overrides: tuple, objects: str = "law", grid: tuple = ()) -> Platform:
     mujoco, mjx = _import_mjx()
-    path = os.path.join(_HERE, f"{name}.xml")
-    mj = mujoco.MjModel.from_xml_path(path)
     cfg = dict(_DEFAULTS[name])
+    extra = {}
+    if objects == "physics":
+        mj = PH.mj_model(name, grid)
+        layout = PH.layout_of(mj, name, grid)
+        cfg.update(_PHYSICS)
+        cfg["joints_obj"] = tuple(f"pin{i}" for i in range(layout.pins))
+        cfg["obj_gain"] = 1000.0
+        extra = dict(objects="physics", grid=grid, layout=layout)
+        if name == "finger":
+            extra["lever"] = float(PH.APEX["finger"][0])
+    else:
+        mj = mujoco.MjModel.from_xml_path(os.path.join(_HERE, f"{name}.xml"))
     if jax.default_backend() != "cpu":  # one big vmap per chunk on an accelerator
         cfg["chunk"] = 16384
     cfg.update(dict(overrides))
@@ -354,14 +406,19 @@ def _load_cached(name: str, overrides: tuple) -> Platform:
         dof_act=tuple(int(mj.joint(j).dofadr[0]) for j in ja),
         dof_obj=tuple(int(mj.joint(j).dofadr[0]) for j in jo),
         **cfg,
+        **extra,
     )
 
 
-def load(name: str, **overrides) -> Platform:
+def load(name: str, objects: str = "law", grid=(5, 5), **overrides) -> Platform:
     """Load a platform by name.
 
     Args:
       name: ``"gripper"`` or ``"finger"``.
+      objects: ``"law"`` (objects of :mod:`stiffjax.laws`, a force through
+        ``qfrc_applied``) or ``"physics"`` (pin beds of
+        :mod:`sims.physical`, whose force comes from MuJoCo's physics).
+      grid: physics only, pins per side of the bed (odd, 3..9).
       overrides: any :class:`Platform` constant (e.g. ``press_speed=50.0``,
         ``chunk=1024`` on a GPU).
 
@@ -370,10 +427,13 @@ def load(name: str, **overrides) -> Platform:
       hence the same compiled programs).
 
     Raises:
-      ValueError: unknown platform name or constant.
+      ValueError: unknown platform name, object source, grid or constant.
     """
     if name not in PLATFORMS:
         O.fail(f"unknown platform {name!r}: choose one of {PLATFORMS}.")
+    if objects not in ("law", "physics"):
+        O.fail(f"objects must be 'law' or 'physics', got {objects!r}.")
+    grid = PH.check_grid(grid) if objects == "physics" else ()
     allowed = set(_DEFAULTS[name]) - {"joints_act", "joints_obj", "obj_gain"}
     bad = set(overrides) - allowed
     if bad:
@@ -384,7 +444,7 @@ def load(name: str, **overrides) -> Platform:
     for k, v in overrides.items():
         if not np.isfinite(v) or v <= 0 and k not in ("co_contraction",):
             O.fail(f"platform setting {k} must be finite and positive, got {v!r}.")
-    return _load_cached(name, tuple(sorted(overrides.items())))
+    return _load_cached(name, tuple(sorted(overrides.items())), objects, grid)
 
 
 class StepOut(NamedTuple):
@@ -395,18 +455,22 @@ class StepOut(NamedTuple):
     delta: jax.Array  # object deformation at the start of the step [mm]
 
 
-def physics_step(plat: Platform, d, objs, ctrl):
-    """One MJX step: apply the object's law and the controls, integrate.
+def physics_step(plat: Platform, d, objs, ctrl, model=None):
+    """One MJX step: apply the object's law (law objects) and the controls, integrate.
 
-    The touch sensor is evaluated inside the step at the *start-of-step*
-    positions, so the returned ``theta``/``delta`` (read before the step) and
-    ``force`` belong to the same instant.
+    The touch sensor (law objects) or the joint load (physics objects) is
+    evaluated inside the step at the *start-of-step* positions, so the
+    returned ``theta``/``delta`` (read before the step) and ``force`` belong
+    to the same instant.
 
     Args:
       plat: the platform.
       d: ``mjx.Data`` of one object.
-      objs: that object's :class:`stiffjax.laws.Objects` (scalar fields).
+      objs: that object's :class:`stiffjax.laws.Objects` or
+        :class:`sims.physical.PhysicsObjects` (one object's fields).
       ctrl: ``[nu]`` actuator controls (N for both platforms).
+      model: physics objects: the object's ``mjx.Model``
+        (:func:`object_model`; built here when not given).
 
     Returns:
       ``(new data, StepOut)``.
@@ -414,6 +478,10 @@ def physics_step(plat: Platform, d, objs, ctrl):
     _, mjx = _import_mjx()
     theta = plat.displacement(d.qpos)
     delta = plat.object_deformation(d.qpos)
+    if plat.physics:
+        m = object_model(plat, objs) if model is None else model
+        d = mjx.step(m, d.replace(ctrl=ctrl))
+        return d, StepOut(theta, plat.joint_load(d.qfrc_constraint), delta)
     qfrc = (
         jnp.zeros_like(d.qfrc_applied)
         .at[jnp.asarray(plat.dof_obj)]
@@ -437,12 +505,28 @@ def press_speeds(plat: Platform, objs):
     requested levels, so every press and reach of an object moves alike up
     to contact (the same θ_0: a learning curve, an acquisition, a ground
     truth and the reaches that check it agree).  Pure; works on batches.
+
+    Physics objects all press at ``press_speed``: no law gives their
+    compliance (change it with ``sims.load(..., press_speed=...)``).
     """
+    if plat.physics:
+        return jnp.full(jnp.shape(objs.family), plat.press_speed, jnp.float32)
     travel = laws.displacement(objs, plat.speed_force)
     ratio = jnp.clip(
         travel / plat.speed_travel, 1.0, max(1.0, plat.press_speed_max / plat.press_speed)
     )
     return plat.press_speed * ratio
+
+
+def object_model(plat: Platform, objs):
+    """The ``mjx.Model`` of one physics object: the platform's pin-bed model
+    with the object's parameters in :data:`sims.physical.MODEL_FIELDS`.
+
+    Under ``vmap`` over objects those fields are batched and every other
+    field is shared, so a batch of different objects runs as one program.
+    """
+    fields = PH.model_fields(plat.layout, PH.base_fields(plat.model), objs, jnp)
+    return plat.model.tree_replace(fields)
 
 
 def initial_data(plat: Platform, speed=None):
@@ -464,6 +548,18 @@ def initial_data(plat: Platform, speed=None):
     # solver from the first step, so the face cannot coast ahead of the pad.
     qpos = d.qpos.at[jnp.asarray(plat.qpos_act)].set(1e-8 if plat.name == "gripper" else 1e-7)
     qvel = d.qvel
+    if plat.physics:
+        # A pin bed rests at q = 0 (its springs carry the pins' weight); the
+        # middle pin, under the pad's apex, moves with the pad.  Gripper: the
+        # floating object moves with the right pad, the pin with the left one.
+        lay = plat.layout
+        mid = lay.pin_dof[lay.pins // 2]
+        if plat.name == "gripper":
+            qvel = qvel.at[jnp.asarray(plat.dof_act)].set(0.5 * v)
+            qvel = qvel.at[lay.obj_dof[0]].set(-0.5 * v).at[mid].set(v)
+        else:
+            qvel = qvel.at[plat.dof_act[0]].set(v).at[mid].set(v * plat.lever)
+        return d.replace(qpos=qpos, qvel=qvel)
     if plat.name == "gripper":
         qvel = qvel.at[jnp.asarray(plat.dof_act + plat.dof_obj)].set(0.5 * v)
     else:

@@ -54,7 +54,8 @@ from stiffjax.sampling import next_step
 from stiffjax.sensor import SensorModel, read_force
 from stiffjax.types import PositionPolicy
 
-from .platforms import Platform, initial_data, physics_step, press_speeds
+from . import physical as PH
+from .platforms import Platform, initial_data, object_model, physics_step, press_speeds
 from .trace_cache import TracedProgram, platform_key
 
 # Status bits of a program run (per object).
@@ -104,6 +105,7 @@ class Job(NamedTuple):
     n_pos: jax.Array  # int, position samples to take (<= N_POS)
     target: jax.Array  # reach: Δθ target from contact (API units)
     f_safe: jax.Array  # stop pressing above this true force [N]
+    hold: jax.Array  # reach: steps on target before it may settle (a viscoelastic hold)
 
 
 class Shared(NamedTuple):
@@ -136,6 +138,7 @@ class Rec(NamedTuple):
     ps_target: jax.Array
     ps_dF: jax.Array  # [N_POS]
     ps_dth: jax.Array  # [N_POS]
+    held: jax.Array  # consecutive steps on target (reach)
     settle: jax.Array  # consecutive settled steps (reach)
     stall: jax.Array  # consecutive steps off target at the actuators' limit (reach)
     f_acc: jax.Array  # sum of the true force over those steps
@@ -209,6 +212,7 @@ def _init_rec(dtype=jnp.float32):
         ps_target=z,
         ps_dF=jnp.full((N_POS,), jnp.nan, dtype),
         ps_dth=jnp.full((N_POS,), jnp.nan, dtype),
+        held=jnp.zeros((), jnp.int32),
         settle=jnp.zeros((), jnp.int32),
         stall=jnp.zeros((), jnp.int32),
         f_acc=z,
@@ -221,9 +225,10 @@ def _init_rec(dtype=jnp.float32):
     )
 
 
-def _step(plat: Platform, shared: Shared, job: Job, speed, d, rec: Rec):
+def _step(plat: Platform, shared: Shared, job: Job, speed, d, rec: Rec, model=None):
     """One control + physics + recording step of one object (``speed``: its
-    :func:`~sims.platforms.press_speeds`, API units / s)."""
+    :func:`~sims.platforms.press_speeds`, API units / s; ``model``: a physics
+    object's own ``mjx.Model``)."""
     sensor = SensorModel(shared.noise_std, shared.resolution, shared.saturation)
     fc = shared.contact_force
     dt = plat.dt
@@ -248,7 +253,7 @@ def _step(plat: Platform, shared: Shared, job: Job, speed, d, rec: Rec):
     # towards the next one at vref); comparing with the next reference would
     # kick the warm start.
     ctrl = plat.servo(d, rec.ref, vref)
-    d, out = physics_step(plat, d, job.objs, ctrl)
+    d, out = physics_step(plat, d, job.objs, ctrl, model)
     th, ft = out.theta, out.force
     fm = read_force(sensor, jax.random.fold_in(job.key, rec.t), ft)
 
@@ -297,10 +302,13 @@ def _step(plat: Platform, shared: Shared, job: Job, speed, d, rec: Rec):
     stroke = travel > plat.stroke
     force_lim = ft > job.f_safe
     # reach: settled when the position is on target and the force stays put
-    # (to float32 jitter, ~1e-3 relative) for settle_steps steps; the force
-    # reported is the mean over those steps.
-    still = (jnp.abs(a1_m - job.target) < 1e-3) & (jnp.abs(ft - rec.prev_ft) < 5e-3 * (1.0 + ft))
-    settle = jnp.where(is_reach & cont_m & still, rec.settle + 1, 0)
+    # (to float32 jitter, ~1e-3 relative) for settle_steps steps, counted once
+    # the position has been on target for the job's hold; the force reported
+    # is the mean over those steps.
+    on_target = jnp.abs(a1_m - job.target) < 1e-3
+    still = on_target & (jnp.abs(ft - rec.prev_ft) < 5e-3 * (1.0 + ft))
+    held = jnp.where(is_reach & cont_m & on_target, rec.held + 1, 0)
+    settle = jnp.where(is_reach & cont_m & still & (held > job.hold), rec.settle + 1, 0)
     f_acc = jnp.where(settle > 0, rec.f_acc + ft, 0.0)
     settled = settle >= plat.settle_steps
     # reach: stalled when off target with the actuators at their limit (the
@@ -337,6 +345,7 @@ def _step(plat: Platform, shared: Shared, job: Job, speed, d, rec: Rec):
         ps_target=ps_target,
         ps_dF=ps_dF,
         ps_dth=ps_dth,
+        held=held,
         settle=settle,
         stall=stall,
         f_acc=f_acc,
@@ -367,6 +376,8 @@ def _batched_like(ref, tree):
 
 def _run_one(plat: Platform, shared: Shared, max_blocks: int, job: Job) -> Result:
     speed = press_speeds(plat, job.objs)  # per object, fixed for the whole run
+    # a physics object is its own model (batched fields under vmap), built once per run
+    model = object_model(plat, job.objs) if plat.physics else None
     # The loop's predicate is per object, so under vmap JAX batches all of
     # the loop's carry anyway; batching it from the start skips the rounds
     # in which the while (and the scan inside it) re-batch the whole MJX
@@ -378,7 +389,7 @@ def _run_one(plat: Platform, shared: Shared, max_blocks: int, job: Job) -> Resul
 
         def body(carry, _):
             d, rec = carry
-            return _step(plat, shared, job, speed, d, rec), None
+            return _step(plat, shared, job, speed, d, rec, model), None
 
         (d, rec), _ = jax.lax.scan(body, (d, rec), None, length=BLOCK)
         return d, rec, b + 1
@@ -502,11 +513,12 @@ def precompile(plat: Platform, batch: int, chunk=None, max_steps=None):
             f"{batch!r}."
         )
     chunk, per_call, max_blocks = _call_shape(plat, int(batch), chunk, max_steps, batch)
-    return compiled(plat, chunk, max_blocks).precompile(shared_spec(), job_spec(per_call))
+    return compiled(plat, chunk, max_blocks).precompile(shared_spec(), job_spec(per_call, plat))
 
 
-def job_spec(n: int) -> Job:
-    """Shapes and dtypes of ``n`` jobs as :func:`make_jobs` builds them."""
+def job_spec(n: int, plat: Platform | None = None) -> Job:
+    """Shapes and dtypes of ``n`` jobs as :func:`make_jobs` builds them (for
+    ``plat``'s object source; law objects when not given)."""
 
     def s(*shape, dtype=np.float32):
         return jax.ShapeDtypeStruct(shape, dtype)
@@ -514,8 +526,20 @@ def job_spec(n: int) -> Job:
     key = jax.eval_shape(
         lambda: jax.random.split(jax.random.PRNGKey(0), n)
     )  # the key layout of this JAX
+    if plat is not None and plat.physics:
+        pins = plat.layout.pins
+        objs = PH.PhysicsObjects(
+            **{
+                f: s(n, pins) if f in PH.PIN_FIELDS else s(n)
+                for f in PH.PhysicsObjects._fields
+                if f != "family"
+            },
+            family=s(n, dtype=np.int32),
+        )
+    else:
+        objs = Objects(family=s(n, dtype=np.int32), p1=s(n), p2=s(n))
     return Job(
-        objs=Objects(family=s(n, dtype=np.int32), p1=s(n), p2=s(n)),
+        objs=objs,
         key=key,
         mode=s(n, dtype=np.int32),
         levels=s(n, N_LEVELS),
@@ -523,6 +547,7 @@ def job_spec(n: int) -> Job:
         n_pos=s(n, dtype=np.int32),
         target=s(n),
         f_safe=s(n),
+        hold=s(n, dtype=np.int32),
     )
 
 
@@ -564,6 +589,10 @@ def _predicted_steps(plat: Platform, jobs: Job):
     top = jnp.max(jnp.where(jnp.isfinite(jobs.levels), jobs.levels, 0.0), axis=1)
     top = jnp.maximum(top, jnp.max(jnp.where(jnp.isfinite(jobs.truth), jobs.truth, 0.0), axis=1))
     top = jnp.where(top > 0, top, 10.0)
+    if plat.physics:  # no law: the design indentation scales the press; a hold adds its steps
+        press = jobs.objs.delta_nominal * top / 10.0
+        reach = jobs.target + jobs.hold * (plat.press_speed * plat.dt)
+        return jnp.where(jobs.mode == REACH, reach, press)
     travel = jnp.where(jobs.mode == REACH, jobs.target, displacement(jobs.objs, top))
     return travel / (press_speeds(plat, jobs.objs) / plat.press_speed)
 
@@ -625,9 +654,23 @@ def _split(key, n: int):
 
 
 def make_jobs(
-    objs: Objects, key, *, mode=PRESS, levels=None, truth=None, n_pos=0, target=None, f_safe=None
+    objs,
+    key,
+    *,
+    mode=PRESS,
+    levels=None,
+    truth=None,
+    n_pos=0,
+    target=None,
+    f_safe=None,
+    hold=None,
 ) -> Job:
     """Batch of jobs, padding level vectors to the program's fixed sizes.
+
+    ``objs``: :class:`stiffjax.laws.Objects` or
+    :class:`sims.physical.PhysicsObjects`.  ``hold``: reach steps on target
+    before settling (default: a physics object's family hold,
+    :func:`sims.physical.hold_steps` at 1 ms; 0 for law objects).
 
     Fields are NumPy arrays built on the host (see :func:`_host` for the
     exceptions): :func:`run` sorts, pads and splits them there, and each
@@ -649,8 +692,11 @@ def make_jobs(
         else np.broadcast_to(np.asarray(target, np.float32), (n,))
     )
     f_safe = np.broadcast_to(np.asarray(np.inf if f_safe is None else f_safe, np.float32), (n,))
+    if hold is None:
+        hold = PH.hold_steps(objs.family, 1e-3) if PH.is_physics(objs) else 0
+    hold = np.broadcast_to(np.asarray(hold, np.int32), (n,))
     return Job(
-        objs=Objects(*(_host(x) for x in objs)),
+        objs=type(objs)(*(_host(x) for x in objs)),
         key=keys,
         mode=np.full((n,), mode, np.int32),
         levels=pad(levels, N_LEVELS, "force levels"),
@@ -658,4 +704,5 @@ def make_jobs(
         n_pos=np.full((n,), n_pos, np.int32),
         target=target,
         f_safe=f_safe,
+        hold=hold,
     )

@@ -61,7 +61,13 @@ GROUPS = (
     "extrapolate",
     "familiar",
     "unfamiliar",
+    *common.PHYSICS_FAMILIES,
 )
+# Family codes across object sources (stiffjax.laws' 0-2, sims.physical's 3-5).
+FAMILY_CODES = {
+    **{name: i for i, name in enumerate(laws.FAMILIES)},
+    **{name: len(laws.FAMILIES) + i for i, name in enumerate(common.PHYSICS_FAMILIES)},
+}
 CSV_COLUMNS = [
     "platform",
     "mode",
@@ -191,13 +197,9 @@ def _ints(text: str) -> list[int]:
         raise SystemExit(f"error: expected comma-separated integers, got {text!r}") from None
 
 
-def _families(text: str) -> tuple[str, ...]:
+def _families(text: str, platform=None, flag="--families") -> tuple[str, ...]:
     fam = tuple(f.strip() for f in text.split(",") if f.strip())
-    bad = [f for f in fam if f not in laws.FAMILIES]
-    if bad or not fam:
-        raise SystemExit(
-            f"error: unknown families {bad or text!r}; choose from {', '.join(laws.FAMILIES)}"
-        )
+    common.check_families(fam, platform, flag)  # laws, or physics pin beds on an MJX platform
     return fam
 
 
@@ -214,8 +216,11 @@ def check_args(args):
     args.noise_levels = common.parse_floats(args.noise)
     args.sample_counts = _ints(args.samples)
     args.umbral_values = common.parse_floats(args.umbrals)
-    args.train_fams = _families(args.train_families)
-    args.test_fams = _families(args.test_families)
+    args.train_fams = _families(args.train_families, args.platform, "--train-families")
+    args.test_fams = _families(args.test_families, args.platform, "--test-families")
+    args.source = common.check_families(
+        args.train_fams + args.test_fams, args.platform, "--train-families/--test-families"
+    )
     args.delta = _pair(args.delta_range, "--delta-range")
     args.wide = _pair(args.wide_range, "--wide-range")
     args.target_range = _pair(args.targets, "--targets", lambda a, b: 0 < a < b <= 1)
@@ -288,6 +293,35 @@ def draw_objects(key, args):
         )
     objs = jax.tree_util.tree_map(lambda *xs: jnp.concatenate(xs), *parts)
     perm = jax.random.permutation(k_perm, args.objects)
+    return jax.tree_util.tree_map(lambda x: x[perm], objs)
+
+
+def draw_physics_objects(key, args):
+    """Pin beds in stream order, split like :func:`draw_objects`: ``1 - wide_fraction`` with a
+    design indentation in the training envelope, the rest in ``--wide-range``."""
+    import sims
+
+    n_out = int(round(args.objects * args.wide_fraction))
+    k_in, k_out, k_perm = jax.random.split(key, 3)
+    parts = []
+    if args.objects - n_out:
+        parts.append(
+            sims.make_objects(
+                k_in,
+                args.objects - n_out,
+                args.test_fams,
+                delta_range=args.delta,
+                f_ref=args.max_force,
+            )
+        )
+    if n_out:
+        parts.append(
+            sims.make_objects(
+                k_out, n_out, args.test_fams, delta_range=args.wide, f_ref=args.max_force
+            )
+        )
+    objs = jax.tree_util.tree_map(lambda *xs: np.concatenate(xs), *parts)
+    perm = np.asarray(jax.random.permutation(k_perm, args.objects))
     return jax.tree_util.tree_map(lambda x: x[perm], objs)
 
 
@@ -380,7 +414,7 @@ def run_mjx(args, base_key, n, plat):
     of the statistics.
     """
     conds, rows = [(s, x) for s in range(args.seeds) for x in args.noise_levels], []
-    train = laws.training_objects(
+    train = plat.training_objects(
         args.train, args.train_fams, f_ref=args.max_force, delta_range=args.delta
     )
 
@@ -397,11 +431,17 @@ def run_mjx(args, base_key, n, plat):
         )
         return tmap, policy, sj.force_levels(args.max_force, n, args.span)
 
-    @jax.jit
-    def draw(k_obj, k_tgt):
+    def targets_of(k_tgt):
         lo, hi = args.target_range
-        targets = args.max_force * jax.random.uniform(k_tgt, (args.objects,), minval=lo, maxval=hi)
-        return draw_objects(k_obj, args), targets
+        return args.max_force * jax.random.uniform(k_tgt, (args.objects,), minval=lo, maxval=hi)
+
+    if plat.physics:  # pin beds: drawn by sims (NumPy parameters, no law)
+
+        def draw(k_obj, k_tgt):
+            return draw_physics_objects(k_obj, args), targets_of(k_tgt)
+
+    else:
+        draw = jax.jit(lambda k_obj, k_tgt: (draw_objects(k_obj, args), targets_of(k_tgt)))
 
     f32 = lambda v: jnp.asarray(v, jnp.float32)
     for s, x in conds:
@@ -437,7 +477,10 @@ def run_mjx(args, base_key, n, plat):
                 target_dF=targets,
                 truth=f32(truth),
                 family=objs.family,
-                delta_ref=laws.displacement(objs, args.max_force),
+                # pin beds have no law: their envelope label is the design indentation
+                delta_ref=f32(objs.delta_nominal)
+                if plat.physics
+                else laws.displacement(objs, args.max_force),
                 objs=objs,
             )
         )
@@ -466,7 +509,7 @@ def group_masks(family, delta_ref, samples_dF, target_dF, truth, args) -> dict:
         known = np.isfinite(delta_ref)
         inside = known & (delta_ref >= lo * (1 - 1e-4)) & (delta_ref <= hi * (1 + 1e-4))
         ok = np.isfinite(truth) & (truth > 0)
-    trained = np.isin(family, [laws.FAMILIES.index(f) for f in args.train_fams])
+    trained = np.isin(family, [FAMILY_CODES[f] for f in args.train_fams])
     interp = target_dF <= samples_dF.max(axis=-1)
     m = {
         "all": ok,
@@ -477,7 +520,7 @@ def group_masks(family, delta_ref, samples_dF, target_dF, truth, args) -> dict:
         "familiar": inside & trained,
         "unfamiliar": ~(inside & trained),
     }
-    for code, name in enumerate(laws.FAMILIES):
+    for name, code in FAMILY_CODES.items():
         m[name] = family == code
     return {k: v & ok for k, v in m.items()}
 
@@ -603,6 +646,13 @@ def measure_rates(args, data) -> dict:
 
 
 # ---------------------------------------------------------------- outputs
+def _family_groups(args) -> tuple:
+    """The family groups of the tables and plots: the object source's families."""
+    if getattr(args, "source", "law") == "physics":
+        return common.PHYSICS_FAMILIES
+    return laws.FAMILIES
+
+
 def _pick(rows, **kw):
     return [r for r in rows if all(r[k] == v for k, v in kw.items())]
 
@@ -660,9 +710,7 @@ def summary(rows, args, wall) -> str:
     )
 
     groups = (
-        "power",
-        "exponential",
-        "linear",
+        *_family_groups(args),
         "in_envelope",
         "out_envelope",
         "interpolate",
@@ -768,7 +816,7 @@ def plot(rows, path, args):
         title=f"(b) error vs n, noise {args.ref_noise:g}%",
     )
     a.legend(fontsize=7, ncol=2, title="rls_* overlap their batch fits (λ = 1)", title_fontsize=7)
-    groups = ("power", "exponential", "linear", "in_envelope", "out_envelope", "extrapolate")
+    groups = (*_family_groups(args), "in_envelope", "out_envelope", "extrapolate")
     width = 0.8 / len(names)
     for i, name in enumerate(names):
         ys = []
@@ -819,7 +867,7 @@ def plot(rows, path, args):
 def run(args) -> list[dict]:
     check_args(args)
     # MJX: every press of the study runs as calls of one program shape.
-    plat = platforms.load(args.platform).one_program()
+    plat = platforms.load(args.platform, args.train_fams + args.test_fams).one_program()
     common.enable_compilation_cache()
     t0 = time.time()
     os.makedirs(args.out, exist_ok=True)

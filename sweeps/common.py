@@ -278,14 +278,48 @@ def check_shared_options(args):
         if has(name) and getattr(args, name) < 2:
             raise SystemExit(f"error: --{name} must be >= 2, got {getattr(args, name)}")
     if isinstance(getattr(args, "families", None), str):
-        from stiffjax.laws import FAMILIES
+        check_families(args.families.split(","), getattr(args, "platform", None), "--families")
 
-        bad = [f for f in args.families.split(",") if f not in FAMILIES]
-        if bad or not args.families:
-            raise SystemExit(
-                f"error: --families: unknown families {bad or args.families!r}; choose from "
-                f"{', '.join(FAMILIES)}"
-            )
+
+# The physics families of sims.physical.FAMILIES (pin beds pressed in MJX),
+# named here so the analytic sweeps check them without importing MuJoCo
+# (a test keeps the two equal).
+PHYSICS_FAMILIES = ("foam", "layered", "viscoelastic")
+
+
+def check_families(families, platform=None, flag="--families") -> str:
+    """Refuse unknown or mixed family names (SystemExit); return their source.
+
+    Law families (``stiffjax.laws.FAMILIES``) run on every platform; physics
+    families (:data:`PHYSICS_FAMILIES`) only on an MJX platform, and the two
+    sources cannot share a sweep (different models).
+
+    Returns:
+      ``"law"`` or ``"physics"``.
+    """
+    from stiffjax.laws import FAMILIES
+
+    fams = [f.strip() for f in families if f.strip()]
+    known = FAMILIES + PHYSICS_FAMILIES
+    bad = [f for f in fams if f not in known]
+    if bad or not fams:
+        raise SystemExit(
+            f"error: {flag}: unknown families {bad or fams!r}; choose law families "
+            f"{', '.join(FAMILIES)} or physics families {', '.join(PHYSICS_FAMILIES)}"
+        )
+    phys = {f in PHYSICS_FAMILIES for f in fams}
+    if len(phys) > 1:
+        raise SystemExit(
+            f"error: {flag}: {','.join(fams)} mixes law and physics families; run each source "
+            "in its own sweep"
+        )
+    source = "physics" if phys.pop() else "law"
+    if source == "physics" and platform == "analytic":
+        raise SystemExit(
+            f"error: {flag}: physics families ({', '.join(PHYSICS_FAMILIES)}) are MuJoCo pin "
+            "beds: pass --platform gripper or --platform finger"
+        )
+    return source
 
 
 def run_cli(run: Callable, args):

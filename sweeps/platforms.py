@@ -91,8 +91,20 @@ class Platform:
         # draw fuses the ops and differs from it in the last bit of p1, p2.
         return sims.make_objects(key, n, families=families, **kw)
 
-    def training_objects(self, n, families):
-        return laws.training_objects(n, families)
+    def training_objects(self, n, families, **ranges):
+        """The deterministic learning set: law objects (:func:`laws.training_objects`),
+        or pin beds (:func:`sims.physical.training_objects`) on a physics platform:
+        no analytic law in training either."""
+        if self.physics:
+            from sims import physical
+
+            return physical.training_objects(n, families, grid=self.sim.grid, **ranges)
+        return laws.training_objects(n, families, **ranges)
+
+    @property
+    def physics(self) -> bool:
+        """Whether the objects are physics pin beds (an MJX platform loaded for them)."""
+        return self.sim is not None and self.sim.physics
 
     # -- physics ---------------------------------------------------------
     # on_unreachable (MJX only, see sims.learning_curves): "raise", or "nan"
@@ -230,9 +242,14 @@ def _start_backend():
         pass
 
 
-def load(name: str) -> Platform:
+def load(name: str, families=None) -> Platform:
+    """A sweep's platform; ``families`` of the physics source (:data:`common.PHYSICS_FAMILIES`)
+    load the MJX robot pressing pin beds (``sims.load(name, objects="physics")``)."""
     if name not in PLATFORMS:
         raise SystemExit(f"error: unknown platform {name!r}; choose from {', '.join(PLATFORMS)}")
+    from .common import check_families
+
+    source = "law" if families is None else check_families(families, name)
     if name == "analytic":
         return Platform("analytic", "mm")
     # JAX's backend start and first transfer (on an H100 host 1.4 + 0.9 s,
@@ -246,7 +263,7 @@ def load(name: str) -> Platform:
             f"error: platform {name!r} needs MuJoCo MJX ({e}); install with pip install -e "
             "'.[sims]'"
         ) from None
-    plat = sims.load(name)
+    plat = sims.load(name, objects=source)
     return Platform(name, getattr(plat, "unit", "joint units"), plat)
 
 

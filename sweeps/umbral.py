@@ -107,7 +107,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--families",
         default="power,exponential",
-        help="object families (power, exponential, linear)",
+        help="object families: laws (power, exponential, linear) or, on gripper/finger, "
+        "MuJoCo pin beds (foam, layered, viscoelastic); one source per sweep",
     )
     p.add_argument("--rows", type=int, default=64, help="map rows (ΔF grid)")
     p.add_argument("--points", type=int, default=32, help="points per learning press")
@@ -176,7 +177,7 @@ def run(args) -> list[dict]:
     # MJX: every press of the sweep (training objects, acquisition chunks,
     # reaches) runs as calls of one shape, so the press program is traced,
     # compiled (or loaded from the persistent cache) once.
-    plat = platforms.load(args.platform).one_program()
+    plat = platforms.load(args.platform, tuple(args.families.split(","))).one_program()
     umbrals = np.asarray(common.parse_floats(args.umbrals), np.float32)
     sensor = platforms.sensor_from(args.noise, args.resolution, args.saturation)
     families = tuple(args.families.split(","))

@@ -1,0 +1,417 @@
+"""The press program on MuJoCo C: the same presses, reaches and truth on ``mujoco.batch``.
+
+A NumPy port of :mod:`sims.program` for physics objects (pin beds): the
+same MJCF (:func:`sims.physical.scene_xml`), the same per-object parameters
+(written into per-simulation model fields, ``mujoco.batch.Batch.expand``),
+the same controller, recorder and termination rules, stepped by
+``mujoco.mj_step`` on a thread pool (``mujoco.batch``: bit-identical to a loop
+over one ``MjData`` per object, at any thread count).  It serves two
+purposes:
+
+* the parity test: MJX's curves against MuJoCo C's on the same model and
+  parameters (float32 JAX against float64 C, so agreement is to the
+  integrator's sensitivity, not to the bit);
+* the CPU baseline of the throughput benchmark: the same work (learning
+  curve + samples + settled ground truth) on all cores.
+
+The controller and recorder run vectorised in NumPy between steps (the
+step, not the bookkeeping, dominates for these models).  Sensor noise, when
+asked for, comes from NumPy's generator, so noisy readings differ from
+MJX's draw by draw.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import acquire as A
+from . import physical as PH
+from . import program as G
+from .platforms import Platform
+
+
+def _np(x):
+    return np.asarray(x)
+
+
+class Engine:
+    """A ``mujoco.batch.Batch`` of a physics platform's scene, one simulation per job.
+
+    Args:
+      plat: a physics platform (``sims.load(name, objects="physics")``); its
+        ``mj_model`` is copied, never changed.
+      capacity: most simulations of one call.
+      nthread: threads (0: every CPU).
+    """
+
+    def __init__(self, plat: Platform, capacity: int, nthread: int = 0):
+        import mujoco
+        from mujoco import batch as mjbatch
+
+        if not plat.physics:
+            A.fail("sims.cpress runs physics platforms: sims.load(name, objects='physics').")
+        self.plat = plat
+        self.model = mujoco.MjModel.from_xml_string(PH.scene_xml(plat.name, plat.grid))
+        self.model.opt.timestep = plat.dt
+        self.capacity = int(capacity)
+        self.batch = mjbatch.Batch(self.model, nsim=self.capacity, nthread=nthread)
+        self.fields = {f: self.batch.expand(f) for f in PH.MODEL_FIELDS}
+        self.base = {f: np.array(getattr(self.model, f)) for f in PH.MODEL_FIELDS}
+        self.qpos, self.qvel = self.batch.bind("qpos"), self.batch.bind("qvel")
+        self.ctrl = self.batch.bind("ctrl")
+        self.qfrc_constraint = self.batch.bind("qfrc_constraint")
+        self.nthread = self.batch.nthread
+
+    def load(self, objs: PH.PhysicsObjects):
+        """Write each object's parameters into its simulation's model fields."""
+        n = int(np.shape(objs.family)[0])
+        for i in range(n):
+            one = PH.PhysicsObjects(*(np.asarray(x)[i] for x in objs))
+            vals = PH.model_fields(self.plat.layout, self.base, one, xp=np)
+            for f, v in vals.items():
+                self.fields[f][i] = v
+
+
+def _servo(plat: Platform, qpos, load, ref, vref):
+    """:meth:`sims.platforms.Platform.servo`, vectorised over simulations."""
+    q = qpos[:, list(plat.qpos_act)]
+    if plat.name == "gripper":
+        u = plat.kp * (0.5 * ref[:, None] - q) + plat.kd * 0.5 * vref[:, None] + load
+        return np.clip(u, -plat.effort_max, plat.effort_max)
+    tau = plat.kp * (ref - q[:, 0]) + plat.kd * vref + load[:, 0]
+    k = plat.co_contraction
+    a1 = k + np.maximum(tau, 0.0) / plat.moment_arm
+    a2 = k + np.maximum(-tau, 0.0) / plat.moment_arm
+    return np.clip(np.stack([a1, a2], 1), 0.0, plat.tension_max)
+
+
+def _saturated(plat: Platform, ctrl):
+    if plat.name == "gripper":
+        return np.any(np.abs(ctrl) >= 0.99 * plat.effort_max, axis=1)
+    return np.any(ctrl >= 0.99 * plat.tension_max, axis=1)
+
+
+def _read(shared, rng, ft):
+    noisy = ft + float(shared.noise_std) * (rng.standard_normal(ft.shape) if rng else 0.0)
+    res = float(shared.resolution)
+    q = np.round(noisy / res) * res if res > 0 else noisy
+    return np.clip(q, 0.0, float(shared.saturation))
+
+
+def _next_step(policy, dF, dth):
+    r = dF / np.maximum(dth, np.finfo(np.float32).tiny)
+    coeffs = _np(policy.coeffs)
+    acc = np.zeros_like(r)
+    x = r / float(policy.r_max)
+    for k in range(coeffs.shape[-1] - 1, -1, -1):
+        acc = acc * x + coeffs[k]
+    step = np.where(r <= float(policy.r_max) / 2, acc, float(policy.r0))
+    return np.clip(step, float(policy.min_step), float(policy.max_step))
+
+
+def _cross(a0, f0, a1, f1, level):
+    den = f1 - f0
+    s = np.clip((level - f0) / np.where(den > 0, den, 1.0), 0.0, 1.0)
+    return a0 + s * (a1 - a0)
+
+
+def run(engine: Engine, jobs: G.Job, shared: G.Shared, max_steps=None, seed=0) -> G.Result:
+    """Run a batch of jobs (``program.make_jobs``) on MuJoCo C: the press program's rules.
+
+    Args:
+      engine: an :class:`Engine` with ``capacity >= n``.
+      jobs, shared: as for :func:`sims.program.run` (physics objects).
+      max_steps: step budget (default ``plat.max_steps``, rounded up to the
+        program's blocks as MJX runs it).
+      seed: NumPy seed of the sensor noise (unused for a noise-free sensor).
+
+    Returns:
+      :class:`sims.program.Result` (NumPy arrays, float64).
+    """
+    plat = engine.plat
+    n = int(np.shape(jobs.mode)[0])
+    if n > engine.capacity:
+        A.fail(f"{n} jobs exceed the engine's capacity {engine.capacity}.")
+    engine.load(jobs.objs)
+    b = engine.batch
+    ids = np.arange(n)
+    b.reset(ids=ids)
+    qpos, qvel = engine.qpos, engine.qvel
+    lay = plat.layout
+    is_reach = _np(jobs.mode) == G.REACH
+    speed = np.full(n, plat.press_speed, np.float64)  # API units / s
+    v = speed / plat.scale
+    # warm start (sims.platforms.initial_data)
+    q0 = np.zeros((n, engine.model.nq))
+    v0 = np.zeros((n, engine.model.nv))
+    q0[:, list(plat.qpos_act)] = 1e-8 if plat.name == "gripper" else 1e-7
+    mid = lay.pin_dof[lay.pins // 2]
+    if plat.name == "gripper":
+        v0[:, list(plat.dof_act)] = 0.5 * v[:, None]
+        v0[:, lay.obj_dof[0]] = -0.5 * v
+        v0[:, mid] = v
+    else:
+        v0[:, plat.dof_act[0]] = v
+        v0[:, mid] = v * plat.lever
+    qpos[ids], qvel[ids] = q0, v0
+
+    levels, truth = _np(jobs.levels).astype(np.float64), _np(jobs.truth).astype(np.float64)
+    target, f_safe = _np(jobs.target).astype(np.float64), _np(jobs.f_safe).astype(np.float64)
+    n_pos, hold = _np(jobs.n_pos), _np(jobs.hold)
+    policy = shared.policy
+    fc = float(shared.contact_force)
+    rng = np.random.default_rng(seed) if float(shared.noise_std) > 0 else None
+    nan = np.full(n, np.nan)
+    ref = np.zeros(n)
+    cont_m, cont_t = np.zeros(n, bool), np.zeros(n, bool)
+    th0_m, th0_t = nan.copy(), nan.copy()
+    prev_th, prev_fm, prev_ft = np.zeros(n), np.zeros(n), np.zeros(n)
+    max_m, max_t = np.zeros(n), np.zeros(n)
+    lev = np.full(levels.shape, np.nan)
+    tru = np.full(truth.shape, np.nan)
+    ps_i, ps_target = np.zeros(n, int), np.zeros(n)
+    ps_dF, ps_dth = np.full((n, G.N_POS), np.nan), np.full((n, G.N_POS), np.nan)
+    held, settle, stall = np.zeros(n, int), np.zeros(n, int), np.zeros(n, int)
+    f_acc, f_end, th_end, delta_end = np.zeros(n), nan.copy(), nan.copy(), nan.copy()
+    done, status, steps = np.zeros(n, bool), np.zeros(n, int), np.zeros(n, int)
+    budget = -(-int(max_steps or plat.max_steps) // G.BLOCK) * G.BLOCK
+    load = np.zeros((n, len(plat.dof_act)))
+    for t in range(budget):
+        live = np.flatnonzero(~done)
+        if live.size == 0:
+            break
+        # ---- reference (program._step)
+        goal = (th0_m + target) / plat.scale
+        room = np.maximum(goal - ref, 0.0)
+        accel = plat.stop_accel * (speed / plat.press_speed)
+        v_brake = np.sqrt(2.0 * accel / plat.scale * room)
+        vref = np.where(is_reach & cont_m, np.minimum(v, v_brake), v)
+        new_ref = ref + vref * plat.dt
+        new_ref = np.where(is_reach & cont_m, np.minimum(new_ref, goal), new_ref)
+        vref = (new_ref - ref) / plat.dt
+        qp = qpos[:n]
+        ctrl = _servo(plat, qp, load, ref, vref)
+        qa = qp[:, list(plat.qpos_act)]
+        th = plat.scale * (qa.sum(1) if plat.name == "gripper" else qa[:, 0])
+        delta = 1e3 * np.max(qp[:, list(plat.qpos_obj)], axis=1)
+        engine.ctrl[live] = ctrl[live]
+        b.step(ids=live)
+        con = engine.qfrc_constraint[:n]
+        load_new = -con[:, list(plat.dof_act)]
+        ft = load_new.mean(1) if plat.name == "gripper" else load_new[:, 0] / plat.lever
+        fm = _read(shared, rng, ft)
+        # ---- first contact
+        new_m = ~cont_m & (fm >= fc)
+        th0_m_n = np.where(new_m, _cross(prev_th, prev_fm, th, fm, fc), th0_m)
+        new_t = ~cont_t & (ft >= fc)
+        th0_t_n = np.where(new_t, _cross(prev_th, prev_ft, th, ft, fc), th0_t)
+        cm, ct = cont_m | new_m, cont_t | new_t
+
+        def crossings(was, now, th0, prev_max, dF, lv, crossed):
+            a0 = np.where(was, prev_th - th0, 0.0)
+            a1 = th - th0
+            m0 = np.where(was, prev_max, 0.0)
+            top = np.where(now, np.maximum(m0, dF), 0.0)
+            hit = now[:, None] & np.isnan(crossed) & (top[:, None] >= lv)
+            x = _cross(a0[:, None], m0[:, None], a1[:, None], top[:, None], lv)
+            return a0, a1, top, np.where(hit, x, crossed)
+
+        a0_m, a1_m, max_m_n, lev_n = crossings(cont_m, cm, th0_m_n, max_m, fm - fc, levels, lev)
+        _, _, max_t_n, tru_n = crossings(cont_t, ct, th0_t_n, max_t, ft - fc, truth, tru)
+        # ---- position samples (Eqs. 1-2)
+        f0_raw = np.where(cont_m, prev_fm - fc, 0.0)
+        f1_raw = fm - fc
+        psi, pst, psf, psd = ps_i.copy(), ps_target.copy(), ps_dF.copy(), ps_dth.copy()
+        pst = np.where(cm & (psi == 0) & ~cont_m, float(policy.first_step), pst)
+        for _ in range(2):
+            take = cm & (psi < n_pos) & (a1_m >= pst) & (a1_m > a0_m)
+            s = np.clip((pst - a0_m) / np.where(a1_m > a0_m, a1_m - a0_m, 1.0), 0.0, 1.0)
+            dF_s = np.maximum(f0_raw + s * (f1_raw - f0_raw), 0.0)
+            slot = np.arange(G.N_POS)[None, :] == psi[:, None]
+            psf = np.where(take[:, None] & slot, dF_s[:, None], psf)
+            psd = np.where(take[:, None] & slot, pst[:, None], psd)
+            nxt = pst + _next_step(policy, dF_s, pst)
+            pst = np.where(take, nxt, pst)
+            psi = psi + take.astype(int)
+        # ---- termination
+        travel = np.where(cm, th - th0_m_n, th)
+        finite = np.all(np.isfinite(qp), axis=1) & np.isfinite(ft)
+        levels_done = np.all(~np.isnan(lev_n) | ~np.isfinite(levels), axis=1)
+        truth_done = np.all(~np.isnan(tru_n) | ~np.isfinite(truth), axis=1)
+        press_done = levels_done & truth_done & (psi >= n_pos)
+        stroke = travel > plat.stroke
+        force_lim = ft > f_safe
+        on_target = np.abs(a1_m - target) < 1e-3
+        still = on_target & (np.abs(ft - prev_ft) < 5e-3 * (1.0 + ft))
+        held_n = np.where(is_reach & cm & on_target, held + 1, 0)
+        settle_n = np.where(is_reach & cm & still & (held_n > hold), settle + 1, 0)
+        f_acc_n = np.where(settle_n > 0, f_acc + ft, 0.0)
+        settled = settle_n >= plat.settle_steps
+        stall_n = np.where(is_reach & cm & ~still & _saturated(plat, ctrl), stall + 1, 0)
+        stalled = stall_n >= plat.stall_steps
+        st = (
+            np.where(~cm & stroke, G.NO_CONTACT, 0)
+            | np.where(cm & stroke & ~press_done, G.STROKE, 0)
+            | np.where(force_lim & ~press_done, G.FORCE_LIMIT, 0)
+            | np.where(finite, 0, G.NONFINITE)
+        )
+        st = np.where(is_reach, (st & ~G.FORCE_LIMIT) | np.where(stalled, G.NOT_SETTLED, 0), st)
+        done_now = np.where(is_reach, settled, press_done) | (st != 0)
+        keep = done  # a done object keeps its records
+        upd = ~keep
+
+        def sel(new, old):
+            m = upd if new.ndim == 1 else upd[:, None]
+            return np.where(m, new, old)
+
+        ref = np.where(upd, new_ref, ref)
+        cont_m, th0_m, cont_t, th0_t = (
+            sel(cm, cont_m),
+            sel(th0_m_n, th0_m),
+            sel(ct, cont_t),
+            sel(th0_t_n, th0_t),
+        )
+        prev_th, prev_fm, prev_ft = sel(th, prev_th), sel(fm, prev_fm), sel(ft, prev_ft)
+        max_m, max_t, lev, tru = (
+            sel(max_m_n, max_m),
+            sel(max_t_n, max_t),
+            sel(lev_n, lev),
+            sel(tru_n, tru),
+        )
+        ps_i, ps_target, ps_dF, ps_dth = (
+            sel(psi, ps_i),
+            sel(pst, ps_target),
+            sel(psf, ps_dF),
+            sel(psd, ps_dth),
+        )
+        held, settle, stall = sel(held_n, held), sel(settle_n, settle), sel(stall_n, stall)
+        f_end = np.where(upd & settled, f_acc_n / np.maximum(settle_n, 1), f_end)
+        th_end = np.where(upd & settled, a1_m, th_end)
+        delta_end = np.where(upd & settled, delta, delta_end)
+        f_acc = sel(f_acc_n, f_acc)
+        status = sel(st, status)
+        steps = np.where(upd, t + 1, steps)
+        done = done | (upd & done_now)
+        load = load_new
+    unfinished = ~done
+    status = (
+        status
+        | np.where(unfinished & is_reach, G.NOT_SETTLED, 0)
+        | np.where(unfinished & ~is_reach, G.UNFINISHED, 0)
+    )
+    return G.Result(
+        levels_dtheta=lev,
+        truth_dtheta=tru,
+        pos_dF=ps_dF,
+        pos_dtheta=ps_dth,
+        theta0=th0_m,
+        theta0_true=th0_t,
+        force_end=f_end - fc,
+        dtheta_end=th_end,
+        delta_end=delta_end,
+        status=status,
+        steps=steps,
+    )
+
+
+def _chunks(engine, jobs, shared, max_steps=None, seed=0):
+    """:func:`run` over a batch larger than the engine, in capacity-sized parts."""
+    n = int(np.shape(jobs.mode)[0])
+    outs = []
+    for i in range(0, n, engine.capacity):
+        part = type(jobs)(
+            *(
+                type(x)(*(np.asarray(y)[i : i + engine.capacity] for y in x))
+                if isinstance(x, tuple)
+                else np.asarray(x)[i : i + engine.capacity]
+                for x in jobs
+            )
+        )
+        outs.append(run(engine, part, shared, max_steps, seed + i))
+    return G.Result(*(np.concatenate(parts) for parts in zip(*outs)))
+
+
+def reach(engine: Engine, objs, dtheta):
+    """Settled ΔF reached at each Δθ (as :func:`sims.reach`) and the statuses."""
+    plat = engine.plat
+    jobs = G.make_jobs(
+        objs,
+        np.zeros(2, np.uint32),
+        mode=G.REACH,
+        target=np.asarray(dtheta, np.float32),
+        hold=PH.hold_steps(objs.family, plat.dt),
+    )
+    res = _chunks(engine, jobs, _shared(None, None, plat))
+    return np.asarray(res.force_end, np.float64), np.asarray(res.status)
+
+
+def _shared(policy, sensor, plat):
+    from stiffjax.sensor import IDEAL
+
+    sh = G.make_shared(policy, IDEAL if sensor is None else sensor, plat.contact_force)
+    import jax
+
+    return jax.tree_util.tree_map(np.asarray, sh)
+
+
+def learning_curves(engine: Engine, objs, max_force=10.0, points=32, sensor=None):
+    """As :func:`sims.learning_curves` (ideal sensor by default): ``(dF, dtheta)``, NaN rows
+    where the press did not finish."""
+    levels = float(max_force) * np.arange(1, points + 1) / points
+    jobs = G.make_jobs(objs, np.zeros(2, np.uint32), levels=levels, f_safe=np.inf)
+    res = _chunks(engine, jobs, _shared(None, sensor, engine.plat))
+    dth = np.array(res.levels_dtheta[:, :points])
+    dth[np.asarray(res.status) != 0] = np.nan
+    return np.broadcast_to(levels, dth.shape).copy(), dth
+
+
+def acquire(
+    engine: Engine,
+    objs,
+    *,
+    max_force=10.0,
+    points=32,
+    policy=None,
+    n=3,
+    target_force=5.0,
+    sensor=None,
+    seed=0,
+):
+    """As :func:`sims.acquire` on MuJoCo C: one press (curve, samples, the truth's first
+    guess), then the settled-reach search (:func:`sims.acquire.settled_truth`, the same
+    rules, its reaches on this engine).
+
+    Returns:
+      ``(curves_dtheta, samples_dF, samples_dtheta, truth, ok, press_steps)``.
+    """
+    plat = engine.plat
+    n_obj = int(np.shape(objs.family)[0])
+    target = np.broadcast_to(np.asarray(target_force, np.float64), (n_obj,))
+    curve = float(max_force) * np.arange(1, points + 1) / points
+    f_safe = min(25.0, plat.force_limit)
+    jobs = G.make_jobs(
+        objs,
+        np.zeros(2, np.uint32),
+        levels=curve,
+        truth=target[:, None],
+        n_pos=0 if policy is None else int(n),
+        f_safe=f_safe,
+    )
+    res = _chunks(engine, jobs, _shared(policy, sensor, plat), seed=seed)
+    ok = np.asarray(res.status) == 0
+    truth, found = A.settled_truth(
+        plat,
+        objs,
+        target,
+        np.asarray(res.truth_dtheta[:, 0]),
+        ok,
+        reach_fn=lambda o, x: reach(engine, o, x),
+    )
+    return (
+        np.asarray(res.levels_dtheta[:, :points]),
+        np.asarray(res.pos_dF[:, :n]),
+        np.asarray(res.pos_dtheta[:, :n]),
+        truth,
+        ok & found,
+        np.asarray(res.steps),
+    )
