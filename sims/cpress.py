@@ -415,3 +415,65 @@ def acquire(
         ok & found,
         np.asarray(res.steps),
     )
+
+
+def cycle(engine: Engine, objs, depth, hold_s: float = 0.0):
+    """Press each object to ``depth`` past first contact, hold, and release, at the press speed.
+
+    The servo follows a reference that moves in at ``press_speed`` from the
+    warm start, holds ``hold_s`` at ``depth`` (API units past the start
+    pose), then moves out at the same speed until the pad has come back to
+    the start; the loading and unloading branches of a viscoelastic object
+    differ (hysteresis), an elastic one's nearly coincide.
+
+    Args:
+      engine: an :class:`Engine`.
+      objs: ``[n]`` physics objects.
+      depth: ``[n]`` or scalar travel [API units] from the start pose.
+      hold_s: hold at the depth [s].
+
+    Returns:
+      ``(theta [n, T], force [n, T])``: the displacement (API units from the
+      start pose) and the force channel [N] at every step.
+    """
+    plat = engine.plat
+    n = int(np.shape(objs.family)[0])
+    engine.load(objs)
+    b = engine.batch
+    ids = np.arange(n)
+    b.reset(ids=ids)
+    lay = plat.layout
+    v = np.full(n, plat.press_speed / plat.scale)
+    q0 = np.zeros((n, engine.model.nq))
+    v0 = np.zeros((n, engine.model.nv))
+    q0[:, list(plat.qpos_act)] = 1e-8 if plat.name == "gripper" else 1e-7
+    mid = lay.pin_dof[lay.pins // 2]
+    if plat.name == "gripper":
+        v0[:, list(plat.dof_act)] = 0.5 * v[:, None]
+        v0[:, lay.obj_dof[0]] = -0.5 * v
+        v0[:, mid] = v
+    else:
+        v0[:, plat.dof_act[0]] = v
+        v0[:, mid] = v * plat.lever
+    engine.qpos[ids], engine.qvel[ids] = q0, v0
+    top = np.broadcast_to(np.asarray(depth, np.float64), (n,)) / plat.scale
+    t_in = top / v
+    t_hold = t_in + hold_s
+    t_out = t_hold + t_in
+    steps = int(np.ceil(t_out.max() / plat.dt)) + 1
+    theta, force = np.zeros((n, steps)), np.zeros((n, steps))
+    load = np.zeros((n, len(plat.dof_act)))
+    for k in range(steps):
+        t = k * plat.dt
+        ref = np.where(
+            t < t_in, v * t, np.where(t < t_hold, top, np.maximum(top - v * (t - t_hold), 0))
+        )
+        vref = np.where(t < t_in, v, np.where(t < t_hold, 0.0, np.where(t < t_out, -v, 0.0)))
+        qp = engine.qpos[:n]
+        qa = qp[:, list(plat.qpos_act)]
+        theta[:, k] = plat.scale * (qa.sum(1) if plat.name == "gripper" else qa[:, 0])
+        engine.ctrl[:n] = _servo(plat, qp, load, ref, vref)
+        b.step(ids=ids)
+        load = -engine.qfrc_constraint[:n][:, list(plat.dof_act)]
+        force[:, k] = load.mean(1) if plat.name == "gripper" else load[:, 0] / plat.lever
+    return theta, force

@@ -379,10 +379,18 @@ def _load_cached(name: str, overrides: tuple, objects: str = "law", grid: tuple 
     mujoco, mjx = _import_mjx()
     cfg = dict(_DEFAULTS[name])
     extra = {}
+    over = dict(overrides)
+    timestep = over.pop("timestep", None)
     if objects == "physics":
         mj = PH.mj_model(name, grid)
         layout = PH.layout_of(mj, name, grid)
         cfg.update(_PHYSICS)
+        if timestep is not None:  # the same physics on a finer step: step counts scale
+            mj = mujoco.MjModel.from_xml_string(PH.scene_xml(name, grid))
+            ratio = float(mj.opt.timestep) / float(timestep)
+            mj.opt.timestep = float(timestep)
+            for k in ("max_steps", "settle_steps", "stall_steps"):
+                cfg[k] = int(round(cfg[k] * ratio))
         cfg["joints_obj"] = tuple(f"pin{i}" for i in range(layout.pins))
         cfg["obj_gain"] = 1000.0
         extra = dict(objects="physics", grid=grid, layout=layout)
@@ -390,9 +398,13 @@ def _load_cached(name: str, overrides: tuple, objects: str = "law", grid: tuple 
             extra["lever"] = float(PH.APEX["finger"][0])
     else:
         mj = mujoco.MjModel.from_xml_path(os.path.join(_HERE, f"{name}.xml"))
+    if objects == "physics":  # a pin bed has ~50 DoFs and 25 contacts per object
+        cfg["chunk"] = 16
     if jax.default_backend() != "cpu":  # one big vmap per chunk on an accelerator
-        cfg["chunk"] = 16384
-    cfg.update(dict(overrides))
+        # (physics: 4,096 per vmap, the Fig. 6 seed size, so the sweeps pad no
+        # call; not measured against other sizes)
+        cfg["chunk"] = 16384 if objects == "law" else 4096
+    cfg.update(over)
     ja, jo = cfg.pop("joints_act"), cfg.pop("joints_obj")
     kd = float(mj.dof_damping[int(mj.joint(ja[0]).dofadr[0])])
     return Platform(
@@ -420,7 +432,9 @@ def load(name: str, objects: str = "law", grid=(5, 5), **overrides) -> Platform:
         :mod:`sims.physical`, whose force comes from MuJoCo's physics).
       grid: physics only, pins per side of the bed (odd, 3..9).
       overrides: any :class:`Platform` constant (e.g. ``press_speed=50.0``,
-        ``chunk=1024`` on a GPU).
+        ``chunk=1024`` on a GPU); physics only: ``timestep`` [s], the same
+        model on another step (step budgets, settle and stall windows and
+        holds scale with it; the accuracy check of the benchmark).
 
     Returns:
       A :class:`Platform` (cached: the same arguments give the same object,
@@ -435,6 +449,8 @@ def load(name: str, objects: str = "law", grid=(5, 5), **overrides) -> Platform:
         O.fail(f"objects must be 'law' or 'physics', got {objects!r}.")
     grid = PH.check_grid(grid) if objects == "physics" else ()
     allowed = set(_DEFAULTS[name]) - {"joints_act", "joints_obj", "obj_gain"}
+    if objects == "physics":
+        allowed.add("timestep")
     bad = set(overrides) - allowed
     if bad:
         O.fail(

@@ -1,0 +1,295 @@
+"""Physics objects (sims.physical): pin beds whose stiffness comes from MuJoCo's physics.
+
+One compiled MJX press program per platform (module-scoped fixtures, every
+call of a batch of N objects), traced and run with ``stiffjax.laws``
+unusable.  References are independent of the MJX program: MuJoCo C stepping
+the same MJCF and parameters (``sims.cpress``, float64, ``mj_step``), the
+same object without its viscoelastic arms, and the design choices of each
+family (what its elements must do to a curve).
+"""
+
+import importlib
+import os
+import sys
+
+import jax
+import numpy as np
+import pytest
+
+try:  # an editable install made before sims/__init__.py existed maps sims as a namespace
+    import sims
+
+    _ = sims.load
+except AttributeError:  # pragma: no cover - environment fix-up
+    sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    for k in [k for k in sys.modules if k == "sims" or k.startswith("sims.")]:
+        del sys.modules[k]
+    import sims
+
+from sims import cpress, physical
+from sims import program as G
+from stiffjax import laws
+from stiffjax.sensor import IDEAL
+
+A = importlib.import_module("sims.acquire")  # the module (sims.acquire is also a function)
+N = 6  # training_objects(6): foam, layered, viscoelastic, twice, stiff to soft
+TARGET = 5.0
+
+
+def _objects():
+    return physical.training_objects(N)
+
+
+def _with(objs, **fields):
+    return objs._replace(**{k: np.asarray(v, np.float32) for k, v in fields.items()})
+
+
+@pytest.fixture(scope="module")
+def objs():
+    return _objects()
+
+
+@pytest.fixture(scope="module", params=["gripper", "finger"])
+def plat(request):
+    return sims.load(request.param, objects="physics", chunk=N)
+
+
+@pytest.fixture(scope="module")
+def pressed(plat, objs):
+    """Curves, ground truth and reaches of the MJX program, traced and run with every
+    object law of stiffjax.laws (and the names sims imported from it) raising."""
+    calls = []
+
+    def refuse(*args, **kwargs):
+        calls.append(args)
+        raise AssertionError("stiffjax.laws was called on the physics object path")
+
+    mp = pytest.MonkeyPatch()
+    for name in (
+        "force",
+        "displacement",
+        "sample_objects",
+        "training_objects",
+        "learning_curves",
+        "force_samples",
+        "position_samples",
+        "ground_truth",
+    ):
+        mp.setattr(laws, name, refuse)
+    mp.setattr(G, "displacement", refuse)
+    mp.setattr(A, "displacement", refuse)
+    mp.setenv("STIFFJAX_TRACE_CACHE", "0")  # trace here, never load a stored trace
+    try:
+        drawn = sims.make_objects(jax.random.PRNGKey(3), N, ("foam", "layered", "viscoelastic"))
+        cdF, cdt = sims.learning_curves(plat, objs, 10.0, 32, sensor=IDEAL, batch=N)
+        truth, ok, resid = (None, None, None)
+        res = G.run(
+            plat,
+            G.make_jobs(objs, jax.random.PRNGKey(0), truth=[TARGET]),
+            G.make_shared(None, IDEAL, plat.contact_force),
+            batch=N,
+        )
+        truth, ok, resid = A.settled_truth(
+            plat, objs, np.full(N, TARGET), res.truth_dtheta[:, 0], res.status == 0,
+            batch=N, return_residual=True,
+        )  # fmt: skip
+        reached = sims.reach(plat, objs, truth, batch=N)
+    finally:
+        mp.undo()
+    return dict(
+        cdF=cdF, cdt=cdt, truth=truth, ok=ok, resid=resid, reached=reached, calls=calls,
+        drawn=drawn, press_truth=np.asarray(res.truth_dtheta[:, 0]),
+    )  # fmt: skip
+
+
+# ------------------------------------------------------------ no law in the loop
+def test_physics_press_never_calls_a_force_law(pressed):
+    """Both platforms press all three families with stiffjax.laws raising on every call."""
+    assert pressed["calls"] == []
+    assert np.all(np.isfinite(pressed["cdt"])) and np.all(pressed["ok"])
+    assert set(np.asarray(pressed["drawn"].family).tolist()) <= set(physical.CODES.values())
+    # three families, each a different curve (the batched model fields are per object)
+    assert len({tuple(np.round(r, 4)) for r in pressed["cdt"]}) == N
+
+
+# ------------------------------------------------------------ parity with MuJoCo C
+def test_learning_curves_match_mujoco_c_within_one_percent(plat, objs, pressed):
+    """The same MJCF and parameters stepped by mj_step (float64 C) give the same curve."""
+    eng = cpress.Engine(plat, N, nthread=1)
+    _, c_dt = cpress.learning_curves(eng, objs, 10.0, 32)
+    rel = np.abs(pressed["cdt"] - c_dt) / c_dt
+    assert np.nanmax(rel) < 0.01, np.nanmax(rel, axis=1)
+    # and the settled force MuJoCo C reaches at MJX's ground truth
+    f, st = cpress.reach(eng, objs, pressed["truth"])
+    assert np.all(st == 0)
+    np.testing.assert_allclose(f, TARGET, rtol=0.01)
+
+
+# ------------------------------------------------------------ ground truth
+def test_ground_truth_is_settled_at_the_target(objs, pressed):
+    """reach(truth) gives ΔF_T within the search tolerance (0.1 %) plus float32 jitter."""
+    assert np.all(np.abs(pressed["resid"]) <= A.TRUTH_RTOL)
+    np.testing.assert_allclose(pressed["reached"], TARGET, rtol=2e-3)
+    # a viscoelastic object relaxes during the hold: its truth lies well beyond the
+    # press's crossing; elastic ones settle near it (the press's dynamics: pin
+    # damping, contact softness and friction; up to 8 % on the stiffest)
+    visco = np.asarray(objs.family) == physical.VISCOELASTIC
+    ratio = pressed["truth"] / pressed["press_truth"]
+    assert np.all(ratio[visco] > 1.05), ratio
+    assert np.all(np.abs(ratio[~visco] - 1.0) < 0.1), ratio
+
+
+def test_viscoelastic_objects_relax_towards_their_equilibrium_springs(plat, objs, pressed):
+    """During the hold a standard linear solid relaxes: at the truth's displacement the
+    press read well above ΔF_T, and the settled force comes down to what the same bed
+    without its arms settles at, short of it by at most the load static friction locks
+    in on the pad's tilted contacts (history-dependent; 2.6-5.8 % measured, 0 without
+    friction would be exact)."""
+    visco = np.asarray(objs.family) == physical.VISCOELASTIC
+    bare = _with(objs, k_arm=np.where(visco[:, None], 0.0, objs.k_arm))
+    f_bare = sims.reach(plat, bare, pressed["truth"], batch=N)[visco]
+    assert np.all(f_bare <= TARGET / 0.9) and np.all(f_bare >= TARGET * 0.99), f_bare
+    # the press crossed ΔF_T well before the truth's displacement
+    assert np.all(pressed["press_truth"][visco] < 0.95 * pressed["truth"][visco])
+
+
+# ------------------------------------------------------------ what each family does
+def test_family_curves_stiffen_and_viscoelastic_ones_depend_on_speed(plat, objs, pressed):
+    cdt = pressed["cdt"]
+    fam = np.asarray(objs.family)
+    # a rounded pad engages more pins as it sinks (foam), a stiffer layer
+    # closes its gaps (layered): both stiffen, so half the force comes after
+    # more than half the displacement (a linear spring: exactly half)
+    half = cdt[:, 15] / cdt[:, -1]
+    assert np.all(half[fam != physical.VISCOELASTIC] > 0.53), half
+    # the layer makes the late stiffness rise more than the pad's geometry alone
+    late = (cdt[:, -1] - cdt[:, -5]) / (cdt[:, 7] - cdt[:, 3])  # Δθ per 1.25 N, top / low
+    assert np.all(late[fam == physical.LAYERED] < 0.8), late
+    # pressed twice as fast (MuJoCo C, same parameters), a viscoelastic bed
+    # reads stiffer than the same bed without its arms does (the press's other
+    # dynamics, the same in both, cancel)
+    visco = fam == physical.VISCOELASTIC
+    bare = _with(objs, k_arm=np.where(visco[:, None], 0.0, objs.k_arm))
+    fast = sims.load(plat.name, objects="physics", chunk=N, press_speed=2 * plat.press_speed)
+    change = []
+    for o in (objs, bare):
+        _, slow_dt = cpress.learning_curves(cpress.Engine(plat, N, nthread=1), o, 10.0, 32)
+        _, fast_dt = cpress.learning_curves(cpress.Engine(fast, N, nthread=1), o, 10.0, 32)
+        change.append(fast_dt[:, 15] / slow_dt[:, 15] - 1.0)
+    assert np.all(change[0][visco] < change[1][visco] - 0.01), change
+
+
+def test_viscoelastic_unloading_shows_hysteresis(plat, objs, pressed):
+    """Load, hold and unload (MuJoCo C): the unloading branch of a viscoelastic bed lies
+    below its loading branch at the same displacement, further than a foam bed's."""
+    eng = cpress.Engine(plat, N, nthread=1)
+    depth = pressed["cdt"][:, 23]  # ~7.5 N on loading
+    theta, force = cpress.cycle(eng, objs, depth, hold_s=0.02)
+    gaps = []
+    for i in range(N):
+        th, f = theta[i], force[i]
+        k_top = int(np.argmax(th))
+        probe = 0.6 * th[k_top]
+        up = np.interp(probe, th[:k_top], f[:k_top])
+        down_th, down_f = th[k_top:][::-1], f[k_top:][::-1]
+        down = np.interp(probe, down_th, down_f)
+        gaps.append((up - down) / up)
+    gaps = np.array(gaps)
+    fam = np.asarray(objs.family)
+    # (friction gives the elastic beds a loop too; the arms widen it)
+    assert np.all(gaps[fam == physical.VISCOELASTIC] > 0.2), gaps
+    assert np.all(gaps[fam == physical.VISCOELASTIC] > 1.5 * gaps[fam == physical.FOAM]), gaps
+
+
+# ------------------------------------------------------------ one program, many objects
+def test_reordered_batch_gives_each_object_its_own_curve(plat, objs, pressed):
+    rev = jax.tree_util.tree_map(lambda x: np.asarray(x)[::-1], objs)
+    _, cdt = sims.learning_curves(plat, rev, 10.0, 32, sensor=IDEAL, batch=N)
+    np.testing.assert_allclose(cdt[::-1], pressed["cdt"], rtol=1e-5, atol=1e-6)
+
+
+# ------------------------------------------------------------ bad input
+def test_bad_physics_inputs_raise_clear_value_errors(objs):
+    key = jax.random.PRNGKey(0)
+    with pytest.raises(ValueError, match="odd integers"):
+        sims.make_objects(key, 2, ("foam",), grid=(4, 5))
+    with pytest.raises(ValueError, match="odd integers"):
+        sims.make_objects(key, 2, ("foam",), grid=(11, 11))
+    with pytest.raises(ValueError, match="unknown object families"):
+        sims.make_objects(key, 2, ("jelly",))
+    with pytest.raises(ValueError, match="mix law and physics"):
+        sims.make_objects(key, 2, ("foam", "power"))
+    with pytest.raises(ValueError, match="delta_range"):
+        sims.make_objects(key, 2, ("foam",), delta_range=(5.0, 1.0))
+    with pytest.raises(ValueError, match="unknown physics-object range"):
+        sims.make_objects(key, 2, ("foam",), stiffness=(1.0, 2.0))
+    with pytest.raises(ValueError, match="pin stiffness must be > 0"):
+        physical.check_objects(_with(objs, k_pin=np.where(np.arange(25) == 3, 0.0, objs.k_pin)))
+    with pytest.raises(ValueError, match="unstable"):
+        physical.check_objects(_with(objs, k_layer=objs.k_layer + 1e4))
+    with pytest.raises(ValueError, match="pad radius"):
+        physical.check_objects(_with(objs, pad_radius=np.full(N, 0.1)))
+    with pytest.raises(ValueError, match="grid=\\(3, 3\\)"):
+        physical.check_objects(objs, grid=(3, 3))
+    with pytest.raises(ValueError, match="odd integers"):
+        sims.load("finger", objects="physics", grid=(2, 2))
+    with pytest.raises(ValueError, match="objects must be"):
+        sims.load("finger", objects="jelly")
+    law_plat = sims.load("finger")
+    with pytest.raises(ValueError, match="objects='physics'"):
+        sims.learning_curves(law_plat, objs)
+    phys_plat = sims.load("finger", objects="physics", chunk=N)
+    with pytest.raises(ValueError, match="physics objects"):
+        sims.learning_curves(phys_plat, laws.training_objects(4))
+
+
+def test_object_the_platform_cannot_press_through_is_flagged_not_made_up(plat, objs, pressed):
+    """A bed too soft for 10 N within the stroke: a NaN row flagged STROKE, and counted."""
+    soft = _with(objs, k_pin=np.where(np.arange(N)[:, None] == 2, objs.k_pin / 200, objs.k_pin))
+    soft = _with(soft, k_arm=np.where(np.arange(N)[:, None] == 2, soft.k_arm / 200, soft.k_arm))
+    _, cdt = sims.learning_curves(plat, soft, 10.0, 32, sensor=IDEAL, on_unreachable="nan", batch=N)
+    assert np.all(np.isnan(cdt[2])) and np.all(np.isfinite(np.delete(cdt, 2, axis=0)))
+    with pytest.raises(ValueError, match=r"1 object\(s\) could not finish.*end of stroke"):
+        sims.learning_curves(plat, soft, 10.0, 32, sensor=IDEAL, batch=N)
+
+
+def test_sweep_family_names_match_sims():
+    from sweeps import common
+
+    assert common.PHYSICS_FAMILIES == physical.FAMILIES
+    assert sims.ALL_FAMILIES == laws.FAMILIES + physical.FAMILIES
+
+
+def test_fig6_sweep_runs_on_physics_objects(tmp_path, monkeypatch):
+    """python -m sweeps.umbral --platform finger --families foam,layered,viscoelastic, small:
+    the sweep's presses run the fixtures' program (same platform, call shape N)."""
+    from sweeps import platforms as SP
+    from sweeps import umbral
+
+    sim = sims.load("finger", objects="physics", chunk=N)
+    monkeypatch.setattr(SP, "load", lambda name, families=None: SP.Platform(name, sim.unit, sim))
+    argv = [
+        "--platform", "finger", "--families", "foam,layered,viscoelastic", "--objects", "6",
+        "--seeds", "1", "--train", "3", "--umbrals", "0,1e6", "--points", "16", "--rows", "16",
+        "--no-plot", "--no-progress", "--out", str(tmp_path / "fig6"),
+    ]  # fmt: skip
+    rows = umbral.run(umbral.build_parser().parse_args(argv))
+    assert [r["umbral_percent"] for r in rows] == [0.0, 1e6]
+    assert all(r["objects"] >= 5 for r in rows)  # at most one dropped (flagged, counted)
+    assert all(np.isfinite(r["error_percent_median"]) for r in rows)
+    assert rows[0]["map_size"] == 3 + rows[0]["objects"]  # U = 0 learns every object
+    assert rows[1]["map_size"] == 3
+
+
+def test_sweeps_refuse_physics_families_without_mjx():
+    from sweeps import baselines, umbral
+
+    for run, argv in (
+        (umbral, ["--families", "foam"]),
+        (umbral, ["--platform", "finger", "--families", "foam,power"]),
+        (baselines, ["--test-families", "foam", "--train-families", "foam"]),
+        (baselines, ["--platform", "finger", "--train-families", "foam"]),  # tests: laws
+    ):
+        args = run.build_parser().parse_args(argv + ["--out", "/nonexistent/never"])
+        with pytest.raises(SystemExit, match="error: --"):
+            (umbral._check_args if run is umbral else baselines.check_args)(args)
