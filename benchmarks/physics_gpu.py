@@ -73,8 +73,8 @@ def build_parser():
 
 def tiny(args):
     args.objects, args.seeds, args.baseline_objects = 8, 1, 8
-    # bench batch 16: the CPU physics chunk, so the sweeps' program serves the benchmark too
-    args.bench_sizes, args.bench_batch, args.c_objects, args.threads = "8,16", 16, 8, 2
+    # bench batch 6: the CPU physics chunk, so the sweeps' program serves the benchmark too
+    args.bench_sizes, args.bench_batch, args.c_objects, args.threads = "6,12", 6, 6, 2
     args.dt_objects, args.speed_objects, args.speed_factors = 8, 8, "1,2"
     return args
 

@@ -399,7 +399,9 @@ def _load_cached(name: str, overrides: tuple, objects: str = "law", grid: tuple 
     else:
         mj = mujoco.MjModel.from_xml_path(os.path.join(_HERE, f"{name}.xml"))
     if objects == "physics":  # a pin bed has ~50 DoFs and 25 contacts per object
-        cfg["chunk"] = 16
+        # CPU: 6 per vmap (the gripper's program with 16 per vmap hung in
+        # XLA:CPU's execution, idle, in two processes; 6 ran every test)
+        cfg["chunk"] = 6
     if jax.default_backend() != "cpu":  # one big vmap per chunk on an accelerator
         # (physics: 4,096 per vmap, the Fig. 6 seed size, so the sweeps pad no
         # call; not measured against other sizes)
