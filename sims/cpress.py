@@ -24,9 +24,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import acquire as A
 from . import physical as PH
 from . import program as G
+from .acquire import settled_truth
+from .objects import fail
 from .platforms import Platform
 
 
@@ -49,7 +50,7 @@ class Engine:
         from mujoco import batch as mjbatch
 
         if not plat.physics:
-            A.fail("sims.cpress runs physics platforms: sims.load(name, objects='physics').")
+            fail("sims.cpress runs physics platforms: sims.load(name, objects='physics').")
         self.plat = plat
         self.model = mujoco.MjModel.from_xml_string(PH.scene_xml(plat.name, plat.grid))
         self.model.opt.timestep = plat.dt
@@ -131,7 +132,7 @@ def run(engine: Engine, jobs: G.Job, shared: G.Shared, max_steps=None, seed=0) -
     plat = engine.plat
     n = int(np.shape(jobs.mode)[0])
     if n > engine.capacity:
-        A.fail(f"{n} jobs exceed the engine's capacity {engine.capacity}.")
+        fail(f"{n} jobs exceed the engine's capacity {engine.capacity}.")
     engine.load(jobs.objs)
     b = engine.batch
     ids = np.arange(n)
@@ -399,7 +400,7 @@ def acquire(
     )
     res = _chunks(engine, jobs, _shared(policy, sensor, plat), seed=seed)
     ok = np.asarray(res.status) == 0
-    truth, found = A.settled_truth(
+    truth, found = settled_truth(
         plat,
         objs,
         target,

@@ -298,7 +298,8 @@ def draw_objects(key, args):
 
 def draw_physics_objects(key, args):
     """Pin beds in stream order, split like :func:`draw_objects`: ``1 - wide_fraction`` with a
-    design indentation in the training envelope, the rest in ``--wide-range``."""
+    design indentation in the training envelope, the rest in ``--wide-range`` (its lower end
+    raised to 2 mm, the stiffest bed the 1 ms step presses)."""
     import sims
 
     n_out = int(round(args.objects * args.wide_fraction))
@@ -315,10 +316,10 @@ def draw_physics_objects(key, args):
             )
         )
     if n_out:
+        # below 2 mm at full scale a pin bed's springs exceed what the 1 ms step keeps stable
+        wide = (max(args.wide[0], sims.physical.DEFAULT_RANGES["delta_range"][0]), args.wide[1])
         parts.append(
-            sims.make_objects(
-                k_out, n_out, args.test_fams, delta_range=args.wide, f_ref=args.max_force
-            )
+            sims.make_objects(k_out, n_out, args.test_fams, delta_range=wide, f_ref=args.max_force)
         )
     objs = jax.tree_util.tree_map(lambda *xs: np.concatenate(xs), *parts)
     perm = np.asarray(jax.random.permutation(k_perm, args.objects))

@@ -218,22 +218,29 @@ def filmstrip(platform: str, out: str, frames: int = 5, size=(240, 320)) -> str 
     cam.lookat[:] = physical.APEX[platform]
     cam.distance = 0.07
     cam.azimuth, cam.elevation = (150.0, -20.0) if platform == "gripper" else (120.0, -25.0)
+    # press until 12 N (or 0.7 of the stroke), then render evenly spaced frames
     steps = int(0.7 * plat.stroke / plat.press_speed / plat.dt)
-    keep = set(np.linspace(0, steps - 1, frames).astype(int).tolist())
-    images, labels, ref, load = [], [], 0.0, np.zeros(len(plat.dof_act))
+    states, forces, ref, load = [], [], 0.0, np.zeros(len(plat.dof_act))
     from sims.cpress import _servo
 
-    for k in range(steps):
+    for _ in range(steps):
+        states.append((d.qpos.copy(), d.qvel.copy()))
         ctrl = _servo(plat, d.qpos[None], load[None], np.array([ref]), np.array([v]))[0]
         d.ctrl[:] = ctrl
         mujoco.mj_step(m, d)
         load = -d.qfrc_constraint[list(plat.dof_act)]
+        forces.append(load.mean() if platform == "gripper" else load[0] / plat.lever)
         ref += v * plat.dt
-        if k in keep:
-            renderer.update_scene(d, camera=cam)
-            images.append(renderer.render().copy())
-            force = load.mean() if platform == "gripper" else load[0] / plat.lever
-            labels.append(f"t = {1e3 * k * plat.dt:.0f} ms, F = {force:.1f} N")
+        if forces[-1] > 12.0:
+            break
+    images, labels = [], []
+    for k in np.linspace(0, len(states) - 1, frames).astype(int):
+        d.qpos[:], d.qvel[:] = states[k]
+        mujoco.mj_forward(m, d)
+        renderer.update_scene(d, camera=cam)
+        images.append(renderer.render().copy())
+        labels.append(f"t = {1e3 * k * plat.dt:.0f} ms, F = {forces[k]:.1f} N")
+    renderer.close()  # free the GL context now, not at interpreter exit
     plt = common.import_pyplot()
     fig, axes = plt.subplots(1, len(images), figsize=(2.6 * len(images), 2.4))
     for ax, img, lab in zip(np.atleast_1d(axes), images, labels):
