@@ -19,8 +19,9 @@ Parts (``--suite``, comma-separated; default all):
   ``--speed-factors`` x the platform's speed (truth at 1x: the grasp is the same);
 * ``figures``, ``filmstrip``: :mod:`sweeps.physics_figures` (MuJoCo C; ``MUJOCO_GL=egl``).
 
-Everything goes to ``--out``/work (CSVs, JSON, PNGs, logs), packed at the end into
-``--out``/physics_gpu.tar.gz, with ``summary.txt`` and ``summary.json`` beside it; the
+Everything goes to ``--work`` (CSVs, JSON, PNGs, logs; default a fresh /tmp folder),
+packed at the end into ``--out``/physics_gpu.tar.gz, with ``summary.txt`` and
+``summary.json`` beside it (three files: what a lent machine's ``$OUT`` returns); the
 summary table is printed last.
 """
 
@@ -33,6 +34,7 @@ import json
 import os
 import sys
 import tarfile
+import tempfile
 import time
 import traceback
 
@@ -53,6 +55,12 @@ def build_parser():
         description=__doc__.split("\n\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter
     )
     p.add_argument("--out", default=os.environ.get("OUT", "results/physics_gpu"))
+    p.add_argument(
+        "--work",
+        default=None,
+        help="folder of the detailed outputs (default: a fresh one under /tmp, so --out holds "
+        "only the three files the lent machine's $OUT sends back)",
+    )
     p.add_argument("--suite", default=",".join(PARTS), help=f"parts: {','.join(PARTS)}")
     p.add_argument("--platforms", default="gripper,finger")
     p.add_argument("--objects", type=int, default=4096, help="Fig. 6 objects per seed")
@@ -392,8 +400,9 @@ def main(argv=None):
     bad = [p for p in parts if p not in PARTS]
     if bad:
         raise SystemExit(f"error: --suite: unknown parts {bad}; choose from {', '.join(PARTS)}")
-    work = os.path.join(args.out, "work")
+    work = args.work or tempfile.mkdtemp(prefix="physics_gpu_")
     os.makedirs(work, exist_ok=True)
+    os.makedirs(args.out, exist_ok=True)
     log = Log(os.path.join(work, "log.txt"))
     from sweeps import common
 
