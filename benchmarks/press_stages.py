@@ -48,7 +48,7 @@ def main(argv=None):
         jax=jax.__version__,
         import_s=time.perf_counter() - t0,
     )
-    chunk, per_call, max_blocks = program._call_shape(plat.sim, plat.batch, None, None, plat.batch)
+    chunk, per_call, max_blocks = program.call_shape(plat.sim, plat.batch, None, None, plat.batch)
     tp = program.compiled(plat.sim, chunk, max_blocks)
     specs = (program.shared_spec(), program.job_spec(per_call))
 

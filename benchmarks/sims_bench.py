@@ -136,7 +136,7 @@ def bench_mjx_onepress(plat, policy, objs, chunk, repeats):
     run, acq = _median_time(call, repeats)
     levels = np.r_[10.0 * np.arange(1, LEVELS + 1) / LEVELS]
     key = np.asarray(
-        G._predicted_steps(
+        G.predicted_steps(
             plat, G.make_jobs(objs, jax.random.PRNGKey(0), levels=levels, truth=[TARGET])
         )
     )

@@ -232,7 +232,7 @@ def learning_curves(
     _check_force_top(plat, max_force, sensor, "max_force")
     _check_stiffness(plat, objs, max_force)
     levels = float(max_force) * np.arange(1, points + 1, dtype=np.float32) / points
-    jobs = G.make_jobs(objs, _key(key), levels=levels, f_safe=_f_safe(plat, max_force, sensor))
+    jobs = G.make_jobs(objs, _key(key), levels=levels, f_safe=safe_force(plat, max_force, sensor))
     res = G.run(
         plat, jobs, G.make_shared(None, sensor, plat.contact_force), chunk=chunk, batch=batch
     )
@@ -322,7 +322,9 @@ def acquire_samples(
             fail(f"levels must be finite, > 0 and strictly increasing, got {levels.tolist()}.")
         _check_force_top(plat, levels[-1], sensor, "the top force level")
         _check_stiffness(plat, objs, levels[-1])
-        jobs = G.make_jobs(objs, _key(key), levels=levels, f_safe=_f_safe(plat, levels[-1], sensor))
+        jobs = G.make_jobs(
+            objs, _key(key), levels=levels, f_safe=safe_force(plat, levels[-1], sensor)
+        )
         res = G.run(
             plat, jobs, G.make_shared(None, sensor, plat.contact_force), chunk=chunk, batch=batch
         )
@@ -593,7 +595,7 @@ def acquire(
         )
     if points + lv.size > G.N_LEVELS:
         fail(f"points + force levels must be <= {G.N_LEVELS}, got {points} + {lv.size}.")
-    f_safe = _f_safe(plat, max(max_force, float(target.max())), sensor)
+    f_safe = safe_force(plat, max(max_force, float(target.max())), sensor)
     if (
         policy is not None
     ):  # Eq. 1 may place a sample above the curve's top: allow the sensor's range
@@ -662,7 +664,7 @@ def _reach(plat, objs, dtheta, chunk, batch=None):
     return np.asarray(res.force_end, np.float64), np.asarray(res.status)
 
 
-def _f_safe(plat, top, sensor):
+def safe_force(plat, top, sensor):
     """Force at which a press gives up: a margin above the top level, within limits."""
     return float(
         min(

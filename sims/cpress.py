@@ -73,7 +73,7 @@ class Engine:
                 self.fields[f][i] = v
 
 
-def _servo(plat: Platform, qpos, load, ref, vref):
+def servo(plat: Platform, qpos, load, ref, vref):
     """:meth:`sims.platforms.Platform.servo`, vectorised over simulations."""
     q = qpos[:, list(plat.qpos_act)]
     if plat.name == "gripper":
@@ -191,7 +191,7 @@ def run(engine: Engine, jobs: G.Job, shared: G.Shared, max_steps=None, seed=0) -
         new_ref = np.where(is_reach & cont_m, np.minimum(new_ref, goal), new_ref)
         vref = (new_ref - ref) / plat.dt
         qp = qpos[:n]
-        ctrl = _servo(plat, qp, load, ref, vref)
+        ctrl = servo(plat, qp, load, ref, vref)
         qa = qp[:, list(plat.qpos_act)]
         th = plat.scale * (qa.sum(1) if plat.name == "gripper" else qa[:, 0])
         delta = 1e3 * np.max(qp[:, list(plat.qpos_obj)], axis=1)
@@ -473,7 +473,7 @@ def cycle(engine: Engine, objs, depth, hold_s: float = 0.0):
         qp = engine.qpos[:n]
         qa = qp[:, list(plat.qpos_act)]
         theta[:, k] = plat.scale * (qa.sum(1) if plat.name == "gripper" else qa[:, 0])
-        engine.ctrl[:n] = _servo(plat, qp, load, ref, vref)
+        engine.ctrl[:n] = servo(plat, qp, load, ref, vref)
         b.step(ids=ids)
         load = -engine.qfrc_constraint[:n][:, list(plat.dof_act)]
         force[:, k] = load.mean(1) if plat.name == "gripper" else load[:, 0] / plat.lever

@@ -76,7 +76,7 @@ def _tendon_jacobian(plat: Platform):
     return jac
 
 
-def _check_finger(plat):
+def check_finger(plat):
     if not isinstance(plat, Platform) or plat.name != "finger":
         fail("the opponent-muscle functions need sims.load('finger').")
 
@@ -140,7 +140,7 @@ def finger_rollout(plat: Platform, objs: Objects, tensions, *, theta0: float = 0
     Returns:
       :class:`FingerObs` with ``[n, T]`` fields (``[n, T, 2]`` for tendons).
     """
-    _check_finger(plat)
+    check_finger(plat)
     n = check_objects(objs)
     a = np.asarray(tensions, np.float32)
     if a.ndim == 2:
@@ -199,7 +199,7 @@ def finger_closed_loop(
     Returns:
       ``(final controller state, FingerObs [n, steps])``.
     """
-    _check_finger(plat)
+    check_finger(plat)
     check_objects(objs)
     if not isinstance(steps, (int, np.integer)) or steps < 1:
         fail(f"steps must be a positive integer, got {steps!r}.")

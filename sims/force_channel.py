@@ -20,7 +20,7 @@ import numpy as np
 from stiffjax import joint as J
 from stiffjax import laws
 
-from .finger import _check_finger
+from .finger import check_finger
 from .finger_control import MJX_PARAMS, STEPS, TIP_MM, linear_objects, settle
 from .platforms import Platform
 
@@ -60,7 +60,7 @@ def identify_force_channel(
     Returns:
       :class:`ForceChannel` (expect about ``c0 = 100``, ``c2 = -50`` mm).
     """
-    _check_finger(plat)
+    check_finger(plat)
     K = np.repeat([c[0] for c in commands], len(k_obj)).astype(np.float32)
     th_c = np.repeat([c[1] for c in commands], len(k_obj)).astype(np.float32)
     ks = np.tile(np.asarray(k_obj, np.float32), len(commands))

@@ -22,9 +22,9 @@ from stiffjax.types import PositionPolicy, Stream, TopoMap
 from stiffjax.vam import VAM, vam_apply
 
 from . import program as G
-from .acquire import DEFAULT_SENSOR, _f_safe
+from .acquire import DEFAULT_SENSOR, safe_force
 from .acquire import learning_curves as press_curves
-from .finger import _check_finger
+from .finger import check_finger
 from .finger_control import MJX_PARAMS, STEPS, TAIL, loop_state, run_chunks
 from .force_channel import GEOMETRIC_CHANNEL, ForceChannel, virtual_angle
 from .objects import check_objects, fail, stiffness
@@ -107,7 +107,7 @@ def grasp_mjx(
         or above what the muscles can hold at this K even at first contact;
         objects too stiff for the 1 ms step; a VAM that is not 2 -> 2.
     """
-    _check_finger(plat)
+    check_finger(plat)
     validate_map(tmap)
     n = check_objects(objs)
     if not isinstance(n_samples, (int, np.integer)) or n_samples < 2:
@@ -164,7 +164,7 @@ def grasp_mjx(
             )
         levels = np.asarray(force_levels(top, int(n_samples), span), np.float32)
         jobs = G.make_jobs(
-            objs, key, levels=levels, f_safe=_f_safe(plat, float(levels[-1]), sensor)
+            objs, key, levels=levels, f_safe=safe_force(plat, float(levels[-1]), sensor)
         )
         shared = G.make_shared(None, sensor, F0)
     else:

@@ -52,28 +52,21 @@ import numpy as np
 from stiffjax.laws import Objects, displacement
 from stiffjax.sampling import next_step
 from stiffjax.sensor import SensorModel, read_force
+from stiffjax.status import Status, describe_status
 from stiffjax.types import PositionPolicy
 
 from . import physical as PH
 from .platforms import Platform, initial_data, object_model, physics_step, press_speeds
 from .trace_cache import TracedProgram, platform_key
 
-# Status bits of a program run (per object).
-OK = 0
-NO_CONTACT = 1  # the reading never reached the contact force within the stroke
-STROKE = 2  # the press reached the end of the stroke before finishing
-FORCE_LIMIT = 4  # the press reached the force limit before finishing
-NOT_SETTLED = 8  # reach: not settled within the step budget, or stalled at the actuators' limit
-NONFINITE = 16  # the simulation produced a non-finite state
-UNFINISHED = 32  # press: step budget spent before every level was crossed
-STATUS_NAMES = {
-    NO_CONTACT: "no contact",
-    STROKE: "end of stroke",
-    FORCE_LIMIT: "force limit",
-    NOT_SETTLED: "not settled",
-    NONFINITE: "non-finite state",
-    UNFINISHED: "step budget spent",
-}
+# Status bits of a program run (per object): the one vocabulary, stiffjax.Status.
+OK = int(Status.OK)
+NO_CONTACT = int(Status.NO_CONTACT)  # the reading never reached the contact force
+STROKE = int(Status.STROKE)  # the press reached the end of the stroke before finishing
+FORCE_LIMIT = int(Status.FORCE_LIMIT)  # the press reached the force limit before finishing
+NOT_SETTLED = int(Status.NOT_SETTLED)  # reach: not settled, or stalled at the actuators' limit
+NONFINITE = int(Status.NONFINITE)  # the simulation produced a non-finite state
+UNFINISHED = int(Status.UNFINISHED)  # press: step budget spent before every level was crossed
 
 PRESS, REACH = 0, 1
 
@@ -88,11 +81,7 @@ N_POS = 8  # position-control samples
 BLOCK = 5
 
 
-def describe(status) -> str:
-    """Human-readable text for a press program's status bits (``"ok"`` when zero)."""
-    status = int(status)
-    names = [n for b, n in STATUS_NAMES.items() if status & b]
-    return ", ".join(names) if names else "ok"
+describe = describe_status  # a press program's status bits in words
 
 
 class Job(NamedTuple):
@@ -459,14 +448,14 @@ def run(
       :class:`Result` with a leading axis ``[n]``, NumPy arrays.
     """
     n = int(np.shape(jobs.mode)[0])
-    chunk, per_call, max_blocks = _call_shape(plat, n, chunk, max_steps, batch)
+    chunk, per_call, max_blocks = call_shape(plat, n, chunk, max_steps, batch)
     n_pad = -(-n // per_call) * per_call
     # A chunk steps until its slowest object is done: group objects of
     # similar press length (predicted from their law and press speed; only
     # the schedule depends on it, never a result).
     order = np.arange(n)
     if n > chunk:
-        order = np.argsort(np.asarray(_predicted_steps(plat, jobs)), kind="stable")
+        order = np.argsort(np.asarray(predicted_steps(plat, jobs)), kind="stable")
     # Sorting, padding (copies of the last job) and splitting are host-side
     # NumPy indexing: eager device ops would compile one small program per
     # op and shape.
@@ -484,7 +473,7 @@ def run(
     return jax.tree_util.tree_map(lambda x: x[inverse], out)
 
 
-def _call_shape(plat: Platform, n: int, chunk, max_steps, batch):
+def call_shape(plat: Platform, n: int, chunk, max_steps, batch):
     """(vmap chunk, jobs per compiled call, step blocks) of ``run``."""
     chunk = int(min(chunk or plat.chunk, batch or n))
     per_call = -(-int(batch or n) // chunk) * chunk
@@ -513,7 +502,7 @@ def precompile(plat: Platform, batch: int, chunk=None, max_steps=None):
             "precompile needs the fixed call size batch >= 1 of run(..., batch=...), got "
             f"{batch!r}."
         )
-    chunk, per_call, max_blocks = _call_shape(plat, int(batch), chunk, max_steps, batch)
+    chunk, per_call, max_blocks = call_shape(plat, int(batch), chunk, max_steps, batch)
     return compiled(plat, chunk, max_blocks).precompile(shared_spec(), job_spec(per_call, plat))
 
 
@@ -582,7 +571,7 @@ def _host(x):
 
 
 @functools.partial(jax.jit, static_argnums=0)
-def _predicted_steps(plat: Platform, jobs: Job):
+def predicted_steps(plat: Platform, jobs: Job):
     """A sort key proportional to each job's steps: the deformation [mm] a
     press goes to (its largest level) or a reach's Δθ target, over the
     job's press speed relative to ``press_speed`` (a key for ordering

@@ -19,7 +19,7 @@ from stiffjax import joint as J
 from stiffjax.grasp_metrics import GraspOut
 from stiffjax.vam import VAM, vam_adapt, vam_apply, vam_fit
 
-from .finger import _check_finger
+from .finger import check_finger
 from .finger_control import MJX_PARAMS, STEPS, free_objects, settle
 from .force_channel import GEOMETRIC_CHANNEL, ForceChannel, lever
 from .objects import fail
@@ -66,7 +66,7 @@ def learn_vam_mjx(
       ``(K, θ [rad]) -> (A1, A2)``, the RMS fit residual per output and the
       number of settled movements used.
     """
-    _check_finger(plat)
+    check_finger(plat)
     A = erg_tensions_mjx(key, n, K_range, diff_range)
     theta, _, ok = settle(plat, free_objects(n), A, params=params, steps=steps, batch=batch)
     if ok.sum() < 3:
@@ -115,7 +115,7 @@ def adapt_vam_mjx(
         learning rate that is not a positive number or would diverge on these
         pairs, or no usable grasp.
     """
-    _check_finger(plat)
+    check_finger(plat)
     if not isinstance(vam, VAM) or vam.inputs != 2 or vam.outputs != 2:
         fail("vam must be a stiffjax VAM mapping (K, theta) -> (A1, A2) (W of shape [2, 3]).")
     if not isinstance(lr, (int, float, np.floating, np.integer)) or not lr > 0:

@@ -43,7 +43,7 @@ class Status(enum.IntFlag):
 STATUS_TEXT = {
     Status.TARGET_EXTRAPOLATED: "target outside learned range",
     Status.SAMPLE_EXTRAPOLATED: "sample outside learned range",
-    Status.NONFINITE: "non-finite or negative input",
+    Status.NONFINITE: "non-finite or negative input, or a non-finite simulation state",
     Status.CAPACITY_FULL: "map full, novel object not added",
     Status.UNREACHABLE: "tensions clipped: target not reachable",
     Status.K_RANGE: "co-contraction K outside (0, 1)",

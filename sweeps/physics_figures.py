@@ -221,11 +221,11 @@ def filmstrip(platform: str, out: str, frames: int = 5, size=(240, 320)) -> str 
     # press until 12 N (or 0.7 of the stroke), then render evenly spaced frames
     steps = int(0.7 * plat.stroke / plat.press_speed / plat.dt)
     states, forces, ref, load = [], [], 0.0, np.zeros(len(plat.dof_act))
-    from sims.cpress import _servo
+    from sims.cpress import servo
 
     for _ in range(steps):
         states.append((d.qpos.copy(), d.qvel.copy()))
-        ctrl = _servo(plat, d.qpos[None], load[None], np.array([ref]), np.array([v]))[0]
+        ctrl = servo(plat, d.qpos[None], load[None], np.array([ref]), np.array([v]))[0]
         d.ctrl[:] = ctrl
         mujoco.mj_step(m, d)
         load = -d.qfrc_constraint[list(plat.dof_act)]
