@@ -29,7 +29,7 @@ lint: $(STAMP)
 	$(BIN)/ruff format --check .
 
 bench: $(STAMP)
-	$(BIN)/python -m benchmarks.estimator $(ARGS)
+	$(BIN)/python -m benchmarks.estimator_bench $(ARGS)
 
 clean:
 	rm -rf $(VENV) results

@@ -14,7 +14,7 @@ bit-identical to the first configuration's (Δθ_T and column of every object). 
 also times `stiffjax.fused.launch` on map operands prepared outside the timed call, i.e. the call
 without the map preparation and output glue.
 
-Map as `benchmarks.estimator` (capacity 256, 64 active columns).  Inputs (``--inputs``):
+Map as `benchmarks.estimator_bench` (capacity 256, 64 active columns).  Inputs (``--inputs``):
 
 * ``force``: the benchmark's force-control samples as ``[objects, n]`` (every object has the same
   ΔF_n, so the kernel's row gathers are broadcasts);
@@ -33,7 +33,7 @@ import jax
 import numpy as np
 
 import stiffjax as sj
-from benchmarks.estimator import objects, setup, timeit
+from benchmarks.estimator_bench import objects, setup, timeit
 from stiffjax import laws
 
 GRID = (

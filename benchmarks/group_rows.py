@@ -28,7 +28,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from benchmarks.estimator import setup, timeit
+from benchmarks.estimator_bench import setup, timeit
 from benchmarks.fused_tune import inputs
 from stiffjax.fused import estimate_fused
 

@@ -3,8 +3,9 @@
     python -m benchmarks.latency_probe [--calls 5000] [--out FILE.json]
 
 Inputs come from the host and the result goes back to it on every call, as in a control loop.
-Map as ``benchmarks.estimator`` (capacity 256, 64 active columns, 3 samples).  Prints one line per
-path (median and 99th percentile of ``--calls`` calls) and, with ``--out``, writes them as JSON.
+Map as ``benchmarks.estimator_bench`` (capacity 256, 64 active columns, 3 samples).  Prints one
+line per path (median and 99th percentile of ``--calls`` calls) and, with ``--out``, writes them
+as JSON.
 """
 
 import argparse
@@ -16,7 +17,7 @@ import jax
 import numpy as np
 
 import stiffjax as sj
-from benchmarks.estimator import bench_latency, objects, setup
+from benchmarks.estimator_bench import bench_latency, objects, setup
 
 
 def main(argv=None):

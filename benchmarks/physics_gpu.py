@@ -9,7 +9,7 @@ Parts (``--suite``, comma-separated; default all):
 
 * ``fig6``: ``python -m sweeps.umbral --platform P --families foam,layered,viscoelastic``
   at ``--objects`` x ``--seeds`` per platform (map trained on physics objects);
-* ``baselines``: ``python -m sweeps.baselines`` on physics objects (train and test
+* ``baselines``: ``python -m sweeps.baseline_study`` on physics objects (train and test
   families foam,layered,viscoelastic), ``--baseline-objects`` per condition;
 * ``throughput``: objects/s of ``sims.acquire`` (32-point curve + 3 position samples +
   settled ground truth) in MJX at each ``--bench-sizes``, against MuJoCo C doing the same
@@ -145,7 +145,7 @@ def part_fig6(args, work, log):
 
 
 def part_baselines(args, work, log):
-    from sweeps import baselines
+    from sweeps import baseline_study
 
     out = {}
     for p in args.platforms.split(","):
@@ -155,11 +155,11 @@ def part_baselines(args, work, log):
         argv += ["--noise", args.baseline_noise, "--samples", args.baseline_samples]
         argv += ["--ref-noise", args.baseline_noise.split(",")[-1], "--out", folder, "--no-plot"]
         argv += ["--time-batch", "4096", "--time-reps", "3"]
-        log(f"[baselines] python -m sweeps.baselines {' '.join(argv)}")
+        log(f"[baselines] python -m sweeps.baseline_study {' '.join(argv)}")
         t = time.time()
         buf = io.StringIO()
         with contextlib.redirect_stdout(buf):
-            rows = baselines.run(baselines.build_parser().parse_args(argv))
+            rows = baseline_study.run(baseline_study.build_parser().parse_args(argv))
         log(buf.getvalue())
         wall = time.time() - t
         ref = [r for r in rows if r["group"] == "all"]

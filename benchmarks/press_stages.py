@@ -39,9 +39,9 @@ def main(argv=None):
         "jax_compilation_cache_dir", None
     )  # a cold compile, whatever the environment says
     from sims import program
-    from sweeps import platforms
+    from sweeps import rigs
 
-    plat = platforms.load(args.platform).one_program()
+    plat = rigs.load(args.platform).one_program()
     out = dict(
         platform=args.platform,
         device=str(jax.devices()[0]),

@@ -11,7 +11,7 @@ capacity of 256, 64 rows, U = 10 %):
 * ``RealtimeEstimator(backend="xla")``: one AOT-compiled XLA call;
 * ``jax.jit(estimate_unchecked)``: the library's jitted estimate;
 * the NumPy reference: the estimator's algorithm vectorised per object in
-  NumPy (column choice, Eq. 3, Eq. 5 line, Eq. 6), as ``benchmarks/estimator.py``
+  NumPy (column choice, Eq. 3, Eq. 5 line, Eq. 6), as ``benchmarks/estimator_bench.py``
   times it: the yardstick of issue #22's ratio;
 * ``add_curve``: a novel object learned on the numba path (checks, resample, column write).
 
@@ -59,7 +59,8 @@ def setup(capacity=256, active=64, rows=64, objects=64):
 
 
 def numpy_reference(tmap):
-    """The estimator vectorised per object in NumPy (float32 map), as benchmarks/estimator.py."""
+    """The estimator vectorised per object in NumPy (float32 map), as in
+    benchmarks/estimator_bench.py."""
     z = np.asarray(tmap.z)[:, : int(tmap.size)]
     step = float(tmap.row_dF[1] - tmap.row_dF[0])
     gap = float(tmap.gap)

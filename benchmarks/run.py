@@ -355,7 +355,7 @@ def estimator(ctx):
     stream = ctx.pick(small="4,2,256", cpu="21,2,512", gpu="21,16,4096")
     check = ctx.pick(small=1000, cpu=10_000, gpu=1_000_000)  # the interpreter off a GPU is slow
     sections = "throughput,stream,fused_check" + (",roofline" if ctx.gpu and ctx.full else "")
-    args = ["-m", "benchmarks.estimator", "--sections", sections, "--batches", batches]
+    args = ["-m", "benchmarks.estimator_bench", "--sections", sections, "--batches", batches]
     args += ["--stream", stream, "--check-objects", str(check), "--out", ctx.scratch()]
     ctx.py(*args, timeout=ctx.pick(small=900, cpu=1800, gpu=400), label=f"batches {batches}")
     res = ctx.keep("estimator.json", "estimator", "json")

@@ -50,7 +50,7 @@ import numpy as np
 
 import sims
 import stiffjax as sj
-from sims import program as G
+from sims import program
 
 LEVELS = 32
 TARGET = 5.0
@@ -76,7 +76,7 @@ def _lane_steps(steps, chunk, order_key):
     s = np.asarray(steps)[np.argsort(order_key, kind="stable")] if n > chunk else np.asarray(steps)
     pad = -(-n // chunk) * chunk - n
     s = np.concatenate([s, np.repeat(s[-1:], pad)]).reshape(-1, chunk)
-    return int((np.ceil(s.max(axis=1) / G.BLOCK) * G.BLOCK * chunk).sum())
+    return int((np.ceil(s.max(axis=1) / program.BLOCK) * program.BLOCK * chunk).sum())
 
 
 def _setup(plat, n):
@@ -136,8 +136,8 @@ def bench_mjx_onepress(plat, policy, objs, chunk, repeats):
     run, acq = _median_time(call, repeats)
     levels = np.r_[10.0 * np.arange(1, LEVELS + 1) / LEVELS]
     key = np.asarray(
-        G.predicted_steps(
-            plat, G.make_jobs(objs, jax.random.PRNGKey(0), levels=levels, truth=[TARGET])
+        program.predicted_steps(
+            plat, program.make_jobs(objs, jax.random.PRNGKey(0), levels=levels, truth=[TARGET])
         )
     )
     lane = _lane_steps(acq.steps, chunk, key)

@@ -53,7 +53,7 @@ from stiffjax.sensor import IDEAL, SensorModel, check_sensor
 from stiffjax.types import PositionPolicy, Stream
 
 from . import physical as PH
-from . import program as G
+from . import program
 from .objects import check_objects, fail, stiffness
 from .platforms import Platform
 
@@ -146,7 +146,7 @@ def _check_stiffness(plat: Platform, objs: Objects, top):
     force = np.asarray(top, np.float32) + np.float32(plat.contact_force)
     n = int(np.shape(objs.family)[0])
     # padded (copies of the last object) to the bucketed size: one compile serves every request
-    take = np.minimum(np.arange(G.bucket(n)), n - 1)
+    take = np.minimum(np.arange(program.bucket(n)), n - 1)
     force = np.broadcast_to(force, (n,))[
         take
     ]  # a scalar top or one per object: one shape either way
@@ -167,17 +167,16 @@ def _key(key):
     return jax.random.PRNGKey(0) if key is None else key
 
 
-def _unreachable(res: G.Result, what: str, on_unreachable: str):
+def _unreachable(res: program.PressResult, what: str, on_unreachable: str):
     bad = np.flatnonzero(np.asarray(res.status) != 0)
     if bad.size and on_unreachable == "raise":
         i = int(bad[0])
+        why = program.describe(np.asarray(res.status)[i])
         fail(
-            f"{bad.size} object(s) could not finish the {what}, e.g. object {i}: "
-            f"{G.describe(np.asarray(res.status)[i])} (objects {bad[:8].tolist()}...). Too soft "
-            "for the "
-            "platform's stroke or too stiff for its force limit: drop them, lower the force, or "
-            "pass "
-            "on_unreachable='nan' to get NaN rows."
+            f"{bad.size} object(s) could not finish the {what}, e.g. object {i}: {why} "
+            f"(objects {bad[:8].tolist()}...). Too soft for the platform's stroke or too stiff "
+            "for its force limit: drop them, lower the force, or pass on_unreachable='nan' to "
+            "get NaN rows."
         )
     return bad
 
@@ -227,14 +226,16 @@ def learning_curves(
     n = _check_objects_for(plat, objs)
     check_sensor(sensor)
     _check_choice("on_unreachable", on_unreachable, ("raise", "nan"))
-    if not isinstance(points, (int, np.integer)) or not 2 <= points <= G.N_LEVELS:
-        fail(f"points must be an integer in [2, {G.N_LEVELS}], got {points!r}.")
+    if not isinstance(points, (int, np.integer)) or not 2 <= points <= program.N_LEVELS:
+        fail(f"points must be an integer in [2, {program.N_LEVELS}], got {points!r}.")
     _check_force_top(plat, max_force, sensor, "max_force")
     _check_stiffness(plat, objs, max_force)
     levels = float(max_force) * np.arange(1, points + 1, dtype=np.float32) / points
-    jobs = G.make_jobs(objs, _key(key), levels=levels, f_safe=safe_force(plat, max_force, sensor))
-    res = G.run(
-        plat, jobs, G.make_shared(None, sensor, plat.contact_force), chunk=chunk, batch=batch
+    jobs = program.make_jobs(
+        objs, _key(key), levels=levels, f_safe=safe_force(plat, max_force, sensor)
+    )
+    res = program.run(
+        plat, jobs, program.make_shared(None, sensor, plat.contact_force), chunk=chunk, batch=batch
     )
     bad = _unreachable(res, f"learning press to {max_force:g} N", on_unreachable)
     dth = np.array(res.levels_dtheta[:, :points], np.float64)
@@ -297,36 +298,44 @@ def acquire_samples(
                 "curves_dtheta, n) "
                 f"(a PositionPolicy), got {type(policy).__name__}."
             )
-        if not isinstance(n, (int, np.integer)) or not 2 <= n <= G.N_POS:
-            fail(f"position-mode n must be an integer in [2, {G.N_POS}], got {n!r}.")
+        if not isinstance(n, (int, np.integer)) or not 2 <= n <= program.N_POS:
+            fail(f"position-mode n must be an integer in [2, {program.N_POS}], got {n!r}.")
         top = min(sensor.saturation, plat.force_limit) - plat.contact_force
         _check_stiffness(plat, objs, max_force)  # the range the samples are meant to span
-        jobs = G.make_jobs(objs, _key(key), n_pos=int(n), f_safe=top + plat.contact_force)
-        res = G.run(
-            plat, jobs, G.make_shared(policy, sensor, plat.contact_force), chunk=chunk, batch=batch
+        jobs = program.make_jobs(objs, _key(key), n_pos=int(n), f_safe=top + plat.contact_force)
+        res = program.run(
+            plat,
+            jobs,
+            program.make_shared(policy, sensor, plat.contact_force),
+            chunk=chunk,
+            batch=batch,
         )
         bad = _unreachable(res, "position-control sampling", on_unreachable)
         dF, dth = np.array(res.pos_dF[:, :n]), np.array(res.pos_dtheta[:, :n])
     else:
         if levels is None:
-            if not isinstance(n, (int, np.integer)) or not 1 <= n <= G.N_LEVELS:
-                fail(f"force-mode n must be an integer in [1, {G.N_LEVELS}], got {n!r}.")
+            if not isinstance(n, (int, np.integer)) or not 1 <= n <= program.N_LEVELS:
+                fail(f"force-mode n must be an integer in [1, {program.N_LEVELS}], got {n!r}.")
             levels = np.asarray(force_levels(max_force, int(n)))
         levels = np.asarray(levels, np.float32)
-        if levels.ndim != 1 or levels.size < 1 or levels.size > G.N_LEVELS:
+        if levels.ndim != 1 or levels.size < 1 or levels.size > program.N_LEVELS:
             fail(
-                f"levels must be a 1-D array of 1..{G.N_LEVELS} ΔF values, got shape "
+                f"levels must be a 1-D array of 1..{program.N_LEVELS} ΔF values, got shape "
                 f"{levels.shape}."
             )
         if not np.all(np.isfinite(levels)) or np.any(levels <= 0) or np.any(np.diff(levels) <= 0):
             fail(f"levels must be finite, > 0 and strictly increasing, got {levels.tolist()}.")
         _check_force_top(plat, levels[-1], sensor, "the top force level")
         _check_stiffness(plat, objs, levels[-1])
-        jobs = G.make_jobs(
+        jobs = program.make_jobs(
             objs, _key(key), levels=levels, f_safe=safe_force(plat, levels[-1], sensor)
         )
-        res = G.run(
-            plat, jobs, G.make_shared(None, sensor, plat.contact_force), chunk=chunk, batch=batch
+        res = program.run(
+            plat,
+            jobs,
+            program.make_shared(None, sensor, plat.contact_force),
+            chunk=chunk,
+            batch=batch,
         )
         bad = _unreachable(res, f"force-control sampling up to {levels[-1]:g} N", on_unreachable)
         dth = np.array(res.levels_dtheta[:, : levels.size])
@@ -378,14 +387,14 @@ def ground_truth(
     _check_stiffness(plat, objs, target)
     lo = 0.97 * target  # a second level just below gives the local slope for refinement
     truth = np.stack([target, lo], axis=1)
-    jobs = G.make_jobs(
+    jobs = program.make_jobs(
         objs,
         jax.random.PRNGKey(0),
         truth=truth,
         f_safe=np.minimum(1.2 * target + 0.5 + plat.contact_force, plat.force_limit),
     )
-    res = G.run(
-        plat, jobs, G.make_shared(None, IDEAL, plat.contact_force), chunk=chunk, batch=batch
+    res = program.run(
+        plat, jobs, program.make_shared(None, IDEAL, plat.contact_force), chunk=chunk, batch=batch
     )
     ok = np.asarray(res.status) == 0
     dth = np.array(res.truth_dtheta[:, 0], np.float64)
@@ -576,31 +585,31 @@ def acquire(
     _check_platform(plat)
     n_obj = _check_objects_for(plat, objs)
     check_sensor(sensor)
-    if not isinstance(points, (int, np.integer)) or not 2 <= points <= G.N_LEVELS:
-        fail(f"points must be an integer in [2, {G.N_LEVELS}], got {points!r}.")
+    if not isinstance(points, (int, np.integer)) or not 2 <= points <= program.N_LEVELS:
+        fail(f"points must be an integer in [2, {program.N_LEVELS}], got {points!r}.")
     target = _per_object(target_force, n_obj, "target_force")
     _check_force_top(plat, max(max_force, float(target.max())), sensor, "max_force")
     _check_stiffness(plat, objs, max(max_force, float(target.max())))
     curve = float(max_force) * np.arange(1, points + 1, dtype=np.float32) / points
     if policy is None:
         lv = np.asarray(force_levels(max_force, n) if levels is None else levels, np.float32)
-        n_pos, shared = 0, G.make_shared(None, sensor, plat.contact_force)
+        n_pos, shared = 0, program.make_shared(None, sensor, plat.contact_force)
     else:
         if not isinstance(policy, PositionPolicy):
             fail(f"policy must be a stiffjax.PositionPolicy, got {type(policy).__name__}.")
         lv, n_pos, shared = (
             np.zeros(0, np.float32),
             int(n),
-            G.make_shared(policy, sensor, plat.contact_force),
+            program.make_shared(policy, sensor, plat.contact_force),
         )
-    if points + lv.size > G.N_LEVELS:
-        fail(f"points + force levels must be <= {G.N_LEVELS}, got {points} + {lv.size}.")
+    if points + lv.size > program.N_LEVELS:
+        fail(f"points + force levels must be <= {program.N_LEVELS}, got {points} + {lv.size}.")
     f_safe = safe_force(plat, max(max_force, float(target.max())), sensor)
     if (
         policy is not None
     ):  # Eq. 1 may place a sample above the curve's top: allow the sensor's range
         f_safe = max(f_safe, min(sensor.saturation, plat.force_limit))
-    jobs = G.make_jobs(
+    jobs = program.make_jobs(
         objs,
         _key(key),
         levels=np.concatenate([curve, lv]),
@@ -608,7 +617,7 @@ def acquire(
         n_pos=n_pos,
         f_safe=f_safe,
     )
-    res = G.run(plat, jobs, shared, chunk=chunk, max_steps=max_steps, batch=batch)
+    res = program.run(plat, jobs, shared, chunk=chunk, max_steps=max_steps, batch=batch)
     status = np.asarray(res.status)
     ok = status == 0
     lev = np.array(res.levels_dtheta, np.float64)
@@ -625,7 +634,7 @@ def acquire(
     truth = np.array(res.truth_dtheta[:, 0], np.float64)
     if plat.physics:  # the press's crossing starts the search on settled reaches
         truth, found = settled_truth(plat, objs, target, truth, ok, chunk=chunk, batch=batch)
-        status = np.where(ok & ~found, G.NOT_SETTLED, status)
+        status = np.where(ok & ~found, program.NOT_SETTLED, status)
         ok = ok & found
     for a in (cdF, cdt, sdF, sdt):
         a[~ok] = np.nan
@@ -651,15 +660,15 @@ def to_stream(acq: Acquisition, target_dF) -> Stream:
 # ---------------------------------------------------------------- helpers
 def _reach(plat, objs, dtheta, chunk, batch=None):
     hold = PH.hold_steps(objs.family, plat.dt) if plat.physics else 0
-    jobs = G.make_jobs(
+    jobs = program.make_jobs(
         objs,
         jax.random.PRNGKey(0),
-        mode=G.REACH,
+        mode=program.REACH,
         target=np.asarray(dtheta, np.float32),
         hold=hold,
     )
-    res = G.run(
-        plat, jobs, G.make_shared(None, IDEAL, plat.contact_force), chunk=chunk, batch=batch
+    res = program.run(
+        plat, jobs, program.make_shared(None, IDEAL, plat.contact_force), chunk=chunk, batch=batch
     )
     return np.asarray(res.force_end, np.float64), np.asarray(res.status)
 

@@ -25,7 +25,7 @@ from __future__ import annotations
 import numpy as np
 
 from . import physical as PH
-from . import program as G
+from . import program
 from .acquire import settled_truth
 from .objects import fail
 from .platforms import Platform
@@ -116,7 +116,9 @@ def _cross(a0, f0, a1, f1, level):
     return a0 + s * (a1 - a0)
 
 
-def run(engine: Engine, jobs: G.Job, shared: G.Shared, max_steps=None, seed=0) -> G.Result:
+def run(
+    engine: Engine, jobs: program.PressJob, shared: program.PressShared, max_steps=None, seed=0
+) -> program.PressResult:
     """Run a batch of jobs (``program.make_jobs``) on MuJoCo C: the press program's rules.
 
     Args:
@@ -127,7 +129,7 @@ def run(engine: Engine, jobs: G.Job, shared: G.Shared, max_steps=None, seed=0) -
       seed: NumPy seed of the sensor noise (unused for a noise-free sensor).
 
     Returns:
-      :class:`sims.program.Result` (NumPy arrays, float64).
+      :class:`sims.program.PressResult` (NumPy arrays, float64).
     """
     plat = engine.plat
     n = int(np.shape(jobs.mode)[0])
@@ -139,7 +141,7 @@ def run(engine: Engine, jobs: G.Job, shared: G.Shared, max_steps=None, seed=0) -
     b.reset(ids=ids)
     qpos, qvel = engine.qpos, engine.qvel
     lay = plat.layout
-    is_reach = _np(jobs.mode) == G.REACH
+    is_reach = _np(jobs.mode) == program.REACH
     speed = np.full(n, plat.press_speed, np.float64)  # API units / s
     v = speed / plat.scale
     # warm start (sims.platforms.initial_data)
@@ -171,11 +173,11 @@ def run(engine: Engine, jobs: G.Job, shared: G.Shared, max_steps=None, seed=0) -
     lev = np.full(levels.shape, np.nan)
     tru = np.full(truth.shape, np.nan)
     ps_i, ps_target = np.zeros(n, int), np.zeros(n)
-    ps_dF, ps_dth = np.full((n, G.N_POS), np.nan), np.full((n, G.N_POS), np.nan)
+    ps_dF, ps_dth = np.full((n, program.N_POS), np.nan), np.full((n, program.N_POS), np.nan)
     held, settle, stall = np.zeros(n, int), np.zeros(n, int), np.zeros(n, int)
     f_acc, f_end, th_end, delta_end = np.zeros(n), nan.copy(), nan.copy(), nan.copy()
     done, status, steps = np.zeros(n, bool), np.zeros(n, int), np.zeros(n, int)
-    budget = -(-int(max_steps or plat.max_steps) // G.BLOCK) * G.BLOCK
+    budget = -(-int(max_steps or plat.max_steps) // program.BLOCK) * program.BLOCK
     load = np.zeros((n, len(plat.dof_act)))
     for t in range(budget):
         live = np.flatnonzero(~done)
@@ -228,7 +230,7 @@ def run(engine: Engine, jobs: G.Job, shared: G.Shared, max_steps=None, seed=0) -
             take = cm & (psi < n_pos) & (a1_m >= pst) & (a1_m > a0_m)
             s = np.clip((pst - a0_m) / np.where(a1_m > a0_m, a1_m - a0_m, 1.0), 0.0, 1.0)
             dF_s = np.maximum(f0_raw + s * (f1_raw - f0_raw), 0.0)
-            slot = np.arange(G.N_POS)[None, :] == psi[:, None]
+            slot = np.arange(program.N_POS)[None, :] == psi[:, None]
             psf = np.where(take[:, None] & slot, dF_s[:, None], psf)
             psd = np.where(take[:, None] & slot, pst[:, None], psd)
             nxt = pst + _next_step(policy, dF_s, pst)
@@ -251,12 +253,14 @@ def run(engine: Engine, jobs: G.Job, shared: G.Shared, max_steps=None, seed=0) -
         stall_n = np.where(is_reach & cm & ~still & _saturated(plat, ctrl), stall + 1, 0)
         stalled = stall_n >= plat.stall_steps
         st = (
-            np.where(~cm & stroke, G.NO_CONTACT, 0)
-            | np.where(cm & stroke & ~press_done, G.STROKE, 0)
-            | np.where(force_lim & ~press_done, G.FORCE_LIMIT, 0)
-            | np.where(finite, 0, G.NONFINITE)
+            np.where(~cm & stroke, program.NO_CONTACT, 0)
+            | np.where(cm & stroke & ~press_done, program.STROKE, 0)
+            | np.where(force_lim & ~press_done, program.FORCE_LIMIT, 0)
+            | np.where(finite, 0, program.NONFINITE)
         )
-        st = np.where(is_reach, (st & ~G.FORCE_LIMIT) | np.where(stalled, G.NOT_SETTLED, 0), st)
+        st = np.where(
+            is_reach, (st & ~program.FORCE_LIMIT) | np.where(stalled, program.NOT_SETTLED, 0), st
+        )
         done_now = np.where(is_reach, settled, press_done) | (st != 0)
         keep = done  # a done object keeps its records
         upd = ~keep
@@ -297,10 +301,10 @@ def run(engine: Engine, jobs: G.Job, shared: G.Shared, max_steps=None, seed=0) -
     unfinished = ~done
     status = (
         status
-        | np.where(unfinished & is_reach, G.NOT_SETTLED, 0)
-        | np.where(unfinished & ~is_reach, G.UNFINISHED, 0)
+        | np.where(unfinished & is_reach, program.NOT_SETTLED, 0)
+        | np.where(unfinished & ~is_reach, program.UNFINISHED, 0)
     )
-    return G.Result(
+    return program.PressResult(
         levels_dtheta=lev,
         truth_dtheta=tru,
         pos_dF=ps_dF,
@@ -329,16 +333,16 @@ def _chunks(engine, jobs, shared, max_steps=None, seed=0):
             )
         )
         outs.append(run(engine, part, shared, max_steps, seed + i))
-    return G.Result(*(np.concatenate(parts) for parts in zip(*outs)))
+    return program.PressResult(*(np.concatenate(parts) for parts in zip(*outs)))
 
 
 def reach(engine: Engine, objs, dtheta):
     """Settled ΔF reached at each Δθ (as :func:`sims.reach`) and the statuses."""
     plat = engine.plat
-    jobs = G.make_jobs(
+    jobs = program.make_jobs(
         objs,
         np.zeros(2, np.uint32),
-        mode=G.REACH,
+        mode=program.REACH,
         target=np.asarray(dtheta, np.float32),
         hold=PH.hold_steps(objs.family, plat.dt),
     )
@@ -349,7 +353,7 @@ def reach(engine: Engine, objs, dtheta):
 def _shared(policy, sensor, plat):
     from stiffjax.sensor import IDEAL
 
-    sh = G.make_shared(policy, IDEAL if sensor is None else sensor, plat.contact_force)
+    sh = program.make_shared(policy, IDEAL if sensor is None else sensor, plat.contact_force)
     import jax
 
     return jax.tree_util.tree_map(np.asarray, sh)
@@ -359,7 +363,7 @@ def learning_curves(engine: Engine, objs, max_force=10.0, points=32, sensor=None
     """As :func:`sims.learning_curves` (ideal sensor by default): ``(dF, dtheta)``, NaN rows
     where the press did not finish."""
     levels = float(max_force) * np.arange(1, points + 1) / points
-    jobs = G.make_jobs(objs, np.zeros(2, np.uint32), levels=levels, f_safe=np.inf)
+    jobs = program.make_jobs(objs, np.zeros(2, np.uint32), levels=levels, f_safe=np.inf)
     res = _chunks(engine, jobs, _shared(None, sensor, engine.plat))
     dth = np.array(res.levels_dtheta[:, :points])
     dth[np.asarray(res.status) != 0] = np.nan
@@ -390,7 +394,7 @@ def acquire(
     target = np.broadcast_to(np.asarray(target_force, np.float64), (n_obj,))
     curve = float(max_force) * np.arange(1, points + 1) / points
     f_safe = min(25.0, plat.force_limit)
-    jobs = G.make_jobs(
+    jobs = program.make_jobs(
         objs,
         np.zeros(2, np.uint32),
         levels=curve,

@@ -24,14 +24,13 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from stiffjax import joint as J
-from stiffjax import laws
+from stiffjax import joint, laws
 from stiffjax.go import go_progress
 
 from .finger import FingerObs, finger_closed_loop
 from .platforms import Platform, finger_tensions
 
-MJX_PARAMS = J.JointParams(
+MJX_PARAMS = joint.JointParams(
     theta_span=1.5, k0=4000.0, k1=20000.0, b0=200.0, b1=500.0, inertia=2.0, lever=100.0
 )
 TIP_MM = 100.0  # hinge to fingertip-sphere centre [mm] (finger.xml)
@@ -58,7 +57,7 @@ class LoopState(NamedTuple):
     load: jax.Array
     load_onset: jax.Array
     k_newton: jax.Array
-    params: J.JointParams
+    params: joint.JointParams
 
 
 @functools.cache
@@ -76,7 +75,7 @@ def controller(plat: Platform):
         A = c.a0 + go_progress(t, c.go_A) * (c.a1 - c.a0)
         om = obs.omega / scale
         th = obs.theta / scale + om * dt  # obs is the previous step's start: predict this one
-        tau = J.joint_torque(c.params, A[0], A[1], th, om)
+        tau = joint.joint_torque(c.params, A[0], A[1], th, om)
         tau = tau - jnp.where(t >= c.load_onset, c.load, 0.0)
         return c._replace(i=c.i + 1), finger_tensions(plat, tau / 1000.0, c.k_newton)
 
@@ -92,7 +91,7 @@ def loop_state(
     load=0.0,
     load_onset=0.0,
     k_newton=2.0,
-    params: J.JointParams = MJX_PARAMS,
+    params: joint.JointParams = MJX_PARAMS,
 ) -> LoopState:
     """A batch of ``n`` controller states (every field broadcast to a leading ``[n]``)."""
     f = lambda x, shape=(): jnp.broadcast_to(jnp.asarray(x, jnp.float32), (n,) + shape)  # noqa: E731
@@ -104,7 +103,7 @@ def loop_state(
         load=f(load),
         load_onset=f(load_onset),
         k_newton=f(k_newton),
-        params=J.JointParams(*(f(p) for p in params)),
+        params=joint.JointParams(*(f(p) for p in params)),
     )
 
 
@@ -148,7 +147,7 @@ def settle(
     objs,
     A,
     *,
-    params: J.JointParams = MJX_PARAMS,
+    params: joint.JointParams = MJX_PARAMS,
     steps: int = STEPS,
     batch: int | None = None,
     load=0.0,

@@ -17,8 +17,7 @@ from typing import NamedTuple
 import jax.numpy as jnp
 import numpy as np
 
-from stiffjax import joint as J
-from stiffjax import laws
+from stiffjax import joint, laws
 
 from .finger import check_finger
 from .finger_control import MJX_PARAMS, STEPS, TIP_MM, linear_objects, settle
@@ -44,7 +43,7 @@ GEOMETRIC_CHANNEL = ForceChannel(TIP_MM, -TIP_MM / 2.0, 0.0, 0)  # 100 cos θ to
 def identify_force_channel(
     plat: Platform,
     *,
-    params: J.JointParams = MJX_PARAMS,
+    params: joint.JointParams = MJX_PARAMS,
     steps: int = STEPS,
     batch: int = 4,
     k_obj=(0.5, 1.0, 2.0, 4.0),
@@ -64,11 +63,11 @@ def identify_force_channel(
     K = np.repeat([c[0] for c in commands], len(k_obj)).astype(np.float32)
     th_c = np.repeat([c[1] for c in commands], len(k_obj)).astype(np.float32)
     ks = np.tile(np.asarray(k_obj, np.float32), len(commands))
-    A = np.asarray(J.tensions_for(params, jnp.asarray(K), jnp.asarray(th_c)))
+    A = np.asarray(joint.tensions_for(params, jnp.asarray(K), jnp.asarray(th_c)))
     theta, F, ok = settle(
         plat, linear_objects(ks), jnp.asarray(A), params=params, steps=steps, batch=batch
     )
-    kap = np.asarray(J.stiffness_at(params, jnp.asarray(K)))
+    kap = np.asarray(joint.stiffness_at(params, jnp.asarray(K)))
     ok &= (F > 0.5) & (F < plat.force_limit)  # above it the tendons saturate (300 N)
     lev = kap * (th_c - theta) / np.maximum(F, 1e-9)
     X = np.stack([np.ones_like(theta), theta**2], axis=1)[ok]
@@ -82,13 +81,13 @@ def lever(channel: ForceChannel, theta):
     return channel.c0 + channel.c2 * theta**2
 
 
-def virtual_angle(params: J.JointParams, channel: ForceChannel, K, theta_T, F_abs):
+def virtual_angle(params: joint.JointParams, channel: ForceChannel, K, theta_T, F_abs):
     """Force channel: ``θ_c = θ_T + L_eff(θ_T) F / κ(K)`` [rad] (F absolute touch force, N)."""
-    return theta_T + lever(channel, theta_T) * F_abs / J.stiffness_at(params, K)
+    return theta_T + lever(channel, theta_T) * F_abs / joint.stiffness_at(params, K)
 
 
 def predicted_force(
-    params: J.JointParams,
+    params: joint.JointParams,
     obj: laws.Objects,
     K,
     theta_c,
@@ -103,7 +102,7 @@ def predicted_force(
     the reference for the external-load behaviour.  Vectorised over
     ``obj`` / ``K`` / ``theta_c`` / ``load``.
     """
-    kap = J.stiffness_at(params, jnp.asarray(K, jnp.float32))
+    kap = joint.stiffness_at(params, jnp.asarray(K, jnp.float32))
 
     def g(th):
         return (
@@ -111,5 +110,5 @@ def predicted_force(
         )
 
     lo = jnp.zeros_like(kap * theta_c)
-    th = J.bisect_root(g, lo, jnp.maximum(jnp.asarray(theta_c, jnp.float32) + lo, 0.0), iters)
+    th = joint.bisect_root(g, lo, jnp.maximum(jnp.asarray(theta_c, jnp.float32) + lo, 0.0), iters)
     return laws.force(obj, TIP_MM * jnp.sin(th))

@@ -8,8 +8,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from stiffjax import joint as J
-from stiffjax import laws
+from stiffjax import joint, laws
 from stiffjax.estimator import check_options, estimate_unchecked
 from stiffjax.go import go_progress
 from stiffjax.grasp_metrics import GraspOut, learned_fields, overshoot, settle_time
@@ -21,7 +20,7 @@ from stiffjax.topomap import validate_map
 from stiffjax.types import PositionPolicy, Stream, TopoMap
 from stiffjax.vam import VAM, vam_apply
 
-from . import program as G
+from . import program
 from .acquire import DEFAULT_SENSOR, safe_force
 from .acquire import learning_curves as press_curves
 from .finger import check_finger
@@ -40,7 +39,7 @@ def grasp_mjx(
     K,
     *,
     channel: ForceChannel = GEOMETRIC_CHANNEL,
-    params: J.JointParams = MJX_PARAMS,
+    params: joint.JointParams = MJX_PARAMS,
     key=None,
     n_samples: int = 3,
     span: float = 0.5,
@@ -115,7 +114,7 @@ def grasp_mjx(
     check_options(int(n_samples), order, "training", generator)
     if not isinstance(vam, VAM) or vam.inputs != 2 or vam.outputs != 2:
         fail("vam must be a stiffjax VAM mapping (K, theta) -> (A1, A2) (W of shape [2, 3]).")
-    J.check_K(K)
+    joint.check_K(K)
     if not isinstance(steps, (int, np.integer)) or steps < 10 * TAIL:
         fail(f"steps must be an integer >= {10 * TAIL}, got {steps!r}.")
     if not (np.isfinite(go_A) and go_A > 0):
@@ -134,7 +133,7 @@ def grasp_mjx(
             f"{plat.force_limit:g} N "
             f"or the sensor's saturation {sensor.saturation:g} N."
         )
-    fmax = np.asarray(J.max_force(params, jnp.asarray(Kv), lever=channel.c0))
+    fmax = np.asarray(joint.max_force(params, jnp.asarray(Kv), lever=channel.c0))
     if np.any(fT + F0 >= fmax):
         i = int(np.argmax(fT + F0 - fmax))
         fail(
@@ -157,33 +156,33 @@ def grasp_mjx(
     # 1. the initial samples (force or position control) and the measured first contact.
     key = jax.random.PRNGKey(0) if key is None else key
     if policy is None:
-        if not isinstance(n_samples, (int, np.integer)) or not 2 <= n_samples <= G.N_LEVELS:
+        if not isinstance(n_samples, (int, np.integer)) or not 2 <= n_samples <= program.N_LEVELS:
             fail(
-                f"force-control n_samples must be an integer in [2, {G.N_LEVELS}], got "
+                f"force-control n_samples must be an integer in [2, {program.N_LEVELS}], got "
                 f"{n_samples!r}."
             )
         levels = np.asarray(force_levels(top, int(n_samples), span), np.float32)
-        jobs = G.make_jobs(
+        jobs = program.make_jobs(
             objs, key, levels=levels, f_safe=safe_force(plat, float(levels[-1]), sensor)
         )
-        shared = G.make_shared(None, sensor, F0)
+        shared = program.make_shared(None, sensor, F0)
     else:
         if not isinstance(policy, PositionPolicy):
             fail(
                 f"policy must be a stiffjax.PositionPolicy (stiffjax.fit_position_policy) or None, "
                 f"got {type(policy).__name__}."
             )
-        if not isinstance(n_samples, (int, np.integer)) or not 2 <= n_samples <= G.N_POS:
+        if not isinstance(n_samples, (int, np.integer)) or not 2 <= n_samples <= program.N_POS:
             fail(
-                f"position-control n_samples must be an integer in [2, {G.N_POS}], got "
+                f"position-control n_samples must be an integer in [2, {program.N_POS}], got "
                 f"{n_samples!r}."
             )
         # stop pressing only at the sensor's or the platform's limit, as sims.acquire_samples does
-        jobs = G.make_jobs(
+        jobs = program.make_jobs(
             objs, key, n_pos=int(n_samples), f_safe=min(sensor.saturation, plat.force_limit)
         )
-        shared = G.make_shared(policy, sensor, F0)
-    res = G.run(plat, jobs, shared, batch=batch)
+        shared = program.make_shared(policy, sensor, F0)
+    res = program.run(plat, jobs, shared, batch=batch)
     press_ok = np.asarray(res.status) == 0
     theta0 = np.asarray(res.theta0, np.float32)
     if policy is None:
@@ -239,8 +238,8 @@ def grasp_mjx(
             jnp.asarray(fT + F0, jnp.float32),
         )
     )
-    a0, st0 = J.clip_tensions(vam_apply(vam, jnp.stack([Kv, np.zeros_like(Kv)], axis=-1)))
-    a1, st1 = J.clip_tensions(vam_apply(vam, jnp.stack([Kv, th_c.astype(np.float32)], axis=-1)))
+    a0, st0 = joint.clip_tensions(vam_apply(vam, jnp.stack([Kv, np.zeros_like(Kv)], axis=-1)))
+    a1, st1 = joint.clip_tensions(vam_apply(vam, jnp.stack([Kv, th_c.astype(np.float32)], axis=-1)))
     # 4-5. GO + muscles on MJX.
     state = loop_state(
         n,

@@ -84,7 +84,7 @@ BLOCK = 5
 describe = describe_status  # a press program's status bits in words
 
 
-class Job(NamedTuple):
+class PressJob(NamedTuple):
     """Per-object inputs of a program run (add a leading batch axis)."""
 
     objs: Objects
@@ -98,7 +98,7 @@ class Job(NamedTuple):
     hold: jax.Array  # reach: steps on target before it may settle (a viscoelastic hold)
 
 
-class Shared(NamedTuple):
+class PressShared(NamedTuple):
     """Inputs shared by the whole batch (traced: changing them never recompiles)."""
 
     policy: PositionPolicy
@@ -108,7 +108,7 @@ class Shared(NamedTuple):
     contact_force: jax.Array
 
 
-class Rec(NamedTuple):
+class PressRecorder(NamedTuple):
     """Recorder state of one object (scan carry)."""
 
     t: jax.Array
@@ -140,7 +140,7 @@ class Rec(NamedTuple):
     steps: jax.Array  # steps used until done
 
 
-class Result(NamedTuple):
+class PressResult(NamedTuple):
     """Per-object outputs of a program run (leading batch axis)."""
 
     levels_dtheta: jax.Array  # [n, N_LEVELS]
@@ -184,7 +184,7 @@ def _crossings(was_in_contact, in_contact, prev_th, th, th0, prev_max, dF, level
 def _init_rec(dtype=jnp.float32):
     z = jnp.zeros((), dtype)
     nan = jnp.full((), jnp.nan, dtype)
-    return Rec(
+    return PressRecorder(
         t=jnp.zeros((), jnp.int32),
         ref=z,
         cont_m=jnp.zeros((), bool),
@@ -215,7 +215,9 @@ def _init_rec(dtype=jnp.float32):
     )
 
 
-def _step(plat: Platform, shared: Shared, job: Job, speed, d, rec: Rec, model=None):
+def _step(
+    plat: Platform, shared: PressShared, job: PressJob, speed, d, rec: PressRecorder, model=None
+):
     """One control + physics + recording step of one object (``speed``: its
     :func:`~sims.platforms.press_speeds`, API units / s; ``model``: a physics
     object's own ``mjx.Model``)."""
@@ -317,7 +319,7 @@ def _step(plat: Platform, shared: Shared, job: Job, speed, d, rec: Rec, model=No
     )
     done_now = jnp.where(is_reach, settled, press_done) | (status != 0)
 
-    new = Rec(
+    new = PressRecorder(
         t=rec.t + 1,
         ref=ref,
         cont_m=cont_m,
@@ -364,7 +366,7 @@ def _batched_like(ref, tree):
     return jax.tree_util.tree_map(lambda x: jnp.where(never, x, x), tree)
 
 
-def _run_one(plat: Platform, shared: Shared, max_blocks: int, job: Job) -> Result:
+def _run_one(plat: Platform, shared: PressShared, max_blocks: int, job: PressJob) -> PressResult:
     speed = press_speeds(plat, job.objs)  # per object, fixed for the whole run
     # a physics object is its own model (batched fields under vmap), built once per run
     model = object_model(plat, job.objs) if plat.physics else None
@@ -395,7 +397,7 @@ def _run_one(plat: Platform, shared: Shared, max_blocks: int, job: Job) -> Resul
         | jnp.where(unfinished & (job.mode == REACH), NOT_SETTLED, 0)
         | jnp.where(unfinished & (job.mode == PRESS), UNFINISHED, 0)
     )
-    return Result(
+    return PressResult(
         levels_dtheta=rec.lev,
         truth_dtheta=rec.tru,
         pos_dF=rec.ps_dF,
@@ -414,23 +416,23 @@ def _run_one(plat: Platform, shared: Shared, max_blocks: int, job: Job) -> Resul
 def compiled(plat: Platform, chunk: int, max_blocks: int):
     """The jitted batch program of a platform (cached; jax.jit caches per shape)."""
 
-    def run(shared: Shared, jobs: Job) -> Result:
+    def run(shared: PressShared, jobs: PressJob) -> PressResult:
         one = functools.partial(_run_one, plat, shared, max_blocks)
         return jax.lax.map(one, jobs, batch_size=chunk)
 
     # the trace (seconds of Python per process) is kept next to the compile cache
-    return TracedProgram(jax.jit(run), Result, (platform_key(plat), chunk, max_blocks))
+    return TracedProgram(jax.jit(run), PressResult, (platform_key(plat), chunk, max_blocks))
 
 
 def run(
-    plat: Platform, jobs: Job, shared: Shared, chunk=None, max_steps=None, batch=None
-) -> Result:
+    plat: Platform, jobs: PressJob, shared: PressShared, chunk=None, max_steps=None, batch=None
+) -> PressResult:
     """Run a batch of jobs: sort, pad, run in calls of one shape, unpad.
 
     Args:
       plat: the platform.
-      jobs: :class:`Job` with a leading batch axis ``[n]``.
-      shared: :class:`Shared` inputs.
+      jobs: :class:`PressJob` with a leading batch axis ``[n]``.
+      shared: :class:`PressShared` inputs.
       chunk: objects per vmap chunk (default ``plat.chunk``, at most ``n``,
         or at most ``batch`` when given).
       max_steps: step budget (default ``plat.max_steps``).
@@ -445,7 +447,7 @@ def run(
         compilation cache serves them all.
 
     Returns:
-      :class:`Result` with a leading axis ``[n]``, NumPy arrays.
+      :class:`PressResult` with a leading axis ``[n]``, NumPy arrays.
     """
     n = int(np.shape(jobs.mode)[0])
     chunk, per_call, max_blocks = call_shape(plat, n, chunk, max_steps, batch)
@@ -506,7 +508,7 @@ def precompile(plat: Platform, batch: int, chunk=None, max_steps=None):
     return compiled(plat, chunk, max_blocks).precompile(shared_spec(), job_spec(per_call, plat))
 
 
-def job_spec(n: int, plat: Platform | None = None) -> Job:
+def job_spec(n: int, plat: Platform | None = None) -> PressJob:
     """Shapes and dtypes of ``n`` jobs as :func:`make_jobs` builds them (for
     ``plat``'s object source; law objects when not given)."""
 
@@ -528,7 +530,7 @@ def job_spec(n: int, plat: Platform | None = None) -> Job:
         )
     else:
         objs = Objects(family=s(n, dtype=np.int32), p1=s(n), p2=s(n))
-    return Job(
+    return PressJob(
         objs=objs,
         key=key,
         mode=s(n, dtype=np.int32),
@@ -541,7 +543,7 @@ def job_spec(n: int, plat: Platform | None = None) -> Job:
     )
 
 
-def shared_spec() -> Shared:
+def shared_spec() -> PressShared:
     """Shapes and dtypes of :func:`make_shared`'s result (float32 scalars, ``N_POS``
     coefficients)."""
     scalar = jax.ShapeDtypeStruct((), np.float32)
@@ -553,7 +555,7 @@ def shared_spec() -> Shared:
         min_step=scalar,
         max_step=scalar,
     )
-    return Shared(
+    return PressShared(
         policy=policy, noise_std=scalar, resolution=scalar, saturation=scalar, contact_force=scalar
     )
 
@@ -571,7 +573,7 @@ def _host(x):
 
 
 @functools.partial(jax.jit, static_argnums=0)
-def predicted_steps(plat: Platform, jobs: Job):
+def predicted_steps(plat: Platform, jobs: PressJob):
     """A sort key proportional to each job's steps: the deformation [mm] a
     press goes to (its largest level) or a reach's Δθ target, over the
     job's press speed relative to ``press_speed`` (a key for ordering
@@ -587,7 +589,7 @@ def predicted_steps(plat: Platform, jobs: Job):
     return travel / (press_speeds(plat, jobs.objs) / plat.press_speed)
 
 
-def make_shared(policy, sensor, contact_force) -> Shared:
+def make_shared(policy, sensor, contact_force) -> PressShared:
     if policy is None:  # a placeholder rule, unused when n_pos = 0 (NumPy: no eager device ops)
         one = np.ones((), np.float32)
         policy = PositionPolicy(
@@ -606,7 +608,7 @@ def make_shared(policy, sensor, contact_force) -> Shared:
         raise ValueError(f"at most {N_POS} policy coefficients, got {coeffs.shape[-1]}.")
     policy = policy._replace(coeffs=np.pad(coeffs, (0, N_POS - coeffs.shape[-1])))
     policy = jax.tree_util.tree_map(lambda x: jnp.asarray(x, jnp.float32), policy)
-    return Shared(
+    return PressShared(
         policy=policy,
         noise_std=jnp.asarray(sensor.noise_std, jnp.float32),
         resolution=jnp.asarray(sensor.resolution, jnp.float32),
@@ -654,7 +656,7 @@ def make_jobs(
     target=None,
     f_safe=None,
     hold=None,
-) -> Job:
+) -> PressJob:
     """Batch of jobs, padding level vectors to the program's fixed sizes.
 
     ``objs``: :class:`stiffjax.laws.Objects` or
@@ -685,7 +687,7 @@ def make_jobs(
     if hold is None:
         hold = PH.hold_steps(objs.family, 1e-3) if PH.is_physics(objs) else 0
     hold = np.broadcast_to(np.asarray(hold, np.int32), (n,))
-    return Job(
+    return PressJob(
         objs=type(objs)(*(_host(x) for x in objs)),
         key=keys,
         mode=np.full((n,), mode, np.int32),

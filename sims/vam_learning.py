@@ -15,7 +15,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from stiffjax import joint as J
+from stiffjax import joint
 from stiffjax.grasp_metrics import GraspOut
 from stiffjax.vam import VAM, vam_adapt, vam_apply, vam_fit
 
@@ -46,7 +46,7 @@ def learn_vam_mjx(
     key,
     n: int = 64,
     *,
-    params: J.JointParams = MJX_PARAMS,
+    params: joint.JointParams = MJX_PARAMS,
     steps: int = STEPS,
     batch: int | None = None,
     K_range=(0.1, 0.9),
@@ -84,7 +84,7 @@ def adapt_vam_mjx(
     out: GraspOut,
     *,
     channel: ForceChannel = GEOMETRIC_CHANNEL,
-    params: J.JointParams = MJX_PARAMS,
+    params: joint.JointParams = MJX_PARAMS,
     lr=0.5,
 ):
     """Eq. 7 online: adapt the VAM to the grasps it has just commanded.
@@ -128,7 +128,7 @@ def adapt_vam_mjx(
         )
     th = out.theta_end[use]
     K = np.asarray(out.A_target, np.float64)[use].mean(axis=1)
-    kap = np.asarray(J.stiffness_at(params, jnp.asarray(K, jnp.float32)), np.float64)
+    kap = np.asarray(joint.stiffness_at(params, jnp.asarray(K, jnp.float32)), np.float64)
     th_v = th + np.asarray(lever(channel, th)) * (out.force[use] + plat.contact_force) / kap
     s = np.stack([K, th_v], axis=1).astype(np.float32)
     lam = float(np.max(np.sum(s**2, axis=1) + 1.0))  # one step per pair: the rank-one bound |s~|^2

@@ -39,7 +39,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from . import validate as V
+from . import validate
 from .estimator import select_column
 from .topomap import read_cell, validate_map
 from .types import (
@@ -62,31 +62,33 @@ _GOLDEN = 0.6180339887498949
 # ---------------------------------------------------------------- helpers
 def _check(name, samples_dF, samples_dtheta, target_dF, min_n):
     """Eager boundary checks (shapes always; values when concrete)."""
-    V.check_ndim(
+    validate.check_ndim(
         "samples_dF",
         samples_dF,
         1,
         f"Pass one object's samples [n] to {name}; use jax.vmap for batches.",
     )
-    V.check_same_shape("samples_dF", samples_dF, "samples_dtheta", samples_dtheta)
+    validate.check_same_shape("samples_dF", samples_dF, "samples_dtheta", samples_dtheta)
     n = np.shape(samples_dF)[0]
     if n < min_n:
-        V.fail(
+        validate.fail(
             f"{name} fits a {min_n}-parameter law and needs at least {min_n} samples, got {n}"
             + (": use linear_fit for a single sample." if min_n > 1 else ".")
         )
     if np.ndim(target_dF) != 0:
-        V.fail(
+        validate.fail(
             f"target_dF must be a scalar per object, got shape {np.shape(target_dF)}; "
             "use jax.vmap for batches."
         )
-    if V.is_concrete(samples_dF, samples_dtheta):
-        V.check_finite_nonneg("samples_dF", samples_dF)
-        V.check_finite_nonneg("samples_dtheta", samples_dtheta)
-    if V.is_concrete(target_dF):
+    if validate.is_concrete(samples_dF, samples_dtheta):
+        validate.check_finite_nonneg("samples_dF", samples_dF)
+        validate.check_finite_nonneg("samples_dtheta", samples_dtheta)
+    if validate.is_concrete(target_dF):
         t = float(np.asarray(target_dF))
         if not np.isfinite(t) or t <= 0:
-            V.fail(f"target_dF must be a positive, finite force increment F_T - F_0, got {t!r}.")
+            validate.fail(
+                f"target_dF must be a positive, finite force increment F_T - F_0, got {t!r}."
+            )
 
 
 def _prepare(samples_dF, samples_dtheta, target_dF):
@@ -413,10 +415,10 @@ def rls_fit(
       Δθ_T, or its ``[n]`` history (and the status when ``with_status``).
     """
     if model not in RLS_MODELS:
-        V.fail(f"unknown rls_fit model {model!r}: use one of {RLS_MODELS}.")
+        validate.fail(f"unknown rls_fit model {model!r}: use one of {RLS_MODELS}.")
     _check("rls_fit", samples_dF, samples_dtheta, target_dF, 1)
-    if V.is_concrete(forgetting):
-        V.check_scalar_range("forgetting", forgetting, lo=0.0, hi=1.0, lo_open=True)
+    if validate.is_concrete(forgetting):
+        validate.check_scalar_range("forgetting", forgetting, lo=0.0, hi=1.0, lo_open=True)
     f, d, t, bad = _prepare(samples_dF, samples_dtheta, target_dF)
     lam = jnp.asarray(forgetting, f.dtype)
     log_t = jnp.log(jnp.where(t > 0, t, 1.0))
@@ -520,11 +522,11 @@ def nearest_curve(
     """
     validate_map(tmap)
     _check("nearest_curve", samples_dF, samples_dtheta, target_dF, 1)
-    if not extrapolate and V.is_concrete(tmap.row_dF, samples_dF, target_dF):
+    if not extrapolate and validate.is_concrete(tmap.row_dF, samples_dF, target_dF):
         top = float(tmap.row_dF[-1])
         worst = max(float(np.max(samples_dF)), float(np.asarray(target_dF)))
         if worst > top:
-            V.fail(
+            validate.fail(
                 f"a sample or the target ({worst:.4g}) is above the learned range {top:.4g}: "
                 "learn curves over a wider force range or pass extrapolate=True."
             )

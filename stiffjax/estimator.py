@@ -20,7 +20,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from . import validate as V
+from . import validate
 from .displacement import GENERATORS, invert_error, monotone_displacement, paper_displacement
 from .polynomial import polyfit, polyval
 from .status import Status
@@ -82,7 +82,7 @@ def umbral_unit(tmap: TopoMap, column, norm: str = "training"):
     if norm == "training_dtheta":
         return tmap.gap_dtheta
     if norm != "bracket":
-        V.fail(f"unknown umbral norm {norm!r}: use one of {UMBRAL_NORMS}.")
+        validate.fail(f"unknown umbral norm {norm!r}: use one of {UMBRAL_NORMS}.")
     m = tmap.col_mean
     mj = m[column]
     below = jnp.where(tmap.active & (m < mj), m, -jnp.inf)
@@ -119,18 +119,18 @@ def check_options(n: int, order: int, norm: str, generator: str) -> None:
         (``order`` is the paper path's Eq. 5 polynomial).
     """
     if n < 2:
-        V.fail(f"the estimator needs at least 2 samples per object, got {n}.")
+        validate.fail(f"the estimator needs at least 2 samples per object, got {n}.")
     if not 1 <= order <= n:
-        V.fail(
+        validate.fail(
             f"polynomial order {order} (number of coefficients, Eq. 5) must be between 1 and the "
             f"number of samples ({n})."
         )
     if norm not in UMBRAL_NORMS:
-        V.fail(f"unknown umbral norm {norm!r}: use one of {UMBRAL_NORMS}.")
+        validate.fail(f"unknown umbral norm {norm!r}: use one of {UMBRAL_NORMS}.")
     if generator not in GENERATORS:
-        V.fail(f"unknown displacement generator {generator!r}: use one of {GENERATORS}.")
+        validate.fail(f"unknown displacement generator {generator!r}: use one of {GENERATORS}.")
     if generator == "monotone" and order != 2:
-        V.fail(
+        validate.fail(
             f"order={order} sets Eq. 5's least-squares polynomial, which only generator='paper' "
             "uses; the monotone generator interpolates the samples piecewise. Pass "
             "generator='paper' with this order, or leave order at 2."
@@ -155,34 +155,36 @@ def check_inputs(
       StiffjaxInputError: what :func:`estimate` refuses, with what to fix.
     """
     validate_map(tmap)
-    V.check_ndim(
+    validate.check_ndim(
         "samples_dF", samples_dF, 1, "Pass one object's samples [n]; use jax.vmap for batches."
     )
-    V.check_same_shape("samples_dF", samples_dF, "samples_dtheta", samples_dtheta)
+    validate.check_same_shape("samples_dF", samples_dF, "samples_dtheta", samples_dtheta)
     check_options(np.shape(samples_dF)[0], order, norm, generator)
     if np.ndim(target_dF) != 0:
-        V.fail(f"target_dF must be a scalar per object, got shape {np.shape(target_dF)}.")
-    top = float(tmap.row_dF[-1]) if V.is_concrete(tmap.row_dF) else None
-    if V.is_concrete(samples_dF, samples_dtheta):
-        V.check_finite_nonneg("samples_dF", samples_dF)
-        V.check_finite_nonneg("samples_dtheta", samples_dtheta)
+        validate.fail(f"target_dF must be a scalar per object, got shape {np.shape(target_dF)}.")
+    top = float(tmap.row_dF[-1]) if validate.is_concrete(tmap.row_dF) else None
+    if validate.is_concrete(samples_dF, samples_dtheta):
+        validate.check_finite_nonneg("samples_dF", samples_dF)
+        validate.check_finite_nonneg("samples_dtheta", samples_dtheta)
         if top is not None and not extrapolate and np.max(samples_dF) > top:
-            V.fail(
+            validate.fail(
                 f"a sample's dF {float(np.max(samples_dF)):.4g} is above the learned range "
                 f"{top:.4g}: "
                 "learn curves over a wider force range or pass extrapolate=True."
             )
-    if V.is_concrete(target_dF):
+    if validate.is_concrete(target_dF):
         t = float(np.asarray(target_dF))
         if not np.isfinite(t) or t <= 0:
-            V.fail(f"target_dF must be a positive, finite force increment F_T - F_0, got {t!r}.")
+            validate.fail(
+                f"target_dF must be a positive, finite force increment F_T - F_0, got {t!r}."
+            )
         if top is not None and not extrapolate and t > top:
-            V.fail(
+            validate.fail(
                 f"target_dF {t:.4g} is above the learned range {top:.4g}: learn curves up to that "
                 "force or pass extrapolate=True."
             )
-    if V.is_concrete(umbral):
-        V.check_scalar_range("umbral (percent)", umbral, lo=0.0)
+    if validate.is_concrete(umbral):
+        validate.check_scalar_range("umbral (percent)", umbral, lo=0.0)
 
 
 def estimate(
@@ -322,29 +324,31 @@ def check_batch(
 ):
     """Boundary checks for a batch ``[objects, n]`` (shared by the batched entry points)."""
     validate_map(tmap)
-    V.check_ndim("samples_dF", samples_dF, 2, "Shape [objects, n]; use estimate() for one object.")
-    V.check_same_shape("samples_dF", samples_dF, "samples_dtheta", samples_dtheta)
+    validate.check_ndim(
+        "samples_dF", samples_dF, 2, "Shape [objects, n]; use estimate() for one object."
+    )
+    validate.check_same_shape("samples_dF", samples_dF, "samples_dtheta", samples_dtheta)
     if np.shape(target_dF) != np.shape(samples_dF)[:1]:
-        V.fail(
+        validate.fail(
             f"target_dF must have shape [objects] = {np.shape(samples_dF)[:1]}, got "
             f"{np.shape(target_dF)}."
         )
     check_options(np.shape(samples_dF)[1], order, norm, generator)
-    if V.is_concrete(samples_dF, samples_dtheta, target_dF):
-        V.check_finite_nonneg("samples_dF", samples_dF)
-        V.check_finite_nonneg("samples_dtheta", samples_dtheta)
+    if validate.is_concrete(samples_dF, samples_dtheta, target_dF):
+        validate.check_finite_nonneg("samples_dF", samples_dF)
+        validate.check_finite_nonneg("samples_dtheta", samples_dtheta)
         t = np.asarray(target_dF)
         if not np.all(np.isfinite(t)) or np.any(t <= 0):
-            V.fail("target_dF must be positive and finite for every object.")
-        if V.is_concrete(tmap.row_dF) and not extrapolate:
+            validate.fail("target_dF must be positive and finite for every object.")
+        if validate.is_concrete(tmap.row_dF) and not extrapolate:
             top = float(tmap.row_dF[-1])
             if np.max(samples_dF) > top or np.max(t) > top:
-                V.fail(
+                validate.fail(
                     f"samples or targets above the learned range {top:.4g}: pass extrapolate=True "
                     "to allow."
                 )
-    if V.is_concrete(umbral):
-        V.check_scalar_range("umbral (percent)", umbral, lo=0.0)
+    if validate.is_concrete(umbral):
+        validate.check_scalar_range("umbral (percent)", umbral, lo=0.0)
 
 
 def estimate_batch(

@@ -35,7 +35,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from . import validate as V
+from . import validate
 from .displacement import monotone_displacement, paper_displacement
 from .estimator import check_batch, signed_error
 from .status import Status
@@ -286,13 +286,13 @@ def estimate_fused(
         ``block``/``col_tile`` that is not a power of two.
     """
     if np.ndim(samples_dtheta) != 2:
-        V.fail(
+        validate.fail(
             f"samples_dtheta must have shape [objects, n], got {np.shape(samples_dtheta)}; "
             "for one object use stiffjax.estimate (or add a leading axis of 1)."
         )
     shared = np.ndim(samples_dF) == 1
     if shared and np.shape(samples_dF) != np.shape(samples_dtheta)[1:]:
-        V.fail(
+        validate.fail(
             f"shared samples_dF must have shape [n] = {np.shape(samples_dtheta)[1:]} (one ΔF per "
             "sample), "
             f"got {np.shape(samples_dF)}."
@@ -309,18 +309,18 @@ def estimate_fused(
         extrapolate=extrapolate,
     )
     if norm not in FUSED_NORMS:
-        V.fail(
+        validate.fail(
             f"estimate_fused supports norm in {FUSED_NORMS}, got {norm!r}: use estimate_batch for "
             "the per-object 'bracket' unit."
         )
     block, col_tile, num_warps, layout = resolve_config(shared, block, col_tile, num_warps, layout)
     if layout not in LAYOUTS:
-        V.fail(f"layout must be one of {LAYOUTS}, got {layout!r}.")
+        validate.fail(f"layout must be one of {LAYOUTS}, got {layout!r}.")
     for name, v in (("block", block), ("col_tile", col_tile)):
         if v < 1 or v & (v - 1):
-            V.fail(f"{name} must be a power of two (a Triton block shape), got {v}.")
+            validate.fail(f"{name} must be a power of two (a Triton block shape), got {v}.")
     if tmap.z.dtype != jnp.float32:
-        V.fail(f"estimate_fused needs a float32 map, got {tmap.z.dtype}.")
+        validate.fail(f"estimate_fused needs a float32 map, got {tmap.z.dtype}.")
     if interpret is None:
         interpret = jax.default_backend() != "gpu"
     f32 = jnp.float32
@@ -399,7 +399,7 @@ def map_operands(tmap: TopoMap, umbral, *, norm: str, col_tile: int, layout: str
     # Scan columns [0, last active + 1) only: a static, unrolled tile count
     # when the mask is known at trace time, a run-time loop bound otherwise.
     static_tiles = None
-    if V.is_concrete(tmap.active):
+    if validate.is_concrete(tmap.active):
         on = np.flatnonzero(np.asarray(tmap.active))
         static_tiles = max(1, -(-(int(on[-1]) + 1 if on.size else 0) // col_tile))
     last = jnp.max(jnp.where(tmap.active, jnp.arange(cap) + 1, 0))

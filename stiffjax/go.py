@@ -30,12 +30,12 @@ from __future__ import annotations
 import jax.numpy as jnp
 import numpy as np
 
-from . import validate as V
+from . import validate
 
 
 def _check_A(A):
-    if V.is_concrete(A):
-        V.check_scalar_range("GO coefficient A (s)", A, lo=0.0, lo_open=True)
+    if validate.is_concrete(A):
+        validate.check_scalar_range("GO coefficient A (s)", A, lo=0.0, lo_open=True)
 
 
 def go_signal(t, A, m: float = 2.0):
@@ -50,8 +50,8 @@ def go_signal(t, A, m: float = 2.0):
       G, same broadcast shape, non-decreasing in t.
     """
     _check_A(A)
-    if V.is_concrete(m):
-        V.check_scalar_range("GO exponent m", m, lo=0.0, lo_open=True)
+    if validate.is_concrete(m):
+        validate.check_scalar_range("GO exponent m", m, lo=0.0, lo_open=True)
     u = jnp.maximum(jnp.asarray(t, jnp.float32), 0.0) / jnp.asarray(A, jnp.float32)
     um = u**m
     return um / (1.0 + um)

@@ -8,7 +8,7 @@ import tempfile
 import jax.numpy as jnp
 import numpy as np
 
-from . import validate as V
+from . import validate
 from .types import TopoMap
 
 FORMAT = "stiffjax.TopoMap"
@@ -85,7 +85,7 @@ def save_map(path, tmap: TopoMap, labels=None):
     if labels is not None:
         labels = [str(x) for x in labels]
         if len(labels) != int(tmap.size):
-            V.fail(
+            validate.fail(
                 f"save_map: {len(labels)} labels for a map of {int(tmap.size)} columns: give one "
                 "per active column."
             )
@@ -111,21 +111,23 @@ def load_map(path) -> TopoMap:
     """
     path = os.fspath(path)
     if not os.path.exists(path):
-        V.fail(f"{path}: no such map file (create one with `stiffjax learn` or stiffjax.save_map).")
+        validate.fail(
+            f"{path}: no such map file (create one with `stiffjax learn` or stiffjax.save_map)."
+        )
     try:
         with np.load(path, allow_pickle=False) as f:
             if "__format__" not in f or str(f["__format__"]) != FORMAT:
-                V.fail(f"{path}: not a stiffjax map file.")
+                validate.fail(f"{path}: not a stiffjax map file.")
             if int(f["__version__"]) > VERSION:
-                V.fail(
+                validate.fail(
                     f"{path}: map format version {int(f['__version__'])} is newer than this "
                     f"stiffjax ({VERSION}); upgrade stiffjax."
                 )
             missing = [n for n in TopoMap._fields if n not in f]
             if missing:
-                V.fail(f"{path}: map file lacks fields {missing}.")
+                validate.fail(f"{path}: map file lacks fields {missing}.")
             return TopoMap(**{n: jnp.asarray(f[n]) for n in TopoMap._fields})
     except (OSError, ValueError) as e:  # zip/npz corruption
-        if isinstance(e, V.StiffjaxInputError):
+        if isinstance(e, validate.StiffjaxInputError):
             raise
-        V.fail(f"{path}: cannot read map file ({e}).")
+        validate.fail(f"{path}: cannot read map file ({e}).")

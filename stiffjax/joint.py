@@ -63,8 +63,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from . import laws
-from . import validate as V
+from . import laws, validate
 from .types import STATUS_K_RANGE, STATUS_OK, STATUS_UNREACHABLE
 
 # Status bits of the motor side (the estimator uses 1, 2, 4, 8; the VAM 64).
@@ -121,10 +120,10 @@ def with_gains(params: JointParams, gain1=None, gain2=None) -> JointParams:
 
 def check_K(K):
     """Eager check of the co-contraction: ``0 < K < 1``."""
-    if V.is_concrete(K):
+    if validate.is_concrete(K):
         k = np.asarray(K)
         if not np.all(np.isfinite(k)) or np.any(k <= 0.0) or np.any(k >= 1.0):
-            V.fail(
+            validate.fail(
                 f"co-contraction K must be in the open interval (0, 1) (both tensions live in "
                 f"[0, 1] and K is their mean), got {K!r}; the paper uses K = 0.2."
             )

@@ -26,7 +26,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from . import validate as V
+from . import validate
 from .sampling import sample_position
 from .sensor import IDEAL, SensorModel, check_sensor, read_force
 from .types import PositionPolicy
@@ -73,9 +73,9 @@ def objects_from_params(family, p1, p2) -> Objects:
     """Objects from explicit parameters, validated (eager) and broadcast."""
     family = jnp.asarray(family, jnp.int32)
     p1, p2 = jnp.asarray(p1, jnp.float32), jnp.asarray(p2, jnp.float32)
-    if V.is_concrete(family, p1, p2):
+    if validate.is_concrete(family, p1, p2):
         if np.any((np.asarray(family) < 0) | (np.asarray(family) > 2)):
-            V.fail(
+            validate.fail(
                 "family codes must be 0 (power), 1 (exponential) or 2 (linear), got "
                 f"{np.unique(family)}."
             )
@@ -84,7 +84,7 @@ def objects_from_params(family, p1, p2) -> Objects:
             or np.any(np.asarray(p1) <= 0)
             or np.any(np.asarray(p2) <= 0)
         ):
-            V.fail(
+            validate.fail(
                 "object parameters must be finite and positive (k or a > 0, n or b > 0): a "
                 "non-positive stiffness has no force law to press against."
             )
@@ -124,7 +124,7 @@ def sample_objects(
     """
     unknown = [f for f in families if f not in FAMILIES]
     if unknown or not families:
-        V.fail(f"unknown object families {unknown or families}: choose from {FAMILIES}.")
+        validate.fail(f"unknown object families {unknown or families}: choose from {FAMILIES}.")
     codes = jnp.asarray([FAMILIES.index(f) for f in families], jnp.int32)
     kf, kd, ks = jax.random.split(key, 3)
     family = codes[jax.random.randint(kf, (n,), 0, len(families))]
@@ -160,9 +160,9 @@ def training_objects(
     """
     unknown = [f for f in families if f not in FAMILIES]
     if unknown or not families:
-        V.fail(f"unknown object families {unknown or families}: choose from {FAMILIES}.")
+        validate.fail(f"unknown object families {unknown or families}: choose from {FAMILIES}.")
     if n < 2:
-        V.fail(f"a learning set needs at least 2 objects, got {n}.")
+        validate.fail(f"a learning set needs at least 2 objects, got {n}.")
     d_ref = np.geomspace(delta_range[0], delta_range[1], n)
     family = np.array([FAMILIES.index(families[i % len(families)]) for i in range(n)], np.int32)
     u = (np.arange(n) * 0.618034) % 1.0  # low-discrepancy sweep of the shape parameter

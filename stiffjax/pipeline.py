@@ -36,9 +36,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from . import grasp_metrics, laws
-from . import joint as J
-from . import validate as V
+from . import grasp_metrics, joint, laws, validate
 from .estimator import check_options, estimate_unchecked
 from .go import go_trajectory
 from .grasp_metrics import GraspOut, learned_fields, overshoot, settle_time
@@ -54,7 +52,7 @@ from .vam import VAM, erg_sample, vam_apply, vam_fit
 # ----------------------------------------------------------------- setup
 def learn_vam(
     key,
-    params: J.JointParams = J.JointParams(),
+    params: joint.JointParams = joint.JointParams(),
     n: int = 256,
     *,
     K_range=(0.05, 0.95),
@@ -75,7 +73,7 @@ def learn_vam(
       The fitted :class:`stiffjax.vam.VAM` mapping ``(K, θ [rad]) -> (A1, A2)``.
     """
     s, r = erg_sample(
-        key, n, lambda A: J.equilibrium(params, A, load), K_range=K_range, noise_std=noise_std
+        key, n, lambda A: joint.equilibrium(params, A, load), K_range=K_range, noise_std=noise_std
     )
     return vam_fit(s, r)
 
@@ -89,7 +87,7 @@ def analytic_map(
 
 
 # ------------------------------------------------------------- commands
-def plan_tensions(vam: VAM, params: J.JointParams, K, theta_T, F_T, t, go_A):
+def plan_tensions(vam: VAM, params: joint.JointParams, K, theta_T, F_T, t, go_A):
     """Target tensions from the VAM and their GO-shaped trajectory.
 
     Args:
@@ -106,9 +104,9 @@ def plan_tensions(vam: VAM, params: J.JointParams, K, theta_T, F_T, t, go_A):
       ``A_start`` is the VAM's command for θ = 0 (rest on the object);
       tensions outside [0, 1] are clipped with ``STATUS_UNREACHABLE``.
     """
-    theta_cmd = J.virtual_target(params, K, theta_T, F_T)
-    a_start, st0 = J.clip_tensions(vam_apply(vam, jnp.stack([K, jnp.zeros_like(K)])))
-    a_tgt, st1 = J.clip_tensions(vam_apply(vam, jnp.stack([K, theta_cmd])))
+    theta_cmd = joint.virtual_target(params, K, theta_T, F_T)
+    a_start, st0 = joint.clip_tensions(vam_apply(vam, jnp.stack([K, jnp.zeros_like(K)])))
+    a_tgt, st1 = joint.clip_tensions(vam_apply(vam, jnp.stack([K, theta_cmd])))
     return go_trajectory(t, a_start, a_tgt, go_A), a_start, a_tgt, theta_cmd, st0 | st1
 
 
@@ -120,7 +118,7 @@ def grasp_unchecked(
     target_F,
     K,
     *,
-    params: J.JointParams = J.JointParams(),
+    params: joint.JointParams = joint.JointParams(),
     key=None,
     n_samples: int = 3,
     span: float = 0.5,
@@ -144,7 +142,7 @@ def grasp_unchecked(
     k_samples, k_press = jax.random.split(key)
     n_obj = objs.family.shape[0]
     target_F = jnp.broadcast_to(jnp.asarray(target_F, jnp.float32), (n_obj,))
-    Kc, st_k = J.clip_K(jnp.broadcast_to(jnp.asarray(K, jnp.float32), (n_obj,)))
+    Kc, st_k = joint.clip_K(jnp.broadcast_to(jnp.asarray(K, jnp.float32), (n_obj,)))
 
     # 1. samples (F_0 = 0: the joint starts in contact with no force).
     if policy is None:
@@ -187,7 +185,7 @@ def grasp_unchecked(
             vam, params, K1, dth / params.lever, fT, t, go_A
         )
         # 5. joint against the object.
-        traj = J.simulate(params, tens, dt, obj=obj, load=load_traj)
+        traj = joint.simulate(params, tens, dt, obj=obj, load=load_traj)
         st_F, ok_F = settle_time(traj.force, t, settle_tol)
         st_th, ok_th = settle_time(traj.theta, t, settle_tol)
         st = st | jnp.where(ok_F & ok_th, 0, int(Status.NOT_SETTLED))
@@ -247,7 +245,7 @@ def grasp(
     target_F,
     K,
     *,
-    params: J.JointParams = J.JointParams(),
+    params: joint.JointParams = joint.JointParams(),
     key=None,
     n_samples: int = 3,
     span: float = 0.5,
@@ -311,41 +309,43 @@ def grasp(
     """
     validate_map(tmap)
     if not isinstance(vam, VAM) or vam.inputs != 2 or vam.outputs != 2:
-        V.fail("vam must be a stiffjax VAM mapping (K, theta) -> (A1, A2) (W of shape [2, 3]).")
-    J.check_K(K)
+        validate.fail(
+            "vam must be a stiffjax VAM mapping (K, theta) -> (A1, A2) (W of shape [2, 3])."
+        )
+    joint.check_K(K)
     if not (dt > 0 and t_end > dt):
-        V.fail(f"need dt > 0 and t_end > dt, got dt={dt}, t_end={t_end}.")
+        validate.fail(f"need dt > 0 and t_end > dt, got dt={dt}, t_end={t_end}.")
     if record_every < 1:
-        V.fail(f"record_every must be >= 1, got {record_every}.")
+        validate.fail(f"record_every must be >= 1, got {record_every}.")
     check_options(n_samples, order, "training", generator)
     if not isinstance(learn_points, (int, np.integer)) or learn_points < 2:
-        V.fail(
+        validate.fail(
             f"learn_points (readings of a press through the range) must be >= 2, got "
             f"{learn_points!r}."
         )
-    if V.is_concrete(go_A):
-        V.check_scalar_range("go_A (GO coefficient, s)", go_A, lo=0.0, lo_open=True)
-    if V.is_concrete(target_F, K):
+    if validate.is_concrete(go_A):
+        validate.check_scalar_range("go_A (GO coefficient, s)", go_A, lo=0.0, lo_open=True)
+    if validate.is_concrete(target_F, K):
         f = np.asarray(target_F, np.float64)
         if not np.all(np.isfinite(f)) or np.any(f <= 0):
-            V.fail(
+            validate.fail(
                 "target_F must be positive and finite (F_T above the contact force F_0 = 0), got "
                 f"{target_F!r}."
             )
         top = float(tmap.row_dF[-1])
         if not extrapolate and np.any(f > top):
-            V.fail(
+            validate.fail(
                 f"target_F {float(np.max(f)):.4g} N is above the learned force range {top:.4g} N: "
                 "learn the map to that force or pass extrapolate=True."
             )
-        fmax = np.asarray(J.max_force(params, jnp.asarray(K, jnp.float32)))
+        fmax = np.asarray(joint.max_force(params, jnp.asarray(K, jnp.float32)))
         if np.any(np.broadcast_to(f, np.broadcast_shapes(f.shape, fmax.shape)) >= fmax):
-            V.fail(
+            validate.fail(
                 f"target_F {target_F!r} N cannot be reached at K = {K!r}: the muscles saturate at "
                 f"{float(np.min(fmax)):.4g} N even at zero displacement (tensions in [0, 1], "
                 "stiffness k(2K)). Raise K towards 0.5 or lower F_T."
             )
-    if V.is_concrete(objs):
+    if validate.is_concrete(objs):
         laws.objects_from_params(objs.family, objs.p1, objs.p2)  # validates
     return grasp_unchecked(
         tmap,

@@ -20,8 +20,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from . import host_estimator as H
-from . import validate as V
+from . import host_estimator, validate
 from .estimator import check_inputs, check_options, estimate_unchecked
 from .topomap import validate_map
 from .types import TopoMap
@@ -41,13 +40,13 @@ class RealtimeResult(NamedTuple):
 
 def check_curve(curve_dF, curve_dtheta) -> None:
     """The checks :func:`stiffjax.add_curve` makes on one press, with its messages."""
-    V.check_ndim("curve_dF", curve_dF, 1, "Pass one curve: [points].")
-    V.check_same_shape("curve_dF", curve_dF, "curve_dtheta", curve_dtheta)
+    validate.check_ndim("curve_dF", curve_dF, 1, "Pass one curve: [points].")
+    validate.check_same_shape("curve_dF", curve_dF, "curve_dtheta", curve_dtheta)
     if np.shape(curve_dF)[-1] < 2:
-        V.fail(f"curve_dF: a curve needs at least 2 points, got {np.shape(curve_dF)[-1]}.")
-    V.check_finite_nonneg("curve_dF", curve_dF)
-    V.check_finite_nonneg("curve_dtheta", curve_dtheta)
-    V.check_increasing_curves("curve_dF", curve_dF, "curve_dtheta", curve_dtheta)
+        validate.fail(f"curve_dF: a curve needs at least 2 points, got {np.shape(curve_dF)[-1]}.")
+    validate.check_finite_nonneg("curve_dF", curve_dF)
+    validate.check_finite_nonneg("curve_dtheta", curve_dtheta)
+    validate.check_increasing_curves("curve_dF", curve_dF, "curve_dtheta", curve_dtheta)
 
 
 class RealtimeEstimator:
@@ -100,13 +99,13 @@ class RealtimeEstimator:
     ):
         validate_map(tmap)
         check_options(n_samples, order, norm, generator)
-        V.check_scalar_range("umbral (percent)", umbral, lo=0.0)
+        validate.check_scalar_range("umbral (percent)", umbral, lo=0.0)
         if backend not in BACKENDS:
-            V.fail(f"unknown backend {backend!r}: use one of {BACKENDS}.")
+            validate.fail(f"unknown backend {backend!r}: use one of {BACKENDS}.")
         if backend == "auto":
-            backend = "numba" if H.numba_available() else "xla"
-        if backend == "numba" and not H.numba_available():
-            V.fail(
+            backend = "numba" if host_estimator.numba_available() else "xla"
+        if backend == "numba" and not host_estimator.numba_available():
+            validate.fail(
                 "backend='numba' needs numba: pip install 'stiffjax[realtime]', or pass "
                 "backend='xla'."
             )
@@ -137,19 +136,21 @@ class RealtimeEstimator:
         row_dF = np.array(tmap.row_dF, np.float32)  # (a writable copy: numba takes no read-only)
         self._row_dF = row_dF
         self.top = float(row_dF[-1])
-        meta = np.zeros(H.META_LEN)
-        meta[H.M_STEP] = float(row_dF[1] - row_dF[0])  # float32 difference, as row_coords
-        meta[H.M_TOP] = self.top
-        meta[H.M_GAP] = float(np.float32(tmap.gap))
-        meta[H.M_GAP_DTHETA] = float(np.float32(tmap.gap_dtheta))
-        meta[H.M_UMBRAL] = float(np.float32(umbral))
-        meta[H.M_F_HI] = H.F32_MAX if self.extrapolate else self.top
-        meta[H.M_SIZE] = self._size
-        meta[H.M_ORDER] = order
-        meta[H.M_NORM] = H.NORM_CODES[norm]
-        meta[H.M_GENERATOR] = H.GENERATOR_CODES[generator]
+        meta = np.zeros(host_estimator.META_LEN)
+        meta[host_estimator.M_STEP] = float(
+            row_dF[1] - row_dF[0]
+        )  # float32 difference, as row_coords
+        meta[host_estimator.M_TOP] = self.top
+        meta[host_estimator.M_GAP] = float(np.float32(tmap.gap))
+        meta[host_estimator.M_GAP_DTHETA] = float(np.float32(tmap.gap_dtheta))
+        meta[host_estimator.M_UMBRAL] = float(np.float32(umbral))
+        meta[host_estimator.M_F_HI] = host_estimator.F32_MAX if self.extrapolate else self.top
+        meta[host_estimator.M_SIZE] = self._size
+        meta[host_estimator.M_ORDER] = order
+        meta[host_estimator.M_NORM] = host_estimator.NORM_CODES[norm]
+        meta[host_estimator.M_GENERATOR] = host_estimator.GENERATOR_CODES[generator]
         self._meta = meta
-        fns = H.compiled() if backend == "numba" else H
+        fns = host_estimator.compiled() if backend == "numba" else host_estimator
         self._learn = fns.learn_column
         if backend == "xla":
             self._build_xla()
@@ -203,23 +204,23 @@ class RealtimeEstimator:
         Raises:
           StiffjaxInputError: bad curve, curve short of the range, map full.
         """
-        V.check_ndim("curve_dF", curve_dF, 1, "Pass one curve: [points].")
-        V.check_same_shape("curve_dF", curve_dF, "curve_dtheta", curve_dtheta)
+        validate.check_ndim("curve_dF", curve_dF, 1, "Pass one curve: [points].")
+        validate.check_same_shape("curve_dF", curve_dF, "curve_dtheta", curve_dtheta)
         a = np.asarray(curve_dF, np.float64)
         b = np.asarray(curve_dtheta, np.float64)
         k = self._size
         code = self._learn(self._z, self._col_mean, self._meta, self._row_dF, a, b, extrapolate)
-        if code == H.BAD_CURVE:
+        if code == host_estimator.BAD_CURVE:
             check_curve(curve_dF, curve_dtheta)
-            V.fail("curve refused: not a press of increasing force and displacement.")
-        if code == H.FULL:
-            V.fail(
+            validate.fail("curve refused: not a press of increasing force and displacement.")
+        if code == host_estimator.FULL:
+            validate.fail(
                 f"the map is full (capacity {self._capacity}): learn it again with a larger "
                 "capacity "
                 "or raise the umbral U so fewer objects are added."
             )
-        if code == H.SHORT:
-            V.fail(
+        if code == host_estimator.SHORT:
+            validate.fail(
                 f"curve_dF stops at {float(np.max(curve_dF)):.4g}, short of the learned range "
                 f"{self.top:.4g}: press the object through the whole range, or pass "
                 "extrapolate=True."
@@ -265,9 +266,9 @@ class RealtimeEstimator:
 
         self._xla = jax.jit(packed).lower(jax.ShapeDtypeStruct((2 * n + 1,), jnp.float32)).compile()
         self._buf = np.empty(2 * n + 1, np.float32)
-        f_hi = self._meta[H.M_F_HI]
-        self._lo = np.array([0.0] * (2 * n) + [H.F32_TINY], np.float32)
-        self._hi = np.array([f_hi] * n + [H.F32_MAX] * n + [f_hi], np.float32)
+        f_hi = self._meta[host_estimator.M_F_HI]
+        self._lo = np.array([0.0] * (2 * n) + [host_estimator.F32_TINY], np.float32)
+        self._hi = np.array([f_hi] * n + [host_estimator.F32_MAX] * n + [f_hi], np.float32)
 
     def _refuse(self, samples_dF, samples_dtheta, target_dF):
         """A call failed the fast checks: raise :func:`stiffjax.estimate`'s error for it.
@@ -279,11 +280,11 @@ class RealtimeEstimator:
         n = self.n_samples
         if np.shape(samples_dF) != (n,) or np.shape(samples_dtheta) != (n,):
             hint = f"Pass one object's {n} samples (this estimator was built with n_samples={n})."
-            V.check_ndim("samples_dF", samples_dF, 1, hint)
-            V.check_ndim("samples_dtheta", samples_dtheta, 1, hint)
-            V.check_same_shape("samples_dF", samples_dF, "samples_dtheta", samples_dtheta)
+            validate.check_ndim("samples_dF", samples_dF, 1, hint)
+            validate.check_ndim("samples_dtheta", samples_dtheta, 1, hint)
+            validate.check_same_shape("samples_dF", samples_dF, "samples_dtheta", samples_dtheta)
             k = np.shape(samples_dF)[0]
-            V.fail(
+            validate.fail(
                 f"this RealtimeEstimator expects n_samples={n} samples of dF and of dtheta, got "
                 f"{k}: "
                 f"pass arrays of shape ({n},), or build RealtimeEstimator(tmap, ..., "

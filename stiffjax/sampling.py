@@ -21,7 +21,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from . import validate as V
+from . import validate
 from .polynomial import polyfit, polyval
 from .types import PositionPolicy
 
@@ -40,14 +40,14 @@ def force_levels(dF_max, n: int, span: float = 0.5):
     try:
         n = operator.index(n)  # a Python or NumPy/JAX integer
     except TypeError:
-        V.fail(f"force_levels needs an integer number of samples n, got {n!r}.")
+        validate.fail(f"force_levels needs an integer number of samples n, got {n!r}.")
     if n < 1:
-        V.fail(f"force_levels needs n >= 1 samples, got {n}.")
-    if V.is_concrete(dF_max, span):
+        validate.fail(f"force_levels needs n >= 1 samples, got {n}.")
+    if validate.is_concrete(dF_max, span):
         for name, v in (("dF_max", dF_max), ("span", span)):
             v = np.asarray(v)
             if not np.all(np.isfinite(v) & (v > 0)):
-                V.fail(f"force_levels {name} must be finite and > 0, got {v.tolist()!r}.")
+                validate.fail(f"force_levels {name} must be finite and > 0, got {v.tolist()!r}.")
     return jnp.asarray(dF_max, jnp.float32) * span * jnp.arange(1, n + 1, dtype=jnp.float32) / n
 
 
@@ -179,14 +179,14 @@ def fit_position_policy(
       A :class:`PositionPolicy`.
     """
     if np.ndim(curves_dF) != 2 or np.shape(curves_dF) != np.shape(curves_dtheta):
-        V.fail(
+        validate.fail(
             f"curves must be [objects, points] pairs of equal shape, got {np.shape(curves_dF)} and "
             f"{np.shape(curves_dtheta)}."
         )
     if n < 2:
-        V.fail(f"position-control sampling needs n >= 2 samples, got {n}.")
+        validate.fail(f"position-control sampling needs n >= 2 samples, got {n}.")
     if not 0 < span <= 1:
-        V.fail(f"span must be in (0, 1], got {span}.")
+        validate.fail(f"span must be in (0, 1], got {span}.")
     degree = n - 1 if degree is None else degree
     r, step, first_step, valid = policy_training_pairs(
         curves_dF, curves_dtheta, n, span, first_step

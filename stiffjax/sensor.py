@@ -13,7 +13,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from . import validate as V
+from . import validate
 
 
 class SensorModel(NamedTuple):
@@ -42,8 +42,8 @@ def check_sensor(sensor, name: str = "sensor"):
         non-finite ``noise_std`` or ``resolution``, or ``saturation <= 0``.
     """
     if not isinstance(sensor, SensorModel):
-        V.fail(f"{name} must be a stiffjax.SensorModel, got {type(sensor).__name__}.")
-    if not V.is_concrete(sensor):
+        validate.fail(f"{name} must be a stiffjax.SensorModel, got {type(sensor).__name__}.")
+    if not validate.is_concrete(sensor):
         return
     nonneg = "a finite value >= 0 [N]"
     for field, want in (
@@ -54,7 +54,7 @@ def check_sensor(sensor, name: str = "sensor"):
         v = np.asarray(getattr(sensor, field), np.float64)
         ok = v.ndim == 0 and (v > 0 if field == "saturation" else np.isfinite(v) and v >= 0)
         if not ok:
-            V.fail(f"{name}.{field} must be {want}, got {v.tolist()!r}.")
+            validate.fail(f"{name}.{field} must be {want}, got {v.tolist()!r}.")
 
 
 IDEAL = SensorModel(noise_std=0.0, resolution=0.0, saturation=float("inf"))

@@ -19,7 +19,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from . import validate as V
+from . import validate
 from .estimator import check_options, estimate_unchecked
 from .topomap import (
     add_column,
@@ -50,35 +50,35 @@ class _Step(NamedTuple):
 def _check_stream(tmap: TopoMap, stream: Stream, umbral, order: int, norm: str, generator: str):
     validate_map(tmap)
     if not isinstance(stream, Stream):
-        V.fail(f"expected a stiffjax.Stream, got {type(stream).__name__}.")
-    V.check_ndim("stream.samples_dF", stream.samples_dF, 2, "Shape [objects, n_samples].")
-    V.check_same_shape(
+        validate.fail(f"expected a stiffjax.Stream, got {type(stream).__name__}.")
+    validate.check_ndim("stream.samples_dF", stream.samples_dF, 2, "Shape [objects, n_samples].")
+    validate.check_same_shape(
         "stream.samples_dF", stream.samples_dF, "stream.samples_dtheta", stream.samples_dtheta
     )
-    V.check_ndim("stream.curves_dF", stream.curves_dF, 2, "Shape [objects, points].")
-    V.check_same_shape(
+    validate.check_ndim("stream.curves_dF", stream.curves_dF, 2, "Shape [objects, points].")
+    validate.check_same_shape(
         "stream.curves_dF", stream.curves_dF, "stream.curves_dtheta", stream.curves_dtheta
     )
     n_obj, n = np.shape(stream.samples_dF)
     if np.shape(stream.curves_dF)[0] != n_obj or np.shape(stream.target_dF) != (n_obj,):
-        V.fail(
+        validate.fail(
             f"stream fields disagree on the number of objects: samples {n_obj}, curves "
             f"{np.shape(stream.curves_dF)[0]}, target_dF {np.shape(stream.target_dF)}."
         )
     check_options(n, order, norm, generator)
-    if V.is_concrete(stream):
+    if validate.is_concrete(stream):
         for name in ("samples_dF", "samples_dtheta", "target_dF"):
-            V.check_finite_nonneg(f"stream.{name}", getattr(stream, name))
+            validate.check_finite_nonneg(f"stream.{name}", getattr(stream, name))
         c_dF, c_dt = np.asarray(stream.curves_dF), np.asarray(stream.curves_dtheta)
         missing = np.all(np.isnan(c_dF), axis=1) & np.all(np.isnan(c_dt), axis=1)
         for name, c in (("curves_dF", c_dF), ("curves_dtheta", c_dt)):
-            V.check_finite_nonneg(f"stream.{name} (objects with a press)", c[~missing])
+            validate.check_finite_nonneg(f"stream.{name} (objects with a press)", c[~missing])
         if np.any(np.asarray(stream.target_dF) <= 0):
-            V.fail(
+            validate.fail(
                 "stream.target_dF must be > 0 for every object (F_T above the contact force F_0)."
             )
-    if V.is_concrete(umbral):
-        V.check_scalar_range("umbral (percent)", umbral, lo=0.0)
+    if validate.is_concrete(umbral):
+        validate.check_scalar_range("umbral (percent)", umbral, lo=0.0)
 
 
 def stream_columns(tmap: TopoMap, stream: Stream):
@@ -137,13 +137,13 @@ def run_stream(
     _check_stream(tmap, stream, umbral, order, norm, generator)
     n_obj = np.shape(stream.target_dF)[0]
     if slots not in ("compact", "per_object"):
-        V.fail(f"slots must be 'compact' or 'per_object', got {slots!r}.")
+        validate.fail(f"slots must be 'compact' or 'per_object', got {slots!r}.")
     if (
         slots == "per_object"
-        and V.is_concrete(tmap.size)
+        and validate.is_concrete(tmap.size)
         and int(tmap.size) + n_obj > tmap.capacity
     ):
-        V.fail(
+        validate.fail(
             f"slots='per_object' needs capacity >= size + objects = {int(tmap.size) + n_obj}, "
             f"got {tmap.capacity}: learn the map with a larger capacity or use slots='compact'."
         )

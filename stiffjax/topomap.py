@@ -17,7 +17,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from . import validate as V
+from . import validate
 from .types import STATUS_OK, STATUS_SAMPLE_EXTRAPOLATED, TopoMap
 
 
@@ -116,19 +116,21 @@ def check_curves(curves_dF, curves_dtheta) -> None:
 
 def _validate_curves(curves_dF, curves_dtheta, two_d=True):
     names = ("curves_dF", "curves_dtheta") if two_d else ("curve_dF", "curve_dtheta")
-    V.check_ndim(
+    validate.check_ndim(
         names[0],
         curves_dF,
         2 if two_d else 1,
         "Pass one curve per row: [n_objects, points]." if two_d else "Pass one curve: [points].",
     )
-    V.check_same_shape(names[0], curves_dF, names[1], curves_dtheta)
+    validate.check_same_shape(names[0], curves_dF, names[1], curves_dtheta)
     if np.shape(curves_dF)[-1] < 2:
-        V.fail(f"{names[0]}: a curve needs at least 2 points, got {np.shape(curves_dF)[-1]}.")
-    if V.is_concrete(curves_dF, curves_dtheta):
-        V.check_finite_nonneg(names[0], curves_dF)
-        V.check_finite_nonneg(names[1], curves_dtheta)
-        V.check_increasing_curves(names[0], curves_dF, names[1], curves_dtheta)
+        validate.fail(
+            f"{names[0]}: a curve needs at least 2 points, got {np.shape(curves_dF)[-1]}."
+        )
+    if validate.is_concrete(curves_dF, curves_dtheta):
+        validate.check_finite_nonneg(names[0], curves_dF)
+        validate.check_finite_nonneg(names[1], curves_dtheta)
+        validate.check_increasing_curves(names[0], curves_dF, names[1], curves_dtheta)
 
 
 # ---------------------------------------------------------------- learning
@@ -161,22 +163,22 @@ def learn_map(
     _validate_curves(curves_dF, curves_dtheta)
     n = np.shape(curves_dF)[0]
     if n < 2:
-        V.fail(
+        validate.fail(
             "learn_map needs at least 2 training curves (U is measured between consecutive "
             f"curves), got {n}."
         )
     if capacity < n:
-        V.fail(
+        validate.fail(
             f"capacity={capacity} is smaller than the training set ({n} curves): raise capacity."
         )
     if rows < 2:
-        V.fail(f"rows must be >= 2, got {rows}.")
+        validate.fail(f"rows must be >= 2, got {rows}.")
     curves_dF = jnp.asarray(curves_dF, jnp.float32)
     curves_dtheta = jnp.asarray(curves_dtheta, jnp.float32)
     if dF_max is None:
         dF_max = jnp.min(curves_dF[:, -1])
-    elif V.is_concrete(dF_max):
-        V.check_scalar_range("dF_max", dF_max, lo=0.0, lo_open=True)
+    elif validate.is_concrete(dF_max):
+        validate.check_scalar_range("dF_max", dF_max, lo=0.0, lo_open=True)
     row_dF = jnp.linspace(0.0, 1.0, rows, dtype=jnp.float32) * dF_max
     cols, _ = jax.vmap(resample_curve, in_axes=(0, 0, None))(curves_dF, curves_dtheta, row_dF)
     z = jnp.zeros((rows, capacity), jnp.float32).at[:, :n].set(cols.T)
@@ -223,8 +225,8 @@ def compact_map(tmap: TopoMap, spare: int = 0) -> TopoMap:
     work it needs; compacting first removes it.  Eager only (the new
     capacity is a shape).
     """
-    if not V.is_concrete(tmap.size):
-        V.fail("compact_map needs a concrete map (call it outside jit).")
+    if not validate.is_concrete(tmap.size):
+        validate.fail("compact_map needs a concrete map (call it outside jit).")
     n = int(tmap.size)
     pad = lambda x, fill: jnp.concatenate(
         [x[..., :n], jnp.full(x.shape[:-1] + (spare,), fill, x.dtype)], axis=-1
@@ -299,15 +301,15 @@ def add_curve(tmap: TopoMap, curve_dF, curve_dtheta, extrapolate: bool = False) 
     """
     _validate_curves(curve_dF, curve_dtheta, two_d=False)
     column, short = resample_curve(curve_dF, curve_dtheta, tmap.row_dF)
-    if V.is_concrete(tmap.size, curve_dF):
+    if validate.is_concrete(tmap.size, curve_dF):
         if int(tmap.size) >= tmap.capacity:
-            V.fail(
+            validate.fail(
                 f"the map is full (capacity {tmap.capacity}): learn it again with a larger "
                 "capacity "
                 "or raise the umbral U so fewer objects are added."
             )
         if bool(short) and not extrapolate:
-            V.fail(
+            validate.fail(
                 f"curve_dF stops at {float(np.max(curve_dF)):.4g}, short of the learned range "
                 f"{float(tmap.row_dF[-1]):.4g}: press the object through the whole range, or pass "
                 "extrapolate=True."
@@ -319,11 +321,11 @@ def add_curve(tmap: TopoMap, curve_dF, curve_dtheta, extrapolate: bool = False) 
 def validate_map(tmap: TopoMap):
     """Shape checks of a map passed in by a user (e.g. after :func:`load_map`)."""
     if not isinstance(tmap, TopoMap):
-        V.fail(
+        validate.fail(
             f"expected a TopoMap (from stiffjax.learn_map or load_map), got {type(tmap).__name__}."
         )
     if np.ndim(tmap.z) != 2 or np.shape(tmap.row_dF) != (np.shape(tmap.z)[0],):
-        V.fail(
+        validate.fail(
             f"malformed TopoMap: z {np.shape(tmap.z)} and row_dF {np.shape(tmap.row_dF)} disagree."
         )
 

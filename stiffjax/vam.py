@@ -42,7 +42,7 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 
-from . import validate as V
+from . import validate
 from .types import STATUS_NONFINITE, STATUS_OK, STATUS_VAM_UNSTABLE
 
 # Status bit of the motor command generator (the estimator uses 1, 2, 4, 8).
@@ -86,27 +86,29 @@ def vam_from_weights(W) -> VAM:
     """Wrap a ``[outputs, inputs + 1]`` weight matrix (last column = bias)."""
     W = jnp.asarray(W, jnp.float32)
     if np.ndim(W) != 2 or np.shape(W)[1] < 2:
-        V.fail(f"W must be [outputs, inputs + 1] with the bias last, got shape {np.shape(W)}.")
+        validate.fail(
+            f"W must be [outputs, inputs + 1] with the bias last, got shape {np.shape(W)}."
+        )
     return VAM(W, jnp.asarray(STATUS_OK, jnp.int32))
 
 
 def _check_pairs(s, r, min_rows: int):
-    V.check_ndim("s", s, 2, "Pass the spatial vectors as [N, inputs].")
-    V.check_ndim("r", r, 2, "Pass the motor vectors as [N, outputs].")
+    validate.check_ndim("s", s, 2, "Pass the spatial vectors as [N, inputs].")
+    validate.check_ndim("r", r, 2, "Pass the motor vectors as [N, outputs].")
     if np.shape(s)[0] != np.shape(r)[0]:
-        V.fail(
+        validate.fail(
             f"s and r must hold the same number of pairs, got {np.shape(s)[0]} and "
             f"{np.shape(r)[0]}."
         )
     if np.shape(s)[0] < min_rows:
-        V.fail(
+        validate.fail(
             f"least squares with {np.shape(s)[1]} inputs + bias needs at least {min_rows} "
             f"pairs, got {np.shape(s)[0]}: draw more ERG samples."
         )
-    if V.is_concrete(s, r):
+    if validate.is_concrete(s, r):
         for name, x in (("s", s), ("r", r)):
             if not np.all(np.isfinite(np.asarray(x))):
-                V.fail(
+                validate.fail(
                     f"{name} has non-finite values: drop ERG samples whose plant did not settle."
                 )
 
@@ -129,8 +131,12 @@ def vam_fit(s, r, ridge: float = 0.0) -> VAM:
     _check_pairs(s, r, min_rows=np.shape(s)[-1] + 1 if np.ndim(s) == 2 else 1)
     X = augment(s)
     Y = jnp.asarray(r, jnp.float32)
-    if V.is_concrete(X) and ridge == 0.0 and np.linalg.matrix_rank(np.asarray(X)) < X.shape[1]:
-        V.fail(
+    if (
+        validate.is_concrete(X)
+        and ridge == 0.0
+        and np.linalg.matrix_rank(np.asarray(X)) < X.shape[1]
+    ):
+        validate.fail(
             "the ERG pairs do not span every input direction (rank-deficient s): widen the ERG "
             "ranges of K and tensions, or pass ridge > 0."
         )
@@ -194,17 +200,19 @@ def vam_step(vam: VAM, s, r, lr) -> VAM:
         non-finite pair, or ``η λ >= 2`` (the update would diverge).
     """
     if np.shape(s)[-1] != vam.inputs or np.shape(r)[-1] != vam.outputs:
-        V.fail(
+        validate.fail(
             f"this VAM maps {vam.inputs} inputs to {vam.outputs} outputs, got s {np.shape(s)} "
             f"and r {np.shape(r)}."
         )
-    if V.is_concrete(s, r, lr):
+    if validate.is_concrete(s, r, lr):
         if not (np.all(np.isfinite(np.asarray(s))) and np.all(np.isfinite(np.asarray(r)))):
-            V.fail("vam_step got a non-finite (s, r) pair: skip readings from an unsettled plant.")
+            validate.fail(
+                "vam_step got a non-finite (s, r) pair: skip readings from an unsettled plant."
+            )
         lam = float(stability_bound(s))
-        V.check_scalar_range("lr (Eq. 7 learning rate)", lr, lo=0.0)
+        validate.check_scalar_range("lr (Eq. 7 learning rate)", lr, lo=0.0)
         if float(lr) * lam >= 2.0:
-            V.fail(
+            validate.fail(
                 f"learning rate {float(lr):.4g} diverges on these inputs: Eq. 7 is stable only for "
                 f"lr * |s~|^2 < 2 (here |s~|^2 = {lam:.4g}, so lr < {2.0 / lam:.4g}); lower lr or "
                 "scale the inputs."
@@ -286,8 +294,10 @@ def erg_tensions(key, n: int, K_range=(0.0, 1.0)):
       ``[n, 2]`` tensions ``(A1, A2)``.
     """
     lo, hi = K_range
-    if V.is_concrete(lo, hi) and not (0.0 <= float(lo) < float(hi) <= 1.0):
-        V.fail(f"K_range must satisfy 0 <= lo < hi <= 1 (tensions live in [0, 1]), got {K_range}.")
+    if validate.is_concrete(lo, hi) and not (0.0 <= float(lo) < float(hi) <= 1.0):
+        validate.fail(
+            f"K_range must satisfy 0 <= lo < hi <= 1 (tensions live in [0, 1]), got {K_range}."
+        )
     kk, kd = jax.random.split(key)
     K = jax.random.uniform(kk, (n,), minval=lo, maxval=hi)
     half = jnp.minimum(K, 1.0 - K)

@@ -240,8 +240,8 @@ class RunFolder:
 
 
 # Device bytes one object of an MJX simulation chunk keeps resident until the chunk is read
-# back (sims.program.run dispatches all its calls first): its Job and Result, ~0.7 kB, with
-# margin.  The press program's own working set is fixed by its call size, not by the chunk.
+# back (sims.program.run dispatches all its calls first): its PressJob and PressResult, ~0.7 kB,
+# with margin.  The press program's own working set is fixed by its call size, not by the chunk.
 CHUNK_BYTES_PER_OBJECT = 2048
 CPU_CHUNK = 256  # objects per simulation chunk on a CPU (progress and resume granularity)
 

@@ -42,17 +42,16 @@ def go_data(t_end: float = 2.0, n: int = 801):
 
 def tension_data(go_A: float = 0.1, t_end: float = 1.0):
     """One object grasped at each K of :data:`FIG12_KS`: ``(t, {K: GraspOut}, obj)``."""
-    from stiffjax import laws
-    from stiffjax import pipeline as P
+    from stiffjax import laws, pipeline
 
-    tmap = P.analytic_map()
-    vam = P.learn_vam(jax.random.PRNGKey(1))
+    tmap = pipeline.analytic_map()
+    vam = pipeline.learn_vam(jax.random.PRNGKey(1))
     # A power-law object of medium stiffness: 10 N at 6 mm, exponent 1.8.
     obj = laws.objects_from_params(
         jnp.array([laws.POWER]), jnp.array([10.0 / 6.0**1.8]), jnp.array([1.8])
     )
     outs = {
-        K: P.grasp(tmap, vam, obj, FIG12_FT, K, go_A=go_A, t_end=t_end, record_every=4)
+        K: pipeline.grasp(tmap, vam, obj, FIG12_FT, K, go_A=go_A, t_end=t_end, record_every=4)
         for K in FIG12_KS
     }
     return np.asarray(outs[FIG12_KS[0]].t), outs, obj

@@ -24,7 +24,7 @@ import numpy as np
 import stiffjax as sj
 from stiffjax.sampling import policy_training_pairs
 
-from . import common, platforms
+from . import common, rigs
 
 
 def _save(fig, path):
@@ -203,7 +203,7 @@ def build_parser() -> argparse.ArgumentParser:
         description=__doc__.split("\n\n")[0],
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
-    p.add_argument("--platform", choices=platforms.PLATFORMS, default="analytic")
+    p.add_argument("--platform", choices=rigs.PLATFORMS, default="analytic")
     p.add_argument("--out", default="results/figures")
     p.add_argument("--train", type=int, default=8)
     p.add_argument("--families", default="power,exponential")
@@ -230,8 +230,8 @@ def run(args):
     only = set(args.only.split(","))
     # MJX: the training press, Fig. 11's presses and the Fig. 6 sweep all run
     # the one press program shape (compiled once).
-    plat = platforms.load(args.platform).one_program()
-    sensor = platforms.sensor_from(args.noise, 0.005, 25.0)
+    plat = rigs.load(args.platform).one_program()
+    sensor = rigs.sensor_from(args.noise, 0.005, 25.0)
     tobj, cdF, cdt = learn(plat, args, sensor)
     tmap = sj.learn_map(cdF, cdt, rows=64, capacity=64)
     policy = sj.fit_position_policy(cdF, cdt, 3)

@@ -60,8 +60,7 @@ from collections.abc import Callable
 
 import jax
 import numpy as np
-from jax.sharding import Mesh, NamedSharding
-from jax.sharding import PartitionSpec as P
+from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 import stiffjax as sj
 from stiffjax.io import atomic_write_bytes
@@ -372,7 +371,7 @@ def shard_leading(tree, mesh: Mesh):
     leaves = jax.tree_util.tree_leaves(tree)
     n = int(np.shape(leaves[0])[0])
     m = padded_size(n, mesh)
-    sharding = NamedSharding(mesh, P(AXIS))
+    sharding = NamedSharding(mesh, PartitionSpec(AXIS))
 
     def place(x):
         x = np.asarray(x)
@@ -412,7 +411,9 @@ def sharded_sweep(
     """
     mesh = make_mesh(devices)
     u_sh, n_u = shard_leading(np.asarray(umbrals, np.float32), mesh)
-    everywhere = NamedSharding(mesh, P())  # every device scans every stream for its share of U
+    everywhere = NamedSharding(
+        mesh, PartitionSpec()
+    )  # every device scans every stream for its share of U
     tmap0, streams = jax.device_put((tmap0, streams), everywhere)
     f = _sweep_program(mesh, order, norm, generator, np.ndim(streams.target_dF) == 2)
     return unpad(f(tmap0, streams, u_sh), n_u)
@@ -434,7 +435,7 @@ def _sweep_program(mesh: Mesh, order, norm, generator, stacked: bool):
     sweep = lambda tmap0, streams, us: jax.vmap(
         lambda u: drop_final_maps(per_u(tmap0, streams, u))
     )(us)
-    return jax.jit(sweep, out_shardings=NamedSharding(mesh, P(AXIS)))
+    return jax.jit(sweep, out_shardings=NamedSharding(mesh, PartitionSpec(AXIS)))
 
 
 def sharded_map(fn, tree, devices="all"):

@@ -31,7 +31,7 @@ import stiffjax as sj
 from stiffjax.estimator import UMBRAL_NORMS
 from stiffjax.sensor import sensor_floor
 
-from . import common, platforms, sharding
+from . import common, rigs, sharding
 
 DEFAULT_UMBRALS = "0,5,10,15,20,30,40,50,60,70,80,90,100,125,150,200,300,500"
 CSV_COLUMNS = [
@@ -62,7 +62,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--platform",
-        choices=platforms.PLATFORMS,
+        choices=rigs.PLATFORMS,
         default="analytic",
         help="analytic = exact reference laws (no MuJoCo); gripper/finger = MJX robots",
     )
@@ -193,9 +193,9 @@ def run(args) -> list[dict]:
     # MJX: every press of the sweep (training objects, acquisition chunks,
     # reaches) runs as calls of one shape, so the press program is traced,
     # compiled (or loaded from the persistent cache) once.
-    plat = platforms.load(args.platform, tuple(args.families.split(","))).one_program()
+    plat = rigs.load(args.platform, tuple(args.families.split(","))).one_program()
     umbrals = np.asarray(common.parse_floats(args.umbrals), np.float32)
-    sensor = platforms.sensor_from(args.noise, args.resolution, args.saturation)
+    sensor = rigs.sensor_from(args.noise, args.resolution, args.saturation)
     families = tuple(args.families.split(","))
     show = not args.no_progress and sharding.is_writer()  # (one bar of a multi-process run)
     # (first: a folder of other options is refused before anything compiles)
@@ -259,10 +259,10 @@ def run(args) -> list[dict]:
     tr = folder.unit("train", learn)
     # the checks learn_map makes on concrete curves (NumPy), without running it eagerly op by op
     sj.check_curves(tr["curves_dF"], tr["curves_dtheta"])
-    tmap0 = platforms.learn_map(
+    tmap0 = rigs.learn_map(
         tr["curves_dF"], tr["curves_dtheta"], rows=args.rows, capacity=args.train + args.objects
     )
-    policy = platforms.fit_position_policy(tr["curves_dF"], tr["curves_dtheta"], args.samples)
+    policy = rigs.fit_position_policy(tr["curves_dF"], tr["curves_dtheta"], args.samples)
     # force-control levels (position control chooses its own displacements)
     levels = sj.force_levels(tmap0.row_dF[-1], args.samples) if args.mode == "force" else None
 
@@ -413,10 +413,10 @@ def ahead_specs(args, umbrals):
     one = sj.Stream(*(f32(*x.shape[1:]) for x in streams))
     group = args.u_batch or len(umbrals)
     return [
-        (platforms.learn_map, curves, {"rows": args.rows, "capacity": capacity}),
-        (platforms.fit_position_policy, (*curves, args.samples), {}),
+        (rigs.learn_map, curves, {"rows": args.rows, "capacity": capacity}),
+        (rigs.fit_position_policy, (*curves, args.samples), {}),
         (_sweep_jit, (tmap, streams, f32(group)), _estimator_kw(args)),
-        (platforms.stream_columns, (tmap, one), {}),
+        (rigs.stream_columns, (tmap, one), {}),
     ]
 
 
@@ -455,7 +455,7 @@ def drop_final_maps(out: sj.StreamOut) -> sj.StreamOut:
     return out._replace(tmap=out.tmap._replace(z=None, active=None, col_mean=None))
 
 
-# jitted once, next to the function (as sweeps.platforms does), not per U group
+# jitted once, next to the function (as sweeps.rigs does), not per U group
 _sweep_jit = jax.jit(sweep_fn, static_argnames=("order", "norm", "generator"))
 
 
@@ -472,7 +472,7 @@ def _stats(seed, umbrals, e, force, data, tmap0, sensor, unpressed=0):
     # Predicted sensor floor: a force error of one sensor sigma moves Δθ_T by
     # sigma · dΔθ/dF (slope of the object's own curve at the target).
     cols = np.asarray(
-        platforms.stream_columns(
+        rigs.stream_columns(
             tmap0,
             sj.Stream(
                 *(

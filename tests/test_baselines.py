@@ -12,8 +12,7 @@ import numpy as np
 import pytest
 
 import stiffjax as sj
-from stiffjax import baselines as B
-from stiffjax import laws
+from stiffjax import baselines, laws
 
 sys.path.insert(0, os.path.dirname(__file__))  # tests/npref.py, the NumPy reference of the map
 from npref import Map as NpMap  # noqa: E402
@@ -32,7 +31,7 @@ def fits():
     compiled = jax.jit(
         lambda f, d, t: {
             name: jax.vmap(lambda a, b, c, fn=fn: fn(a, b, c, with_status=True))(f, d, t)
-            for name, fn in B.MODEL_FITS.items()
+            for name, fn in baselines.MODEL_FITS.items()
         }
     )
 
@@ -180,7 +179,11 @@ def test_rls_forgetting_matches_weighted_least_squares():
     f, d, tt = (np.asarray(x, np.float64) for x in (sdF, sdt, t))
     w = lam ** np.arange(f.shape[1] - 1, -1, -1)
     both = jax.jit(
-        jax.vmap(lambda a, b, c: [B.rls_fit(a, b, c, m, forgetting=lam) for m in B.RLS_MODELS])
+        jax.vmap(
+            lambda a, b, c: [
+                baselines.rls_fit(a, b, c, m, forgetting=lam) for m in baselines.RLS_MODELS
+            ]
+        )
     )
     lin, pw = both(sdF, sdt, t)
     np.testing.assert_allclose(lin, tt * np.sum(w * d * d, 1) / np.sum(w * f * d, 1), rtol=1e-5)
@@ -195,7 +198,9 @@ def test_rls_history_is_online(fits):
     f = jnp.asarray([1.0, 2.2, 3.1])
     d = jnp.asarray([0.5, 0.8, 1.0])
     lin, pw = jax.jit(
-        lambda a, b: [B.rls_fit(a, b, 6.0, m, return_history=True) for m in B.RLS_MODELS]
+        lambda a, b: [
+            baselines.rls_fit(a, b, 6.0, m, return_history=True) for m in baselines.RLS_MODELS
+        ]
     )(f, d)
     batch = fits(f[None], d[None], jnp.asarray([6.0]))
     assert lin.shape == pw.shape == (3,)
@@ -227,7 +232,7 @@ def test_nearest_curve_matches_numpy_reference(small_map):
     _, cdF, cdt, tmap = small_map
     ref = NpMap(np.asarray(cdF, float), np.asarray(cdt, float), rows=32, capacity=8)
     _, sdF, sdt, t = _noisy(seed=11, noise=0.02)
-    got = jax.jit(jax.vmap(B.nearest_curve, in_axes=(None, 0, 0, 0)))(tmap, sdF, sdt, t)
+    got = jax.jit(jax.vmap(baselines.nearest_curve, in_axes=(None, 0, 0, 0)))(tmap, sdF, sdt, t)
     for i in range(len(t)):
         s_dF, s_dt = np.asarray(sdF[i], float), np.asarray(sdt[i], float)
         sse = [
@@ -245,7 +250,7 @@ def test_nearest_curve_is_the_estimator_without_error_interpolation(small_map):
     both = jax.jit(
         lambda tm, a, b, t: (
             sj.estimate_unchecked(tm, a, b, t, 100.0),
-            B.nearest_curve(tm, a, b, t, extrapolate=True, with_status=True),
+            baselines.nearest_curve(tm, a, b, t, extrapolate=True, with_status=True),
         )
     )
     est, (got, status) = both(tmap, sdF[0], sdt[0], 7.0)
@@ -255,7 +260,7 @@ def test_nearest_curve_is_the_estimator_without_error_interpolation(small_map):
     _, (_, status) = both(tmap, sdF[0], sdt[0], 12.0)
     assert int(status) & sj.STATUS_TARGET_EXTRAPOLATED
     with pytest.raises(sj.StiffjaxInputError, match="above the learned range"):
-        B.nearest_curve(tmap, sdF[0], sdt[0], 12.0)
+        baselines.nearest_curve(tmap, sdF[0], sdt[0], 12.0)
 
 
 # ---------------------------------------------------------------- vmap, jit
@@ -263,7 +268,8 @@ def test_vmap_equals_loop_and_jit_equals_eager(fits, small_map):
     _, sdF, sdt, t = _noisy(seed=13)
     tmap = small_map[3]
     fns = dict(
-        B.MODEL_FITS, nearest_curve=lambda a, b, c: B.nearest_curve(tmap, a, b, c, extrapolate=True)
+        baselines.MODEL_FITS,
+        nearest_curve=lambda a, b, c: baselines.nearest_curve(tmap, a, b, c, extrapolate=True),
     )
     one = jax.jit(lambda a, b, c: {name: fn(a, b, c) for name, fn in fns.items()})
     loop = [one(sdF[i], sdt[i], t[i]) for i in range(len(t))]
@@ -275,7 +281,7 @@ def test_vmap_equals_loop_and_jit_equals_eager(fits, small_map):
             batched[name][0], [x[name] for x in loop], rtol=1e-5, err_msg=name
         )
     for name in ("linear", "power_law"):  # eager (un-jitted) path, cheap ones
-        assert float(B.MODEL_FITS[name](sdF[0], sdt[0], t[0])) == pytest.approx(
+        assert float(baselines.MODEL_FITS[name](sdF[0], sdt[0], t[0])) == pytest.approx(
             float(loop[0][name]), rel=1e-6
         )
 
@@ -298,7 +304,7 @@ def test_degenerate_samples_give_finite_fallbacks(fits):
     for name, (est, status) in out.items():
         assert np.all(np.isfinite(est)), name
         np.testing.assert_allclose(est, expected, atol=1e-6, err_msg=name)
-        flagged = (status & B.STATUS_DEGENERATE) != 0
+        flagged = (status & baselines.STATUS_DEGENERATE) != 0
         # The one-parameter spring is determined by one point; nothing else is.
         want = np.array([True, True, True, name not in ("linear", "rls_linear")])
         np.testing.assert_array_equal(flagged, want, err_msg=name)
@@ -316,23 +322,23 @@ def test_eager_bad_input_raises_clear_errors(small_map):
     f, d = jnp.asarray([1.0, 2.0]), jnp.asarray([0.5, 0.8])
     E = sj.StiffjaxInputError
     with pytest.raises(E, match="use jax.vmap"):
-        B.power_law_fit(f[None], d[None], 5.0)
+        baselines.power_law_fit(f[None], d[None], 5.0)
     with pytest.raises(E, match="same shape"):
-        B.linear_fit(f, d[:1], 5.0)
+        baselines.linear_fit(f, d[:1], 5.0)
     with pytest.raises(E, match="negative"):
-        B.exponential_fit(f, -d, 5.0)
+        baselines.exponential_fit(f, -d, 5.0)
     with pytest.raises(E, match="non-finite"):
-        B.hunt_crossley_fit(f.at[0].set(jnp.inf), d, 5.0)
+        baselines.hunt_crossley_fit(f.at[0].set(jnp.inf), d, 5.0)
     with pytest.raises(E, match="at least 2 samples.*linear_fit"):
-        B.power_law_fit(f[:1], d[:1], 5.0)
+        baselines.power_law_fit(f[:1], d[:1], 5.0)
     with pytest.raises(E, match="target_dF must be a positive"):
-        B.linear_fit(f, d, 0.0)
+        baselines.linear_fit(f, d, 0.0)
     with pytest.raises(E, match="unknown rls_fit model"):
-        B.rls_fit(f, d, 5.0, "cubic")
+        baselines.rls_fit(f, d, 5.0, "cubic")
     with pytest.raises(E, match="forgetting"):
-        B.rls_fit(f, d, 5.0, forgetting=0.0)
+        baselines.rls_fit(f, d, 5.0, forgetting=0.0)
     with pytest.raises(E, match="TopoMap"):
-        B.nearest_curve("not a map", f, d, 5.0)
+        baselines.nearest_curve("not a map", f, d, 5.0)
 
 
 # ---------------------------------------------------------------- the study script
@@ -364,21 +370,23 @@ STUDY = [
 
 @pytest.fixture(scope="module")
 def study(tmp_path_factory):
-    from sweeps import baselines as S
+    from sweeps import baseline_study
 
     out = tmp_path_factory.mktemp("study") / "bl"
-    rows = S.run(S.build_parser().parse_args(STUDY + ["--out", str(out), "--no-timing"]))
+    rows = baseline_study.run(
+        baseline_study.build_parser().parse_args(STUDY + ["--out", str(out), "--no-timing"])
+    )
     return out, rows
 
 
 def test_study_writes_csv_config_and_png(study):
-    from sweeps import baselines as S
+    from sweeps import baseline_study
 
     out, rows = study
-    names = S.method_names([0.0, 1e6])
+    names = baseline_study.method_names([0.0, 1e6])
     with open(out / "baselines.csv") as fh:
         table = list(csv.DictReader(fh))
-    assert len(table) == len(rows) and set(S.CSV_COLUMNS) <= set(table[0])
+    assert len(table) == len(rows) and set(baseline_study.CSV_COLUMNS) <= set(table[0])
     assert {r["method"] for r in table} == set(names)
     cfg = json.loads((out / "config.json").read_text())
     assert (
@@ -401,14 +409,16 @@ def test_study_writes_csv_config_and_png(study):
 def test_rates_are_measured_for_every_method():
     """measure_rates times each method for real (tiny batch): a positive rate per fit, the
     paper rows sharing the one vmap(estimate) rate and the stream's objects/s."""
-    from sweeps import baselines as S
+    from sweeps import baseline_study
 
-    args = S.build_parser().parse_args(STUDY + ["--time-batch", "32", "--time-reps", "1"])
-    S.check_args(args)
+    args = baseline_study.build_parser().parse_args(
+        STUDY + ["--time-batch", "32", "--time-reps", "1"]
+    )
+    baseline_study.check_args(args)
     base = jax.random.PRNGKey(args.seed)
-    _, data = S.run_analytic(args, base, args.ref_samples)[:2]
-    rates = S.measure_rates(args, data)
-    assert set(rates) == set(S.method_names(args.umbral_values))
+    _, data = baseline_study.run_analytic(args, base, args.ref_samples)[:2]
+    rates = baseline_study.measure_rates(args, data)
+    assert set(rates) == set(baseline_study.method_names(args.umbral_values))
     for name, (per_s, stream) in rates.items():
         assert np.isfinite(per_s) and per_s > 0, name
         assert (stream is not None) == name.startswith("paper"), name
@@ -417,7 +427,7 @@ def test_rates_are_measured_for_every_method():
 
 
 def test_study_refuses_bad_options():
-    from sweeps import baselines as S
+    from sweeps import baseline_study
 
     for bad in (
         ["--samples", "1,3"],
@@ -426,13 +436,17 @@ def test_study_refuses_bad_options():
         ["--test-families", "cubic"],
     ):
         with pytest.raises(SystemExit):
-            S.check_args(S.build_parser().parse_args(bad))
+            baseline_study.check_args(baseline_study.build_parser().parse_args(bad))
 
 
 def test_mjx_platform_without_sims_fails_clearly(monkeypatch, tmp_path):
-    from sweeps import baselines as S
+    from sweeps import baseline_study
 
     monkeypatch.setitem(sys.modules, "sims", None)  # MuJoCo MJX not installed
     with pytest.raises(SystemExit, match="needs MuJoCo MJX"):
-        S.run(S.build_parser().parse_args(["--platform", "finger", "--out", str(tmp_path / "x")]))
+        baseline_study.run(
+            baseline_study.build_parser().parse_args(
+                ["--platform", "finger", "--out", str(tmp_path / "x")]
+            )
+        )
     assert not (tmp_path / "x").exists()

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 import stiffjax as sj
-from stiffjax import joint as J
+from stiffjax import joint
 from stiffjax.validate import StiffjaxInputError
 
 sims = pytest.importorskip("sims")
@@ -139,8 +139,8 @@ def test_max_force_matches_muscle_limits():
     p = CL.MJX_PARAMS
     ref = 2 * p.theta_span * np.minimum(K, 1 - K) * (p.k0 + 2 * p.k1 * K) / 100.0
     lever = CL.GEOMETRIC_CHANNEL.c0
-    np.testing.assert_allclose(J.max_force(p, jnp.asarray(K), lever=lever), ref, rtol=1e-6)
-    np.testing.assert_allclose(np.asarray(J.stiffness_at(p, 0.2)), 12000.0)
+    np.testing.assert_allclose(joint.max_force(p, jnp.asarray(K), lever=lever), ref, rtol=1e-6)
+    np.testing.assert_allclose(np.asarray(joint.stiffness_at(p, 0.2)), 12000.0)
 
 
 def test_position_control_sampling_grasp(setup):
@@ -243,16 +243,16 @@ def test_online_eq7_learns_an_external_load(setup):
 
 
 def test_closed_loop_sweep_adapts_online_and_resumes(tmp_path, monkeypatch):
-    """sweeps.closed_loop: round 1 grasps with the VAM adapted on round 0's (the load's error
+    """sweeps.grasp_study: round 1 grasps with the VAM adapted on round 0's (the load's error
     shrinks), and a rerun into the same folder recomputes nothing and writes the same CSV."""
     import json
     import os
 
-    from sweeps import closed_loop as S
+    from sweeps import grasp_study
 
     out = tmp_path / "cl"
     argv = ["--objects", str(N), "--Ks", "0.5", "--erg", "12", "--train", "4", "--out", str(out)]
-    rows = S.run(S.build_parser().parse_args(argv))
+    rows = grasp_study.run(grasp_study.build_parser().parse_args(argv))
     by = {(r["load_Nmm"], r["adapt_round"]): r for r in rows}
     assert sorted(by) == [(0.0, 0), (0.0, 1), (100.0, 0), (100.0, 1)]
     assert by[(100.0, 0)]["median_err_pct"] > 5.0
@@ -260,12 +260,12 @@ def test_closed_loop_sweep_adapts_online_and_resumes(tmp_path, monkeypatch):
     u = out / "units"
     saved = {p: os.stat(u / p).st_mtime_ns for p in os.listdir(u) if p.endswith(".npz")}
     csv = (out / "closed_loop.csv").read_text()
-    S.run(S.build_parser().parse_args(argv))
+    grasp_study.run(grasp_study.build_parser().parse_args(argv))
     assert saved and {p: os.stat(u / p).st_mtime_ns for p in saved} == saved
     assert (out / "closed_loop.csv").read_text() == csv
     with pytest.raises(SystemExit, match="--samples"):
-        S.run(
-            S.build_parser().parse_args(
+        grasp_study.run(
+            grasp_study.build_parser().parse_args(
                 [*argv, "--sampling", "position", "--samples", "1", "--fresh"]
             )
         )
@@ -275,20 +275,20 @@ def test_closed_loop_sweep_adapts_online_and_resumes(tmp_path, monkeypatch):
     calls = []
     monkeypatch.setattr(CL, "learn_vam_mjx", lambda *a, **k: calls.append(1))
     with pytest.raises(SystemExit, match="other options"):
-        S.run(S.build_parser().parse_args([*argv, "--target-force", "4"]))
+        grasp_study.run(grasp_study.build_parser().parse_args([*argv, "--target-force", "4"]))
     assert calls == []
 
 
 def test_closed_loop_sweep_on_the_analytic_joint(tmp_path):
-    """sweeps.closed_loop --platform analytic: stiffjax.grasp's study, no MuJoCo in the loop;
+    """sweeps.grasp_study --platform analytic: stiffjax.grasp's study, no MuJoCo in the loop;
     U = 0 learns every object (two presses each), --no-learn none."""
     import csv
 
-    from sweeps import closed_loop as S
+    from sweeps import grasp_study
 
     base = ["--platform", "analytic", "--objects", "8", "--Ks", "0.3", "--umbral", "0"]
-    S.main([*base, "--out", str(tmp_path / "learn")])
-    S.main([*base, "--no-learn", "--out", str(tmp_path / "keep")])
+    grasp_study.main([*base, "--out", str(tmp_path / "learn")])
+    grasp_study.main([*base, "--no-learn", "--out", str(tmp_path / "keep")])
     rows = {
         k: list(csv.DictReader(open(tmp_path / k / "closed_loop.csv"))) for k in ("learn", "keep")
     }
@@ -299,4 +299,4 @@ def test_closed_loop_sweep_on_the_analytic_joint(tmp_path):
     assert int(learn["map_size"]) == 16
     assert float(learn["median_err_pct"]) < float(keep["median_err_pct"])
     with pytest.raises(SystemExit):
-        S.main([*base, "--adapt-rounds", "1", "--out", str(tmp_path / "x")])
+        grasp_study.main([*base, "--adapt-rounds", "1", "--out", str(tmp_path / "x")])

@@ -26,12 +26,11 @@ except AttributeError:  # pragma: no cover - environment fix-up
         del sys.modules[k]
     import sims
 
-from sims import cpress, physical
-from sims import program as G
+from sims import cpress, physical, program
 from stiffjax import laws
 from stiffjax.sensor import IDEAL
 
-A = importlib.import_module("sims.acquire")  # the module (sims.acquire is also a function)
+acquisition = importlib.import_module("sims.acquire")  # (sims.acquire is also a function)
 N = 6  # training_objects(6): foam, layered, viscoelastic, twice, stiff to soft
 TARGET = 5.0
 
@@ -76,20 +75,20 @@ def pressed(plat, objs):
         "ground_truth",
     ):
         mp.setattr(laws, name, refuse)
-    mp.setattr(G, "displacement", refuse)
-    mp.setattr(A, "displacement", refuse)
+    mp.setattr(program, "displacement", refuse)
+    mp.setattr(acquisition, "displacement", refuse)
     mp.setenv("STIFFJAX_TRACE_CACHE", "0")  # trace here, never load a stored trace
     try:
         drawn = sims.make_objects(jax.random.PRNGKey(3), N, ("foam", "layered", "viscoelastic"))
         cdF, cdt = sims.learning_curves(plat, objs, 10.0, 32, sensor=IDEAL, batch=N)
         truth, ok, resid = (None, None, None)
-        res = G.run(
+        res = program.run(
             plat,
-            G.make_jobs(objs, jax.random.PRNGKey(0), truth=[TARGET]),
-            G.make_shared(None, IDEAL, plat.contact_force),
+            program.make_jobs(objs, jax.random.PRNGKey(0), truth=[TARGET]),
+            program.make_shared(None, IDEAL, plat.contact_force),
             batch=N,
         )
-        truth, ok, resid = A.settled_truth(
+        truth, ok, resid = acquisition.settled_truth(
             plat, objs, np.full(N, TARGET), res.truth_dtheta[:, 0], res.status == 0,
             batch=N, return_residual=True,
         )  # fmt: skip
@@ -128,7 +127,7 @@ def test_learning_curves_match_mujoco_c_within_one_percent(plat, objs, pressed):
 # ------------------------------------------------------------ ground truth
 def test_ground_truth_is_settled_at_the_target(objs, pressed):
     """reach(truth) gives ΔF_T within the search tolerance (0.1 %) plus float32 jitter."""
-    assert np.all(np.abs(pressed["resid"]) <= A.TRUTH_RTOL)
+    assert np.all(np.abs(pressed["resid"]) <= acquisition.TRUTH_RTOL)
     np.testing.assert_allclose(pressed["reached"], TARGET, rtol=2e-3)
     # a viscoelastic object relaxes during the hold: its truth lies well beyond the
     # press's crossing; elastic ones settle near it (the press's dynamics: pin
@@ -263,7 +262,7 @@ def test_sweep_family_names_match_sims():
 def test_fig6_sweep_runs_on_physics_objects(tmp_path, monkeypatch):
     """python -m sweeps.umbral --platform finger --families foam,layered,viscoelastic, small:
     the sweep's presses run the fixtures' program (same platform, call shape N)."""
-    from sweeps import platforms as SP
+    from sweeps import rigs as SP
     from sweeps import umbral
 
     sim = sims.load("finger", objects="physics", chunk=N)
@@ -282,14 +281,14 @@ def test_fig6_sweep_runs_on_physics_objects(tmp_path, monkeypatch):
 
 
 def test_sweeps_refuse_physics_families_without_mjx():
-    from sweeps import baselines, umbral
+    from sweeps import baseline_study, umbral
 
     for run, argv in (
         (umbral, ["--families", "foam"]),
         (umbral, ["--platform", "finger", "--families", "foam,power"]),
-        (baselines, ["--test-families", "foam", "--train-families", "foam"]),
-        (baselines, ["--platform", "finger", "--train-families", "foam"]),  # tests: laws
+        (baseline_study, ["--test-families", "foam", "--train-families", "foam"]),
+        (baseline_study, ["--platform", "finger", "--train-families", "foam"]),  # tests: laws
     ):
         args = run.build_parser().parse_args(argv + ["--out", "/nonexistent/never"])
         with pytest.raises(SystemExit, match="error: --"):
-            (umbral._check_args if run is umbral else baselines.check_args)(args)
+            (umbral._check_args if run is umbral else baseline_study.check_args)(args)

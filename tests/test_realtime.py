@@ -14,13 +14,12 @@ import numpy as np
 import pytest
 
 import stiffjax as sj
-from stiffjax import displacement
-from stiffjax import host_estimator as H
+from stiffjax import displacement, host_estimator
 
 F_MAX = 10.0
 S_DF = np.array([1.0, 2.0, 3.0])
 S_DT = np.array([1.0, 1.5, 2.0])
-NUMBA = H.numba_available()
+NUMBA = host_estimator.numba_available()
 needs_numba = pytest.mark.skipif(not NUMBA, reason="numba not installed (stiffjax[realtime])")
 
 
@@ -93,17 +92,17 @@ def random_objects(rng, m, top, n=3):
 def meta_for(tmap, umbral, order, norm, generator, step=None):
     """The twin's parameters as RealtimeEstimator builds them (every force accepted)."""
     row_dF = np.asarray(tmap.row_dF, np.float32)
-    meta = np.zeros(H.META_LEN)
-    meta[H.M_STEP] = float(row_dF[1] - row_dF[0]) if step is None else step
-    meta[H.M_TOP] = float(row_dF[-1])
-    meta[H.M_GAP] = float(tmap.gap)
-    meta[H.M_GAP_DTHETA] = float(tmap.gap_dtheta)
-    meta[H.M_UMBRAL] = umbral
-    meta[H.M_F_HI] = H.F32_MAX
-    meta[H.M_SIZE] = int(tmap.size)
-    meta[H.M_ORDER] = order
-    meta[H.M_NORM] = H.NORM_CODES[norm]
-    meta[H.M_GENERATOR] = H.GENERATOR_CODES[generator]
+    meta = np.zeros(host_estimator.META_LEN)
+    meta[host_estimator.M_STEP] = float(row_dF[1] - row_dF[0]) if step is None else step
+    meta[host_estimator.M_TOP] = float(row_dF[-1])
+    meta[host_estimator.M_GAP] = float(tmap.gap)
+    meta[host_estimator.M_GAP_DTHETA] = float(tmap.gap_dtheta)
+    meta[host_estimator.M_UMBRAL] = umbral
+    meta[host_estimator.M_F_HI] = host_estimator.F32_MAX
+    meta[host_estimator.M_SIZE] = int(tmap.size)
+    meta[host_estimator.M_ORDER] = order
+    meta[host_estimator.M_NORM] = host_estimator.NORM_CODES[norm]
+    meta[host_estimator.M_GENERATOR] = host_estimator.GENERATOR_CODES[generator]
     return meta
 
 
@@ -150,7 +149,7 @@ def assert_twin_matches(tw, e, tmap, sdF, sdt, rtol, rtol_all):
 
 @pytest.fixture(scope="module")
 def kernel():
-    return H.compiled().estimate_one if NUMBA else H.estimate_one
+    return host_estimator.compiled().estimate_one if NUMBA else host_estimator.estimate_one
 
 
 @pytest.fixture(scope="module")
@@ -231,15 +230,15 @@ def test_twin_as_python_equals_compiled(cases, kernel):
     objs = tuple(o[:150] for o in objs)
     for generator, norm, order in (("monotone", "bracket", 2), ("paper", "training", 3)):
         meta = meta_for(tmap, 300.0, order, norm, generator)
-        a, b = twin(kernel, tmap, meta, *objs), twin(H.estimate_one, tmap, meta, *objs)
+        a, b = twin(kernel, tmap, meta, *objs), twin(host_estimator.estimate_one, tmap, meta, *objs)
         for name in a:
             np.testing.assert_array_equal(a[name], b[name])
 
 
 def test_twin_constants_are_the_estimators():
-    assert H.LOG_RATIO_MIN == displacement._LOG_RATIO_MIN
-    assert H.EXPONENT_MAX == displacement.EXPONENT_MAX
-    assert tuple(H.NORM_CODES) == sj.estimator.UMBRAL_NORMS
+    assert host_estimator.LOG_RATIO_MIN == displacement._LOG_RATIO_MIN
+    assert host_estimator.EXPONENT_MAX == displacement.EXPONENT_MAX
+    assert tuple(host_estimator.NORM_CODES) == sj.estimator.UMBRAL_NORMS
 
 
 # ------------------------------------------------------------- RealtimeEstimator

@@ -25,7 +25,7 @@ except AttributeError:  # pragma: no cover - environment fix-up
     import sims
 
 import stiffjax as sj
-from sims import program as G
+from sims import program
 from stiffjax.laws import Objects, displacement, force
 from stiffjax.sensor import IDEAL, SensorModel
 
@@ -80,8 +80,8 @@ def test_steady_state_force_matches_law(plat, objs, curves):
     """Settled sensor force (noise off) = the law at the measured object deformation, within 1 %."""
     cdF, cdt = curves
     for k in (3, 15, 31):  # ΔF about 1, 5 and 10 N on every object
-        jobs = G.make_jobs(objs, jax.random.PRNGKey(0), mode=G.REACH, target=cdt[:, k])
-        res = G.run(plat, jobs, G.make_shared(None, IDEAL, FC))
+        jobs = program.make_jobs(objs, jax.random.PRNGKey(0), mode=program.REACH, target=cdt[:, k])
+        res = program.run(plat, jobs, program.make_shared(None, IDEAL, FC))
         assert np.all(np.asarray(res.status) == 0)
         f_sensor = np.asarray(res.force_end) + FC
         f_law = np.asarray(force(objs, res.delta_end))
@@ -138,15 +138,17 @@ def test_force_sampling_hits_levels_within_resolution(plat, objs):
     np.testing.assert_array_equal(sdF, np.broadcast_to(levels, (N, 3)))
     # where the samples were taken (absolute positions) against the true force
     # there, from a dense noise-free press of the same objects
-    q = G.run(
+    q = program.run(
         plat,
-        G.make_jobs(objs, jax.random.PRNGKey(0), levels=levels),
-        G.make_shared(None, coarse, FC),
+        program.make_jobs(objs, jax.random.PRNGKey(0), levels=levels),
+        program.make_shared(None, coarse, FC),
     )
     pos = np.asarray(q.theta0)[:, None] + sdt
     dense = np.linspace(0.1, 6.0, 64)
-    r = G.run(
-        plat, G.make_jobs(objs, jax.random.PRNGKey(0), levels=dense), G.make_shared(None, IDEAL, FC)
+    r = program.run(
+        plat,
+        program.make_jobs(objs, jax.random.PRNGKey(0), levels=dense),
+        program.make_shared(None, IDEAL, FC),
     )
     pos_true = np.asarray(r.theta0)[:, None] + np.asarray(r.levels_dtheta)
     f_true = np.array([np.interp(p, pt, dense) for p, pt in zip(pos, pos_true)])
@@ -163,10 +165,10 @@ def test_press_speed_scales_with_compliance_and_evens_out_press_lengths(plat, ob
     ratio = np.clip(travel / plat.speed_travel, 1.0, plat.press_speed_max / plat.press_speed)
     np.testing.assert_allclose(v, plat.press_speed * ratio, rtol=1e-6)
     assert np.all(v[0::2] == plat.press_speed) and np.all(v[1::2] > 1.5 * plat.press_speed)
-    res = G.run(
+    res = program.run(
         plat,
-        G.make_jobs(objs, jax.random.PRNGKey(0), levels=[10.0]),
-        G.make_shared(None, IDEAL, FC),
+        program.make_jobs(objs, jax.random.PRNGKey(0), levels=[10.0]),
+        program.make_shared(None, IDEAL, FC),
     )
     assert np.all(np.asarray(res.status) == 0)
     # steps to 10 N: about speed_travel at press_speed for the soft ones (plus contact), fewer for
@@ -185,19 +187,19 @@ def test_reach_stalled_at_the_actuators_limit_stops_early(plat, objs, curves):
     _, cdt = curves
     target = np.array(cdt[:, 15])
     target[0] = 0.5 * plat.stroke  # object 0 (stiff) there needs far more than the actuators hold
-    res = G.run(
+    res = program.run(
         plat,
-        G.make_jobs(objs, jax.random.PRNGKey(0), mode=G.REACH, target=target),
-        G.make_shared(None, IDEAL, FC),
+        program.make_jobs(objs, jax.random.PRNGKey(0), mode=program.REACH, target=target),
+        program.make_shared(None, IDEAL, FC),
     )
     status, steps = np.asarray(res.status), np.asarray(res.steps)
-    assert status[0] == G.NOT_SETTLED and steps[0] < plat.max_steps // 2, (status, steps)
+    assert status[0] == program.NOT_SETTLED and steps[0] < plat.max_steps // 2, (status, steps)
     assert np.isnan(res.force_end[0])
     assert np.all(status[1:] == 0)
-    ref = G.run(
+    ref = program.run(
         plat,
-        G.make_jobs(objs, jax.random.PRNGKey(0), mode=G.REACH, target=cdt[:, 15]),
-        G.make_shared(None, IDEAL, FC),
+        program.make_jobs(objs, jax.random.PRNGKey(0), mode=program.REACH, target=cdt[:, 15]),
+        program.make_shared(None, IDEAL, FC),
     )
     np.testing.assert_allclose(
         np.asarray(res.force_end)[1:], np.asarray(ref.force_end)[1:], rtol=1e-6
@@ -273,7 +275,7 @@ def test_policies_of_any_degree_share_one_program_shape_and_value(curves):
     r = np.linspace(0.0, 3.0, 97, dtype=np.float32)  # slopes below and above r_max / 2
     for n in (2, 3, 5):
         pol = sj.fit_position_policy(cdF, cdt, n=n)
-        shared = G.make_shared(pol, IDEAL, FC)
+        shared = program.make_shared(pol, IDEAL, FC)
         shapes.add(tuple(np.shape(x) for x in jax.tree_util.tree_leaves(shared)))
         dF = r * 1.0  # a slope r at dθ = 1
         ref = np.asarray(sj.next_step(pol, dF, np.ones_like(r)))
@@ -296,16 +298,16 @@ def test_batched_equals_unbatched_and_keys_are_deterministic(objs):
     assert not np.array_equal(a[1], c[1])
     # one object alone (a vmap of width 1) gives what it gives inside the batch
     i = 3
-    single = G.run(
+    single = program.run(
         plat,
-        G.make_jobs(_obj_batch(objs, i), jax.random.PRNGKey(0), levels=[2.0, 5.0]),
-        G.make_shared(None, IDEAL, FC),
+        program.make_jobs(_obj_batch(objs, i), jax.random.PRNGKey(0), levels=[2.0, 5.0]),
+        program.make_shared(None, IDEAL, FC),
         chunk=1,
     )
-    batch = G.run(
+    batch = program.run(
         plat,
-        G.make_jobs(objs, jax.random.PRNGKey(0), levels=[2.0, 5.0]),
-        G.make_shared(None, IDEAL, FC),
+        program.make_jobs(objs, jax.random.PRNGKey(0), levels=[2.0, 5.0]),
+        program.make_shared(None, IDEAL, FC),
     )
     np.testing.assert_allclose(
         np.asarray(single.levels_dtheta)[0, :2], np.asarray(batch.levels_dtheta)[i, :2], rtol=1e-5
@@ -447,12 +449,14 @@ def test_program_specs_match_the_jobs_and_shared_inputs_run_builds():
         return jax.tree_util.tree_map(lambda x: (np.shape(x), jnp.result_type(x)), tree)
 
     objs = sims.make_objects(jax.random.PRNGKey(0), 5)
-    jobs = G.make_jobs(objs, jax.random.PRNGKey(1), levels=np.ones(3), truth=np.ones(2), n_pos=3)
-    jobs = jax.tree_util.tree_map(G._host, jobs)  # what run() hands the program
-    assert spec(jobs) == spec(G.job_spec(5))
+    jobs = program.make_jobs(
+        objs, jax.random.PRNGKey(1), levels=np.ones(3), truth=np.ones(2), n_pos=3
+    )
+    jobs = jax.tree_util.tree_map(program._host, jobs)  # what run() hands the program
+    assert spec(jobs) == spec(program.job_spec(5))
     policy = sj.fit_position_policy(*laws.learning_curves(laws.training_objects(4), 10.0, 16), 3)
     for p in (None, policy):
-        assert spec(G.make_shared(p, SensorModel(), FC)) == spec(G.shared_spec())
+        assert spec(program.make_shared(p, SensorModel(), FC)) == spec(program.shared_spec())
 
 
 @pytest.mark.parametrize("n", [1, 5, 4096, 70000])
@@ -460,8 +464,9 @@ def test_job_keys_are_the_split_of_n_whatever_size_computes_them(n):
     """make_jobs splits at a bucketed size (fewer compiles): the keys must be jax.random.split(key,
     n)."""
     key = jax.random.PRNGKey(11)
-    np.testing.assert_array_equal(G._split(key, n), np.asarray(jax.random.split(key, n)))
+    np.testing.assert_array_equal(program._split(key, n), np.asarray(jax.random.split(key, n)))
     typed = jax.random.key(11)
     np.testing.assert_array_equal(
-        jax.random.key_data(G._split(typed, 3)), jax.random.key_data(jax.random.split(typed, 3))
+        jax.random.key_data(program._split(typed, 3)),
+        jax.random.key_data(jax.random.split(typed, 3)),
     )

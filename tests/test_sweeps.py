@@ -104,7 +104,7 @@ def test_programs_compiled_ahead_get_the_shapes_the_sweep_calls_them_with(tmp_pa
     options) are the calls'."""
     import jax
 
-    from sweeps import platforms
+    from sweeps import rigs
 
     def spec(tree):
         return jax.tree_util.tree_map(  # a static option (an int) stands for itself
@@ -127,9 +127,9 @@ def test_programs_compiled_ahead_get_the_shapes_the_sweep_calls_them_with(tmp_pa
         return g
 
     for mod, name in (
-        (platforms, "learn_map"),
-        (platforms, "fit_position_policy"),
-        (platforms, "stream_columns"),
+        (rigs, "learn_map"),
+        (rigs, "fit_position_policy"),
+        (rigs, "stream_columns"),
         (umbral, "_sweep_jit"),
     ):
         monkeypatch.setattr(mod, name, recording(name, getattr(mod, name)))
@@ -196,10 +196,10 @@ def test_figures_script_writes_figs_2_9_12(tmp_path):
 def test_resumed_sweep_starts_no_press_compile(done, monkeypatch):
     """Every press unit saved: the press program is not compiled in the background (it would only
     hold up the exit); the CSV is rewritten the same."""
-    from sweeps import platforms
+    from sweeps import rigs
 
     calls = []
-    monkeypatch.setattr(platforms.Platform, "start_compile", lambda self: calls.append(self.name))
+    monkeypatch.setattr(rigs.Rig, "start_compile", lambda self: calls.append(self.name))
     before = (done / "umbral.csv").read_text()
     umbral.main([*SMALL, "--out", str(done)])
     assert calls == [] and (done / "umbral.csv").read_text() == before

@@ -10,10 +10,8 @@ import numpy as np
 import pytest
 
 import stiffjax as sj
-from stiffjax import laws
-from stiffjax import tune as T
-from sweeps import platforms
-from sweeps import tune as S
+from stiffjax import laws, tune
+from sweeps import rigs, tuning_study
 
 SENSOR = sj.SensorModel(
     noise_std=0.01, resolution=0.005, saturation=25.0
@@ -21,21 +19,21 @@ SENSOR = sj.SensorModel(
 SMOOTH_SENSOR = sj.SensorModel(
     noise_std=0.01, resolution=0.0, saturation=25.0
 )  # no rounding: FD-able
-N_OBJ = S.QUICK["objects"]
+N_OBJ = tuning_study.QUICK["objects"]
 
 
 @pytest.fixture(scope="module")
 def setup():
     # The sweep's jitted helpers with the shapes of its --quick run: one compile serves both.
-    plat = platforms.load("analytic")
+    plat = rigs.load("analytic")
     tobj = laws.training_objects(8)
     cdF, cdt = plat.learning_curves(tobj, 10.0, 32, SENSOR, jax.random.PRNGKey(1))
-    tmap = S._learn_map(cdF, cdt, rows=S.QUICK["rows"], capacity=8)
-    policy = S._fit_policy(cdF, cdt, 3)
+    tmap = tuning_study._learn_map(cdF, cdt, rows=tuning_study.QUICK["rows"], capacity=8)
+    policy = tuning_study._fit_policy(cdF, cdt, 3)
     objs = plat.make_objects(jax.random.PRNGKey(2), N_OBJ, ("power", "exponential"))
-    targets = S._targets(jax.random.PRNGKey(3), N_OBJ, 1.0, 9.5)
+    targets = tuning_study._targets(jax.random.PRNGKey(3), N_OBJ, 1.0, 9.5)
     truth = jax.jit(laws.ground_truth)(objs, targets)
-    problem = T.make_problem(
+    problem = tune.make_problem(
         tmap,
         objs,
         targets,
@@ -46,40 +44,40 @@ def setup():
         presses=None,
         truth=truth,
     )
-    return tmap, policy, problem, T.params_from_policy(policy, 50.0)
+    return tmap, policy, problem, tune.params_from_policy(policy, 50.0)
 
 
 @pytest.fixture(scope="module")
 def quick(tmp_path_factory):
     out = tmp_path_factory.mktemp("tune") / "quick"
-    S.main(["--out", str(out), "--quick"])
+    tuning_study.main(["--out", str(out), "--quick"])
     return out
 
 
 # ------------------------------------------------- relaxed -> hard at T -> 0
 def test_relaxations_tend_to_the_hard_path(setup):
     tmap, policy, problem, _ = setup
-    cold = T.Relax(1e-5, 1e-5, 1e-5, 1e-5, 1e-5)
+    cold = tune.Relax(1e-5, 1e-5, 1e-5, 1e-5, 1e-5)
     x = jnp.linspace(-3.0, 9.0, 50)
-    np.testing.assert_allclose(T.soft_clip(x, 0.5, 4.0, 1e-4), np.clip(x, 0.5, 4.0), atol=2e-4)
+    np.testing.assert_allclose(tune.soft_clip(x, 0.5, 4.0, 1e-4), np.clip(x, 0.5, 4.0), atol=2e-4)
     dF, dth = jnp.linspace(0.05, 9.0, 40), jnp.full(40, 1.0)  # slopes on both sides of R_max / 2
     np.testing.assert_allclose(
-        T.relaxed_next_step(policy, dF, dth, cold),
+        tune.relaxed_next_step(policy, dF, dth, cold),
         sj.next_step(policy, dF, dth),
         rtol=1e-3,
         atol=1e-4,
     )
     z = jnp.linspace(0.1, 5.0, 30)
     np.testing.assert_allclose(
-        T.smooth_signed_error(3.0, z, 1e-6), sj.signed_error(3.0, z), atol=1e-3
+        tune.smooth_signed_error(3.0, z, 1e-6), sj.signed_error(3.0, z), atol=1e-3
     )
     # Whole estimator: softmin + sigmoid at tiny temperature == argmin + DP > U.
-    sdF, sdt = platforms.load("analytic").samples(
+    sdF, sdt = rigs.load("analytic").samples(
         problem.objs, "position", 3, policy, None, SENSOR, jax.random.PRNGKey(5)
     )
     both = jax.jit(
         lambda a, b, t: (
-            T.relaxed_estimate(tmap, a, b, t, 50.0, cold),
+            tune.relaxed_estimate(tmap, a, b, t, 50.0, cold),
             sj.estimate_unchecked(tmap, a, b, t, 50.0),
         )
     )
@@ -92,14 +90,14 @@ def test_relaxations_tend_to_the_hard_path(setup):
 
 def test_relaxed_sampling_matches_hard_sampling_forward(setup):
     _, policy, problem, _ = setup
-    cold = T.Relax(1e-6, 1e-6, 1e-6, 1e-6, 1e-6)
+    cold = tune.Relax(1e-6, 1e-6, 1e-6, 1e-6, 1e-6)
     obj = jax.tree_util.tree_map(lambda a: a[0], problem.objs)
     k = jax.random.PRNGKey(6)
     hard = sj.sample_position(
         policy, lambda kk, d: sj.read_force(SENSOR, kk, laws.force(obj, d)), 3, k
     )
-    soft = T.relaxed_sample_position(
-        policy, lambda kk, d: T.relaxed_read_force(SENSOR, kk, laws.force(obj, d)), 3, k, cold
+    soft = tune.relaxed_sample_position(
+        policy, lambda kk, d: tune.relaxed_read_force(SENSOR, kk, laws.force(obj, d)), 3, k, cold
     )
     np.testing.assert_allclose(soft[1], hard[1], rtol=1e-4)
     np.testing.assert_allclose(soft[0], hard[0], atol=6e-3)  # one quantum of the sensor at most
@@ -110,15 +108,17 @@ def test_soft_clip_and_straight_through_keep_gradients(setup):
     # A step far above max_step: the hard clip has zero gradient, the soft one does not.
     big = policy._replace(coeffs=policy.coeffs.at[0].set(20.0))
     g_hard = jax.grad(lambda c: sj.next_step(big._replace(coeffs=c), 0.1, 1.0))(big.coeffs)
-    g_soft = jax.grad(lambda c: T.relaxed_next_step(big._replace(coeffs=c), 0.1, 1.0, T.Relax()))(
-        big.coeffs
-    )
+    g_soft = jax.grad(
+        lambda c: tune.relaxed_next_step(big._replace(coeffs=c), 0.1, 1.0, tune.Relax())
+    )(big.coeffs)
     assert np.all(np.asarray(g_hard) == 0) and np.abs(g_soft[0]) > 1e-6
     # Quantised reading: rounding kills the gradient, straight-through passes it.
     k = jax.random.PRNGKey(0)
     assert float(jax.grad(lambda f: sj.read_force(SENSOR, k, f))(3.0)) == 0.0
-    assert float(jax.grad(lambda f: T.relaxed_read_force(SENSOR, k, f))(3.0)) == pytest.approx(1.0)
-    assert float(T.relaxed_read_force(SENSOR, k, 3.0)) == pytest.approx(
+    assert float(jax.grad(lambda f: tune.relaxed_read_force(SENSOR, k, f))(3.0)) == pytest.approx(
+        1.0
+    )
+    assert float(tune.relaxed_read_force(SENSOR, k, 3.0)) == pytest.approx(
         float(sj.read_force(SENSOR, k, 3.0))
     )
 
@@ -138,11 +138,11 @@ def test_relaxed_objective_gradient_matches_central_differences(setup):
         prob, p = f64(problem), f64(p0)
         sub = jax.tree_util.tree_map(lambda a: a[:12], prob._replace(tmap=None, r_max=None))
         prob = sub._replace(tmap=prob.tmap, r_max=prob.r_max)
-        relax = T.Relax(0.1, 0.2, 0.05, 0.05, 0.05)
+        relax = tune.Relax(0.1, 0.2, 0.05, 0.05, 0.05)
         key = jax.random.PRNGKey(7)
         vg = jax.jit(
             jax.value_and_grad(
-                lambda q: T.relaxed_objective(
+                lambda q: tune.relaxed_objective(
                     q, prob, key, relax, penalty=0.05, sensor=SMOOTH_SENSOR
                 )[0]
             )
@@ -175,13 +175,13 @@ def test_tuned_beats_paper_on_training_set(setup):
     _, policy, problem, p0 = setup
     key = jax.random.PRNGKey(8)
     # Same call (and compile) as the sweep's --quick run.
-    res = S.tune_jit(
+    res = tuning_study.tune_jit(
         p0,
         problem,
         key,
-        steps=S.QUICK["steps"],
+        steps=tuning_study.QUICK["steps"],
         learning_rate=0.02,
-        relax=T.Relax(),
+        relax=tune.Relax(),
         anneal=0.25,
         n=3,
         order=2,
@@ -190,9 +190,9 @@ def test_tuned_beats_paper_on_training_set(setup):
         sensor=SENSOR,
         tune_umbral=True,
     )
-    assert res.loss.shape == (S.QUICK["steps"],) and np.all(np.isfinite(res.loss))
+    assert res.loss.shape == (tuning_study.QUICK["steps"],) and np.all(np.isfinite(res.loss))
     assert float(np.mean(res.loss[-10:])) < 0.95 * float(np.mean(res.loss[:3]))
-    hard = lambda p: S.hard_jit(
+    hard = lambda p: tuning_study.hard_jit(
         p,
         problem,
         jax.random.PRNGKey(9),
@@ -209,38 +209,38 @@ def test_tuned_beats_paper_on_training_set(setup):
         np.mean(tuned.p_novel)
     ) < float(np.mean(paper.p_novel))
     # The learned policy is a valid hard Eq. 1 policy the rest of stiffjax takes.
-    pol = T.policy_from_params(res.params, policy.r_max)
+    pol = tune.policy_from_params(res.params, policy.r_max)
     assert isinstance(pol, sj.PositionPolicy) and float(pol.min_step) < float(pol.max_step)
     # Paper params round-trip to the hand-fitted policy.
-    back = T.policy_from_params(p0, policy.r_max)
+    back = tune.policy_from_params(p0, policy.r_max)
     for a, b in zip(back, policy):
         np.testing.assert_allclose(a, b, rtol=1e-5)
-    assert float(T.umbral_of(p0)) == pytest.approx(50.0)
+    assert float(tune.umbral_of(p0)) == pytest.approx(50.0)
 
 
 def test_bad_input_raises(setup):
     tmap, policy, problem, p0 = setup
     key = jax.random.PRNGKey(0)
     with pytest.raises(sj.StiffjaxInputError, match="column_temp"):
-        T.check_relax(T.Relax(column_temp=0.0))
+        tune.check_relax(tune.Relax(column_temp=0.0))
     with pytest.raises(sj.StiffjaxInputError, match="novelty_temp"):
-        T.tune(p0, problem, key, steps=5, relax=T.Relax(novelty_temp=-1.0))
+        tune.tune(p0, problem, key, steps=5, relax=tune.Relax(novelty_temp=-1.0))
     with pytest.raises(sj.StiffjaxInputError, match="steps"):
-        T.tune(p0, problem, key, steps=0)
+        tune.tune(p0, problem, key, steps=0)
     with pytest.raises(sj.StiffjaxInputError, match="learning_rate"):
-        T.tune(p0, problem, key, steps=5, learning_rate=0.0)
+        tune.tune(p0, problem, key, steps=5, learning_rate=0.0)
     with pytest.raises(sj.StiffjaxInputError, match="anneal"):
-        T.tune(p0, problem, key, steps=5, anneal=1.5)
+        tune.tune(p0, problem, key, steps=5, anneal=1.5)
     with pytest.raises(sj.StiffjaxInputError, match="samples"):
-        T.tune(p0, problem, key, steps=5, n=1)
+        tune.tune(p0, problem, key, steps=5, n=1)
     with pytest.raises(sj.StiffjaxInputError, match="penalty"):
-        T.tune(p0, problem, key, steps=5, penalty=-0.1)
+        tune.tune(p0, problem, key, steps=5, penalty=-0.1)
     with pytest.raises(sj.StiffjaxInputError, match="umbral"):
-        T.params_from_policy(policy, 0.0)
+        tune.params_from_policy(policy, 0.0)
     with pytest.raises(sj.StiffjaxInputError, match="target_dF"):
-        T.make_problem(tmap, problem.objs, problem.target_dF[:3], policy.r_max)
+        tune.make_problem(tmap, problem.objs, problem.target_dF[:3], policy.r_max)
     with pytest.raises(sj.StiffjaxInputError, match="target_dF"):
-        T.make_problem(tmap, problem.objs, -problem.target_dF, policy.r_max)
+        tune.make_problem(tmap, problem.objs, -problem.target_dF, policy.r_max)
 
 
 # ------------------------------------------------- the sweep
@@ -296,18 +296,18 @@ def test_quick_sweep_runs_and_writes_outputs(quick):
 )
 def test_sweep_rejects_bad_options(tmp_path, argv, msg):
     with pytest.raises(SystemExit, match=msg):
-        S.main(["--out", str(tmp_path / "x"), "--quick", *argv])
+        tuning_study.main(["--out", str(tmp_path / "x"), "--quick", *argv])
 
 
 def test_mjx_branch_fails_clearly_without_sims(tmp_path, monkeypatch):
     monkeypatch.setitem(sys.modules, "sims", None)  # MuJoCo MJX not installed
     with pytest.raises(SystemExit, match="needs MuJoCo MJX"):
-        S.main(["--out", str(tmp_path / "g"), "--quick", "--platform", "gripper"])
+        tuning_study.main(["--out", str(tmp_path / "g"), "--quick", "--platform", "gripper"])
 
 
 def test_help_lists_options(capsys):
     with pytest.raises(SystemExit) as e:
-        S.build_parser().parse_args(["--help"])
+        tuning_study.build_parser().parse_args(["--help"])
     assert e.value.code == 0
     text = capsys.readouterr().out
     assert "--quick" in text and "--platform" in text and "--penalty" in text

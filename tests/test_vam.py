@@ -8,16 +8,13 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from stiffjax import go as G
-from stiffjax import joint as J
-from stiffjax import laws
-from stiffjax import pipeline as P
+from stiffjax import go, joint, laws, pipeline
 from stiffjax import vam as VM
 from stiffjax.topomap import learn_map
 from stiffjax.types import STATUS_NONFINITE
 from stiffjax.validate import StiffjaxInputError
 
-PARAMS = J.JointParams()
+PARAMS = joint.JointParams()
 
 
 def _numpy_lstsq(s, r):
@@ -59,7 +56,7 @@ def test_lstsq_with_noise_reaches_noise_level():
 
 
 def test_erg_on_joint_learns_the_opponent_map():
-    s, r = VM.erg_sample(jax.random.PRNGKey(2), 128, lambda A: J.equilibrium(PARAMS, A))
+    s, r = VM.erg_sample(jax.random.PRNGKey(2), 128, lambda A: joint.equilibrium(PARAMS, A))
     A = np.asarray(r)
     assert A.min() >= 0 and A.max() <= 1
     np.testing.assert_allclose(s[:, 0], A.mean(1), atol=1e-6)  # K = mean tension
@@ -69,11 +66,11 @@ def test_erg_on_joint_learns_the_opponent_map():
     # The learned map is the plant's exact inverse.
     K, th = jnp.array([0.2, 0.5, 0.7]), jnp.array([0.1, -0.3, 0.4])
     np.testing.assert_allclose(
-        VM.vam_apply(vam, jnp.stack([K, th], -1)), J.tensions_for(PARAMS, K, th), atol=1e-4
+        VM.vam_apply(vam, jnp.stack([K, th], -1)), joint.tensions_for(PARAMS, K, th), atol=1e-4
     )
     # With a noisy position readout the fit residual is the noise mapped to tensions.
     s2, r2 = VM.erg_sample(
-        jax.random.PRNGKey(3), 2000, lambda A: J.equilibrium(PARAMS, A), noise_std=0.01
+        jax.random.PRNGKey(3), 2000, lambda A: joint.equilibrium(PARAMS, A), noise_std=0.01
     )
     res = np.asarray(VM.vam_residual(VM.vam_fit(s2, r2), s2, r2))
     assert np.all(res < 0.01 / (2 * ts) * 1.2) and np.all(res > 0.01 / (2 * ts) * 0.7)
@@ -113,19 +110,19 @@ def test_eq7_step_matches_hand_computation_and_optax():
 def _reach_error(vam, plant_params, load=0.0, K=0.3):
     th = jnp.linspace(-0.3, 0.3, 7)
     A = VM.vam_apply(vam, jnp.stack([jnp.full_like(th, K), th], -1))
-    return float(jnp.max(jnp.abs(J.equilibrium(plant_params, A, load) - th)))
+    return float(jnp.max(jnp.abs(joint.equilibrium(plant_params, A, load) - th)))
 
 
 def test_eq7_reconverges_after_muscle_gain_change():
-    vam = P.learn_vam(jax.random.PRNGKey(4))
-    weak = J.with_gains(PARAMS, gain1=0.6)  # the agonist loses 40 % of its force
+    vam = pipeline.learn_vam(jax.random.PRNGKey(4))
+    weak = joint.with_gains(PARAMS, gain1=0.6)  # the agonist loses 40 % of its force
     before = _reach_error(vam, weak)
-    s, r = VM.erg_sample(jax.random.PRNGKey(5), 1500, lambda A: J.equilibrium(weak, A))
+    s, r = VM.erg_sample(jax.random.PRNGKey(5), 1500, lambda A: joint.equilibrium(weak, A))
     adapted = VM.vam_adapt(vam, s, r, 0.3)
     # Weights converge to the new plant's exact inverse (affine again).
     Kg, thg = jnp.meshgrid(jnp.linspace(0.1, 0.9, 5), jnp.linspace(-0.5, 0.5, 5))
     sg = jnp.stack([Kg.ravel(), thg.ravel()], -1)
-    ref = J.tensions_for(weak, sg[:, 0], sg[:, 1])
+    ref = joint.tensions_for(weak, sg[:, 0], sg[:, 1])
     err0 = float(jnp.max(jnp.abs(VM.vam_apply(vam, sg) - ref)))
     err1 = float(jnp.max(jnp.abs(VM.vam_apply(adapted, sg) - ref)))
     assert err0 > 0.05 and err1 < 2e-3 * err0 / 0.05
@@ -135,11 +132,14 @@ def test_eq7_reconverges_after_muscle_gain_change():
 
 
 def test_eq7_reconverges_under_external_load():
-    vam = P.learn_vam(jax.random.PRNGKey(4))
+    vam = pipeline.learn_vam(jax.random.PRNGKey(4))
     load = 150.0  # N·mm, 3 N at the fingertip
     before = _reach_error(vam, PARAMS, load)
     s, r = VM.erg_sample(
-        jax.random.PRNGKey(6), 1500, lambda A: J.equilibrium(PARAMS, A, load), K_range=(0.25, 0.35)
+        jax.random.PRNGKey(6),
+        1500,
+        lambda A: joint.equilibrium(PARAMS, A, load),
+        K_range=(0.25, 0.35),
     )
     after = _reach_error(VM.vam_adapt(vam, s, r, 0.3), PARAMS, load)
     assert before > 0.02 and after < before / 10
@@ -187,11 +187,11 @@ def test_vam_fit_bad_input():
 def test_go_signal_shape():
     t = jnp.linspace(0, 2, 401)
     for A in (0.05, 0.2, 0.5):
-        g = np.asarray(G.go_signal(t, A))
+        g = np.asarray(go.go_signal(t, A))
         assert g.min() >= 0 and g.max() < 1 and np.all(np.diff(g) >= 0)
-        np.testing.assert_allclose(G.go_signal(A, A), 0.5, atol=1e-6)
+        np.testing.assert_allclose(go.go_signal(A, A), 0.5, atol=1e-6)
     with pytest.raises(StiffjaxInputError):
-        G.go_signal(t, 0.0)
+        go.go_signal(t, 0.0)
 
 
 def test_go_trajectory_reaches_target_monotone_and_faster_for_smaller_A():
@@ -200,7 +200,7 @@ def test_go_trajectory_reaches_target_monotone_and_faster_for_smaller_A():
     settle = []
     prev = None
     for A in (0.02, 0.05, 0.1, 0.25):
-        traj = np.asarray(G.go_trajectory(t, start, target, A))
+        traj = np.asarray(go.go_trajectory(t, start, target, A))
         # Independent reference: Euler integration of dA/dt = G(t)/A (A* - A).
         ref = np.empty_like(traj)
         a, dt = np.array(start), float(t[1] - t[0])
@@ -214,7 +214,7 @@ def test_go_trajectory_reaches_target_monotone_and_faster_for_smaller_A():
         assert np.all(np.diff(prog, axis=0) >= -1e-7) and prog.max() <= 1 + 1e-6  # no overshoot
         i = np.argmax(np.all(np.abs(prog - 1) <= 0.02, axis=1))
         settle.append(float(t[i]))
-        np.testing.assert_allclose(settle[-1], G.go_settle_time(A), rtol=0.02, atol=2e-3)
+        np.testing.assert_allclose(settle[-1], go.go_settle_time(A), rtol=0.02, atol=2e-3)
         if prev is not None:
             assert np.all(prog[1:, 0] <= prev[1:] + 1e-7)  # slower at every instant
         prev = prog[:, 0]
@@ -226,11 +226,11 @@ def test_joint_factorises_position_and_stiffness():
     # Same tension difference, different co-contraction: same free equilibrium.
     for K in (0.2, 0.5, 0.7):
         A = jnp.array([K + 0.1, K - 0.1])
-        np.testing.assert_allclose(J.equilibrium(PARAMS, A), 0.2 * PARAMS.theta_span, rtol=1e-6)
+        np.testing.assert_allclose(joint.equilibrium(PARAMS, A), 0.2 * PARAMS.theta_span, rtol=1e-6)
     # Stiffness from the sum: measured as -dτ/dθ from the load response.
     for K in (0.2, 0.6):
         A = jnp.array([K, K])
-        dth = J.equilibrium(PARAMS, A, 10.0) - J.equilibrium(PARAMS, A, 0.0)
+        dth = joint.equilibrium(PARAMS, A, 10.0) - joint.equilibrium(PARAMS, A, 0.0)
         np.testing.assert_allclose(-10.0 / dth, PARAMS.k0 + 2 * K * PARAMS.k1, rtol=1e-4)
 
 
@@ -238,8 +238,8 @@ def test_simulate_settles_to_static_equilibrium_with_object():
     obj = laws.objects_from_params(laws.POWER, 10.0 / 4.0**1.8, 1.8)  # 10 N at 4 mm
     A = jnp.array([0.32, 0.08])
     dt, T = 5e-4, 1200
-    traj = J.simulate(PARAMS, jnp.tile(A, (T, 1)), dt, obj=obj, load=20.0)
-    eq = float(J.equilibrium(PARAMS, A, 20.0, obj))
+    traj = joint.simulate(PARAMS, jnp.tile(A, (T, 1)), dt, obj=obj, load=20.0)
+    eq = float(joint.equilibrium(PARAMS, A, 20.0, obj))
     np.testing.assert_allclose(traj.theta[-1], eq, atol=1e-5)
     # Independent check of the equilibrium: torque balance with the law in NumPy.
     kap = PARAMS.k0 + PARAMS.k1 * 0.4
@@ -249,7 +249,7 @@ def test_simulate_settles_to_static_equilibrium_with_object():
     np.testing.assert_allclose(traj.force[-1], F, rtol=1e-4)
     # At rest the muscle torque balances contact and load.
     np.testing.assert_allclose(
-        J.joint_torque(PARAMS, A[0], A[1], traj.theta[-1], traj.omega[-1]),
+        joint.joint_torque(PARAMS, A[0], A[1], traj.theta[-1], traj.omega[-1]),
         PARAMS.lever * traj.force[-1] + 20.0,
         rtol=1e-3,
     )
@@ -259,8 +259,8 @@ def test_simulate_settles_to_static_equilibrium_with_object():
 def test_K_range_checked():
     for bad in (0.0, 1.0, 1.2, -0.1, float("nan")):
         with pytest.raises(StiffjaxInputError, match="co-contraction"):
-            J.check_K(bad)
-    Kc, st = jax.jit(J.clip_K)(jnp.array([0.2, 1.5, -1.0, jnp.nan]))
+            joint.check_K(bad)
+    Kc, st = jax.jit(joint.clip_K)(jnp.array([0.2, 1.5, -1.0, jnp.nan]))
     assert np.all(np.isfinite(Kc)) and np.all((Kc > 0) & (Kc < 1))
     np.testing.assert_array_equal(np.asarray(st) != 0, [False, True, True, True])
 
@@ -268,10 +268,10 @@ def test_K_range_checked():
 # ------------------------------------------------------------- pipeline
 @pytest.fixture(scope="module")
 def setup():
-    tmap = P.analytic_map()
-    vam = P.learn_vam(jax.random.PRNGKey(1))
+    tmap = pipeline.analytic_map()
+    vam = pipeline.learn_vam(jax.random.PRNGKey(1))
     objs = laws.sample_objects(jax.random.PRNGKey(2), 16)
-    jitted = jax.jit(functools.partial(P.grasp_unchecked, t_end=0.8, go_A=0.08))
+    jitted = jax.jit(functools.partial(pipeline.grasp_unchecked, t_end=0.8, go_A=0.08))
 
     def run(tmap, vam, objs, target_F, K, load=0.0, umbral=10.0):  # one compile per shape
         return jitted(tmap, vam, objs, target_F, K, load=load, umbral=umbral)
@@ -287,7 +287,7 @@ def test_pipeline_no_overshoot_and_consistent(setup):
         assert np.max(out.overshoot_F) < 1e-3 and np.max(out.overshoot_theta) < 1e-3
         assert np.all(np.isfinite(out.rel_error)) and np.all(out.settle_time < 0.8)
         # The loop ends at the static equilibrium of the target tensions with the object.
-        eq = jax.vmap(lambda a, o: J.equilibrium(PARAMS, a, 0.0, o))(out.A_target, objs)
+        eq = jax.vmap(lambda a, o: joint.equilibrium(PARAMS, a, 0.0, o))(out.A_target, objs)
         np.testing.assert_allclose(out.theta[:, -1], eq, atol=1e-4)
         np.testing.assert_allclose(out.F[:, -1], out.force, rtol=1e-6)
         np.testing.assert_allclose(out.A1[:, -1], out.A_target[:, 0], atol=1e-3)
@@ -319,7 +319,10 @@ def test_pipeline_external_load(setup):
     assert np.all(np.abs(errs[0.5]) < np.abs(errs[0.2]))
     # Eq. 7 on loaded ERG data at the operating K restores the unloaded result.
     s, r = VM.erg_sample(
-        jax.random.PRNGKey(9), 800, lambda A: J.equilibrium(PARAMS, A, 100.0), K_range=(0.15, 0.25)
+        jax.random.PRNGKey(9),
+        800,
+        lambda A: joint.equilibrium(PARAMS, A, 100.0),
+        K_range=(0.15, 0.25),
     )
     adapted = VM.vam_adapt(vam, s, r, 0.3)
     out = run(tmap, adapted, objs, 8.0, 0.2, load=100.0)
@@ -329,20 +332,20 @@ def test_pipeline_external_load(setup):
 def test_pipeline_bad_input(setup):
     tmap, vam, objs, run = setup
     with pytest.raises(StiffjaxInputError, match="co-contraction"):
-        P.grasp(tmap, vam, objs, 8.0, 1.2)
+        pipeline.grasp(tmap, vam, objs, 8.0, 1.2)
     with pytest.raises(StiffjaxInputError, match="cannot be reached"):
-        P.grasp(tmap, vam, objs, 8.0, 0.02)  # muscles saturate at ~1.5 N
+        pipeline.grasp(tmap, vam, objs, 8.0, 0.02)  # muscles saturate at ~1.5 N
     with pytest.raises(StiffjaxInputError, match="learned force range"):
-        P.grasp(tmap, vam, objs, 50.0, 0.5)
+        pipeline.grasp(tmap, vam, objs, 50.0, 0.5)
     with pytest.raises(StiffjaxInputError, match="positive"):
-        P.grasp(tmap, vam, objs, -1.0, 0.5)
+        pipeline.grasp(tmap, vam, objs, -1.0, 0.5)
     # Under jit: flags, finite numbers, never NaN.
     out = run(tmap, vam, objs, 8.0, 0.02)
-    assert np.all(np.asarray(out.status) & J.STATUS_UNREACHABLE)
+    assert np.all(np.asarray(out.status) & joint.STATUS_UNREACHABLE)
     assert np.all(np.isfinite(out.force)) and np.all(np.isfinite(out.theta))
     assert np.all(out.A_target >= 0) and np.all(out.A_target <= 1)
     out = run(tmap, vam, objs, 8.0, 1.5)
-    assert np.all(np.asarray(out.status) & J.STATUS_K_RANGE) and np.all(np.isfinite(out.force))
+    assert np.all(np.asarray(out.status) & joint.STATUS_K_RANGE) and np.all(np.isfinite(out.force))
     out = run(tmap, vam, objs, jnp.nan, 0.2)
     assert np.all(np.asarray(out.status) & STATUS_NONFINITE) and np.all(np.isfinite(out.theta))
 
@@ -370,6 +373,6 @@ def test_pipeline_learns_novel_objects_the_papers_way(setup):
     rep = run(tmap, vam, twice, 8.0, 0.2, umbral=20.0)
     assert np.asarray(rep.learned)[:8].sum() > 0 and not np.asarray(rep.learned)[8:].any()
     two = jax.tree_util.tree_map(lambda x: x[:2], objs)
-    kept = P.grasp(tmap, vam, two, 8.0, 0.2, umbral=0.0, learn_novel=False, t_end=0.2)
+    kept = pipeline.grasp(tmap, vam, two, 8.0, 0.2, umbral=0.0, learn_novel=False, t_end=0.2)
     assert np.all(np.asarray(kept.novel)) and not np.any(np.asarray(kept.learned))
     assert int(kept.tmap.size) == n0

@@ -10,8 +10,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from . import bags
-from . import readings as R
+from . import bags, readings
 from .errors import CliError
 from .tables import group_by_object, read_table
 
@@ -24,27 +23,27 @@ class StreamObject(NamedTuple):
     estimate is compared with), None if there is none.
     """
 
-    samples: R.Samples
-    press: R.Press | None
-    record: R.Press | None
+    samples: readings.Samples
+    press: readings.Press | None
+    record: readings.Press | None
 
 
 # ------------------------------------------------------------------ presses
-def presses(path: str, args, noise: float) -> list[R.Press]:
+def presses(path: str, args, noise: float) -> list[readings.Press]:
     """Full presses, one per object: ``object,dF,dtheta`` rows or a bag's contacts."""
     if bags.is_bag(path):
         return bag_presses(path, args, noise)
     rows = read_table(path, ["object", "dF", "dtheta"])
     order, groups = group_by_object(path, rows)
-    found = {label: R.csv_readings(path, groups[label], noise) for label in order}
-    return [R.press(path, label, found[label], noise) for label in order]
+    found = {label: readings.csv_readings(path, groups[label], noise) for label in order}
+    return [readings.press(path, label, found[label], noise) for label in order]
 
 
-def bag_presses(path: str, args, noise: float) -> list[R.Press]:
+def bag_presses(path: str, args, noise: float) -> list[readings.Press]:
     f0 = getattr(args, "contact_force", None) or 0.0
     series = bags.read_series(path, args)
     return [
-        R.press(path, c.label, bags.contact_readings(path, c, noise), noise)
+        readings.press(path, c.label, bags.contact_readings(path, c, noise), noise)
         for c in bags.cut_contacts(path, series, f0, noise)
     ]
 
@@ -54,16 +53,18 @@ def csv_samples(path: str, rows: list[dict], noise: float, force, contact_force:
     """A samples file's rows -> [Samples]: one object (no ``object`` column, label None) or
     one per object; ``force`` None reads each object's F_T from its ``force`` column."""
     if "object" not in rows[0]:
-        return [R.samples(path, None, R.csv_readings(path, rows, noise))]
+        return [readings.samples(path, None, readings.csv_readings(path, rows, noise))]
     order, groups = group_by_object(path, rows, keep="each object's samples")
     out = []
     for label in order:
         g = groups[label]
         forces = None
         if force is None:
-            forces = [R.grasp_force(path, r, label, contact_force) for r in g]
-        s = R.samples(path, label, R.csv_readings(path, g, noise, label))
-        out.append(s._replace(force=R.same_force(path, label, g, forces) if forces else None))
+            forces = [readings.grasp_force(path, r, label, contact_force) for r in g]
+        s = readings.samples(path, label, readings.csv_readings(path, g, noise, label))
+        out.append(
+            s._replace(force=readings.same_force(path, label, g, forces) if forces else None)
+        )
     return out
 
 
@@ -76,9 +77,9 @@ def sample_levels(args, tmap) -> np.ndarray:
     return np.asarray(force_levels(float(tmap.row_dF[-1]), n, span), float)
 
 
-def sampled(path: str, p: R.Press, levels) -> R.Samples:
+def sampled(path: str, p: readings.Press, levels) -> readings.Samples:
     """A bag press's samples at ``levels``: it must reach every one."""
-    s = R.at_levels(p, levels)
+    s = readings.at_levels(p, levels)
     if len(s.dF) < len(levels):
         raise CliError(
             f"{path}: {p.at[0]}: object {p.label!r}: the press reaches dF {p.dF[-1]:.4g}, "
@@ -89,7 +90,7 @@ def sampled(path: str, p: R.Press, levels) -> R.Samples:
     return s
 
 
-def bag_samples(path: str, args, noise: float, tmap) -> list[R.Samples]:
+def bag_samples(path: str, args, noise: float, tmap) -> list[readings.Samples]:
     levels = sample_levels(args, tmap)
     return [sampled(path, p, levels) for p in bag_presses(path, args, noise)]
 
@@ -105,7 +106,7 @@ def stream_objects(path: str, args, noise: float, tmap, map_path: str) -> list[S
     if bags.is_bag(path):
         levels = sample_levels(args, tmap)
         return [
-            StreamObject(sampled(path, p, levels), p if R.covers(p, top) else None, p)
+            StreamObject(sampled(path, p, levels), p if readings.covers(p, top) else None, p)
             for p in bag_presses(path, args, noise)
         ]
     rows = read_table(path, LOG_COLUMNS)
@@ -129,15 +130,15 @@ def stream_objects(path: str, args, noise: float, tmap, map_path: str) -> list[S
             )
         forces = None
         if args.force is None:
-            forces = [R.grasp_force(path, r, label, args.contact_force) for r in g]
-        s = R.samples(path, label, R.csv_readings(path, srows, noise, label))
-        s = s._replace(force=R.same_force(path, label, g, forces) if forces else None)
+            forces = [readings.grasp_force(path, r, label, args.contact_force) for r in g]
+        s = readings.samples(path, label, readings.csv_readings(path, srows, noise, label))
+        s = s._replace(force=readings.same_force(path, label, g, forces) if forces else None)
         p = (
-            R.press(path, label, R.csv_readings(path, prows, noise, label), noise)
+            readings.press(path, label, readings.csv_readings(path, prows, noise, label), noise)
             if prows
             else None
         )
-        if p is not None and not R.covers(p, top):
+        if p is not None and not readings.covers(p, top):
             raise CliError(
                 f"{path}: {p.at[-1]}: object {label!r}: its press stops at dF {p.dF[-1]:.4g}, "
                 f"short of the learned range 0..{top:.4g} of {map_path}: press it through the "

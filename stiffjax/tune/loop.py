@@ -7,7 +7,7 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 
-from .. import validate as V
+from .. import validate
 from ..sensor import IDEAL, SensorModel
 from .objective import relaxed_objective
 from .params import check_common, check_relax
@@ -70,17 +70,17 @@ def tune(
         temperature <= 0, anneal outside (0, 1], bad n / order / penalty.
     """
     if not isinstance(steps, (int, np.integer)) or steps <= 0:
-        V.fail(f"steps must be a positive integer, got {steps!r}.")
-    if V.is_concrete(learning_rate):
-        V.check_scalar_range("learning_rate", learning_rate, lo=0.0, lo_open=True)
-    if V.is_concrete(anneal):
-        V.check_scalar_range("anneal", anneal, lo=0.0, hi=1.0, lo_open=True)
+        validate.fail(f"steps must be a positive integer, got {steps!r}.")
+    if validate.is_concrete(learning_rate):
+        validate.check_scalar_range("learning_rate", learning_rate, lo=0.0, lo_open=True)
+    if validate.is_concrete(anneal):
+        validate.check_scalar_range("anneal", anneal, lo=0.0, hi=1.0, lo_open=True)
     check_relax(relax)
     check_common(n, order, penalty, generator)
-    if V.is_concrete(range_penalty):
-        V.check_scalar_range("range_penalty", range_penalty, lo=0.0)
+    if validate.is_concrete(range_penalty):
+        validate.check_scalar_range("range_penalty", range_penalty, lo=0.0)
     if not isinstance(params0, TuneParams):
-        V.fail(
+        validate.fail(
             f"params0 must be a TuneParams (see params_from_policy), got {type(params0).__name__}."
         )
     opt = optimizer or optax.chain(optax.clip_by_global_norm(1.0), optax.adam(learning_rate))

@@ -5,7 +5,7 @@ from __future__ import annotations
 import jax.numpy as jnp
 import numpy as np
 
-from .. import validate as V
+from .. import validate
 from ..estimator import check_options
 from ..types import PositionPolicy
 from .types import Relax, TuneParams
@@ -14,12 +14,12 @@ from .types import Relax, TuneParams
 def check_relax(relax: Relax):
     """Raise :class:`~stiffjax.StiffjaxInputError` unless every temperature is > 0 (eager)."""
     if not isinstance(relax, Relax):
-        V.fail(f"relax must be a stiffjax.tune.Relax, got {type(relax).__name__}.")
+        validate.fail(f"relax must be a stiffjax.tune.Relax, got {type(relax).__name__}.")
     for name, v in relax._asdict().items():
-        if V.is_concrete(v):
+        if validate.is_concrete(v):
             v = np.asarray(v)
             if not np.all(np.isfinite(v)) or np.any(v <= 0):
-                V.fail(
+                validate.fail(
                     f"Relax.{name} must be a finite temperature > 0, got {v!r}: a zero temperature "
                     "is the hard, non-differentiable estimator (evaluate it with hard_objective)."
                 )
@@ -27,20 +27,20 @@ def check_relax(relax: Relax):
 
 def check_common(n, order, penalty, generator="monotone"):
     if int(n) != n or n < 2:
-        V.fail(f"position-control sampling needs an integer n >= 2 samples, got {n!r}.")
+        validate.fail(f"position-control sampling needs an integer n >= 2 samples, got {n!r}.")
     check_options(int(n), order, "training", generator)
-    if V.is_concrete(penalty):
-        V.check_scalar_range("penalty (per novel object)", penalty, lo=0.0)
+    if validate.is_concrete(penalty):
+        validate.check_scalar_range("penalty (per novel object)", penalty, lo=0.0)
 
 
 def params_from_policy(policy: PositionPolicy, umbral) -> TuneParams:
     """The hand-fitted ("paper") starting point: an Eq. 1 policy and a U in percent."""
-    if V.is_concrete(umbral):
-        V.check_scalar_range("umbral (percent)", umbral, lo=0.0, lo_open=True)
+    if validate.is_concrete(umbral):
+        validate.check_scalar_range("umbral (percent)", umbral, lo=0.0, lo_open=True)
     for name in ("first_step", "r0", "min_step", "max_step"):
         v = getattr(policy, name)
-        if V.is_concrete(v) and not float(v) > 0:
-            V.fail(f"policy.{name} must be > 0 to be tuned in log form, got {float(v)!r}.")
+        if validate.is_concrete(v) and not float(v) > 0:
+            validate.fail(f"policy.{name} must be > 0 to be tuned in log form, got {float(v)!r}.")
     f = jnp.float32 if policy.coeffs.dtype != jnp.float64 else jnp.float64
     log = lambda x: jnp.log(jnp.asarray(x, f))
     return TuneParams(

@@ -8,8 +8,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .. import laws
-from .. import validate as V
+from .. import laws, validate
 from ..sensor import IDEAL, SensorModel
 from ..topomap import read_cell, resample_curve, validate_map
 from ..types import TopoMap
@@ -67,11 +66,13 @@ def make_problem(
     target_dF = jnp.asarray(target_dF, tmap.z.dtype)
     n_obj = int(np.shape(objs.family)[0])
     if np.shape(target_dF) != (n_obj,):
-        V.fail(f"target_dF must have shape [objects] = ({n_obj},), got {np.shape(target_dF)}.")
-    if V.is_concrete(target_dF) and (
+        validate.fail(
+            f"target_dF must have shape [objects] = ({n_obj},), got {np.shape(target_dF)}."
+        )
+    if validate.is_concrete(target_dF) and (
         not np.all(np.isfinite(target_dF)) or np.any(np.asarray(target_dF) <= 0)
     ):
-        V.fail("target_dF must be positive and finite for every training object.")
+        validate.fail("target_dF must be positive and finite for every training object.")
     key = jax.random.PRNGKey(0) if key is None else key
     if presses is not None:
         presses = tuple(jnp.asarray(p, tmap.z.dtype) for p in presses)
@@ -81,14 +82,14 @@ def make_problem(
             or np.ndim(presses[0]) != 2
             or np.shape(presses[0])[0] != n_obj
         ):
-            V.fail(
+            validate.fail(
                 f"presses must be two [objects, points] arrays for {n_obj} objects, got shapes "
                 f"{[np.shape(p) for p in presses]}."
             )
     if truth is not None:
         truth = jnp.asarray(truth, tmap.z.dtype)
         if np.shape(truth) != (n_obj,):
-            V.fail(f"truth must have shape ({n_obj},), got {np.shape(truth)}.")
+            validate.fail(f"truth must have shape ({n_obj},), got {np.shape(truth)}.")
     # One compiled program (eager op-by-op dispatch would compile dozens).
     return problem_core(
         tmap,

@@ -1,9 +1,9 @@
 """Tune the estimator end to end (Eq. 1 coefficients, first step, R_0, clip range, U) and compare
 with the paper's.
 
-    python -m sweeps.tune --out results/tune                 # analytic laws, CPU, a few minutes
-    python -m sweeps.tune --out /tmp/tune --quick            # small CPU version, < 1 min
-    python -m sweeps.tune --out results/tune_gripper --platform gripper   # MJX (the sims package)
+    python -m sweeps.tuning_study --out results/tune           # analytic laws, CPU, a few minutes
+    python -m sweeps.tuning_study --out /tmp/tune --quick      # small CPU version, < 1 min
+    python -m sweeps.tuning_study --out results/tune_gripper --platform gripper   # MJX (sims)
 
 The hand-fitted ("paper") parameters are :func:`stiffjax.fit_position_policy`
 on the learning set and a fixed U (``--umbral``).  The tuned ones start there
@@ -46,11 +46,10 @@ import jax.numpy as jnp
 import numpy as np
 
 import stiffjax as sj
-from stiffjax import laws
-from stiffjax import tune as T
+from stiffjax import laws, tune
 from stiffjax.sampling import policy_training_pairs
 
-from . import common, platforms
+from . import common, rigs
 
 SPLITS = ("train", "heldout", "heldout_family")
 METHODS = ("paper", "tuned", "tuned_same_u", "tuned_learned_u")
@@ -75,13 +74,13 @@ CSV_COLUMNS = [
     "nonfinite_estimates",
 ]
 NON_RESULT = {"out", "fresh", "plot"}
-_R = T.Relax()
+_R = tune.Relax()
 QUICK = {"objects": 48, "heldout": 48, "steps": 60, "rows": 32}
 
 
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
-        prog="python -m sweeps.tune",
+        prog="python -m sweeps.tuning_study",
         description=__doc__.split("\n\n")[0],
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
@@ -93,7 +92,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--platform",
-        choices=platforms.PLATFORMS,
+        choices=rigs.PLATFORMS,
         default="analytic",
         help="analytic = exact reference laws; gripper/finger = MJX robots (needs sims)",
     )
@@ -316,7 +315,7 @@ def _targets(key, n, lo, hi):
 _learn_map = jax.jit(sj.learn_map, static_argnames=("rows", "capacity"))
 _fit_policy = jax.jit(sj.fit_position_policy, static_argnums=(2,))
 tune_jit = jax.jit(
-    T.tune,
+    tune.tune,
     static_argnames=(
         "steps",
         "n",
@@ -328,7 +327,7 @@ tune_jit = jax.jit(
         "resample_noise",
     ),
 )
-hard_jit = jax.jit(T.hard_objective, static_argnames=("n", "order", "generator", "sensor"))
+hard_jit = jax.jit(tune.hard_objective, static_argnames=("n", "order", "generator", "sensor"))
 
 
 # ------------------------------------------------------------ the run
@@ -342,7 +341,7 @@ def run(args) -> list[dict]:
     t0 = time.time()
     # MJX: every press (learning set, split presses and truths, samples) runs
     # as calls of one program shape, compiled once.
-    plat = platforms.load(args.platform).one_program()
+    plat = rigs.load(args.platform).one_program()
     sensor = sj.SensorModel(
         noise_std=args.noise, resolution=args.resolution, saturation=args.saturation
     )
@@ -371,7 +370,7 @@ def run(args) -> list[dict]:
         tr["curves_dF"], tr["curves_dtheta"], rows=args.rows, capacity=args.train
     )
     paper_policy = _fit_policy(tr["curves_dF"], tr["curves_dtheta"], args.samples)
-    p_paper = T.params_from_policy(paper_policy, args.umbral)
+    p_paper = tune.params_from_policy(paper_policy, args.umbral)
 
     # Split data independent of the method: objects, targets, full presses, truth.
     data = {}
@@ -393,7 +392,7 @@ def run(args) -> list[dict]:
         data[split] = {**folder.unit(f"data_{split}", sim), "objs": objs}
 
     # Tuning (always on a differentiable measurement, see the module doc).
-    relax = T.Relax(
+    relax = tune.Relax(
         args.column_temp, args.novelty_temp, args.branch_temp, args.clip_temp, args.sqrt_eps
     )
     d = data["train"]
@@ -410,7 +409,7 @@ def run(args) -> list[dict]:
             for k, v in d.items()
         }
     presses = None if args.platform == "analytic" else (d["curves_dF"], d["curves_dtheta"])
-    problem = T.make_problem(
+    problem = tune.make_problem(
         tmap_small,
         d["objs"],
         d["target_dF"],
@@ -455,9 +454,12 @@ def run(args) -> list[dict]:
 
     tu = folder.unit("tuned", do_tune)
     t_tune = time.time() - t_tune
-    p_tuned = T.TuneParams(*(jnp.asarray(tu[f"p_{k}"]) for k in T.TuneParams._fields))
-    policies = {"paper": paper_policy, "tuned": T.policy_from_params(p_tuned, paper_policy.r_max)}
-    u_learned = float(T.umbral_of(p_tuned))
+    p_tuned = tune.TuneParams(*(jnp.asarray(tu[f"p_{k}"]) for k in tune.TuneParams._fields))
+    policies = {
+        "paper": paper_policy,
+        "tuned": tune.policy_from_params(p_tuned, paper_policy.r_max),
+    }
+    u_learned = float(tune.umbral_of(p_tuned))
     us = umbral_grid(args.umbral, u_learned)
 
     # Hard evaluation: each split as a stream, both policies from the same noise.

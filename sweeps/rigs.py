@@ -1,9 +1,10 @@
-"""Platforms a sweep can run on: the MJX-free analytic laws, or an MJX robot.
+"""The rigs a sweep presses its objects on: the MJX-free analytic laws, or an MJX robot.
 
-Each platform answers the same five questions about a batch of objects, so
-the sweep code is the same for all: learning curves, initial samples (force
-or position control), ground truth Δθ at a target force, and the force
-reached when the joint is driven to an estimated Δθ.
+A :class:`Rig` wraps one platform (``--platform analytic|gripper|finger``;
+the MJX ones are :class:`sims.Platform`) behind the same five questions about
+a batch of objects, so the sweep code is the same for all: learning curves,
+initial samples (force or position control), ground truth Δθ at a target
+force, and the force reached when the joint is driven to an estimated Δθ.
 """
 
 from __future__ import annotations
@@ -36,8 +37,8 @@ stream_columns = jax.jit(sj.stream_columns)
 
 
 @dataclass
-class Platform:
-    """A sweep's platform.
+class Rig:
+    """A sweep's view of a platform (``sim``: the :class:`sims.Platform` of an MJX one).
 
     ``batch`` (MJX only): objects per compiled call of the press program
     (:func:`sims.program.run`).  A sweep sets it once (:meth:`one_program`)
@@ -52,7 +53,7 @@ class Platform:
     sim: Any = None  # the sims platform for MJX ones
     batch: int | None = None
 
-    def one_program(self) -> Platform:
+    def one_program(self) -> Rig:
         """This platform running every MJX request as calls of one fixed shape.
 
         The shape is the MJX platform's own vmap chunk (``sims`` ``chunk``:
@@ -242,7 +243,7 @@ def _start_backend():
         pass
 
 
-def load(name: str, families=None) -> Platform:
+def load(name: str, families=None) -> Rig:
     """A sweep's platform; ``families`` of the physics source (:data:`common.PHYSICS_FAMILIES`)
     load the MJX robot pressing pin beds (``sims.load(name, objects="physics")``)."""
     if name not in PLATFORMS:
@@ -251,7 +252,7 @@ def load(name: str, families=None) -> Platform:
 
     source = "law" if families is None else check_families(families, name)
     if name == "analytic":
-        return Platform("analytic", "mm")
+        return Rig("analytic", "mm")
     # JAX's backend start and first transfer (on an H100 host 1.4 + 0.9 s,
     # C++) overlap with importing MuJoCo/MJX (1.7 s, Python): 4.1 -> 2.9 s
     # measured; the first device use waits for it (backends start under a lock).
@@ -264,7 +265,7 @@ def load(name: str, families=None) -> Platform:
             "'.[sims]'"
         ) from None
     plat = sims.load(name, objects=source)
-    return Platform(name, getattr(plat, "unit", "joint units"), plat)
+    return Rig(name, getattr(plat, "unit", "joint units"), plat)
 
 
 def sensor_from(noise: float, resolution: float, saturation: float) -> sj.SensorModel:

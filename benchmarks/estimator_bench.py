@@ -1,8 +1,8 @@
 """Estimator benchmarks: single-object latency, batch throughput, the U-sweep stream.
 
-    python -m benchmarks.estimator                      # all sections, sizes for this CPU
-    python -m benchmarks.estimator --sections latency
-    python -m benchmarks.estimator --batches 1,1000,1000000,10000000 --out results/bench
+    python -m benchmarks.estimator_bench                      # all sections, sizes for this CPU
+    python -m benchmarks.estimator_bench --sections latency
+    python -m benchmarks.estimator_bench --batches 1,1000,1000000,10000000 --out results/bench
 
 Every number is measured in this run, on this machine; the NumPy reference
 loop over objects (tests/npref.py's algorithm, vectorised per object) runs
@@ -460,7 +460,7 @@ def markdown(title, rows):
 
 def main(argv=None):
     p = argparse.ArgumentParser(
-        prog="python -m benchmarks.estimator", description=__doc__.split("\n\n")[0]
+        prog="python -m benchmarks.estimator_bench", description=__doc__.split("\n\n")[0]
     )
     p.add_argument(
         "--sections",

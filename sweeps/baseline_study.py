@@ -1,8 +1,8 @@
 """Baselines study: the topographic-map estimator against model fits on the same samples.
 
-    python -m sweeps.baselines                        # analytic laws, CPU, ~1 min
-    python -m sweeps.baselines --noise 0,1 --samples 3 --objects 128
-    python -m sweeps.baselines --platform gripper --objects 256 --seeds 1
+    python -m sweeps.baseline_study                        # analytic laws, CPU, ~1 min
+    python -m sweeps.baseline_study --noise 0,1 --samples 3 --objects 128
+    python -m sweeps.baseline_study --platform gripper --objects 256 --seeds 1
 
 Every method sees the same n initial samples of the same unknown objects and
 estimates the displacement Δθ_T that gives a target ΔF_T:
@@ -43,13 +43,12 @@ import jax.numpy as jnp
 import numpy as np
 
 import stiffjax as sj
-from stiffjax import baselines as B
-from stiffjax import laws
+from stiffjax import baselines, laws
 
-from . import common, platforms
+from . import common, rigs
 
 DEFAULT_MODE = {"analytic": "position", "gripper": "position", "finger": "force"}
-FIT_NAMES = tuple(B.MODEL_FITS)
+FIT_NAMES = tuple(baselines.MODEL_FITS)
 GROUPS = (
     "all",
     "power",
@@ -100,13 +99,13 @@ def method_names(umbrals) -> list[str]:
 # ---------------------------------------------------------------- options
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
-        prog="python -m sweeps.baselines",
+        prog="python -m sweeps.baseline_study",
         description=__doc__.split("\n\n")[0],
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
     p.add_argument(
         "--platform",
-        choices=platforms.PLATFORMS,
+        choices=rigs.PLATFORMS,
         default="analytic",
         help="analytic = exact reference laws (no MuJoCo); gripper/finger = MJX robots (sims)",
     )
@@ -289,9 +288,11 @@ def estimate_all(
       ``(dtheta [methods, N], added [U, N], map_size [U])``, methods in the
       order of :func:`method_names`.
     """
-    ests = [jax.vmap(fn)(samples_dF, samples_dtheta, target_dF) for fn in B.MODEL_FITS.values()]
+    ests = [
+        jax.vmap(fn)(samples_dF, samples_dtheta, target_dF) for fn in baselines.MODEL_FITS.values()
+    ]
     ests.append(
-        jax.vmap(B.nearest_curve, in_axes=(None, 0, 0, 0))(
+        jax.vmap(baselines.nearest_curve, in_axes=(None, 0, 0, 0))(
             tmap, samples_dF, samples_dtheta, target_dF
         )
     )
@@ -438,7 +439,7 @@ def run_analytic(args, base_key, n):
 
 # ---------------------------------------------------------------- MJX platforms
 def run_mjx(args, base_key, n, plat):
-    """The same study on an MJX platform (:class:`sweeps.platforms.Platform`), one condition at a
+    """The same study on an MJX platform (:class:`sweeps.rigs.Rig`), one condition at a
     time.
 
     Training objects are the analytic grid (as the U sweep uses); unknown
@@ -652,12 +653,12 @@ def measure_rates(args, data) -> dict:
     tile = lambda x: jnp.tile(x, (reps,) + (1,) * (x.ndim - 1))[: args.time_batch]
     bdF, bdt, btd = tile(sdF), tile(sdt), tile(tdF)
     rates = {}
-    for name, fn in B.MODEL_FITS.items():
+    for name, fn in baselines.MODEL_FITS.items():
         rates[name] = (
             _rate(jax.jit(jax.vmap(fn)), (bdF, bdt, btd), args.time_batch, args.time_reps),
             None,
         )
-    near = jax.jit(jax.vmap(B.nearest_curve, in_axes=(None, 0, 0, 0)))
+    near = jax.jit(jax.vmap(baselines.nearest_curve, in_axes=(None, 0, 0, 0)))
     rates["nearest_curve"] = (
         _rate(near, (tmap, bdF, bdt, btd), args.time_batch, args.time_reps),
         None,
@@ -907,7 +908,7 @@ def plot(rows, path, args):
 def run(args) -> list[dict]:
     check_args(args)
     # MJX: every press of the study runs as calls of one program shape.
-    plat = platforms.load(args.platform, args.train_fams + args.test_fams).one_program()
+    plat = rigs.load(args.platform, args.train_fams + args.test_fams).one_program()
     common.enable_compilation_cache()
     t0 = time.time()
     os.makedirs(args.out, exist_ok=True)

@@ -1,7 +1,7 @@
 """Closed loop on the MJX finger: force error, overshoot and settling per K, with and without a
 load.
 
-``python -m sweeps.closed_loop --objects 32 --out runs/closed_loop`` writes, atomically:
+``python -m sweeps.grasp_study --objects 32 --out runs/closed_loop`` writes, atomically:
 
 * ``closed_loop.csv``: one row per (K, load, adaptation round): median /
   p95 force error [%], worst overshoot of θ and F [%], median / p95
@@ -33,7 +33,7 @@ import argparse
 
 import numpy as np
 
-from . import common as C
+from . import common
 
 COLUMNS = [
     "K",
@@ -56,7 +56,7 @@ COLUMNS = [
 
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(
-        prog="python -m sweeps.closed_loop", description=__doc__.splitlines()[0]
+        prog="python -m sweeps.grasp_study", description=__doc__.splitlines()[0]
     )
     ap.add_argument(
         "--platform",
@@ -121,7 +121,7 @@ def run(a):
         a.adapt_rounds = 1 if a.platform == "finger" else 0
     if a.objects < 1 or a.adapt_rounds < 0:
         raise SystemExit("error: --objects must be >= 1 and --adapt-rounds >= 0")
-    Ks = C.parse_floats(a.Ks)
+    Ks = common.parse_floats(a.Ks)
     if a.platform == "analytic":
         return run_analytic(a, Ks)
 
@@ -137,7 +137,7 @@ def run(a):
     if not lo <= a.samples <= hi:  # checked before the VAM and the map are learned
         raise SystemExit(f"error: --samples must be between {lo} and {hi} for {a.sampling} control")
 
-    C.enable_compilation_cache()
+    common.enable_compilation_cache()
     options = dict(
         objects=a.objects,
         Ks=Ks,
@@ -163,7 +163,7 @@ def run(a):
     # runs as calls of --objects objects: one press and one closed-loop compile.
     batch = a.objects
     # opened first: a folder of other options is refused before the VAM and the lever are learned
-    folder = C.RunFolder(a.out, options, extra={"versions": C.versions()}, fresh=a.fresh)
+    folder = common.RunFolder(a.out, options, extra={"versions": common.versions()}, fresh=a.fresh)
     vam, vres, used = CL.learn_vam_mjx(
         plat, jax.random.PRNGKey(a.seed + 100), a.erg, steps=a.steps, batch=batch
     )
@@ -230,13 +230,13 @@ def run(a):
 
 def write_outputs(a, Ks, folder, rows, trajs, where, theta_label):
     """The CSV, the printed table and the trajectory figure of object 0 at each (K, load)."""
-    C.atomic_csv(folder.path("closed_loop.csv"), rows, COLUMNS)
-    C.print_table(
+    common.atomic_csv(folder.path("closed_loop.csv"), rows, COLUMNS)
+    common.print_table(
         rows,
         COLUMNS,
         title=f"closed loop on the {where}, ΔF_T = {a.target_force:g} N, {a.objects} objects",
     )
-    plt = C.import_pyplot()
+    plt = common.import_pyplot()
     fig, ax = plt.subplots(1, 3, figsize=(14, 4), constrained_layout=True)
     for i, K in enumerate(Ks):
         for load, ls in ((0.0, "-"), (a.load, "--")):
@@ -253,7 +253,7 @@ def write_outputs(a, Ks, folder, rows, trajs, where, theta_label):
     for x in ax:
         x.grid(alpha=0.3)
         x.legend(fontsize=7)
-    C.save_png(fig, folder.path("closed_loop_traj.png"), dpi=130)
+    common.save_png(fig, folder.path("closed_loop_traj.png"), dpi=130)
     print(folder.path("closed_loop.csv"))
     return rows
 
@@ -289,12 +289,11 @@ def run_analytic(a, Ks):
     import jax
 
     import stiffjax as sj
-    from stiffjax import laws
-    from stiffjax import pipeline as P
+    from stiffjax import laws, pipeline
 
     if a.adapt_rounds:
         raise SystemExit("error: --adapt-rounds applies to the MJX finger (sims.adapt_vam_mjx)")
-    C.enable_compilation_cache()
+    common.enable_compilation_cache()
     options = dict(
         platform="analytic",
         objects=a.objects,
@@ -311,9 +310,9 @@ def run_analytic(a, Ks):
         learn=a.learn,
         generator=a.generator,
     )
-    folder = C.RunFolder(a.out, options, extra={"versions": C.versions()}, fresh=a.fresh)
-    tmap = P.analytic_map(n_train=a.train, capacity=a.train + a.objects)
-    vam = P.learn_vam(jax.random.PRNGKey(a.seed + 100), n=max(a.erg, 16))
+    folder = common.RunFolder(a.out, options, extra={"versions": common.versions()}, fresh=a.fresh)
+    tmap = pipeline.analytic_map(n_train=a.train, capacity=a.train + a.objects)
+    vam = pipeline.learn_vam(jax.random.PRNGKey(a.seed + 100), n=max(a.erg, 16))
     train = laws.training_objects(a.train)
     policy = None
     if a.sampling == "position":
@@ -321,7 +320,7 @@ def run_analytic(a, Ks):
     objs = laws.sample_objects(jax.random.PRNGKey(a.seed), a.objects)
     grasp = jax.jit(
         functools.partial(
-            P.grasp_unchecked,
+            pipeline.grasp_unchecked,
             n_samples=a.samples,
             umbral=a.umbral,
             generator=a.generator,
@@ -362,7 +361,7 @@ def summarize_unit(r) -> dict:
 
 
 def main(argv=None):
-    C.run_cli(run, build_parser().parse_args(argv))
+    common.run_cli(run, build_parser().parse_args(argv))
 
 
 if __name__ == "__main__":
