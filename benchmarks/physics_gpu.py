@@ -66,7 +66,7 @@ def build_parser():
     p.add_argument("--objects", type=int, default=4096, help="Fig. 6 objects per seed")
     p.add_argument("--seeds", type=int, default=3, help="Fig. 6 seeds")
     p.add_argument("--baseline-objects", type=int, default=1024)
-    p.add_argument("--baseline-noise", default="0,1")
+    p.add_argument("--baseline-noise", default="0,0.1", help="sensor noise stds [N]")
     p.add_argument("--baseline-samples", default="3")
     p.add_argument("--bench-sizes", default="4096,65536")
     p.add_argument("--bench-batch", type=int, default=4096, help="MJX objects per compiled call")
@@ -163,7 +163,7 @@ def part_baselines(args, work, log):
         log(buf.getvalue())
         wall = time.time() - t
         ref = [r for r in rows if r["group"] == "all"]
-        ref = [r for r in ref if r["noise_percent"] == float(args.baseline_noise.split(",")[-1])]
+        ref = [r for r in ref if r["noise_N"] == float(args.baseline_noise.split(",")[-1])]
         out[p] = {
             "wall_s": wall,
             "device": device_name(),

@@ -41,6 +41,7 @@ These functions are eager wrappers (they validate concrete inputs and raise
 
 from __future__ import annotations
 
+import warnings
 from typing import NamedTuple
 
 import jax
@@ -168,16 +169,20 @@ def _key(key):
 
 
 def _unreachable(res: program.PressResult, what: str, on_unreachable: str):
+    """The objects a press could not finish: raised (``"raise"``), or NaN rows with a
+    warning that counts them (``"nan"``, the default: flagged, never a made-up number)."""
     bad = np.flatnonzero(np.asarray(res.status) != 0)
-    if bad.size and on_unreachable == "raise":
+    if bad.size:
         i = int(bad[0])
         why = program.describe(np.asarray(res.status)[i])
-        fail(
-            f"{bad.size} object(s) could not finish the {what}, e.g. object {i}: {why} "
-            f"(objects {bad[:8].tolist()}...). Too soft for the platform's stroke or too stiff "
-            "for its force limit: drop them, lower the force, or pass on_unreachable='nan' to "
-            "get NaN rows."
+        text = (
+            f"{bad.size} of {np.size(res.status)} object(s) could not finish the {what}, e.g. "
+            f"object {i}: {why} (objects {bad[:8].tolist()}...). Too soft for the platform's "
+            "stroke or too stiff for its force limit"
         )
+        if on_unreachable == "raise":
+            fail(f"{text}: drop them, lower the force, or pass on_unreachable='nan' for NaN rows.")
+        warnings.warn(f"{text}: their rows are NaN.", stacklevel=3)
     return bad
 
 
@@ -195,7 +200,7 @@ def learning_curves(
     *,
     sensor: SensorModel = DEFAULT_SENSOR,
     key=None,
-    on_unreachable: str = "raise",
+    on_unreachable: str = "nan",
     chunk: int | None = None,
     batch: int | None = None,
 ):
@@ -213,8 +218,9 @@ def learning_curves(
       points: points per curve (2..64).
       sensor: the tactile sensor model.
       key: ``jax.random`` key for the sensor noise.
-      on_unreachable: ``"raise"`` or ``"nan"`` (NaN rows for objects the
-        platform cannot press to ``max_force``).
+      on_unreachable: ``"nan"`` (default: NaN rows, and a warning that counts
+        them, for objects the platform cannot press to ``max_force``) or
+        ``"raise"``.
       chunk, batch: objects per vmap chunk and per compiled call
         (:func:`sims.program.run`; results do not depend on them).
 
@@ -257,7 +263,7 @@ def acquire_samples(
     max_force: float = 10.0,
     sensor: SensorModel = DEFAULT_SENSOR,
     key=None,
-    on_unreachable: str = "raise",
+    on_unreachable: str = "nan",
     chunk: int | None = None,
     batch: int | None = None,
 ):

@@ -100,6 +100,7 @@ import numpy as np
 from stiffjax import laws
 
 from . import physical as PH
+from .objects import fail
 
 _HERE = os.path.dirname(os.path.abspath(__file__))
 
@@ -445,22 +446,22 @@ def load(name: str, objects: str = "law", grid=(5, 5), **overrides) -> Platform:
       ValueError: unknown platform name, object source, grid or constant.
     """
     if name not in PLATFORMS:
-        objects.fail(f"unknown platform {name!r}: choose one of {PLATFORMS}.")
+        fail(f"unknown platform {name!r}: choose one of {PLATFORMS}.")
     if objects not in ("law", "physics"):
-        objects.fail(f"objects must be 'law' or 'physics', got {objects!r}.")
+        fail(f"objects must be 'law' or 'physics', got {objects!r}.")
     grid = PH.check_grid(grid) if objects == "physics" else ()
     allowed = set(_DEFAULTS[name]) - {"joints_act", "joints_obj", "obj_gain"}
     if objects == "physics":
         allowed.add("timestep")
     bad = set(overrides) - allowed
     if bad:
-        objects.fail(
+        fail(
             f"unknown platform setting(s) {sorted(bad)} for {name!r}: choose from "
             f"{sorted(allowed)}."
         )
     for k, v in overrides.items():
         if not np.isfinite(v) or v <= 0 and k not in ("co_contraction",):
-            objects.fail(f"platform setting {k} must be finite and positive, got {v!r}.")
+            fail(f"platform setting {k} must be finite and positive, got {v!r}.")
     return _load_cached(name, tuple(sorted(overrides.items())), objects, grid)
 
 

@@ -1,7 +1,7 @@
 """Baselines study: the topographic-map estimator against model fits on the same samples.
 
     python -m sweeps.baseline_study                        # analytic laws, CPU, ~1 min
-    python -m sweeps.baseline_study --noise 0,1 --samples 3 --objects 128
+    python -m sweeps.baseline_study --noise 0,0.1 --samples 3 --objects 128
     python -m sweeps.baseline_study --platform gripper --objects 256 --seeds 1
 
 Every method sees the same n initial samples of the same unknown objects and
@@ -19,7 +19,7 @@ The map is learned on training objects of ``--train-families``; the unknown
 objects come from ``--test-families`` (by default including the linear
 family the map never saw), half of them from the training envelope
 ``--delta-range`` and half from the wider ``--wide-range`` (δ at full-scale
-force, mm).  Sensor noise is swept over ``--noise`` (std, % of full scale),
+force, mm).  Sensor noise is swept over ``--noise`` (std in N, as every sweep),
 the number of samples over ``--samples``; targets are uniform over
 ``--targets`` (fractions of full scale), mostly beyond the samples.
 
@@ -72,7 +72,7 @@ CSV_COLUMNS = [
     "mode",
     "method",
     "umbral_percent",
-    "noise_percent",
+    "noise_N",
     "n_samples",
     "group",
     "objects",
@@ -88,12 +88,13 @@ CSV_COLUMNS = [
 ]
 
 
-def paper_label(u: float) -> str:
-    return f"paper U={u:g}%"
+def map_label(u: float) -> str:
+    """A row of the topographic-map estimator (the paper's architecture) at umbral ``u``."""
+    return f"map U={u:g}%"
 
 
 def method_names(umbrals) -> list[str]:
-    return list(FIT_NAMES) + ["nearest_curve"] + [paper_label(u) for u in umbrals]
+    return list(FIT_NAMES) + ["nearest_curve"] + [map_label(u) for u in umbrals]
 
 
 # ---------------------------------------------------------------- options
@@ -103,11 +104,21 @@ def build_parser() -> argparse.ArgumentParser:
         description=__doc__.split("\n\n")[0],
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
-    p.add_argument(
-        "--platform",
-        choices=rigs.PLATFORMS,
-        default="analytic",
-        help="analytic = exact reference laws (no MuJoCo); gripper/finger = MJX robots (sims)",
+    common.add_options(
+        p,
+        "platform",
+        "seed",
+        "generator",
+        "order",
+        "resolution",
+        "saturation",
+        "max_force",
+        "targets",
+        "train",
+        "rows",
+        "points",
+        "plot",
+        resolution=0.0,
     )
     p.add_argument(
         "--objects", type=int, default=256, help="unknown objects per seed (the stream length)"
@@ -115,19 +126,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--seeds", type=int, default=2, help="independent object sets (pooled in the statistics)"
     )
-    p.add_argument("--seed", type=int, default=0, help="base random seed")
     p.add_argument("--out", default="results/baselines", help="output folder")
     p.add_argument(
         "--noise",
-        default="0,0.5,1,3",
-        help="sensor noise std levels, %% of full scale (--max-force)",
+        default="0,0.05,0.1,0.3",
+        help="sensor noise std levels [N], comma-separated (0.1 N: 1 %% of a 10 N range)",
     )
     p.add_argument(
         "--samples", default="2,3,5", help="numbers of initial samples n, comma-separated"
     )
-    p.add_argument(
-        "--umbrals", default="0,20,100,1e6", help="U values (%%) of the paper's estimator"
-    )
+    p.add_argument("--umbrals", default="0,20,100,1e6", help="U values (%%) of the map's estimator")
     p.add_argument(
         "--mode",
         choices=("position", "force"),
@@ -135,32 +143,8 @@ def build_parser() -> argparse.ArgumentParser:
         help="sampling mode (default: position for analytic/gripper, force for finger)",
     )
     p.add_argument(
-        "--generator",
-        choices=sj.GENERATORS,
-        default="monotone",
-        help="the map's joint displacement generator (see stiffjax.displacement)",
-    )
-    p.add_argument(
-        "--order",
-        type=int,
-        default=2,
-        help="Eq. 5 polynomial's number of coefficients (--generator paper)",
-    )
-    p.add_argument("--resolution", type=float, default=0.0, help="sensor resolution [N] (0 = none)")
-    p.add_argument("--saturation", type=float, default=25.0, help="sensor saturation [N]")
-    p.add_argument(
-        "--max-force",
-        type=float,
-        default=10.0,
-        help="full scale: top of the learned force range [N]",
-    )
-    p.add_argument(
-        "--targets", default="0.1,0.95", help="target ΔF_T range, fractions of --max-force"
-    )
-    p.add_argument(
         "--span", type=float, default=0.5, help="fraction of full scale the initial samples cover"
     )
-    p.add_argument("--train", type=int, default=8, help="training objects of the learning phase")
     p.add_argument(
         "--train-families", default="power,exponential", help="families the map is learned on"
     )
@@ -179,10 +163,8 @@ def build_parser() -> argparse.ArgumentParser:
         default=0.5,
         help="fraction of objects drawn from --wide-range",
     )
-    p.add_argument("--rows", type=int, default=64, help="map rows (ΔF grid)")
-    p.add_argument("--points", type=int, default=32, help="points per learning press")
     p.add_argument(
-        "--ref-noise", type=float, default=1.0, help="noise level (%%) of the summary table"
+        "--ref-noise", type=float, default=0.1, help="noise std [N] of the summary table"
     )
     p.add_argument(
         "--ref-samples", type=int, default=3, help="n of the summary table and of the timings"
@@ -196,12 +178,6 @@ def build_parser() -> argparse.ArgumentParser:
         dest="timing",
         action="store_false",
         help="skip the estimates/s measurement (its columns are left empty)",
-    )
-    p.add_argument(
-        "--no-plot",
-        dest="plot",
-        action="store_false",
-        help="skip baselines.png (plot: %(default)s)",
     )
     return p
 
@@ -243,13 +219,11 @@ def check_args(args):
     if args.objects < 1 or args.seeds < 1 or args.train < 2:
         raise SystemExit("error: --objects and --seeds must be >= 1 and --train >= 2")
     if not args.noise_levels or any(x < 0 for x in args.noise_levels):
-        raise SystemExit("error: --noise levels must be >= 0 (percent of full scale)")
+        raise SystemExit("error: --noise levels must be sensor noise stds >= 0 [N]")
     if not args.sample_counts or min(args.sample_counts) < 2:
         raise SystemExit(
             "error: --samples must be integers >= 2 (two-parameter laws need two samples)"
         )
-    if args.generator == "monotone" and args.order != 2:
-        raise SystemExit("error: --order applies to --generator paper (Eq. 5's polynomial)")
     if any(args.order > n or args.order < 1 for n in args.sample_counts):
         raise SystemExit(f"error: --order {args.order} must be between 1 and every n in --samples")
     if not args.umbral_values or any(u < 0 for u in args.umbral_values):
@@ -429,7 +403,7 @@ def run_analytic(args, base_key, n):
     """All (seed, noise) conditions at once for one n: one compile per n."""
     conds = [(s, x) for s in range(args.seeds) for x in args.noise_levels]
     keys = jnp.stack([jax.random.fold_in(base_key, s) for s, _ in conds])
-    noise = jnp.asarray([x / 100.0 * args.max_force for _, x in conds], jnp.float32)
+    noise = jnp.asarray([x for _, x in conds], jnp.float32)
     data = jax.jit(jax.vmap(partial(analytic_condition, n=n, args=args)))(keys, noise)
     est, added, size = estimate_conditions(data, args)
     objs = jax.tree_util.tree_map(lambda x: x[:, None, :], data["objs"])
@@ -483,7 +457,7 @@ def run_mjx(args, base_key, n, plat):
         key = jax.random.fold_in(base_key, s)
         k = _keys(key)
         sensor = sj.SensorModel(
-            noise_std=x / 100.0 * args.max_force,
+            noise_std=x,
             resolution=args.resolution,
             saturation=args.saturation,
         )
@@ -600,7 +574,7 @@ def statistics(args, n, conds, data, est, force, added, size, rates) -> list[dic
                         "mode": args.mode,
                         "method": name,
                         "umbral_percent": u,
-                        "noise_percent": lvl,
+                        "noise_N": lvl,
                         "n_samples": n,
                         "group": g,
                         "objects": count,
@@ -682,7 +656,7 @@ def measure_rates(args, data) -> dict:
         run, (tmap, stream, jnp.float32(args.umbral_values[0])), sdF.shape[0], args.time_reps
     )
     for u in args.umbral_values:
-        rates[paper_label(u)] = (r_est, r_stream)
+        rates[map_label(u)] = (r_est, r_stream)
     return rates
 
 
@@ -701,7 +675,7 @@ def _pick(rows, **kw):
 def summary(rows, args, wall) -> str:
     """The one-screen summary (also returned as text)."""
     names = method_names(args.umbral_values)
-    ref = dict(noise_percent=args.ref_noise, n_samples=args.ref_samples)
+    ref = dict(noise_N=args.ref_noise, n_samples=args.ref_samples)
     out = io.StringIO()
 
     def table(title, cols, body):
@@ -737,14 +711,14 @@ def summary(rows, args, wall) -> str:
                 "-" if r["estimates_per_s"] is None else f"{r['estimates_per_s']:.2e}",
             ]
         )
-    stream = _pick(rows, method=paper_label(args.umbral_values[0]), group="all", **ref)[0][
+    stream = _pick(rows, method=map_label(args.umbral_values[0]), group="all", **ref)[0][
         "stream_objects_per_s"
     ]
-    body.append(["(paper stream)", "", "", "", "", "", "-" if stream is None else f"{stream:.2e}"])
+    body.append(["(map stream)", "", "", "", "", "", "-" if stream is None else f"{stream:.2e}"])
     table(
         f"Baselines on {args.platform} ({args.mode} control), {args.objects} objects x "
         f"{args.seeds} seeds, "
-        f"noise {args.ref_noise:g}% FS, n={args.ref_samples}; errors in %, wall {wall:.0f} s -> "
+        f"noise {args.ref_noise:g} N, n={args.ref_samples}; errors in %, wall {wall:.0f} s -> "
         f"{args.out}",
         ["method", "dθ med", "dθ p95", "F med", "F p95", "extra press", "est/s"],
         body,
@@ -784,16 +758,16 @@ def summary(rows, args, wall) -> str:
     for name in names:
         vals = [
             f(
-                _pick(rows, method=name, group="all", noise_percent=x, n_samples=args.ref_samples)[
-                    0
-                ]["disp_err_median_percent"],
+                _pick(rows, method=name, group="all", noise_N=x, n_samples=args.ref_samples)[0][
+                    "disp_err_median_percent"
+                ],
                 2,
             )
             for x in args.noise_levels
         ]
         vals += [
             f(
-                _pick(rows, method=name, group="all", noise_percent=args.ref_noise, n_samples=k)[0][
+                _pick(rows, method=name, group="all", noise_N=args.ref_noise, n_samples=k)[0][
                     "disp_err_median_percent"
                 ],
                 2,
@@ -802,9 +776,9 @@ def summary(rows, args, wall) -> str:
         ]
         body.append([name] + vals)
     table(
-        f"Median dθ error %: vs noise (n={args.ref_samples}) | vs n (noise {args.ref_noise:g}%)",
+        f"Median dθ error %: vs noise (n={args.ref_samples}) | vs n (noise {args.ref_noise:g} N)",
         ["method"]
-        + [f"σ={x:g}%" for x in args.noise_levels]
+        + [f"σ={x:g}N" for x in args.noise_levels]
         + [f"n={k}" for k in args.sample_counts],
         body,
     )
@@ -824,7 +798,7 @@ def plot(rows, path, args):
     colour = {name: plt.cm.tab20(i % 20) for i, name in enumerate(names)}
     for name in names:
         ys = [
-            _pick(rows, method=name, group="all", noise_percent=x, n_samples=args.ref_samples)[0][
+            _pick(rows, method=name, group="all", noise_N=x, n_samples=args.ref_samples)[0][
                 "disp_err_median_percent"
             ]
             for x in args.noise_levels
@@ -838,14 +812,14 @@ def plot(rows, path, args):
             ms=4,
         )
         ys = [
-            _pick(rows, method=name, group="all", noise_percent=args.ref_noise, n_samples=k)[0][
+            _pick(rows, method=name, group="all", noise_N=args.ref_noise, n_samples=k)[0][
                 "disp_err_median_percent"
             ]
             for k in args.sample_counts
         ]
         b.plot(args.sample_counts, np.maximum(ys, 1e-4), style[name], color=colour[name], ms=4)
     a.set(
-        xlabel="sensor noise std (% of full scale)",
+        xlabel="sensor noise std [N]",
         ylabel="median |Δθ_T error| (%), 0 drawn at 1e-4",
         yscale="log",
         title=f"(a) error vs noise, n = {args.ref_samples}",
@@ -854,7 +828,7 @@ def plot(rows, path, args):
         xlabel="initial samples n",
         ylabel="median |Δθ_T error| (%)",
         yscale="log",
-        title=f"(b) error vs n, noise {args.ref_noise:g}%",
+        title=f"(b) error vs n, noise {args.ref_noise:g} N",
     )
     a.legend(fontsize=7, ncol=2, title="rls_* overlap their batch fits (λ = 1)", title_fontsize=7)
     groups = (*_family_groups(args), "in_envelope", "out_envelope", "extrapolate")
@@ -863,7 +837,7 @@ def plot(rows, path, args):
         ys = []
         for g in groups:
             r = _pick(
-                rows, method=name, group=g, noise_percent=args.ref_noise, n_samples=args.ref_samples
+                rows, method=name, group=g, noise_N=args.ref_noise, n_samples=args.ref_samples
             )
             ys.append(r[0]["disp_err_median_percent"] if r else np.nan)
         c.bar(
@@ -876,7 +850,7 @@ def plot(rows, path, args):
     c.set(yscale="log", ylabel="median |Δθ_T error| (%)", title="(c) by object group")
     for name in names:
         r = _pick(
-            rows, method=name, group="all", noise_percent=args.ref_noise, n_samples=args.ref_samples
+            rows, method=name, group="all", noise_N=args.ref_noise, n_samples=args.ref_samples
         )[0]
         d.scatter(
             r["extra_presses_per_object"], r["disp_err_p95_percent"], color=colour[name], s=30

@@ -309,17 +309,134 @@ def parse_floats(text: str) -> list[float]:
         raise SystemExit(f"error: expected comma-separated numbers, got {text!r}") from None
 
 
+# The options several sweeps share, declared once: ``add_options(parser, name, ...)``
+# adds them (a sweep may give its own default), ``check_shared_options`` checks them.
+SHARED_OPTIONS = {
+    "platform": (
+        ("--platform",),
+        dict(
+            default="analytic",
+            help="analytic = exact reference laws (no MuJoCo); gripper/finger = MJX robots "
+            "(the sims package)",
+        ),
+    ),
+    "seed": (("--seed",), dict(type=int, default=0, help="base random seed (every draw's key)")),
+    "train": (("--train",), dict(type=int, default=8, help="training objects of the map")),
+    "samples": (("--samples",), dict(type=int, default=3, help="initial samples per object")),
+    "mode": (
+        ("--mode",),
+        dict(
+            choices=("position", "force"),
+            default="position",
+            help="sampling: position control (Eqs. 1-2) or force control (fixed ΔF levels)",
+        ),
+    ),
+    "generator": (
+        ("--generator",),
+        dict(
+            choices=("monotone", "paper"),
+            default="monotone",
+            help="the joint displacement generator: monotone (Δθ_T never falls as ΔF_T rises, "
+            "lies between the samples around it) or paper (Eqs. 5-6 as written); see "
+            "stiffjax.displacement",
+        ),
+    ),
+    "order": (
+        ("--order",),
+        dict(
+            type=int,
+            default=2,
+            help="with --generator paper: Eq. 5's number of polynomial coefficients (2 = line)",
+        ),
+    ),
+    "noise": (("--noise",), dict(type=float, default=0.01, help="sensor noise std [N]")),
+    "resolution": (
+        ("--resolution",),
+        dict(type=float, default=0.005, help="sensor resolution [N] (0 = none)"),
+    ),
+    "saturation": (("--saturation",), dict(type=float, default=25.0, help="sensor saturation [N]")),
+    "max_force": (
+        ("--max-force",),
+        dict(type=float, default=10.0, help="top of the learned force range [N]"),
+    ),
+    "targets": (
+        ("--targets",),
+        dict(default="0.1,0.95", help="target ΔF_T range as fractions of --max-force"),
+    ),
+    "families": (
+        ("--families",),
+        dict(
+            default="power,exponential",
+            help="object families: laws (power, exponential, linear) or, on gripper/finger, "
+            "physics objects (foam, layered, viscoelastic)",
+        ),
+    ),
+    "rows": (("--rows",), dict(type=int, default=64, help="map rows (ΔF grid)")),
+    "points": (("--points",), dict(type=int, default=32, help="points per learning press")),
+    "fresh": (
+        ("--fresh",),
+        dict(action="store_true", help="discard an existing folder's results if options differ"),
+    ),
+    "no_progress": (("--no-progress",), dict(action="store_true", help="no progress bars")),
+    "plot": (
+        ("--no-plot",),
+        dict(dest="plot", action="store_false", help="skip the figures (the CSV is written)"),
+    ),
+}
+
+
+def add_options(parser, *names, **defaults):
+    """Add the shared options ``names`` (keys of :data:`SHARED_OPTIONS`) to ``parser``.
+
+    ``defaults`` overrides a shared option's default for this sweep
+    (``platform``'s choices are :data:`sweeps.rigs.PLATFORMS`).
+    """
+    for name in names:
+        flags, kw = SHARED_OPTIONS[name]
+        kw = dict(kw)
+        if name == "platform":
+            from .rigs import PLATFORMS
+
+            kw["choices"] = PLATFORMS
+        if name in defaults:
+            kw["default"] = defaults.pop(name)
+        parser.add_argument(*flags, **kw)
+    if defaults:
+        raise TypeError(f"defaults for options not added: {sorted(defaults)}")
+
+
 def check_shared_options(args):
     """Refuse the options several sweeps share, before anything is drawn or compiled (SystemExit).
 
     Checks those ``args`` has: a sensor (``noise`` as a number, ``resolution``,
-    ``saturation``), ``max_force``, ``rows``, ``points``, ``families``.  A
-    negative noise std or force range would otherwise run to a plausible
-    table, or fail deep in the learning phase with a message about curves.
+    ``saturation``), ``max_force``, ``rows``, ``points``, ``families``,
+    ``train``, ``samples`` and ``order`` with ``generator``.  A negative noise
+    std or force range would otherwise run to a plausible table, or fail deep
+    in the learning phase with a message about curves.
     """
 
     def has(name):
         return isinstance(getattr(args, name, None), (int, float))
+
+    if has("train") and args.train < 2:
+        raise SystemExit(
+            f"error: --train must be >= 2 (U is a gap between curves), got {args.train}"
+        )
+    if has("samples") and args.samples < 2:
+        raise SystemExit(f"error: --samples must be >= 2, got {args.samples}")
+    if has("order") and getattr(args, "generator", "paper") == "monotone" and args.order != 2:
+        raise SystemExit(
+            f"error: --order {args.order} sets Eq. 5's polynomial, which only --generator paper "
+            "uses: add --generator paper, or leave --order at 2"
+        )
+    if isinstance(getattr(args, "targets", None), str):
+        t = parse_floats(args.targets)
+        if len(t) != 2 or not 0 < t[0] < t[1] <= 1:
+            raise SystemExit("error: --targets must be lo,hi with 0 < lo < hi <= 1")
+    if has("order") and has("samples") and not 1 <= args.order <= args.samples:
+        raise SystemExit(
+            f"error: --order {args.order} must be between 1 and --samples {args.samples}"
+        )
 
     for name, flag in (("noise", "--noise"), ("resolution", "--resolution")):
         if has(name) and not (np.isfinite(getattr(args, name)) and getattr(args, name) >= 0):

@@ -203,14 +203,8 @@ def build_parser() -> argparse.ArgumentParser:
         description=__doc__.split("\n\n")[0],
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
-    p.add_argument("--platform", choices=rigs.PLATFORMS, default="analytic")
+    common.add_options(p, "platform", "train", "families", "max_force", "points", "noise", "seed")
     p.add_argument("--out", default="results/figures")
-    p.add_argument("--train", type=int, default=8)
-    p.add_argument("--families", default="power,exponential")
-    p.add_argument("--max-force", type=float, default=10.0)
-    p.add_argument("--points", type=int, default=32)
-    p.add_argument("--noise", type=float, default=0.01)
-    p.add_argument("--seed", type=int, default=0)
     p.add_argument(
         "--fig6-objects", type=int, default=256, help="objects per seed of the Fig. 6 sweep"
     )

@@ -78,12 +78,6 @@ def build_parser() -> argparse.ArgumentParser:
     )
     ap.add_argument("--umbral", type=float, default=10.0, help="U [%%] of the novelty decision")
     ap.add_argument(
-        "--generator",
-        choices=("monotone", "paper"),
-        default="monotone",
-        help="the map's joint displacement generator (see stiffjax.displacement)",
-    )
-    ap.add_argument(
         "--no-learn",
         dest="learn",
         action="store_false",
@@ -93,16 +87,11 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument(
         "--load", type=float, default=100.0, help="external torque opposing flexion [N·mm]"
     )
-    ap.add_argument("--train", type=int, default=8, help="objects the map is learned on")
     ap.add_argument("--erg", type=int, default=32, help="ERG movements of the VAM learning phase")
     ap.add_argument("--go-A", type=float, default=0.05)
-    ap.add_argument(
-        "--sampling",
-        choices=("force", "position"),
-        default="force",
-        help="initial samples by force control (fixed ΔF levels) or position control (Eq. 1)",
+    common.add_options(
+        ap, "mode", "samples", "generator", "train", "seed", "fresh", mode="force", seed=1
     )
-    ap.add_argument("--samples", type=int, default=3, help="initial samples per object")
     ap.add_argument(
         "--adapt-rounds",
         type=int,
@@ -111,8 +100,6 @@ def build_parser() -> argparse.ArgumentParser:
         "previous round's grasps (sims.adapt_vam_mjx; the MJX finger only, default 1)",
     )
     ap.add_argument("--steps", type=int, default=800)
-    ap.add_argument("--seed", type=int, default=1)
-    ap.add_argument("--fresh", action="store_true")
     return ap
 
 
@@ -133,9 +120,9 @@ def run(a):
     from sims import closed_loop as CL
     from sims.program import N_LEVELS, N_POS
 
-    lo, hi = 2, (N_POS if a.sampling == "position" else N_LEVELS)  # Eq. 5's line needs >= 2
+    lo, hi = 2, (N_POS if a.mode == "position" else N_LEVELS)  # Eq. 5's line needs >= 2
     if not lo <= a.samples <= hi:  # checked before the VAM and the map are learned
-        raise SystemExit(f"error: --samples must be between {lo} and {hi} for {a.sampling} control")
+        raise SystemExit(f"error: --samples must be between {lo} and {hi} for {a.mode} control")
 
     common.enable_compilation_cache()
     options = dict(
@@ -148,7 +135,7 @@ def run(a):
         go_A=a.go_A,
         steps=a.steps,
         seed=a.seed,
-        sampling=a.sampling,
+        mode=a.mode,
         samples=a.samples,
         adapt_rounds=a.adapt_rounds,
         umbral=a.umbral,
@@ -177,7 +164,7 @@ def run(a):
     train = sims.make_objects(jax.random.PRNGKey(a.seed + 200), a.train)
     cdF, cdt = sims.learning_curves(plat, train, max_force=10.0, points=32, batch=batch)
     tmap = sj.learn_map(cdF, cdt)
-    policy = sj.fit_position_policy(cdF, cdt, a.samples) if a.sampling == "position" else None
+    policy = sj.fit_position_policy(cdF, cdt, a.samples) if a.mode == "position" else None
     objs = sims.make_objects(jax.random.PRNGKey(a.seed), a.objects)
     same = np.isin(np.asarray(objs.p1), np.asarray(train.p1)) & np.isin(
         np.asarray(objs.p2), np.asarray(train.p2)
@@ -304,7 +291,7 @@ def run_analytic(a, Ks):
         erg=a.erg,
         go_A=a.go_A,
         seed=a.seed,
-        sampling=a.sampling,
+        mode=a.mode,
         samples=a.samples,
         umbral=a.umbral,
         learn=a.learn,
@@ -315,7 +302,7 @@ def run_analytic(a, Ks):
     vam = pipeline.learn_vam(jax.random.PRNGKey(a.seed + 100), n=max(a.erg, 16))
     train = laws.training_objects(a.train)
     policy = None
-    if a.sampling == "position":
+    if a.mode == "position":
         policy = sj.fit_position_policy(*laws.learning_curves(train, 10.0, 32), a.samples)
     objs = laws.sample_objects(jax.random.PRNGKey(a.seed), a.objects)
     grasp = jax.jit(

@@ -108,7 +108,7 @@ class Rig:
         return self.sim is not None and self.sim.physics
 
     # -- physics ---------------------------------------------------------
-    # on_unreachable (MJX only, see sims.learning_curves): "raise", or "nan"
+    # on_unreachable (MJX only, see sims.learning_curves): "raise", or "nan" (sims' default)
     # rows for objects the platform cannot press through.
     def learning_curves(self, objs, max_force, points, sensor, key, on_unreachable="raise"):
         if self.sim is None:

@@ -90,23 +90,27 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="small CPU version (< 1 min): " + ", ".join(f"--{k} {v}" for k, v in QUICK.items()),
     )
-    p.add_argument(
-        "--platform",
-        choices=rigs.PLATFORMS,
-        default="analytic",
-        help="analytic = exact reference laws; gripper/finger = MJX robots (needs sims)",
-    )
-    p.add_argument("--seed", type=int, default=0, help="base random seed (objects, targets, noise)")
-    p.add_argument(
-        "--train", type=int, default=8, help="learning-set objects of the map (and the paper fit)"
+    common.add_options(
+        p,
+        "platform",
+        "seed",
+        "train",
+        "families",
+        "samples",
+        "generator",
+        "order",
+        "noise",
+        "resolution",
+        "saturation",
+        "max_force",
+        "targets",
+        "rows",
+        "points",
+        "fresh",
+        "plot",
     )
     p.add_argument("--objects", type=int, default=256, help="tuning (train split) objects")
     p.add_argument("--heldout", type=int, default=256, help="objects of each held-out split")
-    p.add_argument(
-        "--families",
-        default="power,exponential",
-        help="families of the learning set and train split",
-    )
     p.add_argument(
         "--heldout-families", default="linear", help="families of the heldout_family split"
     )
@@ -114,21 +118,6 @@ def build_parser() -> argparse.ArgumentParser:
         "--heldout-delta-range",
         default="1.5,16",
         help="δ_ref range [mm at --max-force] of the heldout_family split (training: 2,12)",
-    )
-    p.add_argument(
-        "--samples", type=int, default=3, help="initial samples per object (the paper: 3)"
-    )
-    p.add_argument(
-        "--generator",
-        choices=sj.GENERATORS,
-        default="monotone",
-        help="the map's joint displacement generator (see stiffjax.displacement)",
-    )
-    p.add_argument(
-        "--order",
-        type=int,
-        default=2,
-        help="Eq. 5 polynomial's number of coefficients (--generator paper)",
     )
     p.add_argument(
         "--umbral", type=float, default=50.0, help="the paper's U [%%] (tuning starts from it)"
@@ -159,28 +148,6 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--fixed-umbral", action="store_true", help="do not learn U (only the sampling policy)"
     )
-    p.add_argument("--noise", type=float, default=0.01, help="sensor noise std [N]")
-    p.add_argument("--resolution", type=float, default=0.005, help="sensor resolution [N]")
-    p.add_argument("--saturation", type=float, default=25.0, help="sensor saturation [N]")
-    p.add_argument(
-        "--max-force", type=float, default=10.0, help="top of the learned force range [N]"
-    )
-    p.add_argument(
-        "--targets", default="0.1,0.95", help="target ΔF_T range as fractions of --max-force"
-    )
-    p.add_argument("--rows", type=int, default=64, help="map rows")
-    p.add_argument("--points", type=int, default=32, help="points per learning press")
-    p.add_argument(
-        "--fresh",
-        action="store_true",
-        help="discard an existing folder's results if options differ",
-    )
-    p.add_argument(
-        "--no-plot",
-        dest="plot",
-        action="store_false",
-        help="skip fig_tune_policy.png (plot: %(default)s)",
-    )
     return p
 
 
@@ -196,15 +163,9 @@ def _apply_quick(args, argv):
 
 
 def _check_args(args):
-    if args.objects < 2 or args.heldout < 2 or args.train < 2:
-        raise SystemExit("error: --objects and --heldout must be >= 2 and --train >= 2")
-    if args.generator == "monotone" and args.order != 2:
-        raise SystemExit("error: --order applies to --generator paper (Eq. 5's polynomial)")
-    if args.samples < 2 or not 1 <= args.order <= args.samples:
-        raise SystemExit(
-            f"error: need --samples >= 2 and 1 <= --order <= --samples, got {args.samples}, "
-            f"{args.order}"
-        )
+    common.check_shared_options(args)  # the sensor, --families, --train, --samples, --order ...
+    if args.objects < 2 or args.heldout < 2:
+        raise SystemExit("error: --objects and --heldout must be >= 2")
     if args.steps <= 0 or args.lr <= 0 or not 0 < args.anneal <= 1:
         raise SystemExit("error: --steps and --lr must be > 0 and --anneal in (0, 1]")
     if args.umbral <= 0 or args.penalty < 0 or args.range_penalty < 0:
@@ -215,9 +176,6 @@ def _check_args(args):
             "error: every temperature (--column-temp, --novelty-temp, --branch-temp, --clip-temp, "
             "--sqrt-eps) must be > 0"
         )
-    lo, hi = common.parse_floats(args.targets)
-    if not 0 < lo < hi <= 1:
-        raise SystemExit("error: --targets must be lo,hi with 0 < lo < hi <= 1")
     dlo, dhi = common.parse_floats(args.heldout_delta_range)
     if not 0 < dlo < dhi:
         raise SystemExit("error: --heldout-delta-range must be lo,hi with 0 < lo < hi")
@@ -227,7 +185,6 @@ def _check_args(args):
             f"error: --heldout-families: unknown families {bad}; choose from "
             f"{', '.join(laws.FAMILIES)}"
         )
-    common.check_shared_options(args)  # --families, the sensor, --max-force, --rows, --points
 
 
 # ------------------------------------------------------------ evaluation

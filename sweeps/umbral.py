@@ -60,11 +60,26 @@ def build_parser() -> argparse.ArgumentParser:
         description=__doc__.split("\n\n")[0],
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
-    p.add_argument(
-        "--platform",
-        choices=rigs.PLATFORMS,
-        default="analytic",
-        help="analytic = exact reference laws (no MuJoCo); gripper/finger = MJX robots",
+    common.add_options(
+        p,
+        "platform",
+        "seed",
+        "mode",
+        "samples",
+        "generator",
+        "order",
+        "noise",
+        "resolution",
+        "saturation",
+        "max_force",
+        "targets",
+        "train",
+        "families",
+        "rows",
+        "points",
+        "fresh",
+        "no_progress",
+        "plot",
     )
     p.add_argument(
         "--objects", type=int, default=512, help="unknown objects per seed (the stream length)"
@@ -75,54 +90,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--seeds", type=int, default=3, help="independent object sets / orders (error band)"
     )
-    p.add_argument("--seed", type=int, default=0, help="base random seed")
     p.add_argument("--out", default="results/fig6", help="output folder (resumes if it exists)")
-    p.add_argument(
-        "--mode",
-        choices=("position", "force"),
-        default="position",
-        help="sampling mode: position control (Eqs. 1-2) or force control",
-    )
-    p.add_argument(
-        "--samples", type=int, default=3, help="initial samples per object (the paper: 3)"
-    )
-    p.add_argument(
-        "--generator",
-        choices=sj.GENERATORS,
-        default="monotone",
-        help="joint displacement generator: monotone (Δθ_T never falls as ΔF_T rises) or paper "
-        "(Eqs. 5-6 as written); see stiffjax.displacement",
-    )
-    p.add_argument(
-        "--order",
-        type=int,
-        default=2,
-        help="Eq. 5 polynomial's number of coefficients (2 = line; --generator paper)",
-    )
     p.add_argument(
         "--norm",
         choices=UMBRAL_NORMS,
         default="training",
         help="what U = 100%% stands for (see stiffjax.umbral_unit)",
     )
-    p.add_argument("--noise", type=float, default=0.01, help="sensor noise std [N]")
-    p.add_argument("--resolution", type=float, default=0.005, help="sensor resolution [N]")
-    p.add_argument("--saturation", type=float, default=25.0, help="sensor saturation [N]")
-    p.add_argument(
-        "--max-force", type=float, default=10.0, help="top of the learned force range [N]"
-    )
-    p.add_argument(
-        "--targets", default="0.1,0.95", help="target ΔF_T range as fractions of --max-force"
-    )
-    p.add_argument("--train", type=int, default=8, help="training objects of the learning phase")
-    p.add_argument(
-        "--families",
-        default="power,exponential",
-        help="object families: laws (power, exponential, linear) or, on gripper/finger, "
-        "MuJoCo pin beds (foam, layered, viscoelastic); one source per sweep",
-    )
-    p.add_argument("--rows", type=int, default=64, help="map rows (ΔF grid)")
-    p.add_argument("--points", type=int, default=32, help="points per learning press")
     p.add_argument(
         "--chunk",
         type=int,
@@ -138,15 +112,6 @@ def build_parser() -> argparse.ArgumentParser:
         default="1",
         help="'1' (one device) or 'all' devices (sharded; several processes: see sweeps.sharding)",
     )
-    p.add_argument(
-        "--fresh",
-        action="store_true",
-        help="discard an existing folder's results if options differ",
-    )
-    p.add_argument("--no-progress", action="store_true", help="no progress bars")
-    p.add_argument(
-        "--no-plot", dest="plot", action="store_false", help="skip fig6.png (plot: %(default)s)"
-    )
     return p
 
 
@@ -155,24 +120,15 @@ def _config(args) -> dict:
 
 
 def _check_args(args):
-    if args.objects < 1 or args.seeds < 1 or args.train < 2:
-        raise SystemExit("error: --objects and --seeds must be >= 1 and --train >= 2")
-    if args.generator == "monotone" and args.order != 2:
-        raise SystemExit("error: --order applies to --generator paper (Eq. 5's polynomial)")
-    if not 1 <= args.order <= args.samples:
-        raise SystemExit(
-            f"error: --order {args.order} must be between 1 and --samples {args.samples}"
-        )
-    lo, hi = common.parse_floats(args.targets)
-    if not 0 < lo < hi <= 1:
-        raise SystemExit("error: --targets must be lo,hi with 0 < lo < hi <= 1")
+    common.check_shared_options(args)
+    if args.objects < 1 or args.seeds < 1:
+        raise SystemExit("error: --objects and --seeds must be >= 1")
     if any(u < 0 for u in common.parse_floats(args.umbrals)):
         raise SystemExit("error: --umbrals must be >= 0")
     if args.u_batch < 0 or args.chunk < 0:
         raise SystemExit(
             "error: --u-batch and --chunk must be >= 0 (0 = all U at once / the platform's default)"
         )
-    common.check_shared_options(args)
 
 
 def draw_objects(plat, args, seed_key):

@@ -348,7 +348,7 @@ STUDY = [
     "--seeds",
     "1",
     "--noise",
-    "0,2",
+    "0,0.2",
     "--samples",
     "3",
     "--umbrals",
@@ -392,17 +392,17 @@ def test_study_writes_csv_config_and_png(study):
     assert (
         cfg["options"]["objects"] == 12 and "jax" in cfg["versions"] and "wall_s" in cfg["timing"]
     )
-    assert "paper U=0%" in cfg["summary"]
+    assert "map U=0%" in cfg["summary"]
     assert os.path.getsize(out / "baselines.png") > 1000
     assert not [p for p in os.listdir(out) if p.startswith(".tmp")]
     get = lambda m, x: next(
-        r for r in rows if r["method"] == m and r["noise_percent"] == x and r["group"] == "all"
+        r for r in rows if r["method"] == m and r["noise_N"] == x and r["group"] == "all"
     )
     # U = 0 learns every object (one extra press each); U = 1e6 none.
-    assert get("paper U=0%", 0.0)["extra_presses_per_object"] == 1.0
-    assert get("paper U=1e+06%", 0.0)["extra_presses_per_object"] == 0.0
+    assert get("map U=0%", 0.0)["extra_presses_per_object"] == 1.0
+    assert get("map U=1e+06%", 0.0)["extra_presses_per_object"] == 0.0
     # Without noise the object's own learned curve is (nearly) exact.
-    assert get("paper U=0%", 0.0)["disp_err_median_percent"] < 0.5
+    assert get("map U=0%", 0.0)["disp_err_median_percent"] < 0.5
     assert get("linear", 0.0)["estimates_per_s"] is None  # --no-timing
 
 
@@ -421,8 +421,8 @@ def test_rates_are_measured_for_every_method():
     assert set(rates) == set(baseline_study.method_names(args.umbral_values))
     for name, (per_s, stream) in rates.items():
         assert np.isfinite(per_s) and per_s > 0, name
-        assert (stream is not None) == name.startswith("paper"), name
-    paper = [v for k, v in rates.items() if k.startswith("paper")]
+        assert (stream is not None) == name.startswith("map"), name
+    paper = [v for k, v in rates.items() if k.startswith("map")]
     assert len({v for v in paper}) == 1 and paper[0][1] > 0
 
 

@@ -266,7 +266,7 @@ def test_closed_loop_sweep_adapts_online_and_resumes(tmp_path, monkeypatch):
     with pytest.raises(SystemExit, match="--samples"):
         grasp_study.run(
             grasp_study.build_parser().parse_args(
-                [*argv, "--sampling", "position", "--samples", "1", "--fresh"]
+                [*argv, "--mode", "position", "--samples", "1", "--fresh"]
             )
         )
     cfg = json.loads((out / "config.json").read_text())

@@ -32,7 +32,7 @@ SWEEP = [
     "--no-progress",
     "--no-plot",
 ]
-# The README's two ways ("Scaling past one device"): the variables each host sets by hand,
+# The two ways of docs/scaling.md ("Scaling past one device"): the variables each host sets by hand,
 # and the launcher on one box.
 BY_HAND = ("JAX_COORDINATOR_ADDRESS=", "JAX_NUM_PROCESSES=", "JAX_PROCESS_ID=")
 LAUNCH = "python -m sweeps.launch --processes 2 --cpu-devices 2 -- python -m sweeps.umbral"
@@ -127,7 +127,7 @@ def reference(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def killed(tmp_path_factory):
-    """2 processes x 2 CPU devices started by hand (the README's variables, on 127.0.0.1);
+    """2 processes x 2 CPU devices started by hand (docs/scaling.md's variables, on 127.0.0.1);
     process 1 dies after its 2nd unit: the training curves, then its simulation chunk
     (sim_s1_c0; process 0 simulated sim_s0_c0; sim_s2_c0 is the next round's)."""
     tmp = tmp_path_factory.mktemp("killed")
@@ -219,12 +219,11 @@ def test_mjx_two_processes_csv_equals_one_process(tmp_path):
     _assert_same_csv(tmp_path / "one" / "umbral.csv", tmp_path / "two" / "umbral.csv", rows=4)
 
 
-def test_readme_shows_the_commands_run_here():
-    with open(os.path.join(ROOT, "README.md")) as f:
-        text = f.read()
-    section = text.split("## Scaling past one device", 1)[-1].split("\n## ", 1)[0]
+def test_docs_show_the_commands_run_here():
+    with open(os.path.join(ROOT, "docs", "scaling.md")) as f:
+        section = f.read()
     assert LAUNCH in section and all(v in section for v in BY_HAND), (
-        "README's 'Scaling past one device' should show the commands tests/test_multihost.py "
+        "docs/scaling.md should show the commands tests/test_multihost.py "
         f"runs: {LAUNCH!r} and {BY_HAND}"
     )
 

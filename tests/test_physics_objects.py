@@ -246,10 +246,11 @@ def test_object_the_platform_cannot_press_through_is_flagged_not_made_up(plat, o
     """A bed too soft for 10 N within the stroke: a NaN row flagged STROKE, and counted."""
     soft = _with(objs, k_pin=np.where(np.arange(N)[:, None] == 2, objs.k_pin / 200, objs.k_pin))
     soft = _with(soft, k_arm=np.where(np.arange(N)[:, None] == 2, soft.k_arm / 200, soft.k_arm))
-    _, cdt = sims.learning_curves(plat, soft, 10.0, 32, sensor=IDEAL, on_unreachable="nan", batch=N)
+    with pytest.warns(UserWarning, match=r"1 of \d+ object\(s\) could not finish.*end of stroke"):
+        _, cdt = sims.learning_curves(plat, soft, 10.0, 32, sensor=IDEAL, batch=N)  # NaN: default
     assert np.all(np.isnan(cdt[2])) and np.all(np.isfinite(np.delete(cdt, 2, axis=0)))
-    with pytest.raises(ValueError, match=r"1 object\(s\) could not finish.*end of stroke"):
-        sims.learning_curves(plat, soft, 10.0, 32, sensor=IDEAL, batch=N)
+    with pytest.raises(ValueError, match=r"1 of \d+ object\(s\) could not finish.*end of stroke"):
+        sims.learning_curves(plat, soft, 10.0, 32, sensor=IDEAL, on_unreachable="raise", batch=N)
 
 
 def test_sweep_family_names_match_sims():
@@ -266,7 +267,7 @@ def test_fig6_sweep_runs_on_physics_objects(tmp_path, monkeypatch):
     from sweeps import umbral
 
     sim = sims.load("finger", objects="physics", chunk=N)
-    monkeypatch.setattr(SP, "load", lambda name, families=None: SP.Platform(name, sim.unit, sim))
+    monkeypatch.setattr(SP, "load", lambda name, families=None: SP.Rig(name, sim.unit, sim))
     argv = [
         "--platform", "finger", "--families", "foam,layered,viscoelastic", "--objects", "6",
         "--seeds", "1", "--train", "3", "--umbrals", "0,1e6", "--points", "16", "--rows", "16",

@@ -392,8 +392,9 @@ def test_unreachable_object_is_flagged_not_made_up(objs):
     assert not ok[1] and np.isnan(truth[1])
     assert ok[[0, 2, 3, 4, 5]].all() and np.all(np.isfinite(truth[[0, 2, 3, 4, 5]]))
     with pytest.raises(ValueError, match="could not finish"):
-        sims.learning_curves(f, soft, max_force=5.0)
-    dF, dth = sims.learning_curves(f, soft, max_force=5.0, on_unreachable="nan", sensor=IDEAL)
+        sims.learning_curves(f, soft, max_force=5.0, on_unreachable="raise")
+    with pytest.warns(UserWarning, match="1 of 6 object"):  # the default: NaN rows, counted
+        dF, dth = sims.learning_curves(f, soft, max_force=5.0, sensor=IDEAL)
     assert np.all(np.isnan(dth[1])) and np.all(np.isfinite(dth[[0, 2]]))
 
 
