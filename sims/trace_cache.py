@@ -5,7 +5,7 @@ program, but every process still *traces* it first (a vmap over a while loop
 over a scan of ``mjx.step``: seconds of Python) just to find the cache key.
 :class:`TracedProgram` stores the traced program as serialized StableHLO
 next to that cache and, in a later process, deserializes it instead of
-tracing; the compile then comes from the persistent cache as before.
+tracing; the compile then comes from the persistent cache.
 
 The key covers everything the trace depends on: the source of ``sims`` and
 ``stiffjax`` (models included), the platform's constants, the program's
@@ -183,7 +183,7 @@ class TracedProgram:
                 tmp.write_bytes(exported.serialize())
                 os.replace(tmp, path)  # atomic: a concurrent reader sees all or nothing
             return jax.jit(exported.call)
-        except Exception as e:  # an export JAX refuses here (e.g. a custom call): trace as before
+        except Exception as e:  # an export JAX refuses here (e.g. a custom call): trace it
             warnings.warn(
                 f"stiffjax: program not exported ({type(e).__name__}: {e}); tracing it each run",
                 stacklevel=3,

@@ -351,8 +351,7 @@ def test_estimate_out_writes_the_file_not_stdout(learned, grasps, tmp_path, caps
 
 
 def test_one_object_file_output_unchanged(learned, tmp_path, capsys):
-    """No object column: the one-object text and JSON, byte for byte as before (and --force still
-    needed)."""
+    """No object column: the one-object text and JSON layout (and --force still needed)."""
     d, _ = learned
     s = tmp_path / "s.csv"
     write_samples(s)
