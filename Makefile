@@ -32,4 +32,4 @@ bench: $(STAMP)
 	$(BIN)/python -m benchmarks.estimator_bench $(ARGS)
 
 clean:
-	rm -rf $(VENV) results
+	rm -rf $(VENV) results .hypothesis .pytest_cache

@@ -1,11 +1,27 @@
-"""Shared test settings: the hypothesis profiles.
+"""Shared test settings: the hypothesis profiles, a fresh JAX compilation cache, the xdist groups.
 
-``ci`` (the default) draws a fixed, derandomized set of examples, so every run of the suite
-checks the same cases in the same time; ``HYPOTHESIS_PROFILE=dev`` searches wider and longer.
+Hypothesis: ``ci`` (the default) draws a fixed, derandomized set of examples, so every run of the
+suite checks the same cases in the same time; ``HYPOTHESIS_PROFILE=dev`` searches wider and longer.
+
+JAX's persistent compilation cache is on from the start of the session, in a fresh folder of
+each test process (``STIFFJAX_TEST_JAX_CACHE=DIR`` keeps it in ``DIR`` instead, across runs):
+every test runs the programs as a sweep does (a sweep's ``main`` turns the cache on, and with it
+the stored traces of :mod:`sims.trace_cache`), whichever test ran first; two platforms or jitted
+functions that build the same program compile it once; a run never reads or fills the user's
+``~/.cache/stiffjax-jax``, so it takes as long on every machine and every time (cold).  The
+sweeps a test starts in a subprocess inherit the folder (``STIFFJAX_JAX_CACHE``).
+
+xdist (``-n 2`` in the pytest options): a module's tests stay on one worker, so its
+module-scoped fixtures are built once; the modules listed in :data:`GROUPS` share one worker
+too, because they run the same compiled programs (the MJX press of a platform at one call
+shape).
 """
 
 import os
+import shutil
+import tempfile
 
+import pytest
 from hypothesis import HealthCheck, settings
 
 settings.register_profile(
@@ -24,3 +40,44 @@ settings.register_profile(
     suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
 )
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
+
+
+def _compilation_cache():
+    """Turn on JAX's persistent compilation cache in this process's own folder."""
+    from sweeps import common
+
+    worker = os.environ.get("PYTEST_XDIST_WORKER", "main")
+    keep = os.environ.get("STIFFJAX_TEST_JAX_CACHE")
+    if keep:
+        path = os.path.join(keep, worker)  # one folder per worker: writes are not atomic
+        os.makedirs(path, exist_ok=True)
+    else:
+        path = tempfile.mkdtemp(prefix=f"stiffjax-test-jax-{worker}-")
+    os.environ["STIFFJAX_JAX_CACHE"] = path  # what a sweep's main (and a subprocess) uses
+    common.enable_compilation_cache(path)
+    return None if keep else path
+
+
+def pytest_configure(config):
+    config._stiffjax_jax_cache = _compilation_cache()
+
+
+def pytest_unconfigure(config):
+    path = getattr(config, "_stiffjax_jax_cache", None)
+    if path:
+        shutil.rmtree(path, ignore_errors=True)
+
+
+# Modules that run the same compiled programs: each group runs on one xdist worker.
+GROUPS = {
+    "mjx_law": ("test_sims.py", "test_closed_loop.py"),
+}
+
+
+@pytest.hookimpl(tryfirst=True)
+def pytest_collection_modifyitems(config, items):
+    group_of = {name: g for g, names in GROUPS.items() for name in names}
+    for item in items:
+        name = item.path.name
+        rel = os.path.relpath(str(item.path), str(config.rootpath))
+        item.add_marker(pytest.mark.xdist_group(group_of.get(name, rel)))

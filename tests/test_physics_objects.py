@@ -43,6 +43,17 @@ def _with(objs, **fields):
     return objs._replace(**{k: np.asarray(v, np.float32) for k, v in fields.items()})
 
 
+@pytest.fixture(scope="module", autouse=True)
+def traced_here():
+    """Every program of this module traced in this process, never loaded from a stored trace:
+    the fixture `pressed` must trace it with the laws refused, and the later calls of the
+    same platform and shape then run that one compiled program (a stored trace would be
+    compiled again)."""
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("STIFFJAX_TRACE_CACHE", "0")
+        yield
+
+
 @pytest.fixture(scope="module")
 def objs():
     return _objects()
@@ -77,7 +88,6 @@ def pressed(plat, objs):
         mp.setattr(laws, name, refuse)
     mp.setattr(program, "displacement", refuse)
     mp.setattr(acquisition, "displacement", refuse)
-    mp.setenv("STIFFJAX_TRACE_CACHE", "0")  # trace here, never load a stored trace
     try:
         drawn = sims.make_objects(jax.random.PRNGKey(3), N, ("foam", "layered", "viscoelastic"))
         cdF, cdt = sims.learning_curves(plat, objs, 10.0, 32, sensor=IDEAL, batch=N)

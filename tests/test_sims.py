@@ -248,7 +248,7 @@ def test_noisy_position_samples_never_read_below_contact():
     plat = sims.load("gripper")
     tr = laws.training_objects(8)
     policy = sj.fit_position_policy(
-        *sims.learning_curves(plat, tr, max_force=10.0, points=32, sensor=IDEAL), n=3
+        *sims.learning_curves(plat, tr, max_force=10.0, points=32, sensor=IDEAL, batch=N), n=3
     )
     policy = policy._replace(first_step=policy.first_step * 0.05)
     objs = laws.sample_objects(jax.random.PRNGKey(5), 64)
@@ -261,6 +261,7 @@ def test_noisy_position_samples_never_read_below_contact():
         sensor=SensorModel(0.1, 0.0),
         key=jax.random.PRNGKey(1),
         on_unreachable="nan",
+        batch=N,  # the fixtures' program: 11 calls of N (the keys are per object, not per call)
     )
     ok = np.isfinite(sdF)
     assert ok.mean() > 0.9
@@ -296,13 +297,14 @@ def test_batched_equals_unbatched_and_keys_are_deterministic(objs):
     c = sims.acquire_samples(plat, objs, mode="force", n=3, sensor=noisy, key=jax.random.PRNGKey(8))
     np.testing.assert_array_equal(a[1], b[1])
     assert not np.array_equal(a[1], c[1])
-    # one object alone (a vmap of width 1) gives what it gives inside the batch
+    # one object alone gives what it gives inside the batch: its call pads it with copies of
+    # itself (batch=N, the fixtures' program), so no other object is in its call
     i = 3
     single = program.run(
         plat,
         program.make_jobs(_obj_batch(objs, i), jax.random.PRNGKey(0), levels=[2.0, 5.0]),
         program.make_shared(None, IDEAL, FC),
-        chunk=1,
+        batch=N,
     )
     batch = program.run(
         plat,
@@ -344,7 +346,8 @@ def test_fixed_call_shape_pads_and_splits_without_recompiling(objs):
         small = sims.learning_curves(plat, sub, max_force=10.0, points=32, sensor=IDEAL, batch=N)
     finally:
         jax.monitoring.unregister_event_duration_listener(on_compile)
-    assert "jit(run)" not in built, built
+    # (the press program is jit(run); jit(call) when it runs from its stored trace)
+    assert not {"jit(run)", "jit(call)"} & set(built), built
     np.testing.assert_allclose(big, ref[idx], rtol=1e-6)
     np.testing.assert_allclose(small[1], cdt[idx[:2]], rtol=1e-6)
 

@@ -133,22 +133,9 @@ def test_programs_compiled_ahead_get_the_shapes_the_sweep_calls_them_with(tmp_pa
         (umbral, "_sweep_jit"),
     ):
         monkeypatch.setattr(mod, name, recording(name, getattr(mod, name)))
-    argv = [
-        "--objects",
-        "20",
-        "--umbrals",
-        "0,50,300",
-        "--seeds",
-        "2",
-        "--u-batch",
-        "2",
-        "--no-progress",
-        "--no-plot",
-        "--out",
-        str(tmp_path / "s"),
-    ]
+    argv = [*SMALL, "--no-plot", "--out", str(tmp_path / "s")]  # the shapes `done` compiled
     args = umbral.build_parser().parse_args(argv)
-    ahead = umbral.ahead_specs(args, np.asarray([0, 50, 300], np.float32))
+    ahead = umbral.ahead_specs(args, np.asarray([0, 20, 100, 1000], np.float32))
     umbral.main(argv)
     names = {"learn_map": 0, "fit_position_policy": 1, "_sweep_jit": 2, "stream_columns": 3}
     for name, i in names.items():
@@ -219,9 +206,31 @@ MJX_SMALL = [
 ]
 
 
+CALL = 6  # objects per call of the press program: tests/test_sims.py's N (one compile for both)
+
+
 @pytest.fixture(scope="module")
-def mjx_done(tmp_path_factory):
-    pytest.importorskip("sims")
+def small_calls():
+    """The sweeps' MJX gripper pressing in calls of CALL objects (sims.load's chunk; on a CPU
+    the sweep's default is 128, padding the 24 objects of MJX_SMALL up to it)."""
+    sims = pytest.importorskip("sims")
+    from sweeps import rigs
+
+    load = rigs.load
+
+    def small(name, families=None):
+        rig = load(name, families)
+        return (
+            rig if rig.sim is None else rigs.Rig(rig.name, rig.units, sims.load(name, chunk=CALL))
+        )
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(rigs, "load", small)
+        yield
+
+
+@pytest.fixture(scope="module")
+def mjx_done(tmp_path_factory, small_calls):
     out = tmp_path_factory.mktemp("mjx") / "gripper"
     umbral.main([*MJX_SMALL, "--out", str(out)])
     return out
