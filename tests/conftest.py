@@ -14,7 +14,7 @@ sweeps a test starts in a subprocess inherit the folder (``STIFFJAX_JAX_CACHE``)
 xdist (``-n 2`` in the pytest options): a module's tests stay on one worker, so its
 module-scoped fixtures are built once; the modules listed in :data:`GROUPS` share one worker
 too, because they run the same compiled programs (the MJX press of a platform at one call
-shape).
+shape), and so do the modules of tests/cli/ (its package-scoped fixtures).
 """
 
 import os
@@ -70,14 +70,18 @@ def pytest_unconfigure(config):
 
 # Modules that run the same compiled programs: each group runs on one xdist worker.
 GROUPS = {
-    "mjx_law": ("test_sims.py", "test_closed_loop.py"),
+    # the law objects' MJX gripper and finger at 6 objects a call
+    "mjx_law": ("test_sims.py", "test_closed_loop.py", "test_sweeps.py"),
 }
 
 
 @pytest.hookimpl(tryfirst=True)
 def pytest_collection_modifyitems(config, items):
+    """Mark every test with its xdist group: GROUPS, tests/cli/ as one (its package-scoped
+    fixtures), else its module."""
     group_of = {name: g for g, names in GROUPS.items() for name in names}
+    here = os.path.dirname(os.path.abspath(__file__))
     for item in items:
-        name = item.path.name
-        rel = os.path.relpath(str(item.path), str(config.rootpath))
-        item.add_marker(pytest.mark.xdist_group(group_of.get(name, rel)))
+        rel = os.path.relpath(str(item.path), here)
+        group = group_of.get(rel, "cli" if rel.startswith("cli" + os.sep) else rel)
+        item.add_marker(pytest.mark.xdist_group(group))
