@@ -21,8 +21,9 @@ fig6: $(STAMP)
 figures: $(STAMP)
 	$(BIN)/python -m sweeps.figures --out results/figures $(ARGS)
 
+# the suite's JAX compilation cache: .jax_cache/ (cold in a fresh clone, warm on a rerun)
 test: $(STAMP)
-	$(BIN)/python -m pytest $(ARGS)
+	STIFFJAX_TEST_JAX_CACHE=$(CURDIR)/.jax_cache $(BIN)/python -m pytest $(ARGS)
 
 lint: $(STAMP)
 	$(BIN)/ruff check .
@@ -32,4 +33,4 @@ bench: $(STAMP)
 	$(BIN)/python -m benchmarks.estimator_bench $(ARGS)
 
 clean:
-	rm -rf $(VENV) results .hypothesis .pytest_cache
+	rm -rf $(VENV) results .hypothesis .pytest_cache .jax_cache
