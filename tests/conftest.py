@@ -71,7 +71,11 @@ def pytest_unconfigure(config):
 # Modules that run the same compiled programs: each group runs on one xdist worker.
 GROUPS = {
     # the law objects' MJX gripper and finger at 6 objects a call
-    "mjx_law": ("test_sims.py", "test_closed_loop.py", "test_sweeps.py"),
+    "mjx_law": (
+        os.path.join("sims", "test_platforms.py"),
+        os.path.join("sims", "test_grasp.py"),
+        os.path.join("sweeps", "test_umbral.py"),
+    ),
 }
 
 

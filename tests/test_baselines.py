@@ -14,8 +14,7 @@ import pytest
 import stiffjax as sj
 from stiffjax import baselines, laws
 
-sys.path.insert(0, os.path.dirname(__file__))  # tests/npref.py, the NumPy reference of the map
-from npref import Map as NpMap  # noqa: E402
+from .npref import Map as NpMap  # the NumPy reference of the map
 
 LEVELS = jnp.asarray([1.0, 2.0, 3.0])
 TARGETS = jnp.asarray([0.5, 2.5, 6.0, 10.0, 20.0])  # inside and far beyond the samples

@@ -16,7 +16,7 @@ import pytest
 
 from sweeps import launch, sharding, umbral
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 # Uneven everywhere: 37 objects over a process's 2 devices; 1 chunk per seed, so 3 simulation
 # (and reach) units for 2 processes; --u-batch 1: 1 U stream per estimation call for 2
 # processes (4 devices).
@@ -223,7 +223,7 @@ def test_docs_show_the_commands_run_here():
     with open(os.path.join(ROOT, "docs", "scaling.md")) as f:
         section = f.read()
     assert LAUNCH in section and all(v in section for v in BY_HAND), (
-        "docs/scaling.md should show the commands tests/test_multihost.py "
+        "docs/scaling.md should show the commands tests/sweeps/test_launch.py "
         f"runs: {LAUNCH!r} and {BY_HAND}"
     )
 

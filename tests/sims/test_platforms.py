@@ -19,7 +19,7 @@ try:  # an editable install made before sims/__init__.py existed maps sims as a 
 
     _ = sims.load
 except AttributeError:  # pragma: no cover - environment fix-up
-    sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))))
     for k in [k for k in sys.modules if k == "sims" or k.startswith("sims.")]:
         del sys.modules[k]
     import sims

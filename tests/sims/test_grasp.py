@@ -4,9 +4,9 @@ References are independent of MJX: the analytic inverse of the muscle model
 (stiffjax.joint.tensions_for), the finger's geometry (lever 100 cos θ mm),
 the static equilibrium of the muscle model against the object's law
 (closed_loop.predicted_force, a bisection on the law), and the MJX press's
-own ground truth.  One batch shape (6 objects, tests/test_sims.py's, whose press program this
-module shares: conftest.GROUPS) and one run length, so the press program and the closed loop
-compile once each.
+own ground truth.  One batch shape (6 objects, that of tests/sims/test_platforms.py, whose
+press program this module shares: conftest.GROUPS) and one run length, so the press program
+and the closed loop compile once each.
 """
 
 import jax
@@ -21,7 +21,7 @@ from stiffjax.validate import StiffjaxInputError
 sims = pytest.importorskip("sims")
 from sims import closed_loop as CL  # noqa: E402
 
-N = 6  # tests/test_sims.py's N: one press program for both
+N = 6  # tests/sims/test_platforms.py's N: one press program for both
 F_T = 5.0
 
 

@@ -206,7 +206,7 @@ MJX_SMALL = [
 ]
 
 
-CALL = 6  # objects per call of the press program: tests/test_sims.py's N (one compile for both)
+CALL = 6  # objects per press call: tests/sims/test_platforms.py's N (one compile for both)
 
 
 @pytest.fixture(scope="module")
