@@ -77,7 +77,7 @@ def bench_latency(tmap, calls=2000):
     call_aot()
     ta = np.array([_timed(call_aot) for _ in range(calls)])
     # the NumPy reference for one object
-    ref = _np_estimator(tmap)
+    ref = numpy_estimator(tmap)
     tn = np.array(
         [_timed(lambda: ref(s_dF[None], s_dt[None], np.array([t]))) for _ in range(calls)]
     )
@@ -107,7 +107,7 @@ def _timed(fn):
 
 
 # ------------------------------------------------------------------ NumPy reference
-def _np_estimator(tmap):
+def numpy_estimator(tmap):
     """Vectorised-per-object NumPy estimator (float32 like the JAX one, the default monotone
     generator), a loop-free baseline."""
     z = np.asarray(tmap.z)[:, : int(tmap.size)]
@@ -306,7 +306,7 @@ def bench_throughput(
                 }
             )
         if b <= 1_000_000:
-            ref = _np_estimator(tmap)
+            ref = numpy_estimator(tmap)
             a, c, d = (np.asarray(x) for x in (sdF, sdt, tgt))
             tn = timeit(lambda: ref(a, c, d), repeat=max(1, min(repeat, 3)), warmup=1)
             rows.append(

@@ -11,8 +11,8 @@ capacity of 256, 64 rows, U = 10 %):
 * ``RealtimeEstimator(backend="xla")``: one AOT-compiled XLA call;
 * ``jax.jit(estimate_unchecked)``: the library's jitted estimate;
 * the NumPy reference: the estimator's algorithm vectorised per object in
-  NumPy (column choice, Eq. 3, Eq. 5 line, Eq. 6), as ``benchmarks/estimator_bench.py``
-  times it: the yardstick of issue #22's ratio;
+  NumPy (column choice, Eq. 3, DP, the monotone generator), the one
+  ``benchmarks/estimator_bench.py`` times: the yardstick of the ratio;
 * ``add_curve``: a novel object learned on the numba path (checks, resample, column write).
 
 The machine is shared, so the paths are interleaved: ``--blocks`` rounds,
@@ -39,6 +39,8 @@ import numpy as np
 import stiffjax as sj
 from stiffjax import laws
 
+from .estimator_bench import numpy_estimator
+
 
 def setup(capacity=256, active=64, rows=64, objects=64):
     cdF, cdt = laws.learning_curves(laws.training_objects(active), 10.0, 32)
@@ -59,33 +61,9 @@ def setup(capacity=256, active=64, rows=64, objects=64):
 
 
 def numpy_reference(tmap):
-    """The estimator vectorised per object in NumPy (float32 map), as in
-    benchmarks/estimator_bench.py."""
-    z = np.asarray(tmap.z)[:, : int(tmap.size)]
-    step = float(tmap.row_dF[1] - tmap.row_dF[0])
-    gap = float(tmap.gap)
-    rows = z.shape[0]
-
-    def run(s_dF, s_dt, tgt, umbral=10.0):
-        pos = s_dF / step
-        i = np.clip(np.floor(pos), 0, rows - 2).astype(int)
-        t = (pos - i)[..., None]
-        zs = z[i] * (1 - t) + z[i + 1] * t  # [B, n, C]
-        j = np.argmin(((s_dt[..., None] - zs) ** 2).sum(1), axis=1)
-        zn = np.take_along_axis(zs, j[:, None, None], 2)[..., 0]
-        d = s_dt**2 - zn**2
-        err = np.sign(d) * np.sqrt(np.abs(d))
-        dp = np.abs(err).max(1)
-        x, y = s_dF, err
-        xm, ym = x.mean(1, keepdims=True), y.mean(1, keepdims=True)
-        b = ((x - xm) * (y - ym)).sum(1) / np.maximum(((x - xm) ** 2).sum(1), 1e-30)
-        err_t = ym[:, 0] + b * (tgt - xm[:, 0])
-        pt = tgt / step
-        it = np.clip(np.floor(pt), 0, rows - 2).astype(int)
-        tt = pt - it
-        zt = z[it, j] * (1 - tt) + z[it + 1, j] * tt
-        return np.sqrt(np.maximum(0, np.sign(err_t) * err_t**2 + zt**2)), dp > umbral / 100 * gap
-
+    """:func:`benchmarks.estimator_bench.numpy_estimator` (the estimator with its default
+    generator, vectorised per object in NumPy) called on one object."""
+    run = numpy_estimator(tmap)
     return lambda a, b, t: run(a[None], b[None], np.array([t]))
 
 

@@ -116,6 +116,26 @@ def _cross(a0, f0, a1, f1, level):
     return a0 + s * (a1 - a0)
 
 
+def _warm_start(engine: Engine, ids, v):
+    """Every object at the start pose moving at ``v`` [model units / s] into its bed, as
+    :func:`sims.platforms.initial_data` starts a press: the actuated joint a hair past zero,
+    the pad and the middle pin moving together."""
+    plat, lay = engine.plat, engine.plat.layout
+    n = len(ids)
+    q0 = np.zeros((n, engine.model.nq))
+    v0 = np.zeros((n, engine.model.nv))
+    q0[:, list(plat.qpos_act)] = 1e-8 if plat.name == "gripper" else 1e-7
+    mid = lay.pin_dof[lay.pins // 2]
+    if plat.name == "gripper":
+        v0[:, list(plat.dof_act)] = 0.5 * v[:, None]
+        v0[:, lay.obj_dof[0]] = -0.5 * v
+        v0[:, mid] = v
+    else:
+        v0[:, plat.dof_act[0]] = v
+        v0[:, mid] = v * plat.lever
+    engine.qpos[ids], engine.qvel[ids] = q0, v0
+
+
 def run(
     engine: Engine, jobs: program.PressJob, shared: program.PressShared, max_steps=None, seed=0
 ) -> program.PressResult:
@@ -139,24 +159,11 @@ def run(
     b = engine.batch
     ids = np.arange(n)
     b.reset(ids=ids)
-    qpos, qvel = engine.qpos, engine.qvel
-    lay = plat.layout
+    qpos = engine.qpos
     is_reach = _np(jobs.mode) == program.REACH
     speed = np.full(n, plat.press_speed, np.float64)  # API units / s
     v = speed / plat.scale
-    # warm start (sims.platforms.initial_data)
-    q0 = np.zeros((n, engine.model.nq))
-    v0 = np.zeros((n, engine.model.nv))
-    q0[:, list(plat.qpos_act)] = 1e-8 if plat.name == "gripper" else 1e-7
-    mid = lay.pin_dof[lay.pins // 2]
-    if plat.name == "gripper":
-        v0[:, list(plat.dof_act)] = 0.5 * v[:, None]
-        v0[:, lay.obj_dof[0]] = -0.5 * v
-        v0[:, mid] = v
-    else:
-        v0[:, plat.dof_act[0]] = v
-        v0[:, mid] = v * plat.lever
-    qpos[ids], qvel[ids] = q0, v0
+    _warm_start(engine, ids, v)
 
     levels, truth = _np(jobs.levels).astype(np.float64), _np(jobs.truth).astype(np.float64)
     target, f_safe = _np(jobs.target).astype(np.float64), _np(jobs.f_safe).astype(np.float64)
@@ -447,20 +454,8 @@ def cycle(engine: Engine, objs, depth, hold_s: float = 0.0):
     b = engine.batch
     ids = np.arange(n)
     b.reset(ids=ids)
-    lay = plat.layout
     v = np.full(n, plat.press_speed / plat.scale)
-    q0 = np.zeros((n, engine.model.nq))
-    v0 = np.zeros((n, engine.model.nv))
-    q0[:, list(plat.qpos_act)] = 1e-8 if plat.name == "gripper" else 1e-7
-    mid = lay.pin_dof[lay.pins // 2]
-    if plat.name == "gripper":
-        v0[:, list(plat.dof_act)] = 0.5 * v[:, None]
-        v0[:, lay.obj_dof[0]] = -0.5 * v
-        v0[:, mid] = v
-    else:
-        v0[:, plat.dof_act[0]] = v
-        v0[:, mid] = v * plat.lever
-    engine.qpos[ids], engine.qvel[ids] = q0, v0
+    _warm_start(engine, ids, v)
     top = np.broadcast_to(np.asarray(depth, np.float64), (n,)) / plat.scale
     t_in = top / v
     t_hold = t_in + hold_s
