@@ -57,6 +57,7 @@ from .polynomial import polyfit, polyval
 from .realtime import RealtimeEstimator, RealtimeResult
 from .sampling import fit_position_policy, force_levels, next_step, sample_position
 from .sensor import SensorModel, check_sensor, read_force
+from .status import Status, describe_status
 from .stream import run_stream, stream_columns
 from .topomap import (
     add_curve,
@@ -68,26 +69,11 @@ from .topomap import (
     resample_curve,
 )
 from .types import (
-    STATUS_CAPACITY_FULL,
-    STATUS_DEGENERATE,
-    STATUS_EQ6_CLIPPED,
-    STATUS_EXPONENT_CLIPPED,
-    STATUS_K_RANGE,
-    STATUS_NONFINITE,
-    STATUS_NOT_SETTLED,
-    STATUS_OK,
-    STATUS_SAMPLE_EXTRAPOLATED,
-    STATUS_SAMPLES_UNORDERED,
-    STATUS_TARGET_EXTRAPOLATED,
-    STATUS_UNREACHABLE,
-    STATUS_VAM_UNSTABLE,
     Estimate,
     PositionPolicy,
-    Status,
     Stream,
     StreamOut,
     TopoMap,
-    describe_status,
 )
 from .validate import StiffjaxInputError
 from .vam import (
@@ -114,19 +100,6 @@ __all__ = [
     "PositionPolicy",
     "RealtimeEstimator",
     "RealtimeResult",
-    "STATUS_CAPACITY_FULL",
-    "STATUS_DEGENERATE",
-    "STATUS_EQ6_CLIPPED",
-    "STATUS_EXPONENT_CLIPPED",
-    "STATUS_K_RANGE",
-    "STATUS_NONFINITE",
-    "STATUS_NOT_SETTLED",
-    "STATUS_OK",
-    "STATUS_SAMPLES_UNORDERED",
-    "STATUS_SAMPLE_EXTRAPOLATED",
-    "STATUS_TARGET_EXTRAPOLATED",
-    "STATUS_UNREACHABLE",
-    "STATUS_VAM_UNSTABLE",
     "SensorModel",
     "Status",
     "StiffjaxInputError",

@@ -25,8 +25,8 @@ Degenerate samples never give NaN: with no usable sample (nothing moved, or
 no force felt) the estimate is the largest sampled Δθ (0 when nothing moved:
 an infinitely stiff object); with a single distinct sample a two-parameter
 law falls back to the secant through it (F = (ΔF/Δθ) δ).  Both set
-:data:`STATUS_DEGENERATE` in the status returned with ``with_status=True``.
-Non-finite or negative input gives NaN *with* ``STATUS_NONFINITE`` (as
+:attr:`Status.DEGENERATE` in the status returned with ``with_status=True``.
+Non-finite or negative input gives NaN *with* ``Status.NONFINITE`` (as
 :func:`stiffjax.estimate` does); eager calls with concrete arrays raise
 :class:`~stiffjax.validate.StiffjaxInputError` instead.
 """
@@ -41,17 +41,11 @@ import numpy as np
 
 from . import validate
 from .estimator import select_column
+from .status import Status
 from .topomap import read_cell, validate_map
-from .types import (
-    STATUS_DEGENERATE,
-    STATUS_NONFINITE,
-    STATUS_OK,
-    STATUS_SAMPLE_EXTRAPOLATED,
-    STATUS_TARGET_EXTRAPOLATED,
-    TopoMap,
-)
+from .types import TopoMap
 
-# STATUS_DEGENERATE (types): the samples could not determine the model and a
+# Status.DEGENERATE: the samples could not determine the model and a
 # fallback (secant, or largest Δθ) was returned.
 
 RLS_MODELS = ("linear", "power")
@@ -107,15 +101,15 @@ def _finish(dtheta, d, bad, no_info, flag, with_status):
 
     ``no_info``: no usable sample, return the largest sampled Δθ.  ``flag``:
     the model was not determined (fallback or clipped parameter).  Both set
-    :data:`STATUS_DEGENERATE`; bad input gives NaN with ``STATUS_NONFINITE``.
+    :attr:`Status.DEGENERATE`; bad input gives NaN with ``Status.NONFINITE``.
     """
     dtheta = jnp.where(no_info, jnp.max(d), dtheta)
     dtheta = jnp.where(bad, jnp.nan, dtheta)
     if not with_status:
         return dtheta
     status = (
-        jnp.where(bad, STATUS_NONFINITE, STATUS_OK)
-        | jnp.where((no_info | flag) & ~bad, STATUS_DEGENERATE, STATUS_OK)
+        jnp.where(bad, Status.NONFINITE, Status.OK)
+        | jnp.where((no_info | flag) & ~bad, Status.DEGENERATE, Status.OK)
     ).astype(jnp.int32)
     return dtheta, status
 
@@ -232,7 +226,7 @@ def power_law_fit(
       target_dF: ΔF_T (> 0).
       exponent_range: the fitted n is clipped to this range (a noisy fit can
         give a falling or vertical law, whose inverse is meaningless); a
-        clipped exponent sets :data:`STATUS_DEGENERATE`.
+        clipped exponent sets :attr:`Status.DEGENERATE`.
       with_status: also return the int32 status bits.
 
     Returns:
@@ -486,8 +480,8 @@ def rls_fit(
     if not with_status:
         return out
     status = (
-        jnp.where(bad, STATUS_NONFINITE, STATUS_OK)
-        | jnp.where(flag[-1] & ~bad, STATUS_DEGENERATE, STATUS_OK)
+        jnp.where(bad, Status.NONFINITE, Status.OK)
+        | jnp.where(flag[-1] & ~bad, Status.DEGENERATE, Status.OK)
     ).astype(jnp.int32)
     return out, status
 
@@ -542,9 +536,9 @@ def nearest_curve(
         return dtheta
     top = tmap.row_dF[-1]
     status = (
-        jnp.where(bad, STATUS_NONFINITE, STATUS_OK)
-        | jnp.where(t > top, STATUS_TARGET_EXTRAPOLATED, STATUS_OK)
-        | jnp.where(jnp.any(f > top), STATUS_SAMPLE_EXTRAPOLATED, STATUS_OK)
+        jnp.where(bad, Status.NONFINITE, Status.OK)
+        | jnp.where(t > top, Status.TARGET_EXTRAPOLATED, Status.OK)
+        | jnp.where(jnp.any(f > top), Status.SAMPLE_EXTRAPOLATED, Status.OK)
     ).astype(jnp.int32)
     return dtheta, status
 
@@ -563,7 +557,6 @@ MODEL_FITS = {
 __all__ = [
     "MODEL_FITS",
     "RLS_MODELS",
-    "STATUS_DEGENERATE",
     "exponential_fit",
     "hunt_crossley_fit",
     "linear_fit",

@@ -64,7 +64,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from . import laws, validate
-from .types import STATUS_K_RANGE, STATUS_OK, STATUS_UNREACHABLE
+from .status import Status
 
 # Status bits of the motor side (the estimator uses 1, 2, 4, 8; the VAM 64).
 
@@ -134,7 +134,7 @@ def clip_K(K):
     K = jnp.asarray(K, jnp.float32)
     bad = ~((K > 0.0) & (K < 1.0))
     Kc = jnp.clip(jnp.where(jnp.isfinite(K), K, 0.5), K_EPS, 1.0 - K_EPS)
-    return Kc, jnp.where(bad, STATUS_K_RANGE, STATUS_OK).astype(jnp.int32)
+    return Kc, jnp.where(bad, Status.K_RANGE, Status.OK).astype(jnp.int32)
 
 
 def reflex_stiffness(params: JointParams, A1, A2):
@@ -252,11 +252,11 @@ def admissible(A, tol: float = 1e-6):
 
 
 def clip_tensions(A):
-    """``(A clipped into [0, 1], STATUS_UNREACHABLE where it had to be)``; NaN -> 0."""
+    """``(A clipped into [0, 1], Status.UNREACHABLE where it had to be)``; NaN -> 0."""
     A = jnp.asarray(A, jnp.float32)
     ok = admissible(A) & jnp.all(jnp.isfinite(A), axis=-1)
     Ac = jnp.clip(jnp.where(jnp.isfinite(A), A, 0.0), 0.0, 1.0)
-    return Ac, jnp.where(ok, STATUS_OK, STATUS_UNREACHABLE).astype(jnp.int32)
+    return Ac, jnp.where(ok, Status.OK, Status.UNREACHABLE).astype(jnp.int32)
 
 
 def virtual_target(params: JointParams, K, theta_T, F_T):

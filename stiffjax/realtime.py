@@ -60,8 +60,8 @@ class RealtimeEstimator:
       order, norm, generator, extrapolate: as in :func:`stiffjax.estimate`; with
         ``extrapolate=False`` (default) a sample ΔF or a target above the
         map's learned range (``self.top``) is refused, with ``True`` it is
-        allowed and flagged in ``status`` (``STATUS_SAMPLE_EXTRAPOLATED``,
-        ``STATUS_TARGET_EXTRAPOLATED``).
+        allowed and flagged in ``status`` (``Status.SAMPLE_EXTRAPOLATED``,
+        ``Status.TARGET_EXTRAPOLATED``).
       backend: ``"numba"`` (:mod:`stiffjax.host_estimator` compiled; its first
         build takes seconds and is cached on disk), ``"xla"`` (one compiled
         XLA call), ``"python"`` (the numba code run as Python: a slow

@@ -60,12 +60,6 @@ STATUS_TEXT = {
 }
 
 
-def status_names(status) -> list[str]:
-    """The member names of the bits set in ``status`` (an int or 0-d array)."""
-    status = int(status)
-    return [bit.name for bit in Status if bit and status & bit]
-
-
 def describe_status(status) -> str:
     """Human-readable text for a status bitfield (``"ok"`` when zero)."""
     status = int(status)

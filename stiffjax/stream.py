@@ -8,7 +8,7 @@ is a ``vmap`` over it.
 
 Capacity policy: once the map is full, novel objects are no longer added;
 they keep their interpolated estimate, ``added`` is False, their status
-carries ``STATUS_CAPACITY_FULL`` and ``tmap.dropped`` counts them.
+carries ``Status.CAPACITY_FULL`` and ``tmap.dropped`` counts them.
 """
 
 from __future__ import annotations
@@ -21,6 +21,7 @@ import numpy as np
 
 from . import validate
 from .estimator import check_options, estimate_unchecked
+from .status import Status
 from .topomap import (
     add_column,
     mean_over_rows,
@@ -29,7 +30,7 @@ from .topomap import (
     row_coords,
     validate_map,
 )
-from .types import STATUS_CAPACITY_FULL, Stream, StreamOut, TopoMap
+from .types import Stream, StreamOut, TopoMap
 
 # Objects per iteration of the per_object scan's loop (lax.scan's unroll): a step is a few
 # small kernels, so on an accelerator the loop's own cost per iteration is a large part of it;
@@ -225,7 +226,7 @@ def run_stream(
             size=size + added.astype(jnp.int32),
             dropped=dropped + (want & ~room).astype(jnp.int32),
         )
-        cap_status = jnp.where(want & ~room, STATUS_CAPACITY_FULL, 0).astype(jnp.int32)
+        cap_status = jnp.where(want & ~room, Status.CAPACITY_FULL, 0).astype(jnp.int32)
         carry = (new.active, new.size, new.dropped, column_errors(base, next_dF, next_dt))
         return carry, finish(est, tm, new, added, cap_status, col, t_dF, slot)
 

@@ -18,7 +18,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from . import validate
-from .types import STATUS_OK, STATUS_SAMPLE_EXTRAPOLATED, TopoMap
+from .status import Status
+from .types import TopoMap
 
 
 # ---------------------------------------------------------------- helpers
@@ -253,9 +254,8 @@ def add_column(tmap: TopoMap, column, do_add=True, slot=None):
 
     Returns:
       ``(new map, added: bool, status)``; when there is no room the column is
-      dropped, ``tmap.dropped`` counts it and ``STATUS_CAPACITY_FULL`` is set.
+      dropped, ``tmap.dropped`` counts it and ``Status.CAPACITY_FULL`` is set.
     """
-    from .types import STATUS_CAPACITY_FULL
 
     do_add = jnp.asarray(do_add)
     j = tmap.size if slot is None else jnp.asarray(slot, jnp.int32)
@@ -275,7 +275,7 @@ def add_column(tmap: TopoMap, column, do_add=True, slot=None):
         col_mean=set1(tmap.col_mean, jnp.where(added, mean_over_rows(new), tmap.col_mean[j])),
         dropped=tmap.dropped + (do_add & ~room).astype(jnp.int32),
     )
-    status = jnp.where(do_add & ~room, STATUS_CAPACITY_FULL, STATUS_OK).astype(jnp.int32)
+    status = jnp.where(do_add & ~room, Status.CAPACITY_FULL, Status.OK).astype(jnp.int32)
     return out, added, status
 
 
@@ -341,5 +341,4 @@ __all__ = [
     "mean_over_rows",
     "empty_like",
     "validate_map",
-    "STATUS_SAMPLE_EXTRAPOLATED",
 ]

@@ -20,26 +20,7 @@ from typing import NamedTuple
 
 import jax
 
-from .status import STATUS_TEXT, Status, describe_status  # noqa: F401 (re-exported)
-
 Array = jax.Array
-
-# Status bits (one vocabulary for stiffjax and sims: :mod:`stiffjax.status`).
-# Eager calls with concrete arrays raise ``StiffjaxInputError`` instead.
-STATUS_OK = Status.OK
-STATUS_TARGET_EXTRAPOLATED = Status.TARGET_EXTRAPOLATED
-STATUS_SAMPLE_EXTRAPOLATED = Status.SAMPLE_EXTRAPOLATED
-STATUS_NONFINITE = Status.NONFINITE
-STATUS_CAPACITY_FULL = Status.CAPACITY_FULL
-STATUS_UNREACHABLE = Status.UNREACHABLE
-STATUS_K_RANGE = Status.K_RANGE
-STATUS_VAM_UNSTABLE = Status.VAM_UNSTABLE
-STATUS_NOT_SETTLED = Status.NOT_SETTLED
-STATUS_DEGENERATE = Status.DEGENERATE
-STATUS_EQ6_CLIPPED = Status.EQ6_CLIPPED
-STATUS_SAMPLES_UNORDERED = Status.SAMPLES_UNORDERED
-STATUS_EXPONENT_CLIPPED = Status.EXPONENT_CLIPPED
-STATUS_NAMES = STATUS_TEXT
 
 
 class TopoMap(NamedTuple):
@@ -98,7 +79,7 @@ class Estimate(NamedTuple):
       err_target: err_T, the Eq. 5 polynomial at ΔF_T.
       z_target: Z_{i T j*}, the chosen column read at ΔF_T.
       umbral_abs: U_abs, the threshold in displacement units.
-      status: int32 bitfield of ``STATUS_*`` flags (0 = ok).
+      status: int32 bitfield of :class:`stiffjax.Status` bits (0 = ok).
     """
 
     dtheta: Array

@@ -26,8 +26,8 @@ Stability of Eq. 7: one step shrinks the error along s̃ by
 ``1 - η‖s̃‖²``, so it diverges once ``η ‖s̃‖² >= 2`` (for a batch step,
 ``η λ_max(E[s̃ s̃ᵀ]) >= 2``).  Eagerly that raises; under ``jit`` the step is
 clamped to the stable normalised-LMS rate ``1 / λ`` and
-:data:`STATUS_VAM_UNSTABLE` is set in ``vam.status``.  Non-finite input
-skips the step and sets :data:`STATUS_NONFINITE`.
+:attr:`Status.VAM_UNSTABLE` is set in ``vam.status``.  Non-finite input
+skips the step and sets :attr:`Status.NONFINITE`.
 
 Needs JAX and optax only.
 """
@@ -43,7 +43,7 @@ import numpy as np
 import optax
 
 from . import validate
-from .types import STATUS_NONFINITE, STATUS_OK, STATUS_VAM_UNSTABLE
+from .status import Status
 
 # Status bit of the motor command generator (the estimator uses 1, 2, 4, 8).
 
@@ -54,8 +54,8 @@ class VAM(NamedTuple):
     Attributes:
       W: ``[outputs, inputs + 1]`` weights W_ij; column ``j = inputs`` is the
         bias (constant input 1).
-      status: int32 bitfield: :data:`STATUS_VAM_UNSTABLE` once a step was
-        clamped, :data:`stiffjax.STATUS_NONFINITE` once a step was skipped
+      status: int32 bitfield: :attr:`Status.VAM_UNSTABLE` once a step was
+        clamped, :attr:`Status.NONFINITE` once a step was skipped
         for non-finite input (sticky: OR-ed over steps).
     """
 
@@ -79,7 +79,7 @@ def augment(s):
 
 def vam_init(inputs: int, outputs: int) -> VAM:
     """A VAM with zero weights (before any learning)."""
-    return VAM(jnp.zeros((outputs, inputs + 1), jnp.float32), jnp.asarray(STATUS_OK, jnp.int32))
+    return VAM(jnp.zeros((outputs, inputs + 1), jnp.float32), jnp.asarray(Status.OK, jnp.int32))
 
 
 def vam_from_weights(W) -> VAM:
@@ -89,7 +89,7 @@ def vam_from_weights(W) -> VAM:
         validate.fail(
             f"W must be [outputs, inputs + 1] with the bias last, got shape {np.shape(W)}."
         )
-    return VAM(W, jnp.asarray(STATUS_OK, jnp.int32))
+    return VAM(W, jnp.asarray(Status.OK, jnp.int32))
 
 
 def _check_pairs(s, r, min_rows: int):
@@ -147,7 +147,7 @@ def vam_fit(s, r, ridge: float = 0.0) -> VAM:
         X = jnp.concatenate([X, jnp.sqrt(ridge) * jnp.eye(m, dtype=X.dtype)])
         Y = jnp.concatenate([Y, jnp.zeros((m, Y.shape[1]), Y.dtype)])
     sol = jnp.linalg.lstsq(X, Y)[0]  # [inputs + 1, outputs]
-    return VAM(sol.T, jnp.asarray(STATUS_OK, jnp.int32))
+    return VAM(sol.T, jnp.asarray(Status.OK, jnp.int32))
 
 
 def vam_apply(vam: VAM, s):
@@ -235,8 +235,8 @@ def vam_step_unchecked(vam: VAM, s, r, lr) -> VAM:
     W = jnp.where(finite, vam.W + jnp.where(finite, dW, 0.0), vam.W)
     status = (
         vam.status
-        | jnp.where(unstable & finite, STATUS_VAM_UNSTABLE, STATUS_OK)
-        | jnp.where(finite, STATUS_OK, STATUS_NONFINITE)
+        | jnp.where(unstable & finite, Status.VAM_UNSTABLE, Status.OK)
+        | jnp.where(finite, Status.OK, Status.NONFINITE)
     ).astype(jnp.int32)
     return VAM(W, status)
 
@@ -254,13 +254,13 @@ def vam_optax(lr) -> optax.GradientTransformation:
 def vam_step_optax(vam: VAM, opt: optax.GradientTransformation, opt_state, s, r):
     """One optax update of ``vam.W`` on ``vam_loss``; returns ``(vam, opt_state)``.
 
-    A non-finite pair leaves ``W`` unchanged and sets :data:`STATUS_NONFINITE`.
+    A non-finite pair leaves ``W`` unchanged and sets :attr:`Status.NONFINITE`.
     """
     g = jax.grad(vam_loss)(vam.W, s, r)
     updates, new_state = opt.update(g, opt_state, vam.W)
     W = optax.apply_updates(vam.W, updates)
     ok = jnp.all(jnp.isfinite(W))
-    status = (vam.status | jnp.where(ok, STATUS_OK, STATUS_NONFINITE)).astype(jnp.int32)
+    status = (vam.status | jnp.where(ok, Status.OK, Status.NONFINITE)).astype(jnp.int32)
     return VAM(jnp.where(ok, W, vam.W), status), new_state
 
 

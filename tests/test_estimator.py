@@ -254,7 +254,7 @@ def test_run_stream_matches_numpy_reference(train, generator):
     np.testing.assert_allclose(out.dtheta, ref["dtheta"], rtol=2e-3, atol=1e-3)
     full = ~ref["added"] & ref["novel"]
     assert full.any(), "test should overflow the capacity"
-    assert np.all(np.asarray(out.status)[full] & sj.STATUS_CAPACITY_FULL)
+    assert np.all(np.asarray(out.status)[full] & sj.Status.CAPACITY_FULL)
     assert int(out.tmap.dropped) == int(full.sum())
 
 
@@ -462,7 +462,7 @@ STIFFENING = (np.array([1.0, 4.0, 5.0]), np.array([0.2, 0.25, 0.26]))  # far sti
 def test_paper_eq6_without_real_root_falls_back_and_flags(tmap):
     # falling err: err_T < -Z_T at a high target, so Eq. 6 has no real root
     e = sj.estimate(tmap, *STIFFENING, 9.9, 1e9, generator="paper")
-    assert int(e.status) & sj.STATUS_EQ6_CLIPPED
+    assert int(e.status) & sj.Status.EQ6_CLIPPED
     assert float(e.dtheta) == pytest.approx(float(e.z_target)) and float(e.dtheta) > 0
 
 
@@ -485,18 +485,18 @@ def test_extrapolation_allowed_when_asked(tmap):
     e = sj.estimate(
         tmap, np.array([1.0, 2.0, 3.0]), np.array([1.0, 1.5, 2.0]), 12.0, 10.0, extrapolate=True
     )
-    assert int(e.status) & sj.STATUS_TARGET_EXTRAPOLATED and np.isfinite(float(e.dtheta))
+    assert int(e.status) & sj.Status.TARGET_EXTRAPOLATED and np.isfinite(float(e.dtheta))
 
 
 def test_jit_path_flags_instead_of_raising(tmap):
     f = jax.jit(sj.estimate)
     e = f(tmap, jnp.array([1.0, jnp.nan, 3.0]), jnp.array([1.0, 1.5, 2.0]), 5.0, 10.0)
-    assert int(e.status) & sj.STATUS_NONFINITE and np.isnan(float(e.dtheta)) and not bool(e.novel)
+    assert int(e.status) & sj.Status.NONFINITE and np.isnan(float(e.dtheta)) and not bool(e.novel)
     e = f(tmap, jnp.array([1.0, 2.0, 3.0]), jnp.array([1.0, 1.5, 2.0]), 15.0, 10.0)
-    assert int(e.status) == sj.STATUS_TARGET_EXTRAPOLATED
+    assert int(e.status) == sj.Status.TARGET_EXTRAPOLATED
     assert sj.describe_status(int(e.status)) == "target outside learned range"
     e = f(tmap, jnp.array([1.0, 2.0, 3.0]), jnp.array([1.0, 1.5, 2.0]), 5.0, 10.0)
-    assert int(e.status) == sj.STATUS_OK
+    assert int(e.status) == sj.Status.OK
 
 
 @pytest.mark.parametrize(

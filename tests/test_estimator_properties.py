@@ -136,9 +136,9 @@ def _check_properties(s_dF, s_dt, t, d, status, rel=REL):
     status = np.asarray(status)
     # 4. never NaN without NONFINITE (and here, increasing samples: no guard bit at all
     # but EXPONENT_CLIPPED, checked against the reference)
-    assert not np.any(np.isnan(d) & ~(status & sj.STATUS_NONFINITE).astype(bool))
+    assert not np.any(np.isnan(d) & ~(status & sj.Status.NONFINITE).astype(bool))
     assert np.all(np.isfinite(d)), "finite samples and targets give a finite estimate"
-    assert not np.any(status & sj.STATUS_SAMPLES_UNORDERED)
+    assert not np.any(status & sj.Status.SAMPLES_UNORDERED)
     # 1. monotone
     order = np.argsort(t, kind="stable")
     ds = d[order]
@@ -175,7 +175,7 @@ def test_monotone_generator_properties_and_reference(case):
     scale = float(np.max(s_dt))
     np.testing.assert_allclose(np.asarray(e.dtheta), ref, rtol=2e-4, atol=2e-5 * scale)
     # the exponent cap changed the value exactly where its bit is set
-    capped = (np.asarray(e.status) & sj.STATUS_EXPONENT_CLIPPED).astype(bool)
+    capped = (np.asarray(e.status) & sj.Status.EXPONENT_CLIPPED).astype(bool)
     if capped.any():
         assert np.all(t[capped] > s_dF[-1])
 
@@ -197,7 +197,7 @@ def test_unordered_samples_are_flagged_and_still_monotone():
     s_dt = np.array([1.0, 1.2, 1.1], np.float32)  # and in displacement
     t = np.linspace(0.01, 1.0, 64, dtype=np.float32) * top
     e = _on_targets(tmap, s_dF, s_dt, t, 50.0)
-    assert np.all(np.asarray(e.status) & sj.STATUS_SAMPLES_UNORDERED)
+    assert np.all(np.asarray(e.status) & sj.Status.SAMPLES_UNORDERED)
     d = np.asarray(e.dtheta)
     assert np.all(np.diff(d) >= -REL * d[1:])
     # the running maxima are the knots: (0.3, 1.0), (0.3, 1.2), (0.6, 1.2)

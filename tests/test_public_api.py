@@ -1,8 +1,8 @@
 """The public API: every name in ``stiffjax.__all__`` (and ``sims.__all__``) imports and is
 documented, ``__all__`` is sorted, and nothing public is left out of it."""
 
-import importlib
 import inspect
+import sys
 import types
 
 import pytest
@@ -45,13 +45,24 @@ def test_all_is_sorted_and_complete():
     assert public <= set(sj.__all__), sorted(public - set(sj.__all__))
 
 
-def test_status_names_are_one_vocabulary():
-    from stiffjax.status import STATUS_TEXT, Status
+def test_status_is_one_vocabulary():
+    """``Status`` bits only: one names table, one describer, no ``STATUS_<BIT>`` aliases."""
+    from stiffjax import status
 
-    assert set(STATUS_TEXT) == {b for b in Status if b}
-    for name in sj.__all__:
-        if name.startswith("STATUS_") and name != "STATUS_OK":
-            assert getattr(sj, name) == Status[name[len("STATUS_") :]]
+    assert set(status.STATUS_TEXT) == {b for b in sj.Status if b}
+    assert sj.describe_status is status.describe_status
+    assert sj.Status is status.Status
+    assert sj.describe_status(0) == "ok"
+    assert sj.describe_status(sj.Status.NONFINITE | sj.Status.CAPACITY_FULL) == (
+        f"{status.STATUS_TEXT[sj.Status.NONFINITE]}, {status.STATUS_TEXT[sj.Status.CAPACITY_FULL]}"
+    )
+    assert "unknown bits" in sj.describe_status(1 << 30)
+    loaded = [m for n, m in sys.modules.items() if n == "stiffjax" or n.startswith("stiffjax.")]
+    assert status in loaded and sj.types in loaded
+    for mod in loaded:
+        aliases = [n for n in vars(mod) if n.startswith("STATUS_") and n != "STATUS_TEXT"]
+        assert not aliases, (mod.__name__, aliases)
+    assert not hasattr(status, "status_names")
 
 
 def test_sims_public_names_import_and_are_documented():
@@ -59,4 +70,3 @@ def test_sims_public_names_import_and_are_documented():
     assert not _undocumented(sims)
     for name in sims.__all__:
         getattr(sims, name)
-    importlib.import_module("sims.closed_loop")
