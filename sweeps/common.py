@@ -11,12 +11,14 @@ temporary file and ``os.replace``, so Ctrl-C loses only the unit in flight.
 from __future__ import annotations
 
 import csv
+import fcntl
 import functools
 import io
 import json
 import os
 import platform
 import sys
+import zipfile
 from collections.abc import Callable, Iterable
 
 import numpy as np
@@ -169,50 +171,156 @@ def _fmt(v):
     return v
 
 
+def refuse(message: str):
+    """Stop a sweep with ``error: <message>`` (one line; :func:`run_cli` exits with status 2)."""
+    raise SystemExit(f"error: {message}")
+
+
+CONFIG = "config.json"
+CLAIM_LOCK = ".claim.lock"  # held while a run checks and writes config.json
+RUN_LOCK = ".run.lock"  # held shared by every run using the folder, exclusive to clear it
+CLEARING = ".clearing"  # present while --fresh removes a folder's results
+# What a sweep writes at the top of its folder (besides config.json): removed by --fresh.
+DELIVERABLE_SUFFIXES = (".csv", ".png", ".pdf", ".svg", ".json", ".txt")
+
+
+def _make_folder(out: str):
+    """``os.makedirs(out)`` with a one-line refusal naming what to fix."""
+    if os.path.exists(out) and not os.path.isdir(out):
+        refuse(f"--out {out} is a file, not a folder: pass a folder (new or a sweep's) to --out")
+    try:
+        os.makedirs(out, exist_ok=True)
+    except OSError as e:
+        refuse(f"cannot create --out {out} ({e.strerror}): pass a folder you can write")
+
+
+def _open_lock(out: str, name: str):
+    try:
+        return open(os.path.join(out, name), "a+b")  # noqa: SIM115 -- held for the run
+    except OSError as e:
+        refuse(f"cannot write in --out {out} ({e.strerror}): pass a folder you can write")
+
+
 class RunFolder:
     """A sweep's output folder with resumable, atomically written units.
 
     Deliverables (the CSV, ``config.json``, figures, ``timing.json``) sit at
     the top of the folder; the resume units in its ``units/`` subfolder.
 
+    Opening claims the folder: under an exclusive lock (``.claim.lock``) the
+    options are compared with ``config.json`` and written there, so of two
+    runs started at once into one folder with other options one is refused
+    before either writes a unit.  Every run then holds ``.run.lock`` shared
+    until it ends (a process's locks go with it, however it ends): runs of
+    the same options share the folder (their units and CSV are the same
+    bytes, each written atomically), and ``fresh`` clears a folder only when
+    no other run holds it.  Clearing marks the folder (``.clearing``) first,
+    removes ``config.json``, then the old deliverables and units, and writes
+    the new ``config.json`` last; a run that finds the mark (an interrupted
+    clearing) finishes it before anything else, so old results never sit
+    beside a new ``config.json``.
+
     Args:
       out: the folder.
       config: options that determine the results (compared on resume).
       extra: information recorded but not compared (versions, device...).
-      fresh: discard a folder's units whose config differs instead of failing.
+      fresh: discard the folder's results (deliverables and units) when its
+        options differ or its ``config.json`` is damaged, instead of refusing.
+
+    Raises:
+      SystemExit: ``error: ...``, one line naming what to fix: ``out`` is a
+        file or cannot be written, it holds a sweep of other options (or a
+        damaged ``config.json``) and ``fresh`` is off, or ``fresh`` would
+        clear a folder another run is using.
     """
 
     def __init__(self, out: str, config: dict, extra: dict | None = None, fresh: bool = False):
         self.out = out
         self.units_dir = os.path.join(out, "units")
         self.computed = 0
-        os.makedirs(out, exist_ok=True)
         self.config = json.loads(json.dumps(config, default=_jsonable))
-        cfg_path = os.path.join(out, "config.json")
-        if os.path.exists(cfg_path):
-            with open(cfg_path) as f:
-                old = json.load(f).get("options", {})
+        self.extra = dict(extra or {})
+        _make_folder(out)
+        claim = _open_lock(out, CLAIM_LOCK)
+        self._run_lock = _open_lock(out, RUN_LOCK)
+        try:
+            fcntl.flock(claim, fcntl.LOCK_EX)
+            self._claim(fresh)
+        except BaseException:
+            self.close()
+            raise
+        finally:
+            claim.close()  # (releases the claim lock)
+
+    def _claim(self, fresh: bool):
+        if os.path.exists(self.path(CLEARING)):  # an interrupted --fresh: finish it first
+            self._clear()
+        old, damage = None, None
+        try:
+            with open(self.path(CONFIG)) as f:
+                old = json.load(f)
+            if not isinstance(old, dict) or not isinstance(old.get("options", {}), dict):
+                damage = "not a sweep's config (no options object)"
+        except FileNotFoundError:
+            pass
+        except (OSError, ValueError) as e:
+            damage = f"{type(e).__name__}: {e}"
+        if damage is not None:
+            if not fresh:
+                refuse(
+                    f"{self.path(CONFIG)} is damaged ({damage}): pass --fresh to discard this "
+                    "folder's results, or use another --out"
+                )
+            self._clear()
+        elif old is not None:
+            old = old.get("options", {})
             diff = sorted(
                 k for k in set(old) | set(self.config) if old.get(k) != self.config.get(k)
             )
             if diff and not fresh:
-                raise SystemExit(
-                    f"error: {out} holds a sweep with other options (differs in: "
-                    f"{', '.join(diff)}). "
-                    "Use another --out, or --fresh to discard it."
+                refuse(
+                    f"{self.out} holds a sweep with other options (differs in: "
+                    f"{', '.join(diff)}). Use another --out, or --fresh to discard it."
                 )
-            if diff and os.path.isdir(self.units_dir):
-                for name in os.listdir(self.units_dir):
-                    if name.endswith(".npz"):
-                        os.unlink(os.path.join(self.units_dir, name))
-        self.extra = dict(extra or {})
-        atomic_json(cfg_path, {"options": self.config, **self.extra})
+            if diff:
+                self._clear()
+        fcntl.flock(self._run_lock, fcntl.LOCK_SH)  # (from exclusive, if it cleared)
+        atomic_json(self.path(CONFIG), {"options": self.config, **self.extra})
+        if os.path.exists(self.path(CLEARING)):
+            os.unlink(self.path(CLEARING))
+
+    def _clear(self):
+        """Remove the folder's results (under the exclusive run lock; see the class notes)."""
+        try:
+            fcntl.flock(self._run_lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            refuse(
+                f"another sweep is running in {self.out}: wait for it to end before --fresh "
+                "clears it, or use another --out"
+            )
+        atomic_write_bytes(self.path(CLEARING), b"")
+        if os.path.exists(self.path(CONFIG)):
+            os.unlink(self.path(CONFIG))
+        for folder, suffixes in ((self.out, DELIVERABLE_SUFFIXES), (self.units_dir, (".npz",))):
+            if not os.path.isdir(folder):
+                continue
+            for name in os.listdir(folder):
+                p = os.path.join(folder, name)
+                stale = name.startswith(".tmp-") or (
+                    name.endswith(suffixes) and not name.startswith(".")
+                )
+                if stale and os.path.isfile(p):
+                    os.unlink(p)
+
+    def close(self):
+        """Release the folder (also done when the process ends)."""
+        self._run_lock.close()
 
     def record(self, **extra):
         """Add information learned after opening (a fitted model...) to ``config.json``,
         atomically."""
         self.extra.update(extra)
-        atomic_json(self.path("config.json"), {"options": self.config, **self.extra})
+        atomic_json(self.path(CONFIG), {"options": self.config, **self.extra})
 
     def path(self, name: str) -> str:
         """A deliverable's path (top of the folder)."""
@@ -223,10 +331,20 @@ class RunFolder:
         return os.path.join(self.units_dir, name + ".npz")
 
     def unit(self, name: str, compute: Callable[[], dict]) -> dict:
-        """Load unit ``name`` if saved, else compute it and save it atomically."""
+        """Load unit ``name`` if saved, else compute it and save it atomically.
+
+        Raises:
+          SystemExit: ``error: ...`` naming a saved unit that cannot be read.
+        """
         p = self.unit_path(name)
         if os.path.exists(p):
-            return load_npz(p)
+            try:
+                return load_npz(p)
+            except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile) as e:
+                refuse(
+                    f"resume unit {p} is damaged ({type(e).__name__}: {e}): delete it to "
+                    "recompute it, or pass --fresh"
+                )
         result = {k: np.asarray(v) for k, v in compute().items()}
         atomic_npz(p, **result)
         self.computed += 1
@@ -470,13 +588,17 @@ def check_families(families, platform=None, flag="--families") -> str:
 
     Law families (``stiffjax.laws.FAMILIES``) run on every platform; physics
     families (:data:`PHYSICS_FAMILIES`) only on an MJX platform, and the two
-    sources cannot share a sweep (different models).
+    sources cannot share a sweep (different models).  ``families`` is a
+    sequence of names or the option's comma-separated text (``"foam"`` is one
+    name, not four letters).
 
     Returns:
       ``"law"`` or ``"physics"``.
     """
     from stiffjax.laws import FAMILIES
 
+    if isinstance(families, str):  # the option's text, not a sequence of its letters
+        families = families.split(",")
     fams = [f.strip() for f in families if f.strip()]
     known = FAMILIES + PHYSICS_FAMILIES
     bad = [f for f in fams if f not in known]
@@ -501,14 +623,26 @@ def check_families(families, platform=None, flag="--families") -> str:
 
 
 def run_cli(run: Callable, args):
-    """``run(args)``, with the library's refusal of a bad input (``StiffjaxInputError``, whose
-    message says what to fix) shown as one line instead of a traceback."""
+    """``run(args)`` as a command: a refusal ends it with one line on stderr and exit status 2.
+
+    A refusal is a ``SystemExit("error: ...")`` (the sweeps' option checks,
+    :func:`refuse`) or the library's ``StiffjaxInputError``, whose message says
+    what to fix; either is shown as its one line instead of a traceback.  The
+    ``SystemExit`` raised keeps the message (``str(e)``) with code 2.
+    """
     from stiffjax.validate import StiffjaxInputError
 
     try:
-        return run(args)
-    except StiffjaxInputError as e:
-        raise SystemExit(f"error: {e}") from None
+        try:
+            return run(args)
+        except StiffjaxInputError as e:
+            raise SystemExit(f"error: {e}") from None
+    except SystemExit as e:
+        if isinstance(e.code, str):
+            print(e.code, file=sys.stderr)
+            sys.stderr.flush()
+            e.code = 2
+        raise
 
 
 def print_table(rows: list[dict], columns: list[str], title: str = ""):

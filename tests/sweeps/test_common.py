@@ -42,3 +42,244 @@ def test_a_resumed_folder_keeps_its_chunk(tmp_path, monkeypatch):
     assert common.choose_chunk(16384, 65536, prev)[0] == 32768
     assert common.recorded(str(tmp_path), {**opts, "objects": 4096}, "chunk_chosen") is None
     assert common.recorded(str(tmp_path / "none"), opts, "chunk_chosen") is None
+
+
+# ------------------------------------------------------------ the run folder: claims, --fresh
+import json  # noqa: E402
+import os  # noqa: E402
+import subprocess  # noqa: E402
+import sys  # noqa: E402
+
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+# Two of these run at once, ROUNDS rounds each: in round r both meet at a barrier (a file
+# each), then open the same new folder, with other options (r < DIFFERENT) or the same ones,
+# and a winner writes UNITS tiny units (its seed and its id) and a CSV.  One line per round:
+# "r claimed" or "r refused".
+CLAIM_WORKER = r"""
+import os, sys, time
+import numpy as np
+from sweeps import common
+base, me, rounds, different, units = sys.argv[1], int(sys.argv[2]), *map(int, sys.argv[3:6])
+for r in range(rounds):
+    open(os.path.join(base, f"ready-{r}-{me}"), "w").close()
+    while not os.path.exists(os.path.join(base, f"ready-{r}-{1 - me}")):
+        pass  # (a spin: both leave within microseconds of each other)
+    seed = me if r < different else 7
+    try:
+        folder = common.RunFolder(os.path.join(base, str(r)), {"seed": seed, "objects": 4})
+    except SystemExit as e:
+        print(r, "refused", str(e).replace(chr(10), " "), flush=True)
+        continue
+    for u in range(units):
+        folder.unit(f"u{u}", lambda: {"seed": np.int64(seed), "who": np.int64(me)})
+        time.sleep(0.001)
+    common.atomic_csv(folder.path("result.csv"), [{"seed": seed}], ["seed"])
+    folder.close()
+    print(r, "claimed", flush=True)
+"""
+
+
+def _env():
+    return {**os.environ, "PYTHONPATH": ROOT + os.pathsep + os.environ.get("PYTHONPATH", "")}
+
+
+def test_two_runs_started_together_never_mix(tmp_path):
+    """Two processes open one new folder at once, 20 times with other options (exactly one is
+    refused, every unit and the CSV are the winner's) and 5 times with the same (they share)."""
+    rounds, different, units = 25, 20, 4
+    args = [str(tmp_path), str(rounds), str(different), str(units)]
+    procs = [
+        subprocess.Popen(
+            [sys.executable, "-c", CLAIM_WORKER, args[0], str(me), *args[1:]],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+            env=_env(),
+            cwd=ROOT,
+        )
+        for me in (0, 1)
+    ]
+    outs = [p.communicate(timeout=120) for p in procs]
+    assert all(p.returncode == 0 for p in procs), [o[1][-2000:] for o in outs]
+    said = [dict(line.split(" ", 1) for line in o[0].splitlines()) for o in outs]
+    refused = mixed = 0
+    for r in range(rounds):
+        verdicts = [s[str(r)].split()[0] for s in said]
+        folder = tmp_path / str(r)
+        seeds = {int(np.load(folder / "units" / f"u{u}.npz")["seed"]) for u in range(units)}
+        cfg = json.loads((folder / "config.json").read_text())["options"]
+        csv_seed = int((folder / "result.csv").read_text().split()[1])
+        if r < different:
+            assert sorted(verdicts) == ["claimed", "refused"], (r, said[0][str(r)], said[1][str(r)])
+            loser = verdicts.index("refused")
+            assert "other options (differs in: seed)" in said[loser][str(r)]
+            winner = 1 - loser
+            refused += 1
+        else:
+            assert verdicts == ["claimed", "claimed"], r
+            winner = 7
+        mixed += seeds != {winner} or cfg["seed"] != winner or csv_seed != winner
+    assert (refused, mixed) == (different, 0)
+
+
+SWEEP = ["--objects", "12", "--umbrals", "0,100", "--seeds", "1", "--no-plot", "--no-progress"]
+
+
+def _sweep(out, *extra):
+    return subprocess.Popen(
+        [sys.executable, "-m", "sweeps.umbral", *SWEEP, "--out", str(out), *extra],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=_env(),
+        cwd=ROOT,
+    )
+
+
+def test_two_real_sweeps_with_other_seeds_into_one_folder(tmp_path):
+    """The Fig. 6 sweep twice at once into one new --out, --seed 0 and --seed 1: one runs, the
+    other is refused with one line and exit status 2, and the CSV is a solo run's."""
+    pair = [_sweep(tmp_path / "both", "--seed", str(s)) for s in (0, 1)]
+    outs = [p.communicate(timeout=300) for p in pair]
+    codes = [p.returncode for p in pair]
+    assert sorted(codes) == [0, 2], [o[1][-2000:] for o in outs]
+    loser = codes.index(2)
+    assert outs[loser][1].strip().count("\n") == 0 and "other options" in outs[loser][1]
+    winner = 1 - loser
+    solo = _sweep(tmp_path / "solo", "--seed", str(winner))
+    assert solo.wait(timeout=300) == 0, solo.stderr.read()[-2000:]
+    assert (tmp_path / "both" / "umbral.csv").read_bytes() == (
+        tmp_path / "solo" / "umbral.csv"
+    ).read_bytes()
+    assert sorted(os.listdir(tmp_path / "both" / "units")) == sorted(
+        os.listdir(tmp_path / "solo" / "units")
+    )
+
+
+def _old_sweep(out):
+    """A finished sweep folder of options {"seed": 1}: config, CSV, figure, timing, units."""
+    folder = common.RunFolder(str(out), {"seed": 1})
+    folder.unit("a", lambda: {"x": np.arange(3)})
+    common.atomic_csv(folder.path("umbral.csv"), [{"seed": 1}], ["seed"])
+    (out / "fig6.png").write_bytes(b"old figure")
+    common.atomic_json(folder.path("timing.json"), {"s": 1})
+    folder.close()
+
+
+OLD = {"umbral.csv", "fig6.png", "timing.json"}
+
+
+def test_fresh_removes_the_old_deliverables_first(tmp_path):
+    _old_sweep(tmp_path)
+    (tmp_path / "notes.md").write_text("mine")  # not a sweep's file: kept
+    with pytest.raises(SystemExit, match="other options"):
+        common.RunFolder(str(tmp_path), {"seed": 2})
+    assert OLD <= set(os.listdir(tmp_path))  # refused: nothing removed
+    folder = common.RunFolder(str(tmp_path), {"seed": 2}, fresh=True)
+    # the new run is interrupted before it writes anything: no old result beside its config
+    files = {p for p in os.listdir(tmp_path) if not p.startswith(".")}
+    assert files == {"config.json", "units", "notes.md"} and not os.listdir(tmp_path / "units")
+    assert json.loads((tmp_path / "config.json").read_text())["options"] == {"seed": 2}
+    folder.close()
+
+
+def test_an_interrupted_fresh_is_finished_by_the_next_run(tmp_path, monkeypatch):
+    _old_sweep(tmp_path)
+    unlink, calls = os.unlink, []
+
+    def dies_on_the_third(p):
+        calls.append(p)
+        if len(calls) == 3:
+            raise KeyboardInterrupt("killed while clearing")
+        unlink(p)
+
+    monkeypatch.setattr(common.os, "unlink", dies_on_the_third)
+    with pytest.raises(KeyboardInterrupt):
+        common.RunFolder(str(tmp_path), {"seed": 2}, fresh=True)
+    monkeypatch.setattr(common.os, "unlink", unlink)
+    left = set(os.listdir(tmp_path))
+    assert "config.json" not in left and OLD & left  # old results, but no config to label them
+    folder = common.RunFolder(str(tmp_path), {"seed": 2})  # (no --fresh: it finishes the clearing)
+    assert not OLD & set(os.listdir(tmp_path)) and not os.listdir(tmp_path / "units")
+    assert json.loads((tmp_path / "config.json").read_text())["options"] == {"seed": 2}
+    assert not (tmp_path / common.CLEARING).exists()
+    folder.close()
+
+
+def test_fresh_waits_for_no_one_but_refuses_to_clear_a_folder_in_use(tmp_path):
+    busy = common.RunFolder(str(tmp_path), {"seed": 1})
+    same = common.RunFolder(str(tmp_path), {"seed": 1})  # the same options share it
+    with pytest.raises(SystemExit, match="another sweep is running in"):
+        common.RunFolder(str(tmp_path), {"seed": 2}, fresh=True)
+    assert json.loads((tmp_path / "config.json").read_text())["options"] == {"seed": 1}
+    busy.close(), same.close()
+    common.RunFolder(str(tmp_path), {"seed": 2}, fresh=True).close()
+
+
+def _refusal(capsys, fn):
+    """fn() run as a sweep's command: its one stderr line (exit status 2 checked)."""
+    with pytest.raises(SystemExit) as e:
+        common.run_cli(lambda _: fn(), None)
+    assert e.value.code == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("error: "), err
+    return err
+
+
+def test_damaged_config_is_named_and_fresh_clears_it(tmp_path, capsys):
+    _old_sweep(tmp_path)
+    (tmp_path / "config.json").write_text('{"options": {"seed": 1')  # cut short
+    err = _refusal(capsys, lambda: common.RunFolder(str(tmp_path), {"seed": 1}))
+    assert "config.json is damaged" in err and "--fresh" in err
+    common.RunFolder(str(tmp_path), {"seed": 1}, fresh=True).close()
+    assert not OLD & set(os.listdir(tmp_path))
+    assert json.loads((tmp_path / "config.json").read_text())["options"] == {"seed": 1}
+
+
+def test_damaged_unit_is_named(tmp_path, capsys):
+    folder = common.RunFolder(str(tmp_path), {"seed": 1})
+    folder.unit("u0", lambda: {"x": np.arange(3)})
+    (tmp_path / "units" / "u0.npz").write_bytes(b"PK\x03\x04 not a zip")
+    err = _refusal(capsys, lambda: folder.unit("u0", lambda: {"x": np.arange(3)}))
+    assert str(tmp_path / "units" / "u0.npz") in err and "delete it" in err
+    folder.close()
+
+
+def test_out_that_is_a_file_or_cannot_be_written(tmp_path, capsys):
+    (tmp_path / "f").write_text("x")
+    err = _refusal(capsys, lambda: common.RunFolder(str(tmp_path / "f"), {}))
+    assert "is a file, not a folder" in err
+    err = _refusal(capsys, lambda: common.RunFolder(str(tmp_path / "f" / "sub"), {}))
+    assert "cannot create --out" in err
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    if os.geteuid() == 0:  # (root writes through modes: make the folder immutable)
+        if subprocess.run(["chattr", "+i", str(ro)], capture_output=True).returncode:
+            pytest.skip("root without chattr: no read-only folder to test")
+    else:
+        ro.chmod(0o500)
+    try:
+        err = _refusal(capsys, lambda: common.RunFolder(str(ro), {}))
+    finally:
+        if os.geteuid() == 0:
+            subprocess.run(["chattr", "-i", str(ro)])
+        ro.chmod(0o700)
+    assert "cannot write in --out" in err
+
+
+def test_run_cli_ends_a_library_refusal_with_one_line(capsys):
+    import stiffjax as sj
+
+    err = _refusal(capsys, lambda: sj.estimate_batch(None, None, None, None))
+    assert "expected a TopoMap" in err
+
+
+def test_families_text_is_names_not_letters():
+    assert common.check_families("foam", "gripper") == "physics"
+    assert common.check_families("power, exponential") == "law"
+    with pytest.raises(SystemExit, match=r"unknown families \['rubber'\]"):
+        common.check_families("rubber")
