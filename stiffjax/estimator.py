@@ -36,6 +36,7 @@ __all__ = [
     "estimate",
     "estimate_batch",
     "estimate_unchecked",
+    "flag_nonfinite",
     "invert_error",
     "select_column",
     "signed_error",
@@ -183,8 +184,9 @@ def check_inputs(
                 f"target_dF {t:.4g} is above the learned range {top:.4g}: learn curves up to that "
                 "force or pass extrapolate=True."
             )
-    if validate.is_concrete(umbral):
-        validate.check_scalar_range("umbral (percent)", umbral, lo=0.0)
+    validate.check_umbral(
+        umbral, "For several U, vmap estimate over it: in_axes=(None, None, None, None, 0)."
+    )
 
 
 def estimate(
@@ -222,8 +224,10 @@ def estimate(
 
     Returns:
       An :class:`Estimate`.  Under ``jit``, problems set ``status`` bits
-      (:class:`stiffjax.Status`); non-finite or negative input gives
-      ``dtheta = NaN`` *with* ``Status.NONFINITE`` set, never a silent NaN.
+      (:class:`stiffjax.Status`); non-finite or negative input (U included)
+      gives ``dtheta = NaN`` *with* ``Status.NONFINITE`` set, and every
+      estimate with a non-finite field carries that bit and ``novel = False``
+      (:func:`flag_nonfinite`): never a silent NaN.
 
     Raises:
       StiffjaxInputError: (eager calls) bad shapes or values, see module doc.
@@ -297,7 +301,7 @@ def estimate_unchecked(
         | jnp.where(bad, int(Status.NONFINITE), gen_status)
     ).astype(jnp.int32)
     nan = jnp.asarray(jnp.nan, dtype)
-    return Estimate(
+    est = Estimate(
         dtheta=jnp.where(bad, nan, dtheta),
         dp=jnp.where(bad, nan, dp),
         column=j,
@@ -307,6 +311,38 @@ def estimate_unchecked(
         z_target=z_t,
         umbral_abs=u_abs,
         status=status,
+    )
+    return flag_nonfinite(est, umbral)
+
+
+def flag_nonfinite(est: Estimate, umbral) -> Estimate:
+    """Every estimate with a non-finite field gets ``Status.NONFINITE`` and ``novel = False``.
+
+    A U that is negative or not finite is bad input (``dtheta`` and ``dp``
+    NaN); a map holding NaN or inf (learned from bad curves under ``jit``,
+    or damaged) and values so large that Eq. 3 overflows give non-finite
+    fields from finite input.  Either way the estimate carries the flag, so
+    a NaN or inf never passes as a plain result, and no decision is made on
+    it.  Works on one estimate or a batch (``err`` with a trailing ``[n]``).
+    """
+    u = jnp.asarray(umbral)
+    bad_u = ~jnp.isfinite(u) | (u < 0)
+    nan = jnp.asarray(jnp.nan, est.dtheta.dtype)
+    dtheta = jnp.where(bad_u, nan, est.dtheta)
+    dp = jnp.where(bad_u, nan, est.dp)
+    finite = (
+        jnp.isfinite(dtheta)
+        & jnp.isfinite(dp)
+        & jnp.all(jnp.isfinite(est.err), axis=-1)
+        & jnp.isfinite(est.err_target)
+        & jnp.isfinite(est.z_target)
+        & jnp.isfinite(est.umbral_abs)
+    )
+    return est._replace(
+        dtheta=dtheta,
+        dp=dp,
+        novel=est.novel & finite,
+        status=(est.status | jnp.where(finite, 0, int(Status.NONFINITE))).astype(jnp.int32),
     )
 
 
@@ -333,6 +369,11 @@ def check_batch(
             f"target_dF must have shape [objects] = {np.shape(samples_dF)[:1]}, got "
             f"{np.shape(target_dF)}."
         )
+    if np.shape(samples_dF)[0] == 0:
+        validate.fail(
+            f"the batch has no objects (samples_dF of shape {np.shape(samples_dF)}): pass at "
+            "least one object's samples."
+        )
     check_options(np.shape(samples_dF)[1], order, norm, generator)
     if validate.is_concrete(samples_dF, samples_dtheta, target_dF):
         validate.check_finite_nonneg("samples_dF", samples_dF)
@@ -347,8 +388,11 @@ def check_batch(
                     f"samples or targets above the learned range {top:.4g}: pass extrapolate=True "
                     "to allow."
                 )
-    if validate.is_concrete(umbral):
-        validate.check_scalar_range("umbral (percent)", umbral, lo=0.0)
+    validate.check_umbral(
+        umbral,
+        "One U for the whole batch (a vector would add an axis to every result); for several U, "
+        "jax.vmap the call over U.",
+    )
 
 
 def estimate_batch(
@@ -370,7 +414,13 @@ def estimate_batch(
     time with ``lax.map(..., batch_size=chunk)`` (one vmapped body), so the
     per-object column scan of a huge batch never materialises
     ``[objects, n, capacity]`` at once.  Jit the call for speed.
+
+    Raises:
+      StiffjaxInputError: what :func:`estimate` refuses, a batch of no
+        objects, a non-scalar ``umbral``, a ``chunk`` that is not a count >= 1.
     """
+    if chunk is not None:
+        chunk = validate.check_count("chunk (objects per lax.map step)", chunk)
     check_batch(
         tmap,
         samples_dF,

@@ -37,7 +37,7 @@ import numpy as np
 
 from . import validate
 from .displacement import monotone_displacement, paper_displacement
-from .estimator import check_batch, signed_error
+from .estimator import check_batch, flag_nonfinite, signed_error
 from .status import Status
 from .types import Estimate, TopoMap
 
@@ -341,7 +341,7 @@ def estimate_fused(
     )
     batch = s_dt.shape[0]
     dtheta, dp, col, novel, err, err_t, z_t, status = outs
-    return Estimate(
+    est = Estimate(
         dtheta=dtheta,
         dp=dp,
         column=col,
@@ -352,6 +352,7 @@ def estimate_fused(
         umbral_abs=jnp.broadcast_to(ops.meta[2], (batch,)),
         status=status,
     )
+    return flag_nonfinite(est, umbral)
 
 
 def resolve_config(shared: bool, block=None, col_tile=None, num_warps=None, layout=None):

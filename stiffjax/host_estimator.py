@@ -322,7 +322,14 @@ def estimate_one(z, col_mean, meta, samples_dF, samples_dtheta, target_dF):
     status = (_TE if t_dF > top else 0) | (_SE if sample_above else 0)
     if bad:
         return accepted, math.nan, math.nan, j, False, status | _NONFINITE
-    return accepted, f32(dtheta), f32(dp), j, novel, status | gen_status
+    dtheta, dp = f32(dtheta), f32(dp)
+    finite = math.isfinite(dtheta) and math.isfinite(dp) and math.isfinite(u_abs)
+    finite = finite and math.isfinite(z_t)
+    for k in range(n):
+        finite = finite and math.isfinite(err[k])
+    if not finite:  # a map holding NaN/inf, or Eq. 3 overflowing float32: flagged, no decision
+        return accepted, dtheta, dp, j, False, status | gen_status | _NONFINITE
+    return accepted, dtheta, dp, j, novel, status | gen_status
 
 
 LEARNED, BAD_CURVE, SHORT, FULL = range(4)

@@ -122,6 +122,7 @@ def sample_objects(
     Returns:
       :class:`Objects` with ``[n]`` fields.
     """
+    n, families = validate.check_count("n", n, 1), validate.family_names(families)
     unknown = [f for f in families if f not in FAMILIES]
     if unknown or not families:
         validate.fail(f"unknown object families {unknown or families}: choose from {FAMILIES}.")
@@ -158,6 +159,7 @@ def training_objects(
     shape parameters swept across their ranges: a deterministic learning
     set whose curves fan out like the paper's Fig. 2.
     """
+    n, families = validate.check_count("n", n, 2), validate.family_names(families)
     unknown = [f for f in families if f not in FAMILIES]
     if unknown or not families:
         validate.fail(f"unknown object families {unknown or families}: choose from {FAMILIES}.")

@@ -22,7 +22,7 @@ import numpy as np
 
 from . import host_estimator, validate
 from .estimator import check_inputs, check_options, estimate_unchecked
-from .topomap import validate_map
+from .topomap import check_map_values
 from .types import TopoMap
 
 BACKENDS = ("auto", "numba", "python", "xla")
@@ -54,7 +54,10 @@ class RealtimeEstimator:
 
     Args:
       tmap: the learned map (its active columns are copied to host buffers of
-        the map's capacity; free columns are room for :meth:`add_curve`).
+        the map's capacity; free columns are room for :meth:`add_curve`).  A
+        map holding NaN, inf or a negative cell in an active column, or a
+        damaged row grid or gap, is refused
+        (:func:`stiffjax.topomap.check_map_values`).
       umbral: U in percent.
       n_samples: number of initial samples per call.
       order, norm, generator, extrapolate: as in :func:`stiffjax.estimate`; with
@@ -97,9 +100,9 @@ class RealtimeEstimator:
         extrapolate: bool = False,
         backend: str = "auto",
     ):
-        validate_map(tmap)
+        check_map_values(tmap)
         check_options(n_samples, order, norm, generator)
-        validate.check_scalar_range("umbral (percent)", umbral, lo=0.0)
+        validate.check_umbral(umbral)
         if backend not in BACKENDS:
             validate.fail(f"unknown backend {backend!r}: use one of {BACKENDS}.")
         if backend == "auto":

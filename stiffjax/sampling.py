@@ -15,8 +15,6 @@ Here Eq. 1's Δθ_{i+1} is read as the next *step*: the joint moves to
 
 from __future__ import annotations
 
-import operator
-
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -37,12 +35,7 @@ def force_levels(dF_max, n: int, span: float = 0.5):
       StiffjaxInputError: ``n < 1``, or a concrete ``dF_max`` or ``span``
         that is not finite and > 0 (levels must be positive increments).
     """
-    try:
-        n = operator.index(n)  # a Python or NumPy/JAX integer
-    except TypeError:
-        validate.fail(f"force_levels needs an integer number of samples n, got {n!r}.")
-    if n < 1:
-        validate.fail(f"force_levels needs n >= 1 samples, got {n}.")
+    n = validate.check_count("force_levels n (number of samples)", n, 1)
     if validate.is_concrete(dF_max, span):
         for name, v in (("dF_max", dF_max), ("span", span)):
             v = np.asarray(v)
@@ -96,6 +89,7 @@ def sample_position(policy: PositionPolicy, measure, n: int, key, *, step=None):
     Returns:
       ``(samples_dF [n], samples_dtheta [n])``.
     """
+    n = validate.check_count("sample_position n (number of samples)", n, 1)
     keys = jax.random.split(key, n)
     step = next_step if step is None else step
 
@@ -183,8 +177,7 @@ def fit_position_policy(
             f"curves must be [objects, points] pairs of equal shape, got {np.shape(curves_dF)} and "
             f"{np.shape(curves_dtheta)}."
         )
-    if n < 2:
-        validate.fail(f"position-control sampling needs n >= 2 samples, got {n}.")
+    n = validate.check_count("position-control sampling n (number of samples)", n, 2)
     if not 0 < span <= 1:
         validate.fail(f"span must be in (0, 1], got {span}.")
     degree = n - 1 if degree is None else degree

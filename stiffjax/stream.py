@@ -78,8 +78,7 @@ def _check_stream(tmap: TopoMap, stream: Stream, umbral, order: int, norm: str, 
             validate.fail(
                 "stream.target_dF must be > 0 for every object (F_T above the contact force F_0)."
             )
-    if validate.is_concrete(umbral):
-        validate.check_scalar_range("umbral (percent)", umbral, lo=0.0)
+    validate.check_umbral(umbral, "For several U, jax.vmap run_stream over U.")
 
 
 def stream_columns(tmap: TopoMap, stream: Stream):
@@ -169,14 +168,16 @@ def run_stream(
         # A learned object is estimated from its own new column.
         i, t = row_coords(tm_before, t_dF)
         own = col[i] * (1.0 - t) + col[i + 1] * t
+        dtheta = jnp.where(added, own, est.dtheta)
+        nonfinite = ~(jnp.isfinite(dtheta) & jnp.isfinite(est.dp))
         return _Step(
-            dtheta=jnp.where(added, own, est.dtheta),
+            dtheta=dtheta,
             dp=est.dp,
             column=jnp.where(added, slot, est.column),
             novel=est.novel,
             added=added,
             map_size=tm_after.size,
-            status=est.status | cap_status,
+            status=est.status | cap_status | jnp.where(nonfinite, int(Status.NONFINITE), 0),
         )
 
     if slots == "compact":

@@ -135,9 +135,43 @@ def _validate_curves(curves_dF, curves_dtheta, two_d=True):
 
 
 # ---------------------------------------------------------------- learning
+def curves_status(curves_dF, curves_dtheta, dF_max=None):
+    """The status bits :func:`learn_map` reports for its curves (jit-safe, int32 scalar).
+
+    ``Status.NONFINITE``: a value that is not finite or is negative, or a
+    ``dF_max`` that is not finite and > 0.  ``Status.SAMPLES_UNORDERED``: a
+    curve that is not a press (Δθ not strictly increasing, ΔF falling, or no
+    force increase at all); :func:`resample_curve` still makes a column of
+    it (running maxima of ΔF), but it does not describe an object.  0 when
+    the eager checks of :func:`check_curves` would pass.
+    """
+    cdF = jnp.asarray(curves_dF)
+    cdt = jnp.asarray(curves_dtheta)
+    finite = jnp.all(jnp.isfinite(cdF)) & jnp.all(jnp.isfinite(cdt))
+    bad = ~finite | jnp.any(cdF < 0) | jnp.any(cdt < 0)
+    if dF_max is not None:
+        top = jnp.asarray(dF_max)
+        bad = bad | ~jnp.isfinite(top) | (top <= 0)
+    unordered = (
+        jnp.any(jnp.diff(cdt, axis=-1) <= 0)
+        | jnp.any(jnp.diff(cdF, axis=-1) < 0)
+        | jnp.any(cdF[..., -1] <= cdF[..., 0])
+    )
+    return (
+        jnp.where(bad, int(Status.NONFINITE), 0)
+        | jnp.where(unordered & ~bad, int(Status.SAMPLES_UNORDERED), 0)
+    ).astype(jnp.int32)
+
+
 def learn_map(
-    curves_dF, curves_dtheta, rows: int = 64, capacity: int = 256, dF_max=None
-) -> TopoMap:
+    curves_dF,
+    curves_dtheta,
+    rows: int = 64,
+    capacity: int = 256,
+    dF_max=None,
+    *,
+    with_status: bool = False,
+):
     """Learning phase: build a map from the pressed curves of training objects.
 
     Each training object was pressed with small joint increments from first
@@ -151,16 +185,26 @@ def learn_map(
       capacity: C, maximum number of columns the map may grow to (static).
       dF_max: top of the row grid.  Default: the smallest of the curves'
         maximum ΔF, so no training column is extrapolated.
+      with_status: also return the status bits of the curves
+        (:func:`curves_status`): the only report of bad curves under ``jit``,
+        where the value checks cannot run.
 
     Returns:
       A :class:`TopoMap` whose first ``n_objects`` columns are active and
       whose ``gap`` (unit of U) is the mean displacement gap between
-      consecutive training curves ordered by stiffness.
+      consecutive training curves ordered by stiffness; with ``with_status``
+      the pair ``(map, status)``, ``status`` an int32 scalar (0 = ok; a map
+      whose ``z``, ``row_dF`` or ``gap`` is not finite also sets
+      ``Status.NONFINITE``).  Estimates against a map holding NaN or inf carry
+      ``Status.NONFINITE`` (:func:`stiffjax.estimator.flag_nonfinite`).
 
     Raises:
       StiffjaxInputError: wrong shapes, non-finite/negative or non-monotonic
-        curves, fewer than 2 curves, ``capacity`` below the training set.
+        curves, fewer than 2 curves, ``capacity`` below the training set,
+        ``rows`` or ``capacity`` that is not an integer count.
     """
+    rows = validate.check_count("rows", rows, 2)
+    capacity = validate.check_count("capacity", capacity, 1)
     _validate_curves(curves_dF, curves_dtheta)
     n = np.shape(curves_dF)[0]
     if n < 2:
@@ -172,8 +216,6 @@ def learn_map(
         validate.fail(
             f"capacity={capacity} is smaller than the training set ({n} curves): raise capacity."
         )
-    if rows < 2:
-        validate.fail(f"rows must be >= 2, got {rows}.")
     curves_dF = jnp.asarray(curves_dF, jnp.float32)
     curves_dtheta = jnp.asarray(curves_dtheta, jnp.float32)
     if dF_max is None:
@@ -194,7 +236,7 @@ def learn_map(
     sorted_cols = cols[order]
     gap = jnp.mean(mean_over_rows(curve_distance(sorted_cols[1:], sorted_cols[:-1]).T))
     gap_dtheta = jnp.mean(mean_over_rows(jnp.abs(sorted_cols[1:] - sorted_cols[:-1]).T))
-    return TopoMap(
+    tmap = TopoMap(
         z=z,
         row_dF=row_dF,
         active=jnp.arange(capacity) < n,
@@ -204,6 +246,13 @@ def learn_map(
         gap_dtheta=gap_dtheta,
         dropped=jnp.asarray(0, jnp.int32),
     )
+    if not with_status:
+        return tmap
+    finite = jnp.all(jnp.isfinite(z)) & jnp.all(jnp.isfinite(row_dF)) & jnp.isfinite(gap)
+    status = curves_status(curves_dF, curves_dtheta, dF_max) | jnp.where(
+        finite, 0, int(Status.NONFINITE)
+    )
+    return tmap, status.astype(jnp.int32)
 
 
 def empty_like(tmap: TopoMap, keep: int) -> TopoMap:
@@ -228,6 +277,7 @@ def compact_map(tmap: TopoMap, spare: int = 0) -> TopoMap:
     """
     if not validate.is_concrete(tmap.size):
         validate.fail("compact_map needs a concrete map (call it outside jit).")
+    spare = validate.check_count("spare", spare, 0)
     n = int(tmap.size)
     pad = lambda x, fill: jnp.concatenate(
         [x[..., :n], jnp.full(x.shape[:-1] + (spare,), fill, x.dtype)], axis=-1
@@ -330,8 +380,43 @@ def validate_map(tmap: TopoMap):
         )
 
 
+def check_map_values(tmap: TopoMap, name: str = "tmap") -> None:
+    """Eager value checks of a map (concrete arrays): refuse one no estimate can use.
+
+    Raises:
+      StiffjaxInputError: ``row_dF`` not finite, not starting at 0 or not
+        increasing; a non-finite or negative cell in an active column;
+        ``gap`` or ``gap_dtheta`` not finite and >= 0; ``size`` not the
+        number of active columns.
+    """
+    validate_map(tmap)
+    fix = "relearn it (stiffjax.learn_map) or load an undamaged file"
+    row_dF = np.asarray(tmap.row_dF, np.float64)
+    if not (np.all(np.isfinite(row_dF)) and row_dF[0] == 0 and np.all(np.diff(row_dF) > 0)):
+        validate.fail(f"{name}.row_dF must rise from 0 in finite steps: {fix}.")
+    active = np.asarray(tmap.active, bool)
+    if active.shape != (tmap.capacity,) or int(tmap.size) != int(active.sum()):
+        validate.fail(
+            f"{name}: size {int(tmap.size)} disagrees with its active mask "
+            f"({int(active.sum())} of {active.size} columns): {fix}."
+        )
+    z = np.asarray(tmap.z)[:, active]
+    if not np.all(np.isfinite(z) & (z >= 0)):
+        row, k = np.argwhere(~(np.isfinite(z) & (z >= 0)))[0]
+        col = int(np.flatnonzero(active)[k])
+        validate.fail(
+            f"{name}.z[{int(row)}, {col}] (an active column) is {float(z[row, k])!r}: {fix}."
+        )
+    for field in ("gap", "gap_dtheta"):
+        v = float(getattr(tmap, field))
+        if not (np.isfinite(v) and v >= 0):
+            validate.fail(f"{name}.{field} is {v!r}, not a finite gap >= 0: {fix}.")
+
+
 __all__ = [
+    "check_map_values",
     "learn_map",
+    "curves_status",
     "compact_map",
     "add_curve",
     "add_column",

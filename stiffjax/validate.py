@@ -8,6 +8,8 @@ the functions report problems through their ``status`` field instead.
 
 from __future__ import annotations
 
+import operator
+
 import jax
 import numpy as np
 
@@ -95,3 +97,35 @@ def check_scalar_range(name: str, x, lo=None, hi=None, lo_open=False):
         fail(f"{name} must be {'>' if lo_open else '>='} {lo}, got {x!r}.")
     if hi is not None and np.any(v > hi):
         fail(f"{name} must be <= {hi}, got {x!r}.")
+
+
+def check_count(name: str, n, lo: int = 1) -> int:
+    """``n`` as a Python int >= ``lo``: an integer count (a bool is not one), else an error."""
+    if isinstance(n, (bool, np.bool_)) or np.asarray(n).dtype == bool:
+        fail(f"{name} must be an integer count >= {lo}, got the bool {bool(n)}.")
+    try:
+        n = operator.index(n)  # a Python or NumPy/JAX integer
+    except TypeError:
+        fail(f"{name} must be an integer count >= {lo}, got {n!r}.")
+    if n < lo:
+        fail(f"{name} must be an integer count >= {lo}, got {n}.")
+    return n
+
+
+def family_names(families, name: str = "families") -> tuple:
+    """``families`` as a tuple of names; a bare string (whose letters would be read as
+    names) is refused with the tuple to pass instead."""
+    if isinstance(families, str):
+        fail(
+            f"{name} must be a sequence of family names, e.g. ({families!r},), got the string "
+            f"{families!r} (read as the names {list(families)!r})."
+        )
+    return tuple(families)
+
+
+def check_umbral(umbral, hint: str = "") -> None:
+    """U: one number (percent) per call, and where concrete, finite and >= 0."""
+    if np.ndim(umbral) != 0:
+        fail(f"umbral must be a scalar U in percent, got shape {np.shape(umbral)}. {hint}".strip())
+    if is_concrete(umbral):
+        check_scalar_range("umbral (percent)", umbral, lo=0.0)
