@@ -180,8 +180,9 @@ def test_sensor_model_stays_a_plain_pytree_jax_can_rebuild():
 @pytest.mark.parametrize(
     "args, match",
     [
-        ((10.0, 0), "n >= 1"),
-        ((10.0, 3.0), "an integer number of samples"),
+        ((10.0, 0), r"n \(number of samples\) must be an integer count >= 1, got 0"),
+        ((10.0, 3.0), r"must be an integer count >= 1, got 3.0"),
+        ((10.0, True), "got the bool True"),
         ((-10.0, 3), "dF_max must be finite and > 0"),
         ((10.0, 3, 0.0), "span must be finite and > 0"),
     ],
