@@ -517,7 +517,7 @@ def nearest_curve(
     validate_map(tmap)
     _check("nearest_curve", samples_dF, samples_dtheta, target_dF, 1)
     if not extrapolate and validate.is_concrete(tmap.row_dF, samples_dF, target_dF):
-        top = float(tmap.row_dF[-1])
+        top = float(np.asarray(tmap.row_dF)[-1])
         worst = max(float(np.max(samples_dF)), float(np.asarray(target_dF)))
         if worst > top:
             validate.fail(

@@ -163,7 +163,7 @@ def check_inputs(
     check_options(np.shape(samples_dF)[0], order, norm, generator)
     if np.ndim(target_dF) != 0:
         validate.fail(f"target_dF must be a scalar per object, got shape {np.shape(target_dF)}.")
-    top = float(tmap.row_dF[-1]) if validate.is_concrete(tmap.row_dF) else None
+    top = float(np.asarray(tmap.row_dF)[-1]) if validate.is_concrete(tmap.row_dF) else None
     if validate.is_concrete(samples_dF, samples_dtheta):
         validate.check_finite_nonneg("samples_dF", samples_dF)
         validate.check_finite_nonneg("samples_dtheta", samples_dtheta)
@@ -382,7 +382,7 @@ def check_batch(
         if not np.all(np.isfinite(t)) or np.any(t <= 0):
             validate.fail("target_dF must be positive and finite for every object.")
         if validate.is_concrete(tmap.row_dF) and not extrapolate:
-            top = float(tmap.row_dF[-1])
+            top = float(np.asarray(tmap.row_dF)[-1])
             if np.max(samples_dF) > top or np.max(t) > top:
                 validate.fail(
                     f"samples or targets above the learned range {top:.4g}: pass extrapolate=True "

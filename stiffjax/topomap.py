@@ -350,19 +350,21 @@ def add_curve(tmap: TopoMap, curve_dF, curve_dtheta, extrapolate: bool = False) 
       StiffjaxInputError: bad curve, curve short of the range, map full.
     """
     _validate_curves(curve_dF, curve_dtheta, two_d=False)
-    column, short = resample_curve(curve_dF, curve_dtheta, tmap.row_dF)
-    if validate.is_concrete(tmap.size, curve_dF):
-        if int(tmap.size) >= tmap.capacity:
+    column, _ = resample_curve(curve_dF, curve_dtheta, tmap.row_dF)
+    if validate.is_concrete(tmap.size, tmap.row_dF, curve_dF):
+        # (in NumPy: under an outer jit, jnp results of concrete arrays are still traced)
+        if int(np.asarray(tmap.size)) >= tmap.capacity:
             validate.fail(
                 f"the map is full (capacity {tmap.capacity}): learn it again with a larger "
                 "capacity "
                 "or raise the umbral U so fewer objects are added."
             )
-        if bool(short) and not extrapolate:
+        top = float(np.asarray(tmap.row_dF)[-1])
+        reach = float(np.max(np.asarray(curve_dF, np.float32)))
+        if reach < top and not extrapolate:  # (resample_curve's rows above the press)
             validate.fail(
-                f"curve_dF stops at {float(np.max(curve_dF)):.4g}, short of the learned range "
-                f"{float(tmap.row_dF[-1]):.4g}: press the object through the whole range, or pass "
-                "extrapolate=True."
+                f"curve_dF stops at {reach:.4g}, short of the learned range {top:.4g}: press the "
+                "object through the whole range, or pass extrapolate=True."
             )
     new, _, _ = add_column(tmap, column)
     return new

@@ -80,7 +80,7 @@ def test_estimates_on_a_map_learned_from_nan_curves_are_flagged():
     t[2, 4] = np.nan
     tmap, status = _learn(f, t)
     assert int(status) == sj.Status.NONFINITE and not np.isfinite(float(tmap.gap))
-    e = sj.estimate(tmap, np.array([2.0, 4.0, 6.0]), np.array([1.0, 1.5, 2.0]), 8.0, 10.0)
+    e = jax.jit(sj.estimate)(tmap, np.array([2.0, 4.0, 6.0]), np.array([1.0, 1.5, 2.0]), 8.0, 10.0)
     assert np.isnan(float(e.dp)) and int(e.status) & sj.Status.NONFINITE and not bool(e.novel)
 
 

@@ -55,7 +55,7 @@ def test_a_umbral_vector_is_refused_not_broadcast(tmap):
     with pytest.raises(sj.StiffjaxInputError, match="jax.vmap run_stream over U"):
         sj.run_stream(tmap, stream, u)
     # the documented way: vmap over U, one novel per (U, object)
-    novel = jax.vmap(lambda x: sj.estimate_batch(tmap, S_DF, S_DT, T, x).novel)(u)
+    novel = jax.jit(jax.vmap(lambda x: sj.estimate_batch(tmap, S_DF, S_DT, T, x).novel))(u)
     assert novel.shape == (2, 2)
 
 
@@ -82,3 +82,13 @@ def test_a_family_string_is_not_read_as_letters():
         with pytest.raises(sj.StiffjaxInputError, match=r"e.g. \('power',\), got the string"):
             call()
     assert laws.training_objects(4, ("power",)).family.shape == (4,)
+
+
+def test_checks_run_on_a_map_closed_over_by_an_outer_jit(tmap):
+    """Concrete arrays inside a jit trace: the value checks read them in NumPy (a jnp op on
+    them is traced, and ``float()`` of it failed with a ConcretizationTypeError)."""
+    short = np.linspace(1.0, 5.0, 6, dtype=np.float32)
+    with pytest.raises(sj.StiffjaxInputError, match="short of the learned range"):
+        jax.jit(lambda: sj.add_curve(tmap, short, short))()
+    with pytest.raises(sj.StiffjaxInputError, match="above the learned range"):
+        jax.jit(lambda: sj.estimate(tmap, S_DF[0], S_DT[0], 50.0, 10.0))()

@@ -210,7 +210,7 @@ def test_an_interrupted_fresh_is_finished_by_the_next_run(tmp_path, monkeypatch)
     folder.close()
 
 
-def test_fresh_waits_for_no_one_but_refuses_to_clear_a_folder_in_use(tmp_path):
+def test_same_options_share_and_fresh_refuses_to_clear_a_folder_in_use(tmp_path):
     busy = common.RunFolder(str(tmp_path), {"seed": 1})
     same = common.RunFolder(str(tmp_path), {"seed": 1})  # the same options share it
     with pytest.raises(SystemExit, match="another sweep is running in"):
