@@ -181,7 +181,7 @@ CLAIM_LOCK = ".claim.lock"  # held while a run checks and writes config.json
 RUN_LOCK = ".run.lock"  # held shared by every run using the folder, exclusive to clear it
 CLEARING = ".clearing"  # present while --fresh removes a folder's results
 # What a sweep writes at the top of its folder (besides config.json): removed by --fresh.
-DELIVERABLE_SUFFIXES = (".csv", ".png", ".pdf", ".svg", ".json", ".txt")
+DELIVERABLE_SUFFIXES = (".csv", ".png", ".pdf", ".svg", ".json")
 
 
 def _make_folder(out: str):
