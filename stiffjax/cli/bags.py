@@ -14,14 +14,23 @@ joint's position is interpolated linearly at each force reading's time.
 Contact detection: a press begins where the force rises through the
 contact force F0 (a reading above F0 after one at or below it) and the
 contact lasts until the force falls to F0 - 4 sigma (``--noise``; F0 itself
-without noise).  Its first contact is the crossing itself, interpolated
-between the two readings: ΔF = F - F0 and Δθ = θ - θ(crossing), measured
-in the direction the joint moved up to the force's peak.  The press is the
-contact's readings up to the joint's deepest position, where first reached
-(what follows is holding or unloading).  Its readings then go through exactly the checks and noise
-handling of a CSV press (:mod:`stiffjax.cli.readings`).  Contacts too short
-or too weak to be a press (a single reading, or a rise within 4 sigma) are
-skipped with a warning; a contact under way when the bag starts is skipped.
+without noise).  Its first contact, θ0, is where the force is F0:
+
+* without noise, the crossing itself, interpolated between the two readings;
+* with noise (one reading's crossing is moved by the noise), where the
+  loading ramp reaches F0: a quadratic least-squares fit of F on θ over the
+  ramp's readings from F0/2 to F0 + ``RAMP_SIGMA`` σ (the band read off the
+  press's monotone fit), solved for F = F0, with its standard error from
+  the fit (the noise σ through the ramp's slope).
+
+ΔF = F - F0 and Δθ = θ - θ0, measured in the direction the joint moved up
+to the force's peak; a noisy press starts at its contact point (0, 0).
+The press is the contact's readings up to the joint's deepest position,
+where first reached (what follows is holding or unloading).  Its readings
+then go through exactly the checks and noise handling of a CSV press
+(:mod:`stiffjax.cli.readings`).  Contacts too short or too weak to be a
+press (a single reading, or a rise within 4 sigma) are skipped with a
+warning; a contact under way when the bag starts is skipped.
 
 Each press is named ``BAG@SECONDS`` (the bag's name and the crossing's time
 stamp), so presses of different bags keep different labels in a map.
@@ -70,7 +79,62 @@ class Series(NamedTuple):
 
 class Contact(NamedTuple):
     label: str
-    readings: list  # [Reading], ΔF from F0 (not yet clipped), Δθ from the crossing
+    readings: list  # [Reading], ΔF from F0 (not yet clipped), Δθ from the contact point
+    theta0: float  # the joint's position at contact (where the force is F0)
+    theta0_std: float  # its standard error (0 for the noise-free crossing)
+    direction: float  # +1 / -1: the way the joint pressed
+
+
+# the ramp the contact point is fitted on reaches F0 + this many σ (and at least 2 F0) ...
+RAMP_SIGMA = 20.0
+# ... over at least this many readings
+RAMP_READINGS = 8
+
+
+def ramp_contact(theta: np.ndarray, F: np.ndarray, f0: float, noise: float):
+    """Where a noisy loading ramp reaches ``f0``: ``(theta0, its standard error)``.
+
+    ``theta``, ``F``: the readings from free space up to the press's deepest
+    point, in time order.  The fit band is read off the readings' monotone
+    fit (no single reading picks it): from its first value >= F0/2 to its
+    first >= F0 + max(``RAMP_SIGMA`` σ, F0); F is fitted as a quadratic in θ
+    by least squares (θ is the joint's reading, the noise is F's) and solved
+    for F = F0 on the band.  The standard error is the fit's at F0 (noise σ)
+    over the ramp's slope there.  None where the band has too few readings.
+    """
+    from .readings import isotonic
+
+    iso = isotonic(F)
+    lo = int(np.searchsorted(iso, 0.5 * f0))
+    hi = int(np.searchsorted(iso, f0 + max(RAMP_SIGMA * noise, f0)))
+    hi = max(hi, lo + RAMP_READINGS)
+    if hi > len(F) or lo >= len(F):
+        return None
+    th, f = theta[lo:hi], F[lo:hi]
+    mid, scale = float(np.mean(th)), float(np.ptp(th)) or 1.0
+    u = (th - mid) / scale
+    X = np.stack([np.ones_like(u), u, u * u], axis=1)
+    coef, *_ = np.linalg.lstsq(X, f, rcond=None)
+    # the root of c0 + c1 u + c2 u^2 = f0 on the band: Newton from the linear fit's
+    c0, c1, c2 = coef
+    if not abs(c1) > 0:
+        return None
+    x = (f0 - c0) / c1
+    for _ in range(20):
+        slope = c1 + 2 * c2 * x
+        if not abs(slope) > 0:
+            return None
+        step = (c0 + c1 * x + c2 * x * x - f0) / slope
+        x -= step
+        if abs(step) < 1e-12:
+            break
+    slope = c1 + 2 * c2 * x
+    if not (np.isfinite(x) and abs(x) <= 1.5 and slope * np.sign(np.mean(np.diff(u))) > 0):
+        return None
+    v = np.array([1.0, x, x * x])
+    cov = np.linalg.pinv(X.T @ X) * noise**2
+    std = float(np.sqrt(max(v @ cov @ v, 0.0)) / abs(slope) * scale)
+    return mid + x * scale, std
 
 
 def _rosbags():
@@ -217,9 +281,11 @@ def cut_contacts(path: str, series: Series, f0: float, noise: float) -> list[Con
     stem = Path(path).stem
     t0 = series.joint_t[0]
     out, weak = [], []
+    prev_end = 0
     for k in starts:
         after = ends[ends > k]
         e = int(after[0]) if len(after) else len(F)
+        begin, prev_end = prev_end, e
         # first contact: where the force crossed F0, between readings k-1 and k
         frac = (f0 - F[k - 1]) / (F[k] - F[k - 1])
         t_c = float(t[k - 1] - t0) + frac * float(t[k] - t[k - 1])
@@ -232,17 +298,28 @@ def cut_contacts(path: str, series: Series, f0: float, noise: float) -> list[Con
         if end == k or F[k : end + 1].max() - f0 <= tol:
             weak.append(k)
             continue
-        d = direction * d[: end - k + 1]
+        theta0_std, first = 0.0, k
+        if noise > 0:  # the ramp's F0, not one noisy reading's crossing
+            # the ramp from where the approach starts (the joint's last shallowest point)
+            back = direction * series.theta[begin : k + 1]
+            begin += len(back) - 1 - int(np.argmin(back[::-1]))
+            fit = ramp_contact(series.theta[begin : end + 1], F[begin : end + 1], f0, noise)
+            if fit is None:
+                weak.append(k)
+                continue
+            theta0, theta0_std = fit
+            d = direction * (series.theta[begin : end + 1] - theta0)
+            rel = (t[begin : end + 1] - t0).astype(float)
+            t_c = float(np.interp(0.0, d, rel)) if np.all(np.diff(d) > 0) else t_c
+            first = begin + int(np.argmax(d > 0))
         label = f"{stem}@{(t_c + float(t0)) / 1e9:.3f}"
-        out.append(
-            Contact(
-                label,
-                [
-                    Reading(stamp(t[i]), float(F[i] - f0), float(d[i - k]))
-                    for i in range(k, end + 1)
-                ],
-            )
-        )
+        pts = [
+            Reading(stamp(t[i]), float(F[i] - f0), float(direction * (series.theta[i] - theta0)))
+            for i in range(first, end + 1)
+        ]
+        if noise > 0:  # the press starts at its contact point
+            pts = [Reading(stamp(int(t_c) + int(t0)), 0.0, 0.0)] + pts
+        out.append(Contact(label, pts, theta0, theta0_std, direction))
     if weak:
         warn(
             f"{path}: {len(weak)} contact(s) on {series.topic} too short or weak for a press "

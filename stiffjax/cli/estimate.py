@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import bags, inputs, mapfile, options, report
+from . import bags, inputs, mapfile, options, provenance, report
 from .errors import CliError, library_errors, warn
 from .tables import read_table
 
@@ -57,11 +57,17 @@ def check_flags(args) -> float:
 def run(args) -> int:
     import stiffjax as sj
 
+    check_flags(args)
+    prov = provenance.defaults(args, args.map, args.samples)
     noise = check_flags(args)
     tmap, _ = mapfile.read(args.map, USAGE)
+    warn_below_floor(args, prov, args.umbral)
     path = args.samples
+    refused = []
     if bags.is_bag(path):
-        objs = inputs.bag_samples(path, args, noise, tmap)
+        objs = inputs.bag_samples(path, args, noise, tmap, refused)
+        if not objs:
+            raise CliError(f"{path}: no press to estimate: every press was refused (above).")
     else:
         rows = read_table(path, ["dF", "dtheta"])
         if "object" in rows[0]:
@@ -78,7 +84,7 @@ def run(args) -> int:
                     f"{path}: its force column is ignored without an object column; "
                     f"--force {args.force:g} is the target."
                 )
-        objs = inputs.csv_samples(path, rows, noise, args.force, args.contact_force)
+        objs = inputs.csv_samples(path, rows, noise, args.force, options.contact_force(args))
     targets = check_objects(args, tmap, objs, path)
     if objs[0].label is None:
         one = objs[0]
@@ -97,8 +103,24 @@ def run(args) -> int:
         )
         return 0
     results = estimate_groups(args, tmap, objs, targets)
-    report.emit(args.out, report.objects([s.label for s in objs], results, args.json))
+    results += [{"refused": r.reason} for r in refused]  # after the estimated presses
+    labels = [s.label for s in objs] + [r.label for r in refused]
+    report.emit(args.out, report.objects(labels, results, args.json))
     return 0
+
+
+def warn_below_floor(args, prov, umbral: float) -> None:
+    """Warn when U is below the DP noise floor ``stiffjax learn`` measured for the map (in
+    the unit of the default norm): there, re-read training objects are novel."""
+    if not prov or prov.get("dp_noise_floor_percent") is None or args.norm != "training":
+        return
+    floor_u = float(prov["dp_noise_floor_percent"])
+    if 0 < umbral < floor_u:  # (U = 0: every object novel, as asked)
+        warn(
+            f"--umbral {umbral:g} is below {args.map}'s DP noise floor {floor_u:.3g} % (a "
+            "re-read training object reaches that DP): objects will be novel on noise; "
+            f"use --umbral >= {prov.get('suggested_umbral_percent'):g} (see stiffjax info)."
+        )
 
 
 def check_objects(args, tmap, objs, path: str) -> list[float]:
@@ -118,7 +140,7 @@ def check_objects(args, tmap, objs, path: str) -> list[float]:
         force = args.force if s.force is None else s.force
         # the same target for all: the flag's message; else the object's row
         what = f"--force {args.force:g}" if s.force is None else f"{where}: force {force:g}"
-        target = force - args.contact_force
+        target = force - options.contact_force(args)
         check_target(args, what, target, tmap)
         if s.dF.max() > top and not args.extrapolate:
             k = int(np.argmax(s.dF))
@@ -155,7 +177,7 @@ def batch_fn(**static):
 
 
 def estimate_groups(args, tmap, objs, targets) -> list:
-    """Many objects -> ``[(record, status)]`` in input order; one call per sample count."""
+    """Many objects -> their records in input order; one call per sample count."""
     import jax
 
     by_count = {}
@@ -174,5 +196,5 @@ def estimate_groups(args, tmap, objs, targets) -> list:
         e = jax.device_get(e)
         for k, i in enumerate(idx):
             one = jax.tree_util.tree_map(lambda x: x[k], e)
-            results[i] = (report.record(one, args.umbral, targets[i]), int(one.status))
+            results[i] = report.record(one, args.umbral, targets[i], objs[i].press)
     return results

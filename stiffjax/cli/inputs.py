@@ -1,7 +1,13 @@
 """What the commands read, from a CSV file or a ROS 2 bag: presses, samples, stream objects.
 
 Both kinds of file become the same :class:`~stiffjax.cli.readings.Press` and
-:class:`~stiffjax.cli.readings.Samples`, through the same checks.
+:class:`~stiffjax.cli.readings.Samples`, through the same checks.  A bag's
+path, in one place (:func:`bag_presses`): the series
+(:func:`~stiffjax.cli.bags.read_series`) -> its contacts
+(:func:`~stiffjax.cli.bags.cut_contacts`) -> each contact's press
+(:func:`~stiffjax.cli.readings.press`) -> samples at force levels
+(:func:`sampled`).  A press refused for its readings is skipped with a
+warning and listed (:class:`Refused`), unless ``--strict``.
 """
 
 from __future__ import annotations
@@ -10,42 +16,76 @@ from typing import NamedTuple
 
 import numpy as np
 
-from . import bags, readings
-from .errors import CliError
+from . import bags, options, readings
+from .errors import CliError, warn
 from .tables import group_by_object, read_table
+
+
+class Refused(NamedTuple):
+    """A press skipped for its readings: whose, where, and why (the error's text)."""
+
+    label: str
+    at: str | None
+    reason: str
+
+
+def refuse(args, err: readings.PressRefused, refused: list) -> None:
+    """``--strict``: stop at ``err``; else warn, and list the press as skipped."""
+    if getattr(args, "strict", False):
+        raise err
+    warn(f"{err} (press skipped; --strict stops instead)")
+    refused.append(Refused(err.label, err.at, str(err)))
 
 
 class StreamObject(NamedTuple):
     """One object of a stream: its samples and, if the robot pressed it through, its press.
 
-    ``press`` is the full press the stream may learn (None: samples only);
-    ``record`` any press of it that reaches the target (the measured Δθ the
-    estimate is compared with), None if there is none.
+    ``press`` is the full press the stream may learn (None: samples only, or
+    a press it may not learn: ``learn_refused`` says why); ``record`` any
+    press of it (the measured Δθ the estimate is compared with), None if
+    there is none.
     """
 
     samples: readings.Samples
     press: readings.Press | None
     record: readings.Press | None
+    learn_refused: str = ""
 
 
 # ------------------------------------------------------------------ presses
-def presses(path: str, args, noise: float) -> list[readings.Press]:
-    """Full presses, one per object: ``object,dF,dtheta`` rows or a bag's contacts."""
+def presses(path: str, args, noise: float, refused: list) -> list[readings.Press]:
+    """Full presses, one per object: ``object,dF,dtheta`` rows or a bag's contacts; a press
+    refused for its readings goes to ``refused`` (see :func:`refuse`)."""
     if bags.is_bag(path):
-        return bag_presses(path, args, noise)
+        return bag_presses(path, args, noise, refused)
     rows = read_table(path, ["object", "dF", "dtheta"])
     order, groups = group_by_object(path, rows)
-    found = {label: readings.csv_readings(path, groups[label], noise) for label in order}
-    return [readings.press(path, label, found[label], noise) for label in order]
+    out = []
+    for label in order:
+        try:
+            found = readings.csv_readings(path, groups[label], noise)
+            out.append(readings.press(path, label, found, noise))
+        except readings.PressRefused as e:
+            e.label = e.label or label
+            refuse(args, e, refused)
+    return out
 
 
-def bag_presses(path: str, args, noise: float) -> list[readings.Press]:
-    f0 = getattr(args, "contact_force", None) or 0.0
+def bag_presses(path: str, args, noise: float, refused: list) -> list[readings.Press]:
+    """A bag's presses: series -> contacts -> each contact's checked press, with its
+    contact point (θ0, its standard error, the pressing direction)."""
+    f0 = options.contact_force(args)
     series = bags.read_series(path, args)
-    return [
-        readings.press(path, c.label, bags.contact_readings(path, c, noise), noise)
-        for c in bags.cut_contacts(path, series, f0, noise)
-    ]
+    out = []
+    for c in bags.cut_contacts(path, series, f0, noise):
+        try:
+            p = readings.press(path, c.label, bags.contact_readings(path, c, noise), noise)
+        except readings.PressRefused as e:
+            e.label = c.label
+            refuse(args, e, refused)
+            continue
+        out.append(p._replace(theta0=c.theta0, theta0_std=c.theta0_std, direction=c.direction))
+    return out
 
 
 # ------------------------------------------------------------------ samples
@@ -90,9 +130,9 @@ def sampled(path: str, p: readings.Press, levels) -> readings.Samples:
     return s
 
 
-def bag_samples(path: str, args, noise: float, tmap) -> list[readings.Samples]:
+def bag_samples(path: str, args, noise: float, tmap, refused: list) -> list[readings.Samples]:
     levels = sample_levels(args, tmap)
-    return [sampled(path, p, levels) for p in bag_presses(path, args, noise)]
+    return [sampled(path, p, levels) for p in bag_presses(path, args, noise, refused)]
 
 
 # ------------------------------------------------------------------ streams
@@ -100,15 +140,34 @@ LOG_COLUMNS = ["object", "kind", "dF", "dtheta"]
 KINDS = ("sample", "press")
 
 
-def stream_objects(path: str, args, noise: float, tmap, map_path: str) -> list[StreamObject]:
-    """A stream log in time order: CSV ``object,kind,dF,dtheta[,force]`` or a bag."""
+def stream_objects(
+    path: str, args, noise: float, tmap, map_path: str, refused: list
+) -> list[StreamObject]:
+    """A stream log in time order: CSV ``object,kind,dF,dtheta[,force]`` or a bag.
+
+    A press short of the map's range (beyond the noise tolerance of
+    :func:`~stiffjax.cli.readings.shortfall`) or refused for its readings is
+    kept as the object's ``record`` with ``press`` None and a reason in
+    ``learn_refused``: the object is estimated, never learned.
+    """
     top = float(tmap.row_dF[-1])
+
+    def learnable(p):
+        short, ok = readings.shortfall(p, top, noise)
+        if ok:
+            return p, ""
+        return None, (
+            f"its press stops at dF {p.dF[-1]:.4g}, {short:.4g} short of the map's range "
+            f"0..{top:.4g} (more than {readings.COVER_SIGMA:g} sigma)"
+        )
+
     if bags.is_bag(path):
         levels = sample_levels(args, tmap)
-        return [
-            StreamObject(sampled(path, p, levels), p if readings.covers(p, top) else None, p)
-            for p in bag_presses(path, args, noise)
-        ]
+        out = []
+        for p in bag_presses(path, args, noise, refused):
+            full, why = learnable(p)
+            out.append(StreamObject(sampled(path, p, levels), full, p, why))
+        return out
     rows = read_table(path, LOG_COLUMNS)
     check_force_source(path, rows, args.force)
     order, groups = group_by_object(path, rows, keep="each object's samples and press")
@@ -130,21 +189,20 @@ def stream_objects(path: str, args, noise: float, tmap, map_path: str) -> list[S
             )
         forces = None
         if args.force is None:
-            forces = [readings.grasp_force(path, r, label, args.contact_force) for r in g]
+            forces = [readings.grasp_force(path, r, label, options.contact_force(args)) for r in g]
         s = readings.samples(path, label, readings.csv_readings(path, srows, noise, label))
         s = s._replace(force=readings.same_force(path, label, g, forces) if forces else None)
-        p = (
-            readings.press(path, label, readings.csv_readings(path, prows, noise, label), noise)
-            if prows
-            else None
-        )
-        if p is not None and not readings.covers(p, top):
-            raise CliError(
-                f"{path}: {p.at[-1]}: object {label!r}: its press stops at dF {p.dF[-1]:.4g}, "
-                f"short of the learned range 0..{top:.4g} of {map_path}: press it through the "
-                "whole range, or drop its press rows (it is then estimated, never learned)."
-            )
-        out.append(StreamObject(s, p, p))
+        p, full, why = None, None, ""
+        if prows:
+            try:
+                found = readings.csv_readings(path, prows, noise, label)
+                p = readings.press(path, label, found, noise)
+                full, why = learnable(p)
+            except readings.PressRefused as e:
+                e.label = label
+                refuse(args, e, refused)
+                why = f"press refused: {e}"
+        out.append(StreamObject(s, full, p, why))
     return out
 
 

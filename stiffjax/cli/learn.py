@@ -6,7 +6,7 @@ import json
 
 import numpy as np
 
-from . import bags, mapfile, options
+from . import bags, floor, mapfile, options, provenance
 from .errors import CliError, library_errors, warn
 from .inputs import presses
 from .readings import press_grid
@@ -46,6 +46,12 @@ def add_parser(sub) -> None:
         default=None,
         help="top of the row grid (default the smallest top force of the presses)",
     )
+    a.add_argument(
+        "--dtheta-unit",
+        default=None,
+        metavar="UNIT",
+        help="the joint's unit (mm, rad, ...), stored with the map (see `stiffjax info`)",
+    )
     options.add_noise(a)
     a.add_argument("--json", action="store_true", help="print the summary as JSON")
     options.add_bag(a, contact_force=True, samples=False)
@@ -71,7 +77,8 @@ def run(args) -> int:
     import stiffjax as sj
 
     noise = check_flags(args)
-    found = presses(args.curves, args, noise)
+    skipped = []
+    found = presses(args.curves, args, noise, skipped)
     if len(found) < 2:
         raise CliError(
             f"{args.curves}: found {len(found)} object(s); a map needs >= 2 training objects."
@@ -89,7 +96,11 @@ def run(args) -> int:
         sj.check_curves(dF, dt)  # the value checks a jitted learn_map skips (flags: checked)
         learn = options.jitted(sj.learn_map, rows=args.rows, capacity=capacity)
         tmap = learn(dF, dt, dF_max=args.dF_max)
-    mapfile.write(args.out, tmap, labels, "--out")
+    dp_floor = floor.noise_floor(tmap, found, noise)
+    bag = bags.is_bag(args.curves)
+    prov = provenance.record(args, tmap, args.curves, bag, dp_floor)
+    with mapfile.locked(args.out, "--out"):
+        mapfile.write(args.out, tmap, labels, "--out", prov)
     tops = [float(p.dF[-1]) for p in found]
     if args.dF_max is None:  # the range is the smallest top force: say which press set it
         warn_short_presses(args.curves, labels, tops, float(tmap.row_dF[-1]))
@@ -102,14 +113,35 @@ def run(args) -> int:
         "capacity": capacity,
         "dF_max": float(tmap.row_dF[-1]),
         "umbral_unit": float(tmap.gap),
+        **dp_floor,
+        "skipped": [r._asdict() for r in skipped],
     }
+    if bag:
+        info["contacts"] = [contact_record(p) for p in found]
+    if args.json:
+        print(json.dumps(info))
+        return 0
     print(
-        json.dumps(info)
-        if args.json
-        else f"learned {len(labels)} objects over dF 0..{info['dF_max']:.4g} into {args.out} "
+        f"learned {len(labels)} objects over dF 0..{info['dF_max']:.4g} into {args.out} "
         f"({args.rows} rows, capacity {capacity})"
     )
+    print(
+        f"DP noise floor {dp_floor['dp_noise_floor_percent']:.3g} % of U's unit (re-read "
+        f"training presses); suggested --umbral >= {dp_floor['suggested_umbral_percent']:g}"
+    )
+    for r in skipped:
+        print(f"skipped {r.label}: {r.reason}")
     return 0
+
+
+def contact_record(p) -> dict:
+    """A bag press's contact point: the joint's position θ0, its standard error, direction."""
+    return {
+        "object": p.label,
+        "theta0": p.theta0,
+        "theta0_std": p.theta0_std,
+        "direction": p.direction,
+    }
 
 
 def warn_short_presses(path, labels, tops, top):

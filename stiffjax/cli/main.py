@@ -5,10 +5,10 @@ from __future__ import annotations
 import argparse
 import sys
 
-from . import add, estimate, learn, stream
+from . import add, estimate, info, learn, stream
 from .errors import EXIT_BAD_INPUT, CliError
 
-COMMANDS = {"learn": learn, "estimate": estimate, "add": add, "stream": stream}
+COMMANDS = {"learn": learn, "estimate": estimate, "add": add, "stream": stream, "info": info}
 
 
 def build_parser() -> argparse.ArgumentParser:

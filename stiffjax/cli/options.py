@@ -20,9 +20,10 @@ from ..estimator import UMBRAL_NORMS
 from .errors import CliError
 
 NOISE_HELP = (
-    "force sensor noise std [N]: tolerate readings that noisy: dF down to -4 SIGMA counts as 0, "
-    "a press's dF is its running maximum (dips up to 4 SIGMA are noise), a repeated dtheta is "
-    "merged (see --help-csv)"
+    "force sensor noise std [N] (default: the map's, else 0): tolerate readings that noisy: dF "
+    "down to -6 SIGMA counts as 0, a press's dF is its monotone (isotonic) fit, a back-off is a "
+    "fall of 4 SIGMA sustained over 5 readings, a repeated dtheta is merged; a bag's contact "
+    "point is fitted on the loading ramp (see --help-csv)"
 )
 
 
@@ -48,7 +49,14 @@ def _jitted(fn, static):
 
 # ------------------------------------------------------------------ argparse
 def add_noise(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--noise", type=float, default=0.0, metavar="SIGMA", help=NOISE_HELP)
+    """--noise and --strict (every command)."""
+    p.add_argument("--noise", type=float, default=None, metavar="SIGMA", help=NOISE_HELP)
+    p.add_argument(
+        "--strict",
+        action="store_true",
+        help="stop at a press refused for its readings (default: skip it with a warning and "
+        "list it in the output)",
+    )
 
 
 def add_estimator(p: argparse.ArgumentParser) -> None:
@@ -64,10 +72,10 @@ def add_estimator(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--contact-force",
         type=float,
-        default=0.0,
+        default=None,
         metavar="F0",
-        help="F_0 the samples' dF is measured from (target dF = F_T - F_0; default 0); in a bag "
-        "also the force at which contact begins (see --help-csv)",
+        help="F_0 the samples' dF is measured from (target dF = F_T - F_0; default: the map's, "
+        "else 0); in a bag also the force at which contact begins (see --help-csv)",
     )
     p.add_argument(
         "--generator",
@@ -160,20 +168,27 @@ def add_bag(p: argparse.ArgumentParser, *, contact_force: bool, samples: bool) -
 
 # ------------------------------------------------------------------ checks
 def check_noise(args) -> float:
-    if not (np.isfinite(4.0 * args.noise) and args.noise >= 0):
+    noise = 0.0 if args.noise is None else args.noise
+    if not (np.isfinite(6.0 * noise) and noise >= 0):
         raise CliError(f"--noise must be a sensor noise std >= 0 [N], got {args.noise}.")
-    return float(args.noise)
+    return float(noise)
+
+
+def contact_force(args) -> float:
+    """--contact-force F0 (0 when not given)."""
+    return float(getattr(args, "contact_force", None) or 0.0)
 
 
 def check_estimator(args) -> None:
     """--force, --contact-force, --order (``--umbral`` is each command's own)."""
     if args.force is not None and not (np.isfinite(args.force) and args.force > 0):
         raise CliError(f"--force must be a positive, finite force [N], got {args.force}.")
-    if not np.isfinite(args.contact_force):
-        raise CliError(f"--contact-force must be a finite force [N], got {args.contact_force}.")
-    if args.force is not None and args.force <= args.contact_force:
+    f0 = contact_force(args)
+    if not np.isfinite(f0):
+        raise CliError(f"--contact-force must be a finite force [N], got {f0}.")
+    if args.force is not None and args.force <= f0:
         raise CliError(
-            f"--force {args.force:g} must be above --contact-force {args.contact_force:g}: "
+            f"--force {args.force:g} must be above --contact-force {f0:g}: "
             "the target is the increment F_T - F_0 from first contact."
         )
 

@@ -5,13 +5,22 @@ it came from, ΔF, Δθ), so a press read from a bag is checked, cleaned and
 refused exactly as the same press written in a CSV file:
 
 * ΔF is an increment from first contact, >= 0; with ``noise`` > 0 (the
-  ``--noise`` sensor std) a ΔF down to -4 noise counts as 0;
-* a press is a loading curve: Δθ strictly increasing, ΔF not decreasing;
-  with ``noise`` > 0 ΔF becomes its running maximum (a dip of up to 4 noise
-  is noise, a deeper one an unloading: refused) and a repeated Δθ is merged
-  into the reading before it;
-* a press must rise by more than 4 noise (a running maximum of pure noise
-  creeps up too).
+  ``--noise`` sensor std σ) a ΔF down to ``NEGATIVE_SIGMA`` σ below 0 counts
+  as 0;
+* a press is a loading curve: Δθ strictly increasing, ΔF not decreasing.
+  With ``noise`` > 0 a repeated Δθ is merged (its readings averaged) and the
+  press becomes its monotone fit, the isotonic (pool-adjacent-violators)
+  regression of its ΔF on Δθ: the least-squares non-decreasing curve, which
+  noise cannot push above the signal the way a running maximum does; each
+  block of readings it pools is one point (mean ΔF at mean Δθ).
+  A back-off is a sustained fall: the mean of ``BACKOFF_READINGS``
+  consecutive readings more than ``BACKOFF_SIGMA`` σ below the highest such
+  mean before it (10 ms at 500 Hz); no single reading is one;
+* a press must rise by more than 4 noise.
+
+A press refused for its readings raises :class:`PressRefused`: the commands
+skip that press with a warning and a row in their output, or stop
+(``--strict``).
 """
 
 from __future__ import annotations
@@ -23,6 +32,21 @@ import numpy as np
 from .errors import CliError
 from .tables import cell_float, where
 
+# a ΔF reading this many σ below 0 is refused (one honest reading in ~1e9 falls that low)
+NEGATIVE_SIGMA = 6.0
+# a back-off: the mean of this many consecutive readings ...
+BACKOFF_READINGS = 5
+# ... this many σ below the highest such mean before it
+BACKOFF_SIGMA = 4.0
+
+
+class PressRefused(CliError):
+    """One press's readings are not a loading press: ``at`` is where, ``label`` whose."""
+
+    def __init__(self, message: str, label=None, at=None):
+        super().__init__(message)
+        self.label, self.at = label, at
+
 
 class Reading(NamedTuple):
     """One reading: ``at`` says where it came from (``"row 12"``, ``"t=1.000000000 s"``)."""
@@ -33,22 +57,33 @@ class Reading(NamedTuple):
 
 
 class Press(NamedTuple):
-    """One object's press, checked and cleaned: ``dF``, ``dtheta`` arrays, ``at`` per reading."""
+    """One object's press, checked and cleaned: ``dF``, ``dtheta`` arrays, ``at`` per reading.
+
+    A bag's press knows where contact was: ``theta0`` the joint's position
+    there (its standard error ``theta0_std``) and ``direction`` (+1/-1) the
+    way the joint pressed, so a displacement Δθ is the joint command
+    ``theta0 + direction * Δθ``; a CSV press (increments only) has None.
+    """
 
     label: str
     at: list
     dF: np.ndarray
     dtheta: np.ndarray
+    theta0: float | None = None
+    theta0_std: float | None = None
+    direction: float = 1.0
 
 
 class Samples(NamedTuple):
-    """One object's initial samples and its target grasp force (None: the ``--force`` flag's)."""
+    """One object's initial samples and its target grasp force (None: the ``--force`` flag's);
+    ``press`` the bag press they were read off (its contact point), None for a CSV file."""
 
     label: str | None
     at: list
     dF: np.ndarray
     dtheta: np.ndarray
     force: float | None
+    press: Press | None = None
 
 
 def increment(prefix: str, name: str, v: float, floor: float = 0.0) -> float:
@@ -61,19 +96,19 @@ def increment(prefix: str, name: str, v: float, floor: float = 0.0) -> float:
     if not name.endswith("dF"):
         hint = "; measure it from the first contact"
     elif floor:
-        hint = f", more than 4 sigma = {floor:g} below 0: check F_0 or SIGMA"
+        hint = f", more than {NEGATIVE_SIGMA:g} sigma = {floor:g} below 0: check F_0 or SIGMA"
     else:
         hint = (
             "; a noisy sensor's readings just past contact may fall below F_0: pass --noise SIGMA"
         )
-    raise CliError(
+    raise PressRefused(
         f"{prefix}{name} is {v}; increments are measured from first contact and must be >= 0{hint}."
     )
 
 
 def csv_readings(path: str, rows: list[dict], noise: float, label=None) -> list[Reading]:
     """CSV rows with ``dF``, ``dtheta`` cells -> readings; errors name the row (and ``label``)."""
-    tol = 4.0 * noise
+    tol = NEGATIVE_SIGMA * noise
     out = []
     for r in rows:
         at = where(path, r, label)
@@ -104,15 +139,21 @@ def grasp_force(path: str, row: dict, label, contact_force: float) -> float:
 
 
 def press(path: str, label: str, readings: list[Reading], noise: float) -> Press:
-    """One object's readings -> its checked loading curve (see the module doc)."""
+    """One object's readings -> its checked loading curve (see the module doc).
+
+    Raises:
+      PressRefused: the readings are not one loading press (the error names the reading).
+    """
     tol = 4.0 * noise
     pts = list(readings)
     if len(pts) < 2:
-        raise CliError(
-            f"{path}: {pts[0].at}: object {label!r} has a single reading; a press needs >= 2."
+        raise PressRefused(
+            f"{path}: {pts[0].at}: object {label!r} has a single reading; a press needs >= 2.",
+            label,
+            pts[0].at,
         )
     if noise > 0:
-        pts = loading_curve(path, label, pts, tol)
+        pts = loading_curve(path, label, pts, noise)
     for p0, p1 in zip(pts, pts[1:]):
         if p1.dtheta <= p0.dtheta:
             fix = (
@@ -120,53 +161,136 @@ def press(path: str, label: str, readings: list[Reading], noise: float) -> Press
                 if noise > 0
                 else "keep readings in press order and drop repeats (--noise SIGMA merges repeats)"
             )
-            raise CliError(
+            raise PressRefused(
                 f"{path}: {p1.at}: object {label!r}: dtheta {p1.dtheta} does not increase from "
-                f"{p0.dtheta} ({p0.at}); {fix}."
+                f"{p0.dtheta} ({p0.at}); {fix}.",
+                label,
+                p1.at,
             )
         if p1.dF < p0.dF:
-            raise CliError(
+            raise PressRefused(
                 f"{path}: {p1.at}: object {label!r}: dF falls from {p0.dF} to {p1.dF} while "
                 "pressing in; a learning curve must be a loading press (drop unloading readings, "
-                "or pass --noise SIGMA for a noisy sensor)."
+                "or pass --noise SIGMA for a noisy sensor).",
+                label,
+                p1.at,
             )
     if len(pts) < 2:
-        raise CliError(
+        raise PressRefused(
             f"{path}: {pts[0].at}: object {label!r} has a single distinct dtheta reading; "
-            "a press needs >= 2."
+            "a press needs >= 2.",
+            label,
+            pts[0].at,
         )
     dF = np.array([p.dF for p in pts])
-    # with noise, a rise within 4 sigma may be noise alone (its running maximum always creeps up)
+    # with noise, a rise within 4 sigma may be noise alone
     if dF[-1] - dF[0] <= tol:
         within = f", within 4 sigma = {tol:g}" if tol else ""
-        raise CliError(
+        raise PressRefused(
             f"{path}: {pts[-1].at}: object {label!r} shows no force increase "
-            f"({dF[-1] - dF[0]:.4g}{within}); the press made no contact or stopped too early."
+            f"({dF[-1] - dF[0]:.4g}{within}); the press made no contact or stopped too early.",
+            label,
+            pts[-1].at,
         )
     return Press(label, [p.at for p in pts], dF, np.array([p.dtheta for p in pts]))
 
 
-def loading_curve(path: str, label: str, pts: list[Reading], tol: float) -> list[Reading]:
+def isotonic(y, w=None) -> np.ndarray:
+    """The non-decreasing least-squares fit of ``y`` (weights ``w``): pool adjacent violators.
+
+    A dozen lines of NumPy (no new dependency); ``scipy.optimize.isotonic_regression``
+    gives the same values (tested).
+    """
+    y = np.asarray(y, float)
+    w = np.ones_like(y) if w is None else np.asarray(w, float)
+    mean, weight, count = [], [], []
+    for v, wt in zip(y, w):
+        mean.append(v)
+        weight.append(wt)
+        count.append(1)
+        while len(mean) > 1 and mean[-2] > mean[-1]:
+            m1, w1, c1 = mean.pop(), weight.pop(), count.pop()
+            wsum = weight[-1] + w1
+            mean[-1] = (mean[-1] * weight[-1] + m1 * w1) / wsum
+            weight[-1] = wsum
+            count[-1] += c1
+    return np.repeat(mean, count)
+
+
+def backoff(dF: np.ndarray, noise: float):
+    """The first reading of a sustained fall (see the module doc), or None.
+
+    The mean of each ``BACKOFF_READINGS`` consecutive readings is compared with
+    the highest such mean before it (means of whole windows that end before it starts).
+    """
+    n = BACKOFF_READINGS
+    if len(dF) < 2 * n:
+        return None
+    c = np.concatenate([[0.0], np.cumsum(dF)])
+    m = (c[n:] - c[:-n]) / n  # m[i]: mean of readings i..i+n-1
+    best = np.maximum.accumulate(m)
+    # windows i and i - n do not overlap: the earlier window's running best against window i
+    level = best[:-n] - BACKOFF_SIGMA * noise
+    bad = np.flatnonzero(m[n:] < level)
+    if len(bad) == 0:
+        return None
+    j = int(bad[0])  # window j + n has fallen: its first reading below the level
+    window = dF[j + n : j + 2 * n]
+    return j + n + int(np.argmax(window < level[j]))
+
+
+def loading_curve(path: str, label: str, pts: list[Reading], noise: float) -> list[Reading]:
     """Noisy readings (ΔF >= 0) of one press -> its loading curve.
 
-    ΔF becomes its running maximum (a dip of up to ``tol`` is noise, a deeper
-    one an unloading: an error) and a repeated Δθ is merged into the reading
-    before it (keeping the larger ΔF).
+    A repeated Δθ is merged into the reading before it (their ΔF averaged);
+    the press becomes its isotonic fit (:func:`monotone_points`); a
+    sustained fall (:func:`backoff`) refuses the press, naming the reading
+    where the fall begins.
     """
-    out = [pts[0]]
-    top = pts[0].dF
+    dF = np.array([p.dF for p in pts])
+    i = backoff(dF, noise)
+    if i is not None:
+        raise PressRefused(
+            f"{path}: {pts[i].at}: object {label!r}: the force falls more than "
+            f"{BACKOFF_SIGMA:g} sigma = {BACKOFF_SIGMA * noise:.4g} below the press's level, "
+            f"sustained over {BACKOFF_READINGS} readings: the press backed off (drop unloading "
+            "readings).",
+            label,
+            pts[i].at,
+        )
+    merged, weight = [pts[0]], [1.0]
     for p in pts[1:]:
-        if p.dF < top - tol:
-            raise CliError(
-                f"{path}: {p.at}: object {label!r}: dF {p.dF} is {top - p.dF:.4g} below the "
-                f"press's running maximum {top}, more than 4 sigma = {tol:g}: the press backed off "
-                "(drop unloading readings)."
-            )
-        top = max(top, p.dF)
-        if p.dtheta == out[-1].dtheta:
-            out[-1] = out[-1]._replace(dF=top)
+        if p.dtheta == merged[-1].dtheta:
+            w = weight[-1]
+            merged[-1] = merged[-1]._replace(dF=(merged[-1].dF * w + p.dF) / (w + 1.0))
+            weight[-1] = w + 1.0
         else:
-            out.append(p._replace(dF=top))
+            merged.append(p)
+            weight.append(1.0)
+    return monotone_points(merged, np.asarray(weight))
+
+
+def monotone_points(pts: list[Reading], weight: np.ndarray) -> list[Reading]:
+    """The isotonic fit of the readings' ΔF as one point per block it pools: the block's
+    mean ΔF (clipped to >= 0) at its readings' mean Δθ, named after its first reading.
+
+    A block's readings share one fitted ΔF; its centroid keeps the curve strictly
+    increasing in both ΔF and Δθ, so reading Δθ back at a ΔF between blocks interpolates
+    between their centroids instead of jumping across a flat step.
+    """
+    dF = np.array([p.dF for p in pts])
+    dt = np.array([p.dtheta for p in pts])
+    fit = isotonic(dF, weight)
+    starts = np.flatnonzero(np.concatenate([[True], np.diff(fit) != 0]))
+    ends = np.append(starts[1:], len(fit))
+    out = []
+    for a, b in zip(starts, ends):
+        w = weight[a:b]
+        out.append(
+            pts[a]._replace(
+                dF=max(float(fit[a]), 0.0), dtheta=float(np.sum(w * dt[a:b]) / np.sum(w))
+            )
+        )
     return out
 
 
@@ -227,17 +351,31 @@ def at_levels(p: Press, levels) -> Samples:
     """
     idx = np.unique(np.searchsorted(p.dF, np.asarray(levels, float), side="left"))
     idx = idx[idx < len(p.dF)]  # (two levels met at one reading give one sample)
-    return Samples(p.label, [p.at[i] for i in idx], p.dF[idx], p.dtheta[idx], None)
+    return Samples(p.label, [p.at[i] for i in idx], p.dF[idx], p.dtheta[idx], None, p)
 
 
 # a press covers a map's range if its top reaches it to this relative precision (a map is
-# float32: a press of float32 readings may stop one rounding below the top it set)
+# float32: a press of float32 readings may stop one rounding below the top it set) ...
 COVER_RTOL = 1e-5
+# ... or, with a noisy sensor, to within this many σ (the top of a noisy press, stopped by a
+# force controller at a measured force, scatters by about σ around the training presses')
+COVER_SIGMA = 3.0
 
 
-def covers(p: Press, top: float) -> bool:
-    """Whether the press reaches a map's top force ``row_dF[-1]`` (to ``COVER_RTOL``)."""
-    return float(p.dF[-1]) >= top * (1.0 - COVER_RTOL)
+def shortfall(p: Press, top: float, noise: float = 0.0):
+    """How far the press stops below a map's top force ``row_dF[-1]``: ``(short, ok)``.
+
+    ``short`` = top - the press's top (<= 0 when it reaches it); ``ok``: it
+    covers the range, exactly (to ``COVER_RTOL``) or within ``COVER_SIGMA`` σ
+    (its last segment is then extended to the top, and the command says so).
+    """
+    short = top - float(p.dF[-1])
+    return short, short <= top * COVER_RTOL + COVER_SIGMA * noise
+
+
+def covers(p: Press, top: float, noise: float = 0.0) -> bool:
+    """Whether the press reaches a map's top force (see :func:`shortfall`)."""
+    return shortfall(p, top, noise)[1]
 
 
 def dtheta_at(p: Press, target_dF: float):

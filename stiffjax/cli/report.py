@@ -4,14 +4,28 @@ they go (stdout, or a file written atomically)."""
 from __future__ import annotations
 
 import json
+import math
 import sys
 
 from ..io import atomic_write_bytes
-from ..status import STATUS_TEXT, describe_status
+from ..status import STATUS_TEXT, Status, describe_status
 from .errors import CliError, warn
 from .tables import csv_text
 
-OBJECT_COLUMNS = ["object", "dtheta", "dp", "column", "novel", "status", "flags"]
+# theta0: the joint's position at contact (a bag's press; empty for a CSV file), theta_T the
+# joint command theta0 + direction x dtheta; refused: why a press was skipped (its row is empty)
+CONTACT_COLUMNS = ["theta0", "theta0_std", "theta_T"]
+OBJECT_COLUMNS = [
+    "object",
+    "dtheta",
+    "dp",
+    "column",
+    "novel",
+    "status",
+    "flags",
+    *CONTACT_COLUMNS,
+    "refused",
+]
 STREAM_COLUMNS = [
     "object",
     "umbral",
@@ -22,11 +36,13 @@ STREAM_COLUMNS = [
     "novel",
     "pressed",
     "learned",
+    "learn_refused",
     "map_size",
     "status",
     "flags",
     "measured_dtheta",
     "error_percent",
+    *CONTACT_COLUMNS,
 ]
 FIG6_COLUMNS = [
     "umbral_percent",
@@ -47,27 +63,62 @@ def flags(status: int) -> str:
     return "|".join(name for bit, name in STATUS_TEXT.items() if status & bit)
 
 
-def record(e, umbral: float, target: float) -> dict:
-    """One object's :class:`~stiffjax.Estimate` -> the JSON record of ``stiffjax estimate``."""
+def finite(v):
+    """A float, or None (JSON null, an empty CSV cell) for NaN or inf: never a NaN printed."""
+    v = float(v)
+    return v if math.isfinite(v) else None
+
+
+def checked_status(status: int, *values) -> int:
+    """``status`` with :attr:`Status.NONFINITE` set when any of ``values`` is not finite."""
+    bad = any(not math.isfinite(float(v)) for v in values)
+    return int(status) | int(Status.NONFINITE) if bad else int(status)
+
+
+def contact(press, dtheta) -> dict:
+    """The joint's position at contact and the command θ_T = θ0 + direction × Δθ_T."""
+    if press is None or press.theta0 is None:
+        return {"theta0": None, "theta0_std": None, "theta_T": None}
+    d = None if dtheta is None else press.theta0 + press.direction * dtheta
+    return {"theta0": press.theta0, "theta0_std": press.theta0_std, "theta_T": d}
+
+
+def record(e, umbral: float, target: float, press=None) -> dict:
+    """One object's :class:`~stiffjax.Estimate` -> the JSON record of ``stiffjax estimate``.
+
+    A non-finite value is written as null, with the ``non-finite`` flag in ``status``.
+    """
+    status = checked_status(e.status, e.dtheta, e.dp, e.umbral_abs)
+    dtheta = finite(e.dtheta)
     return {
-        "dtheta": float(e.dtheta),
-        "dp": float(e.dp),
+        "dtheta": dtheta,
+        "dp": finite(e.dp),
         "column": int(e.column),
         "novel": bool(e.novel),
         "umbral_percent": umbral,
-        "umbral_abs": float(e.umbral_abs),
+        "umbral_abs": finite(e.umbral_abs),
         "target_dF": target,
-        "status": describe_status(int(e.status)),
+        "status": describe_status(status),
+        **contact(press, dtheta),
+        "_status": status,
     }
+
+
+def public(res: dict) -> dict:
+    return {k: v for k, v in res.items() if not k.startswith("_")}
 
 
 def one_object(res: dict, as_json: bool) -> str:
     """The result of a samples file without an ``object`` column: a text line (or JSON)."""
     if as_json:
-        return json.dumps(res) + "\n"
+        return json.dumps(public(res), allow_nan=False) + "\n"
+
+    def g(v, fmt):
+        return "nan" if v is None else format(v, fmt)
+
     lines = [
-        f"dtheta_T = {res['dtheta']:.6g}  (target dF {res['target_dF']:.4g}, nearest column "
-        f"{res['column']}, DP {res['dp']:.4g} vs U_abs {res['umbral_abs']:.4g})"
+        f"dtheta_T = {g(res['dtheta'], '.6g')}  (target dF {res['target_dF']:.4g}, nearest column "
+        f"{res['column']}, DP {g(res['dp'], '.4g')} vs U_abs {g(res['umbral_abs'], '.4g')})"
     ]
     if res["novel"]:
         lines.append("novel object: DP > U; press it through the whole range and add it to the map")
@@ -76,40 +127,41 @@ def one_object(res: dict, as_json: bool) -> str:
     return "".join(line + "\n" for line in lines)
 
 
+def cell(v):
+    """A CSV cell: "" for None, true/false, repr of a float."""
+    if v is None:
+        return ""
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    return repr(v) if isinstance(v, float) else v
+
+
 def objects(labels, results, as_json: bool) -> str:
     """One result per object, in input order: CSV ``object,dtheta,...`` or a JSON list.
 
-    ``results``: ``[(record, status bitfield)]``.
+    ``results``: records of :func:`record`, or ``{"refused": reason}`` for a
+    press skipped for its readings (its other cells empty).
     """
     if as_json:
-        return json.dumps([{"object": k, **res} for k, (res, _) in zip(labels, results)]) + "\n"
-    rows = [
-        [
-            label,
-            repr(res["dtheta"]),
-            repr(res["dp"]),
-            res["column"],
-            "true" if res["novel"] else "false",
-            status,
-            flags(status),
-        ]
-        for label, (res, status) in zip(labels, results)
-    ]
+        out = [{"object": k, **public(res)} for k, res in zip(labels, results)]
+        return json.dumps(out, allow_nan=False) + "\n"
+    rows = []
+    for label, res in zip(labels, results):
+        status = res.get("_status")
+        rows.append(
+            [label]
+            + [cell(res.get(c)) for c in ("dtheta", "dp", "column", "novel")]
+            + [cell(status), "" if status is None else flags(status)]
+            + [cell(res.get(c)) for c in CONTACT_COLUMNS]
+            + [res.get("refused", "")]
+        )
     return csv_text(OBJECT_COLUMNS, rows)
 
 
 def stream(rows: list[dict], as_json: bool) -> str:
     """``stiffjax stream``'s per-object rows (one per object and U), CSV or JSON."""
     if as_json:
-        return json.dumps(rows) + "\n"
-
-    def cell(v):
-        if v is None:
-            return ""
-        if isinstance(v, bool):
-            return "true" if v else "false"
-        return repr(v) if isinstance(v, float) else v
-
+        return json.dumps(rows, allow_nan=False) + "\n"
     return csv_text(STREAM_COLUMNS, [[cell(r[c]) for c in STREAM_COLUMNS] for r in rows])
 
 

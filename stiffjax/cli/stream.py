@@ -20,9 +20,9 @@ import os
 
 import numpy as np
 
-from . import bags, inputs, mapfile, options, report
+from . import bags, inputs, mapfile, options, provenance, report
 from .errors import CliError, library_errors
-from .estimate import check_objects
+from .estimate import check_objects, warn_below_floor
 from .readings import dtheta_at, press_grid
 
 USAGE = "stiffjax stream MAP.npz LOG.csv --umbral U"
@@ -105,22 +105,32 @@ def run(args) -> int:
     import jax
     import jax.numpy as jnp
 
+    check_flags(args)
+    prov = provenance.defaults(args, args.map, args.log)
     noise, umbrals = check_flags(args)
-    tmap, labels = mapfile.read(args.map, USAGE)
-    path = args.log
-    objs = inputs.stream_objects(path, args, noise, tmap, args.map)
-    targets = check_stream(args, tmap, labels, objs)
-    stream, learnable = as_stream(objs, targets, args.points)
-    with library_errors(f"{path}: "):
-        final, steps = options.jitted(grow_over_umbrals, **options.estimator_options(args))(
-            tmap, stream, jnp.asarray(learnable), jnp.asarray(umbrals, jnp.float32)
-        )
-    final, steps = jax.device_get((final, steps))
-    rows, figure = tables(objs, targets, umbrals, steps, final)
-    if args.out_map:
-        added = [o.samples.label for o, a in zip(objs, steps.added[0]) if a]
-        one = jax.tree_util.tree_map(lambda x: x[0], final)
-        mapfile.write(args.out_map, one, labels + added, "--out-map")
+    # --out-map: the map is read, grown and written under the written map's lock
+    lock = mapfile.locked(args.out_map, "--out-map") if args.out_map else _nolock()
+    with lock:
+        tmap, labels = mapfile.read(args.map, USAGE)
+        for u in umbrals:
+            warn_below_floor(args, prov, u)
+        path = args.log
+        refused = []
+        objs = inputs.stream_objects(path, args, noise, tmap, args.map, refused)
+        if not objs:
+            raise CliError(f"{path}: no object to stream: every press was refused (above).")
+        targets = check_stream(args, tmap, labels, objs)
+        stream, learnable = as_stream(objs, targets, args.points)
+        with library_errors(f"{path}: "):
+            final, steps = options.jitted(grow_over_umbrals, **options.estimator_options(args))(
+                tmap, stream, jnp.asarray(learnable), jnp.asarray(umbrals, jnp.float32)
+            )
+        final, steps = jax.device_get((final, steps))
+        rows, figure = tables(objs, targets, umbrals, steps, final, refused)
+        if args.out_map:
+            added = [o.samples.label for o, a in zip(objs, steps.added[0]) if a]
+            one = jax.tree_util.tree_map(lambda x: x[0], final)
+            mapfile.write(args.out_map, one, labels + added, "--out-map", prov)
     if args.fig6:
         report.write(
             os.path.join(args.fig6, "fig6.csv"), report.fig6_csv(figure).encode(), "--fig6"
@@ -136,6 +146,14 @@ def run(args) -> int:
     if args.out is not None:  # stdout is free: say what happened per U
         print(report.fig6_summary(figure), end="")
     return 0
+
+
+class _nolock:
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        return False
 
 
 def check_stream(args, tmap, labels, objs) -> list[float]:
@@ -237,36 +255,48 @@ def grow_over_umbrals(tmap, stream, learnable, umbrals, **opts):
     return jax.vmap(lambda u: grow(tmap, stream, learnable, u, **opts))(umbrals)
 
 
-def tables(objs, targets, umbrals, steps, final):
-    """Per-object rows (object-major within each U) and the Fig. 6 rows."""
+def tables(objs, targets, umbrals, steps, final, refused=()):
+    """Per-object rows (object-major within each U, a refused press's row after the
+    objects) and the Fig. 6 rows."""
     rows, figure = [], []
     measured = [None if o.record is None else dtheta_at(o.record, t) for o, t in zip(objs, targets)]
     for u_i, u in enumerate(umbrals):
         errors = []
         for k, o in enumerate(objs):
-            d = float(steps.dtheta[u_i, k])
+            status = report.checked_status(
+                steps.status[u_i, k], steps.dtheta[u_i, k], steps.dp[u_i, k]
+            )
+            d = report.finite(steps.dtheta[u_i, k])
             m = measured[k]
-            err = None if m is None or m <= 0 else abs(d - m) / m * 100.0
+            err = None if m is None or m <= 0 or d is None else abs(d - m) / m * 100.0
             if err is not None:
                 errors.append(err)
-            status = int(steps.status[u_i, k])
+            novel, learned = bool(steps.novel[u_i, k]), bool(steps.added[u_i, k])
             rows.append(
                 {
                     "object": o.samples.label,
                     "umbral": u,
                     "target_dF": float(targets[k]),
                     "dtheta": d,
-                    "dp": float(steps.dp[u_i, k]),
+                    "dp": report.finite(steps.dp[u_i, k]),
                     "column": int(steps.column[u_i, k]),
-                    "novel": bool(steps.novel[u_i, k]),
-                    "pressed": o.press is not None,
-                    "learned": bool(steps.added[u_i, k]),
+                    "novel": novel,
+                    "pressed": o.record is not None or bool(o.learn_refused),
+                    "learned": learned,
+                    "learn_refused": learn_refused(o, novel, learned, status),
                     "map_size": int(steps.map_size[u_i, k]),
                     "status": status,
                     "flags": report.flags(status),
                     "measured_dtheta": m,
                     "error_percent": err,
+                    **report.contact(o.samples.press or o.record, d),
                 }
+            )
+        for r in refused:
+            rows.append(
+                {c: None for c in report.STREAM_COLUMNS}
+                | {"object": r.label, "umbral": u, "pressed": True, "learned": False}
+                | {"learn_refused": f"press refused: {r.reason}"}
             )
         e = np.asarray(errors)
         figure.append(
@@ -284,3 +314,18 @@ def tables(objs, targets, umbrals, steps, final):
             }
         )
     return rows, figure
+
+
+def learn_refused(o, novel: bool, learned: bool, status: int) -> str:
+    """Why a pressed object was not learned ("" when learned, or never pressed)."""
+    from ..status import Status
+
+    if learned or (o.record is None and not o.learn_refused):
+        return ""
+    if o.learn_refused:
+        return o.learn_refused
+    if status & Status.CAPACITY_FULL:
+        return "map full"
+    if not novel:
+        return "not novel (DP <= U)"
+    return "not learned"

@@ -50,6 +50,8 @@ def test_add_appends_the_columns_learn_gives(maps, tmp_path, capsys):
         "size": 9,
         "capacity": 9,
         "free": 0,
+        "extended": [],
+        "skipped": [],
     }
     # the same presses learned with the training ones give the same columns
     both = tmp_path / "both.csv"

@@ -132,50 +132,41 @@ def test_bag_learns_the_map_its_presses_give_as_csv(
     np.testing.assert_allclose(np.asarray(got.z)[:, :6], np.asarray(law).T, rtol=2e-2, atol=2e-3)
 
 
-def test_noisy_bag_gets_the_csv_paths_noise_handling(tmp_path, training, capsys):
-    objs, (jt, jp, ft, f, _) = training
+def test_noisy_bag_reads_the_laws_with_the_ramps_contact_point(tmp_path, training, capsys):
+    objs, (jt, jp, ft, f, contact) = training
     sigma = 0.01
     noisy = f + np.random.default_rng(3).normal(0.0, sigma, f.shape)
     bags.write_bag(tmp_path / "noisy", jt, jp, ft, noisy, storage="sqlite3")
     f0 = 0.1
     base = ["--contact-force", str(f0), "--points", POINTS]
     out = tmp_path / "bag.npz"
-    assert cli.main(["learn", str(tmp_path / "noisy"), "--out", str(out), *base]) == 2
+    assert cli.main(["learn", str(tmp_path / "noisy"), "--out", str(out), *base, "--strict"]) == 2
     assert "pass --noise SIGMA" in capsys.readouterr().err
-    assert (
-        cli.main(["learn", str(tmp_path / "noisy"), "--out", str(out), *base, "--noise", "0.03"])
-        == 2
-    )
+    argv = ["learn", str(tmp_path / "noisy"), "--out", str(out), *base]
+    assert cli.main([*argv, "--noise", "0.03"]) == 2
     assert "within 4 sigma = 0.12" in capsys.readouterr().err and not out.exists()
-    assert (
-        cli.main(
-            ["learn", str(tmp_path / "noisy"), "--out", str(out), *base, "--noise", str(sigma)]
-        )
-        == 0
-    )
-    ref = reference_cut(jt, jp, ft, noisy, f0, sigma, "noisy")
-    write_presses_csv(
-        tmp_path / "raw.csv", ref
-    )  # the raw readings: noise handling left to the CSV path
-    csv_map = tmp_path / "csv.npz"
-    assert (
-        cli.main(
-            [
-                "learn",
-                str(tmp_path / "raw.csv"),
-                "--out",
-                str(csv_map),
-                "--points",
-                POINTS,
-                "--noise",
-                str(sigma),
-            ]
-        )
-        == 0
-    )
+    assert cli.main([*argv, "--noise", str(sigma), "--json"]) == 0
+    info = json.loads(capsys.readouterr().out)
+    assert info["skipped"] == [] and len(info["objects"]) == 6
+    # the contact point: where each law reads F0, within the fit's reported standard error
+    at_f0 = contact + np.asarray(jax.jit(laws.displacement)(objs, np.full(6, f0)))
+    got = np.array([c["theta0"] for c in info["contacts"]])
+    std = np.array([c["theta0_std"] for c in info["contacts"]])
+    assert np.all(np.abs(got - at_f0) < 4 * std + 1e-3) and np.all(std > 0)
+    # the columns are the laws to within the noise: each cell Z (a Δθ from the contact where the
+    # law reads F0) read back through the law gives its row's ΔF within 3 sigma
+    tmap = sj.load_map(out)
+    z = np.asarray(tmap.z)[:, :6]
+    start = np.asarray(jax.jit(laws.displacement)(objs, np.full(6, f0)))
+    force = jax.jit(jax.vmap(laws.force, in_axes=(0, 1), out_axes=1))(objs, z + start)
     np.testing.assert_allclose(
-        np.asarray(sj.load_map(out).z), np.asarray(sj.load_map(csv_map).z), rtol=1e-6, atol=1e-7
+        np.asarray(force) - f0, np.asarray(tmap.row_dF)[:, None] + 0 * z, rtol=1e-2, atol=3 * sigma
     )
+    # the map remembers how it was read: later commands take F0 and sigma from it
+    assert sj.load_map_labels(out) == info["objects"]
+    assert cli.main(["info", str(out), "--json"]) == 0
+    prov = json.loads(capsys.readouterr().out)["provenance"]
+    assert prov["noise"] == sigma and prov["contact_force"] == f0 and prov["axis"] == "z"
 
 
 @pytest.fixture(scope="module")
@@ -222,7 +213,19 @@ def test_bag_estimate_samples_each_press_at_force_levels(learned, novel_bag, tmp
         )
         == 0
     )
-    assert rows == list(csv.DictReader(io.StringIO(capsys.readouterr().out))) and len(rows) == 5
+    want = list(csv.DictReader(io.StringIO(capsys.readouterr().out)))
+    contact_cols = ("theta0", "theta0_std", "theta_T")
+    assert [{k: v for k, v in r.items() if k not in contact_cols} for r in rows] == [
+        {k: v for k, v in r.items() if k not in contact_cols} for r in want
+    ]
+    assert len(rows) == 5
+    # a bag's press knows its contact: the joint's position where the law reads F0, and the
+    # joint command theta_T = theta0 + dtheta_T
+    at_f0 = novel_bag[2][4] + np.asarray(laws.displacement(objs, np.full(5, F0)))
+    theta0 = np.array([float(r["theta0"]) for r in rows])
+    np.testing.assert_allclose(theta0, at_f0, atol=2e-3)
+    for r in rows:
+        assert float(r["theta_T"]) == pytest.approx(float(r["theta0"]) + float(r["dtheta"]))
     # and the estimates are the objects' own displacements at F_T (novel ones less well)
     truth = np.asarray(laws.displacement(objs, np.full(5, 6.0)) - laws.displacement(objs, F0))
     est = np.array([float(r["dtheta"]) for r in rows])

@@ -159,8 +159,12 @@ def _reference(learned, samples, targets):
 def _check_csv(out, labels, refs):
     rows = list(csv.DictReader(io.StringIO(out)))
     assert [r["object"] for r in rows] == labels  # input order
-    assert list(rows[0]) == ["object", "dtheta", "dp", "column", "novel", "status", "flags"]
+    assert list(rows[0]) == [
+        *["object", "dtheta", "dp", "column", "novel", "status", "flags"],
+        *["theta0", "theta0_std", "theta_T", "refused"],  # a bag's contact point; a skipped press
+    ]
     for r, e in zip(rows, refs):
+        assert r["theta0"] == r["theta_T"] == r["refused"] == ""  # a CSV file: increments only
         assert float(r["dtheta"]) == pytest.approx(float(e.dtheta), rel=1e-5)
         assert float(r["dp"]) == pytest.approx(float(e.dp), rel=1e-5, abs=1e-6)
         assert int(r["column"]) == int(e.column) and r["novel"] == str(bool(e.novel)).lower()
@@ -373,6 +377,9 @@ def test_one_object_file_output_unchanged(learned, tmp_path, capsys):
         "umbral_abs": float(e.umbral_abs),
         "target_dF": 5.0,
         "status": "ok",
+        "theta0": None,  # a bag's press only: the joint's position at contact
+        "theta0_std": None,
+        "theta_T": None,
     }
     capsys.readouterr()
     assert cli.main(["estimate", str(d / "map.npz"), str(s), "--force", "5"]) == 0

@@ -8,7 +8,7 @@ import pytest
 import stiffjax as sj
 from stiffjax import cli, laws
 from stiffjax.cli.inputs import presses
-from stiffjax.cli.readings import press_grid
+from stiffjax.cli.readings import isotonic, press_grid
 
 from .files import write_curves
 
@@ -29,14 +29,15 @@ def test_learn_bad_files(tmp_path, capsys, content, match):
     f = tmp_path / "bad.csv"
     f.write_text(content)
     out = tmp_path / "map.npz"
-    assert cli.main(["learn", str(f), "--out", str(out)]) == cli.EXIT_BAD_INPUT
+    assert cli.main(["learn", str(f), "--out", str(out), "--strict"]) == cli.EXIT_BAD_INPUT
     err = capsys.readouterr().err
     assert match in err and str(f) in err and len(err.strip().splitlines()) == 1
     assert not out.exists()
 
 
-def _noisy_log(path, sigma, seed=0, dip_at=None):
-    """Power-law presses read by a noisy sensor (ΔF may dip and start below 0), one repeated Δθ."""
+def _noisy_log(path, sigma, seed=0, dip_at=None, dip_len=1, dip=10):
+    """Power-law presses read by a noisy sensor (ΔF may dip and start below 0), one repeated Δθ;
+    ``dip_at``: object 1 falls by ``dip`` sigma for ``dip_len`` readings there."""
     rng = np.random.default_rng(seed)
     lines, raw = ["object,dF,dtheta"], []
     for o, k in enumerate([0.5, 1.0, 2.0, 4.0]):
@@ -44,95 +45,119 @@ def _noisy_log(path, sigma, seed=0, dip_at=None):
         th[5] = th[4]  # the encoder did not move between two readings
         f = k * th**1.5 / 10 + rng.normal(0.0, sigma, th.size)
         if dip_at is not None and o == 1:
-            f[dip_at] -= 10 * sigma
+            f[dip_at : dip_at + dip_len] -= dip * sigma
         raw.append((f, th))
         lines += [f"obj{o},{a:.6f},{b:.6f}" for a, b in zip(f, th)]
     path.write_text("\n".join(lines) + "\n")
     return raw
 
 
-def test_noisy_sensor_logs_learn_as_running_maximum(tmp_path, capsys):
+def test_isotonic_is_scipys():
+    """The pool-adjacent-violators fit against scipy's isotonic regression (weights too)."""
+    iso = pytest.importorskip("scipy.optimize").isotonic_regression
+    rng = np.random.default_rng(4)
+    for n in (1, 2, 7, 50, 300):
+        y = np.cumsum(rng.normal(0.1, 1.0, n))
+        w = rng.uniform(0.5, 3.0, n)
+        np.testing.assert_allclose(isotonic(y), iso(y).x, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(isotonic(y, w), iso(y, weights=w).x, rtol=1e-12, atol=1e-12)
+
+
+def test_noisy_sensor_logs_learn_as_isotonic_fit(tmp_path, capsys):
+    iso = pytest.importorskip("scipy.optimize").isotonic_regression
     log, out = tmp_path / "curves.csv", tmp_path / "map.npz"
     raw = _noisy_log(log, 0.02)
-    assert cli.main(["learn", str(log), "--out", str(out)]) == cli.EXIT_BAD_INPUT
+    assert cli.main(["learn", str(log), "--out", str(out), "--strict"]) == cli.EXIT_BAD_INPUT
     assert "--noise SIGMA" in capsys.readouterr().err and not out.exists()
     assert cli.main(["learn", str(log), "--out", str(out), "--noise", "0.02"]) == 0
-    # reference: readings to 6 decimals, clipped at 0, running maximum, the repeated Δθ merged,
-    # resampled
+    # reference: readings to 6 decimals, clipped at 0, the repeated Δθ merged (the mean of its
+    # two readings), scipy's isotonic regression (weights: readings merged), resampled
     ref_dF, ref_dt = [], []
     for f, th in raw:
-        f = np.maximum.accumulate(np.clip(np.round(f, 6), 0.0, None))
-        f, th = (
-            np.delete(f, 4),
-            np.delete(np.round(th, 6), 4),
-        )  # reading 5 keeps the larger (running max)
-        grid = np.linspace(th[0], th[-1], 39)
-        ref_dF.append(np.interp(grid, th, f))
-        ref_dt.append(grid)
-    ref = sj.learn_map(np.array(ref_dF), np.array(ref_dt), rows=64, capacity=64)
+        f = np.clip(np.round(f, 6), 0.0, None)
+        merged = np.concatenate([f[:4], [(f[4] + f[5]) / 2], f[6:]])
+        w = np.concatenate([np.ones(4), [2.0], np.ones(34)])
+        res = iso(merged, weights=w)
+        th = np.delete(np.round(th, 6), 5)
+        # one point per pooled block: its fitted ΔF at its readings' mean Δθ
+        blocks = zip(res.blocks[:-1], res.blocks[1:])
+        fit = np.array([max(res.x[a], 0.0) for a, _ in zip(res.blocks[:-1], res.blocks[1:])])
+        cen = np.array([np.average(th[a:b], weights=w[a:b]) for a, b in blocks])
+        ref_dF.append(fit)
+        ref_dt.append(cen)
+    points = max(len(g) for g in ref_dt)
+    grids = [np.linspace(g[0], g[-1], points) for g in ref_dt]
+    ref_dF = [np.interp(g, r, f) for g, r, f in zip(grids, ref_dt, ref_dF)]
+    ref = sj.learn_map(np.array(ref_dF), np.array(grids), rows=64, capacity=64)
     got = sj.load_map(out)
     np.testing.assert_allclose(np.asarray(got.z), np.asarray(ref.z), rtol=1e-6, atol=1e-6)
     np.testing.assert_array_equal(np.asarray(got.active), np.asarray(ref.active))
 
 
-def test_noisy_logs_still_refuse_an_unloading_and_far_negative_samples(tmp_path, capsys):
+def test_one_deep_reading_is_noise_a_sustained_fall_a_back_off(tmp_path, capsys):
+    log, out = tmp_path / "curves.csv", tmp_path / "m.npz"
+    _noisy_log(log, 0.02, dip_at=20)  # one reading 10 sigma down: noise, not a back-off
+    assert cli.main(["learn", str(log), "--out", str(out), "--noise", "0.02", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["skipped"] == []
+    # 5 readings 0.8 N down (the press rises 0.45 N over them): the press backed off
+    _noisy_log(log, 0.02, dip_at=20, dip_len=5, dip=40)
+    assert cli.main(["learn", str(log), "--out", str(out), "--noise", "0.02", "--strict"]) == 2
+    err = capsys.readouterr().err
+    assert (
+        "row 62: object 'obj1'" in err
+    )  # reading 20 of obj1 (rows 42..81) and "backed off" in err and len(err.splitlines()) == 1
+    # without --strict the press is skipped with a warning, and listed
+    assert cli.main(["learn", str(log), "--out", str(out), "--noise", "0.02", "--json"]) == 0
+    io = capsys.readouterr()
+    info = json.loads(io.out)
+    assert info["objects"] == ["obj0", "obj2", "obj3"]
+    assert [(r["label"], r["at"]) for r in info["skipped"]] == [("obj1", "row 62")]
+    assert "backed off" in io.err and "press skipped" in io.err
+
+
+def test_noisy_samples_down_to_six_sigma_below_contact(tmp_path, capsys):
     log = tmp_path / "curves.csv"
-    _noisy_log(log, 0.02, dip_at=20)  # a 10-sigma dip: the press backed off
-    assert cli.main(["learn", str(log), "--out", str(tmp_path / "m.npz"), "--noise", "0.02"]) == 2
-    assert "backed off" in capsys.readouterr().err
     _noisy_log(log, 0.02)
     assert cli.main(["learn", str(log), "--out", str(tmp_path / "m.npz"), "--noise", "0.02"]) == 0
     s = tmp_path / "s.csv"
     s.write_text("dF,dtheta\n-0.03,0.5\n0.3,1.6\n0.9,3.2\n")
-    assert cli.main(["estimate", str(tmp_path / "m.npz"), str(s), "--force", "1.0", "--json"]) == 2
+    m = str(tmp_path / "m.npz")
+    # the map was read at sigma 0.02: another --noise is refused in one line
+    assert cli.main(["estimate", m, str(s), "--force", "1.0", "--noise", "0.01"]) == 2
+    err = capsys.readouterr().err
+    assert "--noise 0.01 conflicts with" in err and "learned with --noise 0.02" in err
+    plain = str(tmp_path / "plain.npz")  # the same map saved from Python: no provenance
+    sj.save_map(plain, sj.load_map(m))
+    assert cli.main(["estimate", plain, str(s), "--force", "1.0", "--json"]) == 2
     assert "--noise SIGMA" in capsys.readouterr().err
-    assert (
-        cli.main(
-            ["estimate", str(tmp_path / "m.npz"), str(s), "--force", "1.0", "--noise", "0.005"]
-        )
-        == 2
-    )
-    assert "more than 4 sigma" in capsys.readouterr().err
+    assert cli.main(["estimate", plain, str(s), "--force", "1.0", "--noise", "0.0049"]) == 2
+    assert "more than 6 sigma" in capsys.readouterr().err
     capsys.readouterr()
-    assert (
-        cli.main(
-            [
-                "estimate",
-                str(tmp_path / "m.npz"),
-                str(s),
-                "--force",
-                "1.0",
-                "--noise",
-                "0.02",
-                "--json",
-            ]
-        )
-        == 0
-    )
+    # --noise: the map's (0.02, stored by learn)
+    assert cli.main(["estimate", m, str(s), "--force", "1.0", "--json"]) == 0
     res = json.loads(capsys.readouterr().out)
-    ref = sj.estimate(
-        sj.load_map(tmp_path / "m.npz"), np.array([0.0, 0.3, 0.9]), np.array([0.5, 1.6, 3.2]), 1.0
-    )
+    ref = sj.estimate(sj.load_map(m), np.array([0.0, 0.3, 0.9]), np.array([0.5, 1.6, 3.2]), 1.0)
     assert res["dtheta"] == pytest.approx(float(ref.dtheta), rel=1e-6)
 
 
-@pytest.mark.parametrize("dip, ok", [(3.9, True), (4.1, False)])
-def test_noise_allowance_is_four_sigma(tmp_path, capsys, dip, ok):
+@pytest.mark.parametrize("below, ok", [(5.9, True), (6.1, False)])
+def test_noise_allowance_is_six_sigma_below_zero(tmp_path, capsys, below, ok):
     sigma = 0.05
     th = np.linspace(0.0, 5.0, 11)
     f = np.linspace(0.0, 4.0, 11)
-    f[6] = f[5] - dip * sigma  # a dip below the running maximum
+    f[6] = f[5] - 10 * sigma  # one reading far below the press: noise (no sustained fall)
     g = np.linspace(0.0, 3.0, 11)
-    g[0] = -dip * sigma  # a first reading below F_0
+    g[0] = -below * sigma  # a first reading below F_0
     rows = [f"A,{a:.6f},{b:.6f}" for a, b in zip(f, th)] + [
         f"B,{a:.6f},{b:.6f}" for a, b in zip(g, th)
     ]
     log = tmp_path / "c.csv"
     log.write_text("object,dF,dtheta\n" + "\n".join(rows) + "\n")
-    rc = cli.main(["learn", str(log), "--out", str(tmp_path / "m.npz"), "--noise", str(sigma)])
+    argv = ["learn", str(log), "--out", str(tmp_path / "m.npz"), "--noise", str(sigma)]
+    rc = cli.main([*argv, "--strict"])
     assert (rc == 0) == ok and (tmp_path / "m.npz").exists() == ok
     if not ok:
-        assert "4 sigma" in capsys.readouterr().err
+        assert "6 sigma" in capsys.readouterr().err
 
 
 def test_noise_only_press_is_refused(tmp_path, capsys):
@@ -182,7 +207,7 @@ def test_learn_warns_about_a_short_press(tmp_path, capsys):
         "median top force 10" in io.err and "press it through the full range or drop it" in io.err
     )
     # the warning changes nothing: the same map as the library learns from the same presses
-    found = presses(str(log), None, 0.0)
+    found = presses(str(log), None, 0.0, [])
     ref = sj.learn_map(*press_grid(found, 20), rows=64, capacity=64)
     np.testing.assert_array_equal(np.asarray(sj.load_map(out).z), np.asarray(ref.z))
     write_curves(log, objs)  # full presses: no warning

@@ -13,7 +13,7 @@ def subcommands():
     return sub.choices
 
 
-@pytest.mark.parametrize("name", ["learn", "estimate", "add", "stream"])
+@pytest.mark.parametrize("name", ["learn", "estimate", "add", "stream", "info"])
 def test_help_covers_every_option(name, capsys):
     parser = subcommands()[name]
     for action in parser._actions:
@@ -30,7 +30,7 @@ def test_every_command_is_dispatched_and_documented(capsys):
     assert (
         set(subcommands())
         == set(importlib.import_module("stiffjax.cli.main").COMMANDS)
-        == {"learn", "estimate", "add", "stream"}
+        == {"learn", "estimate", "add", "stream", "info"}
     )
     assert cli.main(["--help-csv"]) == 0
     doc = capsys.readouterr().out

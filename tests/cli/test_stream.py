@@ -173,13 +173,6 @@ def test_fig6_of_the_log(base, tmp_path, capsys):
             "object 'o1' has 3 samples, the first object 'o0' 2",
         ),
         (
-            lambda t: (
-                t + "o9,sample,1,1\no9,sample,2,2\no9,sample,3,3\no9,press,1,1\no9,press,5,2\n"
-            ),
-            [],
-            "object 'o9': its press stops at dF 5, short of the learned range 0..10",
-        ),
-        (
             lambda t: t,
             ["--umbral", "0,10", "--out-map", "x.npz"],
             "--out-map writes one grown map: give one --umbral value",
@@ -196,3 +189,20 @@ def test_stream_errors_name_the_row_and_fix(base, tmp_path, capsys, edit, flags,
     assert cli.main(argv) == cli.EXIT_BAD_INPUT
     err = capsys.readouterr().err
     assert match in err and len(err.strip().splitlines()) == 1, err
+
+
+def test_a_pressed_object_not_learned_says_why(base, tmp_path, capsys):
+    """A press short of the map's range: pressed=true, learned=false, and the reason."""
+    d, drawn = base
+    log = tmp_path / "log.csv"
+    write_stream_log(log, drawn, [True, False] + [True] * 6)
+    short = "o9,sample,1,1\no9,sample,2,2\no9,sample,3,3\no9,press,1,1\no9,press,5,2\n"
+    log.write_text(log.read_text() + short)
+    rows = run_json(capsys, d / "map.npz", log, "--force", "6", "--umbral", "0")
+    o9 = rows[-1]
+    assert o9["object"] == "o9" and o9["pressed"] and o9["novel"] and not o9["learned"]
+    assert o9["learn_refused"].startswith("its press stops at dF 5, 5 short of the map's range")
+    # at U = 0 every pressed object is learned while the map (capacity 12) has room
+    assert [r["learned"] for r in rows[:8]] == [True, False] + [True] * 5 + [False]
+    assert rows[7]["learn_refused"] == "map full" and rows[7]["pressed"]
+    assert rows[1]["learn_refused"] == "" and not rows[1]["pressed"]  # samples only
