@@ -1,10 +1,17 @@
 """Files the command-line tests write: presses, samples and grasp logs as a robot logs them."""
 
+import sys
+
 import jax
 import numpy as np
 
 import stiffjax as sj
-from stiffjax import laws
+from stiffjax import cli, laws
+
+
+def run_cli(argv):
+    """``stiffjax ARGV`` in a child process: its exit status is the command's."""
+    sys.exit(cli.main(argv))
 
 
 def _learning_curves(objs, top, points):
