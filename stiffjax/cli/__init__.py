@@ -5,6 +5,7 @@
     stiffjax add map.npz INPUT [--out-map FILE]
     stiffjax stream map.npz INPUT --force 5.0 --umbral 0,10,100 [--out FILE]
                     [--out-map FILE] [--fig6 DIR]
+    stiffjax info map.npz
 
 INPUT is a CSV file or a ROS 2 bag (below).
 
@@ -23,8 +24,11 @@ CSV files (a header row, comma-separated, ``#`` comment lines allowed):
   sampling order, >= 2 per object; counts may differ) and optionally a
   ``force`` column: that object's desired grasp force F_T [N], the same on
   all its rows, instead of ``--force``.  The output is then one row per
-  object, in file order: CSV ``object,dtheta,dp,column,novel,status,flags``
-  (status: the STATUS_* bitfield, 0 = ok; flags: its names joined by ``|``)
+  object, in file order: CSV ``object,dtheta,dp,column,novel,status,flags,
+  theta0,theta0_std,theta_T,refused`` (status: the ``stiffjax.Status``
+  bitfield, 0 = ok; flags: its names joined by ``|``; theta0 and theta_T a
+  bag press's contact point and joint command; refused: why a press was
+  skipped; a non-finite value is empty, flagged non-finite)
   or, with ``--json``, a list of the one-object JSON records plus ``object``.
 * ``log.csv`` (stream): the objects met one after another, columns
   ``object,kind,dF,dtheta`` and optionally ``force`` (as in samples.csv):
@@ -33,17 +37,22 @@ CSV files (a header row, comma-separated, ``#`` comment lines allowed):
   ``press`` for the readings of its full press, where the robot pressed it
   through the map's range (an object without press rows is estimated and
   never learned).  The output is one row per object and U: CSV
-  ``object,umbral,target_dF,dtheta,dp,column,novel,pressed,learned,map_size,
-  status,flags,measured_dtheta,error_percent`` (measured_dtheta: the
-  object's own press at the target, where it has one; error_percent: the
-  estimate's error against it), or a JSON list of the same records.
+  ``object,umbral,target_dF,dtheta,dp,column,novel,pressed,learned,
+  learn_refused,map_size,status,flags,measured_dtheta,error_percent,theta0,
+  theta0_std,theta_T`` (measured_dtheta: the object's own press at the
+  target, where it has one; error_percent: the estimate's error against it;
+  learn_refused: why a pressed object was not learned), or a JSON list of
+  the same records.
 
 Raw readings of a noisy force sensor: pass ``--noise SIGMA`` (its standard
-deviation [N]) to any command.  A ΔF down to -4 SIGMA (a reading just
-past contact, below F_0) then counts as 0, and a press's ΔF is its running
-maximum: dips of up to 4 SIGMA below it are noise.  The simulated platforms
-record curves the same way.  A repeated Δθ reading is merged into the one
-before it.  A deeper dip is still an error: the press backed off (unloading).
+deviation [N]) to any command.  A ΔF down to -6 SIGMA (a reading just past
+contact, below F_0) then counts as 0, and a press becomes its monotone fit:
+the isotonic regression of its ΔF on Δθ, one point per block of readings
+it pools (their mean ΔF at their mean Δθ).  A repeated Δθ is merged.  A
+back-off is a sustained fall: the mean of 5 consecutive readings more than
+4 SIGMA below the highest such mean before it (no single reading is one).
+A press refused for its readings is skipped with a warning and listed in
+the output; ``--strict`` stops instead.
 
 ROS 2 bags (``pip install 'stiffjax[ros]'``): a rosbag2 folder (sqlite3 or
 MCAP storage) or one ``.db3``/``.mcap`` file, with a
@@ -52,19 +61,27 @@ and a force topic (``--force-topic``: ``geometry_msgs/msg/WrenchStamped`` or
 ``geometry_msgs/msg/Wrench``, component ``--axis``, or
 ``std_msgs/msg/Float64``); each defaults to the bag's only topic of its
 type.  Times are the bag's time stamps; the joint's position is
-interpolated at each force reading.  A press begins where the force rises
-through ``--contact-force F0`` (the sensor tared to 0 off contact; with
-``--noise``, F0 must be above 4 SIGMA) and lasts until the force falls back
-to F0 - 4 SIGMA; its first contact is the crossing (ΔF = F - F0, Δθ from
-the joint's position there, in the direction it moved) and the press is its
-readings up to the joint's deepest position (first reached; holding and
-unloading follow), checked and cleaned exactly as a CSV press.
-Each press is one object, named ``BAG@SECONDS`` after its crossing.
-``learn`` and ``add`` take the presses; ``estimate`` and ``stream`` sample
-each press at ``--samples N`` force levels (its first reading at or above
-F0 + SPAN x dF_max x k/N, k = 1..N, ``--sample-span SPAN``, default 3 and
-0.5), and ``stream`` learns a novel press if it covers the map's range.
-Errors name the bag, topic and time stamp.
+interpolated at each force reading.  A contact begins where the force
+rises through ``--contact-force F0`` (the sensor tared to 0 off contact;
+with ``--noise``, F0 must be above 4 SIGMA) and lasts until the force falls
+back to F0 - 4 SIGMA.  Its contact point θ0 is where the force is F0: the
+crossing without noise; with noise, where a quadratic fit of the loading
+ramp (F0/2 .. F0 + max(20 SIGMA, F0)) reads F0, with its standard error.
+ΔF = F - F0, Δθ from θ0 in the direction the joint moved, and the press is
+its readings up to the joint's deepest position, checked and cleaned
+exactly as a CSV press.  Each press is one object, named ``BAG@SECONDS``
+after its contact; its rows carry ``theta0`` and the joint command
+``theta_T``.  ``learn`` and ``add`` take the presses; ``estimate`` and
+``stream`` sample each press at ``--samples N`` force levels (its first
+reading at or above F0 + SPAN x dF_max x k/N, k = 1..N, ``--sample-span
+SPAN``, default 3 and 0.5), and ``stream`` learns a novel press if it
+covers the map's range (to within 3 SIGMA).  Errors name the bag, topic
+and time stamp.
+
+The map file remembers how it was learned: ``learn`` stores the joint,
+topics, axis, F0, SIGMA, units, ΔF range, the DP noise floor with a
+suggested U, and the stiffjax version; later commands take those flags as
+defaults and refuse a different value; ``stiffjax info MAP`` prints them.
 
 Errors name the file, the row (or time stamp) and the fix, exit with status
 2 and write nothing.  The map covers ΔF up to the smallest top force of the

@@ -134,7 +134,7 @@ def ramp_contact(theta: np.ndarray, F: np.ndarray, f0: float, noise: float):
     v = np.array([1.0, x, x * x])
     cov = np.linalg.pinv(X.T @ X) * noise**2
     std = float(np.sqrt(max(v @ cov @ v, 0.0)) / abs(slope) * scale)
-    return mid + x * scale, std
+    return float(mid + x * scale), std
 
 
 def _rosbags():

@@ -79,8 +79,10 @@ def contact(press, dtheta) -> dict:
     """The joint's position at contact and the command θ_T = θ0 + direction × Δθ_T."""
     if press is None or press.theta0 is None:
         return {"theta0": None, "theta0_std": None, "theta_T": None}
-    d = None if dtheta is None else press.theta0 + press.direction * dtheta
-    return {"theta0": press.theta0, "theta0_std": press.theta0_std, "theta_T": d}
+    theta0 = float(press.theta0)
+    d = None if dtheta is None else theta0 + float(press.direction) * dtheta
+    std = None if press.theta0_std is None else float(press.theta0_std)
+    return {"theta0": theta0, "theta0_std": std, "theta_T": d}
 
 
 def record(e, umbral: float, target: float, press=None) -> dict:
