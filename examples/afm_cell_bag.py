@@ -22,7 +22,8 @@ With ``--run`` it then runs, printing each command and its output (units nN and 
 map's range is set to 250 nN, below every curve's top, so that every session press covers
 it and can be learned)::
 
-    stiffjax learn OUT/train --out OUT/map.npz --contact-force 5 --noise 0.65 --dF-max 250
+    stiffjax learn OUT/train --out OUT/map.npz --contact-force 5 --noise 0.65 --dF-max 250 \\
+        --force-unit nN --dtheta-unit um
     stiffjax estimate OUT/map.npz OUT/session --force 200 --contact-force 5 --noise 0.65
     stiffjax stream OUT/map.npz OUT/session --force 200 --contact-force 5 --noise 0.65 \\
         --umbral 0,10,25,50,100,200,400 --out OUT/stream.csv --fig6 OUT/fig6
@@ -116,7 +117,10 @@ def run_commands(out: str) -> None:
     common = ["--contact-force", "5", "--noise", "0.65"]
     m, s = os.path.join(out, "map.npz"), os.path.join(out, "session")
     commands = [
-        ["learn", os.path.join(out, "train"), "--out", m, *common, "--dF-max", "250"],
+        [
+            *("learn", os.path.join(out, "train"), "--out", m, *common, "--dF-max", "250"),
+            *("--force-unit", "nN", "--dtheta-unit", "um"),
+        ],
         ["estimate", m, s, "--force", "200", *common],
         [
             "stream",

@@ -164,9 +164,12 @@ def write_bag(path, series, rng):
                 w.write(cf, stamp, store.serialize_cdr(msg, ws))
 
 
-def write_bags(out: str, seed: int, sigma: float = 0.02, top: float = 10.0, new: int = 8):
+def write_bags(
+    out: str, seed: int, sigma: float = 0.02, top: float = 10.0, new: int = 8, again=None
+):
     """``out/train_bag``, ``out/session_bag``; returns the truth: per session press its law and
-    contact point, and the training laws."""
+    contact point, and the training laws.  ``again``: a seed for ``out/again_bag`` too, the
+    session's objects pressed once more (other noise, other clock jitter)."""
     rng = np.random.default_rng(seed)
     train = laws(rng, 8)
     fresh = laws(rng, new)
@@ -174,6 +177,9 @@ def write_bags(out: str, seed: int, sigma: float = 0.02, top: float = 10.0, new:
     s_sess, f0_sess = session(train + fresh, rng, sigma, top)
     write_bag(os.path.join(out, "train_bag"), s_train, rng)
     write_bag(os.path.join(out, "session_bag"), s_sess, rng)
+    if again is not None:
+        rng2 = np.random.default_rng(again)
+        write_bag(os.path.join(out, "again_bag"), session(train + fresh, rng2, sigma, top)[0], rng2)
     return {"train": train, "session": train + fresh, "f0_train": f0_train, "f0_session": f0_sess}
 
 

@@ -52,6 +52,13 @@ def add_parser(sub) -> None:
         metavar="UNIT",
         help="the joint's unit (mm, rad, ...), stored with the map (see `stiffjax info`)",
     )
+    a.add_argument(
+        "--force-unit",
+        default=None,
+        metavar="UNIT",
+        help="the force's unit, stored with the map (default N; --noise and --contact-force are "
+        "in it)",
+    )
     options.add_noise(a)
     a.add_argument("--json", action="store_true", help="print the summary as JSON")
     options.add_bag(a, contact_force=True, samples=False)

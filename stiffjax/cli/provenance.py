@@ -42,7 +42,10 @@ def record(args, tmap, source: str, bag: bool, floor=None) -> dict:
         "bag": bag,
         "noise": getattr(args, "noise", None),
         "contact_force": float(args.contact_force or 0.0) if bag else None,
-        "units": {"dF": "N", "dtheta": getattr(args, "dtheta_unit", None) or "joint unit"},
+        "units": {
+            "dF": getattr(args, "force_unit", None) or "N",
+            "dtheta": getattr(args, "dtheta_unit", None) or "joint unit",
+        },
         "dF_range": [0.0, float(tmap.row_dF[-1])],
     }
     if bag:

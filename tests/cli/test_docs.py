@@ -90,7 +90,7 @@ def test_csv_commands_run_as_written(tmp_path, monkeypatch, capsys):
 @pytest.fixture(scope="module")
 def robot_bags(tmp_path_factory):
     d = tmp_path_factory.mktemp("robot")
-    truth = study().write_bags(str(d), seed=0, new=2)
+    truth = study().write_bags(str(d), seed=0, new=2, again=1)
     return d, truth
 
 
@@ -131,3 +131,14 @@ def test_bag_commands_run_as_written_and_read_the_laws(robot_bags, monkeypatch, 
         assert float(r["theta_T"]) == pytest.approx(float(r["theta0"]) + float(r["dtheta"]))
     assert "added 10 objects" in out["add"] and "skipped" not in out["add"]
     assert "joint: finger_joint" in out["info"] and "noise: 0.02" in out["info"]
+    # the objects just added are not novel against their own columns when pressed again, at
+    # the U learn suggested (a fresh press: other noise, other clock jitter)
+    again = run(f"stiffjax estimate map.npz again_bag/ --force 5 --umbral {u:g}", capsys)
+    again = list(csv.DictReader(io.StringIO(again)))
+    assert len(again) == 10 and [r["novel"] for r in again] == ["false"] * 10
+    # the map remembers its reading flags: a different one is refused in one line
+    capsys.readouterr()
+    assert cli.main(["estimate", "map.npz", "again_bag/", "--force", "5", "--joint", "wrist"]) == 2
+    err = capsys.readouterr().err
+    assert "--joint wrist conflicts with map.npz, learned with --joint finger_joint" in err
+    assert len(err.strip().splitlines()) == 1
