@@ -1,5 +1,6 @@
 """Files the command-line tests write: presses, samples and grasp logs as a robot logs them."""
 
+import os
 import sys
 
 import jax
@@ -10,7 +11,12 @@ from stiffjax import cli, laws
 
 
 def run_cli(argv):
-    """``stiffjax ARGV`` in a child process: its exit status is the command's."""
+    """``stiffjax ARGV`` in a child process (with the suite's compilation cache, where the
+    suite has one): its exit status is the command's."""
+    if os.environ.get("STIFFJAX_JAX_CACHE"):
+        from sweeps.common import enable_compilation_cache
+
+        enable_compilation_cache()
     sys.exit(cli.main(argv))
 
 

@@ -157,18 +157,21 @@ def test_interrupted_add_leaves_the_map_intact(maps, tmp_path, capsys, monkeypat
 
 def test_concurrent_adds_lose_no_object(maps, tmp_path):
     """Eight `stiffjax add` processes on one map at once, each with another object: the map
-    ends with all eight (each add reads the map under its lock and writes before letting go)."""
+    ends with all eight (each add reads the map under its lock and writes before letting go),
+    each column its own object's (as added one after another)."""
     d, _, _ = maps
-    m = tmp_path / "map.npz"
+    m, one = tmp_path / "map.npz", tmp_path / "one.npz"
     assert cli.main(["learn", str(d / "train.csv"), "--out", str(m), "--capacity", "16"]) == 0
+    one.write_bytes(m.read_bytes())
     drawn = jax.jit(laws.sample_objects, static_argnums=1)(jax.random.PRNGKey(21), 8)
     write_curves(tmp_path / "all.csv", drawn)
     lines = (tmp_path / "all.csv").read_text().splitlines()[2:]
     for k in range(8):
         rows = [line.replace(f"obj{k},", f"c{k},") for line in lines if line.startswith(f"obj{k},")]
         (tmp_path / f"c{k}.csv").write_text("object,dF,dtheta\n" + "\n".join(rows) + "\n")
-    # separate processes forked from one that imported stiffjax (and nothing run): the eight
-    # adds start together instead of one import apart
+        assert cli.main(["add", str(one), str(tmp_path / f"c{k}.csv")]) == 0  # one after another
+    # separate processes forked from one that imported stiffjax (and ran nothing), with the
+    # suite's compilation cache: the eight adds start together, not one import apart
     ctx = multiprocessing.get_context("forkserver")
     ctx.set_forkserver_preload(["tests.cli.files"])
     procs = [
@@ -182,9 +185,6 @@ def test_concurrent_adds_lose_no_object(maps, tmp_path):
     assert [p.exitcode for p in procs] == [0] * 8
     labels = sj.load_map_labels(m)
     assert sorted(labels[6:]) == [f"c{k}" for k in range(8)] and int(sj.load_map(m).size) == 14
-    # each column is its own object's press: the same map as adding them one after another
-    one = tmp_path / "one.npz"
-    assert cli.main(["learn", str(d / "train.csv"), "--out", str(one), "--capacity", "16"]) == 0
-    for k in [int(label[1:]) for label in labels[6:]]:
-        assert cli.main(["add", str(one), str(tmp_path / f"c{k}.csv")]) == 0
-    np.testing.assert_array_equal(np.asarray(sj.load_map(m).z), np.asarray(sj.load_map(one).z))
+    z, ref = np.asarray(sj.load_map(m).z), np.asarray(sj.load_map(one).z)
+    for j, label in enumerate(labels):
+        np.testing.assert_array_equal(z[:, j], ref[:, sj.load_map_labels(one).index(label)])
