@@ -1,10 +1,23 @@
 """Files the command-line tests write: presses, samples and grasp logs as a robot logs them."""
 
+import os
+import sys
+
 import jax
 import numpy as np
 
 import stiffjax as sj
-from stiffjax import laws
+from stiffjax import cli, laws
+
+
+def run_cli(argv):
+    """``stiffjax ARGV`` in a child process (with the suite's compilation cache, where the
+    suite has one): its exit status is the command's."""
+    if os.environ.get("STIFFJAX_JAX_CACHE"):
+        from sweeps.common import enable_compilation_cache
+
+        enable_compilation_cache()
+    sys.exit(cli.main(argv))
 
 
 def _learning_curves(objs, top, points):
