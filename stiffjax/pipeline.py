@@ -40,8 +40,8 @@ from . import grasp_metrics, joint, laws, validate
 from .estimator import check_options, estimate_unchecked
 from .go import go_trajectory
 from .grasp_metrics import GraspOut, learned_fields, overshoot, settle_time
+from .grasp_options import GraspOptions, grasp_options
 from .sampling import force_levels
-from .sensor import IDEAL, SensorModel
 from .status import Status
 from .stream import run_stream
 from .topomap import learn_map, validate_map
@@ -102,7 +102,7 @@ def plan_tensions(vam: VAM, params: joint.JointParams, K, theta_T, F_T, t, go_A)
     Returns:
       ``(tensions [T, 2], A_start [2], A_target [2], theta_cmd, status)``:
       ``A_start`` is the VAM's command for θ = 0 (rest on the object);
-      tensions outside [0, 1] are clipped with ``STATUS_UNREACHABLE``.
+      tensions outside [0, 1] are clipped with ``Status.UNREACHABLE``.
     """
     theta_cmd = joint.virtual_target(params, K, theta_T, F_T)
     a_start, st0 = joint.clip_tensions(vam_apply(vam, jnp.stack([K, jnp.zeros_like(K)])))
@@ -117,27 +117,20 @@ def grasp_unchecked(
     objs: laws.Objects,
     target_F,
     K,
+    options: GraspOptions | None = None,
     *,
     params: joint.JointParams = joint.JointParams(),
     key=None,
-    n_samples: int = 3,
-    span: float = 0.5,
     policy: PositionPolicy | None = None,
-    umbral=10.0,
-    order: int = 2,
-    generator: str = "monotone",
-    learn_novel: bool = True,
-    learn_points: int = 32,
-    go_A=0.1,
-    t_end: float = 1.0,
-    dt: float = 5e-4,
-    load=0.0,
-    load_onset=0.0,
-    sensor: SensorModel = IDEAL,
-    settle_tol: float = 0.02,
-    record_every: int = 10,
+    **changes,
 ) -> GraspOut:
-    """:func:`grasp` without eager checks (jit it with the keyword arguments static)."""
+    """:func:`grasp` without eager checks.
+
+    ``jax.jit`` it as it is (``options`` is a pytree whose shape-setting
+    fields are static), or with ``functools.partial`` binding option fields
+    as keywords (``changes``), which then are constants of the program.
+    """
+    o = grasp_options(options, **changes)
     key = jax.random.PRNGKey(0) if key is None else key
     k_samples, k_press = jax.random.split(key)
     n_obj = objs.family.shape[0]
@@ -146,28 +139,30 @@ def grasp_unchecked(
 
     # 1. samples (F_0 = 0: the joint starts in contact with no force).
     if policy is None:
-        levels = force_levels(tmap.row_dF[-1], n_samples, span)
-        s_dF, s_dt = laws.force_samples(objs, levels, sensor=sensor, key=k_samples)
+        levels = force_levels(tmap.row_dF[-1], o.n_samples, o.span)
+        s_dF, s_dt = laws.force_samples(objs, levels, sensor=o.sensor, key=k_samples)
     else:
-        s_dF, s_dt = laws.position_samples(objs, policy, n_samples, sensor=sensor, key=k_samples)
+        s_dF, s_dt = laws.position_samples(
+            objs, policy, o.n_samples, sensor=o.sensor, key=k_samples
+        )
     # 2. estimate, objects in order; a novel one is pressed through the range, added to
     # the map and grasped from its own column (the paper's rule)
-    if learn_novel:
+    if o.learn_novel:
         cdF, cdt = laws.learning_curves(
-            objs, tmap.row_dF[-1], learn_points, sensor=sensor, key=k_press
+            objs, tmap.row_dF[-1], o.learn_points, sensor=o.sensor, key=k_press
         )
         est = run_stream(
             tmap,
             Stream(s_dF, s_dt, cdF, cdt, target_F),
-            umbral,
-            order=order,
-            generator=generator,
+            o.umbral,
+            order=o.order,
+            generator=o.generator,
         )
         novel, learned, map_size, presses = learned_fields(est)
         tmap_out = est.tmap
     else:
-        one_est = functools.partial(estimate_unchecked, order=order, generator=generator)
-        est = jax.vmap(one_est, in_axes=(None, 0, 0, 0, None))(tmap, s_dF, s_dt, target_F, umbral)
+        one_est = functools.partial(estimate_unchecked, order=o.order, generator=o.generator)
+        est = jax.vmap(one_est, in_axes=(None, 0, 0, 0, None))(tmap, s_dF, s_dt, target_F, o.umbral)
         novel, learned = est.novel, jnp.zeros(n_obj, bool)
         map_size, presses = jnp.full(n_obj, tmap.size), jnp.ones(n_obj, jnp.int32)
         tmap_out = tmap
@@ -175,19 +170,20 @@ def grasp_unchecked(
     dtheta_T = jnp.where(ok_est, est.dtheta, 0.0)
     f_safe = jnp.where(ok_est, target_F, 0.0)
 
-    T = int(round(t_end / dt))
+    dt = o.dt
+    T = int(round(o.t_end / dt))
     t = dt * jnp.arange(1, T + 1, dtype=jnp.float32)
-    load_traj = jnp.where(t >= load_onset, jnp.asarray(load, jnp.float32), 0.0)
+    load_traj = jnp.where(t >= o.load_onset, jnp.asarray(o.load, jnp.float32), 0.0)
 
     def one(obj, K1, dth, fT):
         # 3-4. VAM + GO.
         tens, a_st, a_tgt, th_cmd, st = plan_tensions(
-            vam, params, K1, dth / params.lever, fT, t, go_A
+            vam, params, K1, dth / params.lever, fT, t, o.go_A
         )
         # 5. joint against the object.
         traj = joint.simulate(params, tens, dt, obj=obj, load=load_traj)
-        st_F, ok_F = settle_time(traj.force, t, settle_tol)
-        st_th, ok_th = settle_time(traj.theta, t, settle_tol)
+        st_F, ok_F = settle_time(traj.force, t, o.settle_tol)
+        st_th, ok_th = settle_time(traj.theta, t, o.settle_tol)
         st = st | jnp.where(ok_F & ok_th, 0, int(Status.NOT_SETTLED))
         return (
             traj.force[-1],
@@ -209,7 +205,7 @@ def grasp_unchecked(
     rel = jnp.abs(f_end - target_F) / jnp.where(ok_est, target_F, 1.0)
     finite = ok_est & jnp.isfinite(f_end)
     status = est.status | st_k | st_m | jnp.where(finite, 0, int(Status.NONFINITE))
-    sl = slice(record_every - 1, None, record_every)
+    sl = slice(o.record_every - 1, None, o.record_every)
     return GraspOut(
         force=f_end,
         rel_error=jnp.where(finite, rel, jnp.inf),
@@ -244,32 +240,17 @@ def grasp(
     objs: laws.Objects,
     target_F,
     K,
+    options: GraspOptions | None = None,
     *,
     params: joint.JointParams = joint.JointParams(),
     key=None,
-    n_samples: int = 3,
-    span: float = 0.5,
     policy: PositionPolicy | None = None,
-    umbral=10.0,
-    order: int = 2,
-    generator: str = "monotone",
-    learn_novel: bool = True,
-    learn_points: int = 32,
-    go_A=0.1,
-    t_end: float = 1.0,
-    dt: float = 5e-4,
-    load=0.0,
-    load_onset=0.0,
-    sensor: SensorModel = IDEAL,
-    settle_tol: float = 0.02,
-    record_every: int = 10,
-    extrapolate: bool = False,
+    **changes,
 ) -> GraspOut:
     """Grasp a batch of unknown objects with force F_T at co-contraction K (analytic platform).
 
-    Pure and un-jitted; for speed jit :func:`grasp_unchecked` with the
-    keyword arguments static (``functools.partial``), which this calls after
-    checking its inputs.
+    Pure and un-jitted; for speed jit :func:`grasp_unchecked`, which this
+    calls after checking its inputs.
 
     Args:
       tmap: the learned topographic map (force rows up to ``row_dF[-1]``).
@@ -277,26 +258,17 @@ def grasp(
       objs: ``[N]`` objects of unknown stiffness (:mod:`stiffjax.laws`).
       target_F: F_T [N], scalar or ``[N]``.
       K: co-contraction in (0, 1), scalar or ``[N]`` (the paper: 0.2).
+      options: the settings (:class:`stiffjax.grasp_options.GraspOptions`:
+        sampling, estimator, the paper's rule for a novel object, GO, time,
+        external load, sensor, settling band, recording); default
+        ``GraspOptions()``.
       params: joint parameters.
       key: ``jax.random`` key for the sensor noise of the samples.
-      n_samples, span: force-control sampling: n levels over the lower
-        ``span`` of the force range (ignored when ``policy`` is given).
-      policy: a :class:`stiffjax.PositionPolicy` for position-control sampling.
-      umbral, order, generator: estimator settings (:func:`stiffjax.estimate`).
-      learn_novel: the paper's rule (default): objects come in order, and
-        one the map finds novel (DP > U) is pressed through the force range
-        (``learn_points`` readings), added as a new column and grasped from
-        it; the map's free capacity is where they go (once full, novel
-        objects keep their interpolated estimate, flagged CAPACITY_FULL).
-        ``False``: every object is grasped from the map as given.
-      go_A: GO coefficient A [s] (the move is done at about 5.3 A).
-      t_end, dt: duration and time step [s].
-      load, load_onset: external load torque τ_ext [N·mm] opposing flexion,
-        applied from ``load_onset`` [s] on.
-      sensor: force sensor model of the samples.
-      settle_tol: relative band of the settling time.
-      record_every: keep every k-th step of the trajectories.
-      extrapolate: allow F_T above the learned force range.
+      policy: a :class:`stiffjax.PositionPolicy` for position-control
+        sampling (``None``: force control at ``options.n_samples`` levels
+        over the lower ``options.span`` of the force range).
+      **changes: option fields to replace in ``options``
+        (``grasp(..., umbral=0.0)`` is ``grasp(..., GraspOptions(umbral=0.0))``).
 
     Returns:
       A :class:`GraspOut` (``learned``, ``presses`` and ``tmap`` say what
@@ -307,24 +279,25 @@ def grasp(
         learned range, or above what the muscles can hold at this K (even
         at zero displacement); a VAM that is not 2 -> 2; bad time settings.
     """
+    o = grasp_options(options, **changes)
     validate_map(tmap)
     if not isinstance(vam, VAM) or vam.inputs != 2 or vam.outputs != 2:
         validate.fail(
             "vam must be a stiffjax VAM mapping (K, theta) -> (A1, A2) (W of shape [2, 3])."
         )
     joint.check_K(K)
-    if not (dt > 0 and t_end > dt):
-        validate.fail(f"need dt > 0 and t_end > dt, got dt={dt}, t_end={t_end}.")
-    if record_every < 1:
-        validate.fail(f"record_every must be >= 1, got {record_every}.")
-    check_options(n_samples, order, "training", generator)
-    if not isinstance(learn_points, (int, np.integer)) or learn_points < 2:
+    if not (o.dt > 0 and o.t_end > o.dt):
+        validate.fail(f"need dt > 0 and t_end > dt, got dt={o.dt}, t_end={o.t_end}.")
+    if o.record_every < 1:
+        validate.fail(f"record_every must be >= 1, got {o.record_every}.")
+    check_options(o.n_samples, o.order, "training", o.generator)
+    if not isinstance(o.learn_points, (int, np.integer)) or o.learn_points < 2:
         validate.fail(
             f"learn_points (readings of a press through the range) must be >= 2, got "
-            f"{learn_points!r}."
+            f"{o.learn_points!r}."
         )
-    if validate.is_concrete(go_A):
-        validate.check_scalar_range("go_A (GO coefficient, s)", go_A, lo=0.0, lo_open=True)
+    if validate.is_concrete(o.go_A):
+        validate.check_scalar_range("go_A (GO coefficient, s)", o.go_A, lo=0.0, lo_open=True)
     if validate.is_concrete(target_F, K):
         f = np.asarray(target_F, np.float64)
         if not np.all(np.isfinite(f)) or np.any(f <= 0):
@@ -333,10 +306,10 @@ def grasp(
                 f"{target_F!r}."
             )
         top = float(tmap.row_dF[-1])
-        if not extrapolate and np.any(f > top):
+        if not o.extrapolate and np.any(f > top):
             validate.fail(
                 f"target_F {float(np.max(f)):.4g} N is above the learned force range {top:.4g} N: "
-                "learn the map to that force or pass extrapolate=True."
+                "learn the map to that force or pass extrapolate=True (GraspOptions)."
             )
         fmax = np.asarray(joint.max_force(params, jnp.asarray(K, jnp.float32)))
         if np.any(np.broadcast_to(f, np.broadcast_shapes(f.shape, fmax.shape)) >= fmax):
@@ -347,31 +320,7 @@ def grasp(
             )
     if validate.is_concrete(objs):
         laws.objects_from_params(objs.family, objs.p1, objs.p2)  # validates
-    return grasp_unchecked(
-        tmap,
-        vam,
-        objs,
-        target_F,
-        K,
-        params=params,
-        key=key,
-        n_samples=n_samples,
-        span=span,
-        policy=policy,
-        umbral=umbral,
-        order=order,
-        generator=generator,
-        learn_novel=learn_novel,
-        learn_points=learn_points,
-        go_A=go_A,
-        t_end=t_end,
-        dt=dt,
-        load=load,
-        load_onset=load_onset,
-        sensor=sensor,
-        settle_tol=settle_tol,
-        record_every=record_every,
-    )
+    return grasp_unchecked(tmap, vam, objs, target_F, K, o, params=params, key=key, policy=policy)
 
 
 summarize = grasp_metrics.summarize
