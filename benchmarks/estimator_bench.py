@@ -25,35 +25,7 @@ import numpy as np
 import stiffjax as sj
 from stiffjax import laws
 
-
-def _block(x):
-    return jax.block_until_ready(x)
-
-
-def timeit(fn, repeat=50, warmup=3):
-    for _ in range(warmup):
-        _block(fn())
-    ts = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        _block(fn())
-        ts.append(time.perf_counter() - t0)
-    return np.array(ts)
-
-
-def setup(capacity=256, active=64, rows=64, seed=0):
-    train = laws.training_objects(active)
-    cdF, cdt = laws.learning_curves(train, 10.0, 32)
-    return sj.learn_map(cdF, cdt, rows=rows, capacity=capacity)
-
-
-def objects(n, seed=1):
-    objs = laws.sample_objects(jax.random.PRNGKey(seed), n)
-    sdF, sdt = laws.force_samples(
-        objs, sj.force_levels(10.0, 3), sensor=sj.SensorModel(), key=jax.random.PRNGKey(2)
-    )
-    tgt = jax.random.uniform(jax.random.PRNGKey(3), (n,), minval=1.0, maxval=9.5)
-    return sdF, sdt, tgt
+from .workload import inputs, objects, setup, timeit
 
 
 # ------------------------------------------------------------------ latency
@@ -277,7 +249,7 @@ def bench_throughput(
         for (label, out), (m, f) in fns.items():
             try:
                 t0 = time.perf_counter()
-                _block(f(m, sdF, sdt, tgt))
+                jax.block_until_ready(f(m, sdF, sdt, tgt))
                 first = time.perf_counter() - t0
                 ts = timeit(lambda: f(m, sdF, sdt, tgt), repeat=repeat)
             except Exception as e:  # e.g. out of device memory at the largest batch
@@ -325,10 +297,9 @@ def bench_throughput(
 def check_fused(tmap, n=1_000_000):
     """Fused kernel vs vmap(estimate) on the same objects: the worst disagreement.
 
-    Three input kinds (see ``benchmarks.fused_tune``): force-control samples per object, the same
+    Three input kinds (``benchmarks.workload.inputs``): force-control samples per object, the same
     with the ΔF levels shared (``[n]``), and position-control samples (per-object ΔF,
     extrapolate=True)."""
-    from benchmarks.fused_tune import inputs
     from stiffjax.fused import estimate_fused
 
     res = {}
@@ -425,7 +396,7 @@ def bench_stream(n_u=21, n_seeds=16, n_obj=4096, rows=64, repeat=3):
             )
         )
         t0 = time.perf_counter()
-        _block(f(stream, us))
+        jax.block_until_ready(f(stream, us))
         compile_s = time.perf_counter() - t0
         ts = timeit(lambda: f(stream, us), repeat=repeat, warmup=1)
         med = float(np.median(ts))

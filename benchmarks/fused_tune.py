@@ -14,7 +14,7 @@ bit-identical to the first configuration's (Δθ_T and column of every object). 
 also times `stiffjax.fused.launch` on map operands prepared outside the timed call, i.e. the call
 without the map preparation and output glue.
 
-Map as `benchmarks.estimator_bench` (capacity 256, 64 active columns).  Inputs (``--inputs``):
+Map and inputs of `benchmarks.workload` (capacity 256, 64 active columns).  Inputs (``--inputs``):
 
 * ``force``: the benchmark's force-control samples as ``[objects, n]`` (every object has the same
   ΔF_n, so the kernel's row gathers are broadcasts);
@@ -32,9 +32,7 @@ import os
 import jax
 import numpy as np
 
-import stiffjax as sj
-from benchmarks.estimator_bench import objects, setup, timeit
-from stiffjax import laws
+from .workload import inputs, setup, timeit
 
 GRID = (
     "default",
@@ -122,21 +120,6 @@ def kernel_fn(cfg, shared):
         )
     )
     return prepare, run
-
-
-def inputs(kind, b):
-    sdF, sdt, tgt = objects(b)
-    if kind == "shared":
-        assert bool(jax.numpy.all(sdF == sdF[0]))
-        sdF = sdF[0]
-    elif kind == "position":
-        train = laws.training_objects(64)
-        policy = sj.fit_position_policy(*laws.learning_curves(train, 10.0, 32), n=3)
-        objs = laws.sample_objects(jax.random.PRNGKey(1), b)
-        sdF, sdt = jax.jit(laws.position_samples, static_argnums=2)(
-            objs, policy, 3, sensor=sj.SensorModel(), key=jax.random.PRNGKey(2)
-        )
-    return jax.block_until_ready((sdF, sdt, tgt))
 
 
 def main(argv=None):

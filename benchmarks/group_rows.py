@@ -5,7 +5,7 @@
 Position-control samples give every object its own ΔF_n, so each lane of the fused kernel gathers
 its own map rows, and the kernel is bound by those L1 gathers.  Objects that share their rows would
 make the gathers broadcasts.  This measures, on the benchmark's position inputs
-(`benchmarks.fused_tune.inputs`):
+(`benchmarks.workload.inputs`):
 
 - ``plain``: `estimate_fused` as it is (the default configuration);
 - ``argsort``: `jnp.argsort` of one int32 row key per object alone (the least a grouping costs);
@@ -28,9 +28,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from benchmarks.estimator_bench import setup, timeit
-from benchmarks.fused_tune import inputs
 from stiffjax.fused import estimate_fused
+
+from .workload import inputs, setup, timeit
 
 
 def row_key(tmap, sdF):

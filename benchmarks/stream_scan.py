@@ -137,7 +137,7 @@ def library_per_object(tmap, stream, umbral):
 
 
 def sweep(fn):
-    """vmap over U (outer) and seeds (inner), as sweeps.umbral.sweep_fn lays it out."""
+    """vmap over U (outer) and seeds (inner), as sweeps.stream_sweep.sweep_fn lays it out."""
     per_seed = jax.vmap(fn, in_axes=(None, 0, None))
     return jax.jit(jax.vmap(per_seed, in_axes=(None, None, 0)))
 

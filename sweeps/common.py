@@ -309,6 +309,9 @@ def parse_floats(text: str) -> list[float]:
         raise SystemExit(f"error: expected comma-separated numbers, got {text!r}") from None
 
 
+# A sweep's platforms: the exact reference laws and the MJX robots of sims.PLATFORMS.
+SWEEP_PLATFORMS = ("analytic", "gripper", "finger")
+
 # The options several sweeps share, declared once: ``add_options(parser, name, ...)``
 # adds them (a sweep may give its own default), ``check_shared_options`` checks them.
 SHARED_OPTIONS = {
@@ -316,6 +319,7 @@ SHARED_OPTIONS = {
         ("--platform",),
         dict(
             default="analytic",
+            choices=SWEEP_PLATFORMS,
             help="analytic = exact reference laws (no MuJoCo); gripper/finger = MJX robots "
             "(the sims package)",
         ),
@@ -389,15 +393,11 @@ def add_options(parser, *names, **defaults):
     """Add the shared options ``names`` (keys of :data:`SHARED_OPTIONS`) to ``parser``.
 
     ``defaults`` overrides a shared option's default for this sweep
-    (``platform``'s choices are :data:`sweeps.rigs.PLATFORMS`).
+    (``platform``'s choices are :data:`SWEEP_PLATFORMS`).
     """
     for name in names:
         flags, kw = SHARED_OPTIONS[name]
         kw = dict(kw)
-        if name == "platform":
-            from .rigs import PLATFORMS
-
-            kw["choices"] = PLATFORMS
         if name in defaults:
             kw["default"] = defaults.pop(name)
         parser.add_argument(*flags, **kw)

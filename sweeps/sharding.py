@@ -62,10 +62,10 @@ import jax
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
-import stiffjax as sj
 from stiffjax.io import atomic_write_bytes
 
 from . import common
+from .stream_sweep import sweep_fn
 
 AXIS = "objects"
 ENV = ("JAX_COORDINATOR_ADDRESS", "JAX_NUM_PROCESSES", "JAX_PROCESS_ID")
@@ -398,7 +398,7 @@ def unpad(tree, n: int):
 def sharded_sweep(
     tmap0, streams, umbrals, *, order=2, norm="training", generator="monotone", devices="all"
 ):
-    """``vmap(run_stream)`` over U (and seeds) with the U axis split over the devices
+    """:func:`sweeps.stream_sweep.sweep_fn` with the U axis split over the devices
     (of every process: a collective in a multi-process run).
 
     Args:
@@ -415,26 +415,16 @@ def sharded_sweep(
         mesh, PartitionSpec()
     )  # every device scans every stream for its share of U
     tmap0, streams = jax.device_put((tmap0, streams), everywhere)
-    f = _sweep_program(mesh, order, norm, generator, np.ndim(streams.target_dF) == 2)
+    f = _sweep_program(mesh, order, norm, generator)
     return unpad(f(tmap0, streams, u_sh), n_u)
 
 
 @functools.cache
-def _sweep_program(mesh: Mesh, order, norm, generator, stacked: bool):
+def _sweep_program(mesh: Mesh, order, norm, generator):
     """The jitted sharded sweep, one per (mesh, options): the map and streams
     are arguments, not closure constants, so U groups of one sweep share a
     compile (and no stream is baked into the program)."""
-    from .umbral import drop_final_maps
-
-    def one(tmap0, st, u):
-        return sj.run_stream(
-            tmap0, st, u, order=order, norm=norm, generator=generator, slots="per_object"
-        )
-
-    per_u = jax.vmap(one, in_axes=(None, 0, None)) if stacked else one
-    sweep = lambda tmap0, streams, us: jax.vmap(
-        lambda u: drop_final_maps(per_u(tmap0, streams, u))
-    )(us)
+    sweep = functools.partial(sweep_fn, order=order, norm=norm, generator=generator)
     return jax.jit(sweep, out_shardings=NamedSharding(mesh, PartitionSpec(AXIS)))
 
 

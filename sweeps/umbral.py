@@ -32,6 +32,7 @@ from stiffjax.estimator import UMBRAL_NORMS
 from stiffjax.sensor import sensor_floor
 
 from . import common, rigs, sharding
+from .stream_sweep import sweep_jit
 
 DEFAULT_UMBRALS = "0,5,10,15,20,30,40,50,60,70,80,90,100,125,150,200,300,500"
 CSV_COLUMNS = [
@@ -371,7 +372,7 @@ def ahead_specs(args, umbrals):
     return [
         (rigs.learn_map, curves, {"rows": args.rows, "capacity": capacity}),
         (rigs.fit_position_policy, (*curves, args.samples), {}),
-        (_sweep_jit, (tmap, streams, f32(group)), _estimator_kw(args)),
+        (sweep_jit, (tmap, streams, f32(group)), _estimator_kw(args)),
         (rigs.stream_columns, (tmap, one), {}),
     ]
 
@@ -382,37 +383,12 @@ def _run_sweep(tmap0, streams, umbrals, args):
         return sharding.sharded_sweep(
             tmap0, streams, umbrals, devices=args.devices, **_estimator_kw(args)
         )
-    return _sweep_jit(tmap0, streams, jnp.asarray(umbrals), **_estimator_kw(args))
+    return sweep_jit(tmap0, streams, jnp.asarray(umbrals), **_estimator_kw(args))
 
 
 def _estimator_kw(args) -> dict:
     """The estimator's options of a sweep (order, norm, generator), as keywords."""
     return {"order": args.order, "norm": args.norm, "generator": args.generator}
-
-
-def sweep_fn(tmap0, streams, umbrals, order=2, norm="training", generator="monotone"):
-    """vmap over U (outer) and seeds (inner) of :func:`stiffjax.run_stream`."""
-    # capacity = training + objects, so every object can own a slot: the
-    # copy-free per_object scan (identical estimates).
-    per_seed = jax.vmap(
-        lambda st, u: sj.run_stream(
-            tmap0, st, u, order=order, norm=norm, generator=generator, slots="per_object"
-        ),
-        in_axes=(0, None),
-    )
-    return drop_final_maps(jax.vmap(per_seed, in_axes=(None, 0))(streams, umbrals))
-
-
-def drop_final_maps(out: sj.StreamOut) -> sj.StreamOut:
-    """The sweep reads only the final maps' counters (``dropped``): leave their
-    ``[rows, capacity]`` arrays out of the result, which XLA then never
-    materialises (returned, they cost 64 x 4 B per object per (U, seed):
-    13.8 kB of the 21.4 kB per object measured on an H100 for 18 U x 3 seeds)."""
-    return out._replace(tmap=out.tmap._replace(z=None, active=None, col_mean=None))
-
-
-# jitted once, next to the function (as sweeps.rigs does), not per U group
-_sweep_jit = jax.jit(sweep_fn, static_argnames=("order", "norm", "generator"))
 
 
 def _stats(seed, umbrals, e, force, data, tmap0, sensor, unpressed=0):

@@ -130,14 +130,14 @@ def test_programs_compiled_ahead_get_the_shapes_the_sweep_calls_them_with(tmp_pa
         (rigs, "learn_map"),
         (rigs, "fit_position_policy"),
         (rigs, "stream_columns"),
-        (umbral, "_sweep_jit"),
+        (umbral, "sweep_jit"),
     ):
         monkeypatch.setattr(mod, name, recording(name, getattr(mod, name)))
     argv = [*SMALL, "--no-plot", "--out", str(tmp_path / "s")]  # the shapes `done` compiled
     args = umbral.build_parser().parse_args(argv)
     ahead = umbral.ahead_specs(args, np.asarray([0, 20, 100, 1000], np.float32))
     umbral.main(argv)
-    names = {"learn_map": 0, "fit_position_policy": 1, "_sweep_jit": 2, "stream_columns": 3}
+    names = {"learn_map": 0, "fit_position_policy": 1, "sweep_jit": 2, "stream_columns": 3}
     for name, i in names.items():
         _, a, kw = ahead[i]
         assert calls[name] == (spec(a), kw), name
