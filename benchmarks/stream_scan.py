@@ -46,8 +46,9 @@ import numpy as np
 import stiffjax as sj
 from stiffjax import laws
 from stiffjax.estimator import estimate_unchecked
+from stiffjax.status import Status
 from stiffjax.topomap import mean_over_rows, row_coords
-from stiffjax.types import STATUS_CAPACITY_FULL, StreamOut
+from stiffjax.types import StreamOut
 
 UMBRALS_21 = (
     0,
@@ -114,7 +115,7 @@ def reference_per_object(tmap, stream, umbral, order=2, norm="training", generat
         dropped = dropped + (est.novel & ~room).astype(jnp.int32)
         i, t = row_coords(tm, t_dF)
         own = col[i] * (1.0 - t) + col[i + 1] * t
-        cap = jnp.where(est.novel & ~room, STATUS_CAPACITY_FULL, 0).astype(jnp.int32)
+        cap = jnp.where(est.novel & ~room, int(Status.CAPACITY_FULL), 0).astype(jnp.int32)
         out = (
             jnp.where(added, own, est.dtheta),
             est.dp,

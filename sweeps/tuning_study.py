@@ -244,7 +244,7 @@ def _row(args, method, split, u, dtheta, novel, size, status, truth, s_dF, negat
             np.median(np.max(s_dF, axis=1)) / args.max_force * 100.0
         ),
         "sample_extrapolated_fraction": float(
-            np.mean((np.asarray(status) & sj.STATUS_SAMPLE_EXTRAPOLATED) > 0)
+            np.mean((np.asarray(status) & sj.Status.SAMPLE_EXTRAPOLATED) > 0)
         ),
         "negative_sample_fraction": float(np.mean(negative)),
         "nonfinite_estimates": nonfinite,

@@ -48,7 +48,23 @@ def signed_err(dt, z):
     return np.sign(d) * np.sqrt(abs(d))
 
 
-def estimate(m, s_dF, s_dt, target, umbral, order=2):
+def umbral_unit(m, j, norm="training"):
+    """What U = 100 % stands for: the training gap, or (``"bracket"``) the mean Eq. 3 area
+    between column j and its nearest columns below and above it in mean displacement."""
+    if norm == "training":
+        return m.gap
+    assert norm == "bracket", norm
+    means = [area_mean(c) for c in m.cols]
+    below = [k for k in range(len(means)) if means[k] < means[j]]
+    above = [k for k in range(len(means)) if means[k] > means[j]]
+    near = [max(below, key=lambda k: means[k])] if below else []
+    near += [min(above, key=lambda k: means[k])] if above else []
+    if not near:
+        return m.gap
+    return np.mean([area_mean(np.sqrt(np.abs(m.cols[j] ** 2 - m.cols[k] ** 2))) for k in near])
+
+
+def estimate(m, s_dF, s_dt, target, umbral, order=2, norm="training"):
     sse = [
         sum((s_dt[n] - m.read(j, s_dF[n])) ** 2 for n in range(len(s_dF)))
         for j in range(len(m.cols))
@@ -56,23 +72,27 @@ def estimate(m, s_dF, s_dt, target, umbral, order=2):
     j = int(np.argmin(sse))
     err = np.array([signed_err(s_dt[n], m.read(j, s_dF[n])) for n in range(len(s_dF))])
     dp = np.max(np.abs(err))
-    u_abs = umbral / 100.0 * m.gap
+    u_abs = umbral / 100.0 * umbral_unit(m, j, norm)
     novel = dp > u_abs or u_abs <= 0
     b = np.polyfit(s_dF, err, order - 1)  # numpy: degree, highest power first
     err_t = np.polyval(b, target)
     z_t = m.read(j, target)
     rad = np.sign(err_t) * err_t**2 + z_t**2
     dtheta = np.sqrt(rad) if rad > 0 else z_t  # no real root: nearest column
-    return dict(dtheta=dtheta, dp=dp, column=j, novel=novel, err=err)
+    return dict(dtheta=dtheta, dp=dp, column=j, novel=novel, err=err, u_abs=u_abs)
 
 
-def run_stream(m, s_dF, s_dt, c_dF, c_dt, targets, umbral, order=2, generator="paper"):
-    out = dict(dtheta=[], novel=[], added=[], map_size=[], column=[])
+def run_stream(
+    m, s_dF, s_dt, c_dF, c_dt, targets, umbral, order=2, generator="paper", norm="training"
+):
+    """The objects in order; a novel one's curve is appended as the next column (while there is
+    room) and read there.  Also returns each decision's ``dp`` and ``u_abs``."""
+    out = dict(dtheta=[], novel=[], added=[], map_size=[], column=[], dp=[], u_abs=[])
     for k in range(len(targets)):
         if generator == "paper":
-            e = estimate(m, s_dF[k], s_dt[k], targets[k], umbral, order)
+            e = estimate(m, s_dF[k], s_dt[k], targets[k], umbral, order, norm)
         else:
-            e = estimate_monotone(m, s_dF[k], s_dt[k], targets[k], umbral)
+            e = estimate_monotone(m, s_dF[k], s_dt[k], targets[k], umbral, norm)
         added = e["novel"] and len(m.cols) < m.capacity
         if added:
             m.cols.append(resample(c_dF[k], c_dt[k], m.rows))
@@ -84,6 +104,8 @@ def run_stream(m, s_dF, s_dt, c_dF, c_dt, targets, umbral, order=2, generator="p
         out["added"].append(added)
         out["map_size"].append(len(m.cols))
         out["column"].append(col)
+        out["dp"].append(e["dp"])
+        out["u_abs"].append(e["u_abs"])
     return {k: np.array(v) for k, v in out.items()}
 
 
@@ -129,9 +151,9 @@ def monotone(s_dF, s_dt, z_at, target):
     return max(v, T[b]) if beyond else min(max(v, T[a]), T[b])
 
 
-def estimate_monotone(m, s_dF, s_dt, target, umbral):
+def estimate_monotone(m, s_dF, s_dt, target, umbral, norm="training"):
     """:func:`estimate` with the monotone generator (column choice and DP as in the paper)."""
-    e = estimate(m, s_dF, s_dt, target, umbral)
+    e = estimate(m, s_dF, s_dt, target, umbral, norm=norm)
     j = e["column"]
     e["dtheta"] = monotone(s_dF, s_dt, lambda f: m.read(j, f), target)
     return e

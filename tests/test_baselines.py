@@ -1,10 +1,5 @@
-"""Baselines: closed-form recovery, NumPy references, vmap/jit, degenerate input, the study
-script."""
-
-import csv
-import json
-import os
-import sys
+"""The model fits of stiffjax.baselines: closed-form recovery, NumPy references, vmap/jit,
+degenerate input."""
 
 import jax
 import jax.numpy as jnp
@@ -257,7 +252,7 @@ def test_nearest_curve_is_the_estimator_without_error_interpolation(small_map):
     assert float(got) == pytest.approx(float(est.z_target), rel=1e-6)
     assert float(got) == pytest.approx(float(laws.displacement(obj, 7.0)[0]), rel=5e-3)
     _, (_, status) = both(tmap, sdF[0], sdt[0], 12.0)
-    assert int(status) & sj.STATUS_TARGET_EXTRAPOLATED
+    assert int(status) & sj.Status.TARGET_EXTRAPOLATED
     with pytest.raises(sj.StiffjaxInputError, match="above the learned range"):
         baselines.nearest_curve(tmap, sdF[0], sdt[0], 12.0)
 
@@ -303,7 +298,7 @@ def test_degenerate_samples_give_finite_fallbacks(fits):
     for name, (est, status) in out.items():
         assert np.all(np.isfinite(est)), name
         np.testing.assert_allclose(est, expected, atol=1e-6, err_msg=name)
-        flagged = (status & baselines.STATUS_DEGENERATE) != 0
+        flagged = (status & sj.Status.DEGENERATE) != 0
         # The one-parameter spring is determined by one point; nothing else is.
         want = np.array([True, True, True, name not in ("linear", "rls_linear")])
         np.testing.assert_array_equal(flagged, want, err_msg=name)
@@ -314,7 +309,7 @@ def test_clean_samples_ok_and_non_finite_flagged_not_silent(fits):
     d = jnp.asarray([[0.5, 0.9, 1.2], [0.5, 1.0, 1.5]])
     for name, (est, status) in fits(f, d, jnp.asarray([5.0, 5.0])).items():
         assert int(status[0]) == 0 and np.isfinite(est[0]), name
-        assert np.isnan(est[1]) and int(status[1]) & sj.STATUS_NONFINITE, name
+        assert np.isnan(est[1]) and int(status[1]) & sj.Status.NONFINITE, name
 
 
 def test_eager_bad_input_raises_clear_errors(small_map):
@@ -338,114 +333,3 @@ def test_eager_bad_input_raises_clear_errors(small_map):
         baselines.rls_fit(f, d, 5.0, forgetting=0.0)
     with pytest.raises(E, match="TopoMap"):
         baselines.nearest_curve("not a map", f, d, 5.0)
-
-
-# ---------------------------------------------------------------- the study script
-STUDY = [
-    "--objects",
-    "12",
-    "--seeds",
-    "1",
-    "--noise",
-    "0,0.2",
-    "--samples",
-    "3",
-    "--umbrals",
-    "0,1e6",
-    "--train",
-    "4",
-    "--time-batch",
-    "24",
-    "--time-reps",
-    "1",
-    "--points",
-    "12",
-    "--rows",
-    "16",
-    "--mode",
-    "position",
-]
-
-
-@pytest.fixture(scope="module")
-def study(tmp_path_factory):
-    from sweeps import baseline_study
-
-    out = tmp_path_factory.mktemp("study") / "bl"
-    rows = baseline_study.run(
-        baseline_study.build_parser().parse_args(STUDY + ["--out", str(out), "--no-timing"])
-    )
-    return out, rows
-
-
-def test_study_writes_csv_config_and_png(study):
-    from sweeps import baseline_study
-
-    out, rows = study
-    names = baseline_study.method_names([0.0, 1e6])
-    with open(out / "baselines.csv") as fh:
-        table = list(csv.DictReader(fh))
-    assert len(table) == len(rows) and set(baseline_study.CSV_COLUMNS) <= set(table[0])
-    assert {r["method"] for r in table} == set(names)
-    cfg = json.loads((out / "config.json").read_text())
-    assert (
-        cfg["options"]["objects"] == 12 and "jax" in cfg["versions"] and "wall_s" in cfg["timing"]
-    )
-    assert "map U=0%" in cfg["summary"]
-    assert os.path.getsize(out / "baselines.png") > 1000
-    assert not [p for p in os.listdir(out) if p.startswith(".tmp")]
-    get = lambda m, x: next(
-        r for r in rows if r["method"] == m and r["noise_N"] == x and r["group"] == "all"
-    )
-    # U = 0 learns every object (one extra press each); U = 1e6 none.
-    assert get("map U=0%", 0.0)["extra_presses_per_object"] == 1.0
-    assert get("map U=1e+06%", 0.0)["extra_presses_per_object"] == 0.0
-    # Without noise the object's own learned curve is (nearly) exact.
-    assert get("map U=0%", 0.0)["disp_err_median_percent"] < 0.5
-    assert get("linear", 0.0)["estimates_per_s"] is None  # --no-timing
-
-
-def test_rates_are_measured_for_every_method():
-    """measure_rates times each method for real (tiny batch): a positive rate per fit, the
-    paper rows sharing the one vmap(estimate) rate and the stream's objects/s."""
-    from sweeps import baseline_study
-
-    args = baseline_study.build_parser().parse_args(
-        STUDY + ["--time-batch", "32", "--time-reps", "1"]
-    )
-    baseline_study.check_args(args)
-    base = jax.random.PRNGKey(args.seed)
-    _, data = baseline_study.run_analytic(args, base, args.ref_samples)[:2]
-    rates = baseline_study.measure_rates(args, data)
-    assert set(rates) == set(baseline_study.method_names(args.umbral_values))
-    for name, (per_s, stream) in rates.items():
-        assert np.isfinite(per_s) and per_s > 0, name
-        assert (stream is not None) == name.startswith("map"), name
-    paper = [v for k, v in rates.items() if k.startswith("map")]
-    assert len({v for v in paper}) == 1 and paper[0][1] > 0
-
-
-def test_study_refuses_bad_options():
-    from sweeps import baseline_study
-
-    for bad in (
-        ["--samples", "1,3"],
-        ["--noise", "-1"],
-        ["--targets", "0.5,2"],
-        ["--test-families", "cubic"],
-    ):
-        with pytest.raises(SystemExit):
-            baseline_study.check_args(baseline_study.build_parser().parse_args(bad))
-
-
-def test_mjx_platform_without_sims_fails_clearly(monkeypatch, tmp_path):
-    from sweeps import baseline_study
-
-    monkeypatch.setitem(sys.modules, "sims", None)  # MuJoCo MJX not installed
-    with pytest.raises(SystemExit, match="needs MuJoCo MJX"):
-        baseline_study.run(
-            baseline_study.build_parser().parse_args(
-                ["--platform", "finger", "--out", str(tmp_path / "x")]
-            )
-        )
-    assert not (tmp_path / "x").exists()

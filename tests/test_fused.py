@@ -139,7 +139,7 @@ def test_fused_shared_levels_equal_per_object_levels(tmap, batch):
     with pytest.raises(sj.StiffjaxInputError, match="non-finite"):
         estimate_fused(tmap, bad, sdt, tgt, 100.0)
     flagged = jax.jit(lambda a: estimate_fused(tmap, a, sdt, tgt, 100.0))(bad)
-    assert np.all(np.asarray(flagged.status) & sj.STATUS_NONFINITE) and np.all(
+    assert np.all(np.asarray(flagged.status) & sj.Status.NONFINITE) and np.all(
         np.isnan(np.asarray(flagged.dtheta))
     )
     with pytest.raises(sj.StiffjaxInputError, match=r"shape \[n\]"):
@@ -164,7 +164,7 @@ def test_fused_paper_generator_equals_vmap_estimate(tmap, pos_batch, batch, layo
         out = estimate_fused(tmap, *b, 30.0, layout=layout, **kw)
         ref = sj.estimate_batch(tmap, *b, 30.0, **kw)
         assert_same(out, ref)
-    assert np.any(np.asarray(ref.status) & sj.STATUS_EQ6_CLIPPED)  # the fallback runs too
+    assert np.any(np.asarray(ref.status) & sj.Status.EQ6_CLIPPED)  # the fallback runs too
 
 
 def test_fused_equals_numpy_reference(curves, tmap, batch):
@@ -214,8 +214,8 @@ def test_fused_under_jit_flags_bad_input_like_estimate(tmap, batch):
     assert_same(out, ref, good)
     assert np.isnan(float(out.dtheta[3])) and np.isnan(float(out.dtheta[10]))
     assert (
-        int(out.status[3]) & sj.STATUS_NONFINITE
-        and int(out.status[20]) & sj.STATUS_TARGET_EXTRAPOLATED
+        int(out.status[3]) & sj.Status.NONFINITE
+        and int(out.status[20]) & sj.Status.TARGET_EXTRAPOLATED
     )
 
 

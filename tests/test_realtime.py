@@ -411,7 +411,7 @@ def test_extrapolate_allows_and_flags_like_estimate(tmap, rt_extrap, s_dF, t):
     r = rt_extrap(s_dF, S_DT, t)
     e = sj.estimate(tmap, s_dF, S_DT, t, 10.0, extrapolate=True)
     assert_same(r, e)
-    assert r.status & (sj.STATUS_TARGET_EXTRAPOLATED | sj.STATUS_SAMPLE_EXTRAPOLATED)
+    assert r.status & (sj.Status.TARGET_EXTRAPOLATED | sj.Status.SAMPLE_EXTRAPOLATED)
 
 
 @pytest.mark.parametrize(
