@@ -180,25 +180,28 @@ def test_fused_equals_numpy_reference(curves, tmap, batch):
         np.testing.assert_allclose(np.asarray(out.err[i]), r["err"], rtol=1e-3, atol=1e-4)
 
 
-def test_fused_skips_inactive_columns_anywhere(tmap, batch):
-    # holes in the mask (a column switched off mid-map) and active columns past the first tiles
+def test_fused_skips_inactive_columns_anywhere(tmap, pos_batch):
+    # holes in the mask (a column switched off mid-map) and active columns past the first tiles;
+    # the traced calls are the programs of test_fused_traced_map_divergent_and_shared_levels
     act = np.asarray(tmap.active).copy()
     act[[0, 5, 17]] = False
     m = tmap._replace(active=jnp.asarray(act), size=jnp.asarray(int(act.sum()), jnp.int32))
-    out = estimate_fused(
-        m, *batch, 10.0, col_tile=16, layout="pairs"
-    )  # concrete map: unrolled tiles
-    traced = jax.jit(lambda m, *a: estimate_fused(m, *a, 10.0, col_tile=16, layout="pairs"))(
-        m, *batch
-    )  # run-time
-    traced_rows = jax.jit(lambda m, *a: estimate_fused(m, *a, 10.0, col_tile=8, layout="rows"))(
-        m, *batch
-    )
-    ref = sj.estimate_batch(m, *batch, 10.0)
+    kw = dict(extrapolate=True)
+    out = estimate_fused(m, *pos_batch, 100.0, col_tile=16, layout="pairs", **kw)  # unrolled
+    traced = {
+        layout: jax.jit(
+            lambda m, *a, layout=layout: estimate_fused(
+                m, *a, 100.0, layout=layout, col_tile=8, **kw
+            )
+        )(m, *pos_batch)  # run-time bound
+        for layout in ("rows", "pairs")
+    }
+    ref = sj.estimate_batch(m, *pos_batch, 100.0, **kw)
     assert not np.isin(np.asarray(out.column), [0, 5, 17]).any()
+    assert len(np.unique(np.asarray(ref.column))) > 5  # columns of several tiles are chosen
     assert_same(out, ref)
-    assert_same(traced, ref)
-    assert_same(traced_rows, ref)
+    assert_same(traced["rows"], ref)
+    assert_same(traced["pairs"], ref)
 
 
 def test_fused_under_jit_flags_bad_input_like_estimate(tmap, batch):
