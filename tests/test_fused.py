@@ -139,7 +139,7 @@ def test_fused_shared_levels_equal_per_object_levels(tmap, batch):
     with pytest.raises(sj.StiffjaxInputError, match="non-finite"):
         estimate_fused(tmap, bad, sdt, tgt, 100.0)
     flagged = jax.jit(lambda a: estimate_fused(tmap, a, sdt, tgt, 100.0))(bad)
-    assert np.all(np.asarray(flagged.status) & sj.STATUS_NONFINITE) and np.all(
+    assert np.all(np.asarray(flagged.status) & sj.Status.NONFINITE) and np.all(
         np.isnan(np.asarray(flagged.dtheta))
     )
     with pytest.raises(sj.StiffjaxInputError, match=r"shape \[n\]"):
@@ -164,7 +164,7 @@ def test_fused_paper_generator_equals_vmap_estimate(tmap, pos_batch, batch, layo
         out = estimate_fused(tmap, *b, 30.0, layout=layout, **kw)
         ref = sj.estimate_batch(tmap, *b, 30.0, **kw)
         assert_same(out, ref)
-    assert np.any(np.asarray(ref.status) & sj.STATUS_EQ6_CLIPPED)  # the fallback runs too
+    assert np.any(np.asarray(ref.status) & sj.Status.EQ6_CLIPPED)  # the fallback runs too
 
 
 def test_fused_equals_numpy_reference(curves, tmap, batch):
@@ -180,25 +180,28 @@ def test_fused_equals_numpy_reference(curves, tmap, batch):
         np.testing.assert_allclose(np.asarray(out.err[i]), r["err"], rtol=1e-3, atol=1e-4)
 
 
-def test_fused_skips_inactive_columns_anywhere(tmap, batch):
-    # holes in the mask (a column switched off mid-map) and active columns past the first tiles
+def test_fused_skips_inactive_columns_anywhere(tmap, pos_batch):
+    # holes in the mask (a column switched off mid-map) and active columns past the first tiles;
+    # the traced calls are the programs of test_fused_traced_map_divergent_and_shared_levels
     act = np.asarray(tmap.active).copy()
     act[[0, 5, 17]] = False
     m = tmap._replace(active=jnp.asarray(act), size=jnp.asarray(int(act.sum()), jnp.int32))
-    out = estimate_fused(
-        m, *batch, 10.0, col_tile=16, layout="pairs"
-    )  # concrete map: unrolled tiles
-    traced = jax.jit(lambda m, *a: estimate_fused(m, *a, 10.0, col_tile=16, layout="pairs"))(
-        m, *batch
-    )  # run-time
-    traced_rows = jax.jit(lambda m, *a: estimate_fused(m, *a, 10.0, col_tile=8, layout="rows"))(
-        m, *batch
-    )
-    ref = sj.estimate_batch(m, *batch, 10.0)
+    kw = dict(extrapolate=True)
+    out = estimate_fused(m, *pos_batch, 100.0, col_tile=16, layout="pairs", **kw)  # unrolled
+    traced = {
+        layout: jax.jit(
+            lambda m, *a, layout=layout: estimate_fused(
+                m, *a, 100.0, layout=layout, col_tile=8, **kw
+            )
+        )(m, *pos_batch)  # run-time bound
+        for layout in ("rows", "pairs")
+    }
+    ref = sj.estimate_batch(m, *pos_batch, 100.0, **kw)
     assert not np.isin(np.asarray(out.column), [0, 5, 17]).any()
+    assert len(np.unique(np.asarray(ref.column))) > 5  # columns of several tiles are chosen
     assert_same(out, ref)
-    assert_same(traced, ref)
-    assert_same(traced_rows, ref)
+    assert_same(traced["rows"], ref)
+    assert_same(traced["pairs"], ref)
 
 
 def test_fused_under_jit_flags_bad_input_like_estimate(tmap, batch):
@@ -214,8 +217,8 @@ def test_fused_under_jit_flags_bad_input_like_estimate(tmap, batch):
     assert_same(out, ref, good)
     assert np.isnan(float(out.dtheta[3])) and np.isnan(float(out.dtheta[10]))
     assert (
-        int(out.status[3]) & sj.STATUS_NONFINITE
-        and int(out.status[20]) & sj.STATUS_TARGET_EXTRAPOLATED
+        int(out.status[3]) & sj.Status.NONFINITE
+        and int(out.status[20]) & sj.Status.TARGET_EXTRAPOLATED
     )
 
 
