@@ -191,6 +191,76 @@ def _check_choice(name, value, choices):
         fail(f"{name} must be one of {choices}, got {value!r}.")
 
 
+SENSING = tuple(program.SENSING)  # "moving", "held"
+
+
+def _sensing(plat: Platform, sensing) -> int:
+    """The program's code of ``sensing`` (``"held"`` only on a physics platform)."""
+    _check_choice("sensing", sensing, SENSING)
+    if sensing == "held" and not plat.physics:
+        fail(
+            "sensing='held' reads settled presses of physics objects: load the platform with "
+            "sims.load(name, objects='physics'), or use sensing='moving'."
+        )
+    return program.SENSING[sensing]
+
+
+CONTACT_RTOL = 5e-3  # contact point: settled force within 0.5 % of F_0
+CONTACT_REACHES = 16  # contact point: most settled reaches per object (pins engage in kinks)
+_CONTACTS: dict = {}  # (platform, object's parameters) -> contact point
+
+
+def contact_points(plat: Platform, objs, *, chunk=None, batch=None):
+    """Each physics object's contact point θ_0 [API units from the start pose].
+
+    The position whose *settled* force is the contact force F_0 (the
+    definition of first contact), found by settled reaches from the start
+    pose (where the pad touches the bed at zero force) with the secant
+    search of :func:`settled_truth` to :data:`CONTACT_RTOL`.  Every press and
+    reach of an object measures Δθ from it, whatever its speed or sensing.
+    Computed once per platform and object (cached by parameters).
+
+    Returns:
+      ``[n]`` float64 contact points (NaN where the search did not converge).
+    """
+    n = _check_objects_for(plat, objs)
+    rows = [(id(plat), b"".join(np.asarray(f)[i].tobytes() for f in objs)) for i in range(n)]
+    first: dict = {}
+    for i, r in enumerate(rows):
+        first.setdefault(r, i)
+    missing = [r for r in first if r not in _CONTACTS]
+    if missing:
+        idx = np.array([first[r] for r in missing])
+        sub = jax.tree_util.tree_map(lambda a: np.asarray(a)[idx], objs)
+        fc = float(plat.contact_force)
+
+        def absolute(o, x):  # settled force at x past the start pose
+            f, st = _reach(plat, o, x, chunk, batch, theta0=np.zeros(len(x)))
+            return f + fc, st
+
+        x, ok = settled_truth(
+            plat,
+            sub,
+            np.full(idx.size, fc),
+            np.full(idx.size, 1e-3 * plat.stroke),
+            np.ones(idx.size, bool),
+            CONTACT_REACHES,
+            rtol=CONTACT_RTOL,
+            reach_fn=absolute,
+        )
+        if len(_CONTACTS) > 200_000:
+            _CONTACTS.clear()
+        _CONTACTS.update(zip(missing, np.where(ok, x, np.nan)))
+    return np.array([_CONTACTS[r] for r in rows], np.float64)
+
+
+def _contact_jobs(plat: Platform, objs, chunk, batch) -> dict:
+    """``make_jobs`` keywords of a physics object's contact point (none for law objects)."""
+    if not plat.physics:
+        return {}
+    return {"theta0": contact_points(plat, objs, chunk=chunk, batch=batch)}
+
+
 # ---------------------------------------------------------------- API
 def learning_curves(
     plat: Platform,
@@ -201,6 +271,7 @@ def learning_curves(
     sensor: SensorModel = DEFAULT_SENSOR,
     key=None,
     on_unreachable: str = "nan",
+    sensing: str = "moving",
     chunk: int | None = None,
     batch: int | None = None,
 ):
@@ -221,6 +292,9 @@ def learning_curves(
       on_unreachable: ``"nan"`` (default: NaN rows, and a warning that counts
         them, for objects the platform cannot press to ``max_force``) or
         ``"raise"``.
+      sensing: ``"moving"`` (the readings of a constant-speed press) or
+        ``"held"`` (physics objects: every point read settled, stop by stop;
+        see :func:`sims.program._step_physics`).
       chunk, batch: objects per vmap chunk and per compiled call
         (:func:`sims.program.run`; results do not depend on them).
 
@@ -232,13 +306,19 @@ def learning_curves(
     n = _check_objects_for(plat, objs)
     check_sensor(sensor)
     _check_choice("on_unreachable", on_unreachable, ("raise", "nan"))
+    code = _sensing(plat, sensing)
     if not isinstance(points, (int, np.integer)) or not 2 <= points <= program.N_LEVELS:
         fail(f"points must be an integer in [2, {program.N_LEVELS}], got {points!r}.")
     _check_force_top(plat, max_force, sensor, "max_force")
     _check_stiffness(plat, objs, max_force)
     levels = float(max_force) * np.arange(1, points + 1, dtype=np.float32) / points
     jobs = program.make_jobs(
-        objs, _key(key), levels=levels, f_safe=safe_force(plat, max_force, sensor)
+        objs,
+        _key(key),
+        levels=levels,
+        f_safe=safe_force(plat, max_force, sensor),
+        sensing=code,
+        **_contact_jobs(plat, objs, chunk, batch),
     )
     res = program.run(
         plat, jobs, program.make_shared(None, sensor, plat.contact_force), chunk=chunk, batch=batch
@@ -264,6 +344,7 @@ def acquire_samples(
     sensor: SensorModel = DEFAULT_SENSOR,
     key=None,
     on_unreachable: str = "nan",
+    sensing: str = "moving",
     chunk: int | None = None,
     batch: int | None = None,
 ):
@@ -287,7 +368,10 @@ def acquire_samples(
       max_force: the force range [N]: default force levels are taken from it,
         and objects must be integrable up to it (position mode stops, flagged,
         only at the sensor's or actuators' limit).
-      sensor, key, on_unreachable, chunk, batch: as in :func:`learning_curves`.
+      sensor, key, on_unreachable, sensing, chunk, batch: as in :func:`learning_curves`
+        (``"held"``: each position sample is the settled reading at its
+        commanded Δθ; each force sample the Δθ where the settled readings
+        reach its level).
 
     Returns:
       ``(samples_dF, samples_dtheta)`` NumPy ``[n_obj, n]``.
@@ -297,6 +381,8 @@ def acquire_samples(
     check_sensor(sensor)
     _check_choice("mode", mode, ("position", "force"))
     _check_choice("on_unreachable", on_unreachable, ("raise", "nan"))
+    code = _sensing(plat, sensing)
+    contact = _contact_jobs(plat, objs, chunk, batch)
     if mode == "position":
         if not isinstance(policy, PositionPolicy):
             fail(
@@ -308,7 +394,14 @@ def acquire_samples(
             fail(f"position-mode n must be an integer in [2, {program.N_POS}], got {n!r}.")
         top = min(sensor.saturation, plat.force_limit) - plat.contact_force
         _check_stiffness(plat, objs, max_force)  # the range the samples are meant to span
-        jobs = program.make_jobs(objs, _key(key), n_pos=int(n), f_safe=top + plat.contact_force)
+        jobs = program.make_jobs(
+            objs,
+            _key(key),
+            n_pos=int(n),
+            f_safe=top + plat.contact_force,
+            sensing=code,
+            **contact,
+        )
         res = program.run(
             plat,
             jobs,
@@ -334,7 +427,13 @@ def acquire_samples(
         _check_force_top(plat, levels[-1], sensor, "the top force level")
         _check_stiffness(plat, objs, levels[-1])
         jobs = program.make_jobs(
-            objs, _key(key), levels=levels, f_safe=safe_force(plat, levels[-1], sensor)
+            objs,
+            _key(key),
+            levels=levels,
+            f_safe=safe_force(plat, levels[-1], sensor),
+            sensing=code,
+            stop_dF=min(float(np.diff(levels, prepend=0.0).min()), float(levels[-1]) / 32),
+            **contact,
         )
         res = program.run(
             plat,
@@ -398,6 +497,7 @@ def ground_truth(
         jax.random.PRNGKey(0),
         truth=truth,
         f_safe=np.minimum(1.2 * target + 0.5 + plat.contact_force, plat.force_limit),
+        **_contact_jobs(plat, objs, chunk, batch),
     )
     res = program.run(
         plat, jobs, program.make_shared(None, IDEAL, plat.contact_force), chunk=chunk, batch=batch
@@ -572,6 +672,7 @@ def acquire(
     target_force=5.0,
     sensor: SensorModel = DEFAULT_SENSOR,
     key=None,
+    sensing: str = "moving",
     chunk: int | None = None,
     max_steps: int | None = None,
     batch: int | None = None,
@@ -582,8 +683,9 @@ def acquire(
     (position mode with ``policy``, else force mode at ``levels``, default
     ``force_levels(max_force, n)``) and the ground truth at ``target_force``
     (true force, as :func:`ground_truth`) all come from the same press, so
-    an object costs one press of a few hundred steps at most.  ``chunk``,
-    ``batch`` and ``max_steps`` are passed to :func:`sims.program.run`.
+    an object costs one press of a few hundred steps at most (``sensing``:
+    as in :func:`learning_curves`; the truth is settled either way).
+    ``chunk``, ``batch`` and ``max_steps`` are passed to :func:`sims.program.run`.
 
     Returns:
       :class:`Acquisition` (NumPy arrays, NaN where an object did not finish).
@@ -591,6 +693,7 @@ def acquire(
     _check_platform(plat)
     n_obj = _check_objects_for(plat, objs)
     check_sensor(sensor)
+    code = _sensing(plat, sensing)
     if not isinstance(points, (int, np.integer)) or not 2 <= points <= program.N_LEVELS:
         fail(f"points must be an integer in [2, {program.N_LEVELS}], got {points!r}.")
     target = _per_object(target_force, n_obj, "target_force")
@@ -622,6 +725,9 @@ def acquire(
         truth=target[:, None],
         n_pos=n_pos,
         f_safe=f_safe,
+        sensing=code,
+        stop_dF=float(max_force) / points,
+        **_contact_jobs(plat, objs, chunk, batch),
     )
     res = program.run(plat, jobs, shared, chunk=chunk, max_steps=max_steps, batch=batch)
     status = np.asarray(res.status)
@@ -664,14 +770,19 @@ def to_stream(acq: Acquisition, target_dF) -> Stream:
 
 
 # ---------------------------------------------------------------- helpers
-def _reach(plat, objs, dtheta, chunk, batch=None):
+def _reach(plat, objs, dtheta, chunk, batch=None, theta0=None):
+    """Settled true ΔF and statuses of reaches to ``dtheta`` past each object's contact
+    point (physics: ``theta0``, default :func:`contact_points`)."""
     hold = PH.hold_steps(objs.family, plat.dt) if plat.physics else 0
+    if plat.physics and theta0 is None:
+        theta0 = contact_points(plat, objs, chunk=chunk, batch=batch)
     jobs = program.make_jobs(
         objs,
         jax.random.PRNGKey(0),
         mode=program.REACH,
         target=np.asarray(dtheta, np.float32),
         hold=hold,
+        theta0=theta0,
     )
     res = program.run(
         plat, jobs, program.make_shared(None, IDEAL, plat.contact_force), chunk=chunk, batch=batch

@@ -43,16 +43,19 @@ class Engine:
         ``mj_model`` is copied, never changed.
       capacity: most simulations of one call.
       nthread: threads (0: every CPU).
+      xml: another MJCF of the same scene (same bodies, joints and tendons: a variant of
+        :func:`sims.physical.scene_xml`, e.g. :mod:`sims.bias`'s).
     """
 
-    def __init__(self, plat: Platform, capacity: int, nthread: int = 0):
+    def __init__(self, plat: Platform, capacity: int, nthread: int = 0, xml: str | None = None):
         import mujoco
         from mujoco import batch as mjbatch
 
         if not plat.physics:
             fail("sims.cpress runs physics platforms: sims.load(name, objects='physics').")
         self.plat = plat
-        self.model = mujoco.MjModel.from_xml_string(PH.scene_xml(plat.name, plat.grid))
+        xml = PH.scene_xml(plat.name, plat.grid) if xml is None else xml
+        self.model = mujoco.MjModel.from_xml_string(xml)
         self.model.opt.timestep = plat.dt
         self.capacity = int(capacity)
         self.batch = mjbatch.Batch(self.model, nsim=self.capacity, nthread=nthread)
@@ -62,6 +65,7 @@ class Engine:
         self.ctrl = self.batch.bind("ctrl")
         self.qfrc_constraint = self.batch.bind("qfrc_constraint")
         self.nthread = self.batch.nthread
+        self.contacts = {}  # object parameters -> contact point (contact_points)
 
     def load(self, objs: PH.PhysicsObjects):
         """Write each object's parameters into its simulation's model fields."""
@@ -116,36 +120,35 @@ def _cross(a0, f0, a1, f1, level):
     return a0 + s * (a1 - a0)
 
 
-def _warm_start(engine: Engine, ids, v):
-    """Every object at the start pose moving at ``v`` [model units / s] into its bed, as
-    :func:`sims.platforms.initial_data` starts a press: the actuated joint a hair past zero,
-    the pad and the middle pin moving together."""
-    plat, lay = engine.plat, engine.plat.layout
+def _start(engine: Engine, ids):
+    """Every object at rest at the start pose, as :func:`sims.platforms.initial_data` starts
+    a physics press: the actuated joint a hair past zero, the pad touching the bed."""
+    plat = engine.plat
     n = len(ids)
     q0 = np.zeros((n, engine.model.nq))
-    v0 = np.zeros((n, engine.model.nv))
     q0[:, list(plat.qpos_act)] = 1e-8 if plat.name == "gripper" else 1e-7
-    mid = lay.pin_dof[lay.pins // 2]
-    if plat.name == "gripper":
-        v0[:, list(plat.dof_act)] = 0.5 * v[:, None]
-        v0[:, lay.obj_dof[0]] = -0.5 * v
-        v0[:, mid] = v
-    else:
-        v0[:, plat.dof_act[0]] = v
-        v0[:, mid] = v * plat.lever
-    engine.qpos[ids], engine.qvel[ids] = q0, v0
+    engine.qpos[ids], engine.qvel[ids] = q0, np.zeros((n, engine.model.nv))
+
+
+def _crossings(run, a0, m0, a1, top, levels, crossed):
+    """:func:`sims.program._crossings` over simulations: the Δθ where the segment
+    (a0, m0)-(a1, top) first reaches each level (rows where ``run``)."""
+    hit = run[:, None] & np.isnan(crossed) & (top[:, None] >= levels)
+    x = _cross(a0[:, None], m0[:, None], a1[:, None], top[:, None], levels)
+    return np.where(hit, x, crossed)
 
 
 def run(
     engine: Engine, jobs: program.PressJob, shared: program.PressShared, max_steps=None, seed=0
 ) -> program.PressResult:
-    """Run a batch of jobs (``program.make_jobs``) on MuJoCo C: the press program's rules.
+    """Run a batch of jobs (``program.make_jobs``) on MuJoCo C: the press program's rules
+    for physics objects (:func:`sims.program._step_physics`).
 
     Args:
       engine: an :class:`Engine` with ``capacity >= n``.
       jobs, shared: as for :func:`sims.program.run` (physics objects).
       max_steps: step budget (default ``plat.max_steps``, rounded up to the
-        program's blocks as MJX runs it).
+        program's blocks as MJX runs it; each job also stops at its ``budget``).
       seed: NumPy seed of the sensor noise (unused for a noise-free sensor).
 
     Returns:
@@ -159,45 +162,54 @@ def run(
     b = engine.batch
     ids = np.arange(n)
     b.reset(ids=ids)
-    qpos = engine.qpos
+    qpos, qvel = engine.qpos, engine.qvel
+    _start(engine, ids)
     is_reach = _np(jobs.mode) == program.REACH
+    held_mode = (_np(jobs.sensing) == program.HELD) & ~is_reach
+    found = np.isfinite(_np(jobs.theta0))
+    th0 = np.where(found, _np(jobs.theta0), 0.0).astype(np.float64)
     speed = np.full(n, plat.press_speed, np.float64)  # API units / s
     v = speed / plat.scale
-    _warm_start(engine, ids, v)
-
     levels, truth = _np(jobs.levels).astype(np.float64), _np(jobs.truth).astype(np.float64)
     target, f_safe = _np(jobs.target).astype(np.float64), _np(jobs.f_safe).astype(np.float64)
     n_pos, hold = _np(jobs.n_pos), _np(jobs.hold)
+    stop_dF, job_budget = _np(jobs.stop_dF).astype(np.float64), _np(jobs.budget)
     policy = shared.policy
     fc = float(shared.contact_force)
     rng = np.random.default_rng(seed) if float(shared.noise_std) > 0 else None
     nan = np.full(n, np.nan)
-    ref = np.zeros(n)
-    cont_m, cont_t = np.zeros(n, bool), np.zeros(n, bool)
-    th0_m, th0_t = nan.copy(), nan.copy()
-    prev_th, prev_fm, prev_ft = np.zeros(n), np.zeros(n), np.zeros(n)
-    max_m, max_t = np.zeros(n), np.zeros(n)
+    z = np.zeros(n)
+    ref = z.copy()
+    cont, seek = np.zeros(n, bool), ~is_reach
+    prev_th, prev_fm = z.copy(), z.copy()
+    max_m, max_t = z.copy(), z.copy()
     lev = np.full(levels.shape, np.nan)
     tru = np.full(truth.shape, np.nan)
-    ps_i, ps_target = np.zeros(n, int), np.zeros(n)
+    ps_i, ps_target = np.zeros(n, int), z.copy()
     ps_dF, ps_dth = np.full((n, program.N_POS), np.nan), np.full((n, program.N_POS), np.nan)
     held, settle, stall = np.zeros(n, int), np.zeros(n, int), np.zeros(n, int)
-    f_acc, f_end, th_end, delta_end = np.zeros(n), nan.copy(), nan.copy(), nan.copy()
+    f_acc, fm_acc = z.copy(), z.copy()
+    f_end, th_end, delta_end = nan.copy(), nan.copy(), nan.copy()
+    goal_h, step_h, pt_dth, pt_fm = z.copy(), z.copy(), z.copy(), z.copy()
     done, status, steps = np.zeros(n, bool), np.zeros(n, int), np.zeros(n, int)
     budget = -(-int(max_steps or plat.max_steps) // program.BLOCK) * program.BLOCK
     load = np.zeros((n, len(plat.dof_act)))
+    smin, smax = program.STOP_MIN * plat.stroke, program.STOP_MAX * plat.stroke
+    growth = program.STOP_GROWTH
     for t in range(budget):
-        live = np.flatnonzero(~done)
+        live = np.flatnonzero(~done & (t < job_budget))
         if live.size == 0:
             break
-        # ---- reference (program._step)
-        goal = (th0_m + target) / plat.scale
+        # ---- reference (program._step_physics)
+        moving = ~is_reach & ~seek & ~held_mode
+        goal_dth = np.where(is_reach, target, np.where(seek, 0.0, goal_h))
+        goal = (th0 + goal_dth) / plat.scale
         room = np.maximum(goal - ref, 0.0)
         accel = plat.stop_accel * (speed / plat.press_speed)
         v_brake = np.sqrt(2.0 * accel / plat.scale * room)
-        vref = np.where(is_reach & cont_m, np.minimum(v, v_brake), v)
+        vref = np.where(moving, v, np.minimum(v, v_brake))
         new_ref = ref + vref * plat.dt
-        new_ref = np.where(is_reach & cont_m, np.minimum(new_ref, goal), new_ref)
+        new_ref = np.where(moving, new_ref, np.minimum(new_ref, goal))
         vref = (new_ref - ref) / plat.dt
         qp = qpos[:n]
         ctrl = servo(plat, qp, load, ref, vref)
@@ -210,80 +222,107 @@ def run(
         load_new = -con[:, list(plat.dof_act)]
         ft = load_new.mean(1) if plat.name == "gripper" else load_new[:, 0] / plat.lever
         fm = _read(shared, rng, ft)
-        # ---- first contact
-        new_m = ~cont_m & (fm >= fc)
-        th0_m_n = np.where(new_m, _cross(prev_th, prev_fm, th, fm, fc), th0_m)
-        new_t = ~cont_t & (ft >= fc)
-        th0_t_n = np.where(new_t, _cross(prev_th, prev_ft, th, ft, fc), th0_t)
-        cm, ct = cont_m | new_m, cont_t | new_t
-
-        def crossings(was, now, th0, prev_max, dF, lv, crossed):
-            a0 = np.where(was, prev_th - th0, 0.0)
-            a1 = th - th0
-            m0 = np.where(was, prev_max, 0.0)
-            top = np.where(now, np.maximum(m0, dF), 0.0)
-            hit = now[:, None] & np.isnan(crossed) & (top[:, None] >= lv)
-            x = _cross(a0[:, None], m0[:, None], a1[:, None], top[:, None], lv)
-            return a0, a1, top, np.where(hit, x, crossed)
-
-        a0_m, a1_m, max_m_n, lev_n = crossings(cont_m, cm, th0_m_n, max_m, fm - fc, levels, lev)
-        _, _, max_t_n, tru_n = crossings(cont_t, ct, th0_t_n, max_t, ft - fc, truth, tru)
+        a1 = th - th0
+        # ---- settling
+        stopping = ~moving
+        on_target = np.abs(a1 - goal_dth) < 1e-3
+        still = on_target & plat.at_rest(qvel[:n], xp=np)
+        held_n = np.where(stopping & on_target, held + 1, 0)
+        settle_n = np.where(stopping & still & (held_n > hold), settle + 1, 0)
+        f_acc_n = np.where(settle_n > 0, f_acc + ft, 0.0)
+        fm_acc_n = np.where(settle_n > 0, fm_acc + fm, 0.0)
+        settled = settle_n >= plat.settle_steps
+        n_set = np.maximum(settle_n, 1)
+        f_set, m_set = f_acc_n / n_set - fc, fm_acc_n / n_set - fc
+        stall_n = np.where(stopping & ~still & _saturated(plat, ctrl), stall + 1, 0)
+        stalled = stall_n >= plat.stall_steps
+        touch = seek & settled
+        cont_n = cont | touch
+        seek_n = seek & ~settled
+        slope0 = fc / np.maximum(th0, 1e-6)
+        h0 = np.clip(0.5 * stop_dF / slope0, smin, smax)
+        # ---- moving press
+        run_m = moving & cont
+        a0_m = np.where(cont, prev_th - th0, 0.0)
+        m0 = np.where(cont, max_m, 0.0)
+        top_m = np.where(run_m, np.maximum(m0, fm - fc), 0.0)
+        lev_n = _crossings(run_m, a0_m, m0, a1, top_m, levels, lev)
+        t0 = np.where(cont, max_t, 0.0)
+        top_t = np.where(run_m, np.maximum(t0, ft - fc), 0.0)
+        tru_n = _crossings(run_m, a0_m, t0, a1, top_t, truth, tru)
+        # ---- held press
+        read = held_mode & ~seek & settled
+        top_mh = np.maximum(max_m, m_set)
+        top_th = np.maximum(max_t, f_set)
+        lev_n = np.where(
+            read[:, None], _crossings(read, pt_dth, max_m, goal_h, top_mh, levels, lev), lev_n
+        )
+        tru_n = np.where(
+            read[:, None], _crossings(read, pt_dth, max_t, goal_h, top_th, truth, tru), tru_n
+        )
+        max_m_n = np.where(held_mode, np.where(read, top_mh, max_m), top_m)
+        max_t_n = np.where(held_mode, np.where(read, top_th, max_t), top_t)
         # ---- position samples (Eqs. 1-2)
-        f0_raw = np.where(cont_m, prev_fm - fc, 0.0)
-        f1_raw = fm - fc
         psi, pst, psf, psd = ps_i.copy(), ps_target.copy(), ps_dF.copy(), ps_dth.copy()
-        pst = np.where(cm & (psi == 0) & ~cont_m, float(policy.first_step), pst)
+        pst = np.where(touch, float(policy.first_step), pst)
+        f0_raw = np.where(cont, prev_fm - fc, 0.0)
+        f1_raw = fm - fc
+        slots = np.arange(program.N_POS)[None, :]
         for _ in range(2):
-            take = cm & (psi < n_pos) & (a1_m >= pst) & (a1_m > a0_m)
-            s = np.clip((pst - a0_m) / np.where(a1_m > a0_m, a1_m - a0_m, 1.0), 0.0, 1.0)
+            take = run_m & (psi < n_pos) & (a1 >= pst) & (a1 > a0_m)
+            s = np.clip((pst - a0_m) / np.where(a1 > a0_m, a1 - a0_m, 1.0), 0.0, 1.0)
             dF_s = np.maximum(f0_raw + s * (f1_raw - f0_raw), 0.0)
-            slot = np.arange(program.N_POS)[None, :] == psi[:, None]
+            slot = slots == psi[:, None]
             psf = np.where(take[:, None] & slot, dF_s[:, None], psf)
             psd = np.where(take[:, None] & slot, pst[:, None], psd)
-            nxt = pst + _next_step(policy, dF_s, pst)
-            pst = np.where(take, nxt, pst)
+            pst = np.where(take, pst + _next_step(policy, dF_s, pst), pst)
             psi = psi + take.astype(int)
+        take = read & (psi < n_pos) & (goal_h >= pst - 1e-6)
+        dF_s = np.maximum(m_set, 0.0)
+        slot = slots == psi[:, None]
+        psf = np.where(take[:, None] & slot, dF_s[:, None], psf)
+        psd = np.where(take[:, None] & slot, pst[:, None], psd)
+        pst = np.where(take, pst + _next_step(policy, dF_s, pst), pst)
+        psi = psi + take.astype(int)
+        rise = m_set - pt_fm
+        slope = rise / np.maximum(goal_h - pt_dth, 1e-9)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            h = np.where(rise > 0, stop_dF / np.maximum(slope, 1e-9), growth * step_h)
+        h = np.clip(np.minimum(h, growth * step_h), smin, smax)
+        nxt = goal_h + h
+        nxt = np.where((psi < n_pos) & (pst > goal_h), np.minimum(nxt, pst), nxt)
+        goal_n = np.where(touch, np.where(n_pos > 0, np.minimum(h0, pst), h0), goal_h)
+        goal_n = np.where(read, nxt, goal_n)
+        step_n = np.where(touch, goal_n, np.where(read, goal_n - goal_h, step_h))
         # ---- termination
-        travel = np.where(cm, th - th0_m_n, th)
         finite = np.all(np.isfinite(qp), axis=1) & np.isfinite(ft)
         levels_done = np.all(~np.isnan(lev_n) | ~np.isfinite(levels), axis=1)
         truth_done = np.all(~np.isnan(tru_n) | ~np.isfinite(truth), axis=1)
-        press_done = levels_done & truth_done & (psi >= n_pos)
-        stroke = travel > plat.stroke
+        press_done = levels_done & truth_done & (psi >= n_pos) & cont_n
+        stroke = (a1 > plat.stroke) | (held_mode & (goal_n > plat.stroke))
         force_lim = ft > f_safe
-        on_target = np.abs(a1_m - target) < 1e-3
-        still = on_target & (np.abs(ft - prev_ft) < 5e-3 * (1.0 + ft))
-        held_n = np.where(is_reach & cm & on_target, held + 1, 0)
-        settle_n = np.where(is_reach & cm & still & (held_n > hold), settle + 1, 0)
-        f_acc_n = np.where(settle_n > 0, f_acc + ft, 0.0)
-        settled = settle_n >= plat.settle_steps
-        stall_n = np.where(is_reach & cm & ~still & _saturated(plat, ctrl), stall + 1, 0)
-        stalled = stall_n >= plat.stall_steps
         st = (
-            np.where(~cm & stroke, program.NO_CONTACT, 0)
-            | np.where(cm & stroke & ~press_done, program.STROKE, 0)
+            np.where(stroke & ~press_done, program.STROKE, 0)
             | np.where(force_lim & ~press_done, program.FORCE_LIMIT, 0)
+            | np.where(stalled & ~is_reach, program.FORCE_LIMIT, 0)
             | np.where(finite, 0, program.NONFINITE)
         )
         st = np.where(
             is_reach, (st & ~program.FORCE_LIMIT) | np.where(stalled, program.NOT_SETTLED, 0), st
-        )
+        ) | np.where(found, 0, program.NO_CONTACT)
         done_now = np.where(is_reach, settled, press_done) | (st != 0)
-        keep = done  # a done object keeps its records
-        upd = ~keep
+        end = is_reach & settled
+        upd = np.zeros(n, bool)
+        upd[live] = True
 
         def sel(new, old):
             m = upd if new.ndim == 1 else upd[:, None]
             return np.where(m, new, old)
 
-        ref = np.where(upd, new_ref, ref)
-        cont_m, th0_m, cont_t, th0_t = (
-            sel(cm, cont_m),
-            sel(th0_m_n, th0_m),
-            sel(ct, cont_t),
-            sel(th0_t_n, th0_t),
-        )
-        prev_th, prev_fm, prev_ft = sel(th, prev_th), sel(fm, prev_fm), sel(ft, prev_ft)
+        reset = read | touch
+        ref = sel(new_ref, ref)
+        cont, seek = sel(cont_n, cont), sel(seek_n, seek)
+        prev_th, prev_fm = sel(th, prev_th), sel(fm, prev_fm)
         max_m, max_t, lev, tru = (
             sel(max_m_n, max_m),
             sel(max_t_n, max_t),
@@ -296,11 +335,17 @@ def run(
             sel(psf, ps_dF),
             sel(psd, ps_dth),
         )
-        held, settle, stall = sel(held_n, held), sel(settle_n, settle), sel(stall_n, stall)
-        f_end = np.where(upd & settled, f_acc_n / np.maximum(settle_n, 1), f_end)
-        th_end = np.where(upd & settled, a1_m, th_end)
-        delta_end = np.where(upd & settled, delta, delta_end)
-        f_acc = sel(f_acc_n, f_acc)
+        held = sel(np.where(read, 0, held_n), held)
+        settle = sel(np.where(reset, 0, settle_n), settle)
+        stall = sel(stall_n, stall)
+        f_acc = sel(np.where(reset, 0.0, f_acc_n), f_acc)
+        fm_acc = sel(np.where(reset, 0.0, fm_acc_n), fm_acc)
+        f_end = np.where(upd & end, f_acc_n / n_set, f_end)
+        th_end = np.where(upd & end, a1, th_end)
+        delta_end = np.where(upd & end, delta, delta_end)
+        pt_dth = sel(np.where(read, goal_h, np.where(touch, 0.0, pt_dth)), pt_dth)
+        pt_fm = sel(np.where(read, m_set, np.where(touch, 0.0, pt_fm)), pt_fm)
+        goal_h, step_h = sel(goal_n, goal_h), sel(step_n, step_h)
         status = sel(st, status)
         steps = np.where(upd, t + 1, steps)
         done = done | (upd & done_now)
@@ -316,8 +361,8 @@ def run(
         truth_dtheta=tru,
         pos_dF=ps_dF,
         pos_dtheta=ps_dth,
-        theta0=th0_m,
-        theta0_true=th0_t,
+        theta0=th0,
+        theta0_true=th0,
         force_end=f_end - fc,
         dtheta_end=th_end,
         delta_end=delta_end,
@@ -343,8 +388,7 @@ def _chunks(engine, jobs, shared, max_steps=None, seed=0):
     return program.PressResult(*(np.concatenate(parts) for parts in zip(*outs)))
 
 
-def reach(engine: Engine, objs, dtheta):
-    """Settled ΔF reached at each Δθ (as :func:`sims.reach`) and the statuses."""
+def _reach(engine: Engine, objs, dtheta, theta0):
     plat = engine.plat
     jobs = program.make_jobs(
         objs,
@@ -352,9 +396,52 @@ def reach(engine: Engine, objs, dtheta):
         mode=program.REACH,
         target=np.asarray(dtheta, np.float32),
         hold=PH.hold_steps(objs.family, plat.dt),
+        theta0=theta0,
     )
     res = _chunks(engine, jobs, _shared(None, None, plat))
     return np.asarray(res.force_end, np.float64), np.asarray(res.status)
+
+
+def _row_keys(objs):
+    n = int(np.shape(objs.family)[0])
+    return [b"".join(np.asarray(f)[i].tobytes() for f in objs) for i in range(n)]
+
+
+def contact_points(engine: Engine, objs):
+    """As :func:`sims.acquire.contact_points` on MuJoCo C (the same search, its reaches on
+    this engine; kept per engine and object)."""
+    from .acquire import CONTACT_REACHES, CONTACT_RTOL
+
+    plat = engine.plat
+    keys = _row_keys(objs)
+    idx = np.array([i for i, k in enumerate(keys) if k not in engine.contacts], int)
+    if idx.size:
+        sub = type(objs)(*(np.asarray(f)[idx] for f in objs))
+        fc = float(plat.contact_force)
+
+        def absolute(o, x):
+            f, st = _reach(engine, o, x, np.zeros(len(x)))
+            return f + fc, st
+
+        x, ok = settled_truth(
+            plat,
+            sub,
+            np.full(idx.size, fc),
+            np.full(idx.size, 1e-3 * plat.stroke),
+            np.ones(idx.size, bool),
+            CONTACT_REACHES,
+            rtol=CONTACT_RTOL,
+            reach_fn=absolute,
+        )
+        engine.contacts.update(zip((keys[i] for i in idx), np.where(ok, x, np.nan)))
+    return np.array([engine.contacts[k] for k in keys], np.float64)
+
+
+def reach(engine: Engine, objs, dtheta, theta0=None):
+    """Settled ΔF reached at each Δθ (as :func:`sims.reach`) and the statuses
+    (``theta0``: the contact points, default :func:`contact_points`)."""
+    theta0 = contact_points(engine, objs) if theta0 is None else theta0
+    return _reach(engine, objs, dtheta, theta0)
 
 
 def _shared(policy, sensor, plat):
@@ -366,11 +453,21 @@ def _shared(policy, sensor, plat):
     return jax.tree_util.tree_map(np.asarray, sh)
 
 
-def learning_curves(engine: Engine, objs, max_force=10.0, points=32, sensor=None):
+def learning_curves(
+    engine: Engine, objs, max_force=10.0, points=32, sensor=None, sensing="moving", theta0=None
+):
     """As :func:`sims.learning_curves` (ideal sensor by default): ``(dF, dtheta)``, NaN rows
     where the press did not finish."""
+    theta0 = contact_points(engine, objs) if theta0 is None else theta0
     levels = float(max_force) * np.arange(1, points + 1) / points
-    jobs = program.make_jobs(objs, np.zeros(2, np.uint32), levels=levels, f_safe=np.inf)
+    jobs = program.make_jobs(
+        objs,
+        np.zeros(2, np.uint32),
+        levels=levels,
+        f_safe=np.inf,
+        theta0=theta0,
+        sensing=program.SENSING[sensing],
+    )
     res = _chunks(engine, jobs, _shared(None, sensor, engine.plat))
     dth = np.array(res.levels_dtheta[:, :points])
     dth[np.asarray(res.status) != 0] = np.nan
@@ -388,19 +485,22 @@ def acquire(
     target_force=5.0,
     sensor=None,
     seed=0,
+    sensing="moving",
 ):
-    """As :func:`sims.acquire` on MuJoCo C: one press (curve, samples, the truth's first
-    guess), then the settled-reach search (:func:`sims.acquire.settled_truth`, the same
-    rules, its reaches on this engine).
+    """As :func:`sims.acquire` on MuJoCo C: the contact search, one press (curve, samples,
+    the truth's first guess), then the settled-reach search
+    (:func:`sims.acquire.settled_truth`, the same rules, its reaches on this engine).
 
     Returns:
-      ``(curves_dtheta, samples_dF, samples_dtheta, truth, ok, press_steps)``.
+      ``(curves_dtheta, samples_dF, samples_dtheta, truth, ok, press_steps)``
+      (``press_steps``: the press's steps, the contact search's excluded).
     """
     plat = engine.plat
     n_obj = int(np.shape(objs.family)[0])
     target = np.broadcast_to(np.asarray(target_force, np.float64), (n_obj,))
     curve = float(max_force) * np.arange(1, points + 1) / points
     f_safe = min(25.0, plat.force_limit)
+    theta0 = contact_points(engine, objs)
     jobs = program.make_jobs(
         objs,
         np.zeros(2, np.uint32),
@@ -408,6 +508,9 @@ def acquire(
         truth=target[:, None],
         n_pos=0 if policy is None else int(n),
         f_safe=f_safe,
+        theta0=theta0,
+        sensing=program.SENSING[sensing],
+        stop_dF=float(max_force) / points,
     )
     res = _chunks(engine, jobs, _shared(policy, sensor, plat), seed=seed)
     ok = np.asarray(res.status) == 0
@@ -433,7 +536,7 @@ def cycle(engine: Engine, objs, depth, hold_s: float = 0.0):
     """Press each object to ``depth`` past first contact, hold, and release, at the press speed.
 
     The servo follows a reference that moves in at ``press_speed`` from the
-    warm start, holds ``hold_s`` at ``depth`` (API units past the start
+    start pose (at rest), holds ``hold_s`` at ``depth`` (API units past the start
     pose), then moves out at the same speed until the pad has come back to
     the start; the loading and unloading branches of a viscoelastic object
     differ (hysteresis), an elastic one's nearly coincide.
@@ -455,7 +558,7 @@ def cycle(engine: Engine, objs, depth, hold_s: float = 0.0):
     ids = np.arange(n)
     b.reset(ids=ids)
     v = np.full(n, plat.press_speed / plat.scale)
-    _warm_start(engine, ids, v)
+    _start(engine, ids)
     top = np.broadcast_to(np.asarray(depth, np.float64), (n,)) / plat.scale
     t_in = top / v
     t_hold = t_in + hold_s

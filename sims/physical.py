@@ -222,14 +222,22 @@ PAD_RADIUS0 = {"gripper": 0.012, "finger": 0.008}
 # Where the pad's apex is at the start pose (world frame) and the press axis.
 APEX = {"gripper": (-0.020, 0.0, 0.0), "finger": (0.1, 0.0, -0.008)}
 AXIS = {"gripper": (1.0, 0.0, 0.0), "finger": (0.0, 0.0, -1.0)}
-# Pad contacts: friction (condim 3), time constant 6 ms and impedance 0.9-0.95.
-# Probed in MuJoCo C on both platforms: the law models' stiff contacts
-# (2 ms, 0.99-0.999) on 1 g pins make the reading chatter by up to newtons
-# (redundant friction rows the solver cannot resolve, soft objects' pins
-# ringing against the pad); 6 ms with 8 Newton iterations gives monotone
-# presses (largest drop of the reading below 0.03 N on 12 probed objects).
-_CONTACT = 'condim="3" friction="{f} {f} 0.005 0.0001 0.0001" solref="0.006 1" ' + (
-    'solimp="0.9 0.95 0.001"'
+# Pad contacts: friction on (condim 3, sliding friction FRICTION) on an
+# elliptic friction cone, so a contact's normal compliance is its solref /
+# solimp alone: with MuJoCo's pyramidal cone the normal rows are regularised
+# by 2 mu^2 R, and the settled force at a fixed angle fell 31-59 % between
+# mu = 0.25 and 1.0 with no friction force acting (MuJoCo C, finger,
+# 3 objects); on the elliptic cone it is the same to 1e-6.  Time constant
+# 3 ms, impedance 0.97-0.995: the pad sinks into the pins 0.01-0.36 mm at
+# 1.5 deg of the finger (0.5-15 N, 6 objects), 5x less than 6 ms / 0.9-0.95;
+# stiffer contacts (2 ms, 0.99-0.999) make a moving press's reading chatter
+# by up to 2.6 N.  docs/simulation.md states the penetration per family.
+CONE = "elliptic"
+SOLREF = (0.003, 1.0)
+SOLIMP = (0.97, 0.995, 0.001)
+_CONTACT = (
+    'condim="3" friction="{f} {f} 0.005 0.0001 0.0001" '
+    f'solref="{SOLREF[0]:g} {SOLREF[1]:g}" solimp="{SOLIMP[0]:g} {SOLIMP[1]:g} {SOLIMP[2]:g}"'
 )
 
 
@@ -301,7 +309,7 @@ def scene_xml(platform: str, grid=(5, 5)) -> str:
     return f"""<mujoco model="stiffjax_{platform}_pinbed">
   <compiler angle="radian" autolimits="true"/>
   <option timestep="0.001" integrator="implicitfast" gravity="0 0 -{GRAVITY}" solver="Newton"
-          iterations="8" ls_iterations="4" tolerance="1e-8" cone="pyramidal">
+          iterations="8" ls_iterations="4" tolerance="1e-8" cone="{CONE}">
     <flag frictionloss="disable"/>
   </option>
   <default>
@@ -415,7 +423,7 @@ def model_fields(layout: Layout, base: dict, objs: PhysicsObjects, xp=jnp) -> di
     """
 
     def put(a, idx, v):
-        idx = np.asarray(idx)
+        idx = np.asarray(idx)  # a row index or a vector of them
         if xp is np:
             a = np.array(a, np.float64, copy=True)
             a[idx] = v
@@ -441,7 +449,9 @@ def model_fields(layout: Layout, base: dict, objs: PhysicsObjects, xp=jnp) -> di
     out["tendon_lengthspring"] = xp.stack([ls[:, 0], top], axis=1)
     g = layout.pad_geom
     r = objs.pad_radius
-    out["geom_size"] = put(base["geom_size"], (g, 0), r)
+    size = base["geom_size"]
+    # the pad's radius only: its row keeps the sphere's unused size entries
+    out["geom_size"] = put(size, g, xp.concatenate([xp.reshape(r, (1,)), size[g, 1:]]))
     # keep the apex where the model file has it: the centre moves back by r - r0
     pos = base["geom_pos"]
     shift = (r - layout.pad_radius0) * np.asarray(layout.pad_axis)

@@ -224,6 +224,7 @@ class Platform:
     grid: tuple = ()  # physics: pins per side of the bed
     layout: object = None  # physics: the bed's sims.physical.Layout
     lever: float = 0.0  # finger + physics: tip lever [m] the hinge torque is read over
+    rest_speed: float = 0.0  # physics: at rest below this speed [m/s] (see at_rest)
 
     @property
     def physics(self) -> bool:
@@ -288,6 +289,19 @@ class Platform:
             return jnp.clip(u, -self.effort_max, self.effort_max)
         tau = self.kp * (ref - q[0]) + self.kd * vref + load[0]
         return finger_tensions(self, tau)
+
+    def at_rest(self, qvel, xp=jnp):
+        """Physics: whether the robot's joint and every pin (and the gripper's
+        floating object) move slower than ``rest_speed`` [m/s; the finger's
+        hinge at its pad, over ``lever``].  The settling rule of every reach
+        and held reading: a pin's damper then adds at most ``d_pin ·
+        rest_speed`` (0.8 mN on the stiffest pins) to the force it carries.
+        ``qvel``: ``[..., nv]`` (``xp``: ``jax.numpy`` or ``numpy``)."""
+        lay = self.layout
+        bed = xp.abs(qvel[..., np.asarray(lay.pin_dof + lay.obj_dof)])
+        arm = self.lever if self.name == "finger" else 1.0
+        act = xp.abs(qvel[..., np.asarray(self.dof_act)]) * arm
+        return (xp.max(bed, axis=-1) <= self.rest_speed) & (xp.max(act, axis=-1) <= self.rest_speed)
 
     def saturated(self, ctrl):
         """Whether an actuator command is at (within 1 % of) its limit.
@@ -369,9 +383,10 @@ _DEFAULTS = {
 }
 
 
-# Physics platforms: the same robot constants, a longer step budget (a
-# viscoelastic reach holds its target 0.2 s before it may settle).
-_PHYSICS = {"max_steps": 800}
+# Physics platforms: the same robot constants; a step budget for a held
+# press (up to ~40 stops, each holding a viscoelastic object 0.2 s); the
+# speed below which the robot's joint and the pins count as at rest.
+_PHYSICS = {"max_steps": 12000, "rest_speed": 1e-3}
 
 
 @functools.cache
@@ -452,7 +467,7 @@ def load(name: str, objects: str = "law", grid=(5, 5), **overrides) -> Platform:
     grid = PH.check_grid(grid) if objects == "physics" else ()
     allowed = set(_DEFAULTS[name]) - {"joints_act", "joints_obj", "obj_gain"}
     if objects == "physics":
-        allowed.add("timestep")
+        allowed |= {"timestep", "rest_speed"}
     bad = set(overrides) - allowed
     if bad:
         fail(
@@ -548,8 +563,9 @@ def object_model(plat: Platform, objs):
 
 
 def initial_data(plat: Platform, speed=None):
-    """The warm-start state of a press: pad touching the object at zero force,
-    pad *and object face* already moving inward at the press speed
+    """The start state of a press.  Physics objects: at rest, the pad touching
+    the bed at zero force.  Law objects (a warm start): pad touching the
+    object at zero force, pad *and object face* already moving inward at the press speed
     (``speed`` [API units / s], default ``plat.press_speed``; the press
     program passes the object's :func:`press_speeds`).
 
@@ -567,17 +583,10 @@ def initial_data(plat: Platform, speed=None):
     qpos = d.qpos.at[jnp.asarray(plat.qpos_act)].set(1e-8 if plat.name == "gripper" else 1e-7)
     qvel = d.qvel
     if plat.physics:
-        # A pin bed rests at q = 0 (its springs carry the pins' weight); the
-        # middle pin, under the pad's apex, moves with the pad.  Gripper: the
-        # floating object moves with the right pad, the pin with the left one.
-        lay = plat.layout
-        mid = lay.pin_dof[lay.pins // 2]
-        if plat.name == "gripper":
-            qvel = qvel.at[jnp.asarray(plat.dof_act)].set(0.5 * v)
-            qvel = qvel.at[lay.obj_dof[0]].set(-0.5 * v).at[mid].set(v)
-        else:
-            qvel = qvel.at[plat.dof_act[0]].set(v).at[mid].set(v * plat.lever)
-        return d.replace(qpos=qpos, qvel=qvel)
+        # A pin bed rests at q = 0 (its springs carry the pins' weight): robot
+        # and bed start at rest, the pad touching the middle pin; a press
+        # first settles onto the object's contact point (sims.program).
+        return d.replace(qpos=qpos)
     if plat.name == "gripper":
         qvel = qvel.at[jnp.asarray(plat.dof_act + plat.dof_obj)].set(0.5 * v)
     else:

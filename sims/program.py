@@ -69,6 +69,8 @@ NONFINITE = int(Status.NONFINITE)  # the simulation produced a non-finite state
 UNFINISHED = int(Status.UNFINISHED)  # press: step budget spent before every level was crossed
 
 PRESS, REACH = 0, 1
+MOVING, HELD = 0, 1  # physics presses: how the reading is taken (sims.acquire's ``sensing``)
+SENSING = {"moving": MOVING, "held": HELD}
 
 # Fixed program sizes: every call pads to these, so one compile serves all.
 N_LEVELS = 64  # ΔF levels read from the measured force (curve points + force samples)
@@ -79,6 +81,9 @@ N_POS = 8  # position-control samples
 # With presses of <= 53 steps (press_speeds) 10 wasted ~10 %; a check is one
 # reduction over the chunk and a loop iteration, small against 5 MJX steps.
 BLOCK = 5
+# Steps a physics reach or moving press may run (a held press may run the
+# program's whole budget, ``plat.max_steps``).
+MOVING_STEPS = 1500
 
 
 describe = describe_status  # a press program's status bits in words
@@ -95,7 +100,11 @@ class PressJob(NamedTuple):
     n_pos: jax.Array  # int, position samples to take (<= N_POS)
     target: jax.Array  # reach: Δθ target from contact (API units)
     f_safe: jax.Array  # stop pressing above this true force [N]
-    hold: jax.Array  # reach: steps on target before it may settle (a viscoelastic hold)
+    hold: jax.Array  # steps on target before a reach or a held reading may settle
+    theta0: jax.Array  # physics: the object's contact position (API units from the start pose)
+    sensing: jax.Array  # physics press: MOVING (read while pressing) or HELD (read settled)
+    stop_dF: jax.Array  # held press: ΔF rise [N] aimed at between two settled readings
+    budget: jax.Array  # int, steps this job may run (at most the program's budget)
 
 
 class PressShared(NamedTuple):
@@ -138,6 +147,13 @@ class PressRecorder(NamedTuple):
     done: jax.Array
     status: jax.Array
     steps: jax.Array  # steps used until done
+    seek: jax.Array  # physics press: still settling onto the contact point (no readings yet)
+    goal: jax.Array  # held press: Δθ of the current stop
+    step: jax.Array  # held press: the last stop's increment of Δθ
+    fm_acc: jax.Array  # held press: sum of the readings over the settled steps
+    pt_dth: jax.Array  # held press: the last settled point (Δθ, reading ΔF, true ΔF)
+    pt_fm: jax.Array
+    pt_ft: jax.Array
 
 
 class PressResult(NamedTuple):
@@ -212,6 +228,13 @@ def _init_rec(dtype=jnp.float32):
         done=jnp.zeros((), bool),
         status=jnp.zeros((), jnp.int32),
         steps=jnp.zeros((), jnp.int32),
+        seek=jnp.ones((), bool),
+        goal=z,
+        step=z,
+        fm_acc=z,
+        pt_dth=z,
+        pt_fm=z,
+        pt_ft=z,
     )
 
 
@@ -355,6 +378,204 @@ def _step(
     return d, new
 
 
+# Held presses: the smallest and largest Δθ step between two stops, as
+# fractions of the stroke, and how much a step may grow from the last one.
+STOP_MIN, STOP_MAX, STOP_GROWTH = 2e-4, 0.05, 1.5
+
+
+def _step_physics(
+    plat: Platform, shared: PressShared, job: PressJob, speed, d, rec: PressRecorder, model
+):
+    """One control + physics + recording step of a physics object (pin bed).
+
+    Every Δθ is from the object's contact position ``job.theta0`` (found once
+    per object from settled readings, :func:`sims.acquire.contact_points`),
+    so every press and reach of an object shares one contact point.  The
+    servo's goal is a reach's target; a press first settles onto the contact
+    point (``seek``), then presses at constant speed (``MOVING``: the
+    crossings of the running maximum of the reading, as :func:`_step`) or
+    moves from stop to stop (``HELD``): at each stop it holds the job's hold,
+    waits until the robot's joint and the pins are at rest
+    (:meth:`sims.platforms.Platform.at_rest`) for ``settle_steps``, and takes
+    the mean reading over those steps; level crossings and position samples
+    are read from these settled points (linear between two of them).  The
+    next stop aims ``stop_dF`` above the last (the settled slope of the last
+    two points), or is the next position-control target (Eq. 1) when that
+    comes first.
+    """
+    sensor = SensorModel(shared.noise_std, shared.resolution, shared.saturation)
+    fc = shared.contact_force
+    dt = plat.dt
+    is_reach = job.mode == REACH
+    held_mode = (job.sensing == HELD) & ~is_reach
+    # an object whose contact search failed (NaN) is flagged on its first step
+    found = jnp.isfinite(job.theta0)
+    th0 = jnp.where(found, job.theta0, 0.0)
+    seek = rec.seek & ~is_reach
+    moving = ~is_reach & ~seek & ~held_mode
+    # ---- reference: onto the goal (reach target, contact point, held stop) at
+    # constant deceleration; at constant speed while a moving press runs
+    goal_dth = jnp.where(is_reach, job.target, jnp.where(seek, 0.0, rec.goal))
+    v = speed / plat.scale
+    goal = (th0 + goal_dth) / plat.scale
+    room = jnp.maximum(goal - rec.ref, 0.0)
+    accel = plat.stop_accel * (speed / plat.press_speed)
+    v_brake = jnp.sqrt(2.0 * accel / plat.scale * room)
+    vref = jnp.where(moving, v, jnp.minimum(v, v_brake))
+    vref = jnp.where(rec.done & ~is_reach, 0.0, vref)
+    ref = rec.ref + vref * dt
+    ref = jnp.where(moving, ref, jnp.minimum(ref, goal))
+    vref = (ref - rec.ref) / dt
+    ctrl = plat.servo(d, rec.ref, vref)
+    d, out = physics_step(plat, d, job.objs, ctrl, model)
+    th, ft = out.theta, out.force
+    fm = read_force(sensor, jax.random.fold_in(job.key, rec.t), ft)
+    a1 = th - th0
+
+    # ---- settling (reach, contact point, held stop): on the goal for the
+    # job's hold, then at rest for settle_steps; the readings' means over those
+    stopping = ~moving
+    on_target = jnp.abs(a1 - goal_dth) < 1e-3
+    still = on_target & plat.at_rest(d.qvel)
+    held = jnp.where(stopping & on_target, rec.held + 1, 0)
+    settle = jnp.where(stopping & still & (held > job.hold), rec.settle + 1, 0)
+    f_acc = jnp.where(settle > 0, rec.f_acc + ft, 0.0)
+    fm_acc = jnp.where(settle > 0, rec.fm_acc + fm, 0.0)
+    settled = settle >= plat.settle_steps
+    n_set = jnp.maximum(settle, 1)
+    f_set, m_set = f_acc / n_set - fc, fm_acc / n_set - fc  # settled true / read ΔF
+    stall = jnp.where(stopping & ~still & plat.saturated(ctrl), rec.stall + 1, 0)
+    stalled = stall >= plat.stall_steps
+
+    # ---- contact: the press has settled on the contact point
+    touch = seek & settled
+    cont = rec.cont_m | touch
+    new_seek = seek & ~settled
+    slope0 = fc / jnp.maximum(th0, 1e-6)  # settled ΔF per Δθ from the start pose to contact
+    h0 = jnp.clip(0.5 * job.stop_dF / slope0, STOP_MIN * plat.stroke, STOP_MAX * plat.stroke)
+
+    # ---- moving press: crossings of the running maximum from contact on
+    run_m = moving & rec.cont_m
+    _, a1_m, max_m_mv, lev_mv = _crossings(
+        rec.cont_m, run_m, rec.prev_th, th, th0, rec.max_m, fm - fc, job.levels, rec.lev
+    )
+    _, _, max_t_mv, tru_mv = _crossings(
+        rec.cont_m, run_m, rec.prev_th, th, th0, rec.max_t, ft - fc, job.truth, rec.tru
+    )
+    a0_m = jnp.where(rec.cont_m, rec.prev_th - th0, 0.0)
+    # ---- held press: a settled point at the stop
+    read = held_mode & ~seek & settled
+    stop_th = th0 + rec.goal
+    _, _, max_m_h, lev_h = _crossings(
+        True, read, rec.pt_dth + th0, stop_th, th0, rec.max_m, m_set, job.levels, rec.lev
+    )
+    _, _, max_t_h, tru_h = _crossings(
+        True, read, rec.pt_dth + th0, stop_th, th0, rec.max_t, f_set, job.truth, rec.tru
+    )
+    lev = jnp.where(read, lev_h, lev_mv)
+    tru = jnp.where(read, tru_h, tru_mv)
+    max_m = jnp.where(held_mode, jnp.where(read, max_m_h, rec.max_m), max_m_mv)
+    max_t = jnp.where(held_mode, jnp.where(read, max_t_h, rec.max_t), max_t_mv)
+
+    # ---- position-control samples (Eqs. 1-2)
+    ps_i, ps_target, ps_dF, ps_dth = rec.ps_i, rec.ps_target, rec.ps_dF, rec.ps_dth
+    ps_target = jnp.where(touch, shared.policy.first_step, ps_target)
+    # moving: the raw reading interpolated at the commanded Δθ (up to two per step)
+    f0_raw = jnp.where(rec.cont_m, rec.prev_fm - fc, 0.0)
+    f1_raw = fm - fc
+    for _ in range(2):
+        take = run_m & (ps_i < job.n_pos) & (a1_m >= ps_target) & (a1_m > a0_m)
+        s = jnp.clip((ps_target - a0_m) / jnp.where(a1_m > a0_m, a1_m - a0_m, 1.0), 0.0, 1.0)
+        dF_s = jnp.maximum(f0_raw + s * (f1_raw - f0_raw), 0.0)
+        slot = jnp.arange(N_POS) == ps_i
+        ps_dF = jnp.where(take & slot, dF_s, ps_dF)
+        ps_dth = jnp.where(take & slot, ps_target, ps_dth)
+        ps_target = jnp.where(
+            take, ps_target + next_step(shared.policy, dF_s, ps_target), ps_target
+        )
+        ps_i = ps_i + take.astype(jnp.int32)
+    # held: the settled reading at a stop on the commanded Δθ
+    pending = ps_i < job.n_pos
+    take = read & pending & (rec.goal >= ps_target - 1e-6)
+    dF_s = jnp.maximum(m_set, 0.0)
+    slot = jnp.arange(N_POS) == ps_i
+    ps_dF = jnp.where(take & slot, dF_s, ps_dF)
+    ps_dth = jnp.where(take & slot, ps_target, ps_dth)
+    ps_target = jnp.where(take, ps_target + next_step(shared.policy, dF_s, ps_target), ps_target)
+    ps_i = ps_i + take.astype(jnp.int32)
+    # held: the next stop, stop_dF above this one on the settled slope
+    rise = m_set - rec.pt_fm
+    slope = rise / jnp.maximum(rec.goal - rec.pt_dth, 1e-9)
+    h = jnp.where(rise > 0, job.stop_dF / jnp.maximum(slope, 1e-9), STOP_GROWTH * rec.step)
+    h = jnp.clip(
+        jnp.minimum(h, STOP_GROWTH * rec.step), STOP_MIN * plat.stroke, STOP_MAX * plat.stroke
+    )
+    nxt = rec.goal + h
+    nxt = jnp.where((ps_i < job.n_pos) & (ps_target > rec.goal), jnp.minimum(nxt, ps_target), nxt)
+    goal_new = jnp.where(touch, jnp.where(job.n_pos > 0, jnp.minimum(h0, ps_target), h0), rec.goal)
+    goal_new = jnp.where(read, nxt, goal_new)
+    step_new = jnp.where(touch, goal_new, jnp.where(read, goal_new - rec.goal, rec.step))
+
+    # ---- termination
+    finite = jnp.all(jnp.isfinite(d.qpos)) & jnp.isfinite(ft)
+    levels_done = jnp.all(~jnp.isnan(lev) | ~jnp.isfinite(job.levels))
+    truth_done = jnp.all(~jnp.isnan(tru) | ~jnp.isfinite(job.truth))
+    press_done = levels_done & truth_done & (ps_i >= job.n_pos) & cont
+    stroke = (a1 > plat.stroke) | (held_mode & (goal_new > plat.stroke))
+    force_lim = ft > job.f_safe
+    status = (
+        jnp.where(stroke & ~press_done, STROKE, 0)
+        | jnp.where(force_lim & ~press_done, FORCE_LIMIT, 0)
+        | jnp.where(stalled & ~is_reach, FORCE_LIMIT, 0)
+        | jnp.where(finite, 0, NONFINITE)
+    )
+    status = jnp.where(
+        is_reach, (status & ~FORCE_LIMIT) | jnp.where(stalled, NOT_SETTLED, 0), status
+    ) | jnp.where(found, 0, NO_CONTACT)
+    done_now = jnp.where(is_reach, settled, press_done) | (status != 0)
+    end = is_reach & settled
+    new = PressRecorder(
+        t=rec.t + 1,
+        ref=ref,
+        cont_m=cont,
+        th0_m=th0,
+        cont_t=cont,
+        th0_t=th0,
+        prev_th=th,
+        prev_fm=fm,
+        prev_ft=ft,
+        max_m=max_m,
+        max_t=max_t,
+        lev=lev,
+        tru=tru,
+        ps_i=ps_i,
+        ps_target=ps_target,
+        ps_dF=ps_dF,
+        ps_dth=ps_dth,
+        held=jnp.where(read, 0, held),
+        settle=jnp.where(read | touch, 0, settle),
+        stall=stall,
+        f_acc=jnp.where(read | touch, 0.0, f_acc),
+        f_end=jnp.where(end, f_acc / n_set, rec.f_end),
+        th_end=jnp.where(end, a1, rec.th_end),
+        delta_end=jnp.where(end, out.delta, rec.delta_end),
+        done=done_now,
+        status=status,
+        steps=rec.t + 1,
+        seek=new_seek,
+        goal=goal_new,
+        step=step_new,
+        fm_acc=jnp.where(read | touch, 0.0, fm_acc),
+        pt_dth=jnp.where(read, rec.goal, jnp.where(touch, 0.0, rec.pt_dth)),
+        pt_fm=jnp.where(read, m_set, jnp.where(touch, 0.0, rec.pt_fm)),
+        pt_ft=jnp.where(read, f_set, jnp.where(touch, 0.0, rec.pt_ft)),
+    )
+    keep = rec.done
+    new = jax.tree_util.tree_map(lambda a, b: jnp.where(keep, a, b), rec, new)
+    new = new._replace(t=rec.t + 1, ref=jnp.where(keep, rec.ref, ref))
+    return d, new
+
+
 def _batched_like(ref, tree):
     """``tree`` unchanged in value, but batched wherever ``ref`` is (under ``vmap``).
 
@@ -381,14 +602,15 @@ def _run_one(plat: Platform, shared: PressShared, max_blocks: int, job: PressJob
 
         def body(carry, _):
             d, rec = carry
-            return _step(plat, shared, job, speed, d, rec, model), None
+            step = _step_physics if plat.physics else _step
+            return step(plat, shared, job, speed, d, rec, model), None
 
         (d, rec), _ = jax.lax.scan(body, (d, rec), None, length=BLOCK)
         return d, rec, b + 1
 
     def cond(state):
         _, rec, b = state
-        return (b < max_blocks) & ~rec.done
+        return (b < max_blocks) & ~rec.done & (rec.t < job.budget)
 
     _, rec, _ = jax.lax.while_loop(cond, block, (d0, rec0, jnp.zeros((), jnp.int32)))
     unfinished = ~rec.done
@@ -540,6 +762,10 @@ def job_spec(n: int, plat: Platform | None = None) -> PressJob:
         target=s(n),
         f_safe=s(n),
         hold=s(n, dtype=np.int32),
+        theta0=s(n),
+        sensing=s(n, dtype=np.int32),
+        stop_dF=s(n),
+        budget=s(n, dtype=np.int32),
     )
 
 
@@ -656,6 +882,10 @@ def make_jobs(
     target=None,
     f_safe=None,
     hold=None,
+    theta0=None,
+    sensing=MOVING,
+    stop_dF=None,
+    budget=None,
 ) -> PressJob:
     """Batch of jobs, padding level vectors to the program's fixed sizes.
 
@@ -663,6 +893,12 @@ def make_jobs(
     :class:`sims.physical.PhysicsObjects`.  ``hold``: reach steps on target
     before settling (default: a physics object's family hold,
     :func:`sims.physical.hold_steps` at 1 ms; 0 for law objects).
+    Physics objects only: ``theta0`` ``[n]`` their contact positions (API
+    units from the start pose; :func:`sims.acquire.contact_points`; 0 makes
+    a reach's target absolute), ``sensing`` :data:`MOVING` or :data:`HELD`,
+    ``stop_dF`` a held press's ΔF between stops (default: the smallest gap
+    of ``levels``), ``budget`` steps per job (default :data:`MOVING_STEPS`
+    for reaches and moving presses; a held press the program's budget).
 
     Fields are NumPy arrays built on the host (see :func:`_host` for the
     exceptions): :func:`run` sorts, pads and splits them there, and each
@@ -687,14 +923,29 @@ def make_jobs(
     if hold is None:
         hold = PH.hold_steps(objs.family, 1e-3) if PH.is_physics(objs) else 0
     hold = np.broadcast_to(np.asarray(hold, np.int32), (n,))
+    physics = PH.is_physics(objs)
+    if physics and theta0 is None:
+        raise ValueError("physics jobs need theta0, the objects' contact positions.")
+    theta0 = np.broadcast_to(np.asarray(np.nan if theta0 is None else theta0, np.float32), (n,))
+    lv = pad(levels, N_LEVELS, "force levels")
+    if stop_dF is None:
+        fin = np.sort(lv[0][np.isfinite(lv[0])])
+        gaps = np.diff(np.concatenate([[0.0], fin]))
+        stop_dF = float(gaps.min()) if gaps.size else np.inf
+    if budget is None:
+        budget = MOVING_STEPS if physics and (mode == REACH or sensing == MOVING) else 2**30
     return PressJob(
         objs=type(objs)(*(_host(x) for x in objs)),
         key=keys,
         mode=np.full((n,), mode, np.int32),
-        levels=pad(levels, N_LEVELS, "force levels"),
+        levels=lv,
         truth=pad(truth, N_TRUTH, "truth levels"),
         n_pos=np.full((n,), n_pos, np.int32),
         target=target,
         f_safe=f_safe,
         hold=hold,
+        theta0=theta0,
+        sensing=np.full((n,), sensing, np.int32),
+        stop_dF=np.full((n,), stop_dF, np.float32),
+        budget=np.full((n,), budget, np.int32),
     )

@@ -115,6 +115,7 @@ def build_parser() -> argparse.ArgumentParser:
         "max_force",
         "targets",
         "train",
+        "sensing",
         "rows",
         "points",
         "plot",
@@ -882,7 +883,7 @@ def plot(rows, path, args):
 def run(args) -> list[dict]:
     check_args(args)
     # MJX: every press of the study runs as calls of one program shape.
-    plat = rigs.load(args.platform, args.train_fams + args.test_fams).one_program()
+    plat = rigs.load(args.platform, args.train_fams + args.test_fams, args.sensing).one_program()
     common.enable_compilation_cache()
     t0 = time.time()
     os.makedirs(args.out, exist_ok=True)

@@ -349,6 +349,15 @@ SHARED_OPTIONS = {
             help="with --generator paper: Eq. 5's number of polynomial coefficients (2 = line)",
         ),
     ),
+    "sensing": (
+        ("--sensing",),
+        dict(
+            choices=("moving", "held"),
+            default="moving",
+            help="physics objects: read the learning presses and samples while pressing "
+            "(moving) or settled, stop by stop (held); see sims.learning_curves",
+        ),
+    ),
     "noise": (("--noise",), dict(type=float, default=0.01, help="sensor noise std [N]")),
     "resolution": (
         ("--resolution",),

@@ -52,6 +52,7 @@ class Rig:
     units: str  # displacement units of Δθ
     sim: Any = None  # the sims platform for MJX ones
     batch: int | None = None
+    sensing: str = "moving"  # physics objects: "moving" or "held" readings (sims.acquire)
 
     def one_program(self) -> Rig:
         """This platform running every MJX request as calls of one fixed shape.
@@ -124,7 +125,12 @@ class Rig:
             key=key,
             on_unreachable=on_unreachable,
             batch=self.batch,
+            **self._sensing(),
         )
+
+    def _sensing(self) -> dict:
+        """The ``sensing`` keyword of a sims call (physics objects only)."""
+        return {"sensing": self.sensing} if self.physics else {}
 
     def samples(self, objs, mode, n, policy, levels, sensor, key, on_unreachable="raise"):
         if self.sim is None:
@@ -144,6 +150,7 @@ class Rig:
             key=key,
             on_unreachable=on_unreachable,
             batch=self.batch,
+            **self._sensing(),
         )
 
     def ground_truth(self, objs, target_dF):
@@ -181,6 +188,7 @@ class Rig:
                 sensor=sensor,
                 key=key,
                 batch=self.batch,
+                **self._sensing(),
             )
             # (sims clamps a reading just below F_0 to a zero increment)
             sdF, sdt, cdF, cdt, truth, ok = (
@@ -243,14 +251,22 @@ def _start_backend():
         pass
 
 
-def load(name: str, families=None) -> Rig:
+def load(name: str, families=None, sensing: str = "moving") -> Rig:
     """A sweep's platform; ``families`` of the physics source (:data:`common.PHYSICS_FAMILIES`)
-    load the MJX robot pressing pin beds (``sims.load(name, objects="physics")``)."""
+    load the MJX robot pressing pin beds (``sims.load(name, objects="physics")``);
+    ``sensing`` (``--sensing``): how their presses are read (``"held"`` needs them)."""
     if name not in PLATFORMS:
         raise SystemExit(f"error: unknown platform {name!r}; choose from {', '.join(PLATFORMS)}")
     from .common import check_families
 
     source = "law" if families is None else check_families(families, name)
+    if sensing not in ("moving", "held"):
+        raise SystemExit(f"error: --sensing must be moving or held, got {sensing!r}")
+    if sensing == "held" and source != "physics":
+        raise SystemExit(
+            "error: --sensing held reads settled presses of physics objects: use it with "
+            "--families foam,layered,viscoelastic on --platform gripper or finger"
+        )
     if name == "analytic":
         return Rig("analytic", "mm")
     # JAX's backend start and first transfer (on an H100 host 1.4 + 0.9 s,
@@ -265,7 +281,7 @@ def load(name: str, families=None) -> Rig:
             "'.[sims]'"
         ) from None
     plat = sims.load(name, objects=source)
-    return Rig(name, getattr(plat, "unit", "joint units"), plat)
+    return Rig(name, getattr(plat, "unit", "joint units"), plat, sensing=sensing)
 
 
 def sensor_from(noise: float, resolution: float, saturation: float) -> sj.SensorModel:

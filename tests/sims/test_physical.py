@@ -9,23 +9,12 @@ family (what its elements must do to a curve).
 """
 
 import importlib
-import os
-import sys
 
 import jax
 import numpy as np
 import pytest
 
-try:  # an editable install made before sims/__init__.py existed maps sims as a namespace
-    import sims
-
-    _ = sims.load
-except AttributeError:  # pragma: no cover - environment fix-up
-    sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))))
-    for k in [k for k in sys.modules if k == "sims" or k.startswith("sims.")]:
-        del sys.modules[k]
-    import sims
-
+import sims
 from sims import cpress, physical, program
 from stiffjax import laws
 from stiffjax.sensor import IDEAL
@@ -92,9 +81,14 @@ def pressed(plat, objs):
         drawn = sims.make_objects(jax.random.PRNGKey(3), N, ("foam", "layered", "viscoelastic"))
         cdF, cdt = sims.learning_curves(plat, objs, 10.0, 32, sensor=IDEAL, batch=N)
         truth, ok, resid = (None, None, None)
+        theta0 = acquisition.contact_points(plat, objs, batch=N)
+        # (a held press to 5 N in 8 rows: 9-10 stops, the viscoelastic ones 0.2 s each)
+        held_dF, held_dt = sims.learning_curves(
+            plat, objs, TARGET, 8, sensor=IDEAL, sensing="held", batch=N
+        )
         res = program.run(
             plat,
-            program.make_jobs(objs, jax.random.PRNGKey(0), truth=[TARGET]),
+            program.make_jobs(objs, jax.random.PRNGKey(0), truth=[TARGET], theta0=theta0),
             program.make_shared(None, IDEAL, plat.contact_force),
             batch=N,
         )
@@ -107,7 +101,8 @@ def pressed(plat, objs):
         mp.undo()
     return dict(
         cdF=cdF, cdt=cdt, truth=truth, ok=ok, resid=resid, reached=reached, calls=calls,
-        drawn=drawn, press_truth=np.asarray(res.truth_dtheta[:, 0]),
+        drawn=drawn, press_truth=np.asarray(res.truth_dtheta[:, 0]), theta0=theta0,
+        held_dF=held_dF, held_dt=held_dt,
     )  # fmt: skip
 
 
@@ -132,6 +127,67 @@ def test_learning_curves_match_mujoco_c_within_one_percent(plat, objs, pressed):
     f, st = cpress.reach(eng, objs, pressed["truth"])
     assert np.all(st == 0)
     np.testing.assert_allclose(f, TARGET, rtol=0.01)
+
+
+# ------------------------------------------------------------ one contact point
+def test_contact_point_is_settled_at_f0_and_matches_mujoco_c(plat, objs, pressed):
+    """θ_0 is where the *settled* force is F_0: a reach to Δθ = 0 from it settles at
+    ΔF = 0 (to the search's 0.5 % of F_0), and MuJoCo C's own search finds the same point."""
+    th0 = pressed["theta0"]
+    assert np.all(np.isfinite(th0)) and np.all(th0 > 0)
+    eng = cpress.Engine(plat, N, nthread=1)
+    c_th0 = cpress.contact_points(eng, objs)
+    np.testing.assert_allclose(th0, c_th0, rtol=0.01)
+    f, st = cpress.reach(eng, objs, np.zeros(N), theta0=th0)
+    assert np.all(st == 0) and np.all(np.abs(f) < 0.01 * plat.contact_force + 1e-4), f
+
+
+def test_contact_point_does_not_move_with_press_speed(plat, objs, pressed):
+    """MuJoCo C's contact points at 0.1x and 2x the press speed agree within 0.1 % of
+    Δθ_T: the point is read settled, so the approach's speed leaves it alone."""
+    pts = [
+        cpress.contact_points(
+            cpress.Engine(
+                sims.load(plat.name, objects="physics", press_speed=f * plat.press_speed), N, 1
+            ),
+            objs,
+        )
+        for f in (0.1, 2.0)
+    ]
+    moved = np.abs(pts[0] - pts[1]) / pressed["truth"]
+    assert np.all(moved < 1e-3), moved
+
+
+# ------------------------------------------------------------ contact model
+def test_settled_force_does_not_depend_on_friction(plat, objs, pressed, monkeypatch):
+    """Elliptic friction cones: the normal compliance is solref / solimp alone, so the
+    settled force at a fixed angle is the same at mu = 0.25 and 1.0 (MuJoCo C; the
+    pyramidal cone's normal rows, regularised by 2 mu^2 R, changed it by 31-59 %)."""
+    depth = pressed["theta0"] + pressed["truth"]  # from the start pose: ~5 N
+    forces = []
+    for mu in (0.25, 1.0):
+        monkeypatch.setattr(physical, "FRICTION", mu)
+        eng = cpress.Engine(plat, N, nthread=1)
+        f, st = cpress.reach(eng, objs, depth, theta0=np.zeros(N))
+        assert np.all(st == 0)
+        forces.append(f + plat.contact_force)
+    assert np.all(forces[0] > 4.0), forces[0]
+    np.testing.assert_allclose(forces[1], forces[0], rtol=0.01)
+
+
+# ------------------------------------------------------------ held sensing
+def test_held_learning_press_reads_the_settled_truth(plat, objs, pressed):
+    """Every row of a held press is read settled: at ΔF_T (its top row) its Δθ is the
+    settled truth's within 0.5 % (foam, layered) and 1 % (viscoelastic: the truth's 0.2 s
+    hold after one reach against a stop-by-stop press)."""
+    assert np.isclose(pressed["held_dF"][0, -1], TARGET)
+    err = pressed["held_dt"][:, -1] / pressed["truth"] - 1.0
+    visco = np.asarray(objs.family) == physical.VISCOELASTIC
+    assert np.all(np.abs(err[~visco]) < 0.005), err
+    assert np.all(np.abs(err[visco]) < 0.01), err
+    # the moving press reads the same objects short of the truth (its rate bias)
+    moving = pressed["cdt"][:, 15] / pressed["truth"] - 1.0
+    assert np.all(moving < -0.004), moving
 
 
 # ------------------------------------------------------------ ground truth

@@ -6,24 +6,12 @@ independent: the analytic laws of stiffjax.laws, the finger's geometry, and
 settled reaches of the same physics.
 """
 
-import os
-import sys
-
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
 
-try:  # an editable install made before sims/__init__.py existed maps sims as a namespace
-    import sims
-
-    _ = sims.load
-except AttributeError:  # pragma: no cover - environment fix-up
-    sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))))
-    for k in [k for k in sys.modules if k == "sims" or k.startswith("sims.")]:
-        del sys.modules[k]
-    import sims
-
+import sims
 import stiffjax as sj
 from sims import program
 from stiffjax.laws import Objects, displacement, force
