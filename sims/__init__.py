@@ -28,7 +28,6 @@ compiled press program), :mod:`sims.acquire` (this API) and
 :mod:`sims.finger` (tension-driven finger for the joint controller).
 """
 
-from stiffjax.status import STATUS_TEXT as STATUS_NAMES
 from stiffjax.status import Status, describe_status
 
 from . import closed_loop, physical
@@ -47,7 +46,6 @@ from .finger import FingerObs, finger_closed_loop, finger_init, finger_rollout, 
 from .objects import ALL_FAMILIES, check_objects, make_objects, object_source, stiffness
 from .physical import PhysicsObjects
 from .platforms import PLATFORMS, Platform, finger_tensions, load, object_model, physics_step
-from .program import describe
 
 __all__ = [
     "ALL_FAMILIES",
@@ -57,14 +55,12 @@ __all__ = [
     "PLATFORMS",
     "PhysicsObjects",
     "Platform",
-    "STATUS_NAMES",
     "Status",
     "acquire",
     "acquire_samples",
     "adapt_vam_mjx",
     "check_objects",
     "closed_loop",
-    "describe",
     "describe_status",
     "finger_closed_loop",
     "finger_init",

@@ -51,6 +51,7 @@ import numpy as np
 from stiffjax.laws import Objects, displacement
 from stiffjax.sampling import force_levels
 from stiffjax.sensor import IDEAL, SensorModel, check_sensor
+from stiffjax.status import describe_status
 from stiffjax.types import PositionPolicy, Stream
 
 from . import physical as PH
@@ -71,7 +72,7 @@ class Acquisition(NamedTuple):
         ``levels``.
       truth_dtheta: ``[n]`` Δθ at which the true force reaches ``target_force``.
       reachable: ``[n]`` bool, the press finished (all of the above valid).
-      status: ``[n]`` int bits of :mod:`sims.program` (``sims.describe``).
+      status: ``[n]`` :class:`stiffjax.Status` bits (``stiffjax.describe_status``).
       steps: ``[n]`` physics steps the object needed.
     """
 
@@ -174,7 +175,7 @@ def _unreachable(res: program.PressResult, what: str, on_unreachable: str):
     bad = np.flatnonzero(np.asarray(res.status) != 0)
     if bad.size:
         i = int(bad[0])
-        why = program.describe(np.asarray(res.status)[i])
+        why = describe_status(np.asarray(res.status)[i])
         text = (
             f"{bad.size} of {np.size(res.status)} object(s) could not finish the {what}, e.g. "
             f"object {i}: {why} (objects {bad[:8].tolist()}...). Too soft for the platform's "
@@ -206,7 +207,8 @@ def _sensing(plat: Platform, sensing) -> int:
 
 
 CONTACT_RTOL = 5e-3  # contact point: settled force within 0.5 % of F_0
-CONTACT_REACHES = 16  # contact point: most settled reaches per object (pins engage in kinks)
+CONTACT_XTOL = 1e-5  # contact point: or bracketed within this share of the stroke
+CONTACT_REACHES = 24  # contact point: most settled reaches per object (pins engage in kinks)
 _CONTACTS: dict = {}  # (platform, object's parameters) -> contact point
 
 
@@ -247,6 +249,8 @@ def contact_points(plat: Platform, objs, *, chunk=None, batch=None):
             CONTACT_REACHES,
             rtol=CONTACT_RTOL,
             reach_fn=absolute,
+            bisect_every=2,
+            xtol=CONTACT_XTOL * plat.stroke,
         )
         if len(_CONTACTS) > 200_000:
             _CONTACTS.clear()
@@ -534,6 +538,8 @@ def settled_truth(
     batch=None,
     return_residual: bool = False,
     reach_fn=None,
+    bisect_every: int = 0,
+    xtol: float = 0.0,
 ):
     """The Δθ whose *settled* force is ΔF_T, by settled reaches alone (no formula).
 
@@ -557,6 +563,12 @@ def settled_truth(
       reach_fn: ``reach_fn(objs, dtheta) -> (ΔF, status)``, the settled
         reach to search with (default: this platform's MJX reach;
         :mod:`sims.cpress` passes MuJoCo C's).
+      bisect_every: once bracketed, bisect on every k-th round instead of a
+        secant step (0: never; a curve with kinks, pins engaging one by one
+        near contact, stalls a secant).
+      xtol: also converged once the bracket is this narrow [API units]: the
+        answer is the bracket's linear interpolation (a force that jumps
+        across ΔF_T, a pin engaging, has no reach within ``rtol``).
 
     Returns:
       ``(dtheta [n] float64, converged [n] bool)`` (NaN where not converged),
@@ -575,7 +587,8 @@ def settled_truth(
     resid = np.full(n, np.nan)
     done = ~ok
     converged = np.zeros(n, bool)
-    for _ in range(int(reaches)):
+    answer = np.full(n, np.nan)
+    for round_ in range(int(reaches)):
         idx = np.flatnonzero(~done)
         if idx.size == 0:
             break
@@ -591,17 +604,27 @@ def settled_truth(
         converged[idx[good]] = True
         done[idx[good]] = True
         xi = x[idx]
+        answer[idx[good]] = xi[good]
         below = f < t
         new_lo = below & (xi >= lo_x[idx])
         lo_x[idx], lo_f[idx] = np.where(new_lo, xi, lo_x[idx]), np.where(new_lo, f, lo_f[idx])
         new_hi = ~below & (xi <= hi_x[idx])
         hi_x[idx], hi_f[idx] = np.where(new_hi, xi, hi_x[idx]), np.where(new_hi, f, hi_f[idx])
+        narrow = ~good & (hi_x[idx] - lo_x[idx] <= xtol)
+        if np.any(narrow):
+            j = idx[narrow]
+            w = (target[j] - lo_f[j]) / np.maximum(hi_f[j] - lo_f[j], 1e-300)
+            answer[j] = lo_x[j] + np.clip(w, 0.0, 1.0) * (hi_x[j] - lo_x[j])
+            converged[j] = True
+            done[j] = True
         # secant through this reach and the previous one (the contact point first)
         px, pf = prev_x[idx], prev_f[idx]
         den = np.where(np.abs(f - pf) > 1e-12, f - pf, np.nan)
         nxt = xi + (t - f) * (xi - px) / den
         lo, hi = lo_x[idx], hi_x[idx]
         inside = np.isfinite(nxt) & (nxt > lo) & (nxt < hi)
+        if bisect_every and round_ % bisect_every == bisect_every - 1:
+            inside &= ~np.isfinite(hi)
         mid = np.where(np.isfinite(hi), 0.5 * (lo + hi), np.minimum(2.0 * xi, plat.stroke))
         nxt = np.where(inside, nxt, mid)
         prev_x[idx], prev_f[idx] = xi, f
@@ -611,8 +634,9 @@ def settled_truth(
         done[idx[over]] = True
         x[idx] = np.minimum(nxt, plat.stroke)
     ok &= converged
-    # the last reach of a converged object is its answer (x moved on after it)
-    out = np.where(ok, prev_x, np.nan)
+    # a converged object's answer: its last reach (x moved on after it), or the
+    # interpolation of a bracket narrower than xtol
+    out = np.where(ok, answer, np.nan)
     return (out, ok, resid) if return_residual else (out, ok)
 
 
@@ -773,7 +797,6 @@ def to_stream(acq: Acquisition, target_dF) -> Stream:
 def _reach(plat, objs, dtheta, chunk, batch=None, theta0=None):
     """Settled true ΔF and statuses of reaches to ``dtheta`` past each object's contact
     point (physics: ``theta0``, default :func:`contact_points`)."""
-    hold = PH.hold_steps(objs.family, plat.dt) if plat.physics else 0
     if plat.physics and theta0 is None:
         theta0 = contact_points(plat, objs, chunk=chunk, batch=batch)
     jobs = program.make_jobs(
@@ -781,7 +804,6 @@ def _reach(plat, objs, dtheta, chunk, batch=None, theta0=None):
         jax.random.PRNGKey(0),
         mode=program.REACH,
         target=np.asarray(dtheta, np.float32),
-        hold=hold,
         theta0=theta0,
     )
     res = program.run(

@@ -158,6 +158,7 @@ def run(
     n = int(np.shape(jobs.mode)[0])
     if n > engine.capacity:
         fail(f"{n} jobs exceed the engine's capacity {engine.capacity}.")
+    jobs = program.fill_defaults(plat, jobs)
     engine.load(jobs.objs)
     b = engine.batch
     ids = np.arange(n)
@@ -243,13 +244,14 @@ def run(
         h0 = np.clip(0.5 * stop_dF / slope0, smin, smax)
         # ---- moving press
         run_m = moving & cont
-        a0_m = np.where(cont, prev_th - th0, 0.0)
+        a0_m = np.where(cont, np.maximum(prev_th - th0, 0.0), 0.0)
+        a1_m = np.maximum(a1, 0.0)
         m0 = np.where(cont, max_m, 0.0)
         top_m = np.where(run_m, np.maximum(m0, fm - fc), 0.0)
-        lev_n = _crossings(run_m, a0_m, m0, a1, top_m, levels, lev)
+        lev_n = _crossings(run_m, a0_m, m0, a1_m, top_m, levels, lev)
         t0 = np.where(cont, max_t, 0.0)
         top_t = np.where(run_m, np.maximum(t0, ft - fc), 0.0)
-        tru_n = _crossings(run_m, a0_m, t0, a1, top_t, truth, tru)
+        tru_n = _crossings(run_m, a0_m, t0, a1_m, top_t, truth, tru)
         # ---- held press
         read = held_mode & ~seek & settled
         top_mh = np.maximum(max_m, m_set)
@@ -269,8 +271,8 @@ def run(
         f1_raw = fm - fc
         slots = np.arange(program.N_POS)[None, :]
         for _ in range(2):
-            take = run_m & (psi < n_pos) & (a1 >= pst) & (a1 > a0_m)
-            s = np.clip((pst - a0_m) / np.where(a1 > a0_m, a1 - a0_m, 1.0), 0.0, 1.0)
+            take = run_m & (psi < n_pos) & (a1_m >= pst) & (a1_m > a0_m)
+            s = np.clip((pst - a0_m) / np.where(a1_m > a0_m, a1_m - a0_m, 1.0), 0.0, 1.0)
             dF_s = np.maximum(f0_raw + s * (f1_raw - f0_raw), 0.0)
             slot = slots == psi[:, None]
             psf = np.where(take[:, None] & slot, dF_s[:, None], psf)
@@ -395,7 +397,6 @@ def _reach(engine: Engine, objs, dtheta, theta0):
         np.zeros(2, np.uint32),
         mode=program.REACH,
         target=np.asarray(dtheta, np.float32),
-        hold=PH.hold_steps(objs.family, plat.dt),
         theta0=theta0,
     )
     res = _chunks(engine, jobs, _shared(None, None, plat))
@@ -410,7 +411,7 @@ def _row_keys(objs):
 def contact_points(engine: Engine, objs):
     """As :func:`sims.acquire.contact_points` on MuJoCo C (the same search, its reaches on
     this engine; kept per engine and object)."""
-    from .acquire import CONTACT_REACHES, CONTACT_RTOL
+    from .acquire import CONTACT_REACHES, CONTACT_RTOL, CONTACT_XTOL
 
     plat = engine.plat
     keys = _row_keys(objs)
@@ -432,6 +433,8 @@ def contact_points(engine: Engine, objs):
             CONTACT_REACHES,
             rtol=CONTACT_RTOL,
             reach_fn=absolute,
+            bisect_every=2,
+            xtol=CONTACT_XTOL * plat.stroke,
         )
         engine.contacts.update(zip((keys[i] for i in idx), np.where(ok, x, np.nan)))
     return np.array([engine.contacts[k] for k in keys], np.float64)

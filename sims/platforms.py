@@ -225,6 +225,7 @@ class Platform:
     layout: object = None  # physics: the bed's sims.physical.Layout
     lever: float = 0.0  # finger + physics: tip lever [m] the hinge torque is read over
     rest_speed: float = 0.0  # physics: at rest below this speed [m/s] (see at_rest)
+    moving_steps: int = 0  # physics: step budget of a reach or a moving press
 
     @property
     def physics(self) -> bool:
@@ -384,9 +385,10 @@ _DEFAULTS = {
 
 
 # Physics platforms: the same robot constants; a step budget for a held
-# press (up to ~40 stops, each holding a viscoelastic object 0.2 s); the
-# speed below which the robot's joint and the pins count as at rest.
-_PHYSICS = {"max_steps": 12000, "rest_speed": 1e-3}
+# press (up to ~40 stops, each holding a viscoelastic object 0.2 s) and one
+# for a reach or a moving press; the speed below which the robot's joint
+# and the pins count as at rest.
+_PHYSICS = {"max_steps": 12000, "moving_steps": 1500, "rest_speed": 1e-3}
 
 
 @functools.cache
@@ -404,7 +406,7 @@ def _load_cached(name: str, overrides: tuple, objects: str = "law", grid: tuple 
             mj = mujoco.MjModel.from_xml_string(PH.scene_xml(name, grid))
             ratio = float(mj.opt.timestep) / float(timestep)
             mj.opt.timestep = float(timestep)
-            for k in ("max_steps", "settle_steps", "stall_steps"):
+            for k in ("max_steps", "moving_steps", "settle_steps", "stall_steps"):
                 cfg[k] = int(round(cfg[k] * ratio))
         cfg["joints_obj"] = tuple(f"pin{i}" for i in range(layout.pins))
         cfg["obj_gain"] = 1000.0

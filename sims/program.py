@@ -52,7 +52,7 @@ import numpy as np
 from stiffjax.laws import Objects, displacement
 from stiffjax.sampling import next_step
 from stiffjax.sensor import SensorModel, read_force
-from stiffjax.status import Status, describe_status
+from stiffjax.status import Status
 from stiffjax.types import PositionPolicy
 
 from . import physical as PH
@@ -81,12 +81,6 @@ N_POS = 8  # position-control samples
 # With presses of <= 53 steps (press_speeds) 10 wasted ~10 %; a check is one
 # reduction over the chunk and a loop iteration, small against 5 MJX steps.
 BLOCK = 5
-# Steps a physics reach or moving press may run (a held press may run the
-# program's whole budget, ``plat.max_steps``).
-MOVING_STEPS = 1500
-
-
-describe = describe_status  # a press program's status bits in words
 
 
 class PressJob(NamedTuple):
@@ -455,14 +449,16 @@ def _step_physics(
     h0 = jnp.clip(0.5 * job.stop_dF / slope0, STOP_MIN * plat.stroke, STOP_MAX * plat.stroke)
 
     # ---- moving press: crossings of the running maximum from contact on
+    # (Δθ >= 0: the settle onto θ_0 leaves the joint within 1e-3 of it, either side)
     run_m = moving & rec.cont_m
+    th_m, prev_m = jnp.maximum(th, th0), jnp.maximum(rec.prev_th, th0)
     _, a1_m, max_m_mv, lev_mv = _crossings(
-        rec.cont_m, run_m, rec.prev_th, th, th0, rec.max_m, fm - fc, job.levels, rec.lev
+        rec.cont_m, run_m, prev_m, th_m, th0, rec.max_m, fm - fc, job.levels, rec.lev
     )
     _, _, max_t_mv, tru_mv = _crossings(
-        rec.cont_m, run_m, rec.prev_th, th, th0, rec.max_t, ft - fc, job.truth, rec.tru
+        rec.cont_m, run_m, prev_m, th_m, th0, rec.max_t, ft - fc, job.truth, rec.tru
     )
-    a0_m = jnp.where(rec.cont_m, rec.prev_th - th0, 0.0)
+    a0_m = jnp.where(rec.cont_m, prev_m - th0, 0.0)
     # ---- held press: a settled point at the stop
     read = held_mode & ~seek & settled
     stop_th = th0 + rec.goal
@@ -672,6 +668,8 @@ def run(
       :class:`PressResult` with a leading axis ``[n]``, NumPy arrays.
     """
     n = int(np.shape(jobs.mode)[0])
+    if plat.physics:  # make_jobs' -1s: the platform's budget and the family's hold
+        jobs = fill_defaults(plat, jobs)
     chunk, per_call, max_blocks = call_shape(plat, n, chunk, max_steps, batch)
     n_pad = -(-n // per_call) * per_call
     # A chunk steps until its slowest object is done: group objects of
@@ -695,6 +693,18 @@ def run(
     inverse = np.empty(n, np.int64)
     inverse[order] = np.arange(n)
     return jax.tree_util.tree_map(lambda x: x[inverse], out)
+
+
+def fill_defaults(plat: Platform, jobs: PressJob) -> PressJob:
+    """Physics jobs' platform-dependent defaults (``-1`` from :func:`make_jobs`): the step
+    budget of a reach or moving press (``plat.moving_steps``) and the family's hold
+    (:func:`sims.physical.hold_steps` at ``plat.dt``).  NumPy, host side."""
+    budget, hold = np.asarray(jobs.budget), np.asarray(jobs.hold)
+    fam_hold = PH.hold_steps(np.asarray(jobs.objs.family), plat.dt)
+    return jobs._replace(
+        budget=np.where(budget < 0, plat.moving_steps, budget).astype(np.int32),
+        hold=np.where(hold < 0, fam_hold, hold).astype(np.int32),
+    )
 
 
 def call_shape(plat: Platform, n: int, chunk, max_steps, batch):
@@ -810,7 +820,8 @@ def predicted_steps(plat: Platform, jobs: PressJob):
     if plat.physics:  # no law: the design indentation scales the press; a hold adds its steps
         press = jobs.objs.delta_nominal * top / 10.0
         reach = jobs.target + jobs.hold * (plat.press_speed * plat.dt)
-        return jnp.where(jobs.mode == REACH, reach, press)
+        held = (press + 10.0) * (1.0 + jobs.hold)  # ~35 stops, each a hold
+        return jnp.where(jobs.mode == REACH, reach, jnp.where(jobs.sensing == HELD, held, press))
     travel = jnp.where(jobs.mode == REACH, jobs.target, displacement(jobs.objs, top))
     return travel / (press_speeds(plat, jobs.objs) / plat.press_speed)
 
@@ -892,13 +903,15 @@ def make_jobs(
     ``objs``: :class:`stiffjax.laws.Objects` or
     :class:`sims.physical.PhysicsObjects`.  ``hold``: reach steps on target
     before settling (default: a physics object's family hold,
-    :func:`sims.physical.hold_steps` at 1 ms; 0 for law objects).
+    :func:`sims.physical.hold_steps` at the platform's step, filled in by
+    :func:`run`; 0 for law objects).
     Physics objects only: ``theta0`` ``[n]`` their contact positions (API
     units from the start pose; :func:`sims.acquire.contact_points`; 0 makes
     a reach's target absolute), ``sensing`` :data:`MOVING` or :data:`HELD`,
     ``stop_dF`` a held press's ΔF between stops (default: the smallest gap
-    of ``levels``), ``budget`` steps per job (default :data:`MOVING_STEPS`
-    for reaches and moving presses; a held press the program's budget).
+    of ``levels``), ``budget`` steps per job (default: reaches and moving
+    presses ``plat.moving_steps``, filled in by :func:`run`; a held press the
+    program's budget).
 
     Fields are NumPy arrays built on the host (see :func:`_host` for the
     exceptions): :func:`run` sorts, pads and splits them there, and each
@@ -920,8 +933,8 @@ def make_jobs(
         else np.broadcast_to(np.asarray(target, np.float32), (n,))
     )
     f_safe = np.broadcast_to(np.asarray(np.inf if f_safe is None else f_safe, np.float32), (n,))
-    if hold is None:
-        hold = PH.hold_steps(objs.family, 1e-3) if PH.is_physics(objs) else 0
+    if hold is None:  # physics: -1, the family's hold at the platform's step (run fills it in)
+        hold = -1 if PH.is_physics(objs) else 0
     hold = np.broadcast_to(np.asarray(hold, np.int32), (n,))
     physics = PH.is_physics(objs)
     if physics and theta0 is None:
@@ -933,7 +946,7 @@ def make_jobs(
         gaps = np.diff(np.concatenate([[0.0], fin]))
         stop_dF = float(gaps.min()) if gaps.size else np.inf
     if budget is None:
-        budget = MOVING_STEPS if physics and (mode == REACH or sensing == MOVING) else 2**30
+        budget = -1 if physics and (mode == REACH or sensing == MOVING) else 2**30
     return PressJob(
         objs=type(objs)(*(_host(x) for x in objs)),
         key=keys,
