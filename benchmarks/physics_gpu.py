@@ -74,9 +74,11 @@ def build_parser():
     p.add_argument("--baseline-objects", type=int, default=1024)
     p.add_argument("--baseline-noise", default="0,0.1", help="sensor noise stds [N]")
     p.add_argument("--baseline-samples", default="3")
-    p.add_argument("--bench-sizes", default="4096,65536")
+    p.add_argument("--bench-sizes", default="4096", help="MJX objects per timed acquisition")
     p.add_argument("--bench-batch", type=int, default=4096, help="MJX objects per compiled call")
-    p.add_argument("--c-objects", type=int, default=2048, help="MuJoCo C objects (rate is flat)")
+    p.add_argument(
+        "--c-objects", type=int, default=512, help="MuJoCo C objects (its rate is flat in n)"
+    )
     p.add_argument("--threads", type=int, default=16, help="MuJoCo C threads")
     p.add_argument("--dt-objects", type=int, default=512)
     p.add_argument("--speed-objects", type=int, default=1024)
