@@ -51,6 +51,7 @@ import numpy as np
 from stiffjax.laws import Objects, displacement
 from stiffjax.sampling import force_levels
 from stiffjax.sensor import IDEAL, SensorModel, check_sensor
+from stiffjax.status import describe_status
 from stiffjax.types import PositionPolicy, Stream
 
 from . import physical as PH
@@ -71,7 +72,7 @@ class Acquisition(NamedTuple):
         ``levels``.
       truth_dtheta: ``[n]`` Δθ at which the true force reaches ``target_force``.
       reachable: ``[n]`` bool, the press finished (all of the above valid).
-      status: ``[n]`` int bits of :mod:`sims.program` (``sims.describe``).
+      status: ``[n]`` :class:`stiffjax.Status` bits (``stiffjax.describe_status``).
       steps: ``[n]`` physics steps the object needed.
     """
 
@@ -174,7 +175,7 @@ def _unreachable(res: program.PressResult, what: str, on_unreachable: str):
     bad = np.flatnonzero(np.asarray(res.status) != 0)
     if bad.size:
         i = int(bad[0])
-        why = program.describe(np.asarray(res.status)[i])
+        why = describe_status(np.asarray(res.status)[i])
         text = (
             f"{bad.size} of {np.size(res.status)} object(s) could not finish the {what}, e.g. "
             f"object {i}: {why} (objects {bad[:8].tolist()}...). Too soft for the platform's "
@@ -191,6 +192,79 @@ def _check_choice(name, value, choices):
         fail(f"{name} must be one of {choices}, got {value!r}.")
 
 
+SENSING = tuple(program.SENSING)  # "moving", "held"
+
+
+def _sensing(plat: Platform, sensing) -> int:
+    """The program's code of ``sensing`` (``"held"`` only on a physics platform)."""
+    _check_choice("sensing", sensing, SENSING)
+    if sensing == "held" and not plat.physics:
+        fail(
+            "sensing='held' reads settled presses of physics objects: load the platform with "
+            "sims.load(name, objects='physics'), or use sensing='moving'."
+        )
+    return program.SENSING[sensing]
+
+
+CONTACT_RTOL = 5e-3  # contact point: settled force within 0.5 % of F_0
+CONTACT_XTOL = 1e-5  # contact point: or bracketed within this share of the stroke
+CONTACT_REACHES = 24  # contact point: most settled reaches per object (pins engage in kinks)
+_CONTACTS: dict = {}  # (platform, object's parameters) -> contact point
+
+
+def contact_points(plat: Platform, objs, *, chunk=None, batch=None):
+    """Each physics object's contact point θ_0 [API units from the start pose].
+
+    The position whose *settled* force is the contact force F_0 (the
+    definition of first contact), found by settled reaches from the start
+    pose (where the pad touches the bed at zero force) with the secant
+    search of :func:`settled_truth` to :data:`CONTACT_RTOL`.  Every press and
+    reach of an object measures Δθ from it, whatever its speed or sensing.
+    Computed once per platform and object (cached by parameters).
+
+    Returns:
+      ``[n]`` float64 contact points (NaN where the search did not converge).
+    """
+    n = _check_objects_for(plat, objs)
+    rows = [(id(plat), b"".join(np.asarray(f)[i].tobytes() for f in objs)) for i in range(n)]
+    first: dict = {}
+    for i, r in enumerate(rows):
+        first.setdefault(r, i)
+    missing = [r for r in first if r not in _CONTACTS]
+    if missing:
+        idx = np.array([first[r] for r in missing])
+        sub = jax.tree_util.tree_map(lambda a: np.asarray(a)[idx], objs)
+        fc = float(plat.contact_force)
+
+        def absolute(o, x):  # settled force at x past the start pose
+            f, st = _reach(plat, o, x, chunk, batch, theta0=np.zeros(len(x)))
+            return f + fc, st
+
+        x, ok = settled_truth(
+            plat,
+            sub,
+            np.full(idx.size, fc),
+            np.full(idx.size, 1e-3 * plat.stroke),
+            np.ones(idx.size, bool),
+            CONTACT_REACHES,
+            rtol=CONTACT_RTOL,
+            reach_fn=absolute,
+            bisect_every=2,
+            xtol=CONTACT_XTOL * plat.stroke,
+        )
+        if len(_CONTACTS) > 200_000:
+            _CONTACTS.clear()
+        _CONTACTS.update(zip(missing, np.where(ok, x, np.nan)))
+    return np.array([_CONTACTS[r] for r in rows], np.float64)
+
+
+def _contact_jobs(plat: Platform, objs, chunk, batch) -> dict:
+    """``make_jobs`` keywords of a physics object's contact point (none for law objects)."""
+    if not plat.physics:
+        return {}
+    return {"theta0": contact_points(plat, objs, chunk=chunk, batch=batch)}
+
+
 # ---------------------------------------------------------------- API
 def learning_curves(
     plat: Platform,
@@ -201,6 +275,7 @@ def learning_curves(
     sensor: SensorModel = DEFAULT_SENSOR,
     key=None,
     on_unreachable: str = "nan",
+    sensing: str = "moving",
     chunk: int | None = None,
     batch: int | None = None,
 ):
@@ -221,6 +296,9 @@ def learning_curves(
       on_unreachable: ``"nan"`` (default: NaN rows, and a warning that counts
         them, for objects the platform cannot press to ``max_force``) or
         ``"raise"``.
+      sensing: ``"moving"`` (the readings of a constant-speed press) or
+        ``"held"`` (physics objects: every point read settled, stop by stop;
+        see :func:`sims.program._step_physics`).
       chunk, batch: objects per vmap chunk and per compiled call
         (:func:`sims.program.run`; results do not depend on them).
 
@@ -232,13 +310,19 @@ def learning_curves(
     n = _check_objects_for(plat, objs)
     check_sensor(sensor)
     _check_choice("on_unreachable", on_unreachable, ("raise", "nan"))
+    code = _sensing(plat, sensing)
     if not isinstance(points, (int, np.integer)) or not 2 <= points <= program.N_LEVELS:
         fail(f"points must be an integer in [2, {program.N_LEVELS}], got {points!r}.")
     _check_force_top(plat, max_force, sensor, "max_force")
     _check_stiffness(plat, objs, max_force)
     levels = float(max_force) * np.arange(1, points + 1, dtype=np.float32) / points
     jobs = program.make_jobs(
-        objs, _key(key), levels=levels, f_safe=safe_force(plat, max_force, sensor)
+        objs,
+        _key(key),
+        levels=levels,
+        f_safe=safe_force(plat, max_force, sensor),
+        sensing=code,
+        **_contact_jobs(plat, objs, chunk, batch),
     )
     res = program.run(
         plat, jobs, program.make_shared(None, sensor, plat.contact_force), chunk=chunk, batch=batch
@@ -264,6 +348,7 @@ def acquire_samples(
     sensor: SensorModel = DEFAULT_SENSOR,
     key=None,
     on_unreachable: str = "nan",
+    sensing: str = "moving",
     chunk: int | None = None,
     batch: int | None = None,
 ):
@@ -287,7 +372,10 @@ def acquire_samples(
       max_force: the force range [N]: default force levels are taken from it,
         and objects must be integrable up to it (position mode stops, flagged,
         only at the sensor's or actuators' limit).
-      sensor, key, on_unreachable, chunk, batch: as in :func:`learning_curves`.
+      sensor, key, on_unreachable, sensing, chunk, batch: as in :func:`learning_curves`
+        (``"held"``: each position sample is the settled reading at its
+        commanded Δθ; each force sample the Δθ where the settled readings
+        reach its level).
 
     Returns:
       ``(samples_dF, samples_dtheta)`` NumPy ``[n_obj, n]``.
@@ -297,6 +385,8 @@ def acquire_samples(
     check_sensor(sensor)
     _check_choice("mode", mode, ("position", "force"))
     _check_choice("on_unreachable", on_unreachable, ("raise", "nan"))
+    code = _sensing(plat, sensing)
+    contact = _contact_jobs(plat, objs, chunk, batch)
     if mode == "position":
         if not isinstance(policy, PositionPolicy):
             fail(
@@ -308,7 +398,14 @@ def acquire_samples(
             fail(f"position-mode n must be an integer in [2, {program.N_POS}], got {n!r}.")
         top = min(sensor.saturation, plat.force_limit) - plat.contact_force
         _check_stiffness(plat, objs, max_force)  # the range the samples are meant to span
-        jobs = program.make_jobs(objs, _key(key), n_pos=int(n), f_safe=top + plat.contact_force)
+        jobs = program.make_jobs(
+            objs,
+            _key(key),
+            n_pos=int(n),
+            f_safe=top + plat.contact_force,
+            sensing=code,
+            **contact,
+        )
         res = program.run(
             plat,
             jobs,
@@ -334,7 +431,13 @@ def acquire_samples(
         _check_force_top(plat, levels[-1], sensor, "the top force level")
         _check_stiffness(plat, objs, levels[-1])
         jobs = program.make_jobs(
-            objs, _key(key), levels=levels, f_safe=safe_force(plat, levels[-1], sensor)
+            objs,
+            _key(key),
+            levels=levels,
+            f_safe=safe_force(plat, levels[-1], sensor),
+            sensing=code,
+            stop_dF=min(float(np.diff(levels, prepend=0.0).min()), float(levels[-1]) / 32),
+            **contact,
         )
         res = program.run(
             plat,
@@ -398,6 +501,7 @@ def ground_truth(
         jax.random.PRNGKey(0),
         truth=truth,
         f_safe=np.minimum(1.2 * target + 0.5 + plat.contact_force, plat.force_limit),
+        **_contact_jobs(plat, objs, chunk, batch),
     )
     res = program.run(
         plat, jobs, program.make_shared(None, IDEAL, plat.contact_force), chunk=chunk, batch=batch
@@ -434,6 +538,8 @@ def settled_truth(
     batch=None,
     return_residual: bool = False,
     reach_fn=None,
+    bisect_every: int = 0,
+    xtol: float = 0.0,
 ):
     """The Δθ whose *settled* force is ΔF_T, by settled reaches alone (no formula).
 
@@ -457,6 +563,12 @@ def settled_truth(
       reach_fn: ``reach_fn(objs, dtheta) -> (ΔF, status)``, the settled
         reach to search with (default: this platform's MJX reach;
         :mod:`sims.cpress` passes MuJoCo C's).
+      bisect_every: once bracketed, bisect on every k-th round instead of a
+        secant step (0: never; a curve with kinks, pins engaging one by one
+        near contact, stalls a secant).
+      xtol: also converged once the bracket is this narrow [API units]: the
+        answer is the bracket's linear interpolation (a force that jumps
+        across ΔF_T, a pin engaging, has no reach within ``rtol``).
 
     Returns:
       ``(dtheta [n] float64, converged [n] bool)`` (NaN where not converged),
@@ -475,7 +587,8 @@ def settled_truth(
     resid = np.full(n, np.nan)
     done = ~ok
     converged = np.zeros(n, bool)
-    for _ in range(int(reaches)):
+    answer = np.full(n, np.nan)
+    for round_ in range(int(reaches)):
         idx = np.flatnonzero(~done)
         if idx.size == 0:
             break
@@ -491,17 +604,27 @@ def settled_truth(
         converged[idx[good]] = True
         done[idx[good]] = True
         xi = x[idx]
+        answer[idx[good]] = xi[good]
         below = f < t
         new_lo = below & (xi >= lo_x[idx])
         lo_x[idx], lo_f[idx] = np.where(new_lo, xi, lo_x[idx]), np.where(new_lo, f, lo_f[idx])
         new_hi = ~below & (xi <= hi_x[idx])
         hi_x[idx], hi_f[idx] = np.where(new_hi, xi, hi_x[idx]), np.where(new_hi, f, hi_f[idx])
+        narrow = ~good & (hi_x[idx] - lo_x[idx] <= xtol)
+        if np.any(narrow):
+            j = idx[narrow]
+            w = (target[j] - lo_f[j]) / np.maximum(hi_f[j] - lo_f[j], 1e-300)
+            answer[j] = lo_x[j] + np.clip(w, 0.0, 1.0) * (hi_x[j] - lo_x[j])
+            converged[j] = True
+            done[j] = True
         # secant through this reach and the previous one (the contact point first)
         px, pf = prev_x[idx], prev_f[idx]
         den = np.where(np.abs(f - pf) > 1e-12, f - pf, np.nan)
         nxt = xi + (t - f) * (xi - px) / den
         lo, hi = lo_x[idx], hi_x[idx]
         inside = np.isfinite(nxt) & (nxt > lo) & (nxt < hi)
+        if bisect_every and round_ % bisect_every == bisect_every - 1:
+            inside &= ~np.isfinite(hi)
         mid = np.where(np.isfinite(hi), 0.5 * (lo + hi), np.minimum(2.0 * xi, plat.stroke))
         nxt = np.where(inside, nxt, mid)
         prev_x[idx], prev_f[idx] = xi, f
@@ -511,8 +634,9 @@ def settled_truth(
         done[idx[over]] = True
         x[idx] = np.minimum(nxt, plat.stroke)
     ok &= converged
-    # the last reach of a converged object is its answer (x moved on after it)
-    out = np.where(ok, prev_x, np.nan)
+    # a converged object's answer: its last reach (x moved on after it), or the
+    # interpolation of a bracket narrower than xtol
+    out = np.where(ok, answer, np.nan)
     return (out, ok, resid) if return_residual else (out, ok)
 
 
@@ -572,6 +696,7 @@ def acquire(
     target_force=5.0,
     sensor: SensorModel = DEFAULT_SENSOR,
     key=None,
+    sensing: str = "moving",
     chunk: int | None = None,
     max_steps: int | None = None,
     batch: int | None = None,
@@ -582,8 +707,9 @@ def acquire(
     (position mode with ``policy``, else force mode at ``levels``, default
     ``force_levels(max_force, n)``) and the ground truth at ``target_force``
     (true force, as :func:`ground_truth`) all come from the same press, so
-    an object costs one press of a few hundred steps at most.  ``chunk``,
-    ``batch`` and ``max_steps`` are passed to :func:`sims.program.run`.
+    an object costs one press of a few hundred steps at most (``sensing``:
+    as in :func:`learning_curves`; the truth is settled either way).
+    ``chunk``, ``batch`` and ``max_steps`` are passed to :func:`sims.program.run`.
 
     Returns:
       :class:`Acquisition` (NumPy arrays, NaN where an object did not finish).
@@ -591,6 +717,7 @@ def acquire(
     _check_platform(plat)
     n_obj = _check_objects_for(plat, objs)
     check_sensor(sensor)
+    code = _sensing(plat, sensing)
     if not isinstance(points, (int, np.integer)) or not 2 <= points <= program.N_LEVELS:
         fail(f"points must be an integer in [2, {program.N_LEVELS}], got {points!r}.")
     target = _per_object(target_force, n_obj, "target_force")
@@ -622,6 +749,9 @@ def acquire(
         truth=target[:, None],
         n_pos=n_pos,
         f_safe=f_safe,
+        sensing=code,
+        stop_dF=float(max_force) / points,
+        **_contact_jobs(plat, objs, chunk, batch),
     )
     res = program.run(plat, jobs, shared, chunk=chunk, max_steps=max_steps, batch=batch)
     status = np.asarray(res.status)
@@ -664,14 +794,17 @@ def to_stream(acq: Acquisition, target_dF) -> Stream:
 
 
 # ---------------------------------------------------------------- helpers
-def _reach(plat, objs, dtheta, chunk, batch=None):
-    hold = PH.hold_steps(objs.family, plat.dt) if plat.physics else 0
+def _reach(plat, objs, dtheta, chunk, batch=None, theta0=None):
+    """Settled true ΔF and statuses of reaches to ``dtheta`` past each object's contact
+    point (physics: ``theta0``, default :func:`contact_points`)."""
+    if plat.physics and theta0 is None:
+        theta0 = contact_points(plat, objs, chunk=chunk, batch=batch)
     jobs = program.make_jobs(
         objs,
         jax.random.PRNGKey(0),
         mode=program.REACH,
         target=np.asarray(dtheta, np.float32),
-        hold=hold,
+        theta0=theta0,
     )
     res = program.run(
         plat, jobs, program.make_shared(None, IDEAL, plat.contact_force), chunk=chunk, batch=batch
