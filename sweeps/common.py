@@ -177,8 +177,6 @@ def refuse(message: str):
 
 
 CONFIG = "config.json"
-CLAIM_LOCK = ".claim.lock"  # held while a run checks and writes config.json
-RUN_LOCK = ".run.lock"  # held shared by every run using the folder, exclusive to clear it
 CLEARING = ".clearing"  # present while --fresh removes a folder's results
 # What a sweep writes at the top of its folder (besides config.json): removed by --fresh.
 DELIVERABLE_SUFFIXES = (".csv", ".png", ".pdf", ".svg", ".json")
@@ -194,11 +192,14 @@ def _make_folder(out: str):
         refuse(f"cannot create --out {out} ({e.strerror}): pass a folder you can write")
 
 
-def _open_lock(out: str, name: str):
-    try:
-        return open(os.path.join(out, name), "a+b")  # noqa: SIM115 -- held for the run
-    except OSError as e:
-        refuse(f"cannot write in --out {out} ({e.strerror}): pass a folder you can write")
+def _cannot_write(out: str, e: OSError):
+    where = f" ({e.filename})" if e.filename and os.fspath(e.filename) != out else ""
+    refuse(f"cannot write in --out {out}{where}: {e.strerror}; pass a folder you can write")
+
+
+def _open_dir(path: str) -> int:
+    """A descriptor of folder ``path``, to ``flock`` (a lock that adds no file to it)."""
+    return os.open(path, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0))
 
 
 class RunFolder:
@@ -207,11 +208,12 @@ class RunFolder:
     Deliverables (the CSV, ``config.json``, figures, ``timing.json``) sit at
     the top of the folder; the resume units in its ``units/`` subfolder.
 
-    Opening claims the folder: under an exclusive lock (``.claim.lock``) the
+    Opening claims the folder: under an exclusive ``flock`` of the folder the
     options are compared with ``config.json`` and written there, so of two
     runs started at once into one folder with other options one is refused
-    before either writes a unit.  Every run then holds ``.run.lock`` shared
-    until it ends (a process's locks go with it, however it ends): runs of
+    before either writes a unit.  Every run then holds a shared ``flock`` of
+    ``units/`` until it ends (a process's locks go with it, however it ends;
+    neither lock adds a file to the folder): runs of
     the same options share the folder (their units and CSV are the same
     bytes, each written atomically), and ``fresh`` clears a folder only when
     no other run holds it.  Clearing marks the folder (``.clearing``) first,
@@ -238,19 +240,27 @@ class RunFolder:
         self.out = out
         self.units_dir = os.path.join(out, "units")
         self.computed = 0
+        self._run_lock = None
         self.config = json.loads(json.dumps(config, default=_jsonable))
         self.extra = dict(extra or {})
         _make_folder(out)
-        claim = _open_lock(out, CLAIM_LOCK)
-        self._run_lock = _open_lock(out, RUN_LOCK)
+        try:
+            os.makedirs(self.units_dir, exist_ok=True)
+        except OSError as e:
+            _cannot_write(out, e)
+        claim = _open_dir(out)
+        self._run_lock = _open_dir(self.units_dir)
         try:
             fcntl.flock(claim, fcntl.LOCK_EX)
             self._claim(fresh)
+        except OSError as e:
+            self.close()
+            _cannot_write(out, e)
         except BaseException:
             self.close()
             raise
         finally:
-            claim.close()  # (releases the claim lock)
+            os.close(claim)  # (releases the claim lock)
 
     def _claim(self, fresh: bool):
         if os.path.exists(self.path(CLEARING)):  # an interrupted --fresh: finish it first
@@ -314,7 +324,13 @@ class RunFolder:
 
     def close(self):
         """Release the folder (also done when the process ends)."""
-        self._run_lock.close()
+        if self._run_lock is not None:
+            os.close(self._run_lock)
+            self._run_lock = None
+
+    def __del__(self):
+        if getattr(self, "_run_lock", None) is not None:
+            self.close()
 
     def record(self, **extra):
         """Add information learned after opening (a fitted model...) to ``config.json``,
