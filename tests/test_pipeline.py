@@ -38,13 +38,13 @@ def test_options_argument_equals_option_keywords_and_shares_one_program(setup):
     """A new load or U is a new leaf value, not a new program; option fields given as keywords
     (bound static by functools.partial, as sweeps do) give the same grasp."""
     tmap, vam, objs, run = setup
-    two = jax.tree_util.tree_map(lambda x: x[:2], objs)
-    a = run.jitted(tmap, vam, two, 8.0, 0.2, run.opts.replace(load=50.0))
+    a = run.jitted(tmap, vam, objs, 8.0, 0.2, run.opts.replace(load=50.0))
     n = run.jitted._cache_size()
-    b = run.jitted(tmap, vam, two, 8.0, 0.2, run.opts.replace(load=0.0, umbral=30.0))
+    b = run.jitted(tmap, vam, objs, 8.0, 0.2, run.opts.replace(load=0.0))
+    run.jitted(tmap, vam, objs, 8.0, 0.2, run.opts.replace(umbral=30.0))
     assert run.jitted._cache_size() == n
     kw = jax.jit(functools.partial(pipeline.grasp_unchecked, t_end=0.8, go_A=0.08, load=50.0))
-    c = kw(tmap, vam, two, 8.0, 0.2)
+    c = kw(tmap, vam, objs, 8.0, 0.2)
     np.testing.assert_allclose(a.force, c.force, rtol=1e-5)
     np.testing.assert_allclose(a.theta, c.theta, rtol=1e-5, atol=1e-7)
     assert np.all(np.asarray(a.force) < np.asarray(b.force))  # the load pulls the finger off
