@@ -23,6 +23,7 @@ from . import (
     displacement,
     go,
     grasp_metrics,
+    grasp_options,
     joint,
     laws,
     pipeline,
@@ -50,6 +51,7 @@ from .estimator import (
 )
 from .fused import estimate_fused
 from .go import go_progress, go_signal, go_trajectory
+from .grasp_options import GraspOptions
 from .io import load_map, load_map_labels, save_map
 from .joint import JointParams
 from .pipeline import GraspOut, grasp, learn_vam, plan_tensions
@@ -95,6 +97,7 @@ __version__ = "0.1.0"
 __all__ = [
     "Estimate",
     "GENERATORS",
+    "GraspOptions",
     "GraspOut",
     "JointParams",
     "PositionPolicy",
@@ -129,6 +132,7 @@ __all__ = [
     "go_trajectory",
     "grasp",
     "grasp_metrics",
+    "grasp_options",
     "hunt_crossley_fit",
     "invert_error",
     "joint",
