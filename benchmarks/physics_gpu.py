@@ -96,7 +96,9 @@ def build_parser():
 
 
 def tiny(args):
+    """CPU smoke sizes: every part runs; fig6 on every platform, the other parts on the first."""
     args.objects, args.seeds, args.baseline_objects = 8, 1, 8
+    args.baseline_noise = "0.1"
     # bench batch 6: the CPU physics chunk, so the sweeps' program serves the benchmark too
     args.bench_sizes, args.bench_batch, args.c_objects, args.threads = "6", 6, 6, 2
     args.dt_objects, args.speed_objects, args.speed_factors = 6, 6, "1"
@@ -217,11 +219,17 @@ def family_errors(folder, umbrals=(0.0,)):
     return out
 
 
+def _platforms(args, part):
+    """The platforms a part runs on (``--tiny``: fig6 on all, the others on the first)."""
+    names = args.platforms.split(",")
+    return names if part == "fig6" or not args.tiny else names[:1]
+
+
 def part_baselines(args, work, log):
     from sweeps import baseline_study
 
     out = {}
-    for p in args.platforms.split(","):
+    for p in _platforms(args, "baselines"):
         folder = os.path.join(work, f"baselines_{p}")
         argv = ["--platform", p, "--train-families", FAMILIES, "--test-families", FAMILIES]
         argv += ["--objects", str(args.baseline_objects), "--seeds", "1"]
@@ -271,7 +279,7 @@ def part_throughput(args, work, log):
     out = {}
     sizes = [int(x) for x in args.bench_sizes.split(",")]
     for sensing in args.sensing.split(","):
-        for p in args.platforms.split(","):
+        for p in _platforms(args, "throughput"):
             plat = load(p)
             policy, _ = _training_policy(plat, args.bench_batch, sensing)
             res = {"device": device_name(), "sensing": sensing, "mjx": {}, "c": {}}
@@ -335,7 +343,7 @@ def part_timestep(args, work, log):
 
     out = {}
     n = args.dt_objects
-    for p in args.platforms.split(","):
+    for p in _platforms(args, "timestep"):
         coarse, fine = load(p), load(p, timestep=0.00025)
         objs = sims.make_objects(jax.random.PRNGKey(7), n, FAMILIES.split(","))
         batch = min(args.bench_batch, n)
