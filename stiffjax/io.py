@@ -216,8 +216,8 @@ def _check(path, a: dict) -> None:
     row = a["row_dF"]
     if row[0] < 0 or np.any(np.diff(row) <= 0):
         bad("row_dF", "is not an increasing grid from >= 0")
-    if np.count_nonzero(a["active"]) != size or not np.all(a["active"][:size]):
-        bad("active", f"does not mark columns 0..{size - 1} (size {size}) as the active ones")
+    if np.count_nonzero(a["active"]) != size:
+        bad("active", f"marks {np.count_nonzero(a['active'])} columns active, not size = {size}")
     if not a["gap"] > 0:
         bad("gap", f"is {float(a['gap'])}, not > 0 (the unit of U)")
     if not a["gap_dtheta"] >= 0:

@@ -57,9 +57,9 @@ BAD = [
         "field active has shape (7,)",
     ),
     (
-        "active not the first columns",
-        lambda a: _edit(active=np.array([0, 1, 1, 1, 0], bool)),
-        "field active does not mark",
+        "active not size columns",
+        lambda a: _edit(active=np.array([0, 1, 1, 1, 1], bool)),
+        "field active marks 4 columns active, not size = 3",
     ),
     ("z not 2-D", lambda a: _edit(z=a["z"][0]), "field z has shape (5,)"),
     (
