@@ -155,13 +155,13 @@ def test_interrupted_add_leaves_the_map_intact(maps, tmp_path, capsys, monkeypat
     assert int(sj.load_map(m).size) == 9
 
 
-def test_concurrent_adds_lose_no_object(maps, tmp_path):
+def test_concurrent_adds_lose_no_object(learned, tmp_path):
     """Eight `stiffjax add` processes on one map at once, each with another object: the map
     ends with all eight (each add reads the map under its lock and writes before letting go),
     each column its own object's (as added one after another)."""
-    d, _, _ = maps
+    d, _ = learned  # 6 columns of 64
     m, one = tmp_path / "map.npz", tmp_path / "one.npz"
-    assert cli.main(["learn", str(d / "train.csv"), "--out", str(m), "--capacity", "16"]) == 0
+    m.write_bytes((d / "map.npz").read_bytes())
     one.write_bytes(m.read_bytes())
     drawn = jax.jit(laws.sample_objects, static_argnums=1)(jax.random.PRNGKey(21), 8)
     write_curves(tmp_path / "all.csv", drawn)

@@ -80,7 +80,7 @@ def test_csv_commands_run_as_written(tmp_path, monkeypatch, capsys):
     assert len(lines) >= 6
     write_csv_inputs(tmp_path)
     monkeypatch.chdir(tmp_path)
-    for line in lines:
+    for line in dict.fromkeys(lines):  # (the README repeats docs/cli.md's lines: run once)
         if line.startswith("stiffjax add"):  # grow a copy: the later lines read the learned map
             line = line + " --out-map grown.npz"
         run(line, capsys)
