@@ -426,6 +426,8 @@ def part_speed(args, work, log):
             for k, u in enumerate(np.asarray(umbrals)):
                 for code, name in ((None, "all"), *((v, f) for f, v in physical.CODES.items())):
                     sel = np.ones(len(keep), bool) if code is None else fam == code
+                    if not sel.any():  # (a small draw may lack a family)
+                        continue
                     rows.append({
                         "platform": p, "sensing": sensing, "speed_factor": factor,
                         "umbral_percent": float(u), "family": name, "objects": int(sel.sum()),

@@ -121,7 +121,9 @@ def test_learning_curves_match_mujoco_c_within_one_percent(plat, objs, pressed):
     """The same MJCF and parameters stepped by mj_step (float64 C) give the same curve."""
     eng = cpress.Engine(plat, N, nthread=1)
     _, c_dt = cpress.learning_curves(eng, objs, 10.0, 32)
-    rel = np.abs(pressed["cdt"] - c_dt) / c_dt
+    # (relative to the curve's span: a moving press's first rows lie within a few steps of
+    # contact, where float32 against float64 moves a crossing by a fraction of a step)
+    rel = np.abs(pressed["cdt"] - c_dt) / c_dt[:, -1:]
     assert np.nanmax(rel) < 0.01, np.nanmax(rel, axis=1)
     # and the settled force MuJoCo C reaches at MJX's ground truth
     f, st = cpress.reach(eng, objs, pressed["truth"])
@@ -333,7 +335,9 @@ def test_fig6_sweep_runs_on_physics_objects(tmp_path, monkeypatch):
     from sweeps import umbral
 
     sim = sims.load("finger", objects="physics", chunk=N)
-    monkeypatch.setattr(SP, "load", lambda name, families=None: SP.Rig(name, sim.unit, sim))
+    monkeypatch.setattr(
+        SP, "load", lambda name, families=None, sensing="moving": SP.Rig(name, sim.unit, sim)
+    )
     argv = [
         "--platform", "finger", "--families", "foam,layered,viscoelastic", "--objects", "6",
         "--seeds", "1", "--train", "3", "--umbrals", "0,1e6", "--points", "16", "--rows", "16",
