@@ -436,9 +436,14 @@ def part_speed(args, work, log):
                         "press_sim_s_per_object": float(np.mean(sim_s[sel])),
                         "acquire_wall_s_per_object": wall,
                     })  # fmt: skip
+            mine = [r for r in rows if r["sensing"] == sensing and r["speed_factor"] == factor]
             log(
-                f"[speed] {p} {sensing} x{factor:g}: median error % (U=0 | U=1e6) by family: "
-                + ", ".join(f"{r['family']} {r['error_percent_median']:.2f}" for r in rows[-8:])
+                f"[speed] {p} {sensing} x{factor:g}: median error % by family: "
+                + ", ".join(
+                    f"U={r['umbral_percent']:g} {r['family']} {r['error_percent_median']:.2f}"
+                    for r in mine
+                    if r["umbral_percent"] in (0.0, 1e6)
+                )
             )
     common.atomic_csv(os.path.join(work, "speed_study.csv"), rows, list(rows[0]))
     return {"rows": rows}
