@@ -191,6 +191,10 @@ def _crossings(was_in_contact, in_contact, prev_th, th, th0, prev_max, dF, level
     return a0, a1, top, jnp.where(hit, _cross(a0, m0, a1, top, levels), crossed)
 
 
+# The recorder fields only physics presses use (law objects carry them unchanged).
+_PHYSICS_FIELDS = ("seek", "goal", "step", "fm_acc", "pt_dth", "pt_fm", "pt_ft")
+
+
 def _init_rec(dtype=jnp.float32):
     z = jnp.zeros((), dtype)
     nan = jnp.full((), jnp.nan, dtype)
@@ -364,6 +368,7 @@ def _step(
         done=done_now,
         status=status,
         steps=rec.t + 1,
+        **{f: getattr(rec, f) for f in _PHYSICS_FIELDS},
     )
     # A done object keeps its records (and, in press mode, holds its position).
     keep = rec.done

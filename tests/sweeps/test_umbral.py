@@ -218,8 +218,8 @@ def small_calls():
 
     load = rigs.load
 
-    def small(name, families=None):
-        rig = load(name, families)
+    def small(name, families=None, sensing="moving"):
+        rig = load(name, families, sensing)
         return (
             rig if rig.sim is None else rigs.Rig(rig.name, rig.units, sims.load(name, chunk=CALL))
         )
