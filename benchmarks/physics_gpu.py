@@ -426,6 +426,8 @@ def part_speed(args, work, log):
             for k, u in enumerate(np.asarray(umbrals)):
                 for code, name in ((None, "all"), *((v, f) for f, v in physical.CODES.items())):
                     sel = np.ones(len(keep), bool) if code is None else fam == code
+                    if not sel.any():  # (a small draw may lack a family)
+                        continue
                     rows.append({
                         "platform": p, "sensing": sensing, "speed_factor": factor,
                         "umbral_percent": float(u), "family": name, "objects": int(sel.sum()),
@@ -434,9 +436,14 @@ def part_speed(args, work, log):
                         "press_sim_s_per_object": float(np.mean(sim_s[sel])),
                         "acquire_wall_s_per_object": wall,
                     })  # fmt: skip
+            mine = [r for r in rows if r["sensing"] == sensing and r["speed_factor"] == factor]
             log(
-                f"[speed] {p} {sensing} x{factor:g}: median error % (U=0 | U=1e6) by family: "
-                + ", ".join(f"{r['family']} {r['error_percent_median']:.2f}" for r in rows[-8:])
+                f"[speed] {p} {sensing} x{factor:g}: median error % by family: "
+                + ", ".join(
+                    f"U={r['umbral_percent']:g} {r['family']} {r['error_percent_median']:.2f}"
+                    for r in mine
+                    if r["umbral_percent"] in (0.0, 1e6)
+                )
             )
     common.atomic_csv(os.path.join(work, "speed_study.csv"), rows, list(rows[0]))
     return {"rows": rows}
