@@ -22,7 +22,7 @@ import numpy as np
 
 from stiffjax import laws
 from stiffjax.laws import EXPONENTIAL, Objects
-from stiffjax.validate import StiffjaxInputError, is_concrete
+from stiffjax.validate import StiffjaxInputError, family_names, is_concrete
 
 from . import physical
 
@@ -79,8 +79,9 @@ def make_objects(key, n: int, families: Sequence[str] = ("power", "exponential")
       :class:`stiffjax.laws.Objects` or :class:`sims.physical.PhysicsObjects`
       with ``[n]`` leading axes.
     """
-    if not isinstance(n, (int, np.integer)) or n < 1:
+    if not isinstance(n, (int, np.integer)) or isinstance(n, bool) or n < 1:
         fail(f"n must be a positive integer number of objects, got {n!r}.")
+    families = family_names(families)
     if object_source(families) == "physics":
         return physical.make_objects(key, int(n), tuple(families), **ranges)
     return laws.sample_objects(key, int(n), families, **ranges)

@@ -63,7 +63,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from stiffjax.validate import StiffjaxInputError, is_concrete
+from stiffjax.validate import StiffjaxInputError, family_names, is_concrete
 
 FAMILIES = ("foam", "layered", "viscoelastic")
 # Family codes continue stiffjax.laws' (0 power, 1 exponential, 2 linear), so
@@ -541,7 +541,7 @@ def make_objects(
     """
     if not isinstance(n, (int, np.integer)) or n < 1:
         fail(f"n must be a positive integer number of objects, got {n!r}.")
-    families = tuple(families)
+    families = family_names(families)
     unknown = [f for f in families if f not in FAMILIES]
     if unknown or not families:
         fail(f"unknown physics-object families {unknown or families}: choose from {FAMILIES}.")
@@ -609,7 +609,7 @@ def training_objects(n: int, families: Sequence[str] = FAMILIES, *, grid=(5, 5),
     turn, every other parameter swept by a low-discrepancy sequence (as
     :func:`stiffjax.laws.training_objects` does for the laws).
     """
-    families = tuple(families)
+    families = family_names(families)
     unknown = [f for f in families if f not in FAMILIES]
     if unknown or not families:
         fail(f"unknown physics-object families {unknown or families}: choose from {FAMILIES}.")

@@ -21,7 +21,7 @@ import numpy as np
 import stiffjax as sj
 from stiffjax import laws
 
-PLATFORMS = ("analytic", "gripper", "finger")
+from .common import SWEEP_PLATFORMS
 
 # The library is un-jitted (callers compose); a sweep calls these once per
 # chunk with concrete arrays, where eager op-by-op dispatch would cost more
@@ -255,8 +255,10 @@ def load(name: str, families=None, sensing: str = "moving") -> Rig:
     """A sweep's platform; ``families`` of the physics source (:data:`common.PHYSICS_FAMILIES`)
     load the MJX robot pressing pin beds (``sims.load(name, objects="physics")``);
     ``sensing`` (``--sensing``): how their presses are read (``"held"`` needs them)."""
-    if name not in PLATFORMS:
-        raise SystemExit(f"error: unknown platform {name!r}; choose from {', '.join(PLATFORMS)}")
+    if name not in SWEEP_PLATFORMS:
+        raise SystemExit(
+            f"error: unknown platform {name!r}; choose from {', '.join(SWEEP_PLATFORMS)}"
+        )
     from .common import check_families
 
     source = "law" if families is None else check_families(families, name)

@@ -328,6 +328,18 @@ def test_sweep_family_names_match_sims():
     assert sims.ALL_FAMILIES == laws.FAMILIES + physical.FAMILIES
 
 
+def test_object_counts_and_family_strings_are_refused_not_misread():
+    """A bare family string would be read letter by letter, a bool as the count 1."""
+    key = jax.random.PRNGKey(0)
+    with pytest.raises(ValueError, match=r"got the string 'foam' \(read as the names"):
+        sims.make_objects(key, 3, "foam")
+    with pytest.raises(ValueError, match="got the string"):
+        physical.make_objects(key, 3, "foam")
+    with pytest.raises(ValueError, match="positive integer number of objects, got True"):
+        sims.make_objects(key, True)
+    assert sims.make_objects(key, 2, ("foam",)).family.tolist() == [3, 3]
+
+
 def test_fig6_sweep_runs_on_physics_objects(tmp_path, monkeypatch):
     """python -m sweeps.umbral --platform finger --families foam,layered,viscoelastic, small:
     the sweep's presses run the fixtures' program (same platform, call shape N)."""
