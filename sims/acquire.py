@@ -225,8 +225,8 @@ def contact_points(plat: Platform, objs, *, chunk=None, batch=None):
     Returns:
       ``[n]`` float64 contact points (NaN where the search did not converge).
     """
-    n = _check_objects_for(plat, objs)
-    rows = [(id(plat), b"".join(np.asarray(f)[i].tobytes() for f in objs)) for i in range(n)]
+    _check_objects_for(plat, objs)
+    rows = [(id(plat), k) for k in object_keys(objs)]
     first: dict = {}
     for i, r in enumerate(rows):
         first.setdefault(r, i)
@@ -234,28 +234,45 @@ def contact_points(plat: Platform, objs, *, chunk=None, batch=None):
     if missing:
         idx = np.array([first[r] for r in missing])
         sub = jax.tree_util.tree_map(lambda a: np.asarray(a)[idx], objs)
-        fc = float(plat.contact_force)
-
-        def absolute(o, x):  # settled force at x past the start pose
-            f, st = _reach(plat, o, x, chunk, batch, theta0=np.zeros(len(x)))
-            return f + fc, st
-
-        x, ok = settled_truth(
-            plat,
-            sub,
-            np.full(idx.size, fc),
-            np.full(idx.size, 1e-3 * plat.stroke),
-            np.ones(idx.size, bool),
-            CONTACT_REACHES,
-            rtol=CONTACT_RTOL,
-            reach_fn=absolute,
-            bisect_every=2,
-            xtol=CONTACT_XTOL * plat.stroke,
+        x = search_contacts(
+            plat, sub, lambda o, x: _reach(plat, o, x, chunk, batch, theta0=np.zeros(len(x)))
         )
         if len(_CONTACTS) > 200_000:
             _CONTACTS.clear()
-        _CONTACTS.update(zip(missing, np.where(ok, x, np.nan)))
+        _CONTACTS.update(zip(missing, x))
     return np.array([_CONTACTS[r] for r in rows], np.float64)
+
+
+def object_keys(objs) -> list[bytes]:
+    """One key per object of a batch: its parameters' bytes (equal objects, equal keys)."""
+    n = int(np.shape(objs.family)[0])
+    return [b"".join(np.asarray(f)[i].tobytes() for f in objs) for i in range(n)]
+
+
+def search_contacts(plat: Platform, objs, reach_fn):
+    """The contact search of :func:`contact_points` on any engine: ``reach_fn(objs, x)`` gives
+    the settled ΔF at ``x`` past the start pose and the statuses; returns ``[n]`` contact points
+    (NaN where the search did not converge)."""
+    n = int(np.shape(objs.family)[0])
+    fc = float(plat.contact_force)
+
+    def absolute(o, x):  # settled force at x past the start pose
+        f, st = reach_fn(o, x)
+        return f + fc, st
+
+    x, ok = settled_truth(
+        plat,
+        objs,
+        np.full(n, fc),
+        np.full(n, 1e-3 * plat.stroke),
+        np.ones(n, bool),
+        CONTACT_REACHES,
+        rtol=CONTACT_RTOL,
+        reach_fn=absolute,
+        bisect_every=2,
+        xtol=CONTACT_XTOL * plat.stroke,
+    )
+    return np.where(ok, x, np.nan)
 
 
 def _contact_jobs(plat: Platform, objs, chunk, batch) -> dict:

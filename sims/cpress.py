@@ -403,40 +403,17 @@ def _reach(engine: Engine, objs, dtheta, theta0):
     return np.asarray(res.force_end, np.float64), np.asarray(res.status)
 
 
-def _row_keys(objs):
-    n = int(np.shape(objs.family)[0])
-    return [b"".join(np.asarray(f)[i].tobytes() for f in objs) for i in range(n)]
-
-
 def contact_points(engine: Engine, objs):
     """As :func:`sims.acquire.contact_points` on MuJoCo C (the same search, its reaches on
     this engine; kept per engine and object)."""
-    from .acquire import CONTACT_REACHES, CONTACT_RTOL, CONTACT_XTOL
+    from .acquire import object_keys, search_contacts
 
-    plat = engine.plat
-    keys = _row_keys(objs)
+    keys = object_keys(objs)
     idx = np.array([i for i, k in enumerate(keys) if k not in engine.contacts], int)
     if idx.size:
         sub = type(objs)(*(np.asarray(f)[idx] for f in objs))
-        fc = float(plat.contact_force)
-
-        def absolute(o, x):
-            f, st = _reach(engine, o, x, np.zeros(len(x)))
-            return f + fc, st
-
-        x, ok = settled_truth(
-            plat,
-            sub,
-            np.full(idx.size, fc),
-            np.full(idx.size, 1e-3 * plat.stroke),
-            np.ones(idx.size, bool),
-            CONTACT_REACHES,
-            rtol=CONTACT_RTOL,
-            reach_fn=absolute,
-            bisect_every=2,
-            xtol=CONTACT_XTOL * plat.stroke,
-        )
-        engine.contacts.update(zip((keys[i] for i in idx), np.where(ok, x, np.nan)))
+        x = search_contacts(engine.plat, sub, lambda o, x: _reach(engine, o, x, np.zeros(len(x))))
+        engine.contacts.update(zip((keys[i] for i in idx), x))
     return np.array([engine.contacts[k] for k in keys], np.float64)
 
 
