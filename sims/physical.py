@@ -536,8 +536,9 @@ def make_objects(
       :class:`PhysicsObjects` (NumPy float32 fields; pin fields ``[n, pins]``).
 
     Raises:
-      StiffjaxInputError: unknown family or range, bad grid, a range out of
-        its limits, or a draw whose springs exceed :data:`K_MAX`.
+      StiffjaxInputError: unknown family or range, bad grid, or a range out of
+        its limits.  A drawn spring above :data:`K_MAX` (the lognormal tail) is
+        held at :data:`K_MAX`.
     """
     if not isinstance(n, (int, np.integer)) or n < 1:
         fail(f"n must be a positive integer number of objects, got {n!r}.")
@@ -578,12 +579,14 @@ def make_objects(
 
 def _assemble(grid, fam, delta, pad, z, zeta, couple, layer, arm, tau, gaps, f_ref):
     scale = _nominal_scale(grid, fam, delta, pad, z, layer, gaps, f_ref)
-    k_pin = scale[:, None] * np.exp(z)
+    # a spring of the lognormal tail is held at the step's stability limit K_MAX (about one
+    # layer spring in 10^5 pins at the default ranges), so every draw is a valid bed
+    k_pin = np.minimum(scale[:, None] * np.exp(z), K_MAX)
     d_pin = 2.0 * zeta[:, None] * np.sqrt(k_pin * PIN_MASS)
     is_l, is_v = (fam == LAYERED)[:, None], (fam == VISCOELASTIC)[:, None]
-    k_layer = np.where(is_l, layer[:, None] * k_pin, 0.0)
+    k_layer = np.minimum(np.where(is_l, layer[:, None] * k_pin, 0.0), K_MAX)
     gap = np.where(is_l, gaps, 1.0)  # 1 m: a dead band the pin never leaves
-    k_arm = np.where(is_v, arm[:, None] * k_pin, 0.0)
+    k_arm = np.minimum(np.where(is_v, arm[:, None] * k_pin, 0.0), K_MAX)
     c_arm = np.where(is_v, tau[:, None] * k_arm, 1.0)  # an idle node keeps a small damper
     f32 = lambda a: np.asarray(a, np.float32)  # noqa: E731
     objs = PhysicsObjects(

@@ -328,6 +328,24 @@ def test_sweep_family_names_match_sims():
     assert sims.ALL_FAMILIES == laws.FAMILIES + physical.FAMILIES
 
 
+def test_every_default_draw_is_a_bed_the_step_keeps_stable():
+    """A GPU-sized draw (4,096 objects x 25 pins) passes check_objects: the lognormal tail's
+    rare spring above K_MAX is held at K_MAX, every other spring keeps its drawn value."""
+    objs = physical.make_objects(jax.random.fold_in(jax.random.PRNGKey(0), 0), 4096)
+    assert physical.check_objects(objs) == 4096
+    for f in ("k_pin", "k_layer", "k_arm"):
+        assert float(np.max(getattr(objs, f))) <= physical.K_MAX
+    # this key's draw has exactly one layer spring in the tail (ratio x pin above 4,000 N/m);
+    # the layer ratio of every other layered pin stays within its drawn range
+    lay = np.asarray(objs.family) == physical.LAYERED
+    ratio = np.asarray(objs.k_layer)[lay] / np.asarray(objs.k_pin)[lay]
+    held = np.isclose(np.asarray(objs.k_layer)[lay], physical.K_MAX)
+    assert held.sum() == 1
+    lo, hi = physical.DEFAULT_RANGES["layer_ratio"]
+    assert np.all((ratio[~held] >= lo * (1 - 1e-6)) & (ratio[~held] <= hi * (1 + 1e-6)))
+    assert np.all(ratio[held] < hi)
+
+
 def test_object_counts_and_family_strings_are_refused_not_misread():
     """A bare family string would be read letter by letter, a bool as the count 1."""
     key = jax.random.PRNGKey(0)
