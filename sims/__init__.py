@@ -23,14 +23,16 @@ platform::
 
 Units: ΔF in N above the first-contact force F_0 (``plat.contact_force``);
 Δθ from first contact in mm of gripper closing or degrees of finger angle.
-See :mod:`sims.platforms` (models, numerics), :mod:`sims.program` (the one
-compiled press program), :mod:`sims.acquire` (this API) and
-:mod:`sims.finger` (tension-driven finger for the joint controller).
+See :mod:`sims.platforms` (models, numerics), :mod:`sims.types` (the press's
+types), :mod:`sims.program` (the one compiled press program, batch by batch),
+:mod:`sims.press` (one object's press, step by step), :mod:`sims.scene` (the
+pin-bed scene), :mod:`sims.acquire` (this API) and :mod:`sims.finger`
+(tension-driven finger for the joint controller).
 """
 
 from stiffjax.status import Status, describe_status
 
-from . import closed_loop, physical
+from . import closed_loop, physical, scene, types
 from .acquire import (
     DEFAULT_SENSOR,
     Acquisition,
@@ -44,8 +46,9 @@ from .acquire import (
 from .closed_loop import adapt_vam_mjx, grasp_mjx, identify_force_channel, learn_vam_mjx
 from .finger import FingerObs, finger_closed_loop, finger_init, finger_rollout, finger_step
 from .objects import ALL_FAMILIES, check_objects, make_objects, object_source, stiffness
-from .physical import PhysicsObjects
-from .platforms import PLATFORMS, Platform, finger_tensions, load, object_model, physics_step
+from .platforms import PLATFORMS, Platform, finger_tensions, load, physics_step
+from .scene import object_model
+from .types import PhysicsObjects
 
 __all__ = [
     "ALL_FAMILIES",
@@ -79,6 +82,8 @@ __all__ = [
     "physical",
     "physics_step",
     "reach",
+    "scene",
     "stiffness",
     "to_stream",
+    "types",
 ]

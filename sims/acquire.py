@@ -42,7 +42,6 @@ These functions are eager wrappers (they validate concrete inputs and raise
 from __future__ import annotations
 
 import warnings
-from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -58,32 +57,9 @@ from . import physical as PH
 from . import program
 from .objects import check_objects, fail, stiffness
 from .platforms import Platform
+from .types import Acquisition
 
 DEFAULT_SENSOR = SensorModel()
-
-
-class Acquisition(NamedTuple):
-    """Everything one press of each object gives (see :func:`acquire`).
-
-    Attributes:
-      curves_dF, curves_dtheta: ``[n, points]`` the learning curve (Fig. 2).
-      samples_dF, samples_dtheta: ``[n, n_samples]`` position-control samples
-        (Eq. 1) when a policy was given, else force-control samples at
-        ``levels``.
-      truth_dtheta: ``[n]`` Δθ at which the true force reaches ``target_force``.
-      reachable: ``[n]`` bool, the press finished (all of the above valid).
-      status: ``[n]`` :class:`stiffjax.Status` bits (``stiffjax.describe_status``).
-      steps: ``[n]`` physics steps the object needed.
-    """
-
-    curves_dF: np.ndarray
-    curves_dtheta: np.ndarray
-    samples_dF: np.ndarray
-    samples_dtheta: np.ndarray
-    truth_dtheta: np.ndarray
-    reachable: np.ndarray
-    status: np.ndarray
-    steps: np.ndarray
 
 
 # ---------------------------------------------------------------- checks
@@ -315,7 +291,7 @@ def learning_curves(
         ``"raise"``.
       sensing: ``"moving"`` (the readings of a constant-speed press) or
         ``"held"`` (physics objects: every point read settled, stop by stop;
-        see :func:`sims.program._step_physics`).
+        see :func:`sims.press._step_physics`).
       chunk, batch: objects per vmap chunk and per compiled call
         (:func:`sims.program.run`; results do not depend on them).
 
@@ -333,13 +309,14 @@ def learning_curves(
     _check_force_top(plat, max_force, sensor, "max_force")
     _check_stiffness(plat, objs, max_force)
     levels = float(max_force) * np.arange(1, points + 1, dtype=np.float32) / points
+    contact = _contact_jobs(plat, objs, chunk, batch)
     jobs = program.make_jobs(
         objs,
         _key(key),
         levels=levels,
         f_safe=safe_force(plat, max_force, sensor),
         sensing=code,
-        **_contact_jobs(plat, objs, chunk, batch),
+        **contact,
     )
     res = program.run(
         plat, jobs, program.make_shared(None, sensor, plat.contact_force), chunk=chunk, batch=batch
@@ -513,12 +490,13 @@ def ground_truth(
     _check_stiffness(plat, objs, target)
     lo = 0.97 * target  # a second level just below gives the local slope for refinement
     truth = np.stack([target, lo], axis=1)
+    contact = _contact_jobs(plat, objs, chunk, batch)
     jobs = program.make_jobs(
         objs,
         jax.random.PRNGKey(0),
         truth=truth,
         f_safe=np.minimum(1.2 * target + 0.5 + plat.contact_force, plat.force_limit),
-        **_contact_jobs(plat, objs, chunk, batch),
+        **contact,
     )
     res = program.run(
         plat, jobs, program.make_shared(None, IDEAL, plat.contact_force), chunk=chunk, batch=batch
@@ -759,6 +737,7 @@ def acquire(
         policy is not None
     ):  # Eq. 1 may place a sample above the curve's top: allow the sensor's range
         f_safe = max(f_safe, min(sensor.saturation, plat.force_limit))
+    contact = _contact_jobs(plat, objs, chunk, batch)
     jobs = program.make_jobs(
         objs,
         _key(key),
@@ -768,7 +747,7 @@ def acquire(
         f_safe=f_safe,
         sensing=code,
         stop_dF=float(max_force) / points,
-        **_contact_jobs(plat, objs, chunk, batch),
+        **contact,
     )
     res = program.run(plat, jobs, shared, chunk=chunk, max_steps=max_steps, batch=batch)
     status = np.asarray(res.status)

@@ -34,7 +34,7 @@ import re
 
 import numpy as np
 
-from . import cpress
+from . import cpress, scene
 from . import physical as PH
 from .platforms import Platform, load
 
@@ -45,7 +45,7 @@ def _direct_solref(xml: str, damping: float = 1.0) -> str:
     """The pad contacts' solref written directly (``-K -B``), the same stiffness and
     ``damping`` times the velocity term (MuJoCo divides a direct K by dmax^2 and B by dmax,
     as it does a time constant's 1/tc^2 and 2/tc)."""
-    tc, ratio = PH.SOLREF
+    tc, ratio = scene.SOLREF
     k, b = 1.0 / (tc**2 * ratio**2), 2.0 * damping / tc
     return xml.replace(f'solref="{tc:g} {ratio:g}"', f'solref="{-k:.8g} {-b:.8g}"')
 
@@ -97,7 +97,7 @@ def decompose(platform: str = "finger", objs=None, level: float = 5.0, nthread: 
         all_ = PH.training_objects(12)
         keep = np.flatnonzero(np.asarray(all_.family) != PH.VISCOELASTIC)
         objs = PH.PhysicsObjects(*(np.asarray(f)[keep] for f in all_))
-    xml = PH.scene_xml(platform, plat.grid)
+    xml = scene.scene_xml(platform, plat.grid)
     base = press_bias(plat, objs, level, nthread=nthread)
     half = press_bias(plat, objs, level, xml=_direct_solref(xml, 0.5), nthread=nthread)
     share = {

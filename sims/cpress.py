@@ -1,7 +1,7 @@
 """The press program on MuJoCo C: the same presses, reaches and truth on ``mujoco.batch``.
 
 A NumPy port of :mod:`sims.program` for physics objects (pin beds): the
-same MJCF (:func:`sims.physical.scene_xml`), the same per-object parameters
+same MJCF (:func:`sims.scene.scene_xml`), the same per-object parameters
 (written into per-simulation model fields, ``mujoco.batch.Batch.expand``),
 the same controller, recorder and termination rules, stepped by
 ``mujoco.mj_step`` on a thread pool (``mujoco.batch``: bit-identical to a loop
@@ -24,11 +24,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import physical as PH
-from . import program
+from . import program, scene
 from .acquire import settled_truth
 from .objects import fail
 from .platforms import Platform
+from .press import STOP_GROWTH, STOP_MAX, STOP_MIN
+from .types import PhysicsObjects
 
 
 def _np(x):
@@ -44,7 +45,7 @@ class Engine:
       capacity: most simulations of one call.
       nthread: threads (0: every CPU).
       xml: another MJCF of the same scene (same bodies, joints and tendons: a variant of
-        :func:`sims.physical.scene_xml`, e.g. :mod:`sims.bias`'s).
+        :func:`sims.scene.scene_xml`, e.g. :mod:`sims.bias`'s).
     """
 
     def __init__(self, plat: Platform, capacity: int, nthread: int = 0, xml: str | None = None):
@@ -54,25 +55,25 @@ class Engine:
         if not plat.physics:
             fail("sims.cpress runs physics platforms: sims.load(name, objects='physics').")
         self.plat = plat
-        xml = PH.scene_xml(plat.name, plat.grid) if xml is None else xml
+        xml = scene.scene_xml(plat.name, plat.grid) if xml is None else xml
         self.model = mujoco.MjModel.from_xml_string(xml)
         self.model.opt.timestep = plat.dt
         self.capacity = int(capacity)
         self.batch = mjbatch.Batch(self.model, nsim=self.capacity, nthread=nthread)
-        self.fields = {f: self.batch.expand(f) for f in PH.MODEL_FIELDS}
-        self.base = {f: np.array(getattr(self.model, f)) for f in PH.MODEL_FIELDS}
+        self.fields = {f: self.batch.expand(f) for f in scene.MODEL_FIELDS}
+        self.base = {f: np.array(getattr(self.model, f)) for f in scene.MODEL_FIELDS}
         self.qpos, self.qvel = self.batch.bind("qpos"), self.batch.bind("qvel")
         self.ctrl = self.batch.bind("ctrl")
         self.qfrc_constraint = self.batch.bind("qfrc_constraint")
         self.nthread = self.batch.nthread
         self.contacts = {}  # object parameters -> contact point (contact_points)
 
-    def load(self, objs: PH.PhysicsObjects):
+    def load(self, objs: PhysicsObjects):
         """Write each object's parameters into its simulation's model fields."""
         n = int(np.shape(objs.family)[0])
         for i in range(n):
-            one = PH.PhysicsObjects(*(np.asarray(x)[i] for x in objs))
-            vals = PH.model_fields(self.plat.layout, self.base, one, xp=np)
+            one = PhysicsObjects(*(np.asarray(x)[i] for x in objs))
+            vals = scene.model_fields(self.plat.layout, self.base, one, xp=np)
             for f, v in vals.items():
                 self.fields[f][i] = v
 
@@ -131,7 +132,7 @@ def _start(engine: Engine, ids):
 
 
 def _crossings(run, a0, m0, a1, top, levels, crossed):
-    """:func:`sims.program._crossings` over simulations: the Δθ where the segment
+    """:func:`sims.press._crossings` over simulations: the Δθ where the segment
     (a0, m0)-(a1, top) first reaches each level (rows where ``run``)."""
     hit = run[:, None] & np.isnan(crossed) & (top[:, None] >= levels)
     x = _cross(a0[:, None], m0[:, None], a1[:, None], top[:, None], levels)
@@ -142,7 +143,7 @@ def run(
     engine: Engine, jobs: program.PressJob, shared: program.PressShared, max_steps=None, seed=0
 ) -> program.PressResult:
     """Run a batch of jobs (``program.make_jobs``) on MuJoCo C: the press program's rules
-    for physics objects (:func:`sims.program._step_physics`).
+    for physics objects (:func:`sims.press._step_physics`).
 
     Args:
       engine: an :class:`Engine` with ``capacity >= n``.
@@ -158,7 +159,7 @@ def run(
     n = int(np.shape(jobs.mode)[0])
     if n > engine.capacity:
         fail(f"{n} jobs exceed the engine's capacity {engine.capacity}.")
-    jobs = program.fill_defaults(plat, jobs)
+    jobs = program.bind_jobs(plat, jobs)
     engine.load(jobs.objs)
     b = engine.batch
     ids = np.arange(n)
@@ -195,13 +196,13 @@ def run(
     done, status, steps = np.zeros(n, bool), np.zeros(n, int), np.zeros(n, int)
     budget = -(-int(max_steps or plat.max_steps) // program.BLOCK) * program.BLOCK
     load = np.zeros((n, len(plat.dof_act)))
-    smin, smax = program.STOP_MIN * plat.stroke, program.STOP_MAX * plat.stroke
-    growth = program.STOP_GROWTH
+    smin, smax = STOP_MIN * plat.stroke, STOP_MAX * plat.stroke
+    growth = STOP_GROWTH
     for t in range(budget):
         live = np.flatnonzero(~done & (t < job_budget))
         if live.size == 0:
             break
-        # ---- reference (program._step_physics)
+        # ---- reference (press._step_physics)
         moving = ~is_reach & ~seek & ~held_mode
         goal_dth = np.where(is_reach, target, np.where(seek, 0.0, goal_h))
         goal = (th0 + goal_dth) / plat.scale

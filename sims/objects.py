@@ -76,7 +76,7 @@ def make_objects(key, n: int, families: Sequence[str] = ("power", "exponential")
         the ranges of :data:`sims.physical.DEFAULT_RANGES`.
 
     Returns:
-      :class:`stiffjax.laws.Objects` or :class:`sims.physical.PhysicsObjects`
+      :class:`stiffjax.laws.Objects` or :class:`sims.types.PhysicsObjects`
       with ``[n]`` leading axes.
     """
     if not isinstance(n, (int, np.integer)) or isinstance(n, bool) or n < 1:

@@ -21,55 +21,40 @@ solimp's sigmoid).  The gripper squeezes two such faces, each pushing back
 with ``law(2 δ_face)``, so a symmetric squeeze of ``δ = δ_l + δ_r`` meets
 ``law(δ)`` on both pads.
 
-Numerics (probed with MuJoCo C, then in MJX, on the object ranges of
-:func:`stiffjax.laws.sample_objects`): dt = 1 ms with ``implicitfast``.
-2 ms is stable but its presses read up to 7 % off settled forces on the
-stiffest objects (contact softness grows as solref's 2·dt time constant),
-against 1.3 % at 1 ms, so 1 ms is the largest timestep kept.  Object faces
-weigh 20 g: lighter ones make the contact softer, heavier ones add inertia
-to the readings.  Frictionless contacts (condim 1), solref time constant
-2·dt, impedance 0.99-0.999: pad penetration ~20 µm at 10 N.  float32 (the
-JAX default) leaves a ~0.1 % jitter on settled forces; reaches average it.
+Numerics: dt = 1 ms with ``implicitfast`` (2 ms is stable but its moving
+presses read further from settled forces on the stiffest objects, as the
+contact softness grows with solref's 2·dt time constant).  Object faces weigh
+20 g: lighter ones make the contact softer, heavier ones add inertia to the
+readings.  Frictionless contacts (condim 1), solref time constant 2·dt,
+impedance 0.99-0.999.  float32 (the JAX default) leaves a ~0.1 % jitter on
+settled forces; reaches average it.
 
 Press speed (:func:`press_speeds`): a constant-speed press reads the law up
 to errors set mostly by the *force rate* (the servo's one-step
-load-compensation lag and the face's inertia), not by the speed itself:
-pressing a soft object at the stiff objects' speed only costs steps (a
-12 mm object took 120 steps against 20 for a 2 mm one, and a vmapped chunk
-runs until its slowest object is done).  Each object therefore presses at
-``press_speed`` scaled by its compliance, ``δ(speed_force) / speed_travel``
-(at least 1, at most ``press_speed_max / press_speed``), so every object
-softer than ``speed_travel`` [mm at 10 N] meets about the force rate of one
-``speed_travel`` soft and takes about as many steps: at most 53 on the
-sampled range (mean 44) instead of 123 (mean 60).  Measured on 256 objects
-of each platform (ideal sensor, Δθ against :mod:`stiffjax.laws`): curve and
-ground-truth errors unchanged or lower (median 0.40 -> 0.37 % gripper,
-0.16 -> 0.15 % finger; maxima unchanged).  What does grow is the contact
-transient: at first touch the force rate jumps from 0 to k(0)·v, the servo
-lags one step, and θ_0 comes out later by up to ~0.09 of a step, i.e. in
-proportion to the speed.  It shows on the first points of near-linear soft
-exponential objects (k(0) large): their first curve point and first position
-sample (a fixed Δθ, 0.5-0.9 here) read up to 1.2 % further off (-0.7 -> -1.9 %
-at worst; sample maxima: gripper 1.95 % unchanged, finger 1.43 -> 1.90 %;
-first-point maxima, set by stiff objects, unchanged at 9.99 % / 9.78 %).
-``speed_travel`` 4 mm (<= 43 steps) moved those first samples further (p95
-+9 % / +22 %), 6 mm (<= 63 steps) less.  Changing speed *within* a press is
-no way out: the 20 g face's inertia reads m·a (0.02 N per m/s²).
+load-compensation lag and the face's inertia), not by the speed itself, and a
+vmapped chunk runs until its slowest object is done.  Each object therefore
+presses at ``press_speed`` scaled by its compliance, ``δ(speed_force) /
+speed_travel`` (at least 1, at most ``press_speed_max / press_speed``), so
+every object softer than ``speed_travel`` [mm at 10 N] meets about the force
+rate of one ``speed_travel`` soft and takes about as many steps.  What grows
+with the speed is the contact transient: at first touch the force rate jumps
+from 0 to k(0)·v, the servo lags one step, and θ_0 comes out later by a
+fraction of a step, in proportion to the speed (it shows on the first curve
+point and first position sample of near-linear soft exponential objects).
+Changing speed *within* a press is no way out: the 20 g face's inertia reads
+m·a (0.02 N per m/s²).
 
 Physics objects (:mod:`sims.physical`): ``load(name, objects="physics")``
-is the same robot pressing a pin bed (``sims.physical.scene_xml``): the
+is the same robot pressing a pin bed (the scene of :mod:`sims.scene`): the
 object is MuJoCo bodies, passive springs, dampers and friction contacts, its
-parameters batched into the ``mjx.Model`` (:func:`object_model`), and no
-force law is evaluated while it is pressed.  Its force channel is the
+parameters batched into the ``mjx.Model`` (:func:`sims.scene.object_model`),
+and no force law is evaluated while it is pressed.  Its force channel is the
 constraint force on the actuated joints (what a joint torque sensor reads:
 the gripper's mean finger load; the finger's hinge torque over the 10 cm
 lever), its press runs at ``press_speed`` for every object (there is no law
 to scale the speed by), gravity is on (the robot compensates its own
-weight), and the pad/pin contacts have friction (condim 3, pyramidal) and
-are softer than the law models' (time constant 6 ms, impedance 0.9-0.95,
-8 Newton iterations: with the law models' contacts the redundant friction
-rows of 1 g pins are not resolved and the reading chatters by newtons; see
-:mod:`sims.physical`).
+weight), and the pad/pin contacts have friction on an elliptic cone with
+their own solref / solimp (:data:`sims.scene.SOLREF`, :data:`sims.scene.SOLIMP`).
 
 Controllers (pure JAX, one step at a time):
 
@@ -91,7 +76,6 @@ import functools
 import io
 import os
 import sys
-from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -99,8 +83,11 @@ import numpy as np
 
 from stiffjax import laws
 
-from . import physical as PH
+from . import scene
 from .objects import fail
+from .physical import check_grid
+from .scene import object_model
+from .types import StepOut
 
 _HERE = os.path.dirname(os.path.abspath(__file__))
 
@@ -181,10 +168,8 @@ class Platform:
         on an accelerator.
       max_steps: step budget of one program (press or reach).
       settle_steps: consecutive in-tolerance steps that declare a reach
-        settled; the force reported is their mean.  10 (was 20): the
-        position tolerance is met before the window starts, and on 2,560
-        sweep-like reaches the settled forces moved by 0.017 % (median),
-        0.09 % at most, within the float32 jitter, for 10 fewer steps each.
+        settled; the force reported is their mean (the position tolerance is
+        met before the window starts).
       stall_steps: consecutive steps a reach may spend off target with its
         actuators at their limit before it is declared stalled (flagged
         ``NOT_SETTLED``, the outcome it had when it ran out its step budget).
@@ -222,7 +207,7 @@ class Platform:
     obj_gain: float  # mm of law deformation per model unit of object joint
     objects: str = "law"  # "law" (a force law through qfrc_applied) or "physics" (a pin bed)
     grid: tuple = ()  # physics: pins per side of the bed
-    layout: object = None  # physics: the bed's sims.physical.Layout
+    layout: object = None  # physics: the bed's sims.types.Layout
     lever: float = 0.0  # finger + physics: tip lever [m] the hinge torque is read over
     rest_speed: float = 0.0  # physics: at rest below this speed [m/s] (see at_rest)
     moving_steps: int = 0  # physics: step budget of a reach or a moving press
@@ -399,11 +384,11 @@ def _load_cached(name: str, overrides: tuple, objects: str = "law", grid: tuple 
     over = dict(overrides)
     timestep = over.pop("timestep", None)
     if objects == "physics":
-        mj = PH.mj_model(name, grid)
-        layout = PH.layout_of(mj, name, grid)
+        mj = scene.mj_model(name, grid)
+        layout = scene.layout_of(mj, name, grid)
         cfg.update(_PHYSICS)
         if timestep is not None:  # the same physics on a finer step: step counts scale
-            mj = mujoco.MjModel.from_xml_string(PH.scene_xml(name, grid))
+            mj = mujoco.MjModel.from_xml_string(scene.scene_xml(name, grid))
             ratio = float(mj.opt.timestep) / float(timestep)
             mj.opt.timestep = float(timestep)
             for k in ("max_steps", "moving_steps", "settle_steps", "stall_steps"):
@@ -412,7 +397,7 @@ def _load_cached(name: str, overrides: tuple, objects: str = "law", grid: tuple 
         cfg["obj_gain"] = 1000.0
         extra = dict(objects="physics", grid=grid, layout=layout)
         if name == "finger":
-            extra["lever"] = float(PH.APEX["finger"][0])
+            extra["lever"] = float(scene.APEX["finger"][0])
     else:
         mj = mujoco.MjModel.from_xml_path(os.path.join(_HERE, f"{name}.xml"))
     if objects == "physics":  # a pin bed has ~50 DoFs and 25 contacts per object
@@ -466,7 +451,7 @@ def load(name: str, objects: str = "law", grid=(5, 5), **overrides) -> Platform:
         fail(f"unknown platform {name!r}: choose one of {PLATFORMS}.")
     if objects not in ("law", "physics"):
         fail(f"objects must be 'law' or 'physics', got {objects!r}.")
-    grid = PH.check_grid(grid) if objects == "physics" else ()
+    grid = check_grid(grid) if objects == "physics" else ()
     allowed = set(_DEFAULTS[name]) - {"joints_act", "joints_obj", "obj_gain"}
     if objects == "physics":
         allowed |= {"timestep", "rest_speed"}
@@ -482,14 +467,6 @@ def load(name: str, objects: str = "law", grid=(5, 5), **overrides) -> Platform:
     return _load_cached(name, tuple(sorted(overrides.items())), objects, grid)
 
 
-class StepOut(NamedTuple):
-    """What one physics step reports (all scalars, API units)."""
-
-    theta: jax.Array  # displacement at the start of the step (API units)
-    force: jax.Array  # true contact force measured during the step [N]
-    delta: jax.Array  # object deformation at the start of the step [mm]
-
-
 def physics_step(plat: Platform, d, objs, ctrl, model=None):
     """One MJX step: apply the object's law (law objects) and the controls, integrate.
 
@@ -502,10 +479,10 @@ def physics_step(plat: Platform, d, objs, ctrl, model=None):
       plat: the platform.
       d: ``mjx.Data`` of one object.
       objs: that object's :class:`stiffjax.laws.Objects` or
-        :class:`sims.physical.PhysicsObjects` (one object's fields).
+        :class:`sims.types.PhysicsObjects` (one object's fields).
       ctrl: ``[nu]`` actuator controls (N for both platforms).
       model: physics objects: the object's ``mjx.Model``
-        (:func:`object_model`; built here when not given).
+        (:func:`sims.scene.object_model`; built here when not given).
 
     Returns:
       ``(new data, StepOut)``.
@@ -551,17 +528,6 @@ def press_speeds(plat: Platform, objs):
         travel / plat.speed_travel, 1.0, max(1.0, plat.press_speed_max / plat.press_speed)
     )
     return plat.press_speed * ratio
-
-
-def object_model(plat: Platform, objs):
-    """The ``mjx.Model`` of one physics object: the platform's pin-bed model
-    with the object's parameters in :data:`sims.physical.MODEL_FIELDS`.
-
-    Under ``vmap`` over objects those fields are batched and every other
-    field is shared, so a batch of different objects runs as one program.
-    """
-    fields = PH.model_fields(plat.layout, PH.base_fields(plat.model), objs, jnp)
-    return plat.model.tree_replace(fields)
 
 
 def initial_data(plat: Platform, speed=None):

@@ -183,16 +183,16 @@ def filmstrip(platform: str, out: str, frames: int = 5, size=(240, 320)) -> str 
         import mujoco
 
         import sims
-        from sims import physical
+        from sims import physical, scene
     except ImportError as e:  # pragma: no cover
         print(f"filmstrip: MuJoCo unavailable ({e}); skipped", file=sys.stderr)
         return None
     plat = sims.load(platform, objects="physics")
     objs = physical.training_objects(3, ("foam",))
-    one = physical.PhysicsObjects(*(np.asarray(x)[1] for x in objs))
-    m = mujoco.MjModel.from_xml_string(physical.scene_xml(platform, plat.grid))
-    base = {f: np.array(getattr(m, f)) for f in physical.MODEL_FIELDS}
-    for f, v in physical.model_fields(plat.layout, base, one, xp=np).items():
+    one = sims.PhysicsObjects(*(np.asarray(x)[1] for x in objs))
+    m = mujoco.MjModel.from_xml_string(scene.scene_xml(platform, plat.grid))
+    base = {f: np.array(getattr(m, f)) for f in scene.MODEL_FIELDS}
+    for f, v in scene.model_fields(plat.layout, base, one, xp=np).items():
         getattr(m, f)[...] = v
     try:
         renderer = mujoco.Renderer(m, height=size[0], width=size[1])
@@ -215,7 +215,7 @@ def filmstrip(platform: str, out: str, frames: int = 5, size=(240, 320)) -> str 
         d.qvel[plat.dof_act[0]] = v
     d.qvel[mid] = v * (plat.lever if platform == "finger" else 1.0)
     cam = mujoco.MjvCamera()
-    cam.lookat[:] = physical.APEX[platform]
+    cam.lookat[:] = scene.APEX[platform]
     cam.distance = 0.07
     cam.azimuth, cam.elevation = (150.0, -20.0) if platform == "gripper" else (120.0, -25.0)
     # press until 12 N (or 0.7 of the stroke), then render evenly spaced frames

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 import sims
-from sims import cpress, physical, program
+from sims import cpress, physical, program, scene
 from stiffjax import laws
 from stiffjax.sensor import IDEAL
 
@@ -168,7 +168,7 @@ def test_settled_force_does_not_depend_on_friction(plat, objs, pressed, monkeypa
     depth = pressed["theta0"] + pressed["truth"]  # from the start pose: ~5 N
     forces = []
     for mu in (0.25, 1.0):
-        monkeypatch.setattr(physical, "FRICTION", mu)
+        monkeypatch.setattr(scene, "FRICTION", mu)
         eng = cpress.Engine(plat, N, nthread=1)
         f, st = cpress.reach(eng, objs, depth, theta0=np.zeros(N))
         assert np.all(st == 0)

@@ -418,7 +418,7 @@ def test_finger_tension_rollout_torque_balance_and_cocontraction(objs):
 
 
 def test_batched_like_keeps_every_value_under_vmap_and_outside():
-    from sims.program import _batched_like
+    from sims.press import _batched_like
 
     tree = (jnp.array([-0.0, jnp.nan, 1.5]), jnp.array(3, jnp.int32), jnp.array(True))
     out = jax.vmap(lambda r: _batched_like(r, tree))(jnp.arange(4))
