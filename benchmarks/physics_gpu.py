@@ -123,7 +123,7 @@ def device_name():
     return f"{d.platform}:{getattr(d, 'device_kind', '?')}"
 
 
-def load(name, **kw):
+def physics_platform(name, **kw):
     import sims
 
     return sims.load(name, objects="physics", **kw)
@@ -187,7 +187,7 @@ def family_errors(folder, umbrals=(0.0,)):
     with open(os.path.join(folder, "config.json")) as f:
         opts = json.load(f)["options"]
     args = argparse.Namespace(**opts)
-    plat = rigs.load(args.platform, tuple(args.families.split(",")))
+    plat = rigs.load_rig(args.platform, tuple(args.families.split(",")))
     units = os.path.join(folder, "units")
     parts = [dict(np.load(p)) for p in sorted(glob.glob(os.path.join(units, "est_g*_of*.npz")))]
     est = {k: np.concatenate([p[k] for p in parts]) for k in ("dtheta", "umbral")}
@@ -280,7 +280,7 @@ def part_throughput(args, work, log):
     sizes = [int(x) for x in args.bench_sizes.split(",")]
     for sensing in args.sensing.split(","):
         for p in _platforms(args, "throughput"):
-            plat = load(p)
+            plat = physics_platform(p)
             policy, _ = _training_policy(plat, args.bench_batch, sensing)
             res = {"device": device_name(), "sensing": sensing, "mjx": {}, "c": {}}
             for n in sizes:
@@ -315,7 +315,7 @@ def part_throughput(args, work, log):
             pol = jax.tree_util.tree_map(np.asarray, policy)
             eng = cpress.Engine(plat, nc, nthread=args.threads)
             t = time.time()
-            c = cpress.acquire(
+            c = cpress.c_acquire(
                 eng, objs, policy=pol, n=3, points=32, target_force=5.0, sensing=sensing
             )
             run = time.time() - t
@@ -344,7 +344,7 @@ def part_timestep(args, work, log):
     out = {}
     n = args.dt_objects
     for p in _platforms(args, "timestep"):
-        coarse, fine = load(p), load(p, timestep=0.00025)
+        coarse, fine = physics_platform(p), physics_platform(p, timestep=0.00025)
         objs = sims.make_objects(jax.random.PRNGKey(7), n, FAMILIES.split(","))
         batch = min(args.bench_batch, n)
         res = {}
@@ -394,7 +394,7 @@ def part_speed(args, work, log):
 
     p = args.platforms.split(",")[0]
     n = args.speed_objects
-    base = load(p)
+    base = physics_platform(p)
     objs = sims.make_objects(jax.random.PRNGKey(11), n, FAMILIES.split(","))
     targets = np.asarray(10.0 * jax.random.uniform(jax.random.PRNGKey(12), (n,), minval=0.1,
                                                     maxval=0.95))  # fmt: skip
@@ -404,7 +404,7 @@ def part_speed(args, work, log):
     rows = []
     for sensing in args.sensing.split(","):
         for factor in (float(x) for x in args.speed_factors.split(",")):
-            plat = load(p, press_speed=factor * base.press_speed)
+            plat = physics_platform(p, press_speed=factor * base.press_speed)
             train = physical.training_objects(8)
             cdF, cdt = sims.learning_curves(plat, train, 10.0, 32, batch=batch, sensing=sensing)
             tmap = sj.learn_map(cdF, cdt, rows=64, capacity=8 + n)

@@ -79,7 +79,7 @@ def _check_objects_for(plat: Platform, objs) -> int:
                 "draw them with sims.make_objects(key, n, families=('foam', 'layered', "
                 "'viscoelastic')), or load the law platform for law objects."
             )
-        return PH.check_objects(objs, grid=plat.grid)
+        return PH.check_beds(objs, grid=plat.grid)
     if PH.is_physics(objs):
         fail(
             f"physics objects need the pin-bed platform: sims.load({plat.name!r}, "
@@ -118,7 +118,7 @@ def _check_stiffness(plat: Platform, objs: Objects, top):
     """Reject objects too stiff for the timestep at the top of their press.
 
     Law objects only: a physics object's springs are bounded where it is
-    made (:func:`sims.physical.check_objects`), and it has no law to ask."""
+    made (:func:`sims.physical.check_beds`), and it has no law to ask."""
     if plat.physics:
         return
     force = np.asarray(top, np.float32) + np.float32(plat.contact_force)

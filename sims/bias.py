@@ -68,13 +68,13 @@ def press_bias(
     """
     n = int(np.shape(objs.family)[0])
     ref = cpress.Engine(plat, n, nthread=nthread)
-    th0 = cpress.contact_points(ref, objs)
+    th0 = cpress.c_contact_points(ref, objs)
     eng = ref if xml is None else cpress.Engine(plat, n, nthread=nthread, xml=xml)
     pressed = objs if press_objs is None else press_objs
-    dF, dth = cpress.learning_curves(eng, pressed, 2.0 * level, points, theta0=th0)
+    dF, dth = cpress.c_learning_curves(eng, pressed, 2.0 * level, points, theta0=th0)
     row = int(np.argmin(np.abs(dF[0] - level)))
     ok = np.isfinite(dth[:, row])
-    f, st = cpress.reach(ref, objs, np.where(ok, dth[:, row], 0.0), theta0=th0)
+    f, st = cpress.c_reach(ref, objs, np.where(ok, dth[:, row], 0.0), theta0=th0)
     return np.where((st == 0) & ok, dF[0, row] / (f + 1e-12) - 1.0, np.nan)
 
 
@@ -138,16 +138,16 @@ def penetration(platform: str = "finger", objs=None, target: float = 5.0, nthrea
     objs = PH.training_objects(12) if objs is None else objs
     n = int(np.shape(objs.family)[0])
     eng = cpress.Engine(plat, n, nthread=nthread)
-    th0 = cpress.contact_points(eng, objs)
+    th0 = cpress.c_contact_points(eng, objs)
     truth, ok = settled_truth(
         plat,
         objs,
         np.full(n, target),
         np.full(n, np.nan),
         np.isfinite(th0),
-        reach_fn=lambda o, x: cpress.reach(eng, o, x),
+        reach_fn=lambda o, x: cpress.c_reach(eng, o, x),
     )
-    cpress.reach(eng, objs, np.where(ok, truth, 0.0), theta0=th0)
+    cpress.c_reach(eng, objs, np.where(ok, truth, 0.0), theta0=th0)
     pen = np.full(n, np.nan)
     for i in range(n):
         m, d = eng.batch.get_model(i), eng.batch.get_data(i)

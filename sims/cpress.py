@@ -18,6 +18,12 @@ The controller and recorder run vectorised in NumPy between steps (the
 step, not the bookkeeping, dominates for these models).  Sensor noise, when
 asked for, comes from NumPy's generator, so noisy readings differ from
 MJX's draw by draw.
+
+Its functions are the MuJoCo C counterparts of the MJX ones, named with a
+``c_`` prefix: :func:`c_run` (:func:`sims.program.run`), :func:`c_contact_points`
+(:func:`sims.acquire.contact_points`), :func:`c_reach` (:func:`sims.acquire.reach`),
+:func:`c_learning_curves` (:func:`sims.acquire.learning_curves`) and :func:`c_acquire`
+(:func:`sims.acquire.acquire`).
 """
 
 from __future__ import annotations
@@ -68,7 +74,7 @@ class Engine:
         self.nthread = self.batch.nthread
         self.contacts = {}  # object parameters -> contact point (contact_points)
 
-    def load(self, objs: PhysicsObjects):
+    def set_objects(self, objs: PhysicsObjects):
         """Write each object's parameters into its simulation's model fields."""
         n = int(np.shape(objs.family)[0])
         for i in range(n):
@@ -139,7 +145,7 @@ def _crossings(run, a0, m0, a1, top, levels, crossed):
     return np.where(hit, x, crossed)
 
 
-def run(
+def c_run(
     engine: Engine, jobs: program.PressJob, shared: program.PressShared, max_steps=None, seed=0
 ) -> program.PressResult:
     """Run a batch of jobs (``program.make_jobs``) on MuJoCo C: the press program's rules
@@ -160,7 +166,7 @@ def run(
     if n > engine.capacity:
         fail(f"{n} jobs exceed the engine's capacity {engine.capacity}.")
     jobs = program.bind_jobs(plat, jobs)
-    engine.load(jobs.objs)
+    engine.set_objects(jobs.objs)
     b = engine.batch
     ids = np.arange(n)
     b.reset(ids=ids)
@@ -375,7 +381,7 @@ def run(
 
 
 def _chunks(engine, jobs, shared, max_steps=None, seed=0):
-    """:func:`run` over a batch larger than the engine, in capacity-sized parts."""
+    """:func:`c_run` over a batch larger than the engine, in capacity-sized parts."""
     n = int(np.shape(jobs.mode)[0])
     outs = []
     for i in range(0, n, engine.capacity):
@@ -387,7 +393,7 @@ def _chunks(engine, jobs, shared, max_steps=None, seed=0):
                 for x in jobs
             )
         )
-        outs.append(run(engine, part, shared, max_steps, seed + i))
+        outs.append(c_run(engine, part, shared, max_steps, seed + i))
     return program.PressResult(*(np.concatenate(parts) for parts in zip(*outs)))
 
 
@@ -404,7 +410,7 @@ def _reach(engine: Engine, objs, dtheta, theta0):
     return np.asarray(res.force_end, np.float64), np.asarray(res.status)
 
 
-def contact_points(engine: Engine, objs):
+def c_contact_points(engine: Engine, objs):
     """As :func:`sims.acquire.contact_points` on MuJoCo C (the same search, its reaches on
     this engine; kept per engine and object)."""
     from .acquire import object_keys, search_contacts
@@ -418,10 +424,10 @@ def contact_points(engine: Engine, objs):
     return np.array([engine.contacts[k] for k in keys], np.float64)
 
 
-def reach(engine: Engine, objs, dtheta, theta0=None):
+def c_reach(engine: Engine, objs, dtheta, theta0=None):
     """Settled ΔF reached at each Δθ (as :func:`sims.reach`) and the statuses
-    (``theta0``: the contact points, default :func:`contact_points`)."""
-    theta0 = contact_points(engine, objs) if theta0 is None else theta0
+    (``theta0``: the contact points, default :func:`c_contact_points`)."""
+    theta0 = c_contact_points(engine, objs) if theta0 is None else theta0
     return _reach(engine, objs, dtheta, theta0)
 
 
@@ -434,12 +440,12 @@ def _shared(policy, sensor, plat):
     return jax.tree_util.tree_map(np.asarray, sh)
 
 
-def learning_curves(
+def c_learning_curves(
     engine: Engine, objs, max_force=10.0, points=32, sensor=None, sensing="moving", theta0=None
 ):
     """As :func:`sims.learning_curves` (ideal sensor by default): ``(dF, dtheta)``, NaN rows
     where the press did not finish."""
-    theta0 = contact_points(engine, objs) if theta0 is None else theta0
+    theta0 = c_contact_points(engine, objs) if theta0 is None else theta0
     levels = float(max_force) * np.arange(1, points + 1) / points
     jobs = program.make_jobs(
         objs,
@@ -455,7 +461,7 @@ def learning_curves(
     return np.broadcast_to(levels, dth.shape).copy(), dth
 
 
-def acquire(
+def c_acquire(
     engine: Engine,
     objs,
     *,
@@ -481,7 +487,7 @@ def acquire(
     target = np.broadcast_to(np.asarray(target_force, np.float64), (n_obj,))
     curve = float(max_force) * np.arange(1, points + 1) / points
     f_safe = min(25.0, plat.force_limit)
-    theta0 = contact_points(engine, objs)
+    theta0 = c_contact_points(engine, objs)
     jobs = program.make_jobs(
         objs,
         np.zeros(2, np.uint32),
@@ -501,7 +507,7 @@ def acquire(
         target,
         np.asarray(res.truth_dtheta[:, 0]),
         ok,
-        reach_fn=lambda o, x: reach(engine, o, x),
+        reach_fn=lambda o, x: c_reach(engine, o, x),
     )
     return (
         np.asarray(res.levels_dtheta[:, :points]),
@@ -534,7 +540,7 @@ def cycle(engine: Engine, objs, depth, hold_s: float = 0.0):
     """
     plat = engine.plat
     n = int(np.shape(objs.family)[0])
-    engine.load(objs)
+    engine.set_objects(objs)
     b = engine.batch
     ids = np.arange(n)
     b.reset(ids=ids)

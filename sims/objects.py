@@ -62,7 +62,7 @@ def make_objects(key, n: int, families: Sequence[str] = ("power", "exponential")
 
     Law families wrap :func:`stiffjax.laws.sample_objects`; physics families
     (``"foam"``, ``"layered"``, ``"viscoelastic"``) draw pin beds with
-    :func:`sims.physical.make_objects` (press them on
+    :func:`sims.physical.sample_beds` (press them on
     ``sims.load(name, objects="physics")``).
 
     Args:
@@ -83,7 +83,7 @@ def make_objects(key, n: int, families: Sequence[str] = ("power", "exponential")
         fail(f"n must be a positive integer number of objects, got {n!r}.")
     families = family_names(families)
     if object_source(families) == "physics":
-        return physical.make_objects(key, int(n), tuple(families), **ranges)
+        return physical.sample_beds(key, int(n), tuple(families), **ranges)
     return laws.sample_objects(key, int(n), families, **ranges)
 
 

@@ -76,8 +76,8 @@ NODE_ARMATURE = 0.001  # inertia of the internal node of the arm [kg]
 GRAVITY = 9.81
 GRID_RANGE = (3, 9)  # odd pin counts per side: the pad's apex sits on the middle pin
 
-# Parameter ranges of make_objects (the defaults) and the hard limits a
-# given object must respect (stable at the 1 ms step, see check_objects).
+# Parameter ranges of sample_beds (the defaults) and the hard limits a
+# given object must respect (stable at the 1 ms step, see check_beds).
 DEFAULT_RANGES = dict(
     f_ref=10.0,
     delta_range=(2.0, 12.0),  # nominal indentation at f_ref [mm]
@@ -186,7 +186,7 @@ def _nominal_scale(grid, fam, delta_nominal, pad_radius, z, ratio_layer, gaps, f
     return f_ref / s
 
 
-def make_objects(
+def sample_beds(
     key, n: int, families: Sequence[str] = FAMILIES, *, grid=(5, 5), **ranges
 ) -> PhysicsObjects:
     """Draw ``n`` pin beds from ``key`` (families uniformly; see the module notes).
@@ -264,12 +264,12 @@ def _assemble(grid, fam, delta, pad, z, zeta, couple, layer, arm, tau, gaps, f_r
         pad_radius=f32(pad),
         delta_nominal=f32(delta),
     )
-    check_objects(objs, grid=grid)
+    check_beds(objs, grid=grid)
     return objs
 
 
 def training_objects(n: int, families: Sequence[str] = FAMILIES, *, grid=(5, 5), **ranges):
-    """``n`` training beds spread evenly over :func:`make_objects`' ranges (deterministic).
+    """``n`` training beds spread evenly over :func:`sample_beds`' ranges (deterministic).
 
     Nominal indentation on a geometric grid from stiff to soft, families in
     turn, every other parameter swept by a low-discrepancy sequence (as
@@ -312,7 +312,7 @@ def training_objects(n: int, families: Sequence[str] = FAMILIES, *, grid=(5, 5),
     )
 
 
-def check_objects(objs, name: str = "objs", grid=None) -> int:
+def check_beds(objs, name: str = "objs", grid=None) -> int:
     """Validate a batch of pin beds eagerly; return the batch size.
 
     Raises:

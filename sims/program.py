@@ -155,7 +155,7 @@ def bind_jobs(plat: Platform, jobs: PressJob) -> PressJob:
     """The jobs as ``plat`` runs them: a physics job's ``-1`` defaults of :func:`make_jobs`
     filled in, the step budget of a reach or moving press (``plat.moving_steps``) and the
     family's hold (:data:`sims.scene.HOLD_S` in steps of ``plat.dt``, the one place a hold
-    becomes steps).  NumPy, host side; :func:`run` and :func:`sims.cpress.run` call it."""
+    becomes steps).  NumPy, host side; :func:`run` and :func:`sims.cpress.c_run` call it."""
     budget, hold = np.asarray(jobs.budget), np.asarray(jobs.hold)
     family = np.asarray(jobs.objs.family)
     fam_hold = np.zeros(family.shape, np.int32)

@@ -67,7 +67,7 @@ def press_curves(platform: str, objs, max_force, points, threads=0, **overrides)
 
     plat = sims.load(platform, objects="physics", **overrides)
     eng = cpress.Engine(plat, int(np.shape(objs.family)[0]), nthread=threads)
-    return cpress.learning_curves(eng, objs, max_force, points)
+    return cpress.c_learning_curves(eng, objs, max_force, points)
 
 
 def law_curves(n, max_force, points):

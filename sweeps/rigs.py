@@ -251,7 +251,7 @@ def _start_backend():
         pass
 
 
-def load(name: str, families=None, sensing: str = "moving") -> Rig:
+def load_rig(name: str, families=None, sensing: str = "moving") -> Rig:
     """A sweep's platform; ``families`` of the physics source (:data:`common.PHYSICS_FAMILIES`)
     load the MJX robot pressing pin beds (``sims.load(name, objects="physics")``);
     ``sensing`` (``--sensing``): how their presses are read (``"held"`` needs them)."""
@@ -271,9 +271,9 @@ def load(name: str, families=None, sensing: str = "moving") -> Rig:
         )
     if name == "analytic":
         return Rig("analytic", "mm")
-    # JAX's backend start and first transfer (on an H100 host 1.4 + 0.9 s,
-    # C++) overlap with importing MuJoCo/MJX (1.7 s, Python): 4.1 -> 2.9 s
-    # measured; the first device use waits for it (backends start under a lock).
+    # JAX's backend start and first transfer (C++) overlap with importing
+    # MuJoCo/MJX (Python); the first device use waits for it (backends start
+    # under a lock).
     threading.Thread(target=_start_backend, name="stiffjax-backend", daemon=True).start()
     try:
         import sims
@@ -284,6 +284,10 @@ def load(name: str, families=None, sensing: str = "moving") -> Rig:
         ) from None
     plat = sims.load(name, objects=source)
     return Rig(name, getattr(plat, "unit", "joint units"), plat, sensing=sensing)
+
+
+# the name the sweeps call (the same function)
+load = load_rig
 
 
 def sensor_from(noise: float, resolution: float, saturation: float) -> sj.SensorModel:

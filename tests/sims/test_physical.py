@@ -120,13 +120,13 @@ def test_physics_press_never_calls_a_force_law(pressed):
 def test_learning_curves_match_mujoco_c_within_one_percent(plat, objs, pressed):
     """The same MJCF and parameters stepped by mj_step (float64 C) give the same curve."""
     eng = cpress.Engine(plat, N, nthread=1)
-    _, c_dt = cpress.learning_curves(eng, objs, 10.0, 32)
+    _, c_dt = cpress.c_learning_curves(eng, objs, 10.0, 32)
     # (relative to the curve's span: a moving press's first rows lie within a few steps of
     # contact, where float32 against float64 moves a crossing by a fraction of a step)
     rel = np.abs(pressed["cdt"] - c_dt) / c_dt[:, -1:]
     assert np.nanmax(rel) < 0.01, np.nanmax(rel, axis=1)
     # and the settled force MuJoCo C reaches at MJX's ground truth
-    f, st = cpress.reach(eng, objs, pressed["truth"])
+    f, st = cpress.c_reach(eng, objs, pressed["truth"])
     assert np.all(st == 0)
     np.testing.assert_allclose(f, TARGET, rtol=0.01)
 
@@ -138,9 +138,9 @@ def test_contact_point_is_settled_at_f0_and_matches_mujoco_c(plat, objs, pressed
     th0 = pressed["theta0"]
     assert np.all(np.isfinite(th0)) and np.all(th0 > 0)
     eng = cpress.Engine(plat, N, nthread=1)
-    c_th0 = cpress.contact_points(eng, objs)
+    c_th0 = cpress.c_contact_points(eng, objs)
     np.testing.assert_allclose(th0, c_th0, rtol=0.01)
-    f, st = cpress.reach(eng, objs, np.zeros(N), theta0=th0)
+    f, st = cpress.c_reach(eng, objs, np.zeros(N), theta0=th0)
     assert np.all(st == 0) and np.all(np.abs(f) < 0.01 * plat.contact_force + 1e-4), f
 
 
@@ -148,7 +148,7 @@ def test_contact_point_does_not_move_with_press_speed(plat, objs, pressed):
     """MuJoCo C's contact points at 0.1x and 2x the press speed agree within 0.1 % of
     Δθ_T: the point is read settled, so the approach's speed leaves it alone."""
     pts = [
-        cpress.contact_points(
+        cpress.c_contact_points(
             cpress.Engine(
                 sims.load(plat.name, objects="physics", press_speed=f * plat.press_speed), N, 1
             ),
@@ -170,7 +170,7 @@ def test_settled_force_does_not_depend_on_friction(plat, objs, pressed, monkeypa
     for mu in (0.25, 1.0):
         monkeypatch.setattr(scene, "FRICTION", mu)
         eng = cpress.Engine(plat, N, nthread=1)
-        f, st = cpress.reach(eng, objs, depth, theta0=np.zeros(N))
+        f, st = cpress.c_reach(eng, objs, depth, theta0=np.zeros(N))
         assert np.all(st == 0)
         forces.append(f + plat.contact_force)
     assert np.all(forces[0] > 4.0), forces[0]
@@ -240,8 +240,8 @@ def test_family_curves_stiffen_and_viscoelastic_ones_depend_on_speed(plat, objs,
     fast = sims.load(plat.name, objects="physics", chunk=N, press_speed=2 * plat.press_speed)
     change = []
     for o in (objs, bare):
-        _, slow_dt = cpress.learning_curves(cpress.Engine(plat, N, nthread=1), o, 10.0, 32)
-        _, fast_dt = cpress.learning_curves(cpress.Engine(fast, N, nthread=1), o, 10.0, 32)
+        _, slow_dt = cpress.c_learning_curves(cpress.Engine(plat, N, nthread=1), o, 10.0, 32)
+        _, fast_dt = cpress.c_learning_curves(cpress.Engine(fast, N, nthread=1), o, 10.0, 32)
         change.append(fast_dt[:, 15] / slow_dt[:, 15] - 1.0)
     assert np.all(change[0][visco] < change[1][visco] - 0.01), change
 
@@ -291,13 +291,13 @@ def test_bad_physics_inputs_raise_clear_value_errors(objs):
     with pytest.raises(ValueError, match="unknown physics-object range"):
         sims.make_objects(key, 2, ("foam",), stiffness=(1.0, 2.0))
     with pytest.raises(ValueError, match="pin stiffness must be > 0"):
-        physical.check_objects(_with(objs, k_pin=np.where(np.arange(25) == 3, 0.0, objs.k_pin)))
+        physical.check_beds(_with(objs, k_pin=np.where(np.arange(25) == 3, 0.0, objs.k_pin)))
     with pytest.raises(ValueError, match="unstable"):
-        physical.check_objects(_with(objs, k_layer=objs.k_layer + 1e4))
+        physical.check_beds(_with(objs, k_layer=objs.k_layer + 1e4))
     with pytest.raises(ValueError, match="pad radius"):
-        physical.check_objects(_with(objs, pad_radius=np.full(N, 0.1)))
+        physical.check_beds(_with(objs, pad_radius=np.full(N, 0.1)))
     with pytest.raises(ValueError, match="grid=\\(3, 3\\)"):
-        physical.check_objects(objs, grid=(3, 3))
+        physical.check_beds(objs, grid=(3, 3))
     with pytest.raises(ValueError, match="odd integers"):
         sims.load("finger", objects="physics", grid=(2, 2))
     with pytest.raises(ValueError, match="objects must be"):
@@ -334,7 +334,7 @@ def test_object_counts_and_family_strings_are_refused_not_misread():
     with pytest.raises(ValueError, match=r"got the string 'foam' \(read as the names"):
         sims.make_objects(key, 3, "foam")
     with pytest.raises(ValueError, match="got the string"):
-        physical.make_objects(key, 3, "foam")
+        physical.sample_beds(key, 3, "foam")
     with pytest.raises(ValueError, match="positive integer number of objects, got True"):
         sims.make_objects(key, True)
     assert sims.make_objects(key, 2, ("foam",)).family.tolist() == [3, 3]
@@ -347,9 +347,12 @@ def test_fig6_sweep_runs_on_physics_objects(tmp_path, monkeypatch):
     from sweeps import umbral
 
     sim = sims.load("finger", objects="physics", chunk=N)
-    monkeypatch.setattr(
-        SP, "load", lambda name, families=None, sensing="moving": SP.Rig(name, sim.unit, sim)
-    )
+
+    def rig(name, families=None, sensing="moving"):
+        return SP.Rig(name, sim.unit, sim)
+
+    monkeypatch.setattr(SP, "load_rig", rig)
+    monkeypatch.setattr(SP, "load", rig)
     argv = [
         "--platform", "finger", "--families", "foam,layered,viscoelastic", "--objects", "6",
         "--seeds", "1", "--train", "3", "--umbrals", "0,1e6", "--points", "16", "--rows", "16",
