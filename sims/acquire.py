@@ -57,6 +57,7 @@ from . import physical as PH
 from . import program
 from .objects import check_objects, fail, stiffness
 from .platforms import Platform
+from .settled import TRUTH_REACHES, object_keys, search_contacts, settled_truth
 from .types import Acquisition
 
 DEFAULT_SENSOR = SensorModel()
@@ -182,9 +183,6 @@ def _sensing(plat: Platform, sensing) -> int:
     return program.SENSING[sensing]
 
 
-CONTACT_RTOL = 5e-3  # contact point: settled force within 0.5 % of F_0
-CONTACT_XTOL = 1e-5  # contact point: or bracketed within this share of the stroke
-CONTACT_REACHES = 24  # contact point: most settled reaches per object (pins engage in kinks)
 _CONTACTS: dict = {}  # (platform, object's parameters) -> contact point
 
 
@@ -193,9 +191,10 @@ def contact_points(plat: Platform, objs, *, chunk=None, batch=None):
 
     The position whose *settled* force is the contact force F_0 (the
     definition of first contact), found by settled reaches from the start
-    pose (where the pad touches the bed at zero force) with the secant
-    search of :func:`settled_truth` to :data:`CONTACT_RTOL`.  Every press and
-    reach of an object measures Δθ from it, whatever its speed or sensing.
+    pose (where the pad touches the bed at zero force) with the secant search
+    of :func:`sims.settled.settled_truth` to :data:`sims.settled.CONTACT_RTOL`.
+    Every press and reach of an object measures Δθ from it, whatever its speed
+    or sensing.
     Computed once per platform and object (cached by parameters).
 
     Returns:
@@ -217,38 +216,6 @@ def contact_points(plat: Platform, objs, *, chunk=None, batch=None):
             _CONTACTS.clear()
         _CONTACTS.update(zip(missing, x))
     return np.array([_CONTACTS[r] for r in rows], np.float64)
-
-
-def object_keys(objs) -> list[bytes]:
-    """One key per object of a batch: its parameters' bytes (equal objects, equal keys)."""
-    n = int(np.shape(objs.family)[0])
-    return [b"".join(np.asarray(f)[i].tobytes() for f in objs) for i in range(n)]
-
-
-def search_contacts(plat: Platform, objs, reach_fn):
-    """The contact search of :func:`contact_points` on any engine: ``reach_fn(objs, x)`` gives
-    the settled ΔF at ``x`` past the start pose and the statuses; returns ``[n]`` contact points
-    (NaN where the search did not converge)."""
-    n = int(np.shape(objs.family)[0])
-    fc = float(plat.contact_force)
-
-    def absolute(o, x):  # settled force at x past the start pose
-        f, st = reach_fn(o, x)
-        return f + fc, st
-
-    x, ok = settled_truth(
-        plat,
-        objs,
-        np.full(n, fc),
-        np.full(n, 1e-3 * plat.stroke),
-        np.ones(n, bool),
-        CONTACT_REACHES,
-        rtol=CONTACT_RTOL,
-        reach_fn=absolute,
-        bisect_every=2,
-        xtol=CONTACT_XTOL * plat.stroke,
-    )
-    return np.where(ok, x, np.nan)
 
 
 def _contact_jobs(plat: Platform, objs, chunk, batch) -> dict:
@@ -471,8 +438,8 @@ def ground_truth(
         (the truth itself uses the true force).
       refine: secant refinements through settled reaches (law objects:
         default 1, 0 = press only; physics objects: at most this many
-        reaches, default :data:`TRUTH_REACHES`, stopping once the settled
-        force is within :data:`TRUTH_RTOL` of ΔF_T).
+        reaches, default :data:`sims.settled.TRUTH_REACHES`, stopping once the settled
+        force is within :data:`sims.settled.TRUTH_RTOL` of ΔF_T).
       chunk, batch: as in :func:`learning_curves`.
 
     Returns:
@@ -505,7 +472,9 @@ def ground_truth(
     dth = np.array(res.truth_dtheta[:, 0], np.float64)
     if plat.physics:
         reaches = TRUTH_REACHES if refine is None else int(refine)
-        dth, ok = settled_truth(plat, objs, target, dth, ok, reaches, chunk=chunk, batch=batch)
+        dth, ok = settled_truth(
+            plat, objs, target, dth, ok, reaches, reach_fn=_reach_fn(plat, chunk, batch)
+        )
         return dth.astype(np.float32), ok
     slope = (target - lo) / np.maximum(dth - np.asarray(res.truth_dtheta[:, 1]), 1e-9)
     for _ in range(1 if refine is None else int(refine)):
@@ -514,125 +483,6 @@ def ground_truth(
         dth = dth + (target - f) / slope
     dth[~ok] = np.nan
     return dth.astype(np.float32), ok
-
-
-TRUTH_RTOL = 1e-3  # physics truth: settled force within 0.1 % of ΔF_T
-TRUTH_REACHES = 8  # physics truth: most settled reaches per object
-
-
-def settled_truth(
-    plat: Platform,
-    objs,
-    target,
-    guess,
-    ok,
-    reaches: int = TRUTH_REACHES,
-    *,
-    rtol: float = TRUTH_RTOL,
-    chunk=None,
-    batch=None,
-    return_residual: bool = False,
-    reach_fn=None,
-    bisect_every: int = 0,
-    xtol: float = 0.0,
-):
-    """The Δθ whose *settled* force is ΔF_T, by settled reaches alone (no formula).
-
-    A safeguarded secant search per object on ``Δθ -> reach(Δθ)``: it starts
-    from the contact point (ΔF = 0 at Δθ = 0, by the definition of contact)
-    and ``guess`` (the press's crossing), keeps the bracket of the reaches
-    below and above ΔF_T, and bisects when a secant step leaves it.  Each
-    round reaches only the objects not yet within ``rtol``.
-
-    Args:
-      plat, objs: platform and ``[n]`` objects.
-      target: ``[n]`` ΔF_T [N].
-      guess: ``[n]`` first Δθ (NaN or non-positive: the search starts from
-        the stroke's tenth).
-      ok: ``[n]`` bool, objects to search (others stay NaN).
-      reaches: at most this many reaches per object.
-      rtol: relative tolerance on the settled force.
-      chunk, batch: as in :func:`learning_curves`.
-      return_residual: also return the ``[n]`` relative residual
-        ``(F - ΔF_T) / ΔF_T`` of the last reach.
-      reach_fn: ``reach_fn(objs, dtheta) -> (ΔF, status)``, the settled
-        reach to search with (default: this platform's MJX reach;
-        :mod:`sims.cpress` passes MuJoCo C's).
-      bisect_every: once bracketed, bisect on every k-th round instead of a
-        secant step (0: never; a curve with kinks, pins engaging one by one
-        near contact, stalls a secant).
-      xtol: also converged once the bracket is this narrow [API units]: the
-        answer is the bracket's linear interpolation (a force that jumps
-        across ΔF_T, a pin engaging, has no reach within ``rtol``).
-
-    Returns:
-      ``(dtheta [n] float64, converged [n] bool)`` (NaN where not converged),
-      and the residuals if asked.
-    """
-    if reach_fn is None:
-        reach_fn = lambda o, x: _reach(plat, o, x, chunk, batch)  # noqa: E731
-    target = np.asarray(target, np.float64)
-    n = target.shape[0]
-    ok = np.asarray(ok, bool).copy()
-    x = np.where(np.isfinite(guess) & (np.asarray(guess) > 0), guess, 0.1 * plat.stroke)
-    x = np.minimum(np.asarray(x, np.float64), plat.stroke)
-    lo_x, lo_f = np.zeros(n), np.zeros(n)  # contact: ΔF = 0 at Δθ = 0
-    hi_x, hi_f = np.full(n, np.inf), np.full(n, np.nan)
-    prev_x, prev_f = np.zeros(n), np.zeros(n)
-    resid = np.full(n, np.nan)
-    done = ~ok
-    converged = np.zeros(n, bool)
-    answer = np.full(n, np.nan)
-    for round_ in range(int(reaches)):
-        idx = np.flatnonzero(~done)
-        if idx.size == 0:
-            break
-        sub = jax.tree_util.tree_map(lambda a: np.asarray(a)[idx], objs)
-        f, st = reach_fn(sub, x[idx])
-        bad = st != 0
-        ok[idx[bad]] = False
-        done[idx[bad]] = True
-        idx, f = idx[~bad], f[~bad]
-        t = target[idx]
-        resid[idx] = (f - t) / t
-        good = np.abs(f - t) <= rtol * t
-        converged[idx[good]] = True
-        done[idx[good]] = True
-        xi = x[idx]
-        answer[idx[good]] = xi[good]
-        below = f < t
-        new_lo = below & (xi >= lo_x[idx])
-        lo_x[idx], lo_f[idx] = np.where(new_lo, xi, lo_x[idx]), np.where(new_lo, f, lo_f[idx])
-        new_hi = ~below & (xi <= hi_x[idx])
-        hi_x[idx], hi_f[idx] = np.where(new_hi, xi, hi_x[idx]), np.where(new_hi, f, hi_f[idx])
-        narrow = ~good & (hi_x[idx] - lo_x[idx] <= xtol)
-        if np.any(narrow):
-            j = idx[narrow]
-            w = (target[j] - lo_f[j]) / np.maximum(hi_f[j] - lo_f[j], 1e-300)
-            answer[j] = lo_x[j] + np.clip(w, 0.0, 1.0) * (hi_x[j] - lo_x[j])
-            converged[j] = True
-            done[j] = True
-        # secant through this reach and the previous one (the contact point first)
-        px, pf = prev_x[idx], prev_f[idx]
-        den = np.where(np.abs(f - pf) > 1e-12, f - pf, np.nan)
-        nxt = xi + (t - f) * (xi - px) / den
-        lo, hi = lo_x[idx], hi_x[idx]
-        inside = np.isfinite(nxt) & (nxt > lo) & (nxt < hi)
-        if bisect_every and round_ % bisect_every == bisect_every - 1:
-            inside &= ~np.isfinite(hi)
-        mid = np.where(np.isfinite(hi), 0.5 * (lo + hi), np.minimum(2.0 * xi, plat.stroke))
-        nxt = np.where(inside, nxt, mid)
-        prev_x[idx], prev_f[idx] = xi, f
-        # a target past the stroke cannot be held: that object is unreachable
-        over = nxt > plat.stroke
-        ok[idx[over]] = False
-        done[idx[over]] = True
-        x[idx] = np.minimum(nxt, plat.stroke)
-    ok &= converged
-    # a converged object's answer: its last reach (x moved on after it), or the
-    # interpolation of a bracket narrower than xtol
-    out = np.where(ok, answer, np.nan)
-    return (out, ok, resid) if return_residual else (out, ok)
 
 
 def reach(
@@ -765,7 +615,9 @@ def acquire(
         )
     truth = np.array(res.truth_dtheta[:, 0], np.float64)
     if plat.physics:  # the press's crossing starts the search on settled reaches
-        truth, found = settled_truth(plat, objs, target, truth, ok, chunk=chunk, batch=batch)
+        truth, found = settled_truth(
+            plat, objs, target, truth, ok, reach_fn=_reach_fn(plat, chunk, batch)
+        )
         status = np.where(ok & ~found, program.NOT_SETTLED, status)
         ok = ok & found
     for a in (cdF, cdt, sdF, sdt):
@@ -790,6 +642,11 @@ def to_stream(acq: Acquisition, target_dF) -> Stream:
 
 
 # ---------------------------------------------------------------- helpers
+def _reach_fn(plat, chunk, batch):
+    """The settled MJX reach :func:`sims.settled.settled_truth` searches with."""
+    return lambda o, x: _reach(plat, o, x, chunk, batch)
+
+
 def _reach(plat, objs, dtheta, chunk, batch=None, theta0=None):
     """Settled true ΔF and statuses of reaches to ``dtheta`` past each object's contact
     point (physics: ``theta0``, default :func:`contact_points`)."""

@@ -37,6 +37,7 @@ import numpy as np
 from . import cpress, scene
 from . import physical as PH
 from .platforms import Platform, load
+from .settled import settled_truth
 
 TERMS = ("pin_damping", "contact_velocity", "inertia", "friction")
 
@@ -131,8 +132,6 @@ def penetration(platform: str = "finger", objs=None, target: float = 5.0, nthrea
       is ``target``.
     """
     import mujoco
-
-    from .acquire import settled_truth
 
     plat = load(platform, objects="physics")
     objs = PH.training_objects(12) if objs is None else objs

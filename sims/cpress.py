@@ -31,10 +31,10 @@ from __future__ import annotations
 import numpy as np
 
 from . import program, scene
-from .acquire import settled_truth
 from .objects import fail
 from .platforms import Platform
 from .press import STOP_GROWTH, STOP_MAX, STOP_MIN
+from .settled import object_keys, search_contacts, settled_truth
 from .types import PhysicsObjects
 
 
@@ -413,7 +413,6 @@ def _reach(engine: Engine, objs, dtheta, theta0):
 def c_contact_points(engine: Engine, objs):
     """As :func:`sims.acquire.contact_points` on MuJoCo C (the same search, its reaches on
     this engine; kept per engine and object)."""
-    from .acquire import object_keys, search_contacts
 
     keys = object_keys(objs)
     idx = np.array([i for i, k in enumerate(keys) if k not in engine.contacts], int)
@@ -476,7 +475,7 @@ def c_acquire(
 ):
     """As :func:`sims.acquire` on MuJoCo C: the contact search, one press (curve, samples,
     the truth's first guess), then the settled-reach search
-    (:func:`sims.acquire.settled_truth`, the same rules, its reaches on this engine).
+    (:func:`sims.settled.settled_truth`, the same rules, its reaches on this engine).
 
     Returns:
       ``(curves_dtheta, samples_dF, samples_dtheta, truth, ok, press_steps)``

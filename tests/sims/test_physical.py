@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 import sims
-from sims import cpress, physical, program, scene
+from sims import cpress, physical, program, scene, settled
 from stiffjax import laws
 from stiffjax.sensor import IDEAL
 
@@ -92,9 +92,10 @@ def pressed(plat, objs):
             program.make_shared(None, IDEAL, plat.contact_force),
             batch=N,
         )
-        truth, ok, resid = acquisition.settled_truth(
+        truth, ok, resid = settled.settled_truth(
             plat, objs, np.full(N, TARGET), res.truth_dtheta[:, 0], res.status == 0,
-            batch=N, return_residual=True,
+            reach_fn=lambda o, x: sims.reach(plat, o, x, return_status=True, batch=N),
+            return_residual=True,
         )  # fmt: skip
         reached = sims.reach(plat, objs, truth, batch=N)
     finally:
@@ -195,7 +196,7 @@ def test_held_learning_press_reads_the_settled_truth(plat, objs, pressed):
 # ------------------------------------------------------------ ground truth
 def test_ground_truth_is_settled_at_the_target(objs, pressed):
     """reach(truth) gives ΔF_T within the search tolerance (0.1 %) plus float32 jitter."""
-    assert np.all(np.abs(pressed["resid"]) <= acquisition.TRUTH_RTOL)
+    assert np.all(np.abs(pressed["resid"]) <= settled.TRUTH_RTOL)
     np.testing.assert_allclose(pressed["reached"], TARGET, rtol=2e-3)
     # a viscoelastic object relaxes during the hold: its truth lies well beyond the
     # press's crossing; elastic ones settle near it (the press's dynamics: pin
