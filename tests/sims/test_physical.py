@@ -1,13 +1,14 @@
 """Physics objects (sims.physical): pin beds whose stiffness comes from MuJoCo's physics.
 
-One compiled MJX press program per platform (module-scoped fixtures, every
-call of a batch of N objects), traced and run with ``stiffjax.laws``
-unusable.  References are independent of the MJX program: MuJoCo C stepping
-the same MJCF and parameters (``sims.cpress``, float64, ``mj_step``), the
-same object without its viscoelastic arms, and the design choices of each
-family (what its elements must do to a curve).
+Two compiled MJX press programs (module-scoped fixtures, one call shape each), traced and run
+with ``stiffjax.laws`` unusable: the finger's (a 5 x 5 bed, N objects a call), which every test
+presses, and the gripper's (a 3 x 3 bed, NG objects), which its parity and contact tests press
+(`case`).  References are independent of the MJX program: MuJoCo C stepping the same MJCF and
+parameters (``sims.cpress``, float64, ``mj_step``), the same object without its viscoelastic
+arms, and the design choices of each family (what its elements must do to a curve).
 """
 
+import contextlib
 import importlib
 
 import jax
@@ -48,15 +49,17 @@ def objs():
     return _objects()
 
 
-@pytest.fixture(scope="module", params=["gripper", "finger"])
-def plat(request):
-    return sims.load(request.param, objects="physics", chunk=N)
-
-
 @pytest.fixture(scope="module")
-def pressed(plat, objs):
-    """Curves, ground truth and reaches of the MJX program, traced and run with every
-    object law of stiffjax.laws (and the names sims imported from it) raising."""
+def plat():
+    """The finger presses every test of this module; the gripper (a smaller bed, fewer objects,
+    one program of its own) only its MuJoCo C parity (`gripper_pressed`)."""
+    return sims.load("finger", objects="physics", chunk=N)
+
+
+@contextlib.contextmanager
+def _laws_refused():
+    """Every object law of stiffjax.laws (and the names sims imported from it) raising; the
+    calls made are listed in the yielded list."""
     calls = []
 
     def refuse(*args, **kwargs):
@@ -78,9 +81,18 @@ def pressed(plat, objs):
     mp.setattr(program, "displacement", refuse)
     mp.setattr(acquisition, "displacement", refuse)
     try:
+        yield calls
+    finally:
+        mp.undo()
+
+
+@pytest.fixture(scope="module")
+def pressed(plat, objs):
+    """Curves, ground truth and reaches of the MJX program, traced and run with every
+    object law of stiffjax.laws (and the names sims imported from it) raising."""
+    with _laws_refused() as calls:
         drawn = sims.make_objects(jax.random.PRNGKey(3), N, ("foam", "layered", "viscoelastic"))
         cdF, cdt = sims.learning_curves(plat, objs, 10.0, 32, sensor=IDEAL, batch=N)
-        truth, ok, resid = (None, None, None)
         theta0 = acquisition.contact_points(plat, objs, batch=N)
         # (a held press to 5 N in 8 rows: 9-10 stops, the viscoelastic ones 0.2 s each)
         held_dF, held_dt = sims.learning_curves(
@@ -98,13 +110,43 @@ def pressed(plat, objs):
             return_residual=True,
         )  # fmt: skip
         reached = sims.reach(plat, objs, truth, batch=N)
-    finally:
-        mp.undo()
     return dict(
         cdF=cdF, cdt=cdt, truth=truth, ok=ok, resid=resid, reached=reached, calls=calls,
         drawn=drawn, press_truth=np.asarray(res.truth_dtheta[:, 0]), theta0=theta0,
         held_dF=held_dF, held_dt=held_dt,
     )  # fmt: skip
+
+
+GRIPPER_GRID = (3, 3)  # the gripper's bed: 9 pins (the finger's: 25)
+NG = 3  # gripper objects: foam, layered, viscoelastic
+
+
+@pytest.fixture(scope="module")
+def gripper_pressed():
+    """The gripper's learning curves and ground truth on a 3 x 3 bed, traced and run with the
+    laws refused: the gripper's one compiled program of this module."""
+    grip = sims.load("gripper", objects="physics", chunk=NG, grid=GRIPPER_GRID)
+    gobjs = physical.training_objects(NG, grid=GRIPPER_GRID)
+    with _laws_refused() as calls:
+        cdF, cdt = sims.learning_curves(grip, gobjs, 10.0, 32, sensor=IDEAL, batch=NG)
+        truth, ok = sims.ground_truth(grip, gobjs, TARGET, batch=NG)
+        theta0 = acquisition.contact_points(grip, gobjs, batch=NG)  # (found by ground_truth)
+        reached = sims.reach(grip, gobjs, truth, batch=NG)
+    return dict(
+        plat=grip, objs=gobjs, cdF=cdF, cdt=cdt, truth=truth, ok=ok, calls=calls, theta0=theta0,
+        reached=reached,
+    )  # fmt: skip
+
+
+@pytest.fixture(scope="module", params=["finger", "gripper"])
+def case(request):
+    """A platform, its objects and what its MJX program found for them (contact points, ground
+    truth, learning curves): the finger's `pressed` or the gripper's `gripper_pressed`."""
+    if request.param == "gripper":
+        return request.getfixturevalue("gripper_pressed")
+    p = request.getfixturevalue("pressed")
+    plat, objs = request.getfixturevalue("plat"), request.getfixturevalue("objs")
+    return dict(p, plat=plat, objs=objs)
 
 
 # ------------------------------------------------------------ no law in the loop
@@ -118,60 +160,80 @@ def test_physics_press_never_calls_a_force_law(pressed):
 
 
 # ------------------------------------------------------------ parity with MuJoCo C
-def test_learning_curves_match_mujoco_c_within_one_percent(plat, objs, pressed):
+def test_learning_curves_match_mujoco_c_within_one_percent(case):
     """The same MJCF and parameters stepped by mj_step (float64 C) give the same curve."""
-    eng = cpress.Engine(plat, N, nthread=1)
+    plat, objs, n = case["plat"], case["objs"], len(case["truth"])
+    eng = cpress.Engine(plat, n, nthread=1)
     _, c_dt = cpress.c_learning_curves(eng, objs, 10.0, 32)
     # (relative to the curve's span: a moving press's first rows lie within a few steps of
     # contact, where float32 against float64 moves a crossing by a fraction of a step)
-    rel = np.abs(pressed["cdt"] - c_dt) / c_dt[:, -1:]
+    rel = np.abs(case["cdt"] - c_dt) / c_dt[:, -1:]
     assert np.nanmax(rel) < 0.01, np.nanmax(rel, axis=1)
     # and the settled force MuJoCo C reaches at MJX's ground truth
-    f, st = cpress.c_reach(eng, objs, pressed["truth"])
+    f, st = cpress.c_reach(eng, objs, case["truth"])
     assert np.all(st == 0)
     np.testing.assert_allclose(f, TARGET, rtol=0.01)
 
 
+def test_gripper_presses_every_family_without_a_law(gripper_pressed):
+    """The gripper's pin bed (a floating object squeezed by both fingers): no force law on its
+    path, every family pressed, and a reach to its ground truth settles at ΔF_T (the search's
+    0.1 % plus float32 jitter)."""
+    g = gripper_pressed
+    assert g["calls"] == [] and np.all(g["ok"]) and np.all(np.isfinite(g["cdt"]))
+    assert sorted(np.asarray(g["objs"].family).tolist()) == sorted(physical.CODES.values())
+    np.testing.assert_allclose(g["reached"], TARGET, rtol=2e-3)
+
+
 # ------------------------------------------------------------ one contact point
-def test_contact_point_is_settled_at_f0_and_matches_mujoco_c(plat, objs, pressed):
+def test_contact_point_is_settled_at_f0_and_matches_mujoco_c(case):
     """θ_0 is where the *settled* force is F_0: a reach to Δθ = 0 from it settles at
     ΔF = 0 (to the search's 0.5 % of F_0), and MuJoCo C's own search finds the same point."""
-    th0 = pressed["theta0"]
+    plat, objs, th0 = case["plat"], case["objs"], case["theta0"]
+    n = len(th0)
     assert np.all(np.isfinite(th0)) and np.all(th0 > 0)
-    eng = cpress.Engine(plat, N, nthread=1)
+    eng = cpress.Engine(plat, n, nthread=1)
     c_th0 = cpress.c_contact_points(eng, objs)
     np.testing.assert_allclose(th0, c_th0, rtol=0.01)
-    f, st = cpress.c_reach(eng, objs, np.zeros(N), theta0=th0)
+    f, st = cpress.c_reach(eng, objs, np.zeros(n), theta0=th0)
     assert np.all(st == 0) and np.all(np.abs(f) < 0.01 * plat.contact_force + 1e-4), f
 
 
-def test_contact_point_does_not_move_with_press_speed(plat, objs, pressed):
+def test_contact_point_does_not_move_with_press_speed(case):
     """MuJoCo C's contact points at 0.1x and 2x the press speed agree within 0.1 % of
     Δθ_T: the point is read settled, so the approach's speed leaves it alone."""
+    plat, objs = case["plat"], case["objs"]
     pts = [
         cpress.c_contact_points(
             cpress.Engine(
-                sims.load(plat.name, objects="physics", press_speed=f * plat.press_speed), N, 1
+                sims.load(
+                    plat.name, objects="physics", grid=plat.grid,
+                    press_speed=f * plat.press_speed,
+                ),
+                len(case["truth"]),
+                1,
             ),
             objs,
         )
         for f in (0.1, 2.0)
-    ]
-    moved = np.abs(pts[0] - pts[1]) / pressed["truth"]
+    ]  # fmt: skip
+    moved = np.abs(pts[0] - pts[1]) / case["truth"]
     assert np.all(moved < 1e-3), moved
 
 
 # ------------------------------------------------------------ contact model
-def test_settled_force_does_not_depend_on_friction(plat, objs, pressed, monkeypatch):
+def test_settled_force_does_not_depend_on_friction(case, monkeypatch):
     """Elliptic friction cones: the normal compliance is solref / solimp alone, so the
     settled force at a fixed angle is the same at mu = 0.25 and 1.0 (MuJoCo C; the
     pyramidal cone's normal rows, regularised by 2 mu^2 R, changed it by 31-59 %)."""
-    depth = pressed["theta0"] + pressed["truth"]  # from the start pose: ~5 N
+    plat, objs = case["plat"], case["objs"]
+    n = len(case["truth"])
+    depth = case["theta0"] + case["truth"]  # from the start pose: ~5 N
     forces = []
     for mu in (0.25, 1.0):
         monkeypatch.setattr(scene, "FRICTION", mu)
-        eng = cpress.Engine(plat, N, nthread=1)
-        f, st = cpress.c_reach(eng, objs, depth, theta0=np.zeros(N))
+        eng = cpress.Engine(plat, n, nthread=1)
+        f, st = cpress.c_reach(eng, objs, depth, theta0=np.zeros(n))
         assert np.all(st == 0)
         forces.append(f + plat.contact_force)
     assert np.all(forces[0] > 4.0), forces[0]
