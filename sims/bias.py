@@ -34,9 +34,10 @@ import re
 
 import numpy as np
 
-from . import cpress
+from . import cpress, scene
 from . import physical as PH
 from .platforms import Platform, load
+from .settled import settled_truth
 
 TERMS = ("pin_damping", "contact_velocity", "inertia", "friction")
 
@@ -45,7 +46,7 @@ def _direct_solref(xml: str, damping: float = 1.0) -> str:
     """The pad contacts' solref written directly (``-K -B``), the same stiffness and
     ``damping`` times the velocity term (MuJoCo divides a direct K by dmax^2 and B by dmax,
     as it does a time constant's 1/tc^2 and 2/tc)."""
-    tc, ratio = PH.SOLREF
+    tc, ratio = scene.SOLREF
     k, b = 1.0 / (tc**2 * ratio**2), 2.0 * damping / tc
     return xml.replace(f'solref="{tc:g} {ratio:g}"', f'solref="{-k:.8g} {-b:.8g}"')
 
@@ -68,13 +69,13 @@ def press_bias(
     """
     n = int(np.shape(objs.family)[0])
     ref = cpress.Engine(plat, n, nthread=nthread)
-    th0 = cpress.contact_points(ref, objs)
+    th0 = cpress.c_contact_points(ref, objs)
     eng = ref if xml is None else cpress.Engine(plat, n, nthread=nthread, xml=xml)
     pressed = objs if press_objs is None else press_objs
-    dF, dth = cpress.learning_curves(eng, pressed, 2.0 * level, points, theta0=th0)
+    dF, dth = cpress.c_learning_curves(eng, pressed, 2.0 * level, points, theta0=th0)
     row = int(np.argmin(np.abs(dF[0] - level)))
     ok = np.isfinite(dth[:, row])
-    f, st = cpress.reach(ref, objs, np.where(ok, dth[:, row], 0.0), theta0=th0)
+    f, st = cpress.c_reach(ref, objs, np.where(ok, dth[:, row], 0.0), theta0=th0)
     return np.where((st == 0) & ok, dF[0, row] / (f + 1e-12) - 1.0, np.nan)
 
 
@@ -97,7 +98,7 @@ def decompose(platform: str = "finger", objs=None, level: float = 5.0, nthread: 
         all_ = PH.training_objects(12)
         keep = np.flatnonzero(np.asarray(all_.family) != PH.VISCOELASTIC)
         objs = PH.PhysicsObjects(*(np.asarray(f)[keep] for f in all_))
-    xml = PH.scene_xml(platform, plat.grid)
+    xml = scene.scene_xml(platform, plat.grid)
     base = press_bias(plat, objs, level, nthread=nthread)
     half = press_bias(plat, objs, level, xml=_direct_solref(xml, 0.5), nthread=nthread)
     share = {
@@ -132,22 +133,20 @@ def penetration(platform: str = "finger", objs=None, target: float = 5.0, nthrea
     """
     import mujoco
 
-    from .acquire import settled_truth
-
     plat = load(platform, objects="physics")
     objs = PH.training_objects(12) if objs is None else objs
     n = int(np.shape(objs.family)[0])
     eng = cpress.Engine(plat, n, nthread=nthread)
-    th0 = cpress.contact_points(eng, objs)
+    th0 = cpress.c_contact_points(eng, objs)
     truth, ok = settled_truth(
         plat,
         objs,
         np.full(n, target),
         np.full(n, np.nan),
         np.isfinite(th0),
-        reach_fn=lambda o, x: cpress.reach(eng, o, x),
+        reach_fn=lambda o, x: cpress.c_reach(eng, o, x),
     )
-    cpress.reach(eng, objs, np.where(ok, truth, 0.0), theta0=th0)
+    cpress.c_reach(eng, objs, np.where(ok, truth, 0.0), theta0=th0)
     pen = np.full(n, np.nan)
     for i in range(n):
         m, d = eng.batch.get_model(i), eng.batch.get_data(i)
