@@ -392,10 +392,10 @@ def test_sweep_family_names_match_sims():
 
 
 def test_every_default_draw_is_a_bed_the_step_keeps_stable():
-    """A GPU-sized draw (4,096 objects x 25 pins) passes check_objects: the lognormal tail's
+    """A GPU-sized draw (4,096 objects x 25 pins) passes check_beds: the lognormal tail's
     rare spring above K_MAX is held at K_MAX, every other spring keeps its drawn value."""
-    objs = physical.make_objects(jax.random.fold_in(jax.random.PRNGKey(0), 0), 4096)
-    assert physical.check_objects(objs) == 4096
+    objs = physical.sample_beds(jax.random.fold_in(jax.random.PRNGKey(0), 0), 4096)
+    assert physical.check_beds(objs) == 4096
     for f in ("k_pin", "k_layer", "k_arm"):
         assert float(np.max(getattr(objs, f))) <= physical.K_MAX
     # this key's draw has exactly one layer spring in the tail (ratio x pin above 4,000 N/m);
