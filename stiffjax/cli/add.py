@@ -18,9 +18,8 @@ from __future__ import annotations
 
 import json
 
-from . import bags, mapfile, options, provenance
+from . import bags, mapfile, options, press, provenance
 from .errors import CliError, library_errors
-from .inputs import presses
 from .readings import COVER_SIGMA, press_grid, shortfall
 
 USAGE = "stiffjax add MAP.npz PRESSES.csv"
@@ -68,8 +67,9 @@ def run(args) -> int:
     prov = provenance.defaults(args, args.map, args.presses)
     noise = check_flags(args)
     mapfile.read(args.map, USAGE)  # a bad map is named before the input is read
-    skipped = []
-    found = presses(args.presses, args, noise, skipped)
+    src = press.source(args, args.presses, noise)
+    pressed = press.presses(src)
+    found, skipped = pressed.presses, pressed.refused
     if not found:
         raise CliError(f"{args.presses}: no press to add: every press was refused (above).")
     path = args.presses

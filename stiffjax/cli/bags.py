@@ -44,7 +44,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .errors import CliError, warn
-from .readings import Reading, increment
+from .readings import Contact, Raw
 
 JOINT_TYPE = "sensor_msgs/msg/JointState"
 WRENCH_STAMPED = "geometry_msgs/msg/WrenchStamped"
@@ -66,6 +66,12 @@ def stamp(t_ns: int) -> str:
     return f"t={t_ns // 10**9}.{t_ns % 10**9:09d} s"
 
 
+def raw(path: str, label: str, t_ns: int, dF: float, dtheta: float) -> Raw:
+    """A bag reading as read: named by its time stamp, its errors by the bag and object."""
+    at = stamp(t_ns)
+    return Raw(f"{path}: {at}: object {label!r}: ", at, dF, dtheta)
+
+
 class Series(NamedTuple):
     """The force readings of a bag with the joint's position at their times."""
 
@@ -75,14 +81,6 @@ class Series(NamedTuple):
     theta: np.ndarray  # [readings] joint position, interpolated at t
     joint_t: np.ndarray  # [joint messages] int64 ns
     joint_pos: np.ndarray
-
-
-class Contact(NamedTuple):
-    label: str
-    readings: list  # [Reading], ΔF from F0 (not yet clipped), Δθ from the contact point
-    theta0: float  # the joint's position at contact (where the force is F0)
-    theta0_std: float  # its standard error (0 for the noise-free crossing)
-    direction: float  # +1 / -1: the way the joint pressed
 
 
 # the ramp the contact point is fitted on reaches F0 + this many σ (and at least 2 F0) ...
@@ -314,11 +312,11 @@ def cut_contacts(path: str, series: Series, f0: float, noise: float) -> list[Con
             first = begin + int(np.argmax(d > 0))
         label = f"{stem}@{(t_c + float(t0)) / 1e9:.3f}"
         pts = [
-            Reading(stamp(t[i]), float(F[i] - f0), float(direction * (series.theta[i] - theta0)))
+            raw(path, label, t[i], float(F[i] - f0), float(direction * (series.theta[i] - theta0)))
             for i in range(first, end + 1)
         ]
         if noise > 0:  # the press starts at its contact point
-            pts = [Reading(stamp(int(t_c) + int(t0)), 0.0, 0.0)] + pts
+            pts = [raw(path, label, int(t_c) + int(t0), 0.0, 0.0)] + pts
         out.append(Contact(label, pts, theta0, theta0_std, direction))
     if weak:
         warn(
@@ -331,16 +329,10 @@ def cut_contacts(path: str, series: Series, f0: float, noise: float) -> list[Con
     return out
 
 
-def contact_readings(path: str, c: Contact, noise: float) -> list[Reading]:
-    """A contact's readings through the same increment checks as a CSV row's."""
-    tol = 4.0 * noise
-    out = []
-    for r in c.readings:
-        prefix = f"{path}: {r.at}: object {c.label!r}: "
-        out.append(
-            Reading(r.at, increment(prefix, "dF", r.dF, tol), increment(prefix, "dtheta", r.dtheta))
-        )
-    return out
+def contacts(path: str, flags, f0: float, noise: float) -> list[Contact]:
+    """A bag's contacts: :func:`read_series` (``flags``: the topics, joint and axis) cut by
+    :func:`cut_contacts`."""
+    return cut_contacts(path, read_series(path, flags), f0, noise)
 
 
 def write_bag(

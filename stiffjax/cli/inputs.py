@@ -1,13 +1,11 @@
-"""What the commands read, from a CSV file or a ROS 2 bag: presses, samples, stream objects.
+"""What the commands read besides full presses, from a CSV file or a ROS 2 bag: samples and
+stream objects.
 
-Both kinds of file become the same :class:`~stiffjax.cli.readings.Press` and
-:class:`~stiffjax.cli.readings.Samples`, through the same checks.  A bag's
-path, in one place (:func:`bag_presses`): the series
-(:func:`~stiffjax.cli.bags.read_series`) -> its contacts
-(:func:`~stiffjax.cli.bags.cut_contacts`) -> each contact's press
-(:func:`~stiffjax.cli.readings.press`) -> samples at force levels
+Both kinds of file become the same :class:`~stiffjax.cli.readings.Samples`
+through the same checks.  A bag's samples are its presses
+(:func:`stiffjax.cli.press.presses`) sampled at force levels
 (:func:`sampled`).  A press refused for its readings is skipped with a
-warning and listed (:class:`Refused`), unless ``--strict``.
+warning and listed (:class:`~stiffjax.cli.press.Refused`), unless ``--strict``.
 """
 
 from __future__ import annotations
@@ -16,25 +14,10 @@ from typing import NamedTuple
 
 import numpy as np
 
-from . import bags, options, readings
-from .errors import CliError, warn
+from . import options, press, readings, tables
+from .errors import CliError
+from .press import csv_readings
 from .tables import group_by_object, read_table
-
-
-class Refused(NamedTuple):
-    """A press skipped for its readings: whose, where, and why (the error's text)."""
-
-    label: str
-    at: str | None
-    reason: str
-
-
-def refuse(args, err: readings.PressRefused, refused: list) -> None:
-    """``--strict``: stop at ``err``; else warn, and list the press as skipped."""
-    if getattr(args, "strict", False):
-        raise err
-    warn(f"{err} (press skipped; --strict stops instead)")
-    refused.append(Refused(err.label, err.at, str(err)))
 
 
 class StreamObject(NamedTuple):
@@ -52,48 +35,12 @@ class StreamObject(NamedTuple):
     learn_refused: str = ""
 
 
-# ------------------------------------------------------------------ presses
-def presses(path: str, args, noise: float, refused: list) -> list[readings.Press]:
-    """Full presses, one per object: ``object,dF,dtheta`` rows or a bag's contacts; a press
-    refused for its readings goes to ``refused`` (see :func:`refuse`)."""
-    if bags.is_bag(path):
-        return bag_presses(path, args, noise, refused)
-    rows = read_table(path, ["object", "dF", "dtheta"])
-    order, groups = group_by_object(path, rows)
-    out = []
-    for label in order:
-        try:
-            found = readings.csv_readings(path, groups[label], noise)
-            out.append(readings.press(path, label, found, noise))
-        except readings.PressRefused as e:
-            e.label = e.label or label
-            refuse(args, e, refused)
-    return out
-
-
-def bag_presses(path: str, args, noise: float, refused: list) -> list[readings.Press]:
-    """A bag's presses: series -> contacts -> each contact's checked press, with its
-    contact point (θ0, its standard error, the pressing direction)."""
-    f0 = options.contact_force(args)
-    series = bags.read_series(path, args)
-    out = []
-    for c in bags.cut_contacts(path, series, f0, noise):
-        try:
-            p = readings.press(path, c.label, bags.contact_readings(path, c, noise), noise)
-        except readings.PressRefused as e:
-            e.label = c.label
-            refuse(args, e, refused)
-            continue
-        out.append(p._replace(theta0=c.theta0, theta0_std=c.theta0_std, direction=c.direction))
-    return out
-
-
 # ------------------------------------------------------------------ samples
 def csv_samples(path: str, rows: list[dict], noise: float, force, contact_force: float):
     """A samples file's rows -> [Samples]: one object (no ``object`` column, label None) or
     one per object; ``force`` None reads each object's F_T from its ``force`` column."""
     if "object" not in rows[0]:
-        return [readings.samples(path, None, readings.csv_readings(path, rows, noise))]
+        return [readings.samples(path, None, csv_readings(path, rows, noise))]
     order, groups = group_by_object(path, rows, keep="each object's samples")
     out = []
     for label in order:
@@ -101,7 +48,7 @@ def csv_samples(path: str, rows: list[dict], noise: float, force, contact_force:
         forces = None
         if force is None:
             forces = [readings.grasp_force(path, r, label, contact_force) for r in g]
-        s = readings.samples(path, label, readings.csv_readings(path, g, noise, label))
+        s = readings.samples(path, label, csv_readings(path, g, noise, label))
         out.append(
             s._replace(force=readings.same_force(path, label, g, forces) if forces else None)
         )
@@ -131,8 +78,12 @@ def sampled(path: str, p: readings.Press, levels) -> readings.Samples:
 
 
 def bag_samples(path: str, args, noise: float, tmap, refused: list) -> list[readings.Samples]:
+    """A bag's presses (:func:`stiffjax.cli.press.presses`) sampled at the force levels."""
     levels = sample_levels(args, tmap)
-    return [sampled(path, p, levels) for p in bag_presses(path, args, noise, refused)]
+    src = press.source(args, path, noise)
+    found = press.presses(src)
+    refused += found.refused
+    return [sampled(path, p, levels) for p in found.presses]
 
 
 # ------------------------------------------------------------------ streams
@@ -161,10 +112,13 @@ def stream_objects(
             f"0..{top:.4g} (more than {readings.COVER_SIGMA:g} sigma)"
         )
 
-    if bags.is_bag(path):
+    src = press.source(args, path, noise)
+    if src.bag:
         levels = sample_levels(args, tmap)
+        found = press.presses(src)
+        refused += found.refused
         out = []
-        for p in bag_presses(path, args, noise, refused):
+        for p in found.presses:
             full, why = learnable(p)
             out.append(StreamObject(sampled(path, p, levels), full, p, why))
         return out
@@ -190,18 +144,18 @@ def stream_objects(
         forces = None
         if args.force is None:
             forces = [readings.grasp_force(path, r, label, options.contact_force(args)) for r in g]
-        s = readings.samples(path, label, readings.csv_readings(path, srows, noise, label))
+        s = readings.samples(path, label, csv_readings(path, srows, noise, label))
         s = s._replace(force=readings.same_force(path, label, g, forces) if forces else None)
         p, full, why = None, None, ""
         if prows:
-            try:
-                found = readings.csv_readings(path, prows, noise, label)
-                p = readings.press(path, label, found, noise)
+            cells = tables.object_cells(path, prows, label)
+            one = press.pressed(src, [readings.Contact(label, cells, None, None, 1.0)])
+            refused += one.refused
+            if one.presses:
+                p = one.presses[0]
                 full, why = learnable(p)
-            except readings.PressRefused as e:
-                e.label = label
-                refuse(args, e, refused)
-                why = f"press refused: {e}"
+            else:
+                why = f"press refused: {one.refused[0].reason}"
         out.append(StreamObject(s, full, p, why))
     return out
 

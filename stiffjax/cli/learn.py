@@ -6,9 +6,8 @@ import json
 
 import numpy as np
 
-from . import bags, floor, mapfile, options, provenance
+from . import bags, floor, mapfile, options, press, provenance
 from .errors import CliError, library_errors, warn
-from .inputs import presses
 from .readings import press_grid
 
 # a press whose top force is below this fraction of the median top force cuts the map's range
@@ -84,8 +83,9 @@ def run(args) -> int:
     import stiffjax as sj
 
     noise = check_flags(args)
-    skipped = []
-    found = presses(args.curves, args, noise, skipped)
+    src = press.source(args, args.curves, noise)
+    pressed = press.presses(src)
+    found, skipped = pressed.presses, pressed.refused
     if len(found) < 2:
         raise CliError(
             f"{args.curves}: found {len(found)} object(s); a map needs >= 2 training objects."

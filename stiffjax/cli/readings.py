@@ -30,7 +30,6 @@ from typing import NamedTuple
 import numpy as np
 
 from .errors import CliError
-from .tables import cell_float, where
 
 # a ΔF reading this many σ below 0 is refused (one honest reading in ~1e9 falls that low)
 NEGATIVE_SIGMA = 6.0
@@ -54,6 +53,28 @@ class Reading(NamedTuple):
     at: str
     dF: float
     dtheta: float
+
+
+class Raw(NamedTuple):
+    """One reading as read, before its checks: ``where`` prefixes its errors
+    (``"PATH: row 12: "``), ``at`` names it, ``dF`` and ``dtheta`` as read."""
+
+    where: str
+    at: str
+    dF: float
+    dtheta: float
+
+
+class Contact(NamedTuple):
+    """One object's raw readings and where contact was: a bag's contact
+    (:func:`stiffjax.cli.bags.cut_contacts`) or a CSV file's rows of one object (no
+    contact point: ``theta0`` None, its readings increments from it)."""
+
+    label: str
+    readings: list  # [Raw], ΔF from F0 (not yet checked), Δθ from the contact point
+    theta0: float | None  # the joint's position at contact (where the force is F0)
+    theta0_std: float | None  # its standard error (0 for the noise-free crossing)
+    direction: float  # +1 / -1: the way the joint pressed
 
 
 class Press(NamedTuple):
@@ -106,16 +127,16 @@ def increment(prefix: str, name: str, v: float, floor: float = 0.0) -> float:
     )
 
 
-def csv_readings(path: str, rows: list[dict], noise: float, label=None) -> list[Reading]:
-    """CSV rows with ``dF``, ``dtheta`` cells -> readings; errors name the row (and ``label``)."""
-    tol = NEGATIVE_SIGMA * noise
-    out = []
-    for r in rows:
-        at = where(path, r, label)
-        dF = increment(at, "column dF", cell_float(path, r, "dF", label), tol)
-        dt = increment(at, "column dtheta", cell_float(path, r, "dtheta", label))
-        out.append(Reading(f"row {r['_row']}", dF, dt))
-    return out
+def increments(raw: list[Raw], floor: float, column: bool = False) -> list[Reading]:
+    """Raw readings -> readings of increments from first contact (:func:`increment`), ΔF
+    down to ``floor`` below 0 counted as 0; ``column``: errors name CSV columns."""
+    dF_name, dt_name = ("column dF", "column dtheta") if column else ("dF", "dtheta")
+    return [
+        Reading(
+            r.at, increment(r.where, dF_name, r.dF, floor), increment(r.where, dt_name, r.dtheta)
+        )
+        for r in raw
+    ]
 
 
 def grasp_force(path: str, row: dict, label, contact_force: float) -> float:

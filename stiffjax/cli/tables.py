@@ -70,6 +70,22 @@ def cell_float(path: str, row: dict, col: str, label=None) -> float:
     return v
 
 
+def object_cells(path: str, rows: list[dict], label=None) -> list:
+    """Rows' ``dF``, ``dtheta`` cells as numbers -> a :class:`~stiffjax.cli.readings.Raw` per
+    row; errors name the row (and ``label``'s object)."""
+    from .readings import Raw
+
+    return [
+        Raw(
+            where(path, r, label),
+            f"row {r['_row']}",
+            cell_float(path, r, "dF", label),
+            cell_float(path, r, "dtheta", label),
+        )
+        for r in rows
+    ]
+
+
 def group_by_object(path: str, rows: list[dict], keep: str = "each press"):
     """Rows with an ``object`` column -> (labels in file order, {label: [row, ...]}).
 

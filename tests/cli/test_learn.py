@@ -7,7 +7,7 @@ import pytest
 
 import stiffjax as sj
 from stiffjax import cli, laws
-from stiffjax.cli.inputs import presses
+from stiffjax.cli import press
 from stiffjax.cli.readings import isotonic, press_grid
 
 from .files import write_curves
@@ -207,7 +207,7 @@ def test_learn_warns_about_a_short_press(tmp_path, capsys):
         "median top force 10" in io.err and "press it through the full range or drop it" in io.err
     )
     # the warning changes nothing: the same map as the library learns from the same presses
-    found = presses(str(log), None, 0.0, [])
+    found = press.presses(press.Source(str(log), False, 0.0, 0.0, False)).presses
     ref = sj.learn_map(*press_grid(found, 20), rows=64, capacity=64)
     np.testing.assert_array_equal(np.asarray(sj.load_map(out).z), np.asarray(ref.z))
     write_curves(log, objs)  # full presses: no warning
