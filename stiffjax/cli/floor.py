@@ -57,7 +57,7 @@ def noise_floor(tmap, presses, noise: float, n_samples: int = 3, span: float = 0
             np.array([r.dF for r in pts]),
             np.array([r.dtheta for r in pts]),
         )
-        s = readings.at_levels(copy, levels)
+        s = readings.at_levels(copy, levels, noise)
         if len(s.dF) == n_samples:
             s_dF.append(s.dF)
             s_dt.append(s.dtheta)

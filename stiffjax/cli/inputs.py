@@ -64,9 +64,10 @@ def sample_levels(args, tmap) -> np.ndarray:
     return np.asarray(force_levels(float(tmap.row_dF[-1]), n, span), float)
 
 
-def sampled(path: str, p: readings.Press, levels) -> readings.Samples:
-    """A bag press's samples at ``levels``: it must reach every one."""
-    s = readings.at_levels(p, levels)
+def sampled(path: str, p: readings.Press, levels, noise: float) -> readings.Samples:
+    """A bag press's samples at ``levels`` (read as :func:`~stiffjax.cli.readings.at_levels`
+    reads them at the sensor's σ ``noise``): it must reach every one."""
+    s = readings.at_levels(p, levels, noise)
     if len(s.dF) < len(levels):
         raise CliError(
             f"{path}: {p.at[0]}: object {p.label!r}: the press reaches dF {p.dF[-1]:.4g}, "
@@ -83,7 +84,7 @@ def bag_samples(path: str, args, noise: float, tmap, refused: list) -> list[read
     src = press.source(args, path, noise)
     found = press.presses(src)
     refused += found.refused
-    return [sampled(path, p, levels) for p in found.presses]
+    return [sampled(path, p, levels, noise) for p in found.presses]
 
 
 # ------------------------------------------------------------------ streams
@@ -120,7 +121,7 @@ def stream_objects(
         out = []
         for p in found.presses:
             full, why = learnable(p)
-            out.append(StreamObject(sampled(path, p, levels), full, p, why))
+            out.append(StreamObject(sampled(path, p, levels, noise), full, p, why))
         return out
     rows = read_table(path, LOG_COLUMNS)
     check_force_source(path, rows, args.force)

@@ -363,16 +363,46 @@ def press_grid(presses, points: int):
     return dF, dt
 
 
-def at_levels(p: Press, levels) -> Samples:
-    """Samples of a press at force levels: its first reading at or above each level.
+# a sample read off a noisy press: its points within this many σ of the level (a band as wide
+# as the contact point's ramp, bags.RAMP_SIGMA σ) ...
+SAMPLE_SIGMA = 10.0
+# ... at least this many of them, fitted by a straight line
+SAMPLE_POINTS = 3
+
+
+def at_levels(p: Press, levels, noise: float = 0.0) -> Samples:
+    """Samples of a press at force levels, as force-control sampling reads them.
 
     This is force-control sampling (:func:`stiffjax.force_levels`) read off a
     recorded press: the controller stops once the reading reaches a level.
-    Levels the press never reached give no sample.
+    Without noise a sample is the press's first reading at or above each
+    level.  With noise (``noise`` the sensor's σ) one reading's Δθ carries
+    the whole σ through the curve's slope; the sample is where the press's
+    straight-line least-squares fit (ΔF on Δθ) over its points within
+    ``SAMPLE_SIGMA`` σ of the level reaches the level, named after that first
+    reading (the line through the two points around the level where the band
+    holds fewer than ``SAMPLE_POINTS``).  Levels the press never reached give
+    no sample.
     """
-    idx = np.unique(np.searchsorted(p.dF, np.asarray(levels, float), side="left"))
-    idx = idx[idx < len(p.dF)]  # (two levels met at one reading give one sample)
-    return Samples(p.label, [p.at[i] for i in idx], p.dF[idx], p.dtheta[idx], None, p)
+    levels = np.asarray(levels, float)
+    first = np.searchsorted(p.dF, levels, side="left")
+    if noise <= 0:
+        idx = np.unique(first[first < len(p.dF)])  # (two levels met at one reading: one sample)
+        return Samples(p.label, [p.at[i] for i in idx], p.dF[idx], p.dtheta[idx], None, p)
+    keep = first < len(p.dF)
+    # (bands of close levels overlap: their samples stay a loading curve)
+    dt = np.maximum.accumulate([level_dtheta(p, v, noise) for v in levels[keep]])
+    return Samples(p.label, [p.at[i] for i in first[keep]], levels[keep], dt, None, p)
+
+
+def level_dtheta(p: Press, level: float, noise: float) -> float:
+    """Where a noisy press reaches ``level`` (see :func:`at_levels`)."""
+    band = np.abs(p.dF - level) <= SAMPLE_SIGMA * noise
+    if np.count_nonzero(band) >= SAMPLE_POINTS:
+        slope, icpt = np.polyfit(p.dtheta[band], p.dF[band], 1)
+        if slope > 0:
+            return float((level - icpt) / slope)
+    return float(np.interp(level, p.dF, p.dtheta))
 
 
 # a press covers a map's range if its top reaches it to this relative precision (a map is

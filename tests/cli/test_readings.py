@@ -6,6 +6,8 @@ F = a (e^{b d} - 1), read at 500 Hz at 2 mm/s until the *measured* force reads 1
 controller), with Gaussian force noise: the reference is the law itself.
 """
 
+import copy
+
 import numpy as np
 import pytest
 
@@ -96,3 +98,29 @@ def test_contact_point_from_the_ramp_is_unbiased(family):
     errors = np.array(errors)
     assert abs(np.mean(errors)) <= 0.3
     assert 0.5 < np.std(errors) / np.mean(stds) < 2.0
+
+
+def test_samples_read_a_noisy_press_at_its_levels():
+    """A sample at a force level, read at the true σ, is the law's Δθ there to well within one
+    reading's noise (σ over the law's slope at the level), unbiased; the first reading at or
+    above the level (the noise-free rule) carries about that whole noise."""
+    sigma, levels = 0.02, np.array([1.6, 3.3, 4.9])
+    rng = np.random.default_rng(5)
+    fitted, first = [], []
+    for i in range(60):
+        _, deform = law(copy.deepcopy(rng), i)  # the law press_readings draws next
+        pts, _ = press_readings(rng, i, sigma)
+        p = readings.press("bag", f"p{i}", pts, sigma)
+        truth = deform(F0 + levels) - deform(F0)
+        # one reading's noise in Δθ: σ over the law's slope dF/dd at the level
+        h = 1e-4
+        noise = sigma * (deform(F0 + levels + h) - deform(F0 + levels - h)) / (2 * h)
+        s = readings.at_levels(p, levels, sigma)
+        assert np.array_equal(s.dF, levels) and np.all(np.diff(s.dtheta) > 0)
+        fitted.append((s.dtheta - truth) / noise)
+        f = readings.at_levels(p, levels)
+        first.append((f.dtheta - (deform(F0 + f.dF) - deform(F0))) / noise)
+    fitted, first = np.array(fitted), np.array(first)
+    assert np.all(np.sqrt(np.mean(fitted**2, axis=0)) <= 0.5)
+    assert np.all(np.abs(np.mean(fitted, axis=0)) <= 0.2)
+    assert np.all(np.sqrt(np.mean(first**2, axis=0)) >= 0.6)
