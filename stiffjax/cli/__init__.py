@@ -72,9 +72,11 @@ its readings up to the joint's deepest position, checked and cleaned
 exactly as a CSV press.  Each press is one object, named ``BAG@SECONDS``
 after its contact; its rows carry ``theta0`` and the joint command
 ``theta_T``.  ``learn`` and ``add`` take the presses; ``estimate`` and
-``stream`` sample each press at ``--samples N`` force levels (its first
-reading at or above F0 + SPAN x dF_max x k/N, k = 1..N, ``--sample-span
-SPAN``, default 3 and 0.5), and ``stream`` learns a novel press if it
+``stream`` sample each press at ``--samples N`` force levels F0 + SPAN x
+dF_max x k/N, k = 1..N (``--sample-span SPAN``, default 3 and 0.5): its
+first reading at or above each, or with ``--noise`` where the press's
+straight-line fit over its points within 10 SIGMA of the level reaches
+it; and ``stream`` learns a novel press if it
 covers the map's range (to within 3 SIGMA).  Errors name the bag, topic
 and time stamp.
 
