@@ -167,9 +167,43 @@ def _pick_topic(path, topics: dict, flag: str, given, types, what: str) -> str:
     )
 
 
+# the series read last in this process, by bag, flags and the bag's files (path, size, mtime)
+_SERIES: dict = {}
+SERIES_KEPT = 4
+
+
+def _files(path: str) -> tuple:
+    p = Path(path)
+    files = sorted(p.rglob("*")) if p.is_dir() else [p]
+    return tuple((str(f), f.stat().st_size, f.stat().st_mtime_ns) for f in files if f.is_file())
+
+
 def read_series(path: str, args) -> Series:
     """The bag's force readings (``--force-topic``, ``--axis``) and joint position
-    (``--joint-topic``, ``--joint``) at their times."""
+    (``--joint-topic``, ``--joint``) at their times.
+
+    Decoding every message is most of a command's time on a long bag: a bag read
+    again in one process (several commands in one Python session) with the same
+    flags and unchanged files is the series read before (its arrays read-only).
+    """
+    flags = tuple(getattr(args, k, None) for k in ("joint_topic", "joint", "force_topic", "axis"))
+    try:
+        key = (str(Path(path).resolve()), flags, _files(path))
+    except OSError:
+        key = None
+    if key is not None and key in _SERIES:
+        return _SERIES[key]
+    series = _read_series(path, args)
+    for a in series[1:]:
+        a.flags.writeable = False
+    if key is not None:
+        while len(_SERIES) >= SERIES_KEPT:
+            _SERIES.pop(next(iter(_SERIES)))
+        _SERIES[key] = series
+    return series
+
+
+def _read_series(path: str, args) -> Series:
     Reader, ReaderError, _, _, store = _rosbags()
     if Path(path).is_file() and Path(path).suffix == ".bag":
         raise CliError(

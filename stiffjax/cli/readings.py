@@ -304,15 +304,13 @@ def monotone_points(pts: list[Reading], weight: np.ndarray) -> list[Reading]:
     fit = isotonic(dF, weight)
     starts = np.flatnonzero(np.concatenate([[True], np.diff(fit) != 0]))
     ends = np.append(starts[1:], len(fit))
-    out = []
-    for a, b in zip(starts, ends):
-        w = weight[a:b]
-        out.append(
-            pts[a]._replace(
-                dF=max(float(fit[a]), 0.0), dtheta=float(np.sum(w * dt[a:b]) / np.sum(w))
-            )
-        )
-    return out
+    # a block of one reading: its own weighted mean, elementwise; longer blocks one by one
+    mean = weight[starts] * dt[starts] / weight[starts]
+    for k in np.flatnonzero(ends - starts > 1):
+        a, b = starts[k], ends[k]
+        mean[k] = np.sum(weight[a:b] * dt[a:b]) / np.sum(weight[a:b])
+    top = np.maximum(fit[starts], 0.0)
+    return [Reading(pts[a].at, float(f), float(m)) for a, f, m in zip(starts, top, mean)]
 
 
 def samples(path: str, label, readings: list[Reading], force=None) -> Samples:

@@ -8,6 +8,8 @@ and the CSV of the same presses must give the same map and estimates.
 import csv
 import io
 import json
+import shutil
+from types import SimpleNamespace
 
 import jax
 import numpy as np
@@ -294,3 +296,19 @@ def test_bag_add_and_stream_learn_the_same_columns(learned, novel_bag, tmp_path,
     # adding the same bag again is refused: its presses are columns already
     assert cli.main(["add", str(added), str(bag), *f0]) == 2
     assert "is already column 6 of" in capsys.readouterr().err
+
+
+def test_a_bag_read_again_is_read_from_its_files(training, tmp_path):
+    """The series of a bag read twice in one process is the first read's only while its files
+    are unchanged: a bag written anew at the same path is decoded again."""
+    jt, jp, ft, f, _ = training[1]
+    bag = tmp_path / "one.mcap"
+    flags = SimpleNamespace(joint_topic=None, joint=None, force_topic=None, axis=None)
+    bags.write_bag(bag, jt[:400], jp[:400], ft[:900], f[:900], storage="mcap")
+    first = bags.read_series(str(bag), flags)
+    assert bags.read_series(str(bag), flags) is first and not first.force.flags.writeable
+    shutil.rmtree(bag)
+    bags.write_bag(bag, jt[:400], jp[:400], ft[:900], 2.0 * f[:900], storage="mcap")
+    again = bags.read_series(str(bag), flags)
+    np.testing.assert_array_equal(again.force, 2.0 * first.force)
+    np.testing.assert_array_equal(again.t, first.t)
