@@ -222,6 +222,22 @@ def study(out: str, seed: int, sigma: float = 0.02, new: int = 8) -> dict:
     got = np.array([r["dtheta"] for r in est])
     est_err = np.abs(got - want) / want * 100.0
     novel_repressed = int(sum(r["novel"] for r in est[:n_train]))
+    # novel objects under each DP (--dp), at U = 10 % and at the suggested U: [re-pressed, new]
+    novel_by_dp = {}
+    for dp in ("eq3", "noise-aware"):
+        for umbral in (10.0, u):
+            if dp == "eq3" and umbral == u:
+                rows = est
+            else:
+                argv = ["estimate", m, sess_bag, "--force", TARGET, "--umbral", umbral]
+                rc, text, err = run([*argv, "--dp", dp, "--json"])
+                assert rc == 0, err
+                rows = json.loads(text)
+            key = f"{dp} U={umbral:g}"
+            novel_by_dp[key] = [
+                sum(r["novel"] for r in rows[:n_train]),
+                sum(r["novel"] for r in rows[n_train:]),
+            ]
     # stream at U = 0 (every press learned: its own column) and at the suggested U
     sc = os.path.join(out, "stream.csv")
     rc, _, err = run(
@@ -265,6 +281,7 @@ def study(out: str, seed: int, sigma: float = 0.02, new: int = 8) -> dict:
             "max": float(np.max(est_err[n_train:])),
         },
         "repressed_novel_at_suggested_u": novel_repressed,
+        "novel_repressed_new_by_dp": novel_by_dp,
         "stream_at_u_learned": int(sum(r["learned"] == "true" for r in at_u)),
         "added": len(added["added"]),
         "extended": len(added["extended"]),

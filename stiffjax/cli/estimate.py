@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import bags, inputs, mapfile, options, provenance, report
+from . import bags, inputs, mapfile, noise_dp, options, provenance, report
 from .errors import CliError, library_errors, warn
 from .tables import read_table
 
@@ -32,6 +32,15 @@ def add_parser(sub) -> None:
     )
     options.add_estimator(b)
     b.add_argument("--umbral", type=float, default=10.0, help="U in percent (default 10)")
+    b.add_argument(
+        "--dp",
+        choices=noise_dp.CHOICES,
+        default="eq3",
+        help="how DP (novelty) is read: eq3 (default; Eqs. 3-4 as the paper writes them) or "
+        "noise-aware (each sample's distance to the column less 3 sigma of the Δθ noise of the "
+        "sample and the column, sigma = --noise through the column's slope and the contact "
+        "point's error, then Eq. 3; see stiffjax.cli.noise_dp)",
+    )
     options.add_noise(b)
     b.add_argument("--json", action="store_true", help="print JSON instead of text/CSV")
     b.add_argument(
@@ -98,11 +107,14 @@ def run(args) -> int:
                 extrapolate=args.extrapolate,
                 **options.estimator_options(args),
             )
-        report.emit(
-            args.out, report.one_object(report.record(e, args.umbral, targets[0]), args.json)
-        )
+        rec = report.record(e, args.umbral, targets[0])
+        if args.dp == "noise-aware":
+            rec = noise_dp.reread(rec, tmap, one, noise)
+        report.emit(args.out, report.one_object(rec, args.json))
         return 0
     results = estimate_groups(args, tmap, objs, targets)
+    if args.dp == "noise-aware":
+        results = [noise_dp.reread(r, tmap, s, noise) for r, s in zip(results, objs)]
     results += [{"refused": r.reason} for r in refused]  # after the estimated presses
     labels = [s.label for s in objs] + [r.label for r in refused]
     report.emit(args.out, report.objects(labels, results, args.json))

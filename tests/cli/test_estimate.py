@@ -404,3 +404,42 @@ def test_one_object_file_with_a_force_column_warns_it_is_not_read(
         json.loads(io.out)["target_dF"] == 5.0
         and "force column is ignored without an object column" in io.err
     )
+
+
+def test_noise_aware_dp_takes_the_readings_noise_off_eq3(learned, tmp_path, capsys):
+    """``--dp noise-aware`` against a training column j whose law is known: a sample within 3
+    σ_θ of the column (σ_θ = √2 σ / the law's slope dF/dΔθ) counts as on it (DP 0, not novel,
+    where Eq. 3 calls it novel); one 2 × 3 σ_θ off keeps Eq. 3 of the remaining 3 σ_θ; without
+    noise it is Eq. 3's DP."""
+    from stiffjax.cli import noise_dp
+
+    d, objs = learned
+    j, sigma, dF = 2, 0.05, np.array([2.0, 4.0, 6.0])
+    tmap = sj.load_map(d / "map.npz")
+    law = jax.tree_util.tree_map(lambda x: np.full(3, x[j]), objs)
+    z, zp, zm = (np.asarray(laws.displacement(law, f), float) for f in (dF, dF + 1e-3, dF - 1e-3))
+    band = 3.0 * np.sqrt(2.0) * sigma * (zp - zm) / 2e-3
+    eq3 = jax.jit(sj.estimate)  # one compile for the three calls
+    for shift, want in [(0.5, 0.0), (2.0, np.sqrt((z + band) ** 2 - z**2).max())]:
+        dt = z + shift * band
+        e = eq3(tmap, dF, dt, 6.0, 100.0)
+        assert int(e.column) == j and float(e.dp) > 0
+        got = noise_dp.dp(tmap, j, dF, dt, sigma)
+        assert got == 0.0 if want == 0.0 else got == pytest.approx(want, rel=0.03)
+        assert noise_dp.dp(tmap, j, dF, dt, 0.0) == pytest.approx(float(e.dp), rel=1e-4)
+    # the command, at U half Eq. 3's DP: novel by Eq. 3, not by the noise-aware DP
+    dt = z + 0.5 * band
+    e = eq3(tmap, dF, dt, 6.0, 100.0)
+    umbral = 0.5 * float(e.dp) / float(e.umbral_abs) * 100.0
+    rows = "\n".join(f"{float(a)!r},{float(b)!r}" for a, b in zip(dF, dt))
+    (tmp_path / "s.csv").write_text(f"dF,dtheta\n{rows}\n")
+    capsys.readouterr()
+    argv = ["estimate", str(d / "map.npz"), str(tmp_path / "s.csv"), "--force", "6", "--json"]
+    assert (
+        cli.main([*argv, "--umbral", repr(umbral), "--noise", str(sigma), "--dp", "noise-aware"])
+        == 0
+    )
+    out = json.loads(capsys.readouterr().out)
+    assert float(e.dp) > float(e.umbral_abs) * umbral / 100.0  # Eq. 3: novel at this U
+    assert not out["novel"] and out["dp"] == 0.0 and out["column"] == j
+    assert out["dtheta"] == pytest.approx(float(e.dtheta), rel=1e-6)
