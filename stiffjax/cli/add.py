@@ -53,21 +53,23 @@ def add_parser(sub) -> None:
     options.add_bag(a, contact_force=True, samples=False)
 
 
-def check_flags(args) -> float:
+def check_flags(args, bag: bool) -> float:
+    """Flag values, before any file is read (``bag``: the input is a bag) -> the noise std."""
     options.check_points(args)
     noise = options.check_noise(args)
-    options.check_bag(args, args.presses, bags.is_bag(args.presses), noise, contact_bag_only=True)
+    options.check_bag(args, args.presses, bag, noise, contact_bag_only=True)
     return noise
 
 
 def run(args) -> int:
     import stiffjax as sj
 
-    check_flags(args)
-    prov = provenance.defaults(args, args.map, args.presses)
-    noise = check_flags(args)
+    bag = bags.is_bag(args.presses)
+    check_flags(args, bag)
+    prov = provenance.defaults(args, args.map, bag)
+    noise = check_flags(args, bag)
     mapfile.read(args.map, USAGE)  # a bad map is named before the input is read
-    src = press.source(args, args.presses, noise)
+    src = press.source(args, args.presses, noise, bag)
     pressed = press.presses(src)
     found, skipped = pressed.presses, pressed.refused
     if not found:
@@ -113,7 +115,7 @@ def run(args) -> int:
             tmap,
             labels + [p.label for p in found],
             "--out-map" if args.out_map else "MAP",
-            mapfile.read_provenance(args.map) or prov,
+            prov,
         )
     info = {
         "map": out,

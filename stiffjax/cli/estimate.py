@@ -67,7 +67,7 @@ def run(args) -> int:
     import stiffjax as sj
 
     check_flags(args)
-    prov = provenance.defaults(args, args.map, args.samples)
+    prov = provenance.defaults(args, args.map, bags.is_bag(args.samples))
     noise = check_flags(args)
     tmap, _ = mapfile.read(args.map, USAGE)
     warn_below_floor(args, prov, args.umbral)

@@ -14,7 +14,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from . import options, press, readings, tables
+from . import bags, options, press, readings, tables
 from .errors import CliError
 from .press import csv_readings
 from .tables import group_by_object, read_table
@@ -81,7 +81,7 @@ def sampled(path: str, p: readings.Press, levels, noise: float) -> readings.Samp
 def bag_samples(path: str, args, noise: float, tmap, refused: list) -> list[readings.Samples]:
     """A bag's presses (:func:`stiffjax.cli.press.presses`) sampled at the force levels."""
     levels = sample_levels(args, tmap)
-    src = press.source(args, path, noise)
+    src = press.source(args, path, noise, bags.is_bag(path))
     found = press.presses(src)
     refused += found.refused
     return [sampled(path, p, levels, noise) for p in found.presses]
@@ -113,7 +113,7 @@ def stream_objects(
             f"0..{top:.4g} (more than {readings.COVER_SIGMA:g} sigma)"
         )
 
-    src = press.source(args, path, noise)
+    src = press.source(args, path, noise, bags.is_bag(path))
     if src.bag:
         levels = sample_levels(args, tmap)
         found = press.presses(src)

@@ -83,7 +83,8 @@ def run(args) -> int:
     import stiffjax as sj
 
     noise = check_flags(args)
-    src = press.source(args, args.curves, noise)
+    bag = bags.is_bag(args.curves)
+    src = press.source(args, args.curves, noise, bag)
     pressed = press.presses(src)
     found, skipped = pressed.presses, pressed.refused
     if len(found) < 2:
@@ -104,7 +105,6 @@ def run(args) -> int:
         learn = options.jitted(sj.learn_map, rows=args.rows, capacity=capacity)
         tmap = learn(dF, dt, dF_max=args.dF_max)
     dp_floor = floor.noise_floor(tmap, found, noise)
-    bag = bags.is_bag(args.curves)
     prov = provenance.record(args, tmap, args.curves, bag, dp_floor)
     with mapfile.locked(args.out, "--out"):
         mapfile.write(args.out, tmap, labels, "--out", prov)

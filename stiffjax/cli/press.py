@@ -52,11 +52,12 @@ class Pressed(NamedTuple):
     refused: list
 
 
-def source(args, path: str, noise: float) -> Source:
-    """The press flags of a command's ``args`` (checked by :mod:`stiffjax.cli.options`)."""
+def source(args, path: str, noise: float, bag: bool) -> Source:
+    """The press flags of a command's ``args`` (checked by :mod:`stiffjax.cli.options`);
+    ``bag``: ``path`` is a bag (:func:`stiffjax.cli.bags.is_bag`)."""
     return Source(
         path,
-        bags.is_bag(path),
+        bag,
         noise,
         float(getattr(args, "contact_force", None) or 0.0),
         bool(getattr(args, "strict", False)),

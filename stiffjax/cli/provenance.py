@@ -60,12 +60,13 @@ def record(args, tmap, source: str, bag: bool, floor=None) -> dict:
     return out
 
 
-def defaults(args, map_path: str, input_path: str):
-    """The map's provenance, its reading flags applied to ``args`` (see :func:`apply`)."""
-    from . import bags, mapfile
+def defaults(args, map_path: str, bag: bool):
+    """The map's provenance, its reading flags applied to ``args`` (see :func:`apply`;
+    ``bag``: the command's input is a bag)."""
+    from . import mapfile
 
     prov = mapfile.read_provenance(map_path)
-    apply(args, prov, map_path, bags.is_bag(input_path))
+    apply(args, prov, map_path, bag)
     return prov
 
 

@@ -106,7 +106,7 @@ def run(args) -> int:
     import jax.numpy as jnp
 
     check_flags(args)
-    prov = provenance.defaults(args, args.map, args.log)
+    prov = provenance.defaults(args, args.map, bags.is_bag(args.log))
     noise, umbrals = check_flags(args)
     # --out-map: the map is read, grown and written under the written map's lock
     lock = mapfile.locked(args.out_map, "--out-map") if args.out_map else _nolock()
