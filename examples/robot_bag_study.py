@@ -21,7 +21,8 @@ again, then 8 new ones).  The commands, as docs/cli.md writes them::
 with U the suggested U ``learn`` prints.  The figures: refused honest presses (there are no
 others), the error of each Δθ_T against its law (stream at U = 0 learns every press and reads its
 own column; estimate of the re-pressed training objects reads theirs), the contact point's error
-against the law's, and how many re-pressed training objects are novel at the suggested U::
+against the law's, how many re-pressed training objects are novel at the suggested U, and how
+many re-pressed and new objects are novel under each ``--dp`` at U = 10 % and the suggested U::
 
     python examples/robot_bag_study.py --seed 0 --out results/robot_bag
     python examples/robot_bag_study.py --seeds 0-5 --out results/robot_bag   # the table
