@@ -21,7 +21,8 @@ again, then 8 new ones).  The commands, as docs/cli.md writes them::
 with U the suggested U ``learn`` prints.  The figures: refused honest presses (there are no
 others), the error of each Δθ_T against its law (stream at U = 0 learns every press and reads its
 own column; estimate of the re-pressed training objects reads theirs), the contact point's error
-against the law's, and how many re-pressed training objects are novel at the suggested U::
+against the law's, how many re-pressed training objects are novel at the suggested U, and how
+many re-pressed and new objects are novel under each ``--dp`` at U = 10 % and the suggested U::
 
     python examples/robot_bag_study.py --seed 0 --out results/robot_bag
     python examples/robot_bag_study.py --seeds 0-5 --out results/robot_bag   # the table
@@ -222,6 +223,22 @@ def study(out: str, seed: int, sigma: float = 0.02, new: int = 8) -> dict:
     got = np.array([r["dtheta"] for r in est])
     est_err = np.abs(got - want) / want * 100.0
     novel_repressed = int(sum(r["novel"] for r in est[:n_train]))
+    # novel objects under each DP (--dp), at U = 10 % and at the suggested U: [re-pressed, new]
+    novel_by_dp = {}
+    for dp in ("eq3", "noise-aware"):
+        for umbral in (10.0, u):
+            if dp == "eq3" and umbral == u:
+                rows = est
+            else:
+                argv = ["estimate", m, sess_bag, "--force", TARGET, "--umbral", umbral]
+                rc, text, err = run([*argv, "--dp", dp, "--json"])
+                assert rc == 0, err
+                rows = json.loads(text)
+            key = f"{dp} U={umbral:g}"
+            novel_by_dp[key] = [
+                sum(r["novel"] for r in rows[:n_train]),
+                sum(r["novel"] for r in rows[n_train:]),
+            ]
     # stream at U = 0 (every press learned: its own column) and at the suggested U
     sc = os.path.join(out, "stream.csv")
     rc, _, err = run(
@@ -265,6 +282,7 @@ def study(out: str, seed: int, sigma: float = 0.02, new: int = 8) -> dict:
             "max": float(np.max(est_err[n_train:])),
         },
         "repressed_novel_at_suggested_u": novel_repressed,
+        "novel_repressed_new_by_dp": novel_by_dp,
         "stream_at_u_learned": int(sum(r["learned"] == "true" for r in at_u)),
         "added": len(added["added"]),
         "extended": len(added["extended"]),

@@ -18,9 +18,8 @@ from __future__ import annotations
 
 import json
 
-from . import bags, mapfile, options, provenance
+from . import bags, mapfile, options, press, provenance
 from .errors import CliError, library_errors
-from .inputs import presses
 from .readings import COVER_SIGMA, press_grid, shortfall
 
 USAGE = "stiffjax add MAP.npz PRESSES.csv"
@@ -54,22 +53,25 @@ def add_parser(sub) -> None:
     options.add_bag(a, contact_force=True, samples=False)
 
 
-def check_flags(args) -> float:
+def check_flags(args, bag: bool) -> float:
+    """Flag values, before any file is read (``bag``: the input is a bag) -> the noise std."""
     options.check_points(args)
     noise = options.check_noise(args)
-    options.check_bag(args, args.presses, bags.is_bag(args.presses), noise, contact_bag_only=True)
+    options.check_bag(args, args.presses, bag, noise, contact_bag_only=True)
     return noise
 
 
 def run(args) -> int:
     import stiffjax as sj
 
-    check_flags(args)
-    prov = provenance.defaults(args, args.map, args.presses)
-    noise = check_flags(args)
+    bag = bags.is_bag(args.presses)
+    check_flags(args, bag)
+    prov = provenance.defaults(args, args.map, bag)
+    noise = check_flags(args, bag)
     mapfile.read(args.map, USAGE)  # a bad map is named before the input is read
-    skipped = []
-    found = presses(args.presses, args, noise, skipped)
+    src = press.source(args, args.presses, noise, bag)
+    pressed = press.presses(src)
+    found, skipped = pressed.presses, pressed.refused
     if not found:
         raise CliError(f"{args.presses}: no press to add: every press was refused (above).")
     path = args.presses
@@ -113,7 +115,7 @@ def run(args) -> int:
             tmap,
             labels + [p.label for p in found],
             "--out-map" if args.out_map else "MAP",
-            mapfile.read_provenance(args.map) or prov,
+            prov,
         )
     info = {
         "map": out,

@@ -44,7 +44,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .errors import CliError, warn
-from .readings import Reading, increment
+from .readings import Contact, Raw
 
 JOINT_TYPE = "sensor_msgs/msg/JointState"
 WRENCH_STAMPED = "geometry_msgs/msg/WrenchStamped"
@@ -66,6 +66,12 @@ def stamp(t_ns: int) -> str:
     return f"t={t_ns // 10**9}.{t_ns % 10**9:09d} s"
 
 
+def raw(path: str, label: str, t_ns: int, dF: float, dtheta: float) -> Raw:
+    """A bag reading as read: named by its time stamp, its errors by the bag and object."""
+    at = stamp(t_ns)
+    return Raw(f"{path}: {at}: object {label!r}: ", at, dF, dtheta)
+
+
 class Series(NamedTuple):
     """The force readings of a bag with the joint's position at their times."""
 
@@ -75,14 +81,6 @@ class Series(NamedTuple):
     theta: np.ndarray  # [readings] joint position, interpolated at t
     joint_t: np.ndarray  # [joint messages] int64 ns
     joint_pos: np.ndarray
-
-
-class Contact(NamedTuple):
-    label: str
-    readings: list  # [Reading], ΔF from F0 (not yet clipped), Δθ from the contact point
-    theta0: float  # the joint's position at contact (where the force is F0)
-    theta0_std: float  # its standard error (0 for the noise-free crossing)
-    direction: float  # +1 / -1: the way the joint pressed
 
 
 # the ramp the contact point is fitted on reaches F0 + this many σ (and at least 2 F0) ...
@@ -169,9 +167,43 @@ def _pick_topic(path, topics: dict, flag: str, given, types, what: str) -> str:
     )
 
 
+# the series read last in this process, by bag, flags and the bag's files (path, size, mtime)
+_SERIES: dict = {}
+SERIES_KEPT = 4
+
+
+def _files(path: str) -> tuple:
+    p = Path(path)
+    files = sorted(p.rglob("*")) if p.is_dir() else [p]
+    return tuple((str(f), f.stat().st_size, f.stat().st_mtime_ns) for f in files if f.is_file())
+
+
 def read_series(path: str, args) -> Series:
     """The bag's force readings (``--force-topic``, ``--axis``) and joint position
-    (``--joint-topic``, ``--joint``) at their times."""
+    (``--joint-topic``, ``--joint``) at their times.
+
+    Decoding every message is most of a command's time on a long bag: a bag read
+    again in one process (several commands in one Python session) with the same
+    flags and unchanged files is the series read before (its arrays read-only).
+    """
+    flags = tuple(getattr(args, k, None) for k in ("joint_topic", "joint", "force_topic", "axis"))
+    try:
+        key = (str(Path(path).resolve()), flags, _files(path))
+    except OSError:
+        key = None
+    if key is not None and key in _SERIES:
+        return _SERIES[key]
+    series = _read_series(path, args)
+    for a in series[1:]:
+        a.flags.writeable = False
+    if key is not None:
+        while len(_SERIES) >= SERIES_KEPT:
+            _SERIES.pop(next(iter(_SERIES)))
+        _SERIES[key] = series
+    return series
+
+
+def _read_series(path: str, args) -> Series:
     Reader, ReaderError, _, _, store = _rosbags()
     if Path(path).is_file() and Path(path).suffix == ".bag":
         raise CliError(
@@ -314,11 +346,11 @@ def cut_contacts(path: str, series: Series, f0: float, noise: float) -> list[Con
             first = begin + int(np.argmax(d > 0))
         label = f"{stem}@{(t_c + float(t0)) / 1e9:.3f}"
         pts = [
-            Reading(stamp(t[i]), float(F[i] - f0), float(direction * (series.theta[i] - theta0)))
+            raw(path, label, t[i], float(F[i] - f0), float(direction * (series.theta[i] - theta0)))
             for i in range(first, end + 1)
         ]
         if noise > 0:  # the press starts at its contact point
-            pts = [Reading(stamp(int(t_c) + int(t0)), 0.0, 0.0)] + pts
+            pts = [raw(path, label, int(t_c) + int(t0), 0.0, 0.0)] + pts
         out.append(Contact(label, pts, theta0, theta0_std, direction))
     if weak:
         warn(
@@ -331,16 +363,10 @@ def cut_contacts(path: str, series: Series, f0: float, noise: float) -> list[Con
     return out
 
 
-def contact_readings(path: str, c: Contact, noise: float) -> list[Reading]:
-    """A contact's readings through the same increment checks as a CSV row's."""
-    tol = 4.0 * noise
-    out = []
-    for r in c.readings:
-        prefix = f"{path}: {r.at}: object {c.label!r}: "
-        out.append(
-            Reading(r.at, increment(prefix, "dF", r.dF, tol), increment(prefix, "dtheta", r.dtheta))
-        )
-    return out
+def contacts(path: str, flags, f0: float, noise: float) -> list[Contact]:
+    """A bag's contacts: :func:`read_series` (``flags``: the topics, joint and axis) cut by
+    :func:`cut_contacts`."""
+    return cut_contacts(path, read_series(path, flags), f0, noise)
 
 
 def write_bag(

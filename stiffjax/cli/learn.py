@@ -6,9 +6,8 @@ import json
 
 import numpy as np
 
-from . import bags, floor, mapfile, options, provenance
+from . import bags, floor, mapfile, options, press, provenance
 from .errors import CliError, library_errors, warn
-from .inputs import presses
 from .readings import press_grid
 
 # a press whose top force is below this fraction of the median top force cuts the map's range
@@ -84,8 +83,10 @@ def run(args) -> int:
     import stiffjax as sj
 
     noise = check_flags(args)
-    skipped = []
-    found = presses(args.curves, args, noise, skipped)
+    bag = bags.is_bag(args.curves)
+    src = press.source(args, args.curves, noise, bag)
+    pressed = press.presses(src)
+    found, skipped = pressed.presses, pressed.refused
     if len(found) < 2:
         raise CliError(
             f"{args.curves}: found {len(found)} object(s); a map needs >= 2 training objects."
@@ -104,7 +105,6 @@ def run(args) -> int:
         learn = options.jitted(sj.learn_map, rows=args.rows, capacity=capacity)
         tmap = learn(dF, dt, dF_max=args.dF_max)
     dp_floor = floor.noise_floor(tmap, found, noise)
-    bag = bags.is_bag(args.curves)
     prov = provenance.record(args, tmap, args.curves, bag, dp_floor)
     with mapfile.locked(args.out, "--out"):
         mapfile.write(args.out, tmap, labels, "--out", prov)

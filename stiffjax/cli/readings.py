@@ -30,7 +30,6 @@ from typing import NamedTuple
 import numpy as np
 
 from .errors import CliError
-from .tables import cell_float, where
 
 # a ΔF reading this many σ below 0 is refused (one honest reading in ~1e9 falls that low)
 NEGATIVE_SIGMA = 6.0
@@ -54,6 +53,28 @@ class Reading(NamedTuple):
     at: str
     dF: float
     dtheta: float
+
+
+class Raw(NamedTuple):
+    """One reading as read, before its checks: ``where`` prefixes its errors
+    (``"PATH: row 12: "``), ``at`` names it, ``dF`` and ``dtheta`` as read."""
+
+    where: str
+    at: str
+    dF: float
+    dtheta: float
+
+
+class Contact(NamedTuple):
+    """One object's raw readings and where contact was: a bag's contact
+    (:func:`stiffjax.cli.bags.cut_contacts`) or a CSV file's rows of one object (no
+    contact point: ``theta0`` None, its readings increments from it)."""
+
+    label: str
+    readings: list  # [Raw], ΔF from F0 (not yet checked), Δθ from the contact point
+    theta0: float | None  # the joint's position at contact (where the force is F0)
+    theta0_std: float | None  # its standard error (0 for the noise-free crossing)
+    direction: float  # +1 / -1: the way the joint pressed
 
 
 class Press(NamedTuple):
@@ -106,16 +127,16 @@ def increment(prefix: str, name: str, v: float, floor: float = 0.0) -> float:
     )
 
 
-def csv_readings(path: str, rows: list[dict], noise: float, label=None) -> list[Reading]:
-    """CSV rows with ``dF``, ``dtheta`` cells -> readings; errors name the row (and ``label``)."""
-    tol = NEGATIVE_SIGMA * noise
-    out = []
-    for r in rows:
-        at = where(path, r, label)
-        dF = increment(at, "column dF", cell_float(path, r, "dF", label), tol)
-        dt = increment(at, "column dtheta", cell_float(path, r, "dtheta", label))
-        out.append(Reading(f"row {r['_row']}", dF, dt))
-    return out
+def increments(raw: list[Raw], floor: float, column: bool = False) -> list[Reading]:
+    """Raw readings -> readings of increments from first contact (:func:`increment`), ΔF
+    down to ``floor`` below 0 counted as 0; ``column``: errors name CSV columns."""
+    dF_name, dt_name = ("column dF", "column dtheta") if column else ("dF", "dtheta")
+    return [
+        Reading(
+            r.at, increment(r.where, dF_name, r.dF, floor), increment(r.where, dt_name, r.dtheta)
+        )
+        for r in raw
+    ]
 
 
 def grasp_force(path: str, row: dict, label, contact_force: float) -> float:
@@ -283,15 +304,13 @@ def monotone_points(pts: list[Reading], weight: np.ndarray) -> list[Reading]:
     fit = isotonic(dF, weight)
     starts = np.flatnonzero(np.concatenate([[True], np.diff(fit) != 0]))
     ends = np.append(starts[1:], len(fit))
-    out = []
-    for a, b in zip(starts, ends):
-        w = weight[a:b]
-        out.append(
-            pts[a]._replace(
-                dF=max(float(fit[a]), 0.0), dtheta=float(np.sum(w * dt[a:b]) / np.sum(w))
-            )
-        )
-    return out
+    # a block of one reading: its own weighted mean, elementwise; longer blocks one by one
+    mean = weight[starts] * dt[starts] / weight[starts]
+    for k in np.flatnonzero(ends - starts > 1):
+        a, b = starts[k], ends[k]
+        mean[k] = np.sum(weight[a:b] * dt[a:b]) / np.sum(weight[a:b])
+    top = np.maximum(fit[starts], 0.0)
+    return [Reading(pts[a].at, float(f), float(m)) for a, f, m in zip(starts, top, mean)]
 
 
 def samples(path: str, label, readings: list[Reading], force=None) -> Samples:
@@ -342,16 +361,46 @@ def press_grid(presses, points: int):
     return dF, dt
 
 
-def at_levels(p: Press, levels) -> Samples:
-    """Samples of a press at force levels: its first reading at or above each level.
+# a sample read off a noisy press: its points within this many σ of the level (a band as wide
+# as the contact point's ramp, bags.RAMP_SIGMA σ) ...
+SAMPLE_SIGMA = 10.0
+# ... at least this many of them, fitted by a straight line
+SAMPLE_POINTS = 3
+
+
+def at_levels(p: Press, levels, noise: float = 0.0) -> Samples:
+    """Samples of a press at force levels, as force-control sampling reads them.
 
     This is force-control sampling (:func:`stiffjax.force_levels`) read off a
     recorded press: the controller stops once the reading reaches a level.
-    Levels the press never reached give no sample.
+    Without noise a sample is the press's first reading at or above each
+    level.  With noise (``noise`` the sensor's σ) one reading's Δθ carries
+    the whole σ through the curve's slope; the sample is where the press's
+    straight-line least-squares fit (ΔF on Δθ) over its points within
+    ``SAMPLE_SIGMA`` σ of the level reaches the level, named after that first
+    reading (the line through the two points around the level where the band
+    holds fewer than ``SAMPLE_POINTS``).  Levels the press never reached give
+    no sample.
     """
-    idx = np.unique(np.searchsorted(p.dF, np.asarray(levels, float), side="left"))
-    idx = idx[idx < len(p.dF)]  # (two levels met at one reading give one sample)
-    return Samples(p.label, [p.at[i] for i in idx], p.dF[idx], p.dtheta[idx], None, p)
+    levels = np.asarray(levels, float)
+    first = np.searchsorted(p.dF, levels, side="left")
+    if noise <= 0:
+        idx = np.unique(first[first < len(p.dF)])  # (two levels met at one reading: one sample)
+        return Samples(p.label, [p.at[i] for i in idx], p.dF[idx], p.dtheta[idx], None, p)
+    keep = first < len(p.dF)
+    # (bands of close levels overlap: their samples stay a loading curve)
+    dt = np.maximum.accumulate([level_dtheta(p, v, noise) for v in levels[keep]])
+    return Samples(p.label, [p.at[i] for i in first[keep]], levels[keep], dt, None, p)
+
+
+def level_dtheta(p: Press, level: float, noise: float) -> float:
+    """Where a noisy press reaches ``level`` (see :func:`at_levels`)."""
+    band = np.abs(p.dF - level) <= SAMPLE_SIGMA * noise
+    if np.count_nonzero(band) >= SAMPLE_POINTS:
+        slope, icpt = np.polyfit(p.dtheta[band], p.dF[band], 1)
+        if slope > 0:
+            return float((level - icpt) / slope)
+    return float(np.interp(level, p.dF, p.dtheta))
 
 
 # a press covers a map's range if its top reaches it to this relative precision (a map is
