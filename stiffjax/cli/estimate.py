@@ -94,7 +94,7 @@ def run(args) -> int:
                     f"--force {args.force:g} is the target."
                 )
         objs = inputs.csv_samples(path, rows, noise, args.force, options.contact_force(args))
-    targets = check_objects(args, tmap, objs, path)
+    targets = check_targets(args, tmap, objs, path)
     if objs[0].label is None:
         one = objs[0]
         with library_errors(f"{path}: "):
@@ -135,7 +135,7 @@ def warn_below_floor(args, prov, umbral: float) -> None:
         )
 
 
-def check_objects(args, tmap, objs, path: str) -> list[float]:
+def check_targets(args, tmap, objs, path: str) -> list[float]:
     """Each object's sample count against --order, target and samples against the learned
     range (unless --extrapolate); errors name the object's first row -> the targets ΔF_T."""
     top = float(tmap.row_dF[-1])
@@ -180,7 +180,7 @@ def batch_fn(**static):
     """:func:`stiffjax.estimate_batch` with the ``static`` keywords bound, jitted once per
     process (eager, its vmap compiles op by op: ~10x slower).
 
-    Under jit the library checks shapes only: :func:`check_objects` has
+    Under jit the library checks shapes only: :func:`check_targets` has
     checked the values (finite, >= 0, in range unless ``--extrapolate``).
     """
     import stiffjax as sj

@@ -22,7 +22,7 @@ import numpy as np
 
 from . import bags, inputs, mapfile, options, provenance, report
 from .errors import CliError, library_errors
-from .estimate import check_objects, warn_below_floor
+from .estimate import check_targets, warn_below_floor
 from .readings import dtheta_at, press_grid
 
 USAGE = "stiffjax stream MAP.npz LOG.csv --umbral U"
@@ -168,7 +168,7 @@ def check_stream(args, tmap, labels, objs) -> list[float]:
                 f"object {samples[0].label!r} {n}: a stream estimates every object from the same "
                 "number of samples."
             )
-    targets = check_objects(args, tmap, samples, args.log)
+    targets = check_targets(args, tmap, samples, args.log)
     if args.out_map:
         known = {label: j for j, label in enumerate(labels) if label}
         for o in objs:
