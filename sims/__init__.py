@@ -30,7 +30,7 @@ compiled press program), :mod:`sims.acquire` (this API) and
 
 from stiffjax.status import Status, describe_status
 
-from . import closed_loop, physical
+from . import physical
 from .acquire import (
     DEFAULT_SENSOR,
     Acquisition,
@@ -41,11 +41,13 @@ from .acquire import (
     reach,
     to_stream,
 )
-from .closed_loop import adapt_vam_mjx, grasp_mjx, identify_force_channel, learn_vam_mjx
 from .finger import FingerObs, finger_closed_loop, finger_init, finger_rollout, finger_step
+from .force_channel import identify_force_channel
+from .grasp import grasp_mjx
 from .objects import ALL_FAMILIES, check_objects, make_objects, object_source, stiffness
 from .physical import PhysicsObjects
 from .platforms import PLATFORMS, Platform, finger_tensions, load, object_model, physics_step
+from .vam_learning import adapt_vam_mjx, learn_vam_mjx
 
 __all__ = [
     "ALL_FAMILIES",
@@ -60,7 +62,6 @@ __all__ = [
     "acquire_samples",
     "adapt_vam_mjx",
     "check_objects",
-    "closed_loop",
     "describe_status",
     "finger_closed_loop",
     "finger_init",

@@ -28,8 +28,9 @@ import numpy as np
 
 from stiffjax.laws import Objects
 
+from . import physical as PH
 from .objects import check_objects, fail
-from .platforms import Platform, _import_mjx, physics_step
+from .platforms import Platform, _import_mjx, object_model, physics_step
 
 
 class FingerObs(NamedTuple):
@@ -44,6 +45,10 @@ class FingerObs(NamedTuple):
       force: fingertip touch-sensor force [N] (true, noise-free).
       delta: object (plate) deformation [mm].
       torque: net actuator torque on the hinge [N·m].
+      at_rest: physics platforms: the hinge and every pin move slower than
+        ``plat.rest_speed`` at the start of the step (:meth:`Platform.at_rest`,
+        the settling rule of every settled reading); law platforms, which
+        have no such rule: False.
     """
 
     theta: jax.Array
@@ -53,6 +58,7 @@ class FingerObs(NamedTuple):
     force: jax.Array
     delta: jax.Array
     torque: jax.Array
+    at_rest: jax.Array
 
 
 @functools.cache
@@ -81,6 +87,21 @@ def check_finger(plat):
         fail("the opponent-muscle functions need sims.load('finger').")
 
 
+def check_finger_objects(plat: Platform, objs) -> int:
+    """The batch size of ``objs``, which must be of the finger's object source (laws, pin beds)."""
+    if plat.physics:
+        if not PH.is_physics(objs):
+            fail(
+                "this finger presses physics objects (sims.load('finger', objects='physics')): "
+                "draw them with sims.make_objects(key, n, families=('foam', 'layered', "
+                "'viscoelastic')), or load sims.load('finger') for law objects."
+            )
+        return PH.check_objects(objs, grid=plat.grid)
+    if PH.is_physics(objs):
+        fail("physics objects need the pin-bed finger: sims.load('finger', objects='physics').")
+    return check_objects(objs)
+
+
 def finger_init(plat: Platform, theta: float = 0.0):
     """Finger state at rest at hinge angle ``theta`` [deg] (0: tip touching the plate).
 
@@ -94,7 +115,7 @@ def finger_init(plat: Platform, theta: float = 0.0):
     )
 
 
-def finger_step(plat: Platform, data, obj: Objects, tensions):
+def finger_step(plat: Platform, data, obj: Objects, tensions, model=None):
     """One physics step of the finger under tensions ``(A1, A2)`` [N].
 
     Args:
@@ -104,6 +125,8 @@ def finger_step(plat: Platform, data, obj: Objects, tensions):
       obj: the object pressed (scalar fields of :class:`stiffjax.laws.Objects`).
       tensions: ``[2]`` agonist, antagonist tensions (clipped to
         ``[0, tension_max]``).
+      model: physics objects: the object's ``mjx.Model``
+        (:func:`sims.object_model`; built here when not given).
 
     Returns:
       ``(new data, FingerObs)``.
@@ -112,16 +135,19 @@ def finger_step(plat: Platform, data, obj: Objects, tensions):
     omega = data.qvel[plat.dof_act[0]] * plat.scale
     jac = jnp.asarray(_tendon_jacobian(plat))
     length, velocity = jac @ data.qpos, jac @ data.qvel  # at the step's start, as theta
-    new, out = physics_step(plat, data, obj, tensions)
+    rest = plat.at_rest(data.qvel) if plat.physics else jnp.asarray(False)
+    new, out = physics_step(plat, data, obj, tensions, model)
     torque = plat.moment_arm * (tensions[0] - tensions[1])
-    return new, FingerObs(out.theta, omega, length, velocity, out.force, out.delta, torque)
+    return new, FingerObs(out.theta, omega, length, velocity, out.force, out.delta, torque, rest)
 
 
 @functools.cache
 def _rollout_fn(plat: Platform):
     def one(obj, tensions, d0):
+        m = object_model(plat, obj) if plat.physics else None
+
         def body(d, a):
-            return finger_step(plat, d, obj, a)
+            return finger_step(plat, d, obj, a, m)
 
         return jax.lax.scan(body, d0, tensions)[1]
 
@@ -141,7 +167,7 @@ def finger_rollout(plat: Platform, objs: Objects, tensions, *, theta0: float = 0
       :class:`FingerObs` with ``[n, T]`` fields (``[n, T, 2]`` for tendons).
     """
     check_finger(plat)
-    n = check_objects(objs)
+    n = check_finger_objects(plat, objs)
     a = np.asarray(tensions, np.float32)
     if a.ndim == 2:
         a = np.broadcast_to(a, (n,) + a.shape)
@@ -156,21 +182,17 @@ def finger_rollout(plat: Platform, objs: Objects, tensions, *, theta0: float = 0
 def _closed_loop_fn(plat: Platform, controller: Callable, steps: int):
     def one(obj, c0, d0):
         jac = jnp.asarray(_tendon_jacobian(plat))
+        m = object_model(plat, obj) if plat.physics else None
+        zero = jnp.asarray(0.0)
         obs0 = FingerObs(
-            jnp.asarray(0.0),
-            jnp.asarray(0.0),
-            jac @ d0.qpos,
-            jac @ d0.qvel,
-            jnp.asarray(0.0),
-            jnp.asarray(0.0),
-            jnp.asarray(0.0),
+            zero, zero, jac @ d0.qpos, jac @ d0.qvel, zero, zero, zero, jnp.asarray(False)
         )
         obs0 = obs0._replace(theta=d0.qpos[plat.qpos_act[0]] * plat.scale)
 
         def body(carry, _):
             d, c, obs = carry
             c, a = controller(c, obs)
-            d, obs = finger_step(plat, d, obj, a)
+            d, obs = finger_step(plat, d, obj, a, m)
             return (d, c, obs), obs
 
         (_, c, _), traj = jax.lax.scan(body, (d0, c0, obs0), None, length=steps)
@@ -200,7 +222,7 @@ def finger_closed_loop(
       ``(final controller state, FingerObs [n, steps])``.
     """
     check_finger(plat)
-    check_objects(objs)
+    check_finger_objects(plat, objs)
     if not isinstance(steps, (int, np.integer)) or steps < 1:
         fail(f"steps must be a positive integer, got {steps!r}.")
     return _closed_loop_fn(plat, controller, int(steps))(objs, state0, finger_init(plat, theta0))

@@ -8,6 +8,13 @@ geometry predicts ``100 cos θ`` mm: the contact normal stays vertical and
 passes through the tip sphere's centre).  The joint then aims at
 ``θ_c = θ_T + L_eff(θ_T) (F_T + F_0) / κ(K)`` (:func:`virtual_angle`): a
 compliant joint holds a force by aiming past the surface.
+
+On physics objects (pin beds, ``sims.load("finger", objects="physics")``)
+the force the finger reads is the hinge's constraint load over the fixed
+lever ``plat.lever`` (what a joint torque sensor reads), so at rest, where
+the muscle torque carries that load alone, the lever is ``plat.lever``
+exactly: :func:`default_channel` gives it (``c2 = 0``), and
+:func:`identify_force_channel` on pin beds finds it.
 """
 
 from __future__ import annotations
@@ -38,6 +45,16 @@ class ForceChannel(NamedTuple):
 
 
 GEOMETRIC_CHANNEL = ForceChannel(TIP_MM, -TIP_MM / 2.0, 0.0, 0)  # 100 cos θ to second order
+
+
+def default_channel(plat: Platform) -> ForceChannel:
+    """The force channel of a finger: :data:`GEOMETRIC_CHANNEL` on law objects (the touch
+    sensor's contact normal, ``100 cos θ`` mm), the reading's own lever ``plat.lever`` on
+    physics objects (their force is the hinge load over it)."""
+    check_finger(plat)
+    if plat.physics:
+        return ForceChannel(1e3 * float(plat.lever), 0.0, 0.0, 0)
+    return GEOMETRIC_CHANNEL
 
 
 def identify_force_channel(

@@ -1,4 +1,40 @@
-"""The paper's closed loop on the MJX finger: :func:`grasp_mjx` (see :mod:`sims.closed_loop`)."""
+"""The paper's closed loop on the MJX finger: :func:`grasp_mjx`.
+
+:func:`grasp_mjx` takes a target force F_T and a co-contraction K and, for a
+batch of unknown objects (force laws on ``sims.load("finger")``, or pin beds
+whose stiffness comes from MuJoCo's contact solver on
+``sims.load("finger", objects="physics")``):
+
+1. samples each object on the MJX finger (force control at n levels, or the
+   Eq. 1 position policy), through the press program of
+   :func:`sims.acquire_samples` (physics objects: read ``sensing="moving"``
+   or ``"held"``), which also gives the first-contact angle θ_0 (physics
+   objects: their contact point, :func:`sims.acquire.contact_points`, the
+   one their ground truth measures from);
+2. estimates Δθ_T with the topographic map (Eqs. 3-6); an object the map
+   finds novel (DP > U) is pressed through the map's range (the same
+   sensing), added as a column and grasped from it (the paper's rule);
+3. turns ``(K, θ_c)`` into target tensions ``(A1, A2)`` with the VAM, θ_c
+   the virtual angle of the force channel (:mod:`sims.force_channel`);
+4. shapes the move from the rest tensions ``VAM(K, 0)`` to the target with
+   GO (:func:`stiffjax.go.go_progress`);
+5. every 1 ms step, turns the tensions into a hinge torque with the
+   opponent-muscle model and drives the MJX finger's two tendons with it
+   (:mod:`sims.finger_control`) against the object's contact;
+
+and reads the reached force: law objects, the touch sensor's mean over the
+run's last :data:`sims.finger_control.TAIL` steps; physics objects, the
+settled reading of their ground truth (the hinge's constraint load over the
+lever; the mean over ``plat.settle_steps`` consecutive steps at rest by
+:meth:`sims.platforms.Platform.at_rest`, the run's last such window once GO
+is done, :func:`settled_window`; a grasp with none is flagged
+``NOT_SETTLED``).  The error is ``|ΔF - F_T| / F_T``
+(:class:`stiffjax.grasp_metrics.GraspOut`).
+
+Units: Δθ in degrees (the finger's API unit) outside, joint angles in rad
+inside the muscle model, forces in N above the contact force F_0 = 0.05 N
+(``ΔF``), torques in N·mm, time in s.
+"""
 
 from __future__ import annotations
 
@@ -12,8 +48,8 @@ from stiffjax import joint, laws
 from stiffjax.estimator import check_options, estimate_unchecked
 from stiffjax.go import go_progress
 from stiffjax.grasp_metrics import GraspOut, learned_fields, overshoot, settle_time
+from stiffjax.grasp_options import GraspOptions, grasp_options
 from stiffjax.sampling import force_levels
-from stiffjax.sensor import SensorModel
 from stiffjax.status import Status
 from stiffjax.stream import run_stream
 from stiffjax.topomap import validate_map
@@ -21,42 +57,38 @@ from stiffjax.types import PositionPolicy, Stream, TopoMap
 from stiffjax.vam import VAM, vam_apply
 
 from . import program
-from .acquire import DEFAULT_SENSOR, safe_force
+from .acquire import DEFAULT_SENSOR, contact_points, safe_force
 from .acquire import learning_curves as press_curves
-from .finger import check_finger
+from .finger import check_finger, check_finger_objects
 from .finger_control import MJX_PARAMS, STEPS, TAIL, loop_state, run_chunks
-from .force_channel import GEOMETRIC_CHANNEL, ForceChannel, virtual_angle
-from .objects import check_objects, fail, stiffness
+from .force_channel import ForceChannel, default_channel, virtual_angle
+from .objects import fail, stiffness
 from .platforms import Platform
+
+# The MJX loop's settings when none are given: GO done at ~0.27 s, 800 steps
+# of the platform's 1 ms, the robot's tactile sensor, every step recorded
+# (``dt`` is the analytic joint's step: the MJX finger steps at ``plat.dt``).
+MJX_OPTIONS = GraspOptions(
+    go_A=0.05, t_end=STEPS * 1e-3, dt=1e-3, sensor=DEFAULT_SENSOR, record_every=1
+)
 
 
 def grasp_mjx(
     plat: Platform,
     tmap: TopoMap,
     vam: VAM,
-    objs: laws.Objects,
+    objs,
     target_F,
     K,
+    options: GraspOptions | None = None,
     *,
-    channel: ForceChannel = GEOMETRIC_CHANNEL,
+    channel: ForceChannel | None = None,
     params: joint.JointParams = MJX_PARAMS,
     key=None,
-    n_samples: int = 3,
-    span: float = 0.5,
     policy: PositionPolicy | None = None,
-    umbral=10.0,
-    order: int = 2,
-    generator: str = "monotone",
-    learn_novel: bool = True,
-    learn_points: int = 32,
-    go_A=0.05,
-    steps: int = STEPS,
-    load=0.0,
-    load_onset=0.0,
-    sensor: SensorModel = DEFAULT_SENSOR,
-    settle_tol: float = 0.02,
+    sensing: str = "moving",
     batch: int | None = None,
-    record_every: int = 1,
+    **changes,
 ) -> GraspOut:
     """Grasp a batch of unknown objects with ΔF = F_T at co-contraction K on the MJX finger.
 
@@ -64,61 +96,91 @@ def grasp_mjx(
     per chunk of ``batch`` objects).
 
     Args:
-      plat: ``sims.load("finger")``.
-      tmap: topographic map learned on finger curves (Δθ in degrees).
-      vam: ``(K, θ [rad]) -> (A1, A2)`` (:func:`learn_vam_mjx`).
-      objs: ``[n]`` objects.
+      plat: ``sims.load("finger")`` (law objects) or
+        ``sims.load("finger", objects="physics")`` (pin beds).
+      tmap: topographic map learned on finger curves (Δθ in degrees) of the
+        same object source.
+      vam: ``(K, θ [rad]) -> (A1, A2)`` (:func:`sims.vam_learning.learn_vam_mjx`).
+      objs: ``[n]`` objects (:class:`stiffjax.laws.Objects` or
+        :class:`sims.physical.PhysicsObjects`, as ``plat`` presses).
       target_F: F_T [N] above F_0, scalar or ``[n]``.
       K: co-contraction in (0, 1), scalar or ``[n]`` (the paper: 0.2).
-      channel: the force lever (:func:`identify_force_channel`; default the
-        geometric ``100 cos θ`` mm).
+      options: :class:`stiffjax.GraspOptions` (default :data:`MJX_OPTIONS`):
+        ``n_samples``, ``span`` (force-control samples at n levels over the
+        lower ``span`` of the map's force range), ``umbral``, ``order``,
+        ``generator`` (the estimator), ``learn_novel``, ``learn_points``
+        (the paper's rule: a novel object is pressed through the map's range
+        with ``learn_points`` readings and grasped from its own column;
+        ``False``: every object from the map as given), ``go_A`` (GO
+        coefficient [s]), ``t_end`` (run length [s]: ``t_end / plat.dt``
+        steps), ``load``, ``load_onset`` (external torque opposing flexion
+        [N·mm] from ``load_onset`` [s] on, scalar or ``[n]``), ``sensor``
+        (the sampling sensor), ``settle_tol`` (band of the settling time),
+        ``record_every`` (keep every k-th step).  ``dt`` is the analytic
+        joint's and unused here; ``extrapolate`` must stay False.
+      channel: the force lever (:mod:`sims.force_channel`; default
+        :func:`sims.force_channel.default_channel`: the geometric
+        ``100 cos θ`` mm on law objects, the reading's own lever on physics
+        objects).
       params: the muscle model.
-      key: ``jax.random`` key of the sampling sensor noise.
-      n_samples, span: force-control samples at n levels over the lower
-        ``span`` of the map's force range.
-      policy: ``None`` for those force-control samples; a
+      key: ``jax.random`` key of the sensor noise (samples; the press
+        through the range uses ``fold_in(key, 1)``).
+      policy: ``None`` for force-control samples; a
         :class:`stiffjax.PositionPolicy` (``stiffjax.fit_position_policy``
         on the map's training curves, ``n = n_samples``) for position-control
-        samples instead: each increment chosen online by Eq. 1 from the
-        measured slope of Eq. 2 (Section 3.1), ``span`` unused.
-      umbral, order, generator: estimator settings (:func:`stiffjax.estimate`).
-      learn_novel: the paper's rule (default): the objects come in order and
-        one the map finds novel (DP > U) is pressed through the map's force
-        range on the finger (``learn_points`` readings), added as a column
-        and grasped from it (the result's ``learned``, ``presses``, ``tmap``);
-        ``False``: every object is grasped from the map as given.
-      go_A: GO coefficient [s] (the move is done at about 5.3 A).
-      steps: closed-loop steps (1 ms each).
-      load, load_onset: external torque opposing flexion [N·mm] from
-        ``load_onset`` [s] on (scalar or ``[n]``).
-      sensor: the sampling sensor.
-      settle_tol: relative band of the settling time.
-      batch: objects per compiled run of the sampling press and of the
-        closed loop (default all).
-      record_every: keep every k-th step of the trajectories.
+        samples: each increment chosen online by Eq. 1 (Section 3.1).
+      sensing: physics objects: ``"moving"`` (read while pressing) or
+        ``"held"`` (every sample and every row of the press through the
+        range read settled, :func:`sims.learning_curves`); law objects:
+        ``"moving"``.
+      batch: objects per compiled run of the presses and of the closed
+        loop (default all).
+      **changes: option fields to replace (``grasp_mjx(..., umbral=0.0)``).
 
     Returns:
       :class:`stiffjax.grasp_metrics.GraspOut` (NumPy fields).
 
     Raises:
-      StiffjaxInputError: not the finger; K outside (0, 1); F_T not positive,
-        above the map's range, the sensor's or the platform's force limit,
-        or above what the muscles can hold at this K even at first contact;
-        objects too stiff for the 1 ms step; a VAM that is not 2 -> 2.
+      StiffjaxInputError: not the finger, or objects of the other source;
+        K outside (0, 1); F_T not positive, above the map's range, the
+        sensor's or the platform's force limit, or above what the muscles
+        can hold at this K even at first contact; law objects too stiff for
+        the 1 ms step; a VAM that is not 2 -> 2; bad options or sensing.
     """
+    o = grasp_options(MJX_OPTIONS if options is None else options, **changes)
     check_finger(plat)
     validate_map(tmap)
-    n = check_objects(objs)
+    n = check_finger_objects(plat, objs)
+    n_samples, sensor, go_A = o.n_samples, o.sensor, o.go_A
     if not isinstance(n_samples, (int, np.integer)) or n_samples < 2:
         fail(f"n_samples must be an integer >= 2 (Eq. 5 needs two samples), got {n_samples!r}.")
-    check_options(int(n_samples), order, "training", generator)
+    check_options(int(n_samples), o.order, "training", o.generator)
     if not isinstance(vam, VAM) or vam.inputs != 2 or vam.outputs != 2:
         fail("vam must be a stiffjax VAM mapping (K, theta) -> (A1, A2) (W of shape [2, 3]).")
+    if sensing not in program.SENSING:
+        fail(f"sensing must be one of {tuple(program.SENSING)}, got {sensing!r}.")
+    if sensing == "held" and not plat.physics:
+        fail(
+            "sensing='held' reads settled presses of physics objects: load the finger with "
+            "sims.load('finger', objects='physics'), or use sensing='moving'."
+        )
+    if o.extrapolate:
+        fail("extrapolate=True: the MJX loop grasps within the map's learned force range only.")
+    if not isinstance(o.record_every, (int, np.integer)) or o.record_every < 1:
+        fail(f"record_every must be an integer >= 1, got {o.record_every!r}.")
+    if not isinstance(o.learn_points, (int, np.integer)) or o.learn_points < 2:
+        fail(f"learn_points must be an integer >= 2, got {o.learn_points!r}.")
     joint.check_K(K)
-    if not isinstance(steps, (int, np.integer)) or steps < 10 * TAIL:
-        fail(f"steps must be an integer >= {10 * TAIL}, got {steps!r}.")
-    if not (np.isfinite(go_A) and go_A > 0):
+    steps = int(round(float(o.t_end) / plat.dt)) if np.isfinite(o.t_end) else 0
+    if steps < 10 * TAIL:
+        fail(
+            f"t_end must be at least {10 * TAIL * plat.dt:g} s ({10 * TAIL} steps of "
+            f"{plat.dt:g} s), got {o.t_end!r}."
+        )
+    if np.ndim(go_A) != 0 or not (np.isfinite(go_A) and go_A > 0):
         fail(f"go_A (GO coefficient, s) must be > 0, got {go_A!r}.")
+    if channel is None:
+        channel = default_channel(plat)
     F0 = plat.contact_force
     fT = np.broadcast_to(np.asarray(target_F, np.float64), (n,)).copy()
     Kv = np.broadcast_to(np.asarray(K, np.float64), (n,)).astype(np.float32)
@@ -141,17 +203,22 @@ def grasp_mjx(
             f"{fmax[i]:.4g} N even at first contact (tensions in [0, 1], stiffness k(2K)). Raise K "
             "towards 0.5 or lower F_T."
         )
-    delta = np.asarray(laws.displacement(objs, jnp.asarray(fT + F0, jnp.float32)))
-    kst = np.asarray(stiffness(objs, delta))
-    if np.any(~(kst <= plat.k_stable)):
-        fail(
-            f"object {int(np.argmax(kst))} is too stiff for the finger at F_T: dF/dδ = "
-            f"{kst.max():.3g} N/mm "
-            f"> {plat.k_stable:g} N/mm."
-        )
-    load_v = np.broadcast_to(np.asarray(load, np.float32), (n,))
+    if not plat.physics:  # a pin bed's springs are checked against the step by its own check
+        delta = np.asarray(laws.displacement(objs, jnp.asarray(fT + F0, jnp.float32)))
+        kst = np.asarray(stiffness(objs, delta))
+        if np.any(~(kst <= plat.k_stable)):
+            fail(
+                f"object {int(np.argmax(kst))} is too stiff for the finger at F_T: dF/dδ = "
+                f"{kst.max():.3g} N/mm "
+                f"> {plat.k_stable:g} N/mm."
+            )
+    load_v = np.broadcast_to(np.asarray(o.load, np.float32), (n,))
     if not np.all(np.isfinite(load_v)):
         fail("load must be finite (N·mm).")
+    umbral, order, generator = o.umbral, o.order, o.generator
+    code = program.SENSING[sensing]
+    # physics objects: every press measures from the contact point of their ground truth
+    th0_jobs = {"theta0": contact_points(plat, objs, batch=batch)} if plat.physics else {}
 
     # 1. the initial samples (force or position control) and the measured first contact.
     key = jax.random.PRNGKey(0) if key is None else key
@@ -161,9 +228,14 @@ def grasp_mjx(
                 f"force-control n_samples must be an integer in [2, {program.N_LEVELS}], got "
                 f"{n_samples!r}."
             )
-        levels = np.asarray(force_levels(top, int(n_samples), span), np.float32)
+        levels = np.asarray(force_levels(top, int(n_samples), o.span), np.float32)
         jobs = program.make_jobs(
-            objs, key, levels=levels, f_safe=safe_force(plat, float(levels[-1]), sensor)
+            objs,
+            key,
+            levels=levels,
+            f_safe=safe_force(plat, float(levels[-1]), sensor),
+            sensing=code,
+            **th0_jobs,
         )
         shared = program.make_shared(None, sensor, F0)
     else:
@@ -179,12 +251,17 @@ def grasp_mjx(
             )
         # stop pressing only at the sensor's or the platform's limit, as sims.acquire_samples does
         jobs = program.make_jobs(
-            objs, key, n_pos=int(n_samples), f_safe=min(sensor.saturation, plat.force_limit)
+            objs,
+            key,
+            n_pos=int(n_samples),
+            f_safe=min(sensor.saturation, plat.force_limit),
+            sensing=code,
+            **th0_jobs,
         )
         shared = program.make_shared(policy, sensor, F0)
     res = program.run(plat, jobs, shared, batch=batch)
     press_ok = np.asarray(res.status) == 0
-    theta0 = np.asarray(res.theta0, np.float32)
+    theta0 = np.asarray(th0_jobs.get("theta0", res.theta0), np.float32)
     if policy is None:
         s_dt = np.asarray(res.levels_dtheta[:, : levels.size], np.float32)
         s_dF = np.broadcast_to(levels, s_dt.shape)
@@ -194,16 +271,17 @@ def grasp_mjx(
     # 2. estimate Δθ_T [deg], objects in order: a novel one is pressed through the range,
     # added to the map and grasped from its own column (the paper's rule).
     s_dt = np.where(press_ok[:, None], s_dt, 1.0)
-    if learn_novel:
+    if o.learn_novel:
         k_press = jax.random.fold_in(key, 1)
         cdF, cdt = press_curves(
             plat,
             objs,
             max_force=top,
-            points=int(learn_points),
+            points=int(o.learn_points),
             sensor=sensor,
             key=k_press,
             on_unreachable="nan",
+            sensing=sensing,
             batch=batch,
         )
         # (an object the finger cannot press through has NaN rows: the stream never adds it)
@@ -247,19 +325,31 @@ def grasp_mjx(
         a1,
         go_A=go_A,
         load=load_v,
-        load_onset=load_onset,
+        load_onset=o.load_onset,
         k_newton=plat.co_contraction,
         params=params,
     )
-    tr = run_chunks(plat, objs, state, int(steps), batch or n)
+    tr = run_chunks(plat, objs, state, steps, batch or n)
 
     t = plat.dt * np.arange(steps, dtype=np.float32)
     prog = np.asarray(go_progress(t, go_A))[None, :, None]
     A = np.asarray(a0)[:, None, :] + prog * (np.asarray(a1) - np.asarray(a0))[:, None, :]
     dF = tr.force - F0
-    force = dF[:, -TAIL:].mean(axis=1)
-    st_F, ok_F = (np.asarray(x) for x in settle_time(dF, t, settle_tol))
-    st_th, ok_th = (np.asarray(x) for x in settle_time(tr.theta, t, settle_tol))
+    # the reading: physics objects, their truth's settled reading; law objects, the touch
+    # sensor's mean over the last TAIL steps
+    if plat.physics:
+        end, settled = settled_window(tr.at_rest, prog[0, :, 0], plat.settle_steps)
+        window = plat.settle_steps
+    else:
+        end, settled, window = np.full(n, steps), np.ones(n, bool), TAIL
+    rows = np.arange(n)[:, None]
+    win = end[:, None] - window + np.arange(window)[None, :]
+    force = dF[rows, win].mean(axis=1)
+    theta_end = tr.theta[rows, win].mean(axis=1) / plat.scale
+    st_F, ok_F = (np.asarray(x) for x in settle_time(dF, t, o.settle_tol))
+    st_th, ok_th = (np.asarray(x) for x in settle_time(tr.theta, t, o.settle_tol))
+    if plat.physics:  # one settling rule, the truth's: at rest (Platform.at_rest)
+        ok_F = ok_th = settled
     finite = ok & np.isfinite(force)
     status = (
         np.asarray(est.status)
@@ -269,7 +359,7 @@ def grasp_mjx(
         | np.where(finite, 0, int(Status.NONFINITE))
         | np.where(press_ok, 0, int(Status.UNREACHABLE))
     ).astype(np.int32)
-    sl = slice(record_every - 1, None, record_every)
+    sl = slice(o.record_every - 1, None, o.record_every)
     # The commanded tendon tensions of the step (FingerObs carries the net torque).
     ten = np.clip(
         plat.co_contraction
@@ -285,7 +375,7 @@ def grasp_mjx(
         dtheta_T=dth,
         theta0=theta0,
         theta_cmd=th_c,
-        theta_end=np.where(finite, tr.theta[:, -TAIL:].mean(axis=1) / plat.scale, np.nan),
+        theta_end=np.where(finite, theta_end, np.nan),
         A_start=np.asarray(a0),
         A_target=np.asarray(a1),
         overshoot_theta=np.asarray(overshoot(tr.theta)),
@@ -305,3 +395,34 @@ def grasp_mjx(
         presses=presses,
         tmap=tmap_out,
     )
+
+
+GO_DONE = 0.999  # GO progress from which a physics grasp may read its settled state
+
+
+def settled_window(at_rest, progress, window: int):
+    """Where a physics grasp reads its settled state: the end (exclusive) of the run's last
+    ``window`` consecutive at-rest steps after GO has reached :data:`GO_DONE`.
+
+    The settling rule of the objects' ground truth and of every held reading
+    (:meth:`sims.platforms.Platform.at_rest` for ``plat.settle_steps`` steps,
+    the reading the mean over them), applied to the closed loop's run.
+
+    Args:
+      at_rest: ``[n, T]`` bool, :attr:`sims.finger.FingerObs.at_rest` of each step.
+      progress: ``[T]`` GO progress of each step.
+      window: steps the reading averages (``plat.settle_steps``).
+
+    Returns:
+      ``(end [n] int, settled [n] bool)``: ``end`` is ``T`` where no window
+      settled (``settled`` False).
+    """
+    r = np.asarray(at_rest, bool)
+    n, T = r.shape
+    c = np.concatenate([np.zeros((n, 1), np.int64), np.cumsum(r, axis=1)], axis=1)
+    ends = np.arange(window, T + 1)  # a window r[e - window : e]
+    full = (c[:, ends] - c[:, ends - window]) == window
+    full &= np.asarray(progress)[ends - window] >= GO_DONE
+    settled = full.any(axis=1)
+    last = ends[full.shape[1] - 1 - np.argmax(full[:, ::-1], axis=1)]
+    return np.where(settled, last, T), settled

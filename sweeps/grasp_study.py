@@ -1,15 +1,17 @@
 """Closed loop on the MJX finger: force error, overshoot and settling per K, with and without a
-load.
+load, on law objects or on physics objects (pin beds).
 
 ``python -m sweeps.grasp_study --objects 32 --out runs/closed_loop`` writes, atomically:
 
-* ``closed_loop.csv``: one row per (K, load, adaptation round): median /
-  p95 force error [%], worst overshoot of θ and F [%], median / p95
-  settling time [s], flagged, and what the paper's novelty rule learned
+* ``closed_loop.csv``: one row per (K, load, adaptation round, family):
+  median / p95 force error [%], the median signed error (below 0: short of
+  F_T), worst overshoot of θ and F [%], median /
+  p95 settling time [s], flagged, and what the paper's novelty rule learned
   (novel and learned fractions, presses per object, final map size).
-  Round 0 grasps with the VAM learned by ERG; round r > 0 with that VAM
-  adapted online (Eq. 7, :func:`sims.closed_loop.adapt_vam_mjx`) on round
-  r - 1's grasps;
+  ``family`` is ``all`` (the whole batch) and, on physics objects, each
+  family's own objects.  Round 0 grasps with the VAM learned by ERG; round
+  r > 0 with that VAM adapted online (Eq. 7,
+  :func:`sims.vam_learning.adapt_vam_mjx`) on round r - 1's grasps;
 * ``config.json``: options, versions, the VAM fit residual and the
   identified force lever;
 * ``closed_loop_traj.png``: A1, A2, θ, F trajectories on MJX of one object
@@ -23,8 +25,18 @@ through the range, added and grasped from its own column
 (``--no-learn``: grasped from the map as learned).  The default target,
 6.5 N, lies between force-control sample levels (1.67, 3.33, 5 N with
 three samples): at ``--target-force 5`` the last sample is the target
-itself.  The VAM is learned by ERG on MJX
-(:func:`sims.closed_loop.learn_vam_mjx`).
+itself.  The VAM is learned by ERG on the MJX finger's free plate
+(:func:`sims.vam_learning.learn_vam_mjx`).
+
+Physics objects (``--families foam,layered,viscoelastic``): the map is
+learned from presses of :func:`sims.physical.training_objects` beds, the
+grasped objects are other beds, every press (training, samples, the press
+through the range of a novel object) is read ``--sensing moving`` or
+``held``, and the finger grasps the bed's own contact; the force is read
+at the grasp's settled state by the objects' ground-truth rule
+(:func:`sims.grasp_mjx`).  The VAM is the same robot's, learned on the law
+finger's free plate (a pin-bed scene has none), and the force lever is the
+reading's own (:func:`sims.force_channel.default_channel`).
 """
 
 from __future__ import annotations
@@ -36,12 +48,14 @@ import numpy as np
 from . import common
 
 COLUMNS = [
+    "family",
     "K",
     "load_Nmm",
     "adapt_round",
     "n",
     "median_err_pct",
     "p95_err_pct",
+    "median_signed_err_pct",
     "max_overshoot_theta_pct",
     "max_overshoot_F_pct",
     "median_settle_s",
@@ -90,7 +104,17 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--erg", type=int, default=32, help="ERG movements of the VAM learning phase")
     ap.add_argument("--go-A", type=float, default=0.05)
     common.add_options(
-        ap, "mode", "samples", "generator", "train", "seed", "fresh", mode="force", seed=1
+        ap,
+        "mode",
+        "samples",
+        "generator",
+        "train",
+        "seed",
+        "fresh",
+        "families",
+        "sensing",
+        mode="force",
+        seed=1,
     )
     ap.add_argument(
         "--adapt-rounds",
@@ -109,6 +133,9 @@ def run(a):
     if a.objects < 1 or a.adapt_rounds < 0:
         raise SystemExit("error: --objects must be >= 1 and --adapt-rounds >= 0")
     Ks = common.parse_floats(a.Ks)
+    source = common.check_families(a.families, a.platform)
+    if a.sensing == "held" and source != "physics":
+        raise SystemExit("error: --sensing held reads physics objects: add --families foam,...")
     if a.platform == "analytic":
         return run_analytic(a, Ks)
 
@@ -117,8 +144,10 @@ def run(a):
 
     import sims
     import stiffjax as sj
-    from sims import closed_loop as CL
+    from sims import physical
+    from sims.force_channel import default_channel, identify_force_channel
     from sims.program import N_LEVELS, N_POS
+    from sims.vam_learning import adapt_vam_mjx, learn_vam_mjx
 
     lo, hi = 2, (N_POS if a.mode == "position" else N_LEVELS)  # Eq. 5's line needs >= 2
     if not lo <= a.samples <= hi:  # checked before the VAM and the map are learned
@@ -144,72 +173,100 @@ def run(a):
     )
     if a.platform != "finger":
         options["platform"] = a.platform
-    plat = sims.load("finger")
+    families = tuple(f.strip() for f in a.families.split(",") if f.strip())
+    if source == "physics":  # (law runs keep their folders' options)
+        options.update(families=list(families), sensing=a.sensing)
+    law_finger = sims.load("finger")
+    plat = sims.load("finger", objects=source)
     # One program shape per kind: every press (training, the grasps'
     # sampling) and every settle (VAM, force lever, the grasps' closed loop)
     # runs as calls of --objects objects: one press and one closed-loop compile.
     batch = a.objects
     # opened first: a folder of other options is refused before the VAM and the lever are learned
     folder = common.RunFolder(a.out, options, extra={"versions": common.versions()}, fresh=a.fresh)
-    vam, vres, used = CL.learn_vam_mjx(
-        plat, jax.random.PRNGKey(a.seed + 100), a.erg, steps=a.steps, batch=batch
+    vam, vres, used = learn_vam_mjx(
+        law_finger, jax.random.PRNGKey(a.seed + 100), a.erg, steps=a.steps, batch=batch
     )
-    channel = CL.identify_force_channel(plat, steps=a.steps, batch=batch)
+    if source == "physics":
+        channel = default_channel(plat)
+    else:
+        channel = identify_force_channel(plat, steps=a.steps, batch=batch)
     folder.record(
         vam_W=np.asarray(vam.W),
         vam_residual=np.asarray(vres),
         vam_settled=used,
         force_channel=channel._asdict(),
     )
-    train = sims.make_objects(jax.random.PRNGKey(a.seed + 200), a.train)
-    cdF, cdt = sims.learning_curves(plat, train, max_force=10.0, points=32, batch=batch)
-    tmap = sj.learn_map(cdF, cdt)
-    policy = sj.fit_position_policy(cdF, cdt, a.samples) if a.mode == "position" else None
-    objs = sims.make_objects(jax.random.PRNGKey(a.seed), a.objects)
-    same = np.isin(np.asarray(objs.p1), np.asarray(train.p1)) & np.isin(
-        np.asarray(objs.p2), np.asarray(train.p2)
-    )
+    sensing = a.sensing if source == "physics" else "moving"
+    if source == "physics":
+        train = physical.training_objects(a.train, families, grid=plat.grid)
+        objs = sims.make_objects(jax.random.PRNGKey(a.seed), a.objects, families=families)
+        same = np.isin(np.asarray(objs.k_pin[:, 0]), np.asarray(train.k_pin[:, 0]))
+    else:
+        train = sims.make_objects(jax.random.PRNGKey(a.seed + 200), a.train)
+        objs = sims.make_objects(jax.random.PRNGKey(a.seed), a.objects, families=families)
+        same = np.isin(np.asarray(objs.p1), np.asarray(train.p1)) & np.isin(
+            np.asarray(objs.p2), np.asarray(train.p2)
+        )
     if same.any():
         raise SystemExit(f"error: --seed {a.seed} draws training objects {np.flatnonzero(same)}")
+    cdF, cdt = sims.learning_curves(
+        plat, train, max_force=10.0, points=32, sensing=sensing, batch=batch
+    )
+    tmap = sj.learn_map(cdF, cdt)
+    policy = sj.fit_position_policy(cdF, cdt, a.samples) if a.mode == "position" else None
+    grasp_opts = sj.GraspOptions(
+        n_samples=a.samples,
+        umbral=a.umbral,
+        generator=a.generator,
+        learn_novel=a.learn,
+        go_A=a.go_A,
+        t_end=a.steps * plat.dt,
+        dt=plat.dt,
+        sensor=sims.DEFAULT_SENSOR,
+        record_every=1,
+    )
+    fams = np.asarray(objs.family)
 
     rows, trajs = [], {}
     for K in Ks:
-        for load in (0.0, a.load):
+        for load in loads_of(a):
             v = vam  # each (K, load) starts from the learned VAM and adapts on its own grasps
             for rnd in range(a.adapt_rounds + 1):
 
                 def compute(K=K, load=load, v=v, rnd=rnd):
-                    o = CL.grasp_mjx(
+                    o = sims.grasp_mjx(
                         plat,
                         tmap,
                         v,
                         objs,
                         a.target_force,
                         K,
+                        grasp_opts.replace(load=load),
                         channel=channel,
-                        load=load,
-                        go_A=a.go_A,
-                        steps=a.steps,
                         key=jax.random.PRNGKey(a.seed + 300),
-                        n_samples=a.samples,
                         policy=policy,
+                        sensing=sensing,
                         batch=batch,
-                        umbral=a.umbral,
-                        learn_novel=a.learn,
-                        generator=a.generator,
                     )
                     # the next round's VAM (none after the last; a round with no usable grasp keeps
                     # it)
                     final = rnd == a.adapt_rounds or not np.any(o.status == 0)
-                    nxt = v if final else CL.adapt_vam_mjx(plat, v, o, channel=channel)[0]
+                    nxt = v if final else adapt_vam_mjx(plat, v, o, channel=channel)[0]
                     return grasp_unit(
                         o, vam_next=np.asarray(nxt.W), vam_next_status=np.asarray(nxt.status)
                     )
 
                 r = folder.unit(f"K{K:g}_load{load:g}" + (f"_round{rnd}" if rnd else ""), compute)
                 v = sj.VAM(jnp.asarray(r["vam_next"]), jnp.asarray(r["vam_next_status"]))
-                summary = summarize_unit(r)
-                rows.append(dict(K=K, load_Nmm=load, adapt_round=rnd, **summary))
+                groups = [("all", None)]
+                if source == "physics":
+                    groups += [(f, fams == physical.CODES[f]) for f in families]
+                for name, mask in groups:
+                    if mask is not None and not mask.any():
+                        continue
+                    summary = summarize_unit(r, mask)
+                    rows.append(dict(family=name, K=K, load_Nmm=load, adapt_round=rnd, **summary))
                 if rnd == 0:
                     trajs[(K, load)] = r
     return write_outputs(a, Ks, folder, rows, trajs, "MJX finger", "hinge angle θ [deg]")
@@ -226,7 +283,7 @@ def write_outputs(a, Ks, folder, rows, trajs, where, theta_label):
     plt = common.import_pyplot()
     fig, ax = plt.subplots(1, 3, figsize=(14, 4), constrained_layout=True)
     for i, K in enumerate(Ks):
-        for load, ls in ((0.0, "-"), (a.load, "--")):
+        for load, ls in zip(loads_of(a), ("-", "--")):
             r = trajs[(K, load)]
             tag = f"K={K:g}" + (f", load {load:g} N·mm" if load else "")
             ax[0].plot(r["t"], r["A1"], ls, color=f"C{2 * i}", label=f"A1 {tag}")
@@ -255,6 +312,7 @@ def grasp_unit(o, **extra) -> dict:
         "settle_time",
         "status",
         "force",
+        "target_F",
         "novel",
         "learned",
         "presses",
@@ -317,7 +375,7 @@ def run_analytic(a, Ks):
     )
     rows, trajs = [], {}
     for K in Ks:
-        for load in (0.0, a.load):
+        for load in loads_of(a):
 
             def compute(K=K, load=load):
                 o = grasp(
@@ -333,18 +391,35 @@ def run_analytic(a, Ks):
                 return grasp_unit(o)
 
             r = folder.unit(f"K{K:g}_load{load:g}", compute)
-            rows.append(dict(K=K, load_Nmm=load, adapt_round=0, **summarize_unit(r)))
+            rows.append(dict(family="all", K=K, load_Nmm=load, adapt_round=0, **summarize_unit(r)))
             trajs[(K, load)] = r
     return write_outputs(a, Ks, folder, rows, trajs, "analytic joint", "joint angle θ [rad]")
 
 
-def summarize_unit(r) -> dict:
+def loads_of(a) -> tuple:
+    """The study's loads [N·mm]: none, and ``--load`` unless it is 0."""
+    return (0.0,) if a.load == 0 else (0.0, a.load)
+
+
+def summarize_unit(r, mask=None) -> dict:
     """One CSV row's numbers from a saved grasp unit (:func:`stiffjax.grasp_metrics.summarize`
-    on the fields the unit keeps; NaN where no grasp was usable)."""
+    on the fields the unit keeps, of the objects ``mask`` selects, default all; NaN where no
+    grasp was usable)."""
     from stiffjax.grasp_metrics import GraspOut, summarize
 
-    res = summarize(GraspOut(**{f: r.get(f) for f in GraspOut._fields}))
-    return {k: res.get(k, np.nan) for k in COLUMNS[3:]}
+    fields = {f: r.get(f) for f in GraspOut._fields}
+    if mask is not None:
+        per_object = ("rel_error", "overshoot_theta", "overshoot_F", "settle_time", "status")
+        per_object += ("force", "target_F", "novel", "learned", "presses", "map_size")
+        for f in per_object:
+            if fields[f] is not None:
+                fields[f] = np.asarray(fields[f])[mask]
+    res = summarize(GraspOut(**fields))
+    use = np.isfinite(np.asarray(fields["rel_error"], np.float64))
+    if use.any() and fields["target_F"] is not None:  # short (< 0) or over (> 0) the target
+        f, t = (np.asarray(fields[k], np.float64)[use] for k in ("force", "target_F"))
+        res["median_signed_err_pct"] = float(100 * np.median((f - t) / t))
+    return {k: res.get(k, np.nan) for k in COLUMNS[4:]}
 
 
 def main(argv=None):

@@ -1,9 +1,9 @@
-"""Closed loop VAM + GO + opponent muscles on the MJX finger (sims.closed_loop).
+"""Closed loop VAM + GO + opponent muscles on the MJX finger (sims.grasp).
 
 References are independent of MJX: the analytic inverse of the muscle model
 (stiffjax.joint.tensions_for), the finger's geometry (lever 100 cos θ mm),
 the static equilibrium of the muscle model against the object's law
-(closed_loop.predicted_force, a bisection on the law), and the MJX press's
+(force_channel.predicted_force, a bisection on the law), and the MJX press's
 own ground truth.  One batch shape (6 objects, that of tests/sims/test_platforms.py, whose
 press program this module shares: conftest.GROUPS) and one run length, so the press program
 and the closed loop compile once each.
@@ -19,7 +19,9 @@ from stiffjax import joint
 from stiffjax.validate import StiffjaxInputError
 
 sims = pytest.importorskip("sims")
-from sims import closed_loop as CL  # noqa: E402
+from sims import force_channel as FCH  # noqa: E402
+from sims import vam_learning as VL  # noqa: E402
+from sims.finger_control import MJX_PARAMS  # noqa: E402
 
 N = 6  # tests/sims/test_platforms.py's N: one press program for both
 F_T = 5.0
@@ -33,12 +35,13 @@ def setup():
     # force error isolates the motor side.
     cdF, cdt = sims.learning_curves(plat, objs, max_force=10.0, points=32)
     tmap = sj.learn_map(cdF, cdt)
-    vam, res, used = CL.learn_vam_mjx(plat, jax.random.PRNGKey(0), 12, batch=N)
-    channel = CL.identify_force_channel(
+    vam, res, used = VL.learn_vam_mjx(plat, jax.random.PRNGKey(0), 12, batch=N)
+    channel = FCH.identify_force_channel(
         plat, batch=N, k_obj=(0.5, 1.0, 2.0, 4.0), commands=((0.2, 0.12), (0.5, 0.12))
     )
     out = {
-        K: CL.grasp_mjx(plat, tmap, vam, objs, F_T, K, channel=channel, batch=N) for K in (0.2, 0.5)
+        K: sims.grasp_mjx(plat, tmap, vam, objs, F_T, K, channel=channel, batch=N)
+        for K in (0.2, 0.5)
     }
     return dict(
         plat=plat,
@@ -65,7 +68,7 @@ def test_force_channel_identified_is_the_geometric_lever(setup):
     ch = setup["channel"]
     assert abs(ch.c0 - 100.0) < 0.5 and ch.residual < 0.5
     th = np.linspace(0.0, 0.2, 5)
-    np.testing.assert_allclose(CL.lever(ch, th), 100 * np.cos(th), rtol=5e-3)
+    np.testing.assert_allclose(FCH.lever(ch, th), 100 * np.cos(th), rtol=5e-3)
 
 
 @pytest.mark.parametrize("K", [0.2, 0.5])
@@ -83,7 +86,7 @@ def test_reaches_target_force_without_overshoot(setup, K):
     assert np.all(np.diff(o.A1, axis=1) >= -1e-6) and np.all(np.diff(o.A2, axis=1) <= 1e-6)
     np.testing.assert_allclose(o.A1 + o.A2, 2 * K, atol=3e-3)
     # MJX settles where the muscle model's static equilibrium says (independent bisection).
-    pred = np.asarray(CL.predicted_force(CL.MJX_PARAMS, setup["objs"], K, o.theta_cmd))
+    pred = np.asarray(FCH.predicted_force(MJX_PARAMS, setup["objs"], K, o.theta_cmd))
     np.testing.assert_allclose(o.force + setup["plat"].contact_force, pred, rtol=1e-2)
 
 
@@ -98,7 +101,7 @@ def test_external_load_lowers_force_as_predicted_less_at_larger_K(setup):
     load = 100.0  # N·mm = 1 N at the fingertip
     drops = {}
     for K in (0.2, 0.5):
-        o = CL.grasp_mjx(
+        o = sims.grasp_mjx(
             s["plat"],
             s["tmap"],
             s["vam"],
@@ -109,7 +112,7 @@ def test_external_load_lowers_force_as_predicted_less_at_larger_K(setup):
             load=load,
             batch=N,
         )
-        pred = np.asarray(CL.predicted_force(CL.MJX_PARAMS, s["objs"], K, o.theta_cmd, load=load))
+        pred = np.asarray(FCH.predicted_force(MJX_PARAMS, s["objs"], K, o.theta_cmd, load=load))
         np.testing.assert_allclose(o.force + s["plat"].contact_force, pred, rtol=1e-2)
         drop = s["out"][K].force - o.force
         assert np.all(drop > 0.1) and np.all(drop < 1.0 / 0.98)  # at most the load's τ/L
@@ -123,23 +126,23 @@ def test_bad_inputs_raise(setup):
     args = (s["plat"], s["tmap"], s["vam"], s["objs"])
     for K in (0.0, 1.0, -0.2, 1.5, float("nan")):
         with pytest.raises(StiffjaxInputError, match="co-contraction K"):
-            CL.grasp_mjx(*args, F_T, K)
+            sims.grasp_mjx(*args, F_T, K)
     with pytest.raises(StiffjaxInputError, match="cannot be held"):
-        CL.grasp_mjx(*args, 9.0, 0.02)  # muscles saturate at ~3 N at K = 0.02
+        sims.grasp_mjx(*args, 9.0, 0.02)  # muscles saturate at ~3 N at K = 0.02
     with pytest.raises(StiffjaxInputError, match="learned force range"):
-        CL.grasp_mjx(*args, 12.0, 0.2)
+        sims.grasp_mjx(*args, 12.0, 0.2)
     with pytest.raises(StiffjaxInputError, match="positive"):
-        CL.grasp_mjx(*args, -1.0, 0.2)
+        sims.grasp_mjx(*args, -1.0, 0.2)
     with pytest.raises(ValueError, match="sims.load"):
-        CL.grasp_mjx(sims.load("gripper"), *args[1:], F_T, 0.2)
+        sims.grasp_mjx(sims.load("gripper"), *args[1:], F_T, 0.2)
 
 
 def test_max_force_matches_muscle_limits():
     # θ_c at most 2 θ_s min(K, 1-K); κ(K) = k0 + 2 k1 K; lever 100 mm at θ = 0.
     K = np.array([0.1, 0.2, 0.5, 0.8])
-    p = CL.MJX_PARAMS
+    p = MJX_PARAMS
     ref = 2 * p.theta_span * np.minimum(K, 1 - K) * (p.k0 + 2 * p.k1 * K) / 100.0
-    lever = CL.GEOMETRIC_CHANNEL.c0
+    lever = FCH.GEOMETRIC_CHANNEL.c0
     np.testing.assert_allclose(joint.max_force(p, jnp.asarray(K), lever=lever), ref, rtol=1e-6)
     np.testing.assert_allclose(np.asarray(joint.stiffness_at(p, 0.2)), 12000.0)
 
@@ -151,7 +154,7 @@ def test_position_control_sampling_grasp(setup):
     s = setup
     policy = sj.fit_position_policy(*s["curves"], 3)
     key = jax.random.PRNGKey(5)
-    o = CL.grasp_mjx(
+    o = sims.grasp_mjx(
         s["plat"],
         s["tmap"],
         s["vam"],
@@ -175,12 +178,12 @@ def test_position_control_sampling_grasp(setup):
         np.max(o.rel_error) < 0.03
     )  # the force-control grasps' tolerance (on objects the map knows)
     with pytest.raises(StiffjaxInputError, match="PositionPolicy"):
-        CL.grasp_mjx(
+        sims.grasp_mjx(
             s["plat"], s["tmap"], s["vam"], s["objs"], F_T, 0.5, channel=s["channel"], policy="eq1"
         )
     for pol in (None, policy):  # Eq. 5's line needs two samples, whichever control took them
         with pytest.raises(StiffjaxInputError, match="n_samples"):
-            CL.grasp_mjx(
+            sims.grasp_mjx(
                 s["plat"],
                 s["tmap"],
                 s["vam"],
@@ -200,8 +203,8 @@ def test_novel_objects_are_pressed_through_added_and_grasped_from_their_press(se
     s = setup
     key = jax.random.PRNGKey(7)
     args = (s["plat"], s["tmap"], s["vam"], s["objs"], F_T, 0.2)
-    every = CL.grasp_mjx(*args, channel=s["channel"], batch=N, key=key, umbral=0.0)
-    none = CL.grasp_mjx(*args, channel=s["channel"], batch=N, key=key, umbral=1e9)
+    every = sims.grasp_mjx(*args, channel=s["channel"], batch=N, key=key, umbral=0.0)
+    none = sims.grasp_mjx(*args, channel=s["channel"], batch=N, key=key, umbral=1e9)
     n0 = int(s["tmap"].size)
     assert np.all(every.learned) and not np.any(none.learned)
     np.testing.assert_array_equal(every.presses, 2)
@@ -228,19 +231,19 @@ def test_online_eq7_learns_an_external_load(setup):
     s = setup
     args = (s["plat"], s["tmap"])
     kw = dict(channel=s["channel"], batch=N, load=100.0)
-    first = CL.grasp_mjx(*args, s["vam"], s["objs"], F_T, 0.2, **kw)
+    first = sims.grasp_mjx(*args, s["vam"], s["objs"], F_T, 0.2, **kw)
     assert np.all(first.status == 0) and np.min(first.rel_error) > 0.05
-    vam, used = CL.adapt_vam_mjx(s["plat"], s["vam"], first, channel=s["channel"])
+    vam, used = VL.adapt_vam_mjx(s["plat"], s["vam"], first, channel=s["channel"])
     assert used == N and int(vam.status) == 0
-    second = CL.grasp_mjx(*args, vam, s["objs"], F_T, 0.2, **kw)
+    second = sims.grasp_mjx(*args, vam, s["objs"], F_T, 0.2, **kw)
     assert np.all(second.status == 0) and np.max(second.rel_error) < 0.03
     # the pairs are the ones the grasps produced: adapting on settled no-load grasps barely moves W
-    again, _ = CL.adapt_vam_mjx(s["plat"], s["vam"], s["out"][0.2], channel=s["channel"])
+    again, _ = VL.adapt_vam_mjx(s["plat"], s["vam"], s["out"][0.2], channel=s["channel"])
     assert np.max(np.abs(np.asarray(again.W) - np.asarray(s["vam"].W))) < 0.2 * np.max(
         np.abs(np.asarray(vam.W) - np.asarray(s["vam"].W))
     )
     with pytest.raises(StiffjaxInputError, match="diverges"):
-        CL.adapt_vam_mjx(s["plat"], s["vam"], first, channel=s["channel"], lr=5.0)
+        VL.adapt_vam_mjx(s["plat"], s["vam"], first, channel=s["channel"], lr=5.0)
 
 
 def test_closed_loop_sweep_adapts_online_and_resumes(tmp_path, monkeypatch):
@@ -274,7 +277,7 @@ def test_closed_loop_sweep_adapts_online_and_resumes(tmp_path, monkeypatch):
     assert np.asarray(cfg["vam_W"]).shape == (2, 3) and cfg["force_channel"]["c0"] > 90
     # a folder of other options is refused before anything is learned on MJX
     calls = []
-    monkeypatch.setattr(CL, "learn_vam_mjx", lambda *a, **k: calls.append(1))
+    monkeypatch.setattr(VL, "learn_vam_mjx", lambda *a, **k: calls.append(1))
     with pytest.raises(SystemExit, match="other options"):
         grasp_study.run(grasp_study.build_parser().parse_args([*argv, "--target-force", "4"]))
     assert calls == []
