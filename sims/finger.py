@@ -11,6 +11,10 @@ agonist / antagonist tensions every step.
 * equal increments of both tensions (co-contraction K) do not move the free
   joint; against the object they do not change the force either: the joint
   has no intrinsic stiffness, a FLETE-type controller supplies it.
+* the object is a law object (``sims.load("finger")``, its force through
+  ``qfrc_applied``) or a pin bed (``sims.load("finger", objects="physics")``,
+  its force MuJoCo's contact solver's; the finger reads the hinge's
+  constraint load over ``plat.lever``, as its presses do).
 
 Functions are pure and un-jitted (``finger_step``) or one jitted batch call
 (``finger_rollout``, ``finger_closed_loop``).

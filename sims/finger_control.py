@@ -108,8 +108,14 @@ def loop_state(
 
 
 def run_chunks(plat, objs, state, steps, batch):
-    """finger_closed_loop over chunks of ``batch`` objects (one compile per chunk shape)."""
+    """finger_closed_loop over chunks of ``batch`` objects (one compile per chunk shape).
+
+    Physics objects run at most ``plat.chunk`` per call (a pin bed's step vmapped over more
+    than 6 objects has hung XLA:CPU, see :func:`sims.load`).
+    """
     n = int(objs.family.shape[0])
+    if plat.physics:
+        batch = min(int(batch), int(plat.chunk))
     ctrl = controller(plat)
     outs = []
     for s in range(0, n, batch):

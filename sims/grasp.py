@@ -235,6 +235,8 @@ def grasp_mjx(
             levels=levels,
             f_safe=safe_force(plat, float(levels[-1]), sensor),
             sensing=code,
+            # held: stops at most a level gap and a 32nd of the top apart (as sims.acquire_samples)
+            stop_dF=min(float(np.diff(levels, prepend=0.0).min()), float(levels[-1]) / 32),
             **th0_jobs,
         )
         shared = program.make_shared(None, sensor, F0)
@@ -296,8 +298,7 @@ def grasp_mjx(
         novel, learned, map_size, presses = (np.asarray(x) for x in learned_fields(est))
         tmap_out = est.tmap
     else:
-        one = functools.partial(estimate_unchecked, order=order, generator=generator)
-        est = jax.vmap(one, in_axes=(None, 0, 0, 0, None))(
+        est = _estimates(int(order), generator)(
             tmap, jnp.asarray(s_dF), jnp.asarray(s_dt), jnp.asarray(fT, jnp.float32), umbral
         )
         novel, learned = np.asarray(est.novel), np.zeros(n, bool)
@@ -395,6 +396,13 @@ def grasp_mjx(
         presses=presses,
         tmap=tmap_out,
     )
+
+
+@functools.cache
+def _estimates(order: int, generator: str):
+    """The estimator over a batch of objects, one compiled program per (order, generator)."""
+    one = functools.partial(estimate_unchecked, order=order, generator=generator)
+    return jax.jit(jax.vmap(one, in_axes=(None, 0, 0, 0, None)))
 
 
 GO_DONE = 0.999  # GO progress from which a physics grasp may read its settled state

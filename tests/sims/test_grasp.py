@@ -152,7 +152,7 @@ def test_position_control_sampling_grasp(setup):
     same press gives through sims.acquire_samples, and the grasp reaches F_T as force control does.
     """
     s = setup
-    policy = sj.fit_position_policy(*s["curves"], 3)
+    policy = jax.jit(sj.fit_position_policy, static_argnames="n")(*s["curves"], n=3)
     key = jax.random.PRNGKey(5)
     o = sims.grasp_mjx(
         s["plat"],
@@ -171,7 +171,7 @@ def test_position_control_sampling_grasp(setup):
         s["plat"], s["objs"], mode="position", n=3, policy=policy, key=key, batch=N
     )
     assert np.all(np.diff(sdt, axis=1) > 0) and np.all(np.diff(sdF, axis=1) > 0)
-    ref = sj.estimate_batch(s["tmap"], sdF, sdt, np.full(N, F_T, np.float32))
+    ref = jax.jit(sj.estimate_batch)(s["tmap"], sdF, sdt, np.full(N, F_T, np.float32))
     np.testing.assert_allclose(o.dtheta_T, np.asarray(ref.dtheta), rtol=1e-6)
     assert np.all(o.status == 0)
     assert (
@@ -304,3 +304,61 @@ def test_closed_loop_sweep_on_the_analytic_joint(tmp_path):
     assert float(learn["median_err_pct"]) < float(keep["median_err_pct"])
     with pytest.raises(SystemExit):
         grasp_study.main([*base, "--adapt-rounds", "1", "--out", str(tmp_path / "x")])
+
+
+# ---------------------------------------------------------------- physics objects
+NP = 6  # training_objects(6), chunk 6: tests/sims/test_physical.py's beds and press program
+K_P = 0.3
+
+
+@pytest.fixture(scope="module")
+def pin_beds():
+    """Six pin beds (foam, layered, viscoelastic, twice, stiff to soft) grasped at ΔF_T = 5 N, the
+    map learned from their own presses, held and moving sensing (one press program, that of
+    tests/sims/test_physical.py, and one closed loop: one call shape for both modes)."""
+    from sims import physical
+
+    plat = sims.load("finger", objects="physics", chunk=NP)
+    objs = physical.training_objects(NP)
+    # the muscle model's exact inverse (what learn_vam_mjx finds: test above)
+    vam = sj.VAM(jnp.asarray([[1.0, 1 / 3, 0.0], [1.0, -1 / 3, 0.0]]), jnp.asarray(0, jnp.int32))
+    out = {}
+    for sensing in ("held", "moving"):
+        cdF, cdt = sims.learning_curves(plat, objs, 10.0, 32, sensing=sensing, batch=NP)
+        tmap = sj.learn_map(cdF, cdt)
+        out[sensing] = sims.grasp_mjx(
+            plat, tmap, vam, objs, F_T, K_P, sensing=sensing, batch=NP, t_end=0.6
+        )
+    return dict(plat=plat, objs=objs, out=out)
+
+
+def test_physics_grasp_reads_the_settled_truth_of_mujoco_c(pin_beds):
+    """The finger grasps pin beds whose force is MuJoCo's contact solver: the grasp's settled
+    (angle, force) is a settled state of MuJoCo C on the same bed, measured from MuJoCo C's own
+    contact point, and at rest the muscle torque carries the hinge load over the 100 mm lever."""
+    from sims import cpress
+
+    plat, objs, o = pin_beds["plat"], pin_beds["objs"], pin_beds["out"]["held"]
+    assert np.all(o.status == 0), [sj.describe_status(int(s)) for s in o.status]
+    eng = cpress.Engine(plat, NP, nthread=1)
+    eng.load(objs)
+    theta0_c = cpress.contact_points(eng, objs)
+    np.testing.assert_allclose(o.theta0, theta0_c, atol=0.01 * np.max(o.dtheta_T))
+    f_c, st = cpress.reach(eng, objs, o.theta_end * plat.scale - theta0_c, theta0_c)
+    assert np.all(st == 0)
+    np.testing.assert_allclose(o.force, f_c, atol=0.01 * F_T)
+    # static balance of the muscle model at rest: κ(K) (θ_c - θ) = L (ΔF + F_0), L = 100 mm
+    kap = np.asarray(joint.stiffness_at(MJX_PARAMS, K_P))
+    np.testing.assert_allclose(
+        kap * (o.theta_cmd - o.theta_end), 100.0 * (o.force + plat.contact_force), rtol=3e-3
+    )
+
+
+def test_physics_grasp_error_held_against_moving(pin_beds):
+    """Held sensing reads the settled truth, so the grasp reaches F_T; a moving press reads the
+    beds high (their dampers, the contacts' velocity term), so its map aims short."""
+    held, moving = pin_beds["out"]["held"], pin_beds["out"]["moving"]
+    assert np.max(held.rel_error) < 0.01, held.force
+    assert np.all(moving.status == 0)
+    assert np.all(moving.force < F_T) and np.median(moving.rel_error) > 0.02, moving.force
+    assert np.all(held.overshoot_F < 5e-3)
