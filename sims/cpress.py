@@ -1,7 +1,7 @@
 """The press program on MuJoCo C: the same presses, reaches and truth on ``mujoco.batch``.
 
 A NumPy port of :mod:`sims.program` for physics objects (pin beds): the
-same MJCF (:func:`sims.physical.scene_xml`), the same per-object parameters
+same MJCF (:func:`sims.scene.scene_xml`), the same per-object parameters
 (written into per-simulation model fields, ``mujoco.batch.Batch.expand``),
 the same controller, recorder and termination rules, stepped by
 ``mujoco.mj_step`` on a thread pool (``mujoco.batch``: bit-identical to a loop
@@ -18,17 +18,24 @@ The controller and recorder run vectorised in NumPy between steps (the
 step, not the bookkeeping, dominates for these models).  Sensor noise, when
 asked for, comes from NumPy's generator, so noisy readings differ from
 MJX's draw by draw.
+
+Its functions are the MuJoCo C counterparts of the MJX ones, named with a
+``c_`` prefix: :func:`c_run` (:func:`sims.program.run`), :func:`c_contact_points`
+(:func:`sims.acquire.contact_points`), :func:`c_reach` (:func:`sims.acquire.reach`),
+:func:`c_learning_curves` (:func:`sims.acquire.learning_curves`) and :func:`c_acquire`
+(:func:`sims.acquire.acquire`).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from . import physical as PH
-from . import program
-from .acquire import settled_truth
+from . import program, scene
 from .objects import fail
 from .platforms import Platform
+from .press import STOP_GROWTH, STOP_MAX, STOP_MIN
+from .settled import object_keys, search_contacts, settled_truth
+from .types import PhysicsObjects
 
 
 def _np(x):
@@ -44,7 +51,7 @@ class Engine:
       capacity: most simulations of one call.
       nthread: threads (0: every CPU).
       xml: another MJCF of the same scene (same bodies, joints and tendons: a variant of
-        :func:`sims.physical.scene_xml`, e.g. :mod:`sims.bias`'s).
+        :func:`sims.scene.scene_xml`, e.g. :mod:`sims.bias`'s).
     """
 
     def __init__(self, plat: Platform, capacity: int, nthread: int = 0, xml: str | None = None):
@@ -54,25 +61,25 @@ class Engine:
         if not plat.physics:
             fail("sims.cpress runs physics platforms: sims.load(name, objects='physics').")
         self.plat = plat
-        xml = PH.scene_xml(plat.name, plat.grid) if xml is None else xml
+        xml = scene.scene_xml(plat.name, plat.grid) if xml is None else xml
         self.model = mujoco.MjModel.from_xml_string(xml)
         self.model.opt.timestep = plat.dt
         self.capacity = int(capacity)
         self.batch = mjbatch.Batch(self.model, nsim=self.capacity, nthread=nthread)
-        self.fields = {f: self.batch.expand(f) for f in PH.MODEL_FIELDS}
-        self.base = {f: np.array(getattr(self.model, f)) for f in PH.MODEL_FIELDS}
+        self.fields = {f: self.batch.expand(f) for f in scene.MODEL_FIELDS}
+        self.base = {f: np.array(getattr(self.model, f)) for f in scene.MODEL_FIELDS}
         self.qpos, self.qvel = self.batch.bind("qpos"), self.batch.bind("qvel")
         self.ctrl = self.batch.bind("ctrl")
         self.qfrc_constraint = self.batch.bind("qfrc_constraint")
         self.nthread = self.batch.nthread
         self.contacts = {}  # object parameters -> contact point (contact_points)
 
-    def load(self, objs: PH.PhysicsObjects):
+    def set_objects(self, objs: PhysicsObjects):
         """Write each object's parameters into its simulation's model fields."""
         n = int(np.shape(objs.family)[0])
         for i in range(n):
-            one = PH.PhysicsObjects(*(np.asarray(x)[i] for x in objs))
-            vals = PH.model_fields(self.plat.layout, self.base, one, xp=np)
+            one = PhysicsObjects(*(np.asarray(x)[i] for x in objs))
+            vals = scene.model_fields(self.plat.layout, self.base, one, xp=np)
             for f, v in vals.items():
                 self.fields[f][i] = v
 
@@ -131,18 +138,18 @@ def _start(engine: Engine, ids):
 
 
 def _crossings(run, a0, m0, a1, top, levels, crossed):
-    """:func:`sims.program._crossings` over simulations: the Δθ where the segment
+    """:func:`sims.press._crossings` over simulations: the Δθ where the segment
     (a0, m0)-(a1, top) first reaches each level (rows where ``run``)."""
     hit = run[:, None] & np.isnan(crossed) & (top[:, None] >= levels)
     x = _cross(a0[:, None], m0[:, None], a1[:, None], top[:, None], levels)
     return np.where(hit, x, crossed)
 
 
-def run(
+def c_run(
     engine: Engine, jobs: program.PressJob, shared: program.PressShared, max_steps=None, seed=0
 ) -> program.PressResult:
     """Run a batch of jobs (``program.make_jobs``) on MuJoCo C: the press program's rules
-    for physics objects (:func:`sims.program._step_physics`).
+    for physics objects (:func:`sims.press._step_physics`).
 
     Args:
       engine: an :class:`Engine` with ``capacity >= n``.
@@ -158,8 +165,8 @@ def run(
     n = int(np.shape(jobs.mode)[0])
     if n > engine.capacity:
         fail(f"{n} jobs exceed the engine's capacity {engine.capacity}.")
-    jobs = program.fill_defaults(plat, jobs)
-    engine.load(jobs.objs)
+    jobs = program.bind_jobs(plat, jobs)
+    engine.set_objects(jobs.objs)
     b = engine.batch
     ids = np.arange(n)
     b.reset(ids=ids)
@@ -195,13 +202,13 @@ def run(
     done, status, steps = np.zeros(n, bool), np.zeros(n, int), np.zeros(n, int)
     budget = -(-int(max_steps or plat.max_steps) // program.BLOCK) * program.BLOCK
     load = np.zeros((n, len(plat.dof_act)))
-    smin, smax = program.STOP_MIN * plat.stroke, program.STOP_MAX * plat.stroke
-    growth = program.STOP_GROWTH
+    smin, smax = STOP_MIN * plat.stroke, STOP_MAX * plat.stroke
+    growth = STOP_GROWTH
     for t in range(budget):
         live = np.flatnonzero(~done & (t < job_budget))
         if live.size == 0:
             break
-        # ---- reference (program._step_physics)
+        # ---- reference (press._step_physics)
         moving = ~is_reach & ~seek & ~held_mode
         goal_dth = np.where(is_reach, target, np.where(seek, 0.0, goal_h))
         goal = (th0 + goal_dth) / plat.scale
@@ -374,7 +381,7 @@ def run(
 
 
 def _chunks(engine, jobs, shared, max_steps=None, seed=0):
-    """:func:`run` over a batch larger than the engine, in capacity-sized parts."""
+    """:func:`c_run` over a batch larger than the engine, in capacity-sized parts."""
     n = int(np.shape(jobs.mode)[0])
     outs = []
     for i in range(0, n, engine.capacity):
@@ -386,7 +393,7 @@ def _chunks(engine, jobs, shared, max_steps=None, seed=0):
                 for x in jobs
             )
         )
-        outs.append(run(engine, part, shared, max_steps, seed + i))
+        outs.append(c_run(engine, part, shared, max_steps, seed + i))
     return program.PressResult(*(np.concatenate(parts) for parts in zip(*outs)))
 
 
@@ -403,10 +410,9 @@ def _reach(engine: Engine, objs, dtheta, theta0):
     return np.asarray(res.force_end, np.float64), np.asarray(res.status)
 
 
-def contact_points(engine: Engine, objs):
+def c_contact_points(engine: Engine, objs):
     """As :func:`sims.acquire.contact_points` on MuJoCo C (the same search, its reaches on
     this engine; kept per engine and object)."""
-    from .acquire import object_keys, search_contacts
 
     keys = object_keys(objs)
     idx = np.array([i for i, k in enumerate(keys) if k not in engine.contacts], int)
@@ -417,10 +423,10 @@ def contact_points(engine: Engine, objs):
     return np.array([engine.contacts[k] for k in keys], np.float64)
 
 
-def reach(engine: Engine, objs, dtheta, theta0=None):
+def c_reach(engine: Engine, objs, dtheta, theta0=None):
     """Settled ΔF reached at each Δθ (as :func:`sims.reach`) and the statuses
-    (``theta0``: the contact points, default :func:`contact_points`)."""
-    theta0 = contact_points(engine, objs) if theta0 is None else theta0
+    (``theta0``: the contact points, default :func:`c_contact_points`)."""
+    theta0 = c_contact_points(engine, objs) if theta0 is None else theta0
     return _reach(engine, objs, dtheta, theta0)
 
 
@@ -433,12 +439,12 @@ def _shared(policy, sensor, plat):
     return jax.tree_util.tree_map(np.asarray, sh)
 
 
-def learning_curves(
+def c_learning_curves(
     engine: Engine, objs, max_force=10.0, points=32, sensor=None, sensing="moving", theta0=None
 ):
     """As :func:`sims.learning_curves` (ideal sensor by default): ``(dF, dtheta)``, NaN rows
     where the press did not finish."""
-    theta0 = contact_points(engine, objs) if theta0 is None else theta0
+    theta0 = c_contact_points(engine, objs) if theta0 is None else theta0
     levels = float(max_force) * np.arange(1, points + 1) / points
     jobs = program.make_jobs(
         objs,
@@ -454,7 +460,7 @@ def learning_curves(
     return np.broadcast_to(levels, dth.shape).copy(), dth
 
 
-def acquire(
+def c_acquire(
     engine: Engine,
     objs,
     *,
@@ -469,7 +475,7 @@ def acquire(
 ):
     """As :func:`sims.acquire` on MuJoCo C: the contact search, one press (curve, samples,
     the truth's first guess), then the settled-reach search
-    (:func:`sims.acquire.settled_truth`, the same rules, its reaches on this engine).
+    (:func:`sims.settled.settled_truth`, the same rules, its reaches on this engine).
 
     Returns:
       ``(curves_dtheta, samples_dF, samples_dtheta, truth, ok, press_steps)``
@@ -480,7 +486,7 @@ def acquire(
     target = np.broadcast_to(np.asarray(target_force, np.float64), (n_obj,))
     curve = float(max_force) * np.arange(1, points + 1) / points
     f_safe = min(25.0, plat.force_limit)
-    theta0 = contact_points(engine, objs)
+    theta0 = c_contact_points(engine, objs)
     jobs = program.make_jobs(
         objs,
         np.zeros(2, np.uint32),
@@ -500,7 +506,7 @@ def acquire(
         target,
         np.asarray(res.truth_dtheta[:, 0]),
         ok,
-        reach_fn=lambda o, x: reach(engine, o, x),
+        reach_fn=lambda o, x: c_reach(engine, o, x),
     )
     return (
         np.asarray(res.levels_dtheta[:, :points]),
@@ -533,7 +539,7 @@ def cycle(engine: Engine, objs, depth, hold_s: float = 0.0):
     """
     plat = engine.plat
     n = int(np.shape(objs.family)[0])
-    engine.load(objs)
+    engine.set_objects(objs)
     b = engine.batch
     ids = np.arange(n)
     b.reset(ids=ids)

@@ -34,7 +34,8 @@ from stiffjax.laws import Objects
 
 from . import physical as PH
 from .objects import check_objects, fail
-from .platforms import Platform, _import_mjx, object_model, physics_step
+from .platforms import Platform, _import_mjx, physics_step
+from .scene import object_model
 
 
 class FingerObs(NamedTuple):
@@ -100,7 +101,7 @@ def check_finger_objects(plat: Platform, objs) -> int:
                 "draw them with sims.make_objects(key, n, families=('foam', 'layered', "
                 "'viscoelastic')), or load sims.load('finger') for law objects."
             )
-        return PH.check_objects(objs, grid=plat.grid)
+        return PH.check_beds(objs, grid=plat.grid)
     if PH.is_physics(objs):
         fail("physics objects need the pin-bed finger: sims.load('finger', objects='physics').")
     return check_objects(objs)

@@ -102,7 +102,7 @@ def grasp_mjx(
         same object source.
       vam: ``(K, θ [rad]) -> (A1, A2)`` (:func:`sims.vam_learning.learn_vam_mjx`).
       objs: ``[n]`` objects (:class:`stiffjax.laws.Objects` or
-        :class:`sims.physical.PhysicsObjects`, as ``plat`` presses).
+        :class:`sims.types.PhysicsObjects`, as ``plat`` presses).
       target_F: F_T [N] above F_0, scalar or ``[n]``.
       K: co-contraction in (0, 1), scalar or ``[n]`` (the paper: 0.2).
       options: :class:`stiffjax.GraspOptions` (default :data:`MJX_OPTIONS`):

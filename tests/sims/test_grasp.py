@@ -341,10 +341,10 @@ def test_physics_grasp_reads_the_settled_truth_of_mujoco_c(pin_beds):
     plat, objs, o = pin_beds["plat"], pin_beds["objs"], pin_beds["out"]["held"]
     assert np.all(o.status == 0), [sj.describe_status(int(s)) for s in o.status]
     eng = cpress.Engine(plat, NP, nthread=1)
-    eng.load(objs)
-    theta0_c = cpress.contact_points(eng, objs)
+    eng.set_objects(objs)
+    theta0_c = cpress.c_contact_points(eng, objs)
     np.testing.assert_allclose(o.theta0, theta0_c, atol=0.01 * np.max(o.dtheta_T))
-    f_c, st = cpress.reach(eng, objs, o.theta_end * plat.scale - theta0_c, theta0_c)
+    f_c, st = cpress.c_reach(eng, objs, o.theta_end * plat.scale - theta0_c, theta0_c)
     assert np.all(st == 0)
     np.testing.assert_allclose(o.force, f_c, atol=0.01 * F_T)
     # static balance of the muscle model at rest: κ(K) (θ_c - θ) = L (ΔF + F_0), L = 100 mm
