@@ -16,22 +16,10 @@ import pytest
 
 from sweeps import launch, sharding, umbral
 
+from .conftest import MULTI_SWEEP
+
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-# Uneven everywhere: 37 objects over a process's 2 devices; 1 chunk per seed, so 3 simulation
-# (and reach) units for 2 processes; --u-batch 1: 1 U stream per estimation call for 2
-# processes (4 devices).
-SWEEP = [
-    "--objects",
-    "37",
-    "--umbrals",
-    "0,10,50,100,1000",
-    "--seeds",
-    "3",
-    "--u-batch",
-    "1",
-    "--no-progress",
-    "--no-plot",
-]
+SWEEP = MULTI_SWEEP  # (tests/sweeps/conftest.py: uneven over processes, devices and units)
 # The two ways of docs/scaling.md ("Scaling past one device"): the variables each host sets by hand,
 # and the launcher on one box.
 BY_HAND = ("JAX_COORDINATOR_ADDRESS=", "JAX_NUM_PROCESSES=", "JAX_PROCESS_ID=")
@@ -118,11 +106,9 @@ def _assert_same_csv(one, many, rows=15):
 
 
 @pytest.fixture(scope="module")
-def reference(tmp_path_factory):
+def reference(one_device_sweep):
     """The one-process, one-device sweep (in this process)."""
-    out = tmp_path_factory.mktemp("one") / "out"
-    umbral.main([*SWEEP, "--devices", "1", "--out", str(out)])
-    return out / "umbral.csv"
+    return one_device_sweep / "umbral.csv"
 
 
 @pytest.fixture(scope="module")

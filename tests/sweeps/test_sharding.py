@@ -1,5 +1,5 @@
 """The sweep sharded over 4 forced host devices (one subprocess) equals the sweep on this
-process's one device; the arrays are really split."""
+process's one device (tests/sweeps/conftest.py's reference); the arrays are really split."""
 
 import csv
 import os
@@ -9,7 +9,7 @@ import textwrap
 
 import pytest
 
-from sweeps import umbral
+from .conftest import MULTI_SWEEP
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
@@ -32,25 +32,25 @@ def _rows(path):
         return list(csv.DictReader(f))
 
 
-SWEEP = ["--objects", "37", "--umbrals", "0,10,50,100,1000", "--seeds", "2"]
-SWEEP += ["--no-progress", "--no-plot"]
+# the reference's options with every U in one estimation call (sharded over the 4 devices)
+at = MULTI_SWEEP.index("--u-batch")
+SWEEP = MULTI_SWEEP[:at] + MULTI_SWEEP[at + 2 :]
 
 
 @pytest.fixture(scope="module")
-def sweeps(tmp_path_factory):
+def sweeps(tmp_path_factory, one_device_sweep):
     """The sweep on this process's one device, and sharded over 4 forced host devices in one
     subprocess, which also checks how the arrays are split (prints "ok")."""
     d = tmp_path_factory.mktemp("shard")
-    umbral.main([*SWEEP, "--devices", "1", "--out", str(d / "one")])
     sharded = f"umbral.main({[*SWEEP, '--devices', 'all', '--out', str(d / 'all')]!r})"
     out = _run(SPLIT_CHECK + "\nfrom sweeps import umbral\n" + sharded + "\nprint('ok')\n")
-    return d, out
+    return one_device_sweep, d / "all", out
 
 
 def test_sharded_csv_equals_single_device(sweeps):
-    d, _ = sweeps
-    one, many = _rows(d / "one" / "umbral.csv"), _rows(d / "all" / "umbral.csv")
-    assert len(one) == len(many) == 10
+    one, many, _ = sweeps
+    one, many = _rows(one / "umbral.csv"), _rows(many / "umbral.csv")
+    assert len(one) == len(many) == 15
     for a, b in zip(one, many):
         assert a["objects"] == b["objects"] == "37"  # padding never reaches the statistics
         for k in a:
@@ -60,7 +60,7 @@ def test_sharded_csv_equals_single_device(sweeps):
 
 
 def test_arrays_are_really_split(sweeps):
-    _, out = sweeps
+    *_, out = sweeps
     assert out.strip().splitlines()[-1] == "ok" and "split ok" in out
 
 
