@@ -74,18 +74,56 @@ GROUPS = {
     "mjx_law": (
         os.path.join("sims", "test_platforms.py"),
         os.path.join("sims", "test_grasp.py"),
-        os.path.join("sweeps", "test_umbral.py"),
+        os.path.join("sweeps", "test_umbral_mjx.py"),
+    ),
+    # the one-device reference sweep (tests/sweeps/conftest.py) of the multi-device sweeps
+    "multi_device": (
+        os.path.join("sweeps", "test_sharding.py"),
+        os.path.join("sweeps", "test_launch.py"),
     ),
 }
+
+
+# The groups that take longest cold (``--durations``), longest first; the rest follow in
+# collection order.  xdist (``--no-loadscope-reorder`` in the pytest options) hands out the
+# groups in the order of the collection, the next one to whichever worker is free: the long
+# groups start at once on the two workers and the short ones fill in at the end, so neither
+# worker is left alone with a long group at the end (longest-first scheduling).
+LONGEST_FIRST = (
+    "mjx_law",
+    os.path.join("sims", "test_physical.py"),
+    "cli",
+    "multi_device",
+    "test_fused.py",
+    "test_estimator.py",
+    os.path.join("sweeps", "test_umbral.py"),
+    "test_pipeline.py",
+    "test_tune.py",
+    "test_estimator_properties.py",
+    os.path.join("sweeps", "test_baseline_study.py"),
+    "test_stream.py",
+    "test_realtime.py",
+    "test_baselines.py",
+    os.path.join("sweeps", "test_common.py"),
+)
 
 
 @pytest.hookimpl(tryfirst=True)
 def pytest_collection_modifyitems(config, items):
     """Mark every test with its xdist group: GROUPS, tests/cli/ as one (its package-scoped
-    fixtures), else its module."""
+    fixtures), else its module; order the tests by LONGEST_FIRST (a group's tests stay in their
+    order, together)."""
     group_of = {name: g for g, names in GROUPS.items() for name in names}
     here = os.path.dirname(os.path.abspath(__file__))
+    groups = []
     for item in items:
         rel = os.path.relpath(str(item.path), here)
         group = group_of.get(rel, "cli" if rel.startswith("cli" + os.sep) else rel)
         item.add_marker(pytest.mark.xdist_group(group))
+        groups.append(group)
+    rank = {g: i for i, g in enumerate(LONGEST_FIRST)}
+    first = {}
+    for i, g in enumerate(groups):
+        first.setdefault(g, len(LONGEST_FIRST) + i)
+    order = sorted(range(len(items)), key=lambda i: (rank.get(groups[i], first[groups[i]]), i))
+    items[:] = [items[i] for i in order]
