@@ -70,14 +70,14 @@ def pos_batch(curves):
     return sdF, np.asarray(sdt), np.asarray(tgt)
 
 
+# the per-object default (128, 8, pairs) and the rows layout at a small and a large tile; the
+# pairs layout at col_tile 4 and 16 is test_fused_ties_pick_the_first_column_like_argmin's
 @pytest.mark.parametrize(
     "kw",
     [
         {},
         dict(block=64, col_tile=4, num_warps=1, layout="rows"),
         dict(block=32, col_tile=16, layout="rows"),
-        dict(block=32, col_tile=4, layout="pairs"),
-        dict(block=64, col_tile=16, layout="pairs"),
     ],
 )
 def test_fused_per_object_levels_equal_vmap_estimate(tmap, pos_batch, kw):
@@ -146,7 +146,8 @@ def test_fused_shared_levels_equal_per_object_levels(tmap, batch):
         estimate_fused(tmap, sdF[0, :2], sdt, tgt, 100.0)
 
 
-@pytest.mark.parametrize("block,col_tile", [(64, 64), (32, 16), (128, 128)])
+# several column tiles with a 13-object tail block; one tile for every column, a 77-object tail
+@pytest.mark.parametrize("block,col_tile", [(32, 16), (128, 128)])
 def test_fused_equals_vmap_estimate(tmap, batch, block, col_tile):
     out = estimate_fused(tmap, *batch, 100.0, block=block, col_tile=col_tile)
     ref = sj.estimate_batch(tmap, *batch, 100.0)
