@@ -1,6 +1,7 @@
 """Displacement neural estimator: hand cases, NumPy reference, analytic objects, batching, bad
 input."""
 
+import functools
 import os
 
 import jax
@@ -193,6 +194,7 @@ def test_force_levels_refuses_empty_or_negative_levels(args, match):
 
 
 # ------------------------------------------------------------- estimate vs reference
+@functools.partial(jax.jit, static_argnums=(1, 3))  # one program per n (not one per operation)
 def _random_stream(key, n, sensor=sj.SensorModel(), families=("power", "exponential")):
     ko, ks, kc, kt = jax.random.split(key, 4)
     objs = laws.sample_objects(ko, n, families)
@@ -560,7 +562,7 @@ def test_add_curve_capacity_overflow():
 
 
 def test_run_stream_bad_input(tmap):
-    _, st = _random_stream(jax.random.PRNGKey(1), 4)
+    _, st = _random_stream(jax.random.PRNGKey(1), 16)  # (test_jit_and_vmap_...'s program)
     with pytest.raises(sj.StiffjaxInputError, match="disagree"):
         sj.run_stream(tmap, st._replace(target_dF=st.target_dF[:3]), 10.0)
     with pytest.raises(sj.StiffjaxInputError, match="target_dF must be > 0"):
@@ -589,9 +591,8 @@ def test_laws_inverse_exact():
     objs = laws.sample_objects(jax.random.PRNGKey(9), 500, ("power", "exponential", "linear"))
     f = jnp.linspace(0.1, 10.0, 7)
     o = jax.tree_util.tree_map(lambda x: x[:, None], objs)
-    np.testing.assert_allclose(
-        laws.force(o, laws.displacement(o, f)), jnp.broadcast_to(f, (500, 7)), rtol=2e-4
-    )
+    there_and_back = jax.jit(lambda o, f: laws.force(o, laws.displacement(o, f)))
+    np.testing.assert_allclose(there_and_back(o, f), jnp.broadcast_to(f, (500, 7)), rtol=2e-4)
     # every object pushes back with 10 N somewhere in 2..12 mm
     d = np.asarray(laws.displacement(objs, 10.0))
     assert d.min() >= 2.0 - 1e-3 and d.max() <= 12.0 + 1e-3

@@ -2,7 +2,7 @@
 
 import jax
 
-from sweeps import common
+from sweeps import common, umbral
 
 
 class FakeGPU:
@@ -141,8 +141,8 @@ def _sweep(out, *extra):
 
 
 def test_two_real_sweeps_with_other_seeds_into_one_folder(tmp_path):
-    """The Fig. 6 sweep twice at once into one new --out, --seed 0 and --seed 1: one runs, the
-    other is refused with one line and exit status 2, and the CSV is a solo run's."""
+    """The Fig. 6 sweep twice at once (two processes) into one new --out, --seed 0 and --seed 1:
+    one runs, the other is refused with one line and exit status 2, and the CSV is a solo run's."""
     pair = [_sweep(tmp_path / "both", "--seed", str(s)) for s in (0, 1)]
     outs = [p.communicate(timeout=300) for p in pair]
     codes = [p.returncode for p in pair]
@@ -150,8 +150,8 @@ def test_two_real_sweeps_with_other_seeds_into_one_folder(tmp_path):
     loser = codes.index(2)
     assert outs[loser][1].strip().count("\n") == 0 and "other options" in outs[loser][1]
     winner = 1 - loser
-    solo = _sweep(tmp_path / "solo", "--seed", str(winner))
-    assert solo.wait(timeout=300) == 0, solo.stderr.read()[-2000:]
+    # the solo run in this process (the pair's programs are in the shared compilation cache)
+    umbral.main([*SWEEP, "--out", str(tmp_path / "solo"), "--seed", str(winner)])
     assert (tmp_path / "both" / "umbral.csv").read_bytes() == (
         tmp_path / "solo" / "umbral.csv"
     ).read_bytes()
