@@ -14,7 +14,8 @@ sweeps a test starts in a subprocess inherit the folder (``STIFFJAX_JAX_CACHE``)
 xdist (``-n 2`` in the pytest options): a module's tests stay on one worker, so its
 module-scoped fixtures are built once; the modules listed in :data:`GROUPS` share one worker
 too, because they run the same compiled programs (the MJX press of a platform at one call
-shape), and so do the modules of tests/cli/ (its package-scoped fixtures).
+shape), and so do the modules of tests/cli/ (its package-scoped fixtures).  The groups go out
+longest first (:data:`LONGEST_FIRST`).
 """
 
 import os
