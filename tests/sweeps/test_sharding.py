@@ -39,8 +39,8 @@ SWEEP = MULTI_SWEEP[:at] + MULTI_SWEEP[at + 2 :]
 
 @pytest.fixture(scope="module")
 def sweeps(tmp_path_factory, one_device_sweep):
-    """The sweep on this process's one device, and sharded over 4 forced host devices in one
-    subprocess, which also checks how the arrays are split (prints "ok")."""
+    """The one-device reference (tests/sweeps/conftest.py), and the sweep sharded over 4 forced
+    host devices in one subprocess, which also checks how the arrays are split (prints "ok")."""
     d = tmp_path_factory.mktemp("shard")
     sharded = f"umbral.main({[*SWEEP, '--devices', 'all', '--out', str(d / 'all')]!r})"
     out = _run(SPLIT_CHECK + "\nfrom sweeps import umbral\n" + sharded + "\nprint('ok')\n")
