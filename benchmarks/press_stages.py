@@ -41,7 +41,7 @@ def main(argv=None):
     from sims import program
     from sweeps import rigs
 
-    plat = rigs.load(args.platform).one_program()
+    plat = rigs.load_rig(args.platform).one_program()
     out = dict(
         platform=args.platform,
         device=str(jax.devices()[0]),

@@ -202,7 +202,9 @@ def _options(args) -> dict:
 def run(args) -> list[dict]:
     check_args(args)
     # MJX: every press of the study runs as calls of one program shape.
-    plat = rigs.load(args.platform, args.train_fams + args.test_fams, args.sensing).one_program()
+    plat = rigs.load_rig(
+        args.platform, args.train_fams + args.test_fams, args.sensing
+    ).one_program()
     common.enable_compilation_cache()
     t0 = time.time()
     os.makedirs(args.out, exist_ok=True)

@@ -224,7 +224,7 @@ def run(args):
     only = set(args.only.split(","))
     # MJX: the training press, Fig. 11's presses and the Fig. 6 sweep all run
     # the one press program shape (compiled once).
-    plat = rigs.load(args.platform).one_program()
+    plat = rigs.load_rig(args.platform).one_program()
     sensor = rigs.sensor_from(args.noise, 0.005, 25.0)
     tobj, cdF, cdt = learn(plat, args, sensor)
     tmap = sj.learn_map(cdF, cdt, rows=64, capacity=64)

@@ -286,9 +286,5 @@ def load_rig(name: str, families=None, sensing: str = "moving") -> Rig:
     return Rig(name, getattr(plat, "unit", "joint units"), plat, sensing=sensing)
 
 
-# the name the sweeps call (the same function)
-load = load_rig
-
-
 def sensor_from(noise: float, resolution: float, saturation: float) -> sj.SensorModel:
     return sj.SensorModel(noise_std=noise, resolution=resolution, saturation=saturation)

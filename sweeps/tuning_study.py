@@ -298,7 +298,7 @@ def run(args) -> list[dict]:
     t0 = time.time()
     # MJX: every press (learning set, split presses and truths, samples) runs
     # as calls of one program shape, compiled once.
-    plat = rigs.load(args.platform).one_program()
+    plat = rigs.load_rig(args.platform).one_program()
     sensor = sj.SensorModel(
         noise_std=args.noise, resolution=args.resolution, saturation=args.saturation
     )

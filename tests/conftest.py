@@ -77,6 +77,11 @@ GROUPS = {
         os.path.join("sims", "test_grasp.py"),
         os.path.join("sweeps", "test_umbral_mjx.py"),
     ),
+    # the physics finger's press program, beds and contact points (training_objects(6), chunk 6)
+    "physics": (
+        os.path.join("sims", "test_physical.py"),
+        os.path.join("sims", "test_grasp_physics.py"),
+    ),
     # the one-device reference sweep (tests/sweeps/conftest.py) of the multi-device sweeps
     "multi_device": (
         os.path.join("sweeps", "test_sharding.py"),
@@ -91,8 +96,8 @@ GROUPS = {
 # groups start at once on the two workers and the short ones fill in at the end, so neither
 # worker is left alone with a long group at the end (longest-first scheduling).
 LONGEST_FIRST = (
+    "physics",
     "mjx_law",
-    os.path.join("sims", "test_physical.py"),
     "cli",
     "multi_device",
     "test_fused.py",

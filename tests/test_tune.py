@@ -25,7 +25,7 @@ N_OBJ = tuning_study.QUICK["objects"]
 @pytest.fixture(scope="module")
 def setup():
     # The sweep's jitted helpers with the shapes of its --quick run: one compile serves both.
-    plat = rigs.load("analytic")
+    plat = rigs.load_rig("analytic")
     tobj = laws.training_objects(8)
     cdF, cdt = plat.learning_curves(tobj, 10.0, 32, SENSOR, jax.random.PRNGKey(1))
     tmap = tuning_study._learn_map(cdF, cdt, rows=tuning_study.QUICK["rows"], capacity=8)
@@ -72,7 +72,7 @@ def test_relaxations_tend_to_the_hard_path(setup):
         tune.smooth_signed_error(3.0, z, 1e-6), sj.signed_error(3.0, z), atol=1e-3
     )
     # Whole estimator: softmin + sigmoid at tiny temperature == argmin + DP > U.
-    sdF, sdt = rigs.load("analytic").samples(
+    sdF, sdt = rigs.load_rig("analytic").samples(
         problem.objs, "position", 3, policy, None, SENSOR, jax.random.PRNGKey(5)
     )
     both = jax.jit(

@@ -433,7 +433,6 @@ def test_fig6_sweep_runs_on_physics_objects(tmp_path, monkeypatch):
         return SP.Rig(name, sim.unit, sim)
 
     monkeypatch.setattr(SP, "load_rig", rig)
-    monkeypatch.setattr(SP, "load", rig)
     argv = [
         "--platform", "finger", "--families", "foam,layered,viscoelastic", "--objects", "6",
         "--seeds", "1", "--train", "3", "--umbrals", "0,1e6", "--points", "16", "--rows", "16",

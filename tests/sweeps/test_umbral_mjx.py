@@ -39,7 +39,7 @@ def small_calls():
     sims = pytest.importorskip("sims")
     from sweeps import rigs
 
-    load = rigs.load
+    load = rigs.load_rig
 
     def small(name, families=None, sensing="moving"):
         rig = load(name, families, sensing)
@@ -48,7 +48,7 @@ def small_calls():
         )
 
     with pytest.MonkeyPatch.context() as mp:
-        mp.setattr(rigs, "load", small)
+        mp.setattr(rigs, "load_rig", small)
         yield
 
 
