@@ -1,8 +1,8 @@
-"""One-line input errors that name what to fix, at the library's boundary (issue-style cases).
+"""One-line input errors that name what to fix, at the library's boundary.
 
-Each case below used to pass silently or fail deep inside JAX: a batch of no objects, a
-``chunk`` of -1, a U vector that added an axis to ``novel``, ``n=True`` read as one, a family
-string read as its letters.
+Each case below is an input that, unchecked, passes silently or fails deep inside JAX: a batch
+of no objects, a ``chunk`` of -1, a U vector that adds an axis to ``novel``, ``n=True`` read as
+one, a family string read as its letters.
 """
 
 import jax
