@@ -397,7 +397,7 @@ def acquire_samples(
             levels=levels,
             f_safe=safe_force(plat, levels[-1], sensor),
             sensing=code,
-            stop_dF=min(float(np.diff(levels, prepend=0.0).min()), float(levels[-1]) / 32),
+            stop_dF=sample_stop_dF(levels),
             **contact,
         )
         res = program.run(
@@ -663,6 +663,13 @@ def _reach(plat, objs, dtheta, chunk, batch=None, theta0=None):
         plat, jobs, program.make_shared(None, IDEAL, plat.contact_force), chunk=chunk, batch=batch
     )
     return np.asarray(res.force_end, np.float64), np.asarray(res.status)
+
+
+def sample_stop_dF(levels) -> float:
+    """A held sampling press's ΔF between settled stops [N]: at most the smallest gap of the
+    force ``levels`` (from 0) and a 32nd of the top level, so every level is read near a stop."""
+    levels = np.asarray(levels)
+    return min(float(np.diff(levels, prepend=0.0).min()), float(levels[-1]) / 32)
 
 
 def safe_force(plat, top, sensor):

@@ -57,7 +57,7 @@ from stiffjax.types import PositionPolicy, Stream, TopoMap
 from stiffjax.vam import VAM, vam_apply
 
 from . import program
-from .acquire import DEFAULT_SENSOR, contact_points, safe_force
+from .acquire import DEFAULT_SENSOR, contact_points, safe_force, sample_stop_dF
 from .acquire import learning_curves as press_curves
 from .finger import check_finger, check_finger_objects
 from .finger_control import MJX_PARAMS, STEPS, TAIL, loop_state, run_chunks
@@ -235,8 +235,7 @@ def grasp_mjx(
             levels=levels,
             f_safe=safe_force(plat, float(levels[-1]), sensor),
             sensing=code,
-            # held: stops at most a level gap and a 32nd of the top apart (as sims.acquire_samples)
-            stop_dF=min(float(np.diff(levels, prepend=0.0).min()), float(levels[-1]) / 32),
+            stop_dF=sample_stop_dF(levels),
             **th0_jobs,
         )
         shared = program.make_shared(None, sensor, F0)

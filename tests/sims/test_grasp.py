@@ -304,3 +304,29 @@ def test_closed_loop_sweep_on_the_analytic_joint(tmp_path):
     assert float(learn["median_err_pct"]) < float(keep["median_err_pct"])
     with pytest.raises(SystemExit):
         grasp_study.main([*base, "--adapt-rounds", "1", "--out", str(tmp_path / "x")])
+
+
+@pytest.mark.parametrize(
+    "at_rest, progress, window, end, settled",
+    [
+        # the last full at-rest window after GO: steps 6..8, read up to 9
+        ([0, 1, 1, 1, 0, 1, 1, 1, 1], [1] * 9, 3, 9, True),
+        # the last window need not end the run
+        ([1, 1, 1, 1, 0, 0], [1] * 6, 2, 4, True),
+        # windows that start before GO is done do not count
+        ([1, 1, 1, 0, 0, 0], [0, 0, 1, 1, 1, 1], 2, 6, False),
+        ([0, 1, 1, 1, 1, 0], [0, 0, 1, 1, 1, 1], 2, 5, True),
+        # never at rest: the run's end, not settled
+        ([0] * 5, [1] * 5, 2, 5, False),
+    ],
+)
+def test_settled_window_is_the_last_at_rest_window_after_go(
+    at_rest, progress, window, end, settled
+):
+    """sims.grasp.settled_window on hand-worked runs, beside an object never at rest."""
+    from sims.grasp import settled_window
+
+    r = np.asarray([at_rest, [0] * len(at_rest)], bool)
+    e, s = settled_window(r, np.asarray(progress, float), window)
+    assert e.tolist() == [end, len(at_rest)]
+    assert s.tolist() == [settled, False]
