@@ -79,8 +79,8 @@ PEAK_GBS = {"H100": 3350.0, "H200": 4800.0}
 
 def reference_per_object(tmap, stream, umbral, order=2, norm="training", generator="monotone"):
     """``run_stream(..., slots="per_object")`` written straightforwardly: each step runs
-    :func:`stiffjax.estimate_unchecked` against the whole map with the current mask.  The
-    yardstick of this benchmark and the equality reference of ``tests/test_stream.py``."""
+    :func:`stiffjax.estimate_unchecked` against the whole map with the current mask: the
+    yardstick of this benchmark (the tests hold the scan against ``tests/npref.py``)."""
     columns = sj.stream_columns(tmap, stream)
     dtype = tmap.z.dtype
     n_obj = np.shape(stream.target_dF)[0]

@@ -1,7 +1,7 @@
-"""Map files: every damaged file refused naming the file and the field; provenance; the lock."""
+"""Map files (stiffjax.io): a saved map loads back equal, with the umask's mode; a missing or
+foreign file and every damaged one refused naming the file and the field; provenance; the lock."""
 
 import io
-import json
 import os
 import threading
 import time
@@ -11,8 +11,11 @@ import numpy as np
 import pytest
 
 import stiffjax as sj
-from stiffjax import cli
+from stiffjax import cli, laws
 from stiffjax import io as sjio
+
+from . import training
+from .training import F_MAX
 
 
 def _map():
@@ -170,25 +173,40 @@ def test_map_lock_is_exclusive(tmp_path):
                 pass
 
 
-def test_cli_never_prints_nan(capsys):
-    """A non-finite estimate (e.g. a map holding NaN under jit) prints null with the flag."""
-    from stiffjax.cli import report
+def test_save_load_roundtrip(tmp_path):
+    tmap = training.training_map()
+    p = tmp_path / "map.npz"
+    sj.save_map(p, tmap)
+    back = sj.load_map(p)
+    for a, b in zip(tmap, back):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    assert not [f for f in os.listdir(tmp_path) if f.startswith(".tmp-")]
 
-    e = sj.Estimate(
-        dtheta=np.float32(np.nan),
-        dp=np.float32(np.inf),
-        column=np.int32(0),
-        novel=np.bool_(False),
-        err=np.zeros(3, np.float32),
-        err_target=np.float32(0),
-        z_target=np.float32(0),
-        umbral_abs=np.float32(0.1),
-        status=np.int32(0),
-    )
-    res = report.record(e, 10.0, 5.0)
-    text = report.one_object(res, True)
-    back = json.loads(text)  # valid JSON (NaN is not)
-    assert back["dtheta"] is None and back["dp"] is None and "NaN" not in text
-    assert back["status"] == sj.describe_status(sj.Status.NONFINITE)
-    csv_text = report.objects(["a"], [res], False)
-    assert "nan" not in csv_text.lower() and f",{int(sj.Status.NONFINITE)}," in csv_text
+
+def test_saved_files_get_the_umask_mode_not_mkstemps_0600(tmp_path):
+    """A map (and every atomically written result) is readable as open() would have made it."""
+    old = os.umask(0o022)
+    try:
+        sj.save_map(
+            tmp_path / "a.npz",
+            sj.learn_map(
+                *laws.learning_curves(laws.training_objects(2), F_MAX, 8), rows=8, capacity=2
+            ),
+        )
+        os.umask(0o027)
+        from stiffjax.io import atomic_write_bytes
+
+        atomic_write_bytes(tmp_path / "b.bin", b"x")
+    finally:
+        os.umask(old)
+    assert (tmp_path / "a.npz").stat().st_mode & 0o777 == 0o644
+    assert (tmp_path / "b.bin").stat().st_mode & 0o777 == 0o640
+
+
+def test_load_map_errors(tmp_path):
+    with pytest.raises(sj.StiffjaxInputError, match="no such map"):
+        sj.load_map(tmp_path / "missing.npz")
+    p = tmp_path / "other.npz"
+    np.savez(p, a=np.zeros(3))
+    with pytest.raises(sj.StiffjaxInputError, match="not a stiffjax map"):
+        sj.load_map(p)

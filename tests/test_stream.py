@@ -1,8 +1,11 @@
-"""run_stream's per_object scan (the Fig. 6 sweep's, :mod:`sweeps.stream_sweep`) under the sweep's
-vmap over U and seeds, against the NumPy reference of the paper's stream (``tests/npref.py``: the
-objects in order, a novel one's press appended as a column): the same novelty, additions, map
-sizes and columns, estimates and DP to float32 tolerance, for both generators, the training and
-bracket umbral norms and an Eq. 5 order of 3."""
+"""The actuation phase over a stream of objects (stiffjax.run_stream) against the NumPy reference of
+the paper's stream (``tests/npref.py``: the objects in order, a novel one's press appended as a
+column), with a capacity it overflows; a sweep over U (every object added at U = 0, none at a huge
+U, the map shrinking and the error growing with U) and vmap over streams and U equal to unbatched
+runs; bad input.
+
+The per_object scan's final maps equal the compact scan's up to column order (the scan itself
+against the reference, under the Fig. 6 sweep's vmap: tests/sweeps/test_stream_sweep.py)."""
 
 import jax
 import jax.numpy as jnp
@@ -12,94 +15,16 @@ import pytest
 import stiffjax as sj
 from stiffjax import laws
 
-from . import npref
-
-N = 64
-TRAIN = 8
-US = jnp.asarray([0.0, 10.0, 40.0, 150.0, 1e6], jnp.float32)
+from . import npref, training
+from .training import random_stream
 
 
 @pytest.fixture(scope="module")
 def data():
-    """A map of 8 training presses with room for every object, and 2 streams of N objects
-    (position-control samples through the default sensor, noisy presses, targets in 1-9.5 N)."""
-    curves = jax.jit(laws.learning_curves, static_argnames=("points",))
-    cdF, cdt = curves(laws.training_objects(TRAIN), 10.0, points=32)
-    tmap = sj.learn_map(cdF, cdt, rows=64, capacity=TRAIN + N)
-    policy = sj.fit_position_policy(cdF, cdt, n=3)
-    pos = jax.jit(laws.position_samples, static_argnames=("n",))
-    out = []
-    for s in range(2):
-        k = jax.random.split(jax.random.PRNGKey(3000 + s), 4)
-        objs = laws.sample_objects(k[0], N)
-        sdF, sdt = pos(objs, policy, n=3, sensor=sj.SensorModel(), key=k[1])
-        cdF_o, cdt_o = curves(objs, 10.0, points=32, sensor=sj.SensorModel(), key=k[2])
-        tgt = jax.random.uniform(k[3], (N,), minval=1.0, maxval=9.5)
-        out.append(sj.Stream(sdF, sdt, cdF_o, cdt_o, tgt))
-    return tmap, (np.asarray(cdF, float), np.asarray(cdt, float)), out
+    return training.position_streams()
 
 
-def sweep(tmap, streams, **kw):
-    """The sweep's layout: vmap over U (outer) and seeds (inner) of the per_object scan."""
-    st = jax.tree_util.tree_map(lambda *x: jnp.stack(x), *streams)
-    one = lambda s, u: sj.run_stream(tmap, s, u, slots="per_object", **kw)
-    return jax.jit(jax.vmap(jax.vmap(one, in_axes=(0, None)), in_axes=(None, 0)))(st, US)
-
-
-def reference(train, stream, umbral, **kw):
-    """npref.run_stream of one stream, its columns renamed to the per_object scan's slots (the
-    k-th object's press goes to slot TRAIN + k there, to the next free column here)."""
-    ref = npref.run_stream(
-        npref.Map(*train, capacity=TRAIN + N),
-        *(np.asarray(a, float) for a in stream),
-        float(umbral),
-        **kw,
-    )
-    slot_of = {TRAIN + i: TRAIN + k for i, k in enumerate(np.flatnonzero(ref["added"]))}
-    ref["column"] = np.array([slot_of.get(c, c) for c in ref["column"]])
-    return ref
-
-
-@pytest.mark.parametrize(
-    "kw",
-    [
-        {"generator": "monotone"},
-        {"norm": "bracket", "generator": "paper", "order": 3},
-    ],
-)
-def test_per_object_sweep_equals_the_numpy_stream(data, kw):
-    tmap, train, streams = data
-    got = sweep(tmap, streams, **kw)
-    gap = npref.Map(*train).gap
-    compared = 0
-    for a, u in enumerate(np.asarray(US)):
-        for s, stream in enumerate(streams):
-            ref = reference(train, stream, u, **kw)
-            # float32 against float64: a decision within 1e-3 of the gap of U is a coin toss,
-            # after which the two maps differ; compare up to the first such object
-            close = (np.abs(ref["dp"] - ref["u_abs"]) < 1e-3 * gap) & (u > 0)
-            n = int(np.argmax(close)) if close.any() else N
-            assert n >= N // 2, (u, s)
-            for name in ("novel", "added", "map_size", "column"):
-                np.testing.assert_array_equal(
-                    np.asarray(getattr(got, name))[a, s, :n], ref[name][:n], err_msg=name
-                )
-            for name, rtol in (("dtheta", 2e-3), ("dp", 1e-3)):
-                np.testing.assert_allclose(
-                    np.asarray(getattr(got, name))[a, s, :n],
-                    ref[name][:n],
-                    rtol=rtol,
-                    atol=1e-3,
-                    err_msg=name,
-                )
-            compared += n
-    assert compared >= 0.9 * len(US) * len(streams) * N
-    # the sweep met every regime: U = 0 adds every object, a huge U none, some U a part
-    sizes = np.asarray(got.map_size[:, :, -1])
-    assert np.all(sizes[0] == TRAIN + N) and np.all(sizes[-1] == TRAIN)
-    assert np.any((sizes[1:-1] > TRAIN) & (sizes[1:-1] < TRAIN + N))
-
-
+# ------------------------------------------------------------- the per_object scan
 def test_per_object_final_map_equals_compact_up_to_column_order(data):
     tmap, _, streams = data
     one = streams[0]
@@ -111,3 +36,105 @@ def test_per_object_final_map_equals_compact_up_to_column_order(data):
     zf = np.asarray(fast.tmap.z)[:, np.asarray(fast.tmap.active)]
     zc = np.asarray(compact.tmap.z)[:, np.asarray(compact.tmap.active)]
     np.testing.assert_allclose(zf, zc, rtol=1e-6)
+
+
+# ------------------------------------------------------------- the compact scan
+@pytest.mark.parametrize("generator", ["monotone", "paper"])
+def test_run_stream_matches_numpy_reference(generator):
+    _, cdF, cdt = training.training()
+    tmap = sj.learn_map(cdF, cdt, rows=64, capacity=30)  # small capacity: overflow is exercised
+    _, st = random_stream(jax.random.PRNGKey(12), 40)
+    out = sj.run_stream(tmap, st, 20.0, generator=generator)
+    ref = npref.run_stream(
+        npref.Map(cdF, cdt, capacity=30),
+        *(np.asarray(a, float) for a in st),
+        20.0,
+        generator=generator,
+    )
+    np.testing.assert_array_equal(out.novel, ref["novel"])
+    np.testing.assert_array_equal(out.added, ref["added"])
+    np.testing.assert_array_equal(out.map_size, ref["map_size"])
+    np.testing.assert_array_equal(out.column, ref["column"])
+    np.testing.assert_allclose(out.dtheta, ref["dtheta"], rtol=2e-3, atol=1e-3)
+    full = ~ref["added"] & ref["novel"]
+    assert full.any(), "test should overflow the capacity"
+    assert np.all(np.asarray(out.status)[full] & sj.Status.CAPACITY_FULL)
+    assert int(out.tmap.dropped) == int(full.sum())
+
+
+@pytest.fixture(scope="module")
+def u_sweep():
+    objs, st = random_stream(jax.random.PRNGKey(21), 120)
+    big = training.training_map(140)
+    umbrals = jnp.array([0.0, 10.0, 30.0, 100.0, 300.0, 1e6])
+    out = jax.jit(jax.vmap(sj.run_stream, in_axes=(None, None, 0)))(big, st, umbrals)
+    return objs, st, umbrals, out
+
+
+def test_umbral_zero_adds_every_object(u_sweep):
+    _, st, _, out = u_sweep
+    assert bool(np.all(out.added[0]))
+    assert int(out.map_size[0, -1]) == 8 + st.target_dF.shape[0]
+
+
+def test_large_umbral_adds_none(u_sweep):
+    _, _, _, out = u_sweep
+    assert not bool(np.any(out.novel[-1]))
+    assert int(out.map_size[-1, -1]) == 8
+
+
+def test_map_size_non_increasing_and_error_trend_in_umbral(u_sweep):
+    objs, st, _, out = u_sweep
+    sizes = np.asarray(out.map_size[:, -1])
+    assert np.all(np.diff(sizes) <= 0) and sizes[0] > sizes[-1]
+    truth = np.asarray(laws.ground_truth(objs, st.target_dF))
+    err = np.median(np.abs(np.asarray(out.dtheta) - truth) / truth, axis=1)
+    assert err[0] < err[-1]
+
+
+def test_vmap_over_umbral_and_streams_equals_unbatched(u_sweep):
+    _, st, umbrals, out = u_sweep
+    big = training.training_map(140)
+    single = sj.run_stream(big, st, umbrals[2])
+    np.testing.assert_allclose(out.dtheta[2], single.dtheta, rtol=1e-5, atol=1e-6)
+    np.testing.assert_array_equal(out.map_size[2], single.map_size)
+    # two independent orderings at once (vmap over streams and U)
+    perm = jax.random.permutation(jax.random.PRNGKey(0), st.target_dF.shape[0])
+    both = jax.tree_util.tree_map(lambda x: jnp.stack([x, x[perm]]), st)
+    f = jax.vmap(jax.vmap(sj.run_stream, in_axes=(None, None, 0)), in_axes=(None, 0, None))
+    res = f(big, both, umbrals[2:4])
+    np.testing.assert_allclose(res.dtheta[0, 0], single.dtheta, rtol=1e-5, atol=1e-6)
+    alone = sj.run_stream(big, jax.tree_util.tree_map(lambda x: x[perm], st), umbrals[3])
+    np.testing.assert_allclose(res.dtheta[1, 1], alone.dtheta, rtol=1e-5, atol=1e-6)
+
+
+def test_per_object_slots_equal_compact(u_sweep):
+    _, st, umbrals, out = u_sweep
+    big = training.training_map(140)
+    fast = jax.jit(jax.vmap(lambda u: sj.run_stream(big, st, u, slots="per_object")))(umbrals)
+    np.testing.assert_allclose(fast.dtheta, out.dtheta, rtol=1e-6, atol=1e-6)
+    for name in ("novel", "added", "map_size", "status"):
+        np.testing.assert_array_equal(getattr(fast, name), getattr(out, name))
+    # same final maps, up to the order of their columns
+    k = 2
+    zc = np.asarray(out.tmap.z[k])[:, np.asarray(out.tmap.active[k])]
+    zp = np.asarray(fast.tmap.z[k])[:, np.asarray(fast.tmap.active[k])]
+    np.testing.assert_allclose(zc, zp, rtol=1e-6)
+    with pytest.raises(sj.StiffjaxInputError, match="per_object"):
+        sj.run_stream(
+            sj.learn_map(*training.training()[1:], capacity=20),
+            st,
+            10.0,
+            slots="per_object",
+        )
+
+
+def test_run_stream_bad_input():
+    tmap = training.training_map()
+    _, st = random_stream(jax.random.PRNGKey(1), 16)  # (test_estimator.py's program)
+    with pytest.raises(sj.StiffjaxInputError, match="disagree"):
+        sj.run_stream(tmap, st._replace(target_dF=st.target_dF[:3]), 10.0)
+    with pytest.raises(sj.StiffjaxInputError, match="target_dF must be > 0"):
+        sj.run_stream(tmap, st._replace(target_dF=st.target_dF.at[0].set(0.0)), 10.0)
+    with pytest.raises(sj.StiffjaxInputError, match="umbral"):
+        sj.run_stream(tmap, st, -5.0)
