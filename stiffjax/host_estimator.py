@@ -49,7 +49,7 @@ M_STEP, M_TOP, M_GAP, M_GAP_DTHETA, M_UMBRAL, M_F_HI, M_SIZE, M_ORDER, M_NORM, M
 )
 META_LEN = 10
 # stiffjax.displacement's threshold on ln(Z_b / Z_a) below which a segment is linear
-# (tests/test_realtime.py holds the two equal).
+# (tests/test_host_estimator.py holds the two equal).
 LOG_RATIO_MIN = 1e-4
 
 F32_MAX = float(np.finfo(np.float32).max)
