@@ -1,8 +1,6 @@
-"""stiffjax.tune: relaxed path vs hard path, gradients vs finite differences, tuning, the sweep."""
-
-import csv
-import json
-import sys
+"""stiffjax.tune: relaxed path vs hard path, gradients vs finite differences, tuning beats the
+paper's rule.  The study's own run is tests/sweeps/test_tuning_study.py (one xdist group with
+this file: the same compiled helpers)."""
 
 import jax
 import jax.numpy as jnp
@@ -24,7 +22,8 @@ N_OBJ = tuning_study.QUICK["objects"]
 
 @pytest.fixture(scope="module")
 def setup():
-    # The sweep's jitted helpers with the shapes of its --quick run: one compile serves both.
+    # The study's jitted helpers with the shapes of its --quick run (test_tuning_study.py): one
+    # compile serves both.
     plat = rigs.load_rig("analytic")
     tobj = laws.training_objects(8)
     cdF, cdt = plat.learning_curves(tobj, 10.0, 32, SENSOR, jax.random.PRNGKey(1))
@@ -45,13 +44,6 @@ def setup():
         truth=truth,
     )
     return tmap, policy, problem, tune.params_from_policy(policy, 50.0)
-
-
-@pytest.fixture(scope="module")
-def quick(tmp_path_factory):
-    out = tmp_path_factory.mktemp("tune") / "quick"
-    tuning_study.main(["--out", str(out), "--quick"])
-    return out
 
 
 # ------------------------------------------------- relaxed -> hard at T -> 0
@@ -241,73 +233,3 @@ def test_bad_input_raises(setup):
         tune.make_problem(tmap, problem.objs, problem.target_dF[:3], policy.r_max)
     with pytest.raises(sj.StiffjaxInputError, match="target_dF"):
         tune.make_problem(tmap, problem.objs, -problem.target_dF, policy.r_max)
-
-
-# ------------------------------------------------- the sweep
-def _rows(path):
-    with open(path) as f:
-        return list(csv.DictReader(f))
-
-
-def test_quick_sweep_runs_and_writes_outputs(quick):
-    out = quick
-    rows = _rows(out / "tune.csv")
-    assert {
-        "method",
-        "split",
-        "error_percent_median",
-        "error_percent_p95",
-        "extra_presses",
-        "map_size",
-    } <= set(rows[0])
-    assert {r["method"] for r in rows} >= {"paper", "tuned"}
-    assert {r["split"] for r in rows} >= {"train", "heldout", "heldout_family"}
-    by = {(r["method"], r["split"]): r for r in rows}
-    for split in (
-        "train",
-        "heldout",
-        "heldout_family",
-    ):  # equal map size: tuned never grows the map more
-        assert int(by[("tuned", split)]["map_size"]) <= int(by[("paper", split)]["map_size"])
-        assert (
-            int(by[("paper", split)]["extra_presses"]) == int(by[("paper", split)]["map_size"]) - 8
-        )
-    for r in rows:
-        assert 0 <= float(r["error_percent_median"]) <= float(r["error_percent_p95"])
-    cfg = json.loads((out / "config.json").read_text())
-    assert cfg["options"]["quick"] is True and cfg["seed"] == 0 and "jax" in cfg["versions"]
-    summ = json.loads((out / "summary.json").read_text())
-    assert summ["hard_objective_train"]["tuned"] < summ["hard_objective_train"]["paper"]
-    assert summ["params"]["paper"]["umbral_percent"] == 50.0
-    assert (out / "fig_tune_policy.png").stat().st_size > 20_000
-    assert not [
-        p for p in out.iterdir() if p.name.startswith(".tmp-")
-    ]  # atomic writes left no temp files
-
-
-@pytest.mark.parametrize(
-    "argv, msg",
-    [
-        (["--steps", "0"], "steps"),
-        (["--column-temp", "0"], "temperature"),
-        (["--umbral", "-5"], "umbral"),
-        (["--families", "wood"], "unknown families"),
-    ],
-)
-def test_sweep_rejects_bad_options(tmp_path, argv, msg):
-    with pytest.raises(SystemExit, match=msg):
-        tuning_study.main(["--out", str(tmp_path / "x"), "--quick", *argv])
-
-
-def test_mjx_branch_fails_clearly_without_sims(tmp_path, monkeypatch):
-    monkeypatch.setitem(sys.modules, "sims", None)  # MuJoCo MJX not installed
-    with pytest.raises(SystemExit, match="needs MuJoCo MJX"):
-        tuning_study.main(["--out", str(tmp_path / "g"), "--quick", "--platform", "gripper"])
-
-
-def test_help_lists_options(capsys):
-    with pytest.raises(SystemExit) as e:
-        tuning_study.build_parser().parse_args(["--help"])
-    assert e.value.code == 0
-    text = capsys.readouterr().out
-    assert "--quick" in text and "--platform" in text and "--penalty" in text

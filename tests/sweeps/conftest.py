@@ -1,4 +1,5 @@
-"""The one-process, one-device Fig. 6 sweep that the multi-device tests compare against.
+"""The one-process, one-device Fig. 6 sweep that the multi-device tests compare against; the small
+baselines study's options.
 
 tests/sweeps/test_sharding.py (4 forced devices in one process) and test_launch.py (2 processes
 of 2 devices) sweep the same options (``--u-batch`` is not a result option: the CSV is the same
@@ -33,3 +34,31 @@ def one_device_sweep(tmp_path_factory):
     out = tmp_path_factory.mktemp("one") / "out"
     umbral.main([*MULTI_SWEEP, "--devices", "1", "--out", str(out)])
     return out
+
+
+# A small baselines study (test_baseline_study.py, test_baseline_rates.py: one xdist group, so its
+# programs compile once): 12 objects, two noise levels, position-control samples.
+BASELINE_STUDY = [
+    "--objects",
+    "12",
+    "--seeds",
+    "1",
+    "--noise",
+    "0,0.2",
+    "--samples",
+    "3",
+    "--umbrals",
+    "0,1e6",
+    "--train",
+    "4",
+    "--time-batch",
+    "24",
+    "--time-reps",
+    "1",
+    "--points",
+    "12",
+    "--rows",
+    "16",
+    "--mode",
+    "position",
+]

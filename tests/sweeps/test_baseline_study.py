@@ -1,55 +1,26 @@
 """The baselines study (python -m sweeps.baseline_study and its modules): CSV, config and figure of
-a small run, every method timed, the options refused, the MJX platform without MuJoCo."""
+a small run, the options refused, the MJX platform without MuJoCo (every method timed:
+test_baseline_rates.py)."""
 
 import csv
 import json
 import os
 import sys
 
-import jax
-import numpy as np
 import pytest
 
-from sweeps import (
-    baseline_methods,
-    baseline_objects,
-    baseline_rates,
-    baseline_stats,
-    baseline_study,
-)
+from sweeps import baseline_methods, baseline_stats, baseline_study
 
-STUDY = [
-    "--objects",
-    "12",
-    "--seeds",
-    "1",
-    "--noise",
-    "0,0.2",
-    "--samples",
-    "3",
-    "--umbrals",
-    "0,1e6",
-    "--train",
-    "4",
-    "--time-batch",
-    "24",
-    "--time-reps",
-    "1",
-    "--points",
-    "12",
-    "--rows",
-    "16",
-    "--mode",
-    "position",
-]
+from .conftest import BASELINE_STUDY
 
 
 @pytest.fixture(scope="module")
 def study(tmp_path_factory):
     out = tmp_path_factory.mktemp("study") / "bl"
-    rows = baseline_study.run(
-        baseline_study.build_parser().parse_args(STUDY + ["--out", str(out), "--no-timing"])
+    args = baseline_study.build_parser().parse_args(
+        [*BASELINE_STUDY, "--out", str(out), "--no-timing"]
     )
+    rows = baseline_study.run(args)
     return out, rows
 
 
@@ -76,24 +47,6 @@ def test_study_writes_csv_config_and_png(study):
     # Without noise the object's own learned curve is (nearly) exact.
     assert get("map U=0%", 0.0)["disp_err_median_percent"] < 0.5
     assert get("linear", 0.0)["estimates_per_s"] is None  # --no-timing
-
-
-def test_rates_are_measured_for_every_method():
-    """measure_rates times each method for real (tiny batch): a positive rate per fit, the
-    paper rows sharing the one vmap(estimate) rate and the stream's objects/s."""
-    args = baseline_study.build_parser().parse_args(
-        STUDY + ["--time-batch", "32", "--time-reps", "1"]
-    )
-    baseline_study.check_args(args)
-    base = jax.random.PRNGKey(args.seed)
-    _, data = baseline_objects.run_analytic(args, base, args.ref_samples)[:2]
-    rates = baseline_rates.measure_rates(args, data)
-    assert set(rates) == set(baseline_methods.method_names(args.umbral_values))
-    for name, (per_s, stream) in rates.items():
-        assert np.isfinite(per_s) and per_s > 0, name
-        assert (stream is not None) == name.startswith("map"), name
-    paper = [v for k, v in rates.items() if k.startswith("map")]
-    assert len({v for v in paper}) == 1 and paper[0][1] > 0
 
 
 def test_study_refuses_bad_options():

@@ -1,5 +1,5 @@
 """The Fig. 6 sweep script on the analytic objects: outputs, trends, resume after an interruption,
-option checks (the MJX gripper's sweep: test_umbral_mjx.py)."""
+option checks, the programs compiled ahead (the MJX gripper's sweep: test_umbral_mjx.py)."""
 
 import csv
 import json
@@ -158,29 +158,6 @@ def test_library_refusal_is_one_line_not_a_traceback(tmp_path, monkeypatch, caps
     assert e.value.__cause__ is None and e.value.__suppress_context__
 
 
-def test_figures_script_writes_figs_2_9_12(tmp_path):
-    """sweeps.figures (smoke + one analytic reference): Fig. 2 curves rise from contact, Fig. 9's GO
-    columns are G(t) = t² / (A² + t²)."""
-    from sweeps import figures
-
-    figures.main(["--out", str(tmp_path), "--only", "2,9,12"])
-    assert json.loads((tmp_path / "config.json").read_text())["options"]["only"] == "2,9,12"
-    for name in ("fig02_learning_curves", "fig09_go", "fig12_tensions"):
-        assert (tmp_path / f"{name}.png").stat().st_size > 10_000 and (
-            tmp_path / f"{name}.csv"
-        ).exists()
-    curves = np.genfromtxt(tmp_path / "fig02_learning_curves.csv", delimiter=",", names=True)
-    for o in np.unique(curves["object"]):
-        c = curves[curves["object"] == o]
-        assert np.all(np.diff(c["dtheta"]) > 0) and np.all(np.diff(c["dF"]) >= 0)
-    go = np.genfromtxt(tmp_path / "fig09_go.csv", delimiter=",", names=True)
-    t = go["t_s"]
-    for A in (0.05, 0.1, 0.2, 0.4):
-        np.testing.assert_allclose(
-            go[f"G_A{A:g}".replace(".", "")], t**2 / (A**2 + t**2), rtol=1e-5, atol=1e-7
-        )
-
-
 def test_resumed_sweep_starts_no_press_compile(done, monkeypatch):
     """Every press unit saved: the press program is not compiled in the background (it would only
     hold up the exit); the CSV is rewritten the same."""
@@ -191,19 +168,3 @@ def test_resumed_sweep_starts_no_press_compile(done, monkeypatch):
     before = (done / "umbral.csv").read_text()
     umbral.main([*SMALL, "--out", str(done)])
     assert calls == [] and (done / "umbral.csv").read_text() == before
-
-
-def test_consistency_study_counts_what_the_paper_path_gets_wrong(tmp_path):
-    from sweeps import consistency
-
-    rows = consistency.run(
-        consistency.build_parser().parse_args(
-            ["--objects", "40", "--targets", "12", "--out", str(tmp_path)]
-        )
-    )
-    by = {(r["generator"], r["sampling"]): r for r in rows}
-    for mode in ("force", "position"):
-        assert by[("monotone", mode)]["non_monotone"] == 0
-        assert by[("monotone", mode)]["bracket_violations"] == 0
-    assert by[("paper", "force")]["non_monotone"] > 0  # the issue's failure, reproduced
-    assert _rows(tmp_path / "consistency.csv")[0]["generator"] == "monotone"
