@@ -1,0 +1,48 @@
+"""A sweep's platform (sweeps.rigs) on the analytic laws: the ground truth and the force reached at
+a displacement, against the laws written out in NumPy, at any leading axes of the displacements;
+no MJX program to fix or compile; the platform and sensing options refused with a fix."""
+
+import numpy as np
+import pytest
+
+from stiffjax import laws
+from sweeps import rigs
+
+
+def _force(objs, delta):
+    """The laws' forces, in NumPy: p1 δ^p2 (power), p1 (exp(p2 δ) - 1) (exponential)."""
+    fam, p1, p2 = (np.asarray(a, np.float64) for a in (objs.family, objs.p1, objs.p2))
+    expo = fam == laws.EXPONENTIAL
+    return np.where(expo, p1 * np.expm1(np.where(expo, p2, 0.0) * delta), p1 * delta**p2)
+
+
+def test_analytic_rig_reaches_the_laws_truth_at_any_leading_axes():
+    rig = rigs.load_rig("analytic")
+    assert (rig.name, rig.units, rig.physics) == ("analytic", "mm", False)
+    assert rig.one_program() is rig and rig.start_compile() is None
+    objs = laws.training_objects(4)  # power and exponential in turn
+    targets = np.array([2.0, 4.0, 6.0, 8.0], np.float32)
+    truth = np.asarray(rig.ground_truth(objs, targets), np.float64)
+    np.testing.assert_allclose(_force(objs, truth), targets, rtol=1e-4)
+    d = np.stack([truth, 0.5 * truth, 1.2 * truth]).astype(np.float32)  # [3, objects]
+    reached = np.asarray(rig.reach(objs, d))
+    assert reached.shape == (3, 4)
+    np.testing.assert_allclose(reached, _force(objs, d.astype(np.float64)), rtol=1e-5)
+
+
+@pytest.mark.parametrize(
+    "name, kw, match",
+    [
+        ("cylinder", {}, "unknown platform 'cylinder'; choose from analytic, gripper, finger"),
+        ("analytic", {"sensing": "sideways"}, "--sensing must be moving or held"),
+        ("analytic", {"sensing": "held"}, "--sensing held reads settled presses"),
+    ],
+)
+def test_load_rig_refuses_unknown_platforms_and_sensing(name, kw, match):
+    with pytest.raises(SystemExit, match=match):
+        rigs.load_rig(name, **kw)
+
+
+def test_sensor_from_the_sweep_options():
+    s = rigs.sensor_from(0.02, 0.005, 30.0)
+    assert (s.noise_std, s.resolution, s.saturation) == (0.02, 0.005, 30.0)
