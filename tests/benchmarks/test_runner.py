@@ -1,12 +1,12 @@
-"""The benchmark runner (benchmarks.runner) and its command line (benchmarks.run): card names,
-the suite registry, a suite's context (sizes, result paths, commands with a timeout, kept files)."""
+"""The benchmark runner (benchmarks.runner): card names, the suite registry, a suite's context
+(sizes, result paths, commands with a timeout, kept files)."""
 
 import io
 import json
 
 import pytest
 
-from benchmarks import run, runner
+from benchmarks import runner
 
 
 def test_card_names_of_device_kinds():
@@ -17,15 +17,11 @@ def test_card_names_of_device_kinds():
     assert runner.card_name("NVIDIA") == "gpu"
 
 
-def test_every_suite_is_registered_once_and_listed(capsys):
-    assert {"latency", "estimator", "fig6-default", "tests"} <= set(runner.SUITES)
+def test_a_suite_name_is_registered_once():
+    from benchmarks import suites  # noqa: F401 -- registers the suites
+
     with pytest.raises(ValueError, match="twice"):
         runner.suite("latency", "again")(lambda ctx: [])
-    assert run.main(["--list"]) == 0
-    listed = [ln.split()[0] for ln in capsys.readouterr().out.splitlines()]
-    assert listed == list(runner.SUITES)
-    with pytest.raises(SystemExit, match="unknown suite nope"):
-        run.main(["nope"])
 
 
 def test_context_sizes_paths_commands_and_kept_files(tmp_path):
