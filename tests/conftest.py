@@ -87,6 +87,17 @@ GROUPS = {
         os.path.join("sweeps", "test_sharding.py"),
         os.path.join("sweeps", "test_launch.py"),
     ),
+    # the host estimator's numba build (seconds, once per process) and the XLA estimates
+    "realtime": ("test_host_estimator.py", "test_realtime.py"),
+    # the tuning study's jitted helpers at the shapes of its --quick run
+    "tune": ("test_tune.py", os.path.join("sweeps", "test_tuning_study.py")),
+    # the small baselines study's programs (tests/sweeps/conftest.py BASELINE_STUDY)
+    "baseline": (
+        os.path.join("sweeps", "test_baseline_study.py"),
+        os.path.join("sweeps", "test_baseline_rates.py"),
+    ),
+    # the position-control streams of tests/training.py and their per_object scan
+    "stream": ("test_stream.py", os.path.join("sweeps", "test_stream_sweep.py")),
 }
 
 
@@ -101,16 +112,18 @@ LONGEST_FIRST = (
     "cli",
     "multi_device",
     "test_fused.py",
+    "stream",
     "test_estimator.py",
-    os.path.join("sweeps", "test_umbral.py"),
     "test_pipeline.py",
-    "test_tune.py",
+    "tune",
     "test_estimator_properties.py",
-    os.path.join("sweeps", "test_baseline_study.py"),
-    "test_stream.py",
-    "test_realtime.py",
+    "baseline",
+    "realtime",
+    os.path.join("sweeps", "test_umbral.py"),
+    os.path.join("sweeps", "test_figures.py"),
     "test_baselines.py",
     os.path.join("sweeps", "test_common.py"),
+    os.path.join("sweeps", "test_consistency.py"),
 )
 
 
