@@ -14,7 +14,9 @@ sweeps a test starts in a subprocess inherit the folder (``STIFFJAX_JAX_CACHE``)
 xdist (``-n 2`` in the pytest options): a module's tests stay on one worker, so its
 module-scoped fixtures are built once; the modules listed in :data:`GROUPS` share one worker
 too, because they run the same compiled programs (the MJX press of a platform at one call
-shape), and so do the modules of tests/cli/ (its package-scoped fixtures).  The groups go out
+shape), and so do the modules of tests/cli/ (its package-scoped fixtures).  A test marked with
+an xdist group keeps it: tests/sims/conftest.py marks every test that runs one of its fixtures'
+compiled programs with that program's group, whichever module it is in.  The groups go out
 longest first (:data:`LONGEST_FIRST`).
 """
 
@@ -71,17 +73,8 @@ def pytest_unconfigure(config):
 
 # Modules that run the same compiled programs: each group runs on one xdist worker.
 GROUPS = {
-    # the law objects' MJX gripper and finger at 6 objects a call
-    "mjx_law": (
-        os.path.join("sims", "test_platforms.py"),
-        os.path.join("sims", "test_grasp.py"),
-        os.path.join("sweeps", "test_umbral_mjx.py"),
-    ),
-    # the physics finger's press program, beds and contact points (training_objects(6), chunk 6)
-    "physics": (
-        os.path.join("sims", "test_physical.py"),
-        os.path.join("sims", "test_grasp_physics.py"),
-    ),
+    # the law objects' MJX gripper at 6 objects a call (tests/sims/conftest.py's `gripper`)
+    "law_gripper": (os.path.join("sweeps", "test_umbral_mjx.py"),),
     # the one-device reference sweep (tests/sweeps/conftest.py) of the multi-device sweeps
     "multi_device": (
         os.path.join("sweeps", "test_sharding.py"),
@@ -97,7 +90,9 @@ GROUPS = {
 # worker is left alone with a long group at the end (longest-first scheduling).
 LONGEST_FIRST = (
     "physics",
-    "mjx_law",
+    "law_finger",
+    "physics_gripper",
+    "law_gripper",
     "cli",
     "multi_device",
     "test_fused.py",
@@ -116,16 +111,20 @@ LONGEST_FIRST = (
 
 @pytest.hookimpl(tryfirst=True)
 def pytest_collection_modifyitems(config, items):
-    """Mark every test with its xdist group: GROUPS, tests/cli/ as one (its package-scoped
-    fixtures), else its module; order the tests by LONGEST_FIRST (a group's tests stay in their
+    """Mark every test with its xdist group: its own mark, GROUPS, tests/cli/ as one (its
+    package-scoped fixtures), else its module; order the tests by LONGEST_FIRST (a group's tests stay in their
     order, together)."""
     group_of = {name: g for g, names in GROUPS.items() for name in names}
     here = os.path.dirname(os.path.abspath(__file__))
     groups = []
     for item in items:
-        rel = os.path.relpath(str(item.path), here)
-        group = group_of.get(rel, "cli" if rel.startswith("cli" + os.sep) else rel)
-        item.add_marker(pytest.mark.xdist_group(group))
+        mark = item.get_closest_marker("xdist_group")
+        if mark is not None:  # marked by its module or by tests/sims/conftest.py
+            group = mark.args[0]
+        else:
+            rel = os.path.relpath(str(item.path), here)
+            group = group_of.get(rel, "cli" if rel.startswith("cli" + os.sep) else rel)
+            item.add_marker(pytest.mark.xdist_group(group))
         groups.append(group)
     rank = {g: i for i, g in enumerate(LONGEST_FIRST)}
     first = {}

@@ -1,79 +1,30 @@
-"""Closed loop VAM + GO + opponent muscles on the MJX finger (sims.grasp).
+"""sims.grasp: the paper's closed loop (VAM + GO + opponent muscles) on the MJX finger.
 
-References are independent of MJX: the analytic inverse of the muscle model
-(stiffjax.joint.tensions_for), the finger's geometry (lever 100 cos θ mm),
-the static equilibrium of the muscle model against the object's law
-(force_channel.predicted_force, a bisection on the law), and the MJX press's
-own ground truth.  One batch shape (6 objects, that of tests/sims/test_platforms.py, whose
-press program this module shares: conftest.GROUPS) and one run length, so the press program
-and the closed loop compile once each.
+References independent of the loop: the static equilibrium of the muscle model against the
+object's law (force_channel.predicted_force, a bisection on the law) and the MJX press's own
+ground truth (law objects, tests/sims/conftest.py's `grasp_setup`); MuJoCo C on the same beds (its
+own contact search and settled reach, sims.cpress), the muscle model's static balance at rest and
+the beds' known sensing biases (pin beds, `pin_beds`).
 """
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 import pytest
 
+import sims
 import stiffjax as sj
+from sims import cpress
+from sims import force_channel as FCH
+from sims.finger_control import MJX_PARAMS
 from stiffjax import joint
 from stiffjax.validate import StiffjaxInputError
 
-sims = pytest.importorskip("sims")
-from sims import force_channel as FCH  # noqa: E402
-from sims import vam_learning as VL  # noqa: E402
-from sims.finger_control import MJX_PARAMS  # noqa: E402
-
-N = 6  # tests/sims/test_platforms.py's N: one press program for both
-F_T = 5.0
-
-
-@pytest.fixture(scope="module")
-def setup():
-    plat = sims.load("finger")
-    objs = sims.make_objects(jax.random.PRNGKey(2), N)
-    # Map learned on the same N objects: the estimate is (nearly) exact, so the
-    # force error isolates the motor side.
-    cdF, cdt = sims.learning_curves(plat, objs, max_force=10.0, points=32)
-    tmap = sj.learn_map(cdF, cdt)
-    vam, res, used = VL.learn_vam_mjx(plat, jax.random.PRNGKey(0), 12, batch=N)
-    channel = FCH.identify_force_channel(
-        plat, batch=N, k_obj=(0.5, 1.0, 2.0, 4.0), commands=((0.2, 0.12), (0.5, 0.12))
-    )
-    out = {
-        K: sims.grasp_mjx(plat, tmap, vam, objs, F_T, K, channel=channel, batch=N)
-        for K in (0.2, 0.5)
-    }
-    return dict(
-        plat=plat,
-        objs=objs,
-        tmap=tmap,
-        vam=vam,
-        res=res,
-        used=used,
-        channel=channel,
-        out=out,
-        curves=(cdF, cdt),
-    )
-
-
-def test_vam_learned_on_mjx_is_the_muscle_inverse(setup):
-    # A1 = K + θ/(2 θ_s), A2 = K - θ/(2 θ_s): W = [[1, 1/3, 0], [1, -1/3, 0]].
-    W = np.asarray(setup["vam"].W)
-    ref = np.array([[1.0, 1 / 3, 0.0], [1.0, -1 / 3, 0.0]])
-    np.testing.assert_allclose(W, ref, atol=2e-3)
-    assert setup["used"] >= 10 and np.all(setup["res"] < 1e-3)
-
-
-def test_force_channel_identified_is_the_geometric_lever(setup):
-    ch = setup["channel"]
-    assert abs(ch.c0 - 100.0) < 0.5 and ch.residual < 0.5
-    th = np.linspace(0.0, 0.2, 5)
-    np.testing.assert_allclose(FCH.lever(ch, th), 100 * np.cos(th), rtol=5e-3)
+from .support import F_T, K_P, N
 
 
 @pytest.mark.parametrize("K", [0.2, 0.5])
-def test_reaches_target_force_without_overshoot(setup, K):
-    o = setup["out"][K]
+def test_reaches_target_force_without_overshoot(grasp_setup, K):
+    o = grasp_setup["out"][K]
     assert np.all(o.status == 0)
     # Stated tolerance: 3 % of F_T on objects the map knows.
     assert np.all(o.rel_error < 0.03), o.force
@@ -86,18 +37,18 @@ def test_reaches_target_force_without_overshoot(setup, K):
     assert np.all(np.diff(o.A1, axis=1) >= -1e-6) and np.all(np.diff(o.A2, axis=1) <= 1e-6)
     np.testing.assert_allclose(o.A1 + o.A2, 2 * K, atol=3e-3)
     # MJX settles where the muscle model's static equilibrium says (independent bisection).
-    pred = np.asarray(FCH.predicted_force(MJX_PARAMS, setup["objs"], K, o.theta_cmd))
-    np.testing.assert_allclose(o.force + setup["plat"].contact_force, pred, rtol=1e-2)
+    pred = np.asarray(FCH.predicted_force(MJX_PARAMS, grasp_setup["objs"], K, o.theta_cmd))
+    np.testing.assert_allclose(o.force + grasp_setup["plat"].contact_force, pred, rtol=1e-2)
 
 
-def test_estimate_matches_mjx_ground_truth(setup):
-    truth, ok = sims.ground_truth(setup["plat"], setup["objs"], F_T, refine=0)
+def test_estimate_matches_mjx_ground_truth(grasp_setup):
+    truth, ok = sims.ground_truth(grasp_setup["plat"], grasp_setup["objs"], F_T, refine=0)
     assert ok.all()
-    np.testing.assert_allclose(setup["out"][0.2].dtheta_T, truth, rtol=0.03, atol=0.02)
+    np.testing.assert_allclose(grasp_setup["out"][0.2].dtheta_T, truth, rtol=0.03, atol=0.02)
 
 
-def test_external_load_lowers_force_as_predicted_less_at_larger_K(setup):
-    s = setup
+def test_external_load_lowers_force_as_predicted_less_at_larger_K(grasp_setup):
+    s = grasp_setup
     load = 100.0  # N·mm = 1 N at the fingertip
     drops = {}
     for K in (0.2, 0.5):
@@ -121,8 +72,8 @@ def test_external_load_lowers_force_as_predicted_less_at_larger_K(setup):
     assert np.all(drops[0.5] < drops[0.2])  # a stiffer joint rejects the load better
 
 
-def test_bad_inputs_raise(setup):
-    s = setup
+def test_bad_inputs_raise(grasp_setup):
+    s = grasp_setup
     args = (s["plat"], s["tmap"], s["vam"], s["objs"])
     for K in (0.0, 1.0, -0.2, 1.5, float("nan")):
         with pytest.raises(StiffjaxInputError, match="co-contraction K"):
@@ -137,21 +88,11 @@ def test_bad_inputs_raise(setup):
         sims.grasp_mjx(sims.load("gripper"), *args[1:], F_T, 0.2)
 
 
-def test_max_force_matches_muscle_limits():
-    # θ_c at most 2 θ_s min(K, 1-K); κ(K) = k0 + 2 k1 K; lever 100 mm at θ = 0.
-    K = np.array([0.1, 0.2, 0.5, 0.8])
-    p = MJX_PARAMS
-    ref = 2 * p.theta_span * np.minimum(K, 1 - K) * (p.k0 + 2 * p.k1 * K) / 100.0
-    lever = FCH.GEOMETRIC_CHANNEL.c0
-    np.testing.assert_allclose(joint.max_force(p, jnp.asarray(K), lever=lever), ref, rtol=1e-6)
-    np.testing.assert_allclose(np.asarray(joint.stiffness_at(p, 0.2)), 12000.0)
-
-
-def test_position_control_sampling_grasp(setup):
+def test_position_control_sampling_grasp(grasp_setup):
     """Position-control samples (Eq. 1 online): the estimate is the estimator's on the samples the
     same press gives through sims.acquire_samples, and the grasp reaches F_T as force control does.
     """
-    s = setup
+    s = grasp_setup
     policy = jax.jit(sj.fit_position_policy, static_argnames="n")(*s["curves"], n=3)
     key = jax.random.PRNGKey(5)
     o = sims.grasp_mjx(
@@ -196,11 +137,11 @@ def test_position_control_sampling_grasp(setup):
             )
 
 
-def test_novel_objects_are_pressed_through_added_and_grasped_from_their_press(setup):
+def test_novel_objects_are_pressed_through_added_and_grasped_from_their_press(grasp_setup):
     """The paper's rule on MJX: U = 0 finds every object novel; each is pressed through the
     map's range, added, and its Δθ_T read from that press at F_T (checked against a direct
     sims.learning_curves press of the same objects and key); a huge U learns none."""
-    s = setup
+    s = grasp_setup
     key = jax.random.PRNGKey(7)
     args = (s["plat"], s["tmap"], s["vam"], s["objs"], F_T, 0.2)
     every = sims.grasp_mjx(*args, channel=s["channel"], batch=N, key=key, umbral=0.0)
@@ -222,88 +163,6 @@ def test_novel_objects_are_pressed_through_added_and_grasped_from_their_press(se
     assert np.all(every.status == 0) and np.all(every.rel_error < 0.03)
     summary = sj.grasp_metrics.summarize(every)
     assert summary["learned_fraction"] == 1.0 and summary["presses_per_object"] == 2.0
-
-
-def test_online_eq7_learns_an_external_load(setup):
-    """A 100 N·mm load the VAM never saw costs ~10 % of F_T; Eq. 7 on one round of grasps' own (θ,
-    F) readings brings the next round back within the no-load tolerance (prototype: 10-17 % -> < 1
-    %)."""
-    s = setup
-    args = (s["plat"], s["tmap"])
-    kw = dict(channel=s["channel"], batch=N, load=100.0)
-    first = sims.grasp_mjx(*args, s["vam"], s["objs"], F_T, 0.2, **kw)
-    assert np.all(first.status == 0) and np.min(first.rel_error) > 0.05
-    vam, used = VL.adapt_vam_mjx(s["plat"], s["vam"], first, channel=s["channel"])
-    assert used == N and int(vam.status) == 0
-    second = sims.grasp_mjx(*args, vam, s["objs"], F_T, 0.2, **kw)
-    assert np.all(second.status == 0) and np.max(second.rel_error) < 0.03
-    # the pairs are the ones the grasps produced: adapting on settled no-load grasps barely moves W
-    again, _ = VL.adapt_vam_mjx(s["plat"], s["vam"], s["out"][0.2], channel=s["channel"])
-    assert np.max(np.abs(np.asarray(again.W) - np.asarray(s["vam"].W))) < 0.2 * np.max(
-        np.abs(np.asarray(vam.W) - np.asarray(s["vam"].W))
-    )
-    with pytest.raises(StiffjaxInputError, match="diverges"):
-        VL.adapt_vam_mjx(s["plat"], s["vam"], first, channel=s["channel"], lr=5.0)
-
-
-def test_closed_loop_sweep_adapts_online_and_resumes(tmp_path, monkeypatch):
-    """sweeps.grasp_study: round 1 grasps with the VAM adapted on round 0's (the load's error
-    shrinks), and a rerun into the same folder recomputes nothing and writes the same CSV."""
-    import json
-    import os
-
-    from sweeps import grasp_study
-
-    out = tmp_path / "cl"
-    argv = ["--objects", str(N), "--Ks", "0.5", "--erg", "12", "--train", "4", "--out", str(out)]
-    rows = grasp_study.run(grasp_study.build_parser().parse_args(argv))
-    by = {(r["load_Nmm"], r["adapt_round"]): r for r in rows}
-    assert sorted(by) == [(0.0, 0), (0.0, 1), (100.0, 0), (100.0, 1)]
-    assert by[(100.0, 0)]["median_err_pct"] > 5.0
-    assert by[(100.0, 1)]["median_err_pct"] < by[(100.0, 0)]["median_err_pct"] / 5
-    u = out / "units"
-    saved = {p: os.stat(u / p).st_mtime_ns for p in os.listdir(u) if p.endswith(".npz")}
-    csv = (out / "closed_loop.csv").read_text()
-    grasp_study.run(grasp_study.build_parser().parse_args(argv))
-    assert saved and {p: os.stat(u / p).st_mtime_ns for p in saved} == saved
-    assert (out / "closed_loop.csv").read_text() == csv
-    with pytest.raises(SystemExit, match="--samples"):
-        grasp_study.run(
-            grasp_study.build_parser().parse_args(
-                [*argv, "--mode", "position", "--samples", "1", "--fresh"]
-            )
-        )
-    cfg = json.loads((out / "config.json").read_text())
-    assert np.asarray(cfg["vam_W"]).shape == (2, 3) and cfg["force_channel"]["c0"] > 90
-    # a folder of other options is refused before anything is learned on MJX
-    calls = []
-    monkeypatch.setattr(VL, "learn_vam_mjx", lambda *a, **k: calls.append(1))
-    with pytest.raises(SystemExit, match="other options"):
-        grasp_study.run(grasp_study.build_parser().parse_args([*argv, "--target-force", "4"]))
-    assert calls == []
-
-
-def test_closed_loop_sweep_on_the_analytic_joint(tmp_path):
-    """sweeps.grasp_study --platform analytic: stiffjax.grasp's study, no MuJoCo in the loop;
-    U = 0 learns every object (two presses each), --no-learn none."""
-    import csv
-
-    from sweeps import grasp_study
-
-    base = ["--platform", "analytic", "--objects", "8", "--Ks", "0.3", "--umbral", "0"]
-    grasp_study.main([*base, "--out", str(tmp_path / "learn")])
-    grasp_study.main([*base, "--no-learn", "--out", str(tmp_path / "keep")])
-    rows = {
-        k: list(csv.DictReader(open(tmp_path / k / "closed_loop.csv"))) for k in ("learn", "keep")
-    }
-    assert [float(r["load_Nmm"]) for r in rows["learn"]] == [0.0, 100.0]
-    learn, keep = rows["learn"][0], rows["keep"][0]
-    assert float(learn["learned_fraction"]) == 1.0 and float(learn["presses_per_object"]) == 2.0
-    assert float(keep["learned_fraction"]) == 0.0 and int(keep["map_size"]) == 8
-    assert int(learn["map_size"]) == 16
-    assert float(learn["median_err_pct"]) < float(keep["median_err_pct"])
-    with pytest.raises(SystemExit):
-        grasp_study.main([*base, "--adapt-rounds", "1", "--out", str(tmp_path / "x")])
 
 
 @pytest.mark.parametrize(
@@ -330,3 +189,40 @@ def test_settled_window_is_the_last_at_rest_window_after_go(
     e, s = settled_window(r, np.asarray(progress, float), window)
     assert e.tolist() == [end, len(at_rest)]
     assert s.tolist() == [settled, False]
+
+
+def test_physics_grasp_reads_the_settled_truth_of_mujoco_c(pin_beds):
+    """The finger grasps pin beds whose force is MuJoCo's contact solver's: the grasp's settled
+    (angle, force) is a settled state of MuJoCo C on the same bed, measured from MuJoCo C's own
+    contact point, and at rest the muscle torque carries the hinge load over the 100 mm lever."""
+
+    plat, objs, o = pin_beds["plat"], pin_beds["objs"], pin_beds["out"]["moving"]
+    assert np.all(o.status == 0), [sj.describe_status(int(s)) for s in o.status]
+    eng = cpress.Engine(plat, N, nthread=1)
+    eng.set_objects(objs)
+    theta0_c = cpress.c_contact_points(eng, objs)
+    np.testing.assert_allclose(o.theta0, theta0_c, atol=0.01 * np.max(o.dtheta_T))
+    f_c, st = cpress.c_reach(eng, objs, o.theta_end * plat.scale - theta0_c, theta0_c)
+    assert np.all(st == 0)
+    np.testing.assert_allclose(o.force, f_c, atol=0.01 * F_T)
+    # static balance of the muscle model at rest: κ(K) (θ_c - θ) = L (ΔF + F_0), L = 100 mm, up
+    # to what the dampers carry at the rest rule's speed (the pad below rest_speed: the hinge
+    # below rest_speed / lever; muscle b(S) = b0 + 2 b1 K and the joint's own, plat.kd)
+    kap = np.asarray(joint.stiffness_at(MJX_PARAMS, K_P))
+    p = MJX_PARAMS
+    damped = (p.b0 + 2 * p.b1 * K_P + 1e3 * plat.kd) * plat.rest_speed / plat.lever  # N·mm
+    np.testing.assert_allclose(
+        kap * (o.theta_cmd - o.theta_end),
+        100.0 * (o.force + plat.contact_force),
+        rtol=1e-3,
+        atol=damped,
+    )
+
+
+def test_physics_grasp_error_held_against_moving(pin_beds):
+    """Held sensing reads the settled truth, so the grasp reaches F_T; a moving press reads the
+    beds high (their dampers, the contacts' velocity term), so its map aims short."""
+    held, moving = pin_beds["out"]["held"], pin_beds["out"]["moving"]
+    assert np.all(held.status == 0) and np.max(held.rel_error) < 0.01, held.force
+    assert np.all(moving.force < F_T) and np.median(moving.rel_error) > 0.02, moving.force
+    assert np.all(held.overshoot_F < 5e-3)

@@ -1,6 +1,6 @@
 """The Fig. 6 sweep script on the MJX gripper (CPU): outputs, trends, resume after an
-interruption.  Its press calls have tests/sims/test_platforms.py's shape: tests/conftest.py runs
-this module on that module's xdist worker, so the press program compiles once."""
+interruption.  Its press calls have tests/sims/conftest.py's shape: tests/conftest.py runs this
+module in the law gripper's xdist group (GROUPS), so the press program compiles once."""
 
 import csv
 import json
@@ -29,7 +29,7 @@ MJX_SMALL = [
 ]
 
 
-CALL = 6  # objects per press call: tests/sims/test_platforms.py's N (one compile for both)
+CALL = 6  # objects per press call: tests/sims/conftest.py's N (one compile for both)
 
 
 @pytest.fixture(scope="module")

@@ -1,0 +1,51 @@
+"""sweeps.umbral (and sweeps.baseline_study's checks) on physics objects: the Fig. 6 sweep on the
+finger's pin beds, and the sweeps refusing physics families without MJX.  The sweep's presses run
+tests/sims/conftest.py's pin-bed program (the same platform and call shape N): the test runs in
+its xdist group."""
+
+import numpy as np
+import pytest
+
+sims = pytest.importorskip("sims")
+
+N = 6  # tests/sims/conftest.py's N
+
+
+@pytest.mark.xdist_group("physics")  # the finger's pin-bed program (tests/sims/conftest.py)
+def test_fig6_sweep_runs_on_physics_objects(tmp_path, monkeypatch):
+    """python -m sweeps.umbral --platform finger --families foam,layered,viscoelastic, small:
+    the sweep's presses run the fixtures' program (same platform, call shape N)."""
+    from sweeps import rigs as SP
+    from sweeps import umbral
+
+    sim = sims.load("finger", objects="physics", chunk=N)
+
+    def rig(name, families=None, sensing="moving"):
+        return SP.Rig(name, sim.unit, sim)
+
+    monkeypatch.setattr(SP, "load_rig", rig)
+    argv = [
+        "--platform", "finger", "--families", "foam,layered,viscoelastic", "--objects", "6",
+        "--seeds", "1", "--train", "3", "--umbrals", "0,1e6", "--points", "16", "--rows", "16",
+        "--no-plot", "--no-progress", "--out", str(tmp_path / "fig6"),
+    ]  # fmt: skip
+    rows = umbral.run(umbral.build_parser().parse_args(argv))
+    assert [r["umbral_percent"] for r in rows] == [0.0, 1e6]
+    assert all(r["objects"] >= 5 for r in rows)  # at most one dropped (flagged, counted)
+    assert all(np.isfinite(r["error_percent_median"]) for r in rows)
+    assert rows[0]["map_size"] == 3 + rows[0]["objects"]  # U = 0 learns every object
+    assert rows[1]["map_size"] == 3
+
+
+def test_sweeps_refuse_physics_families_without_mjx():
+    from sweeps import baseline_study, umbral
+
+    for run, argv in (
+        (umbral, ["--families", "foam"]),
+        (umbral, ["--platform", "finger", "--families", "foam,power"]),
+        (baseline_study, ["--test-families", "foam", "--train-families", "foam"]),
+        (baseline_study, ["--platform", "finger", "--train-families", "foam"]),  # tests: laws
+    ):
+        args = run.build_parser().parse_args(argv + ["--out", "/nonexistent/never"])
+        with pytest.raises(SystemExit, match="error: --"):
+            (umbral._check_args if run is umbral else baseline_study.check_args)(args)
