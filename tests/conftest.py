@@ -90,13 +90,13 @@ GROUPS = {
 # worker is left alone with a long group at the end (longest-first scheduling).
 LONGEST_FIRST = (
     "physics",
-    "law_finger",
-    "physics_gripper",
-    "law_gripper",
     "cli",
     "multi_device",
     "test_fused.py",
     "test_estimator.py",
+    "law_finger",
+    "physics_gripper",
+    "law_gripper",
     os.path.join("sweeps", "test_umbral.py"),
     "test_pipeline.py",
     "test_tune.py",
@@ -112,8 +112,8 @@ LONGEST_FIRST = (
 @pytest.hookimpl(tryfirst=True)
 def pytest_collection_modifyitems(config, items):
     """Mark every test with its xdist group: its own mark, GROUPS, tests/cli/ as one (its
-    package-scoped fixtures), else its module; order the tests by LONGEST_FIRST (a group's tests stay in their
-    order, together)."""
+    package-scoped fixtures), else its module; order the tests by LONGEST_FIRST (a group's tests
+    stay in their order, together)."""
     group_of = {name: g for g, names in GROUPS.items() for name in names}
     here = os.path.dirname(os.path.abspath(__file__))
     groups = []

@@ -48,13 +48,12 @@ from .support import (  # noqa: E402
     law_objects,
     laws_refused,
     take,
-)  # fmt: skip
+)
 
-# a fixture -> the xdist group of the compiled programs it runs (tests/sims/conftest.py's doc)
+# a fixture -> the xdist group of the compiled programs it runs (and every fixture that uses it)
 GROUP_OF = {
     "gripper": "law_gripper",
     "finger": "law_finger",
-    "grasp_setup": "law_finger",
     "phys_plat": "physics",
     "gripper_pressed": "physics_gripper",
 }
@@ -235,11 +234,11 @@ def case(request):
 
 
 @pytest.fixture(scope="session")
-def pin_beds(phys_plat, beds, pressed):
+def pin_beds(phys_plat, beds):
     """Pin beds grasped at ΔF_T = 5 N with the map learned from their own presses: the six
     training beds with moving sensing, the two foam beds with held sensing (each stop read
-    settled; grasped from the map as learned).  The finger's pin-bed program (after `pressed`
-    traced it) and one closed loop (chunks of N)."""
+    settled; grasped from the map as learned).  The finger's pin-bed program and one closed
+    loop (chunks of N)."""
     plat, objs = phys_plat, beds
     foam = take(objs, np.array([0, 3]))
     # the muscle model's inverse (test_vam_learning.py's learned VAM)

@@ -210,7 +210,9 @@ def test_held_learning_press_reads_the_settled_truth(phys_plat, beds, pressed):
 
 
 def test_object_the_platform_cannot_press_through_is_flagged_not_made_up(phys_plat, beds, pressed):
-    """A bed too soft for 10 N within the stroke: a NaN row flagged STROKE, and counted."""
+    """A bed too soft for 10 N within the stroke: a NaN row flagged STROKE, and counted
+    (``on_unreachable="raise"`` raises the same message: the law finger's
+    test_unreachable_object_is_flagged_not_made_up)."""
     soft = with_fields(
         beds, k_pin=np.where(np.arange(N)[:, None] == 2, beds.k_pin / 200, beds.k_pin)
     )
@@ -222,7 +224,3 @@ def test_object_the_platform_cannot_press_through_is_flagged_not_made_up(phys_pl
             phys_plat, soft, 10.0, 32, sensor=IDEAL, batch=N
         )  # NaN: default
     assert np.all(np.isnan(cdt[2])) and np.all(np.isfinite(np.delete(cdt, 2, axis=0)))
-    with pytest.raises(ValueError, match=r"1 of \d+ object\(s\) could not finish.*end of stroke"):
-        sims.learning_curves(
-            phys_plat, soft, 10.0, 32, sensor=IDEAL, on_unreachable="raise", batch=N
-        )

@@ -195,7 +195,6 @@ def test_physics_grasp_reads_the_settled_truth_of_mujoco_c(pin_beds):
     """The finger grasps pin beds whose force is MuJoCo's contact solver's: the grasp's settled
     (angle, force) is a settled state of MuJoCo C on the same bed, measured from MuJoCo C's own
     contact point, and at rest the muscle torque carries the hinge load over the 100 mm lever."""
-
     plat, objs, o = pin_beds["plat"], pin_beds["objs"], pin_beds["out"]["moving"]
     assert np.all(o.status == 0), [sj.describe_status(int(s)) for s in o.status]
     eng = cpress.Engine(plat, N, nthread=1)
