@@ -14,7 +14,9 @@ The programs (groups):
   loop (VAM learning, force channel, grasps: 800 steps) runs beside it;
 * ``physics``: the finger's pin-bed press (:func:`sims.physical.training_objects`, chunk N) and
   its closed loop (0.6 s);
-* ``physics_gripper``: the gripper's pin-bed press (a 3 x 3 bed, :data:`NG` objects).
+* ``physics_gripper``: the gripper's pin-bed press (:data:`NG` objects).
+
+Both pin-bed programs press 3 x 3 beds (:data:`GRID`, 9 pins).
 
 The pin-bed programs are traced with every object law of :mod:`stiffjax.laws` raising
 (:func:`laws_refused`), in this process (never loaded from a stored trace), before any test runs
@@ -38,7 +40,7 @@ from stiffjax.sensor import IDEAL  # noqa: E402
 
 from .support import (  # noqa: E402
     F_T,
-    GRIPPER_GRID,
+    GRID,
     K_P,
     NG,
     TARGET,
@@ -151,16 +153,16 @@ def _traced_here(plat, batch):
 
 @pytest.fixture(scope="session")
 def beds():
-    """The six training beds, training_objects(6): foam, layered, viscoelastic, twice, stiff to
-    soft."""
-    return physical.training_objects(N)
+    """The six training beds, training_objects(6) on 3 x 3 beds: foam, layered, viscoelastic,
+    twice, stiff to soft."""
+    return physical.training_objects(N, grid=GRID)
 
 
 @pytest.fixture(scope="session")
 def phys_trace():
     """The finger on pin beds, its press program (N a call) traced with the laws refused:
     ``dict(plat, calls, stored)`` (:func:`_traced_here`)."""
-    plat = sims.load("finger", objects="physics", chunk=N)
+    plat = sims.load("finger", objects="physics", chunk=N, grid=GRID)
     calls, stored = _traced_here(plat, N)
     return dict(plat=plat, calls=calls, stored=stored)
 
@@ -177,7 +179,9 @@ def pressed(phys_trace, phys_plat, beds):
     run with every object law of stiffjax.laws (and the names sims imported from it) raising."""
     plat, objs = phys_plat, beds
     with laws_refused() as calls:
-        drawn = sims.make_objects(jax.random.PRNGKey(3), N, ("foam", "layered", "viscoelastic"))
+        drawn = sims.make_objects(
+            jax.random.PRNGKey(3), N, ("foam", "layered", "viscoelastic"), grid=GRID
+        )
         cdF, cdt = sims.learning_curves(plat, objs, 10.0, 32, sensor=IDEAL, batch=N)
         theta0 = acquisition.contact_points(plat, objs, batch=N)
         # (a held press to 5 N in 8 rows: 9-10 stops, the viscoelastic ones 0.2 s each)
@@ -206,10 +210,10 @@ def pressed(phys_trace, phys_plat, beds):
 
 @pytest.fixture(scope="session")
 def gripper_pressed():
-    """The gripper's learning curves and ground truth on a 3 x 3 bed, its press program (NG a
+    """The gripper's learning curves and ground truth on 3 x 3 beds, its press program (NG a
     call) traced and run with the laws refused."""
-    grip = sims.load("gripper", objects="physics", chunk=NG, grid=GRIPPER_GRID)
-    gobjs = physical.training_objects(NG, grid=GRIPPER_GRID)
+    grip = sims.load("gripper", objects="physics", chunk=NG, grid=GRID)
+    gobjs = physical.training_objects(NG, grid=GRID)
     trace_calls, stored = _traced_here(grip, NG)
     with laws_refused() as calls:
         cdF, cdt = sims.learning_curves(grip, gobjs, 10.0, 32, sensor=IDEAL, batch=NG)

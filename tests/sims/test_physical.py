@@ -58,8 +58,13 @@ def test_viscoelastic_objects_relax_towards_their_equilibrium_springs(phys_plat,
     assert np.all(pressed["press_truth"][visco] < 0.95 * pressed["truth"][visco])
 
 
-def test_family_curves_stiffen_and_viscoelastic_ones_depend_on_speed(phys_plat, beds, pressed):
-    cdt = pressed["cdt"]
+def test_family_curves_stiffen_and_viscoelastic_ones_depend_on_speed():
+    """The default 5 x 5 training beds, pressed by MuJoCo C (whose curves the pin-bed program's
+    match, test_cpress.py): on the fixtures' 3 x 3 beds the pad engages too few pins for a soft
+    foam bed to pass 0.53."""
+    plat = sims.load("finger", objects="physics", chunk=N)
+    beds = physical.training_objects(N)
+    _, cdt = cpress.c_learning_curves(cpress.Engine(plat, N, nthread=1), beds, 10.0, 32)
     fam = np.asarray(beds.family)
     # a rounded pad engages more pins as it sinks (foam), a stiffer layer
     # closes its gaps (layered): both stiffen, so half the force comes after
@@ -74,16 +79,14 @@ def test_family_curves_stiffen_and_viscoelastic_ones_depend_on_speed(phys_plat, 
     # dynamics, the same in both, cancel)
     visco = fam == physical.VISCOELASTIC
     bare = with_fields(beds, k_arm=np.where(visco[:, None], 0.0, beds.k_arm))
-    fast = sims.load(
-        phys_plat.name, objects="physics", chunk=N, press_speed=2 * phys_plat.press_speed
-    )
+    fast = sims.load(plat.name, objects="physics", chunk=N, press_speed=2 * plat.press_speed)
     # (the viscoelastic beds and their bare twins in one batch of MuJoCo C per speed)
     vi = np.flatnonzero(visco)
     pair = jax.tree_util.tree_map(
         lambda x, y: np.concatenate([np.asarray(x)[vi], np.asarray(y)[vi]]), beds, bare
     )
     m = 2 * len(vi)
-    _, slow_dt = cpress.c_learning_curves(cpress.Engine(phys_plat, m, nthread=1), pair, 10.0, 32)
+    _, slow_dt = cpress.c_learning_curves(cpress.Engine(plat, m, nthread=1), pair, 10.0, 32)
     _, fast_dt = cpress.c_learning_curves(cpress.Engine(fast, m, nthread=1), pair, 10.0, 32)
     change = fast_dt[:, 15] / slow_dt[:, 15] - 1.0
     assert np.all(change[: len(vi)] < change[len(vi) :] - 0.01), change
@@ -125,14 +128,15 @@ def test_bad_physics_inputs_raise_clear_value_errors(beds):
         sims.make_objects(key, 2, ("foam",), delta_range=(5.0, 1.0))
     with pytest.raises(ValueError, match="unknown physics-object range"):
         sims.make_objects(key, 2, ("foam",), stiffness=(1.0, 2.0))
+    pin3 = np.arange(beds.k_pin.shape[1]) == 3
     with pytest.raises(ValueError, match="pin stiffness must be > 0"):
-        physical.check_beds(with_fields(beds, k_pin=np.where(np.arange(25) == 3, 0.0, beds.k_pin)))
+        physical.check_beds(with_fields(beds, k_pin=np.where(pin3, 0.0, beds.k_pin)))
     with pytest.raises(ValueError, match="unstable"):
         physical.check_beds(with_fields(beds, k_layer=beds.k_layer + 1e4))
     with pytest.raises(ValueError, match="pad radius"):
         physical.check_beds(with_fields(beds, pad_radius=np.full(N, 0.1)))
-    with pytest.raises(ValueError, match="grid=\\(3, 3\\)"):
-        physical.check_beds(beds, grid=(3, 3))
+    with pytest.raises(ValueError, match="grid=\\(5, 5\\)"):
+        physical.check_beds(beds, grid=(5, 5))
     law_plat = sims.load("finger")
     with pytest.raises(ValueError, match="objects='physics'"):
         sims.learning_curves(law_plat, beds)

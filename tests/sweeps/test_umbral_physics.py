@@ -9,6 +9,7 @@ import pytest
 sims = pytest.importorskip("sims")
 
 N = 6  # tests/sims/conftest.py's N
+GRID = (3, 3)  # tests/sims/support.py's GRID
 
 
 @pytest.mark.xdist_group("physics")  # the finger's pin-bed program (tests/sims/conftest.py)
@@ -18,7 +19,7 @@ def test_fig6_sweep_runs_on_physics_objects(tmp_path, monkeypatch):
     from sweeps import rigs as SP
     from sweeps import umbral
 
-    sim = sims.load("finger", objects="physics", chunk=N)
+    sim = sims.load("finger", objects="physics", chunk=N, grid=GRID)
 
     def rig(name, families=None, sensing="moving"):
         return SP.Rig(name, sim.unit, sim)
