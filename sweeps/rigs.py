@@ -89,10 +89,10 @@ class Rig:
             return _sample_objects(key, n, tuple(families), **kw)
         import sims
 
+        if self.physics:  # pin beds on the platform's own bed
+            kw["grid"] = self.sim.grid
         # Eager, op by op, as the MJX sweeps always drew them: the jitted
         # draw fuses the ops and differs from it in the last bit of p1, p2.
-        if self.physics:
-            kw["grid"] = self.sim.grid
         return sims.make_objects(key, n, families=families, **kw)
 
     def training_objects(self, n, families, **ranges):
