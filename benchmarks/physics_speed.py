@@ -35,10 +35,23 @@ import numpy as np
 
 FAMILIES = ("foam", "layered", "viscoelastic")
 SECTIONS = ("raw", "stages", "c")
+# configs: schedule:slots:jobs-per-call of the press program (sims.load chunk, batch)
 SIZES = {
-    "cpu": dict(raw_sizes="6,24", raw_steps=200, objects=6, threads=2, c_objects=6),
+    "cpu": dict(
+        raw_sizes="6,24",
+        raw_steps=200,
+        objects=24,
+        threads=2,
+        c_objects=24,
+        configs="chunks:6:6,pool:6:48",
+    ),
     "gpu": dict(
-        raw_sizes="1024,4096,16384,65536", raw_steps=200, objects=4096, threads=16, c_objects=64
+        raw_sizes="1024,4096,16384,65536",
+        raw_steps=200,
+        objects=4096,
+        threads=16,
+        c_objects=128,
+        configs="chunks:4096:4096,pool:2048:4096,pool:4096:4096",
     ),
 }
 
@@ -54,7 +67,9 @@ def build_parser():
     p.add_argument("--raw-sizes", default=None, help="objects per vmapped mjx.step call")
     p.add_argument("--raw-steps", type=int, default=None, help="timed steps per call")
     p.add_argument("--objects", type=int, default=None, help="stages: pin beds acquired")
-    p.add_argument("--batch", type=int, default=None, help="stages: objects per compiled call")
+    p.add_argument(
+        "--configs", default=None, help="stages: schedule:slots:jobs-per-call, comma-separated"
+    )
     p.add_argument("--threads", type=int, default=None, help="MuJoCo C threads (0: all)")
     p.add_argument("--c-objects", type=int, default=None, help="c: objects the C twin presses")
     p.add_argument("--sensing", default="held", choices=("held", "moving"))
@@ -170,6 +185,162 @@ def section_raw(args, plat, out, log):
     return res
 
 
+STAGES = ("contact", "press", "truth")
+
+
+def _stage_rows(calls):
+    """Per stage: the recorded program calls summed (contact search: the reaches before the
+    press; truth: those after it)."""
+    from sims import program
+
+    first = next((i for i, c in enumerate(calls) if c["mode"] == program.PRESS), len(calls))
+    rows = {}
+    for i, c in enumerate(calls):
+        stage = "press" if c["mode"] == program.PRESS else ("contact" if i < first else "truth")
+        r = rows.setdefault(stage, dict(calls=0, programs=0, wall_s=0.0, steps=0, slot_steps=0))
+        r["calls"] += 1
+        r["programs"] += c["calls"]
+        r["wall_s"] += c["wall_s"]
+        r["steps"] += c["steps"]
+        r["slot_steps"] += c["slot_steps"]
+    for r in rows.values():
+        r["run_per_needed"] = r["slot_steps"] / max(r["steps"], 1)
+        r["object_steps_per_s"] = r["steps"] / max(r["wall_s"], 1e-9)
+    return rows
+
+
+def _policy(plat, sensing):
+    import sims
+    import stiffjax as sj
+    from sims import physical
+
+    train = physical.training_objects(8, grid=plat.grid)
+    cdF, cdt = sims.learning_curves(plat, train, 10.0, 32, sensing=sensing)
+    return sj.fit_position_policy(cdF, cdt, n=3)
+
+
+def section_stages(args, plat, out, log):
+    """The acquisition per stage, for each ``--configs`` schedule of the press program."""
+    import importlib
+
+    import sims
+    from sweeps import common
+
+    acquisition = importlib.import_module("sims.acquire")
+    policy = _policy(plat, args.sensing)
+    objs = sims.make_objects(jax.random.PRNGKey(7), args.objects, FAMILIES, grid=plat.grid)
+    res = {}
+    for cfg in args.configs.split(","):
+        try:
+            res[cfg] = _stage_config(args, plat, cfg, policy, objs, acquisition, log)
+        except Exception as e:  # noqa: BLE001 -- keep the other configs' figures
+            log(f"[stages] {plat.name} {cfg}: FAILED {type(e).__name__}: {str(e)[:300]}")
+            res[cfg] = {"error": f"{type(e).__name__}: {str(e)[:1000]}"}
+        out.setdefault("stages", {})[plat.name] = res  # partial results, written as they come
+        common.atomic_json(os.path.join(args.out, "physics_speed.json"), out)
+    truths = [np.asarray(r["truth"]) for r in res.values() if "truth" in r]
+    res["results_equal"] = bool(all(np.array_equal(truths[0], t, equal_nan=True) for t in truths))
+    res["policy"] = jax.tree_util.tree_map(lambda x: np.asarray(x).tolist(), policy._asdict())
+    return res
+
+
+def _stage_config(args, plat, cfg, policy, objs, acquisition, log):
+    import sims
+    from sims import program
+
+    sched, slots, batch = cfg.split(":")
+    p = sims.load(
+        plat.name, objects="physics", grid=plat.grid, schedule=sched, chunk=int(slots),
+        batch=int(batch),
+    )  # fmt: skip
+    t = time.perf_counter()
+    program.precompile(p, int(batch)).result()
+    compile_s = time.perf_counter() - t
+    acquisition._CONTACTS.clear()
+    t = time.perf_counter()
+    with program.recording() as rec:
+        acq = sims.acquire(
+            p, objs, policy=policy, n=3, points=32, target_force=5.0, batch=int(batch),
+            sensing=args.sensing,
+        )  # fmt: skip
+    wall = time.perf_counter() - t
+    stages = _stage_rows(rec.calls)
+    needed = sum(r["steps"] for r in stages.values())
+    row = dict(
+        config=cfg,
+        compile_s=compile_s,
+        wall_s=wall,
+        objects=args.objects,
+        objects_per_s=args.objects / wall,
+        object_steps_per_s=needed / wall,
+        steps_per_object=needed / args.objects,
+        press_steps=np.asarray(acq.steps).tolist(),
+        ok_fraction=float(np.mean(acq.reachable)),
+        stages=stages,
+        truth=np.asarray(acq.truth_dtheta).tolist(),
+    )
+    log(f"[stages] {plat.name} {cfg}: {row['objects_per_s']:.2f} objects/s, "
+        f"{row['object_steps_per_s']:.3g} object-steps/s, {row['steps_per_object']:.0f} "
+        f"steps/object, wall {wall:.1f} s (compile {compile_s:.1f} s), ok "
+        f"{row['ok_fraction']:.3f}")  # fmt: skip
+    for k in STAGES:
+        r = stages.get(k)
+        if r:
+            log(
+                f"    {k:8s} {r['wall_s']:7.2f} s  {r['calls']:3d} calls  steps run/needed "
+                f"{r['run_per_needed']:.2f}  {r['object_steps_per_s']:.3g} object-steps/s"
+            )
+    return row
+
+
+def section_c(args, plat, out, log):
+    """The MuJoCo C twin on the first ``--c-objects`` of the stages' objects: objects/s on
+    one and ``--threads`` threads, press steps per object against MJX's, and the C floor."""
+    import sims
+    from sims import cpress
+    from stiffjax.types import PositionPolicy
+
+    st = out.get("stages", {}).get(plat.name)
+    policy = (
+        PositionPolicy(**{k: np.asarray(v, np.float32) for k, v in st["policy"].items()})
+        if st
+        else jax.tree_util.tree_map(np.asarray, _policy(plat, args.sensing))
+    )
+    n = args.c_objects
+    objs = sims.make_objects(jax.random.PRNGKey(7), args.objects, FAMILIES, grid=plat.grid)
+    objs = jax.tree_util.tree_map(lambda x: np.asarray(x)[:n], objs)
+    res = {"objects": n}
+    for threads in sorted({1, args.threads or os.cpu_count()}):
+        eng = cpress.Engine(plat, n, nthread=threads)
+        t = time.perf_counter()
+        c = cpress.c_acquire(
+            eng, objs, policy=policy, n=3, points=32, target_force=5.0, sensing=args.sensing
+        )
+        wall = time.perf_counter() - t
+        res[f"threads_{eng.nthread}"] = dict(
+            threads=eng.nthread, wall_s=wall, objects_per_s=n / wall,
+            press_steps=np.asarray(c[5]).tolist(), ok_fraction=float(np.mean(c[4])),
+        )  # fmt: skip
+        log(f"[c] {plat.name} C twin {eng.nthread} thread(s): {n / wall:.2f} objects/s "
+            f"(press steps mean {np.mean(c[5]):.0f})")  # fmt: skip
+    if st:
+        mjx_steps = np.asarray(
+            next(iter(v for v in st.values() if isinstance(v, dict)))["press_steps"]
+        )[:n]
+        c_steps = np.asarray(res[f"threads_{eng.nthread}"]["press_steps"])
+        ok = (mjx_steps > 0) & (c_steps > 0)
+        res["press_steps_mjx_over_c"] = float(np.sum(mjx_steps[ok]) / max(np.sum(c_steps[ok]), 1))
+        raw = out.get("raw", {}).get(plat.name, {}).get("c", [])
+        best = max((r["object_steps_per_s"] for r in raw), default=None)
+        per_obj = next(iter(v for v in st.values() if isinstance(v, dict)))["steps_per_object"]
+        if best:
+            res["c_floor_objects_per_s"] = best / per_obj
+        log(f"[c] {plat.name}: press steps MJX / C on the same objects "
+            f"{res['press_steps_mjx_over_c']:.3f}; C floor "
+            f"{res.get('c_floor_objects_per_s', float('nan')):.2f} objects/s")  # fmt: skip
+    return res
+
+
 def main(argv=None):
     args = _sizes(build_parser().parse_args(argv))
     sections = [s for s in args.sections.split(",") if s]
@@ -188,14 +359,20 @@ def main(argv=None):
     common.enable_compilation_cache()
     results = {"device": device_name(), "cpus": os.cpu_count(), "args": vars(args)}
     log(f"device {results['device']}, {os.cpu_count()} CPUs, sections {sections}")
-    runners = {"raw": section_raw}
+    runners = {"raw": section_raw, "stages": section_stages, "c": section_c}
     for name in args.platforms.split(","):
         plat = sims.load(name, objects="physics")
         for s in sections:
             if s not in runners:
                 continue
             t = time.time()
-            results.setdefault(s, {})[name] = runners[s](args, plat, results, log)
+            try:
+                results.setdefault(s, {})[name] = runners[s](args, plat, results, log)
+            except Exception as e:  # noqa: BLE001 -- keep the other sections' figures
+                import traceback
+
+                log(f"[{s}] {name}: FAILED\n{traceback.format_exc()}")
+                results.setdefault(s, {})[name] = {"error": f"{type(e).__name__}: {e}"}
             log(f"[{s}] {name}: {time.time() - t:.1f} s")
             common.atomic_json(path, results)
     common.atomic_json(path, results)

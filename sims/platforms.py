@@ -211,6 +211,10 @@ class Platform:
     lever: float = 0.0  # finger + physics: tip lever [m] the hinge torque is read over
     rest_speed: float = 0.0  # physics: at rest below this speed [m/s] (see at_rest)
     moving_steps: int = 0  # physics: step budget of a reach or a moving press
+    # how the press program runs a batch (sims.program.run): "chunks" or "pool"
+    schedule: str = "chunks"
+    # jobs per compiled call of a sweep's one program (sweeps.rigs.Rig.one_program; 0: chunk)
+    batch: int = 0
 
     @property
     def physics(self) -> bool:
@@ -369,11 +373,12 @@ _DEFAULTS = {
 }
 
 
-# Physics platforms: the same robot constants; a step budget for a held
-# press (up to ~40 stops, each holding a viscoelastic object 0.2 s) and one
-# for a reach or a moving press; the speed below which the robot's joint
-# and the pins count as at rest.
-_PHYSICS = {"max_steps": 12000, "moving_steps": 1500, "rest_speed": 1e-3}
+# Physics platforms: the same robot constants; a cap on any press's steps (a held
+# press's own budget follows from its job, sims.program.held_budget) and the budget
+# of a reach or a moving press; the speed below which the robot's joint and the
+# pins count as at rest; the slot pool (sims.pool), as a held press of a
+# viscoelastic bed takes ~4x the steps of a foam one.
+_PHYSICS = {"max_steps": 40000, "moving_steps": 1500, "rest_speed": 1e-3, "schedule": "pool"}
 
 
 @functools.cache
@@ -404,10 +409,13 @@ def _load_cached(name: str, overrides: tuple, objects: str = "law", grid: tuple 
         # CPU: 6 per vmap (the gripper's program with 16 per vmap hung in
         # XLA:CPU's execution, idle, in two processes; 6 ran every test)
         cfg["chunk"] = 6
+        cfg["batch"] = 48  # 8 jobs per slot of the pool
     if jax.default_backend() != "cpu":  # one big vmap per chunk on an accelerator
-        # (physics: 4,096 per vmap, the Fig. 6 seed size, so the sweeps pad no
-        # call; not measured against other sizes)
-        cfg["chunk"] = 16384 if objects == "law" else 4096
+        # physics: 2,048 slots of the pool and 4,096 jobs (the Fig. 6 seed size) a call
+        # (benchmarks.physics_speed: the raw step rate against the slots, the pool's
+        # steps run against steps needed)
+        cfg["chunk"] = 16384 if objects == "law" else 2048
+        cfg["batch"] = 0 if objects == "law" else 4096
     cfg.update(over)
     ja, jo = cfg.pop("joints_act"), cfg.pop("joints_obj")
     kd = float(mj.dof_damping[int(mj.joint(ja[0]).dofadr[0])])
@@ -436,7 +444,9 @@ def load(name: str, objects: str = "law", grid=(5, 5), **overrides) -> Platform:
         :mod:`sims.physical`, whose force comes from MuJoCo's physics).
       grid: physics only, pins per side of the bed (odd, 3..9).
       overrides: any :class:`Platform` constant (e.g. ``press_speed=50.0``,
-        ``chunk=1024`` on a GPU); physics only: ``timestep`` [s], the same
+        ``chunk=1024`` on a GPU, ``schedule="chunks"`` or ``"pool"``: how
+        :func:`sims.program.run` runs a batch, ``"pool"`` the physics
+        default); physics only: ``timestep`` [s], the same
         model on another step (step budgets, settle and stall windows and
         holds scale with it; the accuracy check of the benchmark).
 
@@ -453,6 +463,7 @@ def load(name: str, objects: str = "law", grid=(5, 5), **overrides) -> Platform:
         fail(f"objects must be 'law' or 'physics', got {objects!r}.")
     grid = check_grid(grid) if objects == "physics" else ()
     allowed = set(_DEFAULTS[name]) - {"joints_act", "joints_obj", "obj_gain"}
+    allowed |= {"schedule", "batch"}
     if objects == "physics":
         allowed |= {"timestep", "rest_speed"}
     bad = set(overrides) - allowed
@@ -461,7 +472,11 @@ def load(name: str, objects: str = "law", grid=(5, 5), **overrides) -> Platform:
             f"unknown platform setting(s) {sorted(bad)} for {name!r}: choose from "
             f"{sorted(allowed)}."
         )
+    if "schedule" in overrides and overrides["schedule"] not in ("chunks", "pool"):
+        fail(f"schedule must be 'chunks' or 'pool', got {overrides['schedule']!r}.")
     for k, v in overrides.items():
+        if k == "schedule":
+            continue
         if not np.isfinite(v) or v <= 0 and k not in ("co_contraction",):
             fail(f"platform setting {k} must be finite and positive, got {v!r}.")
     return _load_cached(name, tuple(sorted(overrides.items())), objects, grid)

@@ -151,9 +151,9 @@ def _advance(rec: PressRecorder, **fields) -> PressRecorder:
     """The recorder after one step: ``fields`` replaced (the others as they were) while the
     object presses; a done object keeps its records (and, in press mode, holds its
     reference).  ``t`` counts every step, ``steps`` those until done."""
-    new = rec._replace(t=rec.t + 1, steps=rec.t + 1, **fields)
-    new = jax.tree_util.tree_map(lambda a, b: jnp.where(rec.done, a, b), rec, new)
-    return new._replace(t=rec.t + 1)
+    new = rec._replace(steps=rec.t + 1, **fields)
+    kept = jax.tree_util.tree_map(lambda a, b: jnp.where(rec.done, a, b), rec, new)
+    return kept._replace(t=rec.t + 1)
 
 
 def _step(
@@ -496,32 +496,33 @@ def _batched_like(ref, tree):
     return jax.tree_util.tree_map(lambda x: jnp.where(never, x, x), tree)
 
 
-def run_one(plat: Platform, shared: PressShared, max_blocks: int, job: PressJob) -> PressResult:
-    # a physics object is its own model (batched fields under vmap), built once per run
+def start(plat: Platform, job: PressJob):
+    """``(mjx.Data, PressRecorder)`` of one job before its first step."""
+    return initial_data(plat, press_speeds(plat, job.objs)), _init_rec()
+
+
+def advance(plat: Platform, shared: PressShared, job: PressJob, d, rec: PressRecorder, n: int):
+    """``(d, rec)`` after ``n`` more steps of one job (a done job keeps its records)."""
+    # a physics object is its own model (batched fields under vmap)
     model = object_model(plat, job.objs) if plat.physics else None
     speed = press_speeds(plat, job.objs)  # per object, fixed for the whole run
-    # The loop's predicate is per object, so under vmap JAX batches all of
-    # the loop's carry anyway; batching it from the start skips the rounds
-    # in which the while (and the scan inside it) re-batch the whole MJX
-    # step to find out which carry becomes batched (~20 % of the trace).
-    d0, rec0 = _batched_like(job.mode, (initial_data(plat, speed), _init_rec()))
+    step = _step_physics if plat.physics else _step
 
-    def block(state):
-        d, rec, b = state
+    def body(carry, _):
+        d, rec = carry
+        return step(plat, shared, job, speed, d, rec, model), None
 
-        def body(carry, _):
-            d, rec = carry
-            step = _step_physics if plat.physics else _step
-            return step(plat, shared, job, speed, d, rec, model), None
+    return jax.lax.scan(body, (d, rec), None, length=n)[0]
 
-        (d, rec), _ = jax.lax.scan(body, (d, rec), None, length=BLOCK)
-        return d, rec, b + 1
 
-    def cond(state):
-        _, rec, b = state
-        return (b < max_blocks) & ~rec.done & (rec.t < job.budget)
+def finished(job: PressJob, rec: PressRecorder, max_blocks: int):
+    """Whether a job's run is over: done, or out of its step budget (checked every
+    :data:`BLOCK` steps, so a job runs a whole number of blocks)."""
+    return rec.done | (rec.t >= job.budget) | (rec.t >= max_blocks * BLOCK)
 
-    _, rec, _ = jax.lax.while_loop(cond, block, (d0, rec0, jnp.zeros((), jnp.int32)))
+
+def result(shared: PressShared, job: PressJob, rec: PressRecorder) -> PressResult:
+    """The :class:`PressResult` of a job whose run is over (:func:`finished`)."""
     unfinished = ~rec.done
     status = (
         rec.status
@@ -541,3 +542,23 @@ def run_one(plat: Platform, shared: PressShared, max_blocks: int, job: PressJob)
         status=status,
         steps=jnp.where(rec.done, rec.steps, rec.t),
     )
+
+
+def run_one(plat: Platform, shared: PressShared, max_blocks: int, job: PressJob) -> PressResult:
+    """One job from start to :func:`finished`: ``lax.while_loop`` over blocks of
+    :data:`BLOCK` steps (under ``vmap``, until every job of the batch is over)."""
+    # The loop's predicate is per object, so under vmap JAX batches all of
+    # the loop's carry anyway; batching it from the start skips the rounds
+    # in which the while (and the scan inside it) re-batch the whole MJX
+    # step to find out which carry becomes batched (~20 % of the trace).
+    d0, rec0 = _batched_like(job.mode, start(plat, job))
+
+    def block(state):
+        d, rec = state
+        return advance(plat, shared, job, d, rec, BLOCK)
+
+    def cond(state):
+        return ~finished(job, state[1], max_blocks)
+
+    _, rec = jax.lax.while_loop(cond, block, (d0, rec0))
+    return result(shared, job, rec)

@@ -2,17 +2,29 @@
 
 Every press, reach and acquisition of :mod:`sims` is a batch of
 :class:`~sims.types.PressJob` (:func:`make_jobs`, one per object) run through
-the platform's program (:func:`run`): one ``jit`` of ``lax.map(vmap(...))``
-over :func:`sims.press.run_one`.  Chunks of a big batch run one after another
-through ``lax.map(batch_size=...)``.  Level vectors are padded to fixed sizes,
-so a program's only shape is its batch; with ``run(..., batch=B)`` every call
-of a platform, whatever its size, runs the one compiled program of ``B`` jobs
-(padded, looped over on the host).
-"""
+the platform's program (:func:`run`), one ``jit`` over
+:mod:`sims.press`'s steps, in one of two schedules (``plat.schedule``):
 
+* ``"chunks"`` (law objects): ``lax.map(vmap(run_one))`` over chunks of the
+  batch, each chunk stepping until its slowest job is over (jobs sorted by
+  predicted length so a chunk's jobs are alike);
+* ``"pool"`` (physics objects, whose held presses differ ~4x in steps):
+  :func:`sims.pool.run_pool`, ``plat.chunk`` slots, a finished slot taking
+  the next job.
+
+Level vectors are padded to fixed sizes, so a program's only shape is its
+batch; with ``run(..., batch=B)`` every call of a platform, whatever its
+size, runs the one compiled program of ``B`` jobs (padded, looped over on
+the host; the pool never runs its padding).  A physics job's step budget
+follows from the job (:func:`bind_jobs`).  :func:`recording` collects what
+each call ran (steps needed against slot-steps run; ``benchmarks.physics_speed``).
+"""
 from __future__ import annotations
 
+import collections
+import contextlib
 import functools
+import time
 
 import jax
 import jax.numpy as jnp
@@ -23,6 +35,7 @@ from stiffjax.types import PositionPolicy
 
 from . import physical as PH
 from .platforms import Platform, press_speeds
+from .pool import PoolStats, run_pool
 from .press import (
     BLOCK,
     FORCE_LIMIT,
@@ -86,20 +99,71 @@ __all__ = [
 ]
 
 
+# What a pool program returns: the results and how many blocks it ran (pool.PoolStats),
+# flat for sims.trace_cache.
+PooledResult = collections.namedtuple("PooledResult", PressResult._fields + PoolStats._fields)
+
+
 @functools.cache
-def compiled(plat: Platform, chunk: int, max_blocks: int):
-    """The jitted batch program of a platform (cached; jax.jit caches per shape)."""
+def compiled(plat: Platform, chunk: int, max_blocks: int, schedule: str = "chunks"):
+    """The jitted batch program of a platform (cached; jax.jit caches per shape).
 
-    def run(shared: PressShared, jobs: PressJob) -> PressResult:
-        one = functools.partial(run_one, plat, shared, max_blocks)
-        return jax.lax.map(one, jobs, batch_size=chunk)
+    ``schedule="chunks"``: ``program(shared, jobs)``, ``lax.map`` over vmapped chunks of
+    ``chunk`` jobs, each until its slowest job is over.  ``"pool"``: ``program(shared,
+    jobs, n_jobs)``, :func:`sims.pool.run_pool` on ``chunk`` slots, returning a
+    :data:`PooledResult`."""
+    if schedule == "pool":
 
+        def run(shared: PressShared, jobs: PressJob, n_jobs):
+            res, stats = run_pool(plat, shared, max_blocks, chunk, jobs, n_jobs)
+            return PooledResult(*res, *stats)
+
+        result_type = PooledResult
+    else:
+
+        def run(shared: PressShared, jobs: PressJob) -> PressResult:
+            one = functools.partial(run_one, plat, shared, max_blocks)
+            return jax.lax.map(one, jobs, batch_size=chunk)
+
+        result_type = PressResult
     # the trace (seconds of Python per process) is kept next to the compile cache
-    return TracedProgram(jax.jit(run), PressResult, (platform_key(plat), chunk, max_blocks))
+    key = (platform_key(plat), chunk, max_blocks, schedule)
+    return TracedProgram(jax.jit(run), result_type, key)
+
+
+class Recorder:
+    """Per call of :func:`run` while :func:`recording`: what it ran (a dict per call):
+    ``mode``, ``sensing``, ``jobs``, ``schedule``, ``slots``, ``calls`` (compiled calls),
+    ``wall_s``, ``steps`` (the jobs' own steps: what they needed), ``slot_steps`` (what the
+    slots stepped, idle slots included) and ``busy_steps`` (pool: slot-steps of jobs not yet
+    over)."""
+
+    def __init__(self):
+        self.calls = []
+
+
+_RECORDERS: list[Recorder] = []
+
+
+@contextlib.contextmanager
+def recording():
+    """``with program.recording() as rec:``: every :func:`run` inside appends to ``rec.calls``."""
+    rec = Recorder()
+    _RECORDERS.append(rec)
+    try:
+        yield rec
+    finally:
+        _RECORDERS.remove(rec)
 
 
 def run(
-    plat: Platform, jobs: PressJob, shared: PressShared, chunk=None, max_steps=None, batch=None
+    plat: Platform,
+    jobs: PressJob,
+    shared: PressShared,
+    chunk=None,
+    max_steps=None,
+    batch=None,
+    schedule=None,
 ) -> PressResult:
     """Run a batch of jobs: sort, pad, run in calls of one shape, unpad.
 
@@ -119,21 +183,69 @@ def run(
         one compiled program (compiling the MJX press costs ~10 s per shape,
         far more than padding a small batch), and one entry of the persistent
         compilation cache serves them all.
+      schedule: ``"chunks"`` (vmapped chunks of ``chunk`` jobs, each until its
+        slowest job is over; jobs sorted by predicted length) or ``"pool"``
+        (:mod:`sims.pool`: ``chunk`` slots, a finished slot takes the next job,
+        longest first; padding jobs never run).  Default ``plat.schedule``.
+        Jobs split over several devices always run as chunks.
 
     Returns:
       :class:`PressResult` with a leading axis ``[n]``, NumPy arrays.
     """
+    t0 = time.perf_counter()
     n = int(np.shape(jobs.mode)[0])
-    if plat.physics:  # make_jobs' -1s: the platform's budget and the family's hold
+    if plat.physics:  # make_jobs' -1s: the job's budget and the family's hold
         jobs = bind_jobs(plat, jobs)
+    schedule = _schedule(plat, jobs, schedule)
     chunk, per_call, max_blocks = call_shape(plat, n, chunk, max_steps, batch)
+    pred = np.asarray(predicted_steps(plat, jobs)) if n > 1 else np.zeros(n)
+    if schedule == "pool":
+        out, info = _run_pool(plat, jobs, shared, chunk, per_call, max_blocks, pred)
+    else:
+        out, info = _run_chunks(plat, jobs, shared, chunk, per_call, max_blocks, pred)
+    if _RECORDERS:
+        info.update(
+            mode=int(np.asarray(jobs.mode)[0]) if n else -1,
+            sensing=int(np.asarray(jobs.sensing)[0]) if n else -1,
+            jobs=n,
+            schedule=schedule,
+            slots=chunk,
+            wall_s=time.perf_counter() - t0,
+            steps=int(np.sum(out.steps)),
+        )
+        for r in _RECORDERS:
+            r.calls.append(dict(info))
+    return out
+
+
+SCHEDULES = ("chunks", "pool")
+
+
+def _schedule(plat: Platform, jobs: PressJob, schedule) -> str:
+    schedule = schedule or plat.schedule
+    if schedule not in SCHEDULES:
+        raise ValueError(f"schedule must be one of {SCHEDULES}, got {schedule!r}.")
+    sharded = any(
+        isinstance(x, jax.Array) and len(x.sharding.device_set) > 1
+        for x in jax.tree_util.tree_leaves(jobs)
+    )
+    # jobs split over several devices: each device's chunks (a pool would gather across them)
+    return "chunks" if sharded else schedule
+
+
+def _blocks(steps):
+    return -(-np.asarray(steps, np.int64) // BLOCK)
+
+
+def _run_chunks(plat, jobs, shared, chunk, per_call, max_blocks, pred):
+    n = int(np.shape(jobs.mode)[0])
     n_pad = -(-n // per_call) * per_call
     # A chunk steps until its slowest object is done: group objects of
     # similar press length (predicted from their law and press speed; only
     # the schedule depends on it, never a result).
     order = np.arange(n)
     if n > chunk:
-        order = np.argsort(np.asarray(predicted_steps(plat, jobs)), kind="stable")
+        order = np.argsort(pred, kind="stable")
     # Sorting, padding (copies of the last job) and splitting are host-side
     # NumPy indexing: eager device ops would compile one small program per
     # op and shape.
@@ -146,25 +258,80 @@ def run(
         for i in range(0, n_pad, per_call)
     ]
     out = jax.tree_util.tree_map(lambda *xs: np.concatenate([np.asarray(x) for x in xs]), *outs)
+    # every chunk stepped its slowest job's blocks, every slot of it
+    slot_blocks = np.max(_blocks(out.steps).reshape(-1, chunk), axis=1).sum() * chunk
     inverse = np.empty(n, np.int64)
     inverse[order] = np.arange(n)
-    return jax.tree_util.tree_map(lambda x: x[inverse], out)
+    out = jax.tree_util.tree_map(lambda x: x[inverse], out)
+    return out, dict(calls=len(outs), slot_steps=int(slot_blocks) * BLOCK)
+
+
+def _run_pool(plat, jobs, shared, slots, per_call, max_blocks, pred):
+    n = int(np.shape(jobs.mode)[0])
+    n_calls = -(-n // per_call)
+    # Longest first (the last blocks then run few idle slots); with several calls each
+    # takes every n_calls-th job of that order, so every call gets long and short ones.
+    order = np.argsort(-np.asarray(pred), kind="stable") if n > 1 else np.arange(n)
+    parts = [order[k::n_calls] for k in range(n_calls)]
+    program = compiled(plat, slots, max_blocks, "pool")
+    outs = []
+    for part in parts:
+        take = np.concatenate([part, np.repeat(part[-1:], per_call - part.size)])
+        sub = jax.tree_util.tree_map(lambda x: _host(x)[take], jobs)
+        outs.append(program(shared, sub, np.int32(part.size)))
+    res = [
+        (PressResult(*(np.asarray(x)[: p.size] for x in o[: len(PressResult._fields)])), o)
+        for o, p in zip(outs, parts)
+    ]
+    out = jax.tree_util.tree_map(lambda *xs: np.concatenate(xs), *[r for r, _ in res])
+    taken = np.concatenate(parts)
+    inverse = np.empty(n, np.int64)
+    inverse[taken] = np.arange(n)
+    out = jax.tree_util.tree_map(lambda x: x[inverse], out)
+    blocks = sum(int(o.blocks) for _, o in res)
+    busy = sum(int(o.busy) for _, o in res)
+    return out, dict(calls=n_calls, slot_steps=blocks * slots * BLOCK, busy_steps=busy * BLOCK)
+
+
+# A held press's step budget (held_budget): its stops, each its hold plus SETTLE_S to come to
+# rest, times BUDGET_MARGIN.  The stops: the largest level over stop_dF, a quarter more (the
+# slope that places the next stop lags a softening curve), the position samples and
+# STOP_RAMP more (the first stops grow from a small step by STOP_GROWTH).  Against the steps
+# held presses take (benchmarks.physics_speed, docs/simulation.md) the budget is >= 2x.
+SETTLE_S = 0.1
+STOP_RAMP = 8
+BUDGET_MARGIN = 1.5
+
+
+def held_budget(plat: Platform, jobs: PressJob) -> np.ndarray:
+    """Step budgets ``[n]`` of held presses (the rule above; NumPy, host side)."""
+    lv, tr = np.asarray(jobs.levels), np.asarray(jobs.truth)
+    top = np.max(np.where(np.isfinite(lv), lv, 0.0), axis=1)
+    top = np.maximum(top, np.max(np.where(np.isfinite(tr), tr, 0.0), axis=1))
+    dF = np.asarray(jobs.stop_dF, np.float64)
+    per_gap = np.where(np.isfinite(dF) & (dF > 0), np.ceil(top / np.where(dF > 0, dF, 1.0)), 0)
+    stops = np.ceil(1.25 * per_gap) + np.asarray(jobs.n_pos) + STOP_RAMP + 1  # + the seek
+    per_stop = np.asarray(jobs.hold) + int(round(SETTLE_S / plat.dt))
+    return np.ceil(BUDGET_MARGIN * stops * per_stop).astype(np.int64)
 
 
 def bind_jobs(plat: Platform, jobs: PressJob) -> PressJob:
     """The jobs as ``plat`` runs them: a physics job's ``-1`` defaults of :func:`make_jobs`
-    filled in, the step budget of a reach or moving press (``plat.moving_steps``) and the
-    family's hold (:data:`sims.scene.HOLD_S` in steps of ``plat.dt``, the one place a hold
-    becomes steps).  NumPy, host side; :func:`run` and :func:`sims.cpress.c_run` call it."""
+    filled in: the family's hold (:data:`sims.scene.HOLD_S` in steps of ``plat.dt``, the one
+    place a hold becomes steps) and the step budget, a held press's from its job
+    (:func:`held_budget`), a reach's or moving press's ``plat.moving_steps``; every budget
+    at most ``plat.max_steps``.  NumPy, host side; :func:`run` and
+    :func:`sims.cpress.c_run` call it."""
     budget, hold = np.asarray(jobs.budget), np.asarray(jobs.hold)
     family = np.asarray(jobs.objs.family)
     fam_hold = np.zeros(family.shape, np.int32)
     for code, seconds in HOLD_S.items():
         fam_hold = np.where(family == code, int(round(seconds / plat.dt)), fam_hold)
-    return jobs._replace(
-        budget=np.where(budget < 0, plat.moving_steps, budget).astype(np.int32),
-        hold=np.where(hold < 0, fam_hold, hold).astype(np.int32),
-    )
+    jobs = jobs._replace(hold=np.where(hold < 0, fam_hold, hold).astype(np.int32))
+    held = (np.asarray(jobs.mode) == PRESS) & (np.asarray(jobs.sensing) == HELD)
+    derived = np.where(held, held_budget(plat, jobs), plat.moving_steps)
+    budget = np.where(budget < 0, derived, budget)
+    return jobs._replace(budget=np.minimum(budget, plat.max_steps).astype(np.int32))
 
 
 def call_shape(plat: Platform, n: int, chunk, max_steps, batch):
@@ -197,7 +364,11 @@ def precompile(plat: Platform, batch: int, chunk=None, max_steps=None):
             f"{batch!r}."
         )
     chunk, per_call, max_blocks = call_shape(plat, int(batch), chunk, max_steps, batch)
-    return compiled(plat, chunk, max_blocks).precompile(shared_spec(), job_spec(per_call, plat))
+    specs = (shared_spec(), job_spec(per_call, plat))
+    if plat.schedule == "pool":
+        n_jobs = jax.ShapeDtypeStruct((), np.int32)
+        return compiled(plat, chunk, max_blocks, "pool").precompile(*specs, n_jobs)
+    return compiled(plat, chunk, max_blocks).precompile(*specs)
 
 
 def job_spec(n: int, plat: Platform | None = None) -> PressJob:
@@ -369,9 +540,9 @@ def make_jobs(
     units from the start pose; :func:`sims.acquire.contact_points`; 0 makes
     a reach's target absolute), ``sensing`` :data:`MOVING` or :data:`HELD`,
     ``stop_dF`` a held press's ΔF between stops (default: the smallest gap
-    of ``levels``), ``budget`` steps per job (default: reaches and moving
-    presses ``plat.moving_steps``, filled in by :func:`run`; a held press the
-    program's budget).
+    of ``levels``), ``budget`` steps per job (default: a held press's
+    :func:`held_budget`, reaches and moving presses ``plat.moving_steps``,
+    filled in by :func:`run`).
 
     Fields are NumPy arrays built on the host (see :func:`_host` for the
     exceptions): :func:`run` sorts, pads and splits them there, and each
@@ -405,8 +576,8 @@ def make_jobs(
         fin = np.sort(lv[0][np.isfinite(lv[0])])
         gaps = np.diff(np.concatenate([[0.0], fin]))
         stop_dF = float(gaps.min()) if gaps.size else np.inf
-    if budget is None:
-        budget = -1 if physics and (mode == REACH or sensing == MOVING) else 2**30
+    if budget is None:  # physics: -1, the job's own (run fills it in)
+        budget = -1 if physics else 2**30
     return PressJob(
         objs=type(objs)(*(_host(x) for x in objs)),
         key=keys,

@@ -10,7 +10,10 @@ force, and the force reached when the joint is driven to an estimated Δθ.
 from __future__ import annotations
 
 import dataclasses
+import re
+import sys
 import threading
+import warnings
 from dataclasses import dataclass
 from typing import Any
 
@@ -57,7 +60,9 @@ class Rig:
     def one_program(self) -> Rig:
         """This platform running every MJX request as calls of one fixed shape.
 
-        The shape is the MJX platform's own vmap chunk (``sims`` ``chunk``:
+        Physics platforms: ``sims`` ``batch`` jobs a call on the pool's ``chunk`` slots
+        (a padding job costs nothing there).  Law objects: the shape is the MJX platform's
+        own vmap chunk (``sims`` ``chunk``:
         128 objects on CPU, 16384 on an accelerator), the most objects any of
         its calls ever vmapped, so memory stays what it was.  A small request
         (8 training objects, a small acquisition chunk) is padded up to it,
@@ -68,7 +73,7 @@ class Rig:
         """
         if self.sim is None:
             return self
-        return dataclasses.replace(self, batch=int(self.sim.chunk))
+        return dataclasses.replace(self, batch=int(self.sim.batch or self.sim.chunk))
 
     def start_compile(self):
         """Trace the MJX press program (the fixed-shape one of
@@ -129,6 +134,48 @@ class Rig:
             batch=self.batch,
             **self._sensing(),
         )
+
+    def training_curves(self, objs, max_force, points, sensor, key, strict=False):
+        """The learning curves of a map's training objects.
+
+        A press that cannot finish (MJX: out of stroke, force or steps) is named on stderr
+        with why and left out, and the note says how many curves the map holds;
+        ``strict``: it stops the study instead (``SystemExit``).  No curve left: stops.
+        """
+        if self.sim is None:
+            return self.learning_curves(objs, max_force, points, sensor, key)
+        n = int(np.shape(objs.family)[0])
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            cdF, cdt = self.learning_curves(
+                objs, max_force, points, sensor, key, on_unreachable="nan"
+            )
+        cdF, cdt = np.asarray(cdF), np.asarray(cdt)
+        ok = np.isfinite(cdF).all(1) & np.isfinite(cdt).all(1)
+        if ok.all():
+            for w in caught:  # (other warnings, as they were)
+                warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+            return cdF, cdt
+        reasons = [
+            re.search(r"e\.g\. (object \d+: [^(]+?) \(objects", str(w.message)) for w in caught
+        ]
+        why = "; ".join(m.group(1) for m in reasons if m)
+        what = (
+            f"{int((~ok).sum())} of {n} training object(s) could not finish the learning press "
+            f"to {max_force:g} N: objects {np.flatnonzero(~ok).tolist()} ({why or 'NaN curve'})"
+        )
+        if strict or not ok.any():
+            raise SystemExit(
+                f"error: {what}. "
+                + ("No training curve left: " if not ok.any() else "--strict: stopped. ")
+                + "Use another training set or a lower --max-force."
+            )
+        print(
+            f"note: {what}; left out: the map holds {int(ok.sum())} training curves "
+            "(--strict stops instead)",
+            file=sys.stderr,
+        )
+        return cdF[ok], cdt[ok]
 
     def _sensing(self) -> dict:
         """The ``sensing`` keyword of a sims call (physics objects only)."""
