@@ -158,7 +158,7 @@ def penetration(platform: str = "finger", objs=None, target: float = 5.0, nthrea
     return np.where(ok, pen, np.nan), np.where(ok, travel, np.nan), np.asarray(objs.family)
 
 
-def main(argv=None):
+def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="python -m sims.bias", description=__doc__.split("\n\n")[0])
     p.add_argument("--platform", default="finger", choices=("finger", "gripper"))
     p.add_argument("--objects", type=int, default=12, help="training_objects(N), elastic ones")
@@ -168,7 +168,11 @@ def main(argv=None):
     p.add_argument(
         "--penetration", action="store_true", help="the pad's penetration at 5 N per family"
     )
-    args = p.parse_args(argv)
+    return p
+
+
+def main(argv=None):
+    args = build_parser().parse_args(argv)
     if args.penetration:
         pen, travel, fam = penetration(args.platform, PH.training_objects(args.objects))
         for name, code in PH.CODES.items():

@@ -176,9 +176,10 @@ def run_mjx(args, base_key, n, plat):
             resolution=args.resolution,
             saturation=args.saturation,
         )
-        tr_dF, tr_dt = plat.learning_curves(
-            train, args.max_force, args.points, sensor, k["train_curves"]
-        )
+        tr_dF, tr_dt = plat.training_curves(
+            train, args.max_force, args.points, sensor, k["train_curves"],
+            strict=getattr(args, "strict", False),
+        )  # fmt: skip
         tmap, policy, levels = learn(f32(tr_dF), f32(tr_dt))
         objs, targets = draw(k["objects"], k["targets"])
         # Objects the platform cannot press through come back as NaN rows

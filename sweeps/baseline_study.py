@@ -73,6 +73,7 @@ def build_parser() -> argparse.ArgumentParser:
         "rows",
         "points",
         "plot",
+        "strict",
         resolution=0.0,
     )
     p.add_argument(

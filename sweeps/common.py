@@ -525,6 +525,14 @@ SHARED_OPTIONS = {
         dict(action="store_true", help="discard an existing folder's results if options differ"),
     ),
     "no_progress": (("--no-progress",), dict(action="store_true", help="no progress bars")),
+    "strict": (
+        ("--strict",),
+        dict(
+            action="store_true",
+            help="stop at a training press that cannot finish (default: name it, leave it out "
+            "of the map)",
+        ),
+    ),
     "plot": (
         ("--no-plot",),
         dict(dest="plot", action="store_false", help="skip the figures (the CSV is written)"),

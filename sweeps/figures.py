@@ -39,7 +39,7 @@ def _csv(path, header, cols):
 def learn(plat, args, sensor):
     fams = tuple(args.families.split(","))
     tobj = plat.training_objects(args.train, fams)
-    cdF, cdt = plat.learning_curves(
+    cdF, cdt = plat.training_curves(
         tobj, args.max_force, args.points, sensor, jax.random.PRNGKey(args.seed)
     )
     return tobj, np.asarray(cdF), np.asarray(cdt)

@@ -82,6 +82,7 @@ def build_parser() -> argparse.ArgumentParser:
         "fresh",
         "no_progress",
         "plot",
+        "strict",
     )
     p.add_argument(
         "--objects", type=int, default=512, help="unknown objects per seed (the stream length)"
@@ -209,9 +210,10 @@ def run(args) -> list[dict]:
     # Learning phase: training objects pressed on the same platform.
     def learn():
         tobj = plat.training_objects(args.train, families)
-        cdF, cdt = plat.learning_curves(
-            tobj, args.max_force, args.points, sensor, jax.random.fold_in(base, 10_000)
-        )
+        cdF, cdt = plat.training_curves(
+            tobj, args.max_force, args.points, sensor, jax.random.fold_in(base, 10_000),
+            strict=args.strict,
+        )  # fmt: skip
         return {"curves_dF": cdF, "curves_dtheta": cdt}
 
     tr = folder.unit("train", learn)

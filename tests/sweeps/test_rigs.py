@@ -2,6 +2,8 @@
 a displacement, against the laws written out in NumPy, at any leading axes of the displacements;
 no MJX program to fix or compile; the platform and sensing options refused with a fix."""
 
+import warnings
+
 import numpy as np
 import pytest
 
@@ -46,3 +48,37 @@ def test_load_rig_refuses_unknown_platforms_and_sensing(name, kw, match):
 def test_sensor_from_the_sweep_options():
     s = rigs.sensor_from(0.02, 0.005, 30.0)
     assert (s.noise_std, s.resolution, s.saturation) == (0.02, 0.005, 30.0)
+
+
+def test_a_training_press_that_cannot_finish_is_named_and_left_out(monkeypatch, capsys):
+    """sweeps.rigs.Rig.training_curves: a NaN row of the learning press (with the warning
+    sims gives for it) is left out and named; strict stops; no row left stops."""
+    from sims import physical, program
+    from sims.checks import _unreachable
+    from stiffjax.sensor import IDEAL
+
+    status = np.array([0, int(program.UNFINISHED), 0])
+    res = program.PressResult(*([None] * 9), status=status, steps=np.zeros(3))
+    curves = (np.ones((3, 4)), np.arange(12.0).reshape(3, 4))
+    curves[1][1] = np.nan
+
+    def learning_curves(self, objs, *a, on_unreachable="raise"):
+        assert on_unreachable == "nan"
+        _unreachable(res, "learning press to 10 N", "nan")
+        return curves
+
+    monkeypatch.setattr(rigs.Rig, "learning_curves", learning_curves)
+    rig = rigs.Rig("finger", "deg", sim=object())
+    objs = physical.training_objects(3, grid=(3, 3))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        dF, dt = rig.training_curves(objs, 10.0, 4, IDEAL, None)
+    np.testing.assert_array_equal(dt, curves[1][[0, 2]])
+    err = capsys.readouterr().err
+    assert "1 of 3 training object(s)" in err and "objects [1]" in err
+    assert "step budget" in err and "the map holds 2 training curves" in err
+    with pytest.raises(SystemExit, match="--strict"):
+        rig.training_curves(objs, 10.0, 4, IDEAL, None, strict=True)
+    curves[1][:] = np.nan
+    with pytest.raises(SystemExit, match="No training curve left"):
+        rig.training_curves(objs, 10.0, 4, IDEAL, None)
