@@ -33,7 +33,7 @@ import numpy as np
 from . import program, scene
 from .objects import fail
 from .platforms import Platform
-from .press import STOP_GROWTH, STOP_MAX, STOP_MIN
+from .press import STOP_GROWTH, STOP_MAX, STOP_MIN, stop_wait_steps
 from .settled import object_keys, search_contacts, settled_truth
 from .types import PhysicsObjects
 
@@ -203,6 +203,7 @@ def c_run(
     budget = -(-int(max_steps or plat.max_steps) // program.BLOCK) * program.BLOCK
     load = np.zeros((n, len(plat.dof_act)))
     smin, smax = STOP_MIN * plat.stroke, STOP_MAX * plat.stroke
+    wait = stop_wait_steps(plat)
     growth = STOP_GROWTH
     for t in range(budget):
         live = np.flatnonzero(~done & (t < job_budget))
@@ -244,6 +245,7 @@ def c_run(
         f_set, m_set = f_acc_n / n_set - fc, fm_acc_n / n_set - fc
         stall_n = np.where(stopping & ~still & _saturated(plat, ctrl), stall + 1, 0)
         stalled = stall_n >= plat.stall_steps
+        unsettled = stopping & ~is_reach & ~settled & (held_n > hold + wait)
         touch = seek & settled
         cont_n = cont | touch
         seek_n = seek & ~settled
@@ -316,9 +318,15 @@ def c_run(
             | np.where(stalled & ~is_reach, program.FORCE_LIMIT, 0)
             | np.where(finite, 0, program.NONFINITE)
         )
-        st = np.where(
-            is_reach, (st & ~program.FORCE_LIMIT) | np.where(stalled, program.NOT_SETTLED, 0), st
-        ) | np.where(found, 0, program.NO_CONTACT)
+        st = (
+            np.where(
+                is_reach,
+                (st & ~program.FORCE_LIMIT) | np.where(stalled, program.NOT_SETTLED, 0),
+                st,
+            )
+            | np.where(found, 0, program.NO_CONTACT)
+            | np.where(unsettled, program.NOT_SETTLED, 0)
+        )
         done_now = np.where(is_reach, settled, press_done) | (st != 0)
         end = is_reach & settled
         upd = np.zeros(n, bool)

@@ -293,6 +293,16 @@ def _step(
 # Held presses: the smallest and largest Δθ step between two stops, as
 # fractions of the stroke, and how much a step may grow from the last one.
 STOP_MIN, STOP_MAX, STOP_GROWTH = 2e-4, 0.05, 1.5
+# A press's stop (a held stop, the contact point) on its goal this long past its hold and still
+# not at rest will not settle: the press is flagged NOT_SETTLED and over instead of running to
+# its step budget (a stop settles within ~0.05 s of its hold; on an H100, 22 of 4,096 held
+# presses never came to rest and ran their whole budget).  A reach has its own budget.
+STOP_WAIT_S = 2.0
+
+
+def stop_wait_steps(plat: Platform) -> int:
+    """:data:`STOP_WAIT_S` in steps of ``plat.dt``."""
+    return int(round(STOP_WAIT_S / plat.dt))
 
 
 def _step_physics(
@@ -358,6 +368,8 @@ def _step_physics(
     f_set, m_set = f_acc / n_set - fc, fm_acc / n_set - fc  # settled true / read ΔF
     stall = jnp.where(stopping & ~still & plat.saturated(ctrl), rec.stall + 1, 0)
     stalled = stall >= plat.stall_steps
+    # a press's stop on its goal past its hold for STOP_WAIT_S, not at rest: it will not settle
+    unsettled = stopping & ~is_reach & ~settled & (held > job.hold + stop_wait_steps(plat))
 
     # ---- contact: the press has settled on the contact point
     touch = seek & settled
@@ -443,9 +455,11 @@ def _step_physics(
         | jnp.where(stalled & ~is_reach, FORCE_LIMIT, 0)
         | jnp.where(finite, 0, NONFINITE)
     )
-    status = jnp.where(
-        is_reach, (status & ~FORCE_LIMIT) | jnp.where(stalled, NOT_SETTLED, 0), status
-    ) | jnp.where(found, 0, NO_CONTACT)
+    status = (
+        jnp.where(is_reach, (status & ~FORCE_LIMIT) | jnp.where(stalled, NOT_SETTLED, 0), status)
+        | jnp.where(found, 0, NO_CONTACT)
+        | jnp.where(unsettled, NOT_SETTLED, 0)
+    )
     done_now = jnp.where(is_reach, settled, press_done) | (status != 0)
     end = is_reach & settled
     return d, _advance(

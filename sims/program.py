@@ -19,6 +19,7 @@ the host; the pool never runs its padding).  A physics job's step budget
 follows from the job (:func:`bind_jobs`).  :func:`recording` collects what
 each call ran (steps needed against slot-steps run; ``benchmarks.physics_speed``).
 """
+
 from __future__ import annotations
 
 import collections
