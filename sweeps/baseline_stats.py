@@ -137,7 +137,6 @@ def statistics(args, n, conds, data, est, force, added, size, rates) -> list[dic
 
 def _pct(x, q):
     # A non-finite estimate (or force: a fit that drives an exponential
-    # object to overflow) counts as hugely wrong, never silently dropped;
+    # object to overflow) counts as an infinite error, never silently dropped;
     # the "nonfinite" column counts them.
-    x = np.where(np.isfinite(x), x, 1e30)
-    return float(np.percentile(x, q)) if x.size else float("nan")
+    return common.error_percentile(x, q)

@@ -146,6 +146,27 @@ def load_npz(path) -> dict:
         return {k: f[k] for k in f.files}
 
 
+def error_percentile(errors, q: float) -> float:
+    """The ``q``-th percentile of ``errors`` with every non-finite entry an infinite error.
+
+    Linear between ranks, as :func:`numpy.percentile`, whose value it returns where no infinite
+    entry takes part; where the rank lands on an infinite entry, or between a finite one and an
+    infinite one, the percentile is ``inf`` (NumPy gives NaN there: ``inf - inf``).  NaN entries
+    (a flagged estimate, an unreached force) count as ``inf``.  No entries: NaN.
+    """
+    x = np.sort(np.where(np.isfinite(errors), np.asarray(errors, np.float64), np.inf).ravel())
+    n = x.size
+    if n == 0:
+        return float("nan")
+    h = (n - 1) * (float(q) / 100.0)
+    lo = int(np.floor(h))
+    hi = min(lo + 1, n - 1)
+    if np.isinf(x[lo]) or (h > lo and np.isinf(x[hi])):
+        return float("inf")
+    top = x[hi] if h > lo else x[lo]  # the largest entry taking part; those above it don't count
+    return float(np.percentile(np.minimum(x, top), q))
+
+
 def atomic_csv(path, rows: list[dict], columns: list[str]):
     buf = io.StringIO()
     w = csv.DictWriter(buf, fieldnames=columns, extrasaction="ignore", lineterminator="\n")

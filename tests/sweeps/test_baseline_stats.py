@@ -30,7 +30,8 @@ def test_group_masks_of_hand_made_objects():
     np.testing.assert_array_equal(m["linear"], [0, 0, 0, 0, 0])
 
 
-def test_percentiles_count_a_nonfinite_error_as_huge():
+def test_percentiles_count_a_nonfinite_error_as_infinite():
     assert bs._pct(np.array([1.0, 2.0, 3.0]), 50) == 2.0
-    assert bs._pct(np.array([1.0, np.nan, np.inf]), 50) == 1e30
+    assert bs._pct(np.array([1.0, np.nan, np.inf]), 50) == np.inf
+    assert bs._pct(np.array([1.0, 2.0, np.nan]), 25) == 1.5  # rank 0.5: both entries finite
     assert np.isnan(bs._pct(np.array([]), 50))

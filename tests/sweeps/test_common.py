@@ -1,4 +1,5 @@
-"""sweeps.common.choose_chunk: the simulation chunk an MJX sweep takes when --chunk is 0."""
+"""sweeps.common: the simulation chunk an MJX sweep takes when --chunk is 0, the run folder, the
+family checks and the error percentile."""
 
 import jax
 
@@ -283,3 +284,20 @@ def test_families_text_is_names_not_letters():
     assert common.check_families("power, exponential") == "law"
     with pytest.raises(SystemExit, match=r"unknown families \['rubber'\]"):
         common.check_families("rubber")
+
+
+def test_error_percentile_is_infinite_where_its_rank_reaches_an_infinite_error():
+    inf, nan = float("inf"), float("nan")
+    # 3 entries, p95 at rank 1.9: 0.1 of 2 and 0.9 of inf
+    assert common.error_percentile([1.0, 2.0, inf], 95) == inf
+    # 21 entries, p95 at rank 19 exactly: the 20th smallest, the inf above it takes no part
+    assert common.error_percentile([*range(1, 21), inf], 95) == 20.0
+    # 21 entries, two of them inf: rank 19 is an inf
+    assert common.error_percentile([*range(1, 20), inf, inf], 95) == inf
+    # NaN (a flagged estimate) is an infinite error; median of 4 at rank 1.5 between 2 and 3
+    assert common.error_percentile([3.0, nan, 1.0, 2.0], 50) == 2.5
+    assert common.error_percentile([3.0, nan, 1.0, 2.0], 75) == inf  # rank 2.25: 3 and inf
+    assert common.error_percentile([1.0, inf], 0) == 1.0
+    assert np.isnan(common.error_percentile([], 95))
+    # finite entries: NumPy's linear percentile (5 entries, p95 at rank 3.8: 4 + 0.8 = 4.8)
+    assert common.error_percentile([5.0, 1.0, 3.0, 2.0, 4.0], 95) == pytest.approx(4.8)

@@ -168,3 +168,43 @@ def test_resumed_sweep_starts_no_press_compile(done, monkeypatch):
     before = (done / "umbral.csv").read_text()
     umbral.main([*SMALL, "--out", str(done)])
     assert calls == [] and (done / "umbral.csv").read_text() == before
+
+
+def test_stats_write_an_infinite_p95_as_inf(tmp_path):
+    """Two of 20 estimates flagged (NaN): the p95 error at rank 18.05 lands on them, inf in the
+    CSV; the median of the known 1..18 % errors and two infinities is (10 + 11) / 2."""
+    from stiffjax import laws
+    from stiffjax.sensor import IDEAL
+
+    cdF, cdt = laws.learning_curves(laws.training_objects(4), 10.0, 16)
+    tmap = sj.learn_map(cdF, cdt, rows=16, capacity=8)
+    n = 20
+    take = np.arange(n) % 4
+    curves_dF, curves_dt = np.asarray(cdF)[take], np.asarray(cdt)[take]
+    truth = curves_dt[:, 8].astype(np.float64)
+    target = curves_dF[:, 8].astype(np.float64)
+    err = np.array([*range(1, 19), np.nan, np.nan])
+    ferr = np.arange(1.0, n + 1)  # every force reached: 1..20 %, p95 at rank 18.05 = 19.05 %
+    data = {
+        "truth": truth,
+        "target_dF": target,
+        "samples_dF": curves_dF[:, [2, 5, 8]],
+        "samples_dtheta": curves_dt[:, [2, 5, 8]],
+        "curves_dF": curves_dF,
+        "curves_dtheta": curves_dt,
+    }
+    e = {
+        "dtheta": (truth * (1 + err / 100))[None],
+        "map_size": np.array([[4]]),
+        "novel": np.zeros((1, n), bool),
+        "dropped": np.array([0]),
+    }
+    force = (target * (1 + ferr / 100))[None]
+    (row,) = umbral._stats(0, [0.0], e, force, data, tmap, IDEAL)
+    assert row["error_percent_p95"] == np.inf
+    assert row["error_percent_median"] == pytest.approx(10.5)
+    assert row["force_error_percent_p95"] == pytest.approx(19.05)
+    path = tmp_path / "umbral.csv"
+    umbral.common.atomic_csv(str(path), [row], umbral.CSV_COLUMNS)
+    (written,) = _rows(path)
+    assert written["error_percent_p95"] == "inf" and written["force_error_percent_p95"] == "19.05"
