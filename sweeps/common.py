@@ -167,6 +167,26 @@ def error_percentile(errors, q: float) -> float:
     return float(np.percentile(np.minimum(x, top), q))
 
 
+# What reading a damaged or cut resume unit raises (np.load of an .npz, or its member arrays)
+UNIT_ERRORS = (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile)
+
+
+def load_unit(path) -> dict:
+    """A saved resume unit's arrays.
+
+    Raises:
+      SystemExit: ``error: resume unit PATH is damaged (...): delete it to recompute it, or
+        pass --fresh``.
+    """
+    try:
+        return load_npz(path)
+    except UNIT_ERRORS as e:
+        refuse(
+            f"resume unit {path} is damaged ({type(e).__name__}: {e}): delete it to "
+            "recompute it, or pass --fresh"
+        )
+
+
 def atomic_csv(path, rows: list[dict], columns: list[str]):
     buf = io.StringIO()
     w = csv.DictWriter(buf, fieldnames=columns, extrasaction="ignore", lineterminator="\n")
@@ -375,13 +395,7 @@ class RunFolder:
         """
         p = self.unit_path(name)
         if os.path.exists(p):
-            try:
-                return load_npz(p)
-            except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile) as e:
-                refuse(
-                    f"resume unit {p} is damaged ({type(e).__name__}: {e}): delete it to "
-                    "recompute it, or pass --fresh"
-                )
+            return load_unit(p)
         result = {k: np.asarray(v) for k, v in compute().items()}
         atomic_npz(p, **result)
         self.computed += 1

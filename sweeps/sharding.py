@@ -274,11 +274,18 @@ class ProcessFolder:
         return self.saved([name])[0]
 
     def _load(self, name: str) -> dict:
+        """Saved unit ``name``'s arrays: process 0 loads them and broadcasts them, or the
+        error naming the unit's file when it is damaged (every process then exits with it)."""
         data = None
-        if self.folder:  # (the file's bytes: an .npz, as broadcast)
-            with open(self.unit_path(name), "rb") as f:
-                data = f.read()
-        return _from_npz_bytes(broadcast_bytes(data))
+        if self.folder:  # (b"=" + the arrays as .npz bytes, or b"!" + the error)
+            try:
+                data = b"=" + _npz_bytes(common.load_unit(self.unit_path(name)))
+            except SystemExit as e:
+                data = b"!" + str(e.code).encode()
+        data = broadcast_bytes(data)
+        if data[:1] == b"!":
+            raise SystemExit(data[1:].decode())
+        return _from_npz_bytes(data[1:])
 
     def _save(self, name: str, data: bytes) -> dict:
         """Unit ``name``'s arrays from its broadcast ``.npz`` bytes, saved by process 0."""

@@ -3,7 +3,7 @@ family checks and the error percentile."""
 
 import jax
 
-from sweeps import common, umbral
+from sweeps import common, sharding, umbral
 
 
 class FakeGPU:
@@ -241,13 +241,23 @@ def test_damaged_config_is_named_and_fresh_clears_it(tmp_path, capsys):
     assert json.loads((tmp_path / "config.json").read_text())["options"] == {"seed": 1}
 
 
-def test_damaged_unit_is_named(tmp_path, capsys):
-    folder = common.RunFolder(str(tmp_path), {"seed": 1})
-    folder.unit("u0", lambda: {"x": np.arange(3)})
-    (tmp_path / "units" / "u0.npz").write_bytes(b"PK\x03\x04 not a zip")
+@pytest.mark.parametrize("damage", ["garbage", "cut"])
+@pytest.mark.parametrize("kind", [common.RunFolder, sharding.ProcessFolder])
+def test_damaged_unit_is_named(tmp_path, capsys, kind, damage):
+    folder = kind(str(tmp_path), {"seed": 1})
+    x = folder.unit("u0", lambda: {"x": np.arange(3)})["x"]
+    np.testing.assert_array_equal(x, [0, 1, 2])
+    unit = tmp_path / "units" / "u0.npz"
+    whole = unit.read_bytes()
+    unit.write_bytes(b"PK\x03\x04 not a zip" if damage == "garbage" else whole[: len(whole) // 2])
     err = _refusal(capsys, lambda: folder.unit("u0", lambda: {"x": np.arange(3)}))
-    assert str(tmp_path / "units" / "u0.npz") in err and "delete it" in err
-    folder.close()
+    assert f"resume unit {unit} is damaged" in err and "delete it to recompute it" in err
+    unit.unlink()  # as the message says: the unit is computed again
+    assert folder.unit("u0", lambda: {"x": np.arange(4)})["x"].size == 4
+    if kind is common.RunFolder:
+        folder.close()
+    else:
+        folder.folder.close()
 
 
 def test_out_that_is_a_file_or_cannot_be_written(tmp_path, capsys):

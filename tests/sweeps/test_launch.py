@@ -14,7 +14,7 @@ import time
 
 import pytest
 
-from sweeps import launch, sharding, umbral
+from sweeps import common, launch, sharding, umbral
 
 from .conftest import MULTI_SWEEP
 
@@ -294,3 +294,38 @@ def test_one_device_per_process_refused(monkeypatch, tmp_path):
     with pytest.raises(SystemExit, match="STIFFJAX_DIST_TIMEOUT_S"):
         sharding.init_distributed("all")
     assert not os.path.exists(tmp_path / "x")
+
+
+DAMAGED_UNIT = """
+import sys
+from sweeps import common, sharding
+sharding.init_distributed()
+with sharding.fail_fast():
+    folder = sharding.ProcessFolder(sys.argv[1], {"seed": 1})
+    common.run_cli(lambda _: folder.unit("u0", lambda: {"x": [0]}), None)
+"""
+
+
+def test_damaged_unit_is_named_by_every_process(tmp_path):
+    """Two processes resuming from a folder whose saved unit is cut: each exits with status 2 and
+    the one line naming the file (process 0 reads it; the others get its verdict)."""
+    out = tmp_path / "out"
+    folder = common.RunFolder(str(out), {"seed": 1})
+    folder.unit("u0", lambda: {"x": [0, 1, 2]})
+    folder.close()
+    unit = out / "units" / "u0.npz"
+    unit.write_bytes(unit.read_bytes()[:100])
+    cmd = [sys.executable, "-m", "sweeps.launch", "--processes", "2", "--timeout", "120", "--"]
+    res = subprocess.run(
+        [*cmd, sys.executable, "-c", DAMAGED_UNIT, str(out)],
+        cwd=ROOT,
+        env=_env(),
+        capture_output=True,
+        text=True,
+        timeout=180,
+    )
+    assert res.returncode == 2, res.stderr[-3000:]
+    named = f"error: resume unit {unit} is damaged"
+    lines = [ln for ln in res.stderr.splitlines() if named in ln]
+    assert lines and all("delete it to recompute it" in ln for ln in lines), res.stderr[-3000:]
+    assert "Traceback" not in res.stderr and "stopped" not in res.stderr, res.stderr[-3000:]
