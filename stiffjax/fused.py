@@ -85,6 +85,8 @@ def _kernel(
     tdf_ref,
     z_ref,
     pen_ref,
+    dmg_ref,
+    ndmg_ref,
     dtheta_ref,
     dp_ref,
     col_ref,
@@ -100,6 +102,7 @@ def _kernel(
     rows,
     batch,
     static_tiles,
+    static_dmg,
     shared,
     layout,
     generator,
@@ -184,6 +187,22 @@ def _kernel(
     m = jnp.min(best, axis=ax)
     j = jnp.min(jnp.where(best == lane(m), best_j, jnp.int32(2**30)), axis=ax)
     j = jnp.where(jnp.isfinite(m), j, 0)
+
+    # The scan passes over a NaN distance (NaN < best is false); jnp.argmin takes the first
+    # NaN.  A distance is NaN only where the object reads a non-finite cell of an active
+    # column (or a sample is non-finite, flagged whatever the column): those damaged columns,
+    # in increasing order, are read again here, and the first that gives NaN is the column.
+    # A clean map has none: no work (none traced at all when the map is concrete).
+    def damaged(k, first):
+        c = jnp.full((block,), dmg_ref[k], jnp.int32)
+        sse = functools.reduce(
+            lambda a, b: a + b, [(d - interp(i, w, c)) ** 2 for (i, w), d in zip(ij, dt)]
+        )
+        return jnp.where((first < 0) & (sse != sse), c, first)
+
+    if static_dmg != 0:
+        first = jax.lax.fori_loop(0, ndmg_ref[0], damaged, jnp.full((block,), -1, jnp.int32))
+        j = jnp.where(first >= 0, first, j)
 
     z_n = [interp(i, w, j) for i, w in ij]
     err = [signed_error(d, z) for d, z in zip(dt, z_n)]
@@ -373,6 +392,10 @@ class MapOperands(NamedTuple):
       pen: ``[columns]`` 0 for an active column, +inf otherwise.
       static_tiles: the tile count when the mask was concrete (the loop is
         then unrolled), else ``None`` (static: not a pytree leaf).
+      dmg: ``[columns]`` int32: the active columns holding a non-finite
+        value, in increasing order, then zeros (``None``: none looked for).
+      ndmg: ``[1]`` int32: how many there are.
+      static_dmg: that count when the map was concrete, else ``None``.
     """
 
     meta: jax.Array
@@ -380,6 +403,9 @@ class MapOperands(NamedTuple):
     z: jax.Array
     pen: jax.Array
     static_tiles: int | None
+    dmg: jax.Array | None = None
+    ndmg: jax.Array | None = None
+    static_dmg: int | None = None
 
 
 def map_operands(tmap: TopoMap, umbral, *, norm: str, col_tile: int, layout: str) -> MapOperands:
@@ -408,7 +434,16 @@ def map_operands(tmap: TopoMap, umbral, *, norm: str, col_tile: int, layout: str
     unit = tmap.gap if norm == "training" else tmap.gap_dtheta
     u_abs = jnp.asarray(umbral, f32) / 100.0 * unit
     meta = jnp.stack([tmap.row_dF[1] - tmap.row_dF[0], tmap.row_dF[-1], u_abs, f32(0)]).astype(f32)
-    return MapOperands(meta, ntiles, z, pen, static_tiles)
+    bad = jnp.pad(
+        tmap.active & ~jnp.all(jnp.isfinite(tmap.z), axis=0), (0, ncols - cap)
+    )  # damaged active columns (kernel: Eq. 3's argmin takes the first NaN distance)
+    dmg = jnp.nonzero(bad, size=ncols, fill_value=0)[0].astype(jnp.int32)
+    ndmg = jnp.sum(bad).astype(jnp.int32)[None]
+    static_dmg = None
+    if validate.is_concrete(tmap.z, tmap.active):
+        finite = np.all(np.isfinite(np.asarray(tmap.z)), axis=0)
+        static_dmg = int(np.sum(np.asarray(tmap.active) & ~finite))
+    return MapOperands(meta, ntiles, z, pen, static_tiles, dmg, ndmg, static_dmg)
 
 
 def launch(
@@ -443,10 +478,13 @@ def launch(
         rows=rows,
         batch=batch,
         static_tiles=ops.static_tiles,
+        static_dmg=0 if ops.dmg is None else ops.static_dmg,
         shared=s_dF.ndim == 1,
         layout=layout,
         generator=generator,
     )
+    # (no damaged-column list: an empty one; the kernel then reads none)
+    dmg = (jnp.zeros(1, jnp.int32),) * 2 if ops.dmg is None else (ops.dmg, ops.ndmg)
     vec = lambda dt: jax.ShapeDtypeStruct((batch,), dt)
     out_shape = (
         vec(f32),
@@ -470,4 +508,4 @@ def launch(
         interpret=interpret,
         name="stiffjax_estimate_fused",
         **params,
-    )(ops.meta, ops.ntiles, s_dF, s_dt, t_dF, ops.z, ops.pen)
+    )(ops.meta, ops.ntiles, s_dF, s_dt, t_dF, ops.z, ops.pen, *dmg)

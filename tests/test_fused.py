@@ -254,3 +254,47 @@ def test_fused_checks_inputs_like_estimate_batch(tmap, batch):
         estimate_fused(
             tmap, batch[0][0], batch[1][0], batch[2][0], 10.0
         )  # one object's samples, unbatched
+
+
+def test_fused_takes_a_damaged_column_where_argmin_does(tmap, pos_batch, batch):
+    """A learned column holding NaN where an object reads it is that object's column (Eq. 3's
+    argmin takes the first NaN, as estimate does), flagged NONFINITE; a switched-off or unused
+    column holding NaN is never taken; one +inf cell is a distance of inf, never the nearest."""
+    z, act = np.asarray(tmap.z).copy(), np.asarray(tmap.active).copy()
+    z[32:, 7] = np.nan  # the upper rows of a learned column (the top force level reads row 32)
+    z[20, 11] = np.inf  # one cell of another
+    act[5], z[:, 5] = False, np.nan  # a learned column switched off
+    z[:, 150] = np.nan  # a column past the learned ones
+    m = tmap._replace(
+        z=jnp.asarray(z), active=jnp.asarray(act), size=jnp.asarray(int(act.sum()), jnp.int32)
+    )
+    rows, on = np.asarray(tmap.row_dF, np.float64), np.flatnonzero(act)
+    for s_dF, s_dt, tgt in (pos_batch, batch):
+        # NumPy: Eq. 3's squared distance to every active column, its argmin (NaN first)
+        read = np.stack([[np.interp(f, rows, z[:, j]) for j in on] for f in s_dF.astype(float)])
+        sse = np.sum((s_dt.astype(float)[:, None, :] - read) ** 2, axis=2)
+        with np.errstate(invalid="ignore"):
+            expect = on[np.argmin(sse, axis=1)]
+        # flagged: the objects on column 7 that read its NaN rows (at a sample or the target)
+        z7 = lambda x: np.interp(x, rows, z[:, 7])
+        reads_nan = ~(np.all(np.isfinite(z7(s_dF.astype(float))), 1) & np.isfinite(z7(tgt)))
+        damaged = (expect == 7) & reads_nan
+        shared = s_dF[0] if np.all(s_dF == s_dF[0]) else s_dF
+        # shared levels: every object reads the damaged row; per-object rows: some do
+        assert np.all(damaged) if shared.ndim == 1 else 10 < np.sum(damaged) < len(expect) - 10
+        kw = dict(extrapolate=True)
+        # the damaged columns known when called (row-major map), found at run time (map traced,
+        # paired layout)
+        out = estimate_fused(m, shared, s_dt, tgt, 100.0, layout="rows", **kw)
+        ref = sj.estimate_batch(m, s_dF, s_dt, tgt, 100.0, **kw)
+        runs = [out, ref]
+        if shared.ndim == 2:
+            f = jax.jit(lambda m, *a: estimate_fused(m, *a, 100.0, layout="pairs", **kw))
+            runs.append(f(m, *pos_batch))
+        for e in runs:
+            np.testing.assert_array_equal(np.asarray(e.column), expect)
+            flagged = (np.asarray(e.status) & sj.Status.NONFINITE) != 0
+            np.testing.assert_array_equal(flagged, damaged)
+            assert not np.any(np.asarray(e.novel)[flagged])
+        for e in runs[:1] + runs[2:]:
+            assert_same(e, ref, good=~damaged)

@@ -133,10 +133,9 @@ def test_no_entry_point_returns_nan_without_nonfinite(where, data):
         "estimate_fused": _fused(tmap, s_dF, s_dt, target, umbral),
     }
     flags = {k: _check(where, o, k) for k, o in outs.items()}
-    for k in ("estimate_batch", "estimate_batch(chunk=4)"):  # (one code path)
+    # (one code path; the fused kernel's column scan takes a NaN distance first, as argmin does)
+    for k in ("estimate_batch", "estimate_batch(chunk=4)", "estimate_fused"):
         np.testing.assert_array_equal(flags[k], flags["estimate"], err_msg=k)
-    # (the fused kernel's column scan passes over a column whose error is NaN, where argmin
-    # takes it: it may give a finite estimate from another column where estimate flags)
     cdF = np.tile(np.linspace(0.5, 12.0, POINTS, dtype=np.float32), (OBJECTS, 1))
     cdt = (s_dt[:, -1:] * (cdF / 12.0) ** 0.7).astype(np.float32)
     streamed = _stream(tmap, sj.Stream(s_dF, s_dt, cdF, cdt, target), umbral)
