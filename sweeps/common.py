@@ -637,20 +637,31 @@ def check_shared_options(args):
         check_families(args.families.split(","), getattr(args, "platform", None), "--families")
 
 
-# The physics families of sims.physical.FAMILIES (pin beds pressed in MJX),
-# named here so the analytic sweeps check them without importing MuJoCo
-# (a test keeps the two equal).
-PHYSICS_FAMILIES = ("foam", "layered", "viscoelastic")
+def _physics_families() -> tuple[str, ...]:
+    try:
+        from sims.physical import FAMILIES
+    except ImportError:
+        return ()
+    return FAMILIES
+
+
+def __getattr__(name: str):
+    """``PHYSICS_FAMILIES``: :data:`sims.physical.FAMILIES` (pin beds pressed in MJX), imported
+    when first read, so a law sweep never imports ``sims``; ``()`` where ``sims`` cannot be
+    imported."""
+    if name == "PHYSICS_FAMILIES":
+        return _physics_families()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def check_families(families, platform=None, flag="--families") -> str:
     """Refuse unknown or mixed family names (SystemExit); return their source.
 
     Law families (``stiffjax.laws.FAMILIES``) run on every platform; physics
-    families (:data:`PHYSICS_FAMILIES`) only on an MJX platform, and the two
-    sources cannot share a sweep (different models).  ``families`` is a
-    sequence of names or the option's comma-separated text (``"foam"`` is one
-    name, not four letters).
+    families (``PHYSICS_FAMILIES``, read only when a name is not a law family)
+    only on an MJX platform, and the two sources cannot share a sweep
+    (different models).  ``families`` is a sequence of names or the option's
+    comma-separated text (``"foam"`` is one name, not four letters).
 
     Returns:
       ``"law"`` or ``"physics"``.
@@ -660,26 +671,31 @@ def check_families(families, platform=None, flag="--families") -> str:
     if isinstance(families, str):  # the option's text, not a sequence of its letters
         families = families.split(",")
     fams = [f.strip() for f in families if f.strip()]
-    known = FAMILIES + PHYSICS_FAMILIES
-    bad = [f for f in fams if f not in known]
+    if fams and all(f in FAMILIES for f in fams):
+        return "law"
+    physics = _physics_families()
+    bad = [f for f in fams if f not in FAMILIES + physics]
     if bad or not fams:
+        where = (
+            f"physics families {', '.join(physics)}"
+            if physics
+            else "physics families (the sims package, which cannot be imported here)"
+        )
         raise SystemExit(
             f"error: {flag}: unknown families {bad or fams!r}; choose law families "
-            f"{', '.join(FAMILIES)} or physics families {', '.join(PHYSICS_FAMILIES)}"
+            f"{', '.join(FAMILIES)} or {where}"
         )
-    phys = {f in PHYSICS_FAMILIES for f in fams}
-    if len(phys) > 1:
+    if any(f in FAMILIES for f in fams):
         raise SystemExit(
             f"error: {flag}: {','.join(fams)} mixes law and physics families; run each source "
             "in its own sweep"
         )
-    source = "physics" if phys.pop() else "law"
-    if source == "physics" and platform == "analytic":
+    if platform == "analytic":
         raise SystemExit(
-            f"error: {flag}: physics families ({', '.join(PHYSICS_FAMILIES)}) are MuJoCo pin "
+            f"error: {flag}: physics families ({', '.join(physics)}) are MuJoCo pin "
             "beds: pass --platform gripper or --platform finger"
         )
-    return source
+    return "physics"
 
 
 def run_cli(run: Callable, args):

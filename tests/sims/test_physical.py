@@ -148,7 +148,7 @@ def test_bad_physics_inputs_raise_clear_value_errors(beds):
 def test_sweep_family_names_match_sims():
     from sweeps import common
 
-    assert common.PHYSICS_FAMILIES == physical.FAMILIES
+    assert common.PHYSICS_FAMILIES is physical.FAMILIES  # one definition, read from sims
     assert sims.ALL_FAMILIES == laws.FAMILIES + physical.FAMILIES
 
 

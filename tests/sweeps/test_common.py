@@ -296,6 +296,35 @@ def test_families_text_is_names_not_letters():
         common.check_families("rubber")
 
 
+# sims.physical.FAMILIES read through sweeps.common, and what a law sweep's check imports
+FAMILY_IMPORTS = """
+import sys
+from sweeps import common
+print(common.check_families("power,linear", "analytic"), "sims" in sys.modules)
+fams = common.PHYSICS_FAMILIES
+import sims.physical
+print(fams is sims.physical.FAMILIES, ",".join(fams), "mujoco" in sys.modules)
+"""
+
+
+def test_physics_families_are_sims_own_read_when_needed(monkeypatch):
+    res = subprocess.run(
+        [sys.executable, "-c", FAMILY_IMPORTS],
+        cwd=ROOT,
+        env=dict(os.environ, JAX_PLATFORMS="cpu"),
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert res.returncode == 0, res.stderr[-2000:]
+    assert res.stdout.split("\n")[:2] == ["law False", "True foam,layered,viscoelastic False"]
+    monkeypatch.setitem(sys.modules, "sims", None)  # sims not importable
+    monkeypatch.delitem(sys.modules, "sims.physical", raising=False)
+    assert common.PHYSICS_FAMILIES == () and common.check_families("power") == "law"
+    with pytest.raises(SystemExit, match=r"\['foam'\].*the sims package, which cannot be imp"):
+        common.check_families("foam", "gripper")
+
+
 def test_error_percentile_is_infinite_where_its_rank_reaches_an_infinite_error():
     inf, nan = float("inf"), float("nan")
     # 3 entries, p95 at rank 1.9: 0.1 of 2 and 0.9 of inf
