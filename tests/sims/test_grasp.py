@@ -8,6 +8,7 @@ the beds' known sensing biases (pin beds, `pin_beds`).
 """
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 import pytest
 
@@ -16,8 +17,10 @@ import stiffjax as sj
 from sims import cpress
 from sims import force_channel as FCH
 from sims.finger_control import MJX_PARAMS
-from stiffjax import joint
+from sims.grasp import MJX_OPTIONS
+from stiffjax import joint, laws
 from stiffjax.validate import StiffjaxInputError
+from stiffjax.vam import VAM
 
 from .support import F_T, K_P, N
 
@@ -86,6 +89,40 @@ def test_bad_inputs_raise(grasp_setup):
         sims.grasp_mjx(*args, -1.0, 0.2)
     with pytest.raises(ValueError, match="sims.load"):
         sims.grasp_mjx(sims.load("gripper"), *args[1:], F_T, 0.2)
+
+
+BAD_OPTIONS = [
+    ({"record_every": 0}, "record_every"),
+    ({"learn_points": 1}, "learn_points"),
+    ({"go_A": 0.0}, r"go_A \(GO coefficient, s\) must be > 0"),
+    ({"n_samples": 1}, "2 samples|n_samples"),
+    ({"order": 5}, "polynomial order 5"),
+    ({"generator": "x"}, "generator 'x'"),
+]
+
+
+def test_options_refused_as_stiffjax_grasp_refuses_them():
+    """grasp_mjx takes stiffjax.grasp's GraspOptions (an options object, or fields as keywords)
+    and refuses the bad fields stiffjax.grasp refuses, before any press."""
+    plat = sims.load("finger")
+    tmap = sj.learn_map(*laws.learning_curves(laws.training_objects(4), 10.0, 16), rows=16)
+    vam = VAM(jnp.zeros((2, 3), jnp.float32), jnp.int32(0))  # (2 -> 2: the check passes)
+    objs = laws.training_objects(2)
+    for bad, match in BAD_OPTIONS:
+        with pytest.raises(StiffjaxInputError, match=match):
+            sj.grasp(tmap, vam, objs, F_T, 0.2, sj.GraspOptions(**bad))
+        with pytest.raises(StiffjaxInputError, match=match):
+            sims.grasp_mjx(plat, tmap, vam, objs, F_T, 0.2, MJX_OPTIONS.replace(**bad))
+        with pytest.raises(StiffjaxInputError, match=match):
+            sims.grasp_mjx(plat, tmap, vam, objs, F_T, 0.2, **bad)
+    for grasp in (
+        lambda *o, **kw: sj.grasp(tmap, vam, objs, F_T, 0.2, *o, **kw),
+        lambda *o, **kw: sims.grasp_mjx(plat, tmap, vam, objs, F_T, 0.2, *o, **kw),
+    ):
+        with pytest.raises(TypeError, match="GraspOptions, got dict"):
+            grasp({"umbral": 1.0})
+        with pytest.raises(TypeError, match="umbrl"):
+            grasp(umbrl=1.0)
 
 
 def test_position_control_sampling_grasp(grasp_setup):
