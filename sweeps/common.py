@@ -146,6 +146,47 @@ def load_npz(path) -> dict:
         return {k: f[k] for k in f.files}
 
 
+def error_percentile(errors, q: float) -> float:
+    """The ``q``-th percentile of ``errors`` with every non-finite entry an infinite error.
+
+    Linear between ranks, as :func:`numpy.percentile`, whose value it returns where no infinite
+    entry takes part; where the rank lands on an infinite entry, or between a finite one and an
+    infinite one, the percentile is ``inf`` (NumPy gives NaN there: ``inf - inf``).  NaN entries
+    (a flagged estimate, an unreached force) count as ``inf``.  No entries: NaN.
+    """
+    x = np.sort(np.where(np.isfinite(errors), np.asarray(errors, np.float64), np.inf).ravel())
+    n = x.size
+    if n == 0:
+        return float("nan")
+    h = (n - 1) * (float(q) / 100.0)
+    lo = int(np.floor(h))
+    hi = min(lo + 1, n - 1)
+    if np.isinf(x[lo]) or (h > lo and np.isinf(x[hi])):
+        return float("inf")
+    top = x[hi] if h > lo else x[lo]  # the largest entry taking part; those above it don't count
+    return float(np.percentile(np.minimum(x, top), q))
+
+
+# What reading a damaged or cut resume unit raises (np.load of an .npz, or its member arrays)
+UNIT_ERRORS = (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile)
+
+
+def load_unit(path) -> dict:
+    """A saved resume unit's arrays.
+
+    Raises:
+      SystemExit: ``error: resume unit PATH is damaged (...): delete it to recompute it, or
+        pass --fresh``.
+    """
+    try:
+        return load_npz(path)
+    except UNIT_ERRORS as e:
+        refuse(
+            f"resume unit {path} is damaged ({type(e).__name__}: {e}): delete it to "
+            "recompute it, or pass --fresh"
+        )
+
+
 def atomic_csv(path, rows: list[dict], columns: list[str]):
     buf = io.StringIO()
     w = csv.DictWriter(buf, fieldnames=columns, extrasaction="ignore", lineterminator="\n")
@@ -354,13 +395,7 @@ class RunFolder:
         """
         p = self.unit_path(name)
         if os.path.exists(p):
-            try:
-                return load_npz(p)
-            except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile) as e:
-                refuse(
-                    f"resume unit {p} is damaged ({type(e).__name__}: {e}): delete it to "
-                    "recompute it, or pass --fresh"
-                )
+            return load_unit(p)
         result = {k: np.asarray(v) for k, v in compute().items()}
         atomic_npz(p, **result)
         self.computed += 1
@@ -610,20 +645,31 @@ def check_shared_options(args):
         check_families(args.families.split(","), getattr(args, "platform", None), "--families")
 
 
-# The physics families of sims.physical.FAMILIES (pin beds pressed in MJX),
-# named here so the analytic sweeps check them without importing MuJoCo
-# (a test keeps the two equal).
-PHYSICS_FAMILIES = ("foam", "layered", "viscoelastic")
+def _physics_families() -> tuple[str, ...]:
+    try:
+        from sims.physical import FAMILIES
+    except ImportError:
+        return ()
+    return FAMILIES
+
+
+def __getattr__(name: str):
+    """``PHYSICS_FAMILIES``: :data:`sims.physical.FAMILIES` (pin beds pressed in MJX), imported
+    when first read, so a law sweep never imports ``sims``; ``()`` where ``sims`` cannot be
+    imported."""
+    if name == "PHYSICS_FAMILIES":
+        return _physics_families()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def check_families(families, platform=None, flag="--families") -> str:
     """Refuse unknown or mixed family names (SystemExit); return their source.
 
     Law families (``stiffjax.laws.FAMILIES``) run on every platform; physics
-    families (:data:`PHYSICS_FAMILIES`) only on an MJX platform, and the two
-    sources cannot share a sweep (different models).  ``families`` is a
-    sequence of names or the option's comma-separated text (``"foam"`` is one
-    name, not four letters).
+    families (``PHYSICS_FAMILIES``, read only when a name is not a law family)
+    only on an MJX platform, and the two sources cannot share a sweep
+    (different models).  ``families`` is a sequence of names or the option's
+    comma-separated text (``"foam"`` is one name, not four letters).
 
     Returns:
       ``"law"`` or ``"physics"``.
@@ -633,26 +679,31 @@ def check_families(families, platform=None, flag="--families") -> str:
     if isinstance(families, str):  # the option's text, not a sequence of its letters
         families = families.split(",")
     fams = [f.strip() for f in families if f.strip()]
-    known = FAMILIES + PHYSICS_FAMILIES
-    bad = [f for f in fams if f not in known]
+    if fams and all(f in FAMILIES for f in fams):
+        return "law"
+    physics = _physics_families()
+    bad = [f for f in fams if f not in FAMILIES + physics]
     if bad or not fams:
+        where = (
+            f"physics families {', '.join(physics)}"
+            if physics
+            else "physics families (the sims package, which cannot be imported here)"
+        )
         raise SystemExit(
             f"error: {flag}: unknown families {bad or fams!r}; choose law families "
-            f"{', '.join(FAMILIES)} or physics families {', '.join(PHYSICS_FAMILIES)}"
+            f"{', '.join(FAMILIES)} or {where}"
         )
-    phys = {f in PHYSICS_FAMILIES for f in fams}
-    if len(phys) > 1:
+    if any(f in FAMILIES for f in fams):
         raise SystemExit(
             f"error: {flag}: {','.join(fams)} mixes law and physics families; run each source "
             "in its own sweep"
         )
-    source = "physics" if phys.pop() else "law"
-    if source == "physics" and platform == "analytic":
+    if platform == "analytic":
         raise SystemExit(
-            f"error: {flag}: physics families ({', '.join(PHYSICS_FAMILIES)}) are MuJoCo pin "
+            f"error: {flag}: physics families ({', '.join(physics)}) are MuJoCo pin "
             "beds: pass --platform gripper or --platform finger"
         )
-    return source
+    return "physics"
 
 
 def run_cli(run: Callable, args):

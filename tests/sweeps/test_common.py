@@ -1,8 +1,9 @@
-"""sweeps.common.choose_chunk: the simulation chunk an MJX sweep takes when --chunk is 0."""
+"""sweeps.common: the simulation chunk an MJX sweep takes when --chunk is 0, the run folder, the
+family checks and the error percentile."""
 
 import jax
 
-from sweeps import common, umbral
+from sweeps import common, sharding, umbral
 
 
 class FakeGPU:
@@ -240,13 +241,23 @@ def test_damaged_config_is_named_and_fresh_clears_it(tmp_path, capsys):
     assert json.loads((tmp_path / "config.json").read_text())["options"] == {"seed": 1}
 
 
-def test_damaged_unit_is_named(tmp_path, capsys):
-    folder = common.RunFolder(str(tmp_path), {"seed": 1})
-    folder.unit("u0", lambda: {"x": np.arange(3)})
-    (tmp_path / "units" / "u0.npz").write_bytes(b"PK\x03\x04 not a zip")
+@pytest.mark.parametrize("damage", ["garbage", "cut"])
+@pytest.mark.parametrize("kind", [common.RunFolder, sharding.ProcessFolder])
+def test_damaged_unit_is_named(tmp_path, capsys, kind, damage):
+    folder = kind(str(tmp_path), {"seed": 1})
+    x = folder.unit("u0", lambda: {"x": np.arange(3)})["x"]
+    np.testing.assert_array_equal(x, [0, 1, 2])
+    unit = tmp_path / "units" / "u0.npz"
+    whole = unit.read_bytes()
+    unit.write_bytes(b"PK\x03\x04 not a zip" if damage == "garbage" else whole[: len(whole) // 2])
     err = _refusal(capsys, lambda: folder.unit("u0", lambda: {"x": np.arange(3)}))
-    assert str(tmp_path / "units" / "u0.npz") in err and "delete it" in err
-    folder.close()
+    assert f"resume unit {unit} is damaged" in err and "delete it to recompute it" in err
+    unit.unlink()  # as the message says: the unit is computed again
+    assert folder.unit("u0", lambda: {"x": np.arange(4)})["x"].size == 4
+    if kind is common.RunFolder:
+        folder.close()
+    else:
+        folder.folder.close()
 
 
 def test_out_that_is_a_file_or_cannot_be_written(tmp_path, capsys):
@@ -283,3 +294,49 @@ def test_families_text_is_names_not_letters():
     assert common.check_families("power, exponential") == "law"
     with pytest.raises(SystemExit, match=r"unknown families \['rubber'\]"):
         common.check_families("rubber")
+
+
+# sims.physical.FAMILIES read through sweeps.common, and what a law sweep's check imports
+FAMILY_IMPORTS = """
+import sys
+from sweeps import common
+print(common.check_families("power,linear", "analytic"), "sims" in sys.modules)
+fams = common.PHYSICS_FAMILIES
+import sims.physical
+print(fams is sims.physical.FAMILIES, ",".join(fams), "mujoco" in sys.modules)
+"""
+
+
+def test_physics_families_are_sims_own_read_when_needed(monkeypatch):
+    res = subprocess.run(
+        [sys.executable, "-c", FAMILY_IMPORTS],
+        cwd=ROOT,
+        env=dict(os.environ, JAX_PLATFORMS="cpu"),
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert res.returncode == 0, res.stderr[-2000:]
+    assert res.stdout.split("\n")[:2] == ["law False", "True foam,layered,viscoelastic False"]
+    monkeypatch.setitem(sys.modules, "sims", None)  # sims not importable
+    monkeypatch.delitem(sys.modules, "sims.physical", raising=False)
+    assert common.PHYSICS_FAMILIES == () and common.check_families("power") == "law"
+    with pytest.raises(SystemExit, match=r"\['foam'\].*the sims package, which cannot be imp"):
+        common.check_families("foam", "gripper")
+
+
+def test_error_percentile_is_infinite_where_its_rank_reaches_an_infinite_error():
+    inf, nan = float("inf"), float("nan")
+    # 3 entries, p95 at rank 1.9: 0.1 of 2 and 0.9 of inf
+    assert common.error_percentile([1.0, 2.0, inf], 95) == inf
+    # 21 entries, p95 at rank 19 exactly: the 20th smallest, the inf above it takes no part
+    assert common.error_percentile([*range(1, 21), inf], 95) == 20.0
+    # 21 entries, two of them inf: rank 19 is an inf
+    assert common.error_percentile([*range(1, 20), inf, inf], 95) == inf
+    # NaN (a flagged estimate) is an infinite error; median of 4 at rank 1.5 between 2 and 3
+    assert common.error_percentile([3.0, nan, 1.0, 2.0], 50) == 2.5
+    assert common.error_percentile([3.0, nan, 1.0, 2.0], 75) == inf  # rank 2.25: 3 and inf
+    assert common.error_percentile([1.0, inf], 0) == 1.0
+    assert np.isnan(common.error_percentile([], 95))
+    # finite entries: NumPy's linear percentile (5 entries, p95 at rank 3.8: 4 + 0.8 = 4.8)
+    assert common.error_percentile([5.0, 1.0, 3.0, 2.0, 4.0], 95) == pytest.approx(4.8)
