@@ -5,6 +5,7 @@ from __future__ import annotations
 import contextlib
 import json
 import os
+import re
 import tempfile
 import zipfile
 
@@ -265,8 +266,36 @@ def map_lock(path, timeout: float = 600.0):
     every process that changes the map takes it, reads the map under it and
     writes before letting go, so two writers never lose each other's update.
     Where ``fcntl`` is missing (Windows), no lock is taken.
+
+    Once it holds the lock, it removes the temporary files a killed writer of
+    this map left beside it (:func:`remove_stale_temporaries`): no writer of
+    the map is under way then.
     """
     return _MapLock(os.fspath(path) + ".lock", timeout)
+
+
+def remove_stale_temporaries(path) -> list[str]:
+    """Remove the temporary files of interrupted :func:`atomic_write_bytes` calls for ``path``
+    (``.tmp-XXXXXXXXNAME`` beside it, ``NAME`` its file name; :func:`tempfile.mkstemp`'s 8
+    random characters) -> the paths removed.  Call it only while no write of ``path`` runs
+    (:func:`map_lock` does, under the lock)."""
+    path = os.fspath(path)
+    folder = os.path.dirname(os.path.abspath(path))
+    pattern = re.compile(r"\.tmp-[a-z0-9_]{8}" + re.escape(os.path.basename(path)) + r"\Z")
+    removed = []
+    try:
+        names = os.listdir(folder)
+    except OSError:
+        return removed
+    for name in names:
+        if pattern.match(name):
+            stale = os.path.join(folder, name)
+            try:
+                os.unlink(stale)
+            except OSError:  # gone already, or not ours to remove: the map is unaffected
+                continue
+            removed.append(stale)
+    return removed
 
 
 class _MapLock:
@@ -287,6 +316,7 @@ class _MapLock:
         while True:
             try:
                 fcntl.flock(self.fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                remove_stale_temporaries(self.lock_path[: -len(".lock")])
                 return self
             except BlockingIOError:
                 if time.monotonic() > deadline:

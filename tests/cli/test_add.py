@@ -151,8 +151,13 @@ def test_interrupted_add_leaves_the_map_intact(maps, tmp_path, capsys, monkeypat
     env = {**os.environ, "JAX_PLATFORMS": "cpu"}
     assert subprocess.run([sys.executable, "-c", code], env=env).returncode == 9
     assert m.read_bytes() == before and sj.load_map_labels(m) == [f"obj{k}" for k in range(6)]
+    # the killed write left its temporary file beside the map ...
+    (left,) = [p for p in tmp_path.iterdir() if p.name.startswith(".tmp-")]
+    assert left.name.endswith("map.npz") and left.stat().st_size > 0
     assert cli.main(["add", str(m), str(tmp_path / "novel.csv")]) == 0  # and it then adds
     assert int(sj.load_map(m).size) == 9
+    # ... which the next writer removed under the map's lock
+    assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".tmp-")] == []
 
 
 def test_concurrent_adds_lose_no_object(learned, tmp_path):

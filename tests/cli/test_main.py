@@ -1,6 +1,9 @@
 """The console script itself: every option documented, the formats page, the dispatch."""
 
 import importlib
+import os
+import subprocess
+import sys
 
 import pytest
 
@@ -45,3 +48,15 @@ def test_console_script_entry_point():
 
     (script,) = [e for e in entry_points(group="console_scripts") if e.name == "stiffjax"]
     assert script.value == "stiffjax.cli:main" and script.load() is cli.main
+
+
+def test_python_m_stiffjax_runs_the_command_line(tmp_path):
+    """``python -m stiffjax`` is the console script: its help, and a refused input's status."""
+    env = {**os.environ, "JAX_PLATFORMS": "cpu"}
+    run = [sys.executable, "-m", "stiffjax"]
+    out = subprocess.run([*run, "--help"], env=env, capture_output=True, text=True)
+    assert out.returncode == 0 and out.stdout.startswith("usage: stiffjax")
+    missing = str(tmp_path / "none.npz")
+    out = subprocess.run([*run, "info", missing], env=env, capture_output=True, text=True)
+    assert out.returncode == 2 and out.stderr.startswith("stiffjax: error: ")
+    assert len(out.stderr.strip().splitlines()) == 1
