@@ -82,8 +82,10 @@ and time stamp.
 
 The map file remembers how it was learned: ``learn`` stores the joint,
 topics, axis, F0, SIGMA, units, ΔF range, the DP noise floor with a
-suggested U, and the stiffjax version; later commands take those flags as
-defaults and refuse a different value; ``stiffjax info MAP`` prints them.
+suggested U, and the stiffjax version; later commands take each of those
+flags the map holds as its default, whatever other flags are given, and
+refuse a different value (``--force-unit``, ``--dtheta-unit`` too);
+``stiffjax info MAP`` prints them.
 
 Errors name the file, the row (or time stamp) and the fix, exit with status
 2 and write nothing.  The map covers ΔF up to the smallest top force of the

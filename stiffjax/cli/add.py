@@ -49,15 +49,17 @@ def add_parser(sub) -> None:
         "press's)",
     )
     options.add_noise(a)
+    options.add_units(a)
     a.add_argument("--json", action="store_true", help="print the summary as JSON")
     options.add_bag(a, contact_force=True, samples=False)
 
 
-def check_flags(args, bag: bool) -> float:
-    """Flag values, before any file is read (``bag``: the input is a bag) -> the noise std."""
+def check_flags(args, bag: bool, pre: bool = False) -> float:
+    """Flag values (``bag``: the input is a bag) -> the noise std; ``pre``: as given, before
+    any file is read and the map's reading settings are applied (:func:`options.check_bag`)."""
     options.check_points(args)
     noise = options.check_noise(args)
-    options.check_bag(args, args.presses, bag, noise, contact_bag_only=True)
+    options.check_bag(args, args.presses, bag, noise, contact_bag_only=True, pre=pre)
     return noise
 
 
@@ -65,7 +67,7 @@ def run(args) -> int:
     import stiffjax as sj
 
     bag = bags.is_bag(args.presses)
-    check_flags(args, bag)
+    check_flags(args, bag, pre=True)
     prov = provenance.defaults(args, args.map, bag)
     noise = check_flags(args, bag)
     mapfile.read(args.map, USAGE)  # a bad map is named before the input is read

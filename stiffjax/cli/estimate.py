@@ -42,6 +42,7 @@ def add_parser(sub) -> None:
         "point's error, then Eq. 3; see stiffjax.cli.noise_dp)",
     )
     options.add_noise(b)
+    options.add_units(b)
     b.add_argument("--json", action="store_true", help="print JSON instead of text/CSV")
     b.add_argument(
         "--out",
@@ -52,13 +53,14 @@ def add_parser(sub) -> None:
     options.add_bag(b, contact_force=False, samples=True)
 
 
-def check_flags(args) -> float:
-    """Flag values, before any file is read, named as flags -> the noise std."""
+def check_flags(args, pre: bool = False) -> float:
+    """Flag values, named as flags -> the noise std; ``pre``: as given, before any file is read
+    and the map's reading settings are applied (:func:`options.check_bag`)."""
     options.check_estimator(args)
     options.check_umbral(args.umbral)
     options.check_order(args)
     noise = options.check_noise(args)
-    options.check_bag(args, args.samples, bags.is_bag(args.samples), noise)
+    options.check_bag(args, args.samples, bags.is_bag(args.samples), noise, pre=pre)
     options.check_bag_target(args, args.samples, bags.is_bag(args.samples))
     return noise
 
@@ -66,7 +68,7 @@ def check_flags(args) -> float:
 def run(args) -> int:
     import stiffjax as sj
 
-    check_flags(args)
+    check_flags(args, pre=True)
     prov = provenance.defaults(args, args.map, bags.is_bag(args.samples))
     noise = check_flags(args)
     tmap, _ = mapfile.read(args.map, USAGE)

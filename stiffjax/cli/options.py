@@ -166,6 +166,25 @@ def add_bag(p: argparse.ArgumentParser, *, contact_force: bool, samples: bool) -
         )
 
 
+def add_units(p: argparse.ArgumentParser) -> None:
+    """--force-unit, --dtheta-unit of the commands that read a map (``add``, ``estimate``,
+    ``stream``): the map's by default, refused when another."""
+    p.add_argument(
+        "--force-unit",
+        default=None,
+        metavar="UNIT",
+        help="the input's force unit (default: the map's); a unit other than the one the map "
+        "was learned in is refused",
+    )
+    p.add_argument(
+        "--dtheta-unit",
+        default=None,
+        metavar="UNIT",
+        help="the input's joint unit (default: the map's); a unit other than the one the map "
+        "was learned in is refused",
+    )
+
+
 # ------------------------------------------------------------------ checks
 def check_noise(args) -> float:
     noise = 0.0 if args.noise is None else args.noise
@@ -226,11 +245,16 @@ def check_points(args) -> None:
 BAG_ONLY = ("joint_topic", "joint", "force_topic", "axis", "n_samples", "sample_span")
 
 
-def check_bag(args, path: str, bag: bool, noise: float, contact_bag_only: bool = False) -> None:
+def check_bag(
+    args, path: str, bag: bool, noise: float, contact_bag_only: bool = False, pre: bool = False
+) -> None:
     """Bag flags on a bag, not on a CSV file; a contact force above the noise.
 
     ``contact_bag_only``: the command's --contact-force reads bags only
-    (``learn``, ``add``: their CSV gives increments from contact).
+    (``learn``, ``add``: their CSV gives increments from contact).  ``pre``:
+    the flags as given, before the map's reading settings fill those not
+    given (:func:`stiffjax.cli.provenance.apply`): each value alone is
+    checked, not F0 against σ (the map may hold either).
     """
     names = BAG_ONLY + (("contact_force",) if contact_bag_only else ())
     given = [name for name in names if getattr(args, name, None) is not None]
@@ -245,7 +269,7 @@ def check_bag(args, path: str, bag: bool, noise: float, contact_bag_only: bool =
     f0 = getattr(args, "contact_force", None) or 0.0
     if not np.isfinite(f0):
         raise CliError(f"--contact-force must be a finite force [N], got {f0}.")
-    if noise > 0 and f0 <= 4.0 * noise:
+    if not pre and noise > 0 and f0 <= 4.0 * noise:
         raise CliError(
             f"--contact-force {f0:g} is within 4 sigma = {4.0 * noise:g} of a resting sensor's "
             f"0: noise alone would start contacts in {path}; set --contact-force above "

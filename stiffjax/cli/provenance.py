@@ -4,9 +4,13 @@
 ``provenance``): the bag's joint, topics and axis, the contact force F0, the
 sensor noise σ, the units, the ΔF range, the stiffjax version, the input,
 and the DP noise floor with the U it suggests (:mod:`stiffjax.cli.floor`).
-``add``, ``estimate`` and ``stream`` take the reading flags as defaults; a
-flag given with another value than the map's is refused in one line (the
-map's columns were read that way: a different reading gives wrong numbers).
+``add``, ``estimate`` and ``stream`` take each reading flag the map holds
+as its default (the units too: ``--force-unit``, ``--dtheta-unit``),
+whatever other flags are given: the commands check each flag alone first,
+then fill in the map's, then check them together (F0 against σ); a flag
+given with another value than the map's is refused in one line naming
+both (the map's columns were read that way: a different reading gives
+wrong numbers).
 ``stiffjax info MAP`` prints it all.
 """
 
@@ -24,7 +28,12 @@ READING_FLAGS = (
     ("axis", "--axis", True),
     ("contact_force", "--contact-force", False),
     ("noise", "--noise", False),
+    ("force_unit", "--force-unit", False),
+    ("dtheta_unit", "--dtheta-unit", False),
 )
+# the units are stored as {"dF": ..., "dtheta": ...}; "joint unit": learn was given none
+UNIT_KEYS = {"force_unit": "dF", "dtheta_unit": "dtheta"}
+NO_DTHETA_UNIT = "joint unit"
 
 
 def record(args, tmap, source: str, bag: bool, floor=None) -> dict:
@@ -44,7 +53,7 @@ def record(args, tmap, source: str, bag: bool, floor=None) -> dict:
         "contact_force": float(args.contact_force or 0.0) if bag else None,
         "units": {
             "dF": getattr(args, "force_unit", None) or "N",
-            "dtheta": getattr(args, "dtheta_unit", None) or "joint unit",
+            "dtheta": getattr(args, "dtheta_unit", None) or NO_DTHETA_UNIT,
         },
         "dF_range": [0.0, float(tmap.row_dF[-1])],
     }
@@ -70,27 +79,43 @@ def defaults(args, map_path: str, bag: bool):
     return prov
 
 
+def stored(prov: dict, name: str):
+    """The map's value of the reading flag ``name`` (None: the map holds none)."""
+    if name in UNIT_KEYS:
+        value = (prov.get("units") or {}).get(UNIT_KEYS[name])
+        return None if value == NO_DTHETA_UNIT else value
+    return prov.get(name)
+
+
 def apply(args, prov, map_path: str, bag: bool) -> None:
     """Fill the reading flags not given from the map's provenance; refuse a conflicting one.
 
-    Bag-only flags are taken only for a bag input; ``--contact-force`` of
-    ``learn``/``add`` reads bags only, so a CSV input of those takes none.
+    Every reading setting the map holds is the default, whatever other flags
+    are given.  Bag-only flags are taken only for a bag input;
+    ``--contact-force`` of ``learn``/``add`` reads bags only, so a CSV input
+    of those takes none.
     """
     if not prov:
         return
     for name, flag, bag_only in READING_FLAGS:
-        if not hasattr(args, name) or name not in prov or prov[name] is None:
+        if not hasattr(args, name) or stored(prov, name) is None:
             continue
         if (bag_only or (name == "contact_force" and args.cmd == "add")) and not bag:
             continue
-        given, stored = getattr(args, name), prov[name]
+        given, stored_value = getattr(args, name), stored(prov, name)
         if given is None:
-            setattr(args, name, stored)
-        elif not same(given, stored):
+            setattr(args, name, stored_value)
+        elif not same(given, stored_value):
             raise CliError(
-                f"{flag} {given} conflicts with {map_path}, learned with {flag} {stored}: the "
-                f"map's columns were read that way; drop {flag}, or learn a map with it."
+                f"{flag} {show(given)} conflicts with {map_path}, learned with {flag} "
+                f"{show(stored_value)}: the map's columns were read that way; drop {flag}, or "
+                "learn a map with it."
             )
+
+
+def show(v) -> str:
+    """A flag's value as the user types it (``0.2``, not ``0.2000000001``)."""
+    return f"{v:.12g}" if isinstance(v, (int, float)) and not isinstance(v, bool) else str(v)
 
 
 def same(a, b) -> bool:

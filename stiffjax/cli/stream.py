@@ -50,6 +50,7 @@ def add_parser(sub) -> None:
     )
     options.add_estimator(s)
     options.add_noise(s)
+    options.add_units(s)
     s.add_argument(
         "--points",
         type=int,
@@ -76,8 +77,9 @@ def add_parser(sub) -> None:
     options.add_bag(s, contact_force=False, samples=True)
 
 
-def check_flags(args) -> tuple[float, list[float]]:
-    """Flag values, before any file is read -> (noise std, U values)."""
+def check_flags(args, pre: bool = False) -> tuple[float, list[float]]:
+    """Flag values -> (noise std, U values); ``pre``: as given, before any file is read and
+    the map's reading settings are applied (:func:`options.check_bag`)."""
     options.check_estimator(args)
     umbrals = []
     for text in args.umbral.split(","):
@@ -96,7 +98,7 @@ def check_flags(args) -> tuple[float, list[float]]:
     options.check_order(args)
     options.check_points(args)
     noise = options.check_noise(args)
-    options.check_bag(args, args.log, bags.is_bag(args.log), noise)
+    options.check_bag(args, args.log, bags.is_bag(args.log), noise, pre=pre)
     options.check_bag_target(args, args.log, bags.is_bag(args.log))
     return noise, umbrals
 
@@ -105,7 +107,7 @@ def run(args) -> int:
     import jax
     import jax.numpy as jnp
 
-    check_flags(args)
+    check_flags(args, pre=True)
     prov = provenance.defaults(args, args.map, bags.is_bag(args.log))
     noise, umbrals = check_flags(args)
     # --out-map: the map is read, grown and written under the written map's lock
