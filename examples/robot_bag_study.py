@@ -79,13 +79,15 @@ def session(objects, rng, sigma: float, top: float):
     Per object: rest 0.3 s at START, press in at SPEED until the *measured* force reads ``top``
     (the controller reacts at that force reading), hold 0.3 s, retreat to START.  Returns
     ``(joint_t, finger, wrist, force_t, force)`` (seconds; mm; N) and, per object, the finger's
-    position where its law reads F0 (the truth of the contact point).
+    position where its law reads F0 (the truth of the contact point).  ``top``: one force for
+    every press, or one per object.
     """
+    tops = np.broadcast_to(np.asarray(top, float), (len(objects),))
     dt = 1.0 / FORCE_HZ
     phase = float(rng.uniform(0.0, dt))  # the force sensor's sampling phase
     t = 0.0
     knots_t, knots_x, owner_t, at_f0 = [0.0], [START], [], []
-    for law in objects:
+    for law, top in zip(objects, tops):
         owner_t.append(t)
         at_f0.append(CONTACT + deformation(law, F0))
         t += 0.3

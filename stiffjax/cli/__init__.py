@@ -16,8 +16,10 @@ CSV files (a header row, comma-separated, ``#`` comment lines allowed):
   of one object together, in press order), the force increment from first
   contact ΔF = F - F_0 [N] and the joint displacement from first contact Δθ
   (mm, rad... the map keeps your unit).  Each object needs >= 2 readings with
-  Δθ strictly increasing and ΔF not decreasing.  ``add`` refuses a press
-  that stops short of the map's force range or whose label the map has.
+  Δθ strictly increasing and ΔF not decreasing.  ``add`` skips (``--strict``:
+  refuses) a press that stops short of the map's force range (with
+  ``--noise``, one within 10 SIGMA is extended to it by its own fit) or
+  whose label the map has.
 * ``samples.csv`` (estimate): the unknown object's initial samples, columns
   ``dF,dtheta`` (same units), >= 2 rows.  A log of many grasps adds an
   ``object`` column (``object,dF,dtheta``, rows of one object together, in
@@ -38,11 +40,12 @@ CSV files (a header row, comma-separated, ``#`` comment lines allowed):
   through the map's range (an object without press rows is estimated and
   never learned).  The output is one row per object and U: CSV
   ``object,umbral,target_dF,dtheta,dp,column,novel,pressed,learned,
-  learn_refused,map_size,status,flags,measured_dtheta,error_percent,theta0,
-  theta0_std,theta_T`` (measured_dtheta: the object's own press at the
-  target, where it has one; error_percent: the estimate's error against it;
-  learn_refused: why a pressed object was not learned), or a JSON list of
-  the same records.
+  learn_refused,extended_dF,map_size,status,flags,measured_dtheta,
+  error_percent,theta0,theta0_std,theta_T`` (measured_dtheta:
+  the object's own press at the target, where it has one; error_percent:
+  the estimate's error against it; learn_refused: why a pressed object was
+  not learned; extended_dF: how far its press was extended to the map's
+  top), or a JSON list of the same records.
 
 Raw readings of a noisy force sensor: pass ``--noise SIGMA`` (its standard
 deviation [N]) to any command.  A ΔF down to -6 SIGMA (a reading just past
@@ -76,9 +79,8 @@ after its contact; its rows carry ``theta0`` and the joint command
 dF_max x k/N, k = 1..N (``--sample-span SPAN``, default 3 and 0.5): its
 first reading at or above each, or with ``--noise`` where the press's
 straight-line fit over its points within 10 SIGMA of the level reaches
-it; and ``stream`` learns a novel press if it
-covers the map's range (to within 3 SIGMA).  Errors name the bag, topic
-and time stamp.
+it; and ``stream`` learns a novel press ``add``
+would learn.  Errors name the bag, topic and time stamp.
 
 The map file remembers how it was learned: ``learn`` stores the joint,
 topics, axis, F0, SIGMA, units, ΔF range, the DP noise floor with a

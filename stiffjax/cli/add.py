@@ -1,13 +1,15 @@
 """``stiffjax add MAP INPUT``: learn novel objects, their full presses becoming new columns.
 
-All or nothing: every press is checked (a loading press covering the map's
-force range, a label the map does not have yet, room in its capacity)
-before the map is touched, and the grown map replaces the file in one
-atomic write, so an interrupted ``add`` leaves the old map intact.  A
-press refused for its readings is skipped with a warning (``--strict``:
-refused).  A noisy press stopping within ``COVER_SIGMA`` σ of the map's top
-force is learned, its last segment extended linearly to the top (as
-:func:`stiffjax.add_curve` does), and listed.
+Per press: a press that cannot be learned as it stands (refused for its
+readings, short of the map's force range, a label the map has already) is
+skipped with a warning and listed, the others are added (``--strict``:
+the first such press stops the command, nothing added).  A noisy press
+stopping within ``EXTEND_SIGMA`` σ of the map's top force is learned
+extended to the top by its own fit (:func:`stiffjax.cli.readings.learnable`,
+the rule ``stream`` learns by too) and listed as extended.  Every press is
+checked, and the presses kept must fit the map's capacity, before the map
+is touched; the grown map replaces the file in one atomic write, so an
+interrupted ``add`` leaves the old map intact.
 
 The map is read, grown and written under its exclusive lock
 (:func:`stiffjax.io.map_lock`), so concurrent ``add`` commands on one map each
@@ -19,8 +21,9 @@ from __future__ import annotations
 import json
 
 from . import bags, mapfile, options, press, provenance
-from .errors import CliError, library_errors
-from .readings import COVER_SIGMA, press_grid, shortfall
+from .errors import CliError, library_errors, warn
+from .press import Refused
+from .readings import EXTEND_SIGMA, learnable, press_grid
 
 USAGE = "stiffjax add MAP.npz PRESSES.csv"
 
@@ -30,8 +33,9 @@ def add_parser(sub) -> None:
         "add",
         help="add novel objects' full presses to a map (presses.csv or a bag)",
         description="Append full presses as new columns of a map, atomically: a press that "
-        "does not cover the map's force range, or whose label the map already has, is refused "
-        "and the map left unchanged.",
+        "does not cover the map's force range (a noisy one within 10 sigma of it is extended by "
+        "its own fit), or whose label the map already has, is skipped with a warning and the "
+        "others added (--strict: refused, the map left unchanged).",
     )
     a.add_argument("map", metavar="MAP", help="the map to grow (.npz)")
     a.add_argument("presses", metavar="INPUT", help="presses.csv (object,dF,dtheta) or a bag")
@@ -73,7 +77,7 @@ def run(args) -> int:
     mapfile.read(args.map, USAGE)  # a bad map is named before the input is read
     src = press.source(args, args.presses, noise, bag)
     pressed = press.presses(src)
-    found, skipped = pressed.presses, pressed.refused
+    found, skipped = pressed.presses, list(pressed.refused)
     if not found:
         raise CliError(f"{args.presses}: no press to add: every press was refused (above).")
     path = args.presses
@@ -82,46 +86,51 @@ def run(args) -> int:
         tmap, labels = mapfile.read(args.map, USAGE)  # under the lock: another add's columns
         top = float(tmap.row_dF[-1])
         known = {label: j for j, label in enumerate(labels) if label}
-        extended = []
+        kept, extended = [], []
         for p in found:
             if p.label in known:
-                raise CliError(
-                    f"{path}: {p.at[0]}: object {p.label!r} is already column {known[p.label]} "
-                    f"of {args.map}: rename it, or leave it out (a column is learned once)."
+                why = (
+                    f"already column {known[p.label]} of {args.map}: rename it, or leave it out "
+                    "(a column is learned once)"
                 )
-            short, ok = shortfall(p, top, noise)
-            if not ok:
-                raise CliError(
-                    f"{path}: {p.at[-1]}: object {p.label!r}: its press stops at dF "
-                    f"{p.dF[-1]:.4g}, short of the learned range 0..{top:.4g} of {args.map}"
-                    + (f" by more than {COVER_SIGMA:g} sigma" if noise else "")
-                    + ": press it through the whole range."
-                )
-            if short > top * 1e-5:
-                extended.append({"object": p.label, "short_dF": short})
+                at = p.at[0]
+            else:
+                one = learnable(p, top, noise)
+                why, at = one.why, p.at[-1]
+            if why:  # this press is not learned; the others are
+                where = f"{path}: {at}: object {p.label!r}: "
+                if args.strict:
+                    raise CliError(f"{where}{why}.")
+                warn(f"{where}{why} (press skipped; --strict stops instead).")
+                skipped.append(Refused(p.label, at, why))
+                continue
+            if one.extended_dF > 0:
+                extended.append({"object": p.label, "short_dF": one.extended_dF})
+            kept.append(one.press)
+        if not kept:
+            raise CliError(f"{path}: no press to add: every press was refused (above).")
         free = tmap.capacity - int(tmap.size)
-        if len(found) > free:
+        if len(kept) > free:
             raise CliError(
-                f"{path}: {len(found)} presses for {mapfile.room(tmap)} in {args.map}: add at "
+                f"{path}: {len(kept)} presses for {mapfile.room(tmap)} in {args.map}: add at "
                 f"most {free}, or learn the map again with a larger --capacity."
             )
-        dF, dt = press_grid(found, args.points or max(len(p.dF) for p in found))
-        # jitted (one compile, not one per eager op): the checks it would skip are made above;
-        # a press short of the top by the tolerance: its last segment extended to it
+        dF, dt = press_grid(kept, args.points or max(len(p.dF) for p in kept))
+        # jitted (one compile, not one per eager op): the checks it would skip are made above
         add = options.jitted(sj.add_curve, extrapolate=True)
-        for p, f, d in zip(found, dF, dt):
+        for p, f, d in zip(kept, dF, dt):
             with library_errors(f"{path}: object {p.label!r}: "):
                 tmap = add(tmap, f, d)
         mapfile.write(
             out,
             tmap,
-            labels + [p.label for p in found],
+            labels + [p.label for p in kept],
             "--out-map" if args.out_map else "MAP",
             prov,
         )
     info = {
         "map": out,
-        "added": [p.label for p in found],
+        "added": [p.label for p in kept],
         "size": int(tmap.size),
         "capacity": tmap.capacity,
         "free": tmap.capacity - int(tmap.size),
@@ -131,11 +140,11 @@ def run(args) -> int:
     if args.json:
         print(json.dumps(info))
         return 0
-    print(f"added {len(found)} objects to {out}: {info['size']} columns, {mapfile.room(tmap)}")
+    print(f"added {len(kept)} objects to {out}: {info['size']} columns, {mapfile.room(tmap)}")
     for e in extended:
         print(
             f"extended {e['object']}: its press stops {e['short_dF']:.3g} below the map's top "
-            f"(within {COVER_SIGMA:g} sigma), its last segment extended to it"
+            f"(within {EXTEND_SIGMA:g} sigma), extended to it by its own fit"
         )
     for r in skipped:
         print(f"skipped {r.label}: {r.reason}")

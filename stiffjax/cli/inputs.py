@@ -24,15 +24,17 @@ class StreamObject(NamedTuple):
     """One object of a stream: its samples and, if the robot pressed it through, its press.
 
     ``press`` is the full press the stream may learn (None: samples only, or
-    a press it may not learn: ``learn_refused`` says why); ``record`` any
-    press of it (the measured Δθ the estimate is compared with), None if
-    there is none.
+    a press it may not learn: ``learn_refused`` says why; extended to the
+    map's top by ``extended_dF`` where it stops within the noise of it,
+    :func:`~stiffjax.cli.readings.learnable`); ``record`` any press of it
+    (the measured Δθ the estimate is compared with), None if there is none.
     """
 
     samples: readings.Samples
     press: readings.Press | None
     record: readings.Press | None
     learn_refused: str = ""
+    extended_dF: float = 0.0
 
 
 # ------------------------------------------------------------------ samples
@@ -97,32 +99,24 @@ def stream_objects(
 ) -> list[StreamObject]:
     """A stream log in time order: CSV ``object,kind,dF,dtheta[,force]`` or a bag.
 
-    A press short of the map's range (beyond the noise tolerance of
-    :func:`~stiffjax.cli.readings.shortfall`) or refused for its readings is
+    A press is learned by ``add``'s rule (:func:`~stiffjax.cli.readings.learnable`:
+    one stopping within the noise of the map's top is extended to it by its
+    own fit); one short of the map's range or refused for its readings is
     kept as the object's ``record`` with ``press`` None and a reason in
     ``learn_refused``: the object is estimated, never learned.
     """
     top = float(tmap.row_dF[-1])
 
-    def learnable(p):
-        short, ok = readings.shortfall(p, top, noise)
-        if ok:
-            return p, ""
-        return None, (
-            f"its press stops at dF {p.dF[-1]:.4g}, {short:.4g} short of the map's range "
-            f"0..{top:.4g} (more than {readings.COVER_SIGMA:g} sigma)"
-        )
+    def learn(p, s):
+        one = readings.learnable(p, top, noise)
+        return StreamObject(s, one.press, p, one.why, one.extended_dF)
 
     src = press.source(args, path, noise, bags.is_bag(path))
     if src.bag:
         levels = sample_levels(args, tmap)
         found = press.presses(src)
         refused += found.refused
-        out = []
-        for p in found.presses:
-            full, why = learnable(p)
-            out.append(StreamObject(sampled(path, p, levels, noise), full, p, why))
-        return out
+        return [learn(p, sampled(path, p, levels, noise)) for p in found.presses]
     rows = read_table(path, LOG_COLUMNS)
     check_force_source(path, rows, args.force)
     order, groups = group_by_object(path, rows, keep="each object's samples and press")
@@ -147,17 +141,16 @@ def stream_objects(
             forces = [readings.grasp_force(path, r, label, options.contact_force(args)) for r in g]
         s = readings.samples(path, label, csv_readings(path, srows, noise, label))
         s = s._replace(force=readings.same_force(path, label, g, forces) if forces else None)
-        p, full, why = None, None, ""
+        obj = StreamObject(s, None, None)
         if prows:
             cells = tables.object_cells(path, prows, label)
             one = press.pressed(src, [readings.Contact(label, cells, None, None, 1.0)])
             refused += one.refused
             if one.presses:
-                p = one.presses[0]
-                full, why = learnable(p)
+                obj = learn(one.presses[0], s)
             else:
-                why = f"press refused: {one.refused[0].reason}"
-        out.append(StreamObject(s, full, p, why))
+                obj = obj._replace(learn_refused=f"press refused: {one.refused[0].reason}")
+        out.append(obj)
     return out
 
 

@@ -54,8 +54,9 @@ def add_noise(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--strict",
         action="store_true",
-        help="stop at a press refused for its readings (default: skip it with a warning and "
-        "list it in the output)",
+        help="stop at the first press that cannot be used as it stands: refused for its "
+        "readings, or (add) short of the map's range or a label the map has (default: skip it "
+        "with a warning and list it in the output)",
     )
 
 

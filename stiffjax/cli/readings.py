@@ -406,25 +406,67 @@ def level_dtheta(p: Press, level: float, noise: float) -> float:
 # a press covers a map's range if its top reaches it to this relative precision (a map is
 # float32: a press of float32 readings may stop one rounding below the top it set) ...
 COVER_RTOL = 1e-5
-# ... or, with a noisy sensor, to within this many σ (the top of a noisy press, stopped by a
-# force controller at a measured force, scatters by about σ around the training presses')
-COVER_SIGMA = 3.0
+# ... and a noisy press stopping within this many σ below the top (the top of a press stopped by
+# a force controller at a measured force scatters by σ around the training presses', and a
+# session object softer than every training object stops sooner) is learned, extended to the
+# top by its own fit: the straight line (ΔF on Δθ) through its points within EXTEND_SIGMA σ of
+# its own top
+EXTEND_SIGMA = 10.0
+EXTEND_POINTS = 3
 
 
-def shortfall(p: Press, top: float, noise: float = 0.0):
-    """How far the press stops below a map's top force ``row_dF[-1]``: ``(short, ok)``.
+class Learnable(NamedTuple):
+    """Whether a press can become a column of a map as it stands (:func:`learnable`).
 
-    ``short`` = top - the press's top (<= 0 when it reaches it); ``ok``: it
-    covers the range, exactly (to ``COVER_RTOL``) or within ``COVER_SIGMA`` σ
-    (its last segment is then extended to the top, and the command says so).
+    ``press``: the press to learn (extended to the map's top where ``extended_dF`` > 0, the
+    ΔF it was extended by), None when it cannot be learned: ``why`` says why.
+    """
+
+    press: Press | None
+    extended_dF: float
+    why: str
+
+
+def learnable(p: Press, top: float, noise: float = 0.0) -> Learnable:
+    """The one rule ``add`` and ``stream`` learn a press by, against a map's top force ``top``.
+
+    A press reaching ``top`` (to ``COVER_RTOL``) is learned as it is; a noisy
+    press stopping within ``EXTEND_SIGMA`` σ below it is learned extended to
+    ``top`` by its own fit (:func:`extend`), and says by how much; any other
+    is not learned, and ``why`` says how short it stops.
     """
     short = top - float(p.dF[-1])
-    return short, short <= top * COVER_RTOL + COVER_SIGMA * noise
+    if short <= top * COVER_RTOL:
+        return Learnable(p, 0.0, "")
+    if noise > 0 and short <= EXTEND_SIGMA * noise:
+        return Learnable(extend(p, top, noise), short, "")
+    within = f" (more than {EXTEND_SIGMA:g} sigma = {EXTEND_SIGMA * noise:.4g})" if noise else ""
+    return Learnable(
+        None,
+        0.0,
+        f"its press stops at dF {p.dF[-1]:.4g}, {short:.4g} short of the map's range "
+        f"0..{top:.4g}{within}: press it through the whole range",
+    )
 
 
-def covers(p: Press, top: float, noise: float = 0.0) -> bool:
-    """Whether the press reaches a map's top force (see :func:`shortfall`)."""
-    return shortfall(p, top, noise)[1]
+def extend(p: Press, top: float, noise: float) -> Press:
+    """The press with one point added at ``top``: where the straight-line least-squares fit
+    (ΔF on Δθ) over its points within ``EXTEND_SIGMA`` σ of its own top reaches ``top``
+    (its last segment's line where that band holds fewer than ``EXTEND_POINTS`` points or
+    the fit does not rise)."""
+    band = p.dF >= p.dF[-1] - EXTEND_SIGMA * noise
+    slope = 0.0
+    if np.count_nonzero(band) >= EXTEND_POINTS:
+        slope, icpt = np.polyfit(p.dtheta[band], p.dF[band], 1)
+        at = (top - icpt) / slope if slope > 0 else -np.inf
+    if not slope > 0 or not at > p.dtheta[-1]:
+        rise = (p.dF[-1] - p.dF[-2]) / (p.dtheta[-1] - p.dtheta[-2])
+        at = p.dtheta[-1] + (top - p.dF[-1]) / rise
+    return p._replace(
+        at=[*p.at, p.at[-1]],
+        dF=np.append(p.dF, top),
+        dtheta=np.append(p.dtheta, float(at)),
+    )
 
 
 def dtheta_at(p: Press, target_dF: float):

@@ -37,6 +37,7 @@ STREAM_COLUMNS = [
     "pressed",
     "learned",
     "learn_refused",
+    "extended_dF",
     "map_size",
     "status",
     "flags",

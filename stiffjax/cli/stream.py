@@ -21,7 +21,7 @@ import os
 import numpy as np
 
 from . import bags, inputs, mapfile, options, provenance, report
-from .errors import CliError, library_errors
+from .errors import CliError, library_errors, warn
 from .estimate import check_targets, warn_below_floor
 from .readings import dtheta_at, press_grid
 
@@ -121,7 +121,7 @@ def run(args) -> int:
         objs = inputs.stream_objects(path, args, noise, tmap, args.map, refused)
         if not objs:
             raise CliError(f"{path}: no object to stream: every press was refused (above).")
-        targets = check_stream(args, tmap, labels, objs)
+        targets, objs = check_stream(args, tmap, labels, objs)
         stream, learnable = as_stream(objs, targets, args.points)
         with library_errors(f"{path}: "):
             final, steps = options.jitted(grow_over_umbrals, **options.estimator_options(args))(
@@ -158,9 +158,10 @@ class _nolock:
         return False
 
 
-def check_stream(args, tmap, labels, objs) -> list[float]:
-    """Equal sample counts, the estimate's checks, and (with --out-map) no press of an object
-    the map has learned already -> the targets ΔF_T."""
+def check_stream(args, tmap, labels, objs):
+    """Equal sample counts, the estimate's checks, and (with --out-map) no press learned of
+    an object the map has already (skipped with a warning, ``--strict``: refused) -> the
+    targets ΔF_T and the objects."""
     samples = [o.samples for o in objs]
     n = len(samples[0].dF)
     for s in samples:
@@ -173,14 +174,17 @@ def check_stream(args, tmap, labels, objs) -> list[float]:
     targets = check_targets(args, tmap, samples, args.log)
     if args.out_map:
         known = {label: j for j, label in enumerate(labels) if label}
-        for o in objs:
+        for k, o in enumerate(objs):
             if o.press is not None and o.samples.label in known:
-                raise CliError(
-                    f"{args.log}: {o.press.at[0]}: object {o.samples.label!r} is already column "
-                    f"{known[o.samples.label]} of {args.map}: rename it, or drop its press (a "
-                    "column is learned once)."
+                why = (
+                    f"object {o.samples.label!r} is already column {known[o.samples.label]} of "
+                    f"{args.map}: rename it, or drop its press (a column is learned once)"
                 )
-    return targets
+                if args.strict:
+                    raise CliError(f"{args.log}: {o.press.at[0]}: {why}.")
+                warn(f"{args.log}: {o.press.at[0]}: {why} (not learned; --strict stops instead).")
+                objs[k] = o._replace(press=None, learn_refused=why, extended_dF=0.0)
+    return targets, objs
 
 
 def as_stream(objs, targets, points: int):
@@ -286,6 +290,7 @@ def tables(objs, targets, umbrals, steps, final, refused=()):
                     "pressed": o.record is not None or bool(o.learn_refused),
                     "learned": learned,
                     "learn_refused": learn_refused(o, novel, learned, status),
+                    "extended_dF": o.extended_dF if o.press is not None else None,
                     "map_size": int(steps.map_size[u_i, k]),
                     "status": status,
                     "flags": report.flags(status),

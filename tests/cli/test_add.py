@@ -88,7 +88,7 @@ def test_add_appends_the_columns_learn_gives(maps, tmp_path, capsys):
     )
 
 
-def test_refused_presses_leave_the_map_unchanged(maps, tmp_path, capsys):
+def test_strict_refuses_a_press_it_cannot_learn_leaving_the_map_unchanged(maps, tmp_path, capsys):
     d, train, novel = maps
     m = tmp_path / "map.npz"
     m.write_bytes((d / "map.npz").read_bytes())
@@ -100,8 +100,8 @@ def test_refused_presses_leave_the_map_unchanged(maps, tmp_path, capsys):
     write_curves(tmp_path / "many.csv", laws.training_objects(4))
     relabel(tmp_path / "many.csv", tmp_path / "many.csv", "more")
     cases = [
-        ("short.csv", "object 'new1': its press stops at dF", "short of the learned range 0..10"),
-        ("dup.csv", "object 'obj4' is already column 4 of", "rename it, or leave it out"),
+        ("short.csv", "object 'new1': its press stops at dF", "short of the map's range 0..10"),
+        ("dup.csv", "object 'obj4': already column 4 of", "rename it, or leave it out"),
         (
             "many.csv",
             "4 presses for 3 of 9 columns free in",
@@ -109,7 +109,8 @@ def test_refused_presses_leave_the_map_unchanged(maps, tmp_path, capsys):
         ),
     ]
     for name, what, fix in cases:
-        assert cli.main(["add", str(m), str(tmp_path / name)]) == cli.EXIT_BAD_INPUT
+        argv = ["add", str(m), str(tmp_path / name), "--strict"]
+        assert cli.main(argv) == cli.EXIT_BAD_INPUT
         err = capsys.readouterr().err
         assert (
             what in err
@@ -120,8 +121,46 @@ def test_refused_presses_leave_the_map_unchanged(maps, tmp_path, capsys):
         assert m.read_bytes() == before
     rows = [line.split(",") for line in (tmp_path / "short.csv").read_text().splitlines()[2:]]
     last = max(i for i, r in enumerate(rows) if r[0] == "new1") + 3  # its last row's line
-    assert cli.main(["add", str(m), str(tmp_path / "short.csv")]) == 2
+    assert cli.main(["add", str(m), str(tmp_path / "short.csv"), "--strict"]) == 2
     assert f"row {last}: object 'new1'" in capsys.readouterr().err
+    # more presses than room is refused without --strict too (the map's capacity, not a press)
+    assert cli.main(["add", str(m), str(tmp_path / "many.csv")]) == 2
+    assert m.read_bytes() == before
+
+
+def test_a_press_it_cannot_learn_is_skipped_the_others_added(maps, tmp_path, capsys):
+    """Without --strict: a short press and a label the map has are skipped, each with a warning
+    and a line saying why; the other presses become the columns learn gives them."""
+    d, train, novel = maps
+    m = tmp_path / "map.npz"
+    m.write_bytes((d / "map.npz").read_bytes())
+    write_curves(tmp_path / "mixed.csv", novel, stop={1: 7.0})
+    text = re.sub(r"\nobj(\d)", r"\nnew\1", (tmp_path / "mixed.csv").read_text())
+    (tmp_path / "mixed.csv").write_text(text.replace("new2,", "obj4,"))
+    capsys.readouterr()
+    assert cli.main(["add", str(m), str(tmp_path / "mixed.csv"), "--json"]) == 0
+    io = capsys.readouterr()
+    info = json.loads(io.out)
+    assert info["added"] == ["new0"] and info["size"] == 7
+    top = max(float(r.split(",")[1]) for r in text.splitlines() if r.startswith("new1,"))
+    assert [(s["label"], s["reason"].split(":")[0]) for s in info["skipped"]] == [
+        ("new1", f"its press stops at dF {top:.4g}, {10 - top:.4g} short of the map's range 0..10"),
+        ("obj4", "already column 4 of " + str(m)),
+    ]
+    warnings = io.err.strip().splitlines()
+    assert len(warnings) == 2 and all(
+        "(press skipped; --strict stops instead)" in w for w in warnings
+    )
+    # the added column is the one learning new0 with the training objects gives
+    write_curves(
+        tmp_path / "both.csv",
+        jax.tree_util.tree_map(lambda a, b: np.concatenate([a, b[:1]]), train, novel),
+    )
+    assert cli.main(["learn", str(tmp_path / "both.csv"), "--out", str(tmp_path / "ref.npz")]) == 0
+    got, ref = sj.load_map(m), sj.load_map(tmp_path / "ref.npz")
+    np.testing.assert_allclose(
+        np.asarray(got.z)[:, 6], np.asarray(ref.z)[:, 6], rtol=1e-6, atol=1e-7
+    )
 
 
 def test_interrupted_add_leaves_the_map_intact(maps, tmp_path, capsys, monkeypatch):

@@ -293,9 +293,10 @@ def test_bag_add_and_stream_learn_the_same_columns(learned, novel_bag, tmp_path,
     # a learned object's estimate is read from its own column: its measured press at F_T
     for r in rows:
         assert r["dtheta"] == pytest.approx(r["measured_dtheta"], rel=2e-3)
-    # adding the same bag again is refused: its presses are columns already
+    # adding the same bag again is refused: its presses are columns already (each skipped)
     assert cli.main(["add", str(added), str(bag), *f0]) == 2
-    assert "is already column 6 of" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "'session@" in err and ": already column 6 of" in err and "no press to add" in err
 
 
 def test_a_bag_read_again_is_read_from_its_files(training, tmp_path):
