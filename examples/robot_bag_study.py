@@ -58,17 +58,33 @@ def laws(rng, n: int):
     return out
 
 
+def stiff_laws(rng, n: int):
+    """``n`` stiff objects, F = k d + c d^3 reaching 10 N at d = 0.03 .. 0.06 (half to
+    three quarters of it the linear term's): ("stiff", k, c)."""
+    out = []
+    for _ in range(n):
+        d10, linear = float(rng.uniform(0.03, 0.06)), float(rng.uniform(0.5, 0.75))
+        out.append(("stiff", linear * 10.0 / d10, (1.0 - linear) * 10.0 / d10**3))
+    return out
+
+
 def force(law, d):
     family, p, q = law
     d = np.maximum(d, 0.0)
+    if family == "stiff":
+        return p * d + q * d**3
     return p * d**1.5 if family == "power" else p * np.expm1(q * d)
 
 
 def deformation(law, f):
     family, p, q = law
+    if family == "stiff":  # the real root of q d^3 + p d - f = 0 (Cardano; p, q > 0)
+        a, b = f / (2.0 * q), np.sqrt((f / (2.0 * q)) ** 2 + (p / (3.0 * q)) ** 3)
+        return np.cbrt(a + b) + np.cbrt(a - b)
     return (f / p) ** (2.0 / 3.0) if family == "power" else np.log1p(f / p) / q
 
 
+MIN_PRESS_S = 0.5  # a press through 1.2 x top lasts at least this long [s]
 CONTACT = 3.0  # the finger's position at first contact (each object placed there in turn) [mm]
 START = 2.5  # where each press starts, in free space
 
@@ -77,7 +93,9 @@ def session(objects, rng, sigma: float, top: float):
     """The robot pressing each object in turn: true time series of both joints and the force.
 
     Per object: rest 0.3 s at START, press in at SPEED until the *measured* force reads ``top``
-    (the controller reacts at that force reading), hold 0.3 s, retreat to START.  Returns
+    (the controller reacts at that force reading), hold 0.3 s, retreat to START.  A stiff object
+    (its deformation at 1.2 ``top`` below START's distance to contact) is approached at SPEED to
+    that deformation short of contact and pressed slower, in MIN_PRESS_S at least.  Returns
     ``(joint_t, finger, wrist, force_t, force)`` (seconds; mm; N) and, per object, the finger's
     position where its law reads F0 (the truth of the contact point).  ``top``: one force for
     every press, or one per object.
@@ -93,10 +111,17 @@ def session(objects, rng, sigma: float, top: float):
         t += 0.3
         knots_t.append(t)
         knots_x.append(START)
+        deep = deformation(law, top * 1.2)
+        start = max(START, CONTACT - deep)
+        if start > START:  # a stiff object: approach it at SPEED first
+            t += (start - START) / SPEED
+            knots_t.append(t)
+            knots_x.append(start)
+        reach = CONTACT + deep - start
+        speed = min(SPEED, reach / MIN_PRESS_S)
         t_first = phase + dt * np.ceil((t - phase) / dt)
-        reach = CONTACT + deformation(law, top * 1.2) - START
-        tt = t_first + dt * np.arange(int(reach / SPEED / dt) + 2)
-        xx = START + SPEED * (tt - t)
+        tt = t_first + dt * np.arange(int(reach / speed / dt) + 2)
+        xx = start + speed * (tt - t)
         measured = force(law, xx - CONTACT) + rng.normal(0.0, sigma, tt.shape)
         stop = int(np.argmax(measured >= top))
         t_stop, x_stop = float(tt[stop]), float(xx[stop])
@@ -168,14 +193,25 @@ def write_bag(path, series, rng):
 
 
 def write_bags(
-    out: str, seed: int, sigma: float = 0.02, top: float = 10.0, new: int = 8, again=None
+    out: str,
+    seed: int,
+    sigma: float = 0.02,
+    top: float = 10.0,
+    new: int = 8,
+    again=None,
+    stiff: int = 0,
 ):
     """``out/train_bag``, ``out/session_bag``; returns the truth: per session press its law and
     contact point, and the training laws.  ``again``: a seed for ``out/again_bag`` too, the
-    session's objects pressed once more (other noise, other clock jitter)."""
+    session's objects pressed once more (other noise, other clock jitter).  ``stiff``: that many
+    stiff objects (:func:`stiff_laws`, drawn apart: the others stay those of ``stiff=0``) after
+    the training objects and after the new ones."""
     rng = np.random.default_rng(seed)
     train = laws(rng, 8)
     fresh = laws(rng, new)
+    if stiff:
+        more = stiff_laws(np.random.default_rng([seed, 7]), 2 * stiff)
+        train, fresh = train + more[:stiff], fresh + more[stiff:]
     s_train, f0_train = session(train, rng, sigma, top)
     s_sess, f0_sess = session(train + fresh, rng, sigma, top)
     write_bag(os.path.join(out, "train_bag"), s_train, rng)
@@ -196,10 +232,24 @@ def run(argv):
     return rc, out.getvalue(), err.getvalue()
 
 
-def study(out: str, seed: int, sigma: float = 0.02, new: int = 8) -> dict:
+def coverage(rows, want) -> dict:
+    """How often each row's |Δθ_T - law| is within 2 of its ``dtheta_std`` (and within 1)."""
+    got = np.array([float(r["dtheta"]) for r in rows])
+    std = np.array([float(r["dtheta_std"]) for r in rows])
+    ratio = np.abs(got - want) / std
+    return {
+        "rows": len(rows),
+        "within_1_std": float(np.mean(ratio <= 1.0)),
+        "within_2_std": float(np.mean(ratio <= 2.0)),
+        "worst_error_over_std": float(np.max(ratio)),
+        "median_std_percent": float(np.median(std / want * 100.0)),
+    }
+
+
+def study(out: str, seed: int, sigma: float = 0.02, new: int = 8, stiff: int = 0) -> dict:
     """The bags of ``seed`` through the commands; the figures of one seed."""
     os.makedirs(out, exist_ok=True)
-    truth = write_bags(out, seed, sigma, new=new)
+    truth = write_bags(out, seed, sigma, new=new, stiff=stiff)
     m = os.path.join(out, "map.npz")
     train_bag, sess_bag = os.path.join(out, "train_bag"), os.path.join(out, "session_bag")
     learn = [
@@ -286,8 +336,30 @@ def study(out: str, seed: int, sigma: float = 0.02, new: int = 8) -> dict:
         "repressed_novel_at_suggested_u": novel_repressed,
         "novel_repressed_new_by_dp": novel_by_dp,
         "stream_at_u_learned": int(sum(r["learned"] == "true" for r in at_u)),
+        "dtheta_std_coverage": {
+            "estimate": coverage(est, want),
+            "stream_u0": coverage(u0, want),
+            "stiff_estimate": coverage(
+                [r for r, law in zip(est, truth["session"]) if law[0] == "stiff"],
+                np.array([w for w, law in zip(want, truth["session"]) if law[0] == "stiff"]),
+            )
+            if stiff
+            else None,
+        },
         "added": len(added["added"]),
         "extended": len(added["extended"]),
+    }
+
+
+def pooled(parts: list[dict]) -> dict:
+    """Coverage figures of several seeds, pooled over their rows."""
+    n = np.array([c["rows"] for c in parts], float)
+    return {
+        "rows": int(n.sum()),
+        "within_1_std": float(np.sum(n * [c["within_1_std"] for c in parts]) / n.sum()),
+        "within_2_std": float(np.sum(n * [c["within_2_std"] for c in parts]) / n.sum()),
+        "worst_error_over_std": max(c["worst_error_over_std"] for c in parts),
+        "median_std_percent_worst_seed": max(c["median_std_percent"] for c in parts),
     }
 
 
@@ -303,11 +375,18 @@ def main(argv=None) -> int:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--seeds", default=None, help="several: 0-5 or 0,3,7 (overrides --seed)")
     p.add_argument("--sigma", type=float, default=0.02, help="force noise std [N]")
+    p.add_argument(
+        "--stiff",
+        type=int,
+        default=0,
+        help="stiff objects (F = k d + c d^3, 10 N at 0.03-0.06 mm) added to each bag",
+    )
+    p.add_argument("--new", type=int, default=8, help="new objects in the session")
     p.add_argument("--out", default="results/robot_bag")
     args = p.parse_args(argv)
     results = []
     for s in seeds(args.seeds) if args.seeds else [args.seed]:
-        r = study(os.path.join(args.out, f"seed{s}"), s, args.sigma)
+        r = study(os.path.join(args.out, f"seed{s}"), s, args.sigma, args.new, args.stiff)
         results.append(r)
         print(json.dumps(r))
         sys.stdout.flush()
@@ -325,6 +404,11 @@ def main(argv=None) -> int:
                         r["repressed_novel_at_suggested_u"] for r in results
                     ),
                     "suggested_umbral_percent": [r["suggested_umbral_percent"] for r in results],
+                    "dtheta_std_coverage": {
+                        key: pooled([r["dtheta_std_coverage"][key] for r in results])
+                        for key in ("estimate", "stream_u0", "stiff_estimate")
+                        if results[0]["dtheta_std_coverage"][key]
+                    },
                 }
             )
         )

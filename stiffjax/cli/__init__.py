@@ -27,10 +27,12 @@ CSV files (a header row, comma-separated, ``#`` comment lines allowed):
   ``force`` column: that object's desired grasp force F_T [N], the same on
   all its rows, instead of ``--force``.  The output is then one row per
   object, in file order: CSV ``object,dtheta,dp,column,novel,status,flags,
-  theta0,theta0_std,theta_T,refused`` (status: the ``stiffjax.Status``
-  bitfield, 0 = ok; flags: its names joined by ``|``; theta0 and theta_T a
-  bag press's contact point and joint command; refused: why a press was
-  skipped; a non-finite value is empty, flagged non-finite)
+  theta0,theta0_std,theta_T,dtheta_std,refused`` (status: the
+  ``stiffjax.Status`` bitfield, 0 = ok; flags: its names joined by ``|``;
+  theta0 and theta_T a bag press's contact point and joint command;
+  dtheta_std: the standard deviation of dtheta from the readings' noise,
+  stiffjax.cli.uncertainty; refused: why a press was skipped; a
+  non-finite value is empty, flagged non-finite)
   or, with ``--json``, a list of the one-object JSON records plus ``object``.
 * ``log.csv`` (stream): the objects met one after another, columns
   ``object,kind,dF,dtheta`` and optionally ``force`` (as in samples.csv):
@@ -41,7 +43,7 @@ CSV files (a header row, comma-separated, ``#`` comment lines allowed):
   never learned).  The output is one row per object and U: CSV
   ``object,umbral,target_dF,dtheta,dp,column,novel,pressed,learned,
   learn_refused,extended_dF,map_size,status,flags,measured_dtheta,
-  error_percent,theta0,theta0_std,theta_T`` (measured_dtheta:
+  error_percent,theta0,theta0_std,theta_T,dtheta_std`` (measured_dtheta:
   the object's own press at the target, where it has one; error_percent:
   the estimate's error against it; learn_refused: why a pressed object was
   not learned; extended_dF: how far its press was extended to the map's

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import bags, inputs, mapfile, noise_dp, options, provenance, report
+from . import bags, inputs, mapfile, noise_dp, options, provenance, report, uncertainty
 from .errors import CliError, library_errors, warn
 from .tables import read_table
 
@@ -110,17 +110,43 @@ def run(args) -> int:
                 **options.estimator_options(args),
             )
         rec = report.record(e, args.umbral, targets[0])
+        (rec,) = with_std([rec], objs, targets, tmap, noise, args)
         if args.dp == "noise-aware":
             rec = noise_dp.reread(rec, tmap, one, noise)
         report.emit(args.out, report.one_object(rec, args.json))
         return 0
-    results = estimate_groups(args, tmap, objs, targets)
+    results = with_std(estimate_groups(args, tmap, objs, targets), objs, targets, tmap, noise, args)
     if args.dp == "noise-aware":
         results = [noise_dp.reread(r, tmap, s, noise) for r, s in zip(results, objs)]
     results += [{"refused": r.reason} for r in refused]  # after the estimated presses
     labels = [s.label for s in objs] + [r.label for r in refused]
     report.emit(args.out, report.objects(labels, results, args.json))
     return 0
+
+
+def with_std(results, objs, targets, tmap, noise: float, args) -> list:
+    """The records with ``dtheta_std`` (:mod:`stiffjax.cli.uncertainty`), one call per sample
+    count; a record without a finite Δθ_T keeps None."""
+    by_count = {}
+    for i, (r, s) in enumerate(zip(results, objs)):
+        if r.get("dtheta") is not None:
+            by_count.setdefault(len(s.dF), []).append(i)
+    out = list(results)
+    for idx in by_count.values():
+        std = uncertainty.dtheta_std(
+            tmap,
+            [objs[i].dF for i in idx],
+            [objs[i].dtheta for i in idx],
+            [targets[i] for i in idx],
+            [results[i]["column"] for i in idx],
+            noise,
+            [uncertainty.contact_std(objs[i]) for i in idx],
+            order=args.order,
+            generator=args.generator,
+        )
+        for i, v in zip(idx, std):
+            out[i] = {**results[i], "dtheta_std": report.finite(v)}
+    return out
 
 
 def warn_below_floor(args, prov, umbral: float) -> None:

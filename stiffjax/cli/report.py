@@ -13,8 +13,9 @@ from .errors import CliError, warn
 from .tables import csv_text
 
 # theta0: the joint's position at contact (a bag's press; empty for a CSV file), theta_T the
-# joint command theta0 + direction x dtheta; refused: why a press was skipped (its row is empty)
-CONTACT_COLUMNS = ["theta0", "theta0_std", "theta_T"]
+# joint command theta0 + direction x dtheta; dtheta_std the standard deviation of dtheta
+# (stiffjax.cli.uncertainty); refused: why a press was skipped (its row is empty)
+CONTACT_COLUMNS = ["theta0", "theta0_std", "theta_T", "dtheta_std"]
 OBJECT_COLUMNS = [
     "object",
     "dtheta",
@@ -103,6 +104,7 @@ def record(e, umbral: float, target: float, press=None) -> dict:
         "target_dF": target,
         "status": describe_status(status),
         **contact(press, dtheta),
+        "dtheta_std": None,
         "_status": status,
     }
 

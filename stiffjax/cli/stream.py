@@ -20,7 +20,7 @@ import os
 
 import numpy as np
 
-from . import bags, inputs, mapfile, options, provenance, report
+from . import bags, inputs, mapfile, options, provenance, report, uncertainty
 from .errors import CliError, library_errors, warn
 from .estimate import check_targets, warn_below_floor
 from .readings import dtheta_at, press_grid
@@ -128,7 +128,19 @@ def run(args) -> int:
                 tmap, stream, jnp.asarray(learnable), jnp.asarray(umbrals, jnp.float32)
             )
         final, steps = jax.device_get((final, steps))
-        rows, figure = tables(objs, targets, umbrals, steps, final, refused)
+        stds = [
+            stream_std(
+                args,
+                jax.tree_util.tree_map(lambda x: x[u_i], final),
+                objs,
+                targets,
+                steps,
+                u_i,
+                noise,
+            )
+            for u_i in range(len(umbrals))
+        ]
+        rows, figure = tables(objs, targets, umbrals, steps, final, refused, stds)
         if args.out_map:
             added = [o.samples.label for o, a in zip(objs, steps.added[0]) if a]
             one = jax.tree_util.tree_map(lambda x: x[0], final)
@@ -261,9 +273,26 @@ def grow_over_umbrals(tmap, stream, learnable, umbrals, **opts):
     return jax.vmap(lambda u: grow(tmap, stream, learnable, u, **opts))(umbrals)
 
 
-def tables(objs, targets, umbrals, steps, final, refused=()):
+def stream_std(args, tmap, objs, targets, steps, u_i: int, noise: float) -> np.ndarray:
+    """Each object's ``dtheta_std`` at U number ``u_i`` (:mod:`stiffjax.cli.uncertainty`):
+    its column read in ``tmap``, the map the stream ends with (columns are only appended, so
+    every column an object was estimated from is there as it was)."""
+    return uncertainty.dtheta_std(
+        tmap,
+        [o.samples.dF for o in objs],
+        [o.samples.dtheta for o in objs],
+        targets,
+        steps.column[u_i],
+        noise,
+        [uncertainty.contact_std(o.samples) for o in objs],
+        order=args.order,
+        generator=args.generator,
+    )
+
+
+def tables(objs, targets, umbrals, steps, final, refused=(), stds=None):
     """Per-object rows (object-major within each U, a refused press's row after the
-    objects) and the Fig. 6 rows."""
+    objects) and the Fig. 6 rows; ``stds[u][k]`` object k's ``dtheta_std`` at U number u."""
     rows, figure = [], []
     measured = [None if o.record is None else dtheta_at(o.record, t) for o, t in zip(objs, targets)]
     for u_i, u in enumerate(umbrals):
@@ -297,6 +326,9 @@ def tables(objs, targets, umbrals, steps, final, refused=()):
                     "measured_dtheta": m,
                     "error_percent": err,
                     **report.contact(o.samples.press or o.record, d),
+                    "dtheta_std": None
+                    if stds is None or d is None
+                    else report.finite(stds[u_i][k]),
                 }
             )
         for r in refused:

@@ -161,10 +161,12 @@ def _check_csv(out, labels, refs):
     assert [r["object"] for r in rows] == labels  # input order
     assert list(rows[0]) == [
         *["object", "dtheta", "dp", "column", "novel", "status", "flags"],
-        *["theta0", "theta0_std", "theta_T", "refused"],  # a bag's contact point; a skipped press
+        # a bag's contact point; Δθ_T's standard deviation; a skipped press
+        *["theta0", "theta0_std", "theta_T", "dtheta_std", "refused"],
     ]
     for r, e in zip(rows, refs):
         assert r["theta0"] == r["theta_T"] == r["refused"] == ""  # a CSV file: increments only
+        assert float(r["dtheta_std"]) == 0.0  # no --noise: exact readings
         assert float(r["dtheta"]) == pytest.approx(float(e.dtheta), rel=1e-5)
         assert float(r["dp"]) == pytest.approx(float(e.dp), rel=1e-5, abs=1e-6)
         assert int(r["column"]) == int(e.column) and r["novel"] == str(bool(e.novel)).lower()
@@ -380,6 +382,7 @@ def test_one_object_file_output_unchanged(learned, tmp_path, capsys):
         "theta0": None,  # a bag's press only: the joint's position at contact
         "theta0_std": None,
         "theta_T": None,
+        "dtheta_std": 0.0,  # no --noise: exact readings
     }
     capsys.readouterr()
     assert cli.main(["estimate", str(d / "map.npz"), str(s), "--force", "5"]) == 0
