@@ -6,11 +6,13 @@ The robot: a finger joint (``finger_joint``, mm) on a wrist (``wrist``, listed f
 its own sampling phase, its own transport latency and a jitter on every receive stamp (the bag
 time the commands read).  Each press approaches from free space at constant speed, presses until
 the *measured* force reads ``--top`` N (a force controller), holds, retreats, pauses.  The laws
-are F = k·d^1.5 and F = a·(e^{b·d} − 1) of the deformation d past first contact, so every
-object's true displacement is known: Δθ_T = d(F_T) − d(F0).
+are F = k·d^1.5 and F = a·(e^{b·d} − 1) of the deformation d past first contact, and with
+``--stiff N`` a stiff one, F = k·d + c·d³ reaching 10 N at d = 0.03-0.06 mm (pressed slower), so
+every object's true displacement is known: Δθ_T = d(F_T) − d(F0).
 
-Two bags: ``train`` (8 objects, 4 of each law) and ``session`` (the 8 training objects pressed
-again, then 8 new ones).  The commands, as docs/cli.md writes them::
+Two bags: ``train`` (8 objects, 4 of each law, then N stiff ones) and ``session`` (the training
+objects pressed again, then ``--new`` new ones and N new stiff ones).  The commands, as
+docs/cli.md writes them::
 
     stiffjax learn train_bag/ --out map.npz --joint-topic /joint_states --joint finger_joint \\
         --force-topic /wrench --axis z --contact-force 0.2 --noise 0.02
@@ -22,10 +24,13 @@ with U the suggested U ``learn`` prints.  The figures: refused honest presses (t
 others), the error of each Δθ_T against its law (stream at U = 0 learns every press and reads its
 own column; estimate of the re-pressed training objects reads theirs), the contact point's error
 against the law's, how many re-pressed training objects are novel at the suggested U, and how
-many re-pressed and new objects are novel under each ``--dp`` at U = 10 % and the suggested U::
+many re-pressed and new objects are novel under each ``--dp`` at U = 10 % and the suggested U,
+and how often a row's |Δθ_T − law| is within 1 and 2 of its ``dtheta_std`` (estimate, stream at
+U = 0, the stiff objects' estimates)::
 
     python examples/robot_bag_study.py --seed 0 --out results/robot_bag
-    python examples/robot_bag_study.py --seeds 0-5 --out results/robot_bag   # the table
+    python examples/robot_bag_study.py --seeds 0-5 --out results/robot_bag   # the DP table
+    python examples/robot_bag_study.py --seeds 0-5 --stiff 2 --new 4 --sigma 0.03 --out results/rb
 """
 
 from __future__ import annotations

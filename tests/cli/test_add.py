@@ -1,4 +1,4 @@
-"""``stiffjax add``: novel objects' presses become columns, all or nothing, atomically."""
+"""``stiffjax add``: novel objects' presses become columns, press by press, in one atomic write."""
 
 import json
 import multiprocessing
