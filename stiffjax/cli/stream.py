@@ -20,8 +20,8 @@ import os
 
 import numpy as np
 
-from . import bags, inputs, mapfile, options, provenance, report
-from .errors import CliError, library_errors
+from . import bags, inputs, mapfile, options, provenance, report, uncertainty
+from .errors import CliError, library_errors, warn
 from .estimate import check_targets, warn_below_floor
 from .readings import dtheta_at, press_grid
 
@@ -50,6 +50,7 @@ def add_parser(sub) -> None:
     )
     options.add_estimator(s)
     options.add_noise(s)
+    options.add_units(s)
     s.add_argument(
         "--points",
         type=int,
@@ -76,8 +77,9 @@ def add_parser(sub) -> None:
     options.add_bag(s, contact_force=False, samples=True)
 
 
-def check_flags(args) -> tuple[float, list[float]]:
-    """Flag values, before any file is read -> (noise std, U values)."""
+def check_flags(args, pre: bool = False) -> tuple[float, list[float]]:
+    """Flag values -> (noise std, U values); ``pre``: as given, before any file is read and
+    the map's reading settings are applied (:func:`options.check_bag`)."""
     options.check_estimator(args)
     umbrals = []
     for text in args.umbral.split(","):
@@ -96,7 +98,7 @@ def check_flags(args) -> tuple[float, list[float]]:
     options.check_order(args)
     options.check_points(args)
     noise = options.check_noise(args)
-    options.check_bag(args, args.log, bags.is_bag(args.log), noise)
+    options.check_bag(args, args.log, bags.is_bag(args.log), noise, pre=pre)
     options.check_bag_target(args, args.log, bags.is_bag(args.log))
     return noise, umbrals
 
@@ -105,7 +107,7 @@ def run(args) -> int:
     import jax
     import jax.numpy as jnp
 
-    check_flags(args)
+    check_flags(args, pre=True)
     prov = provenance.defaults(args, args.map, bags.is_bag(args.log))
     noise, umbrals = check_flags(args)
     # --out-map: the map is read, grown and written under the written map's lock
@@ -119,14 +121,26 @@ def run(args) -> int:
         objs = inputs.stream_objects(path, args, noise, tmap, args.map, refused)
         if not objs:
             raise CliError(f"{path}: no object to stream: every press was refused (above).")
-        targets = check_stream(args, tmap, labels, objs)
+        targets, objs = check_stream(args, tmap, labels, objs)
         stream, learnable = as_stream(objs, targets, args.points)
         with library_errors(f"{path}: "):
             final, steps = options.jitted(grow_over_umbrals, **options.estimator_options(args))(
                 tmap, stream, jnp.asarray(learnable), jnp.asarray(umbrals, jnp.float32)
             )
         final, steps = jax.device_get((final, steps))
-        rows, figure = tables(objs, targets, umbrals, steps, final, refused)
+        stds = [
+            stream_std(
+                args,
+                jax.tree_util.tree_map(lambda x: x[u_i], final),
+                objs,
+                targets,
+                steps,
+                u_i,
+                noise,
+            )
+            for u_i in range(len(umbrals))
+        ]
+        rows, figure = tables(objs, targets, umbrals, steps, final, refused, stds)
         if args.out_map:
             added = [o.samples.label for o, a in zip(objs, steps.added[0]) if a]
             one = jax.tree_util.tree_map(lambda x: x[0], final)
@@ -156,9 +170,10 @@ class _nolock:
         return False
 
 
-def check_stream(args, tmap, labels, objs) -> list[float]:
-    """Equal sample counts, the estimate's checks, and (with --out-map) no press of an object
-    the map has learned already -> the targets ΔF_T."""
+def check_stream(args, tmap, labels, objs):
+    """Equal sample counts, the estimate's checks, and (with --out-map) no press learned of
+    an object the map has already (skipped with a warning, ``--strict``: refused) -> the
+    targets ΔF_T and the objects."""
     samples = [o.samples for o in objs]
     n = len(samples[0].dF)
     for s in samples:
@@ -171,14 +186,17 @@ def check_stream(args, tmap, labels, objs) -> list[float]:
     targets = check_targets(args, tmap, samples, args.log)
     if args.out_map:
         known = {label: j for j, label in enumerate(labels) if label}
-        for o in objs:
+        for k, o in enumerate(objs):
             if o.press is not None and o.samples.label in known:
-                raise CliError(
-                    f"{args.log}: {o.press.at[0]}: object {o.samples.label!r} is already column "
-                    f"{known[o.samples.label]} of {args.map}: rename it, or drop its press (a "
-                    "column is learned once)."
+                why = (
+                    f"object {o.samples.label!r} is already column {known[o.samples.label]} of "
+                    f"{args.map}: rename it, or drop its press (a column is learned once)"
                 )
-    return targets
+                if args.strict:
+                    raise CliError(f"{args.log}: {o.press.at[0]}: {why}.")
+                warn(f"{args.log}: {o.press.at[0]}: {why} (not learned; --strict stops instead).")
+                objs[k] = o._replace(press=None, learn_refused=why, extended_dF=0.0)
+    return targets, objs
 
 
 def as_stream(objs, targets, points: int):
@@ -255,9 +273,26 @@ def grow_over_umbrals(tmap, stream, learnable, umbrals, **opts):
     return jax.vmap(lambda u: grow(tmap, stream, learnable, u, **opts))(umbrals)
 
 
-def tables(objs, targets, umbrals, steps, final, refused=()):
+def stream_std(args, tmap, objs, targets, steps, u_i: int, noise: float) -> np.ndarray:
+    """Each object's ``dtheta_std`` at U number ``u_i`` (:mod:`stiffjax.cli.uncertainty`):
+    its column read in ``tmap``, the map the stream ends with (columns are only appended, so
+    every column an object was estimated from is there as it was)."""
+    return uncertainty.dtheta_std(
+        tmap,
+        [o.samples.dF for o in objs],
+        [o.samples.dtheta for o in objs],
+        targets,
+        steps.column[u_i],
+        noise,
+        [uncertainty.contact_std(o.samples) for o in objs],
+        order=args.order,
+        generator=args.generator,
+    )
+
+
+def tables(objs, targets, umbrals, steps, final, refused=(), stds=None):
     """Per-object rows (object-major within each U, a refused press's row after the
-    objects) and the Fig. 6 rows."""
+    objects) and the Fig. 6 rows; ``stds[u][k]`` object k's ``dtheta_std`` at U number u."""
     rows, figure = [], []
     measured = [None if o.record is None else dtheta_at(o.record, t) for o, t in zip(objs, targets)]
     for u_i, u in enumerate(umbrals):
@@ -284,12 +319,16 @@ def tables(objs, targets, umbrals, steps, final, refused=()):
                     "pressed": o.record is not None or bool(o.learn_refused),
                     "learned": learned,
                     "learn_refused": learn_refused(o, novel, learned, status),
+                    "extended_dF": o.extended_dF if o.press is not None else None,
                     "map_size": int(steps.map_size[u_i, k]),
                     "status": status,
                     "flags": report.flags(status),
                     "measured_dtheta": m,
                     "error_percent": err,
                     **report.contact(o.samples.press or o.record, d),
+                    "dtheta_std": None
+                    if stds is None or d is None
+                    else report.finite(stds[u_i][k]),
                 }
             )
         for r in refused:
