@@ -7,7 +7,7 @@ VENV ?= .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: fig6 figures test lint bench clean
+.PHONY: fig6 figures test test-slow lint bench clean
 
 $(STAMP): pyproject.toml
 	$(PY) -m venv $(VENV)
@@ -23,7 +23,11 @@ figures: $(STAMP)
 
 # the suite's JAX compilation cache: .jax_cache/ (cold in a fresh clone, warm on a rerun)
 test: $(STAMP)
-	STIFFJAX_TEST_JAX_CACHE=$(CURDIR)/.jax_cache $(BIN)/python -m pytest $(ARGS)
+	STIFFJAX_TEST_JAX_CACHE=$(CURDIR)/.jax_cache $(BIN)/python -m pytest -m "not slow" $(ARGS)
+
+# the tests marked slow (minutes each on 2 cores: documented commands run small); CI runs them second
+test-slow: $(STAMP)
+	STIFFJAX_TEST_JAX_CACHE=$(CURDIR)/.jax_cache $(BIN)/python -m pytest -m slow $(ARGS)
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

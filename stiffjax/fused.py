@@ -43,7 +43,7 @@ from .types import Estimate, TopoMap
 
 FUSED_NORMS = ("training", "training_dtheta")
 # Default (block, col_tile, num_warps, layout) per input kind, measured on an
-# H100 at 3e7 objects (benchmarks/BENCHMARKS.md 2a-2a'').  Shared levels: the
+# H100 at 3e7 objects (benchmarks/ESTIMATOR.md).  Shared levels: the
 # fastest; the scan is pure arithmetic, narrow tiles keep more programs
 # resident.  Per-object rows, where each cell is a gather: the best worst case
 # over position-control samples and force samples passed per object.  Over

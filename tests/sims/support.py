@@ -9,7 +9,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from sims import program
+from sims import checks, program
 from stiffjax import laws
 from stiffjax.laws import Objects, displacement
 
@@ -81,7 +81,7 @@ def laws_refused():
     ):
         mp.setattr(laws, name, refuse)
     mp.setattr(program, "displacement", refuse)
-    mp.setattr(acquisition, "displacement", refuse)
+    mp.setattr(checks, "displacement", refuse)
     try:
         yield calls
     finally:
