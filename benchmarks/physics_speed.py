@@ -3,6 +3,7 @@
     python -m benchmarks.physics_speed --out DIR                     # CPU sizes
     python -m benchmarks.physics_speed --out DIR --size gpu          # GPU sizes
     python -m benchmarks.physics_speed --out DIR --sections raw,c    # some sections
+    python -m benchmarks.run physics-speed                           # as a suite
 
 Sections (``--sections``, comma-separated; each writes ``physics_speed.json`` as it ends, so
 a run stopped mid-way keeps what it measured):
@@ -12,9 +13,11 @@ a run stopped mid-way keeps what it measured):
   MuJoCo C ``mj_step`` through ``mujoco.rollout`` on one thread and on ``--threads``:
   object-steps per second, nothing else in the loop (the ceiling of any press program);
 * ``stages``: ``sims.acquire`` with held sensing on ``--objects`` pin beds of the three
-  families, timed per stage (contact search, the press, the settled truth): wall seconds,
-  object-steps needed (each object's own steps), slot-steps run (what the batch stepped,
-  finished objects' slots included) and their ratio, objects/s and object-steps/s;
+  families, once per ``--configs`` entry ``schedule:slots:jobs-per-call`` (the press program's
+  ``schedule``, ``chunk`` and ``batch``), timed per stage (contact search, the press, the
+  settled truth; :func:`sims.program.recording`): wall seconds, object-steps needed (each
+  object's own steps), slot-steps run (what the batch stepped, idle slots included) and their
+  ratio, objects/s and object-steps/s;
 * ``c``: the MuJoCo C twin (``sims.cpress.c_acquire``) doing the same work on the same
   objects on one thread and on ``--threads``, its steps per object against MJX's, and the
   C floor: the objects/s that C's raw step rate and those steps per object imply.

@@ -151,6 +151,37 @@ def physics(ctx):
     return [Row("physics suite outputs", "written" if done else "missing", "", "summary.json")]
 
 
+@suite(
+    "physics-speed",
+    "held pin-bed acquisitions: raw step rate against MuJoCo C, steps run/needed per stage, C twin",
+)
+def physics_speed(ctx):
+    size = "gpu" if ctx.gpu and ctx.full else "cpu"
+    args = ["-m", "benchmarks.physics_speed", "--out", ctx.scratch("ps"), "--size", size]
+    if not ctx.full:
+        args += ["--platforms", "finger", "--objects", "12", "--c-objects", "6"]
+    ctx.py(*args, timeout=ctx.pick(small=2400, cpu=3600, gpu=1500), label="physics speed")
+    res = ctx.keep(ctx.scratch("ps", "physics_speed.json"), "physics_speed", "json") or {}
+    rows = []
+    for plat, r in (res.get("raw") or {}).items():
+        best = max((x.get("object_steps_per_s", 0) for x in r.get("mjx", [])), default=0)
+        c = max((x["object_steps_per_s"] for x in r.get("c", [])), default=0)
+        rows.append(Row(f"{plat}: raw mjx.step, best", best, "object-steps/s", f"C {c:.3g}"))
+    for plat, r in (res.get("stages") or {}).items():
+        for cfg, v in r.items():
+            if isinstance(v, dict) and "objects_per_s" in v:
+                worst = max(x["run_per_needed"] for x in v["stages"].values())
+                rows.append(
+                    Row(
+                        f"{plat} {cfg}",
+                        v["objects_per_s"],
+                        "objects/s",
+                        f"run/needed <= {worst:.2f}",
+                    )
+                )
+    return rows
+
+
 @suite("estimator", "vmap(estimate) and the fused kernel by batch; stream sweep; agreement")
 def estimator(ctx):
     batches = ctx.pick(small="1,1000", cpu="1000,100000,1000000", gpu=GPU_BATCHES)
