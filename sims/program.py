@@ -297,8 +297,9 @@ def _run_pool(plat, jobs, shared, slots, per_call, max_blocks, pred):
 # A held press's step budget (held_budget): its stops, each its hold plus SETTLE_S to come to
 # rest, times BUDGET_MARGIN.  The stops: the largest level over stop_dF, a quarter more (the
 # slope that places the next stop lags a softening curve), the position samples and
-# STOP_RAMP more (the first stops grow from a small step by STOP_GROWTH).  Against the steps
-# held presses take (benchmarks.physics_speed, docs/simulation.md) the budget is >= 2x.
+# STOP_RAMP more (the first stops grow from a small step by STOP_GROWTH).  On 4,096 beds the
+# 99th percentile of the steps held presses took was 0.53-0.61x their budget
+# (docs/simulation.md, benchmarks/PHYSICS.md).
 SETTLE_S = 0.1
 STOP_RAMP = 8
 BUDGET_MARGIN = 1.5
