@@ -215,6 +215,8 @@ class Platform:
     schedule: str = "chunks"
     # jobs per compiled call of a sweep's one program (sweeps.rigs.Rig.one_program; 0: chunk)
     batch: int = 0
+    # physics: a press's stop not at rest this long [s] past its hold ends it (0: never)
+    stop_wait: float = 0.0
 
     @property
     def physics(self) -> bool:
@@ -465,7 +467,7 @@ def load(name: str, objects: str = "law", grid=(5, 5), **overrides) -> Platform:
     allowed = set(_DEFAULTS[name]) - {"joints_act", "joints_obj", "obj_gain"}
     allowed |= {"schedule", "batch"}
     if objects == "physics":
-        allowed |= {"timestep", "rest_speed"}
+        allowed |= {"timestep", "rest_speed", "stop_wait"}
     bad = set(overrides) - allowed
     if bad:
         fail(

@@ -293,16 +293,18 @@ def _step(
 # Held presses: the smallest and largest Δθ step between two stops, as
 # fractions of the stroke, and how much a step may grow from the last one.
 STOP_MIN, STOP_MAX, STOP_GROWTH = 2e-4, 0.05, 1.5
-# A press's stop (a held stop, the contact point) on its goal this long past its hold and still
-# not at rest will not settle: the press is flagged NOT_SETTLED and over instead of running to
-# its step budget (a stop settles within ~0.05 s of its hold; on an H100, 22 of 4,096 held
-# presses never came to rest and ran their whole budget).  A reach has its own budget.
-STOP_WAIT_S = 2.0
+# A press's stop (a held stop, the contact point) on its goal ``plat.stop_wait`` seconds past its
+# hold and still not at rest is taken as one that will not settle: the press is flagged
+# NOT_SETTLED and over instead of running to its step budget.  Off by default (0): on the
+# finger's CPU Fig. 6 at 24 x 3, 2 s ended 1-2 presses per seed that settled later (pins
+# jittering about the rest speed); on an H100, 22 of 4,096 held presses never came to rest.
+NO_WAIT = 2**30
 
 
 def stop_wait_steps(plat: Platform) -> int:
-    """:data:`STOP_WAIT_S` in steps of ``plat.dt``."""
-    return int(round(STOP_WAIT_S / plat.dt))
+    """``plat.stop_wait`` [s] in steps of ``plat.dt`` (no limit when it is 0)."""
+    wait = float(getattr(plat, "stop_wait", 0.0))
+    return int(round(wait / plat.dt)) if wait > 0 else NO_WAIT
 
 
 def _step_physics(
@@ -368,7 +370,7 @@ def _step_physics(
     f_set, m_set = f_acc / n_set - fc, fm_acc / n_set - fc  # settled true / read ΔF
     stall = jnp.where(stopping & ~still & plat.saturated(ctrl), rec.stall + 1, 0)
     stalled = stall >= plat.stall_steps
-    # a press's stop on its goal past its hold for STOP_WAIT_S, not at rest: it will not settle
+    # a press's stop on its goal past its hold for plat.stop_wait, not at rest: it will not settle
     unsettled = stopping & ~is_reach & ~settled & (held > job.hold + stop_wait_steps(plat))
 
     # ---- contact: the press has settled on the contact point

@@ -303,6 +303,9 @@ def _run_pool(plat, jobs, shared, slots, per_call, max_blocks, pred):
 SETTLE_S = 0.1
 STOP_RAMP = 8
 BUDGET_MARGIN = 1.5
+# ... and at least this many steps at 1 ms (every held press's budget before it followed from
+# the job), so no press that finished within it runs out now.
+HELD_BUDGET_MIN = 12000
 
 
 def held_budget(plat: Platform, jobs: PressJob) -> np.ndarray:
@@ -321,9 +324,9 @@ def bind_jobs(plat: Platform, jobs: PressJob) -> PressJob:
     """The jobs as ``plat`` runs them: a physics job's ``-1`` defaults of :func:`make_jobs`
     filled in: the family's hold (:data:`sims.scene.HOLD_S` in steps of ``plat.dt``, the one
     place a hold becomes steps) and the step budget, a held press's from its job
-    (:func:`held_budget`), a reach's or moving press's ``plat.moving_steps``; every budget
-    at most ``plat.max_steps``.  NumPy, host side; :func:`run` and
-    :func:`sims.cpress.c_run` call it."""
+    (:func:`held_budget`, at least :data:`HELD_BUDGET_MIN` steps at 1 ms), a reach's or
+    moving press's ``plat.moving_steps``; every budget at most ``plat.max_steps``.  NumPy,
+    host side; :func:`run` and :func:`sims.cpress.c_run` call it."""
     budget, hold = np.asarray(jobs.budget), np.asarray(jobs.hold)
     family = np.asarray(jobs.objs.family)
     fam_hold = np.zeros(family.shape, np.int32)
@@ -331,7 +334,8 @@ def bind_jobs(plat: Platform, jobs: PressJob) -> PressJob:
         fam_hold = np.where(family == code, int(round(seconds / plat.dt)), fam_hold)
     jobs = jobs._replace(hold=np.where(hold < 0, fam_hold, hold).astype(np.int32))
     held = (np.asarray(jobs.mode) == PRESS) & (np.asarray(jobs.sensing) == HELD)
-    derived = np.where(held, held_budget(plat, jobs), plat.moving_steps)
+    held_steps = np.maximum(held_budget(plat, jobs), HELD_BUDGET_MIN * (1e-3 / plat.dt))
+    derived = np.where(held, held_steps, plat.moving_steps)
     budget = np.where(budget < 0, derived, budget)
     return jobs._replace(budget=np.minimum(budget, plat.max_steps).astype(np.int32))
 

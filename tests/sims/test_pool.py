@@ -64,19 +64,21 @@ def test_pool_padding_never_runs_and_order_does_not_matter(gripper, law_jobs):
 def test_held_budget_follows_from_the_job_by_hand():
     """A held 32-point press to 10 N (stop_dF = 10/32 N) with 3 position samples, at 1 ms:
     ceil(1.25 * 32) + 3 + 8 + 1 = 52 stops, each its hold plus 100 steps, times 1.5: foam
-    and layered (no hold) 7,800 steps, viscoelastic (200 steps) 23,400; a reach or moving
-    press the platform's moving budget."""
+    and layered (no hold) 7,800 steps, raised to the 12,000 floor, viscoelastic (200 steps)
+    23,400; a reach or moving press the platform's moving budget; max_steps caps them all."""
     plat = sims.load("finger", objects="physics", chunk=N, grid=GRID)
     beds = physical.training_objects(3, grid=GRID)  # foam, layered, viscoelastic
     held = program.make_jobs(
         beds, jax.random.PRNGKey(0), levels=CURVE, n_pos=3, theta0=np.zeros(3),
         sensing=program.HELD,
     )  # fmt: skip
-    np.testing.assert_array_equal(program.bind_jobs(plat, held).budget, [7800, 7800, 23400])
+    np.testing.assert_array_equal(program.bind_jobs(plat, held).budget, [12000, 12000, 23400])
+    bound = program.bind_jobs(plat, held)
+    np.testing.assert_array_equal(program.held_budget(plat, bound), [7800, 7800, 23400])
     moving = program.make_jobs(beds, jax.random.PRNGKey(0), levels=CURVE, theta0=np.zeros(3))
     np.testing.assert_array_equal(program.bind_jobs(plat, moving).budget, plat.moving_steps)
     capped = sims.load("finger", objects="physics", chunk=N, grid=GRID, max_steps=9000)
-    np.testing.assert_array_equal(program.bind_jobs(capped, held).budget, [7800, 7800, 9000])
+    np.testing.assert_array_equal(program.bind_jobs(capped, held).budget, [9000, 9000, 9000])
 
 
 def test_held_presses_finish_well_inside_their_budget(phys_plat, beds):
