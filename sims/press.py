@@ -295,9 +295,10 @@ def _step(
 STOP_MIN, STOP_MAX, STOP_GROWTH = 2e-4, 0.05, 1.5
 # A press's stop (a held stop, the contact point) on its goal ``plat.stop_wait`` seconds past its
 # hold and still not at rest is taken as one that will not settle: the press is flagged
-# NOT_SETTLED and over instead of running to its step budget.  Off by default (0): on the
-# finger's CPU Fig. 6 at 24 x 3, 2 s ended 1-2 presses per seed that settled later (pins
-# jittering about the rest speed); on an H100, 22 of 4,096 held presses never came to rest.
+# NOT_SETTLED and over instead of running to its step budget.  Off by default (0) until
+# measured on a GPU: on an H100, 22 of 4,096 held presses never came to rest, and 1 s (on
+# reaches too) pressed 98.6 % of the beds through against 99.3 %; at 2 s the finger's CPU
+# Fig. 6 at 24 x 3 is unchanged.
 NO_WAIT = 2**30
 
 
