@@ -122,6 +122,25 @@ LONGEST_FIRST = (
 )
 
 
+# The minutes-long part of the suite (``slow``: ``make test-slow``, CI's second job): the pin-bed
+# programs (tests/sims' ``physics`` and ``physics_gripper`` groups: MJX against MuJoCo C, the
+# settled truth, the physics grasps), the multi-device and multi-process sweeps, the tuning and
+# baselines studies, and the whole-script runs below; the cold ``--durations`` of the suite put
+# them at about half of its worker time.
+SLOW_GROUPS = ("physics", "physics_gripper", "multi_device", "tune", "baseline")
+SLOW_MODULES = tuple(
+    os.path.join(*p.split("/"))
+    for p in (
+        "sweeps/test_umbral_physics.py",
+        "sweeps/test_figures.py",
+        "sweeps/test_grasp_study.py",
+        "sweeps/test_umbral_mjx.py",
+        "cli/test_uncertainty.py",
+        "cli/test_docs.py",
+    )
+)
+
+
 @pytest.hookimpl(tryfirst=True)
 def pytest_collection_modifyitems(config, items):
     """Mark every test with its xdist group: its own mark, GROUPS, tests/cli/ as one (its
@@ -139,6 +158,9 @@ def pytest_collection_modifyitems(config, items):
             group = group_of.get(rel, "cli" if rel.startswith("cli" + os.sep) else rel)
             item.add_marker(pytest.mark.xdist_group(group))
         groups.append(group)
+        rel = os.path.relpath(str(item.path), here)
+        if group in SLOW_GROUPS or rel in SLOW_MODULES:
+            item.add_marker(pytest.mark.slow)
     rank = {g: i for i, g in enumerate(LONGEST_FIRST)}
     first = {}
     for i, g in enumerate(groups):
