@@ -406,15 +406,18 @@ def memory(ctx):
     ]
 
 
-@suite("tests", "the test suite, cold (empty compilation cache), wall time")
+@suite("tests", "the test suite, cold (empty compilation cache), wall time: make test, then slow")
 def tests(ctx):
-    env = {"STIFFJAX_JAX_CACHE": ctx.scratch("jc")}
-    args = ("-m", "pytest", "-q", "-p", "no:cacheprovider")
-    d = ctx.py(*args, timeout=1800, env=env, label="pytest -q, empty compilation cache")
-    closing = [ln for ln in d.output.splitlines() if re.search(r"\d+ (passed|failed)", ln)]
-    summary = closing[-1].strip("= ") if closing else ""
-    res = dict(rc=d.rc, wall_s=d.wall_s, summary=summary, meta=ctx.meta)
+    res, rows = {"meta": ctx.meta}, []
+    for part, marker in (("main", "not slow"), ("slow", "slow")):
+        env = {"STIFFJAX_JAX_CACHE": ctx.scratch(f"jc_{part}")}
+        args = ("-m", "pytest", "-q", "-p", "no:cacheprovider", "-m", marker)
+        d = ctx.py(*args, timeout=1800, env=env, label=f"pytest -m '{marker}', empty cache")
+        closing = [ln for ln in d.output.splitlines() if re.search(r"\d+ (passed|failed)", ln)]
+        summary = closing[-1].strip("= ") if closing else ""
+        res[part] = dict(rc=d.rc, wall_s=d.wall_s, summary=summary)
+        rows.append(Row(f"pytest -m '{marker}', cold", d.wall_s, "s", summary))
     path = ctx.scratch("tests.json")
     Path(path).write_text(json.dumps(res, indent=1))
     ctx.keep(path, "tests", "json")
-    return [Row("pytest, cold", d.wall_s, "s", res["summary"])]
+    return rows
