@@ -125,8 +125,9 @@ LONGEST_FIRST = (
 # The minutes-long part of the suite (``slow``: ``make test-slow``, CI's second job): the pin-bed
 # programs (tests/sims' ``physics`` and ``physics_gripper`` groups: MJX against MuJoCo C, the
 # settled truth, the physics grasps), the multi-device and multi-process sweeps, the tuning and
-# baselines studies, and the whole-script runs below; the cold ``--durations`` of the suite put
-# them at about half of its worker time.
+# baselines studies, the whole-script runs, the closed loops and the fused kernel in Pallas'
+# interpreter below; the cold ``--durations`` of the suite put them at over half of its worker
+# time.
 SLOW_GROUPS = ("physics", "physics_gripper", "multi_device", "tune", "baseline")
 SLOW_MODULES = tuple(
     os.path.join(*p.split("/"))
@@ -137,6 +138,12 @@ SLOW_MODULES = tuple(
         "sweeps/test_umbral_mjx.py",
         "cli/test_uncertainty.py",
         "cli/test_docs.py",
+        "test_fused.py",
+        "test_pipeline.py",
+        "sims/test_force_channel.py",
+        "sims/test_grasp.py",
+        "sims/test_vam_learning.py",
+        "sweeps/test_stream_sweep.py",
     )
 )
 
