@@ -199,7 +199,10 @@ def run(
         jobs = bind_jobs(plat, jobs)
     schedule = _schedule(plat, jobs, schedule)
     chunk, per_call, max_blocks = call_shape(plat, n, chunk, max_steps, batch)
-    pred = np.asarray(predicted_steps(plat, jobs)) if n > 1 else np.zeros(n)
+
+    def pred():  # the schedule's sort key, computed only where it orders anything
+        return np.asarray(predicted_steps(plat, jobs))
+
     if schedule == "pool":
         out, info = _run_pool(plat, jobs, shared, chunk, per_call, max_blocks, pred)
     else:
@@ -246,7 +249,7 @@ def _run_chunks(plat, jobs, shared, chunk, per_call, max_blocks, pred):
     # the schedule depends on it, never a result).
     order = np.arange(n)
     if n > chunk:
-        order = np.argsort(pred, kind="stable")
+        order = np.argsort(pred(), kind="stable")
     # Sorting, padding (copies of the last job) and splitting are host-side
     # NumPy indexing: eager device ops would compile one small program per
     # op and shape.
@@ -272,7 +275,7 @@ def _run_pool(plat, jobs, shared, slots, per_call, max_blocks, pred):
     n_calls = -(-n // per_call)
     # Longest first (the last blocks then run few idle slots); with several calls each
     # takes every n_calls-th job of that order, so every call gets long and short ones.
-    order = np.argsort(-np.asarray(pred), kind="stable") if n > 1 else np.arange(n)
+    order = np.argsort(-pred(), kind="stable") if n > 1 else np.arange(n)
     parts = [order[k::n_calls] for k in range(n_calls)]
     program = compiled(plat, slots, max_blocks, "pool")
     outs = []
