@@ -74,7 +74,7 @@ def run_pool(
     Returns:
       ``(PressResult [J], PoolStats)``; rows past ``n_jobs`` are unspecified.
     """
-    n_total = int(jax.tree_util.tree_leaves(jobs.mode)[0].shape[0])
+    n_total = int(jobs.mode.shape[0])
     n_jobs = jnp.minimum(jnp.asarray(n_jobs, jnp.int32), n_total)
     starts = jax.vmap(functools.partial(start, plat))
     steps = jax.vmap(functools.partial(advance, plat, shared, n=BLOCK))
