@@ -84,6 +84,9 @@ import numpy as np
 from stiffjax import laws
 
 from . import scene
+from .impl import IMPLS
+from .impl import make_data as impl_make_data
+from .impl import put_model as impl_put_model
 from .objects import fail
 from .physical import check_grid
 from .scene import object_model
@@ -217,6 +220,8 @@ class Platform:
     batch: int = 0
     # physics: a press's stop not at rest this long [s] past its hold ends it (0: never)
     stop_wait: float = 0.0
+    # physics: the MJX implementation the press program steps ("jax" or "warp": sims.impl)
+    impl: str = "jax"
 
     @property
     def physics(self) -> bool:
@@ -424,7 +429,7 @@ def _load_cached(name: str, overrides: tuple, objects: str = "law", grid: tuple 
     return Platform(
         name=name,
         mj_model=mj,
-        model=mjx.put_model(mj),
+        model=impl_put_model(mjx, mj, cfg.get("impl", "jax")),
         dt=float(mj.opt.timestep),
         kd=kd,
         qpos_act=tuple(int(mj.joint(j).qposadr[0]) for j in ja),
@@ -467,7 +472,7 @@ def load(name: str, objects: str = "law", grid=(5, 5), **overrides) -> Platform:
     allowed = set(_DEFAULTS[name]) - {"joints_act", "joints_obj", "obj_gain"}
     allowed |= {"schedule", "batch"}
     if objects == "physics":
-        allowed |= {"timestep", "rest_speed", "stop_wait"}
+        allowed |= {"timestep", "rest_speed", "stop_wait", "impl"}
     bad = set(overrides) - allowed
     if bad:
         fail(
@@ -476,8 +481,13 @@ def load(name: str, objects: str = "law", grid=(5, 5), **overrides) -> Platform:
         )
     if "schedule" in overrides and overrides["schedule"] not in ("chunks", "pool"):
         fail(f"schedule must be 'chunks' or 'pool', got {overrides['schedule']!r}.")
+    if "impl" in overrides:
+        if overrides["impl"] not in IMPLS:
+            fail(f"impl must be one of {IMPLS}, got {overrides['impl']!r}.")
+        if overrides["impl"] == "warp" and overrides.get("schedule", "pool") != "pool":
+            fail("impl='warp' runs the pool schedule only (sims.impl): drop schedule='chunks'.")
     for k, v in overrides.items():
-        if k == "schedule":
+        if k in ("schedule", "impl"):
             continue
         if not np.isfinite(v) or v <= 0 and k not in ("co_contraction",):
             fail(f"platform setting {k} must be finite and positive, got {v!r}.")
@@ -561,7 +571,10 @@ def initial_data(plat: Platform, speed=None):
     accelerating start would add m·a to the first, smallest forces).
     """
     _, mjx = _import_mjx()
-    d = mjx.make_data(plat.model)
+    if plat.impl == "warp":  # one world's Data (the pool joins a batch's contact arrays)
+        d = impl_make_data(mjx, plat.mj_model, 1)
+    else:
+        d = mjx.make_data(plat.model)
     v = (plat.press_speed if speed is None else speed) / plat.scale  # model units / s
     # Pads start 10 nm into the object (a few mN): the contact is in the
     # solver from the first step, so the face cannot coast ahead of the pad.

@@ -25,7 +25,8 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
-from .platforms import Platform
+from .impl import make_data, state_split
+from .platforms import Platform, _import_mjx
 from .press import BLOCK, advance, finished, result, start
 from .types import PressJob, PressResult, PressShared
 
@@ -84,6 +85,10 @@ def run_pool(
     slot_job = jnp.arange(slots, dtype=jnp.int32)  # the job each slot runs
     job = _take(jobs, jnp.minimum(slot_job, n_total - 1))
     d, rec = starts(job)
+    # the loop carries the slots' per-world state; a Warp Data's contact arrays are shared by
+    # the slots (sized for all of them) and rebuilt every step (sims.impl)
+    template = make_data(_import_mjx()[1], plat.mj_model, slots) if plat.impl == "warp" else d
+    split, join = state_split(template)
     active = slot_job < n_jobs
     out = jax.tree_util.tree_map(
         lambda s: jnp.zeros((n_total,) + s.shape[1:], s.dtype),
@@ -91,7 +96,7 @@ def run_pool(
     )
     state = (
         job,
-        d,
+        split(d),
         rec,
         slot_job,
         active,
@@ -104,8 +109,9 @@ def run_pool(
         return jnp.any(state[4])
 
     def body(state):
-        job, d, rec, slot_job, active, nxt, out, stats = state
-        d, rec = steps(job, d, rec)
+        job, own, rec, slot_job, active, nxt, out, stats = state
+        d, rec = steps(job, join(own), rec)
+        own = split(d)
         stats = PoolStats(stats.blocks + 1, stats.busy + jnp.sum(active, dtype=jnp.int32))
         done = active & over(job, rec)
         # the finished slots' results (the others write past the end: dropped)
@@ -117,22 +123,22 @@ def run_pool(
         take = done & (new_job < n_jobs)
 
         def refill(args):
-            job, d, rec, slot_job = args
+            job, own, rec, slot_job = args
             job_n = _take(jobs, jnp.clip(new_job, 0, n_total - 1))
             d_n, rec_n = starts(job_n)
             return (
                 _where(take, job_n, job),
-                _where(take, d_n, d),
+                _where(take, split(d_n), own),
                 _where(take, rec_n, rec),
                 jnp.where(take, new_job, slot_job),
             )
 
-        job, d, rec, slot_job = jax.lax.cond(
-            jnp.any(take), refill, lambda a: a, (job, d, rec, slot_job)
+        job, own, rec, slot_job = jax.lax.cond(
+            jnp.any(take), refill, lambda a: a, (job, own, rec, slot_job)
         )
         active = (active & ~done) | take
         nxt = nxt + jnp.sum(done, dtype=jnp.int32)
-        return job, d, rec, slot_job, active, nxt, out, stats
+        return job, own, rec, slot_job, active, nxt, out, stats
 
     state = jax.lax.while_loop(cond, body, state)
     return state[6], state[7]

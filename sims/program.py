@@ -129,7 +129,9 @@ def compiled(plat: Platform, chunk: int, max_blocks: int, schedule: str = "chunk
         result_type = PressResult
     # the trace (seconds of Python per process) is kept next to the compile cache
     key = (platform_key(plat), chunk, max_blocks, schedule)
-    return TracedProgram(jax.jit(run), result_type, key)
+    # a Warp program's FFI calls do not export: it is traced in each process
+    store = getattr(plat, "impl", "jax") == "jax"
+    return TracedProgram(jax.jit(run), result_type, key, store=store)
 
 
 class Recorder:
@@ -233,6 +235,12 @@ def _schedule(plat: Platform, jobs: PressJob, schedule) -> str:
         isinstance(x, jax.Array) and len(x.sharding.device_set) > 1
         for x in jax.tree_util.tree_leaves(jobs)
     )
+    impl = getattr(plat, "impl", "jax")
+    if impl == "warp" and (sharded or schedule != "pool"):
+        raise ValueError(
+            "impl='warp' runs the pool schedule on one device only (sims.impl): "
+            + ("gather the jobs onto one device." if sharded else "use schedule='pool'.")
+        )
     # jobs split over several devices: each device's chunks (a pool would gather across them)
     return "chunks" if sharded else schedule
 

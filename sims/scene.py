@@ -307,4 +307,8 @@ def object_model(plat, objs: PhysicsObjects):
     field is shared, so a batch of different objects runs as one program.
     """
     fields = model_fields(plat.layout, base_fields(plat.model), objs, jnp)
+    if getattr(plat, "impl", "jax") == "warp":  # Warp's broadphase box of the pad (sims.impl)
+        from .impl import pad_aabb
+
+        fields["geom_aabb"] = pad_aabb(plat.model.geom_aabb, plat.layout.pad_geom, objs.pad_radius)
     return plat.model.tree_replace(fields)

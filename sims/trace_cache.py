@@ -95,14 +95,16 @@ class TracedProgram:
       result_type: the NamedTuple type of the result (flat: arrays only).
       key: hashable description of everything static in ``jitted`` besides
         the sources (platform constants, sizes).
+      store: False: never stored (a program ``jax.export`` cannot serialize).
 
     Threads: call it and :meth:`precompile` from one thread (the caller's);
     only the XLA compile runs in the background, so ``_calls`` is written by
     that thread alone.
     """
 
-    def __init__(self, jitted, result_type, key):
+    def __init__(self, jitted, result_type, key, store=True):
         self.jitted, self.result_type, self.key = jitted, result_type, key
+        self.store = store
         self._calls = {}  # argument signature -> a jitted flat callable
         self._pending = {}  # argument signature -> Future of a background precompile
         self._lock = threading.Lock()
@@ -121,7 +123,7 @@ class TracedProgram:
             # than compile the same program twice (its failure, if any, is
             # left to this call to raise again in the foreground)
             concurrent.futures.wait([pending])
-        folder = _folder()
+        folder = _folder() if self.store else None
         if folder is None:
             return self.jitted(*args)
         call = self._calls.get(sig)
@@ -149,7 +151,7 @@ class TracedProgram:
         with self._lock:
             if sig in self._pending:
                 return self._pending[sig]
-            folder = _folder()
+            folder = _folder() if self.store else None
             call = False
             if folder is not None:
                 call = self._calls.get(sig)

@@ -141,6 +141,7 @@ SLOW_MODULES = tuple(
         "test_fused.py",
         "test_pipeline.py",
         "sims/test_force_channel.py",
+        "sims/test_impl.py",
         "sims/test_grasp.py",
         "sims/test_vam_learning.py",
         "sweeps/test_stream_sweep.py",

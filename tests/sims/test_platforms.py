@@ -64,3 +64,19 @@ def test_unknown_platforms_and_settings_are_refused():
         sims.load("finger", objects="physics", grid=(2, 2))
     with pytest.raises(ValueError, match="objects must be"):
         sims.load("finger", objects="jelly")
+
+
+def test_mjx_implementation_choices_are_checked_before_anything_loads():
+    """sims.impl: an unknown impl, Warp on the chunked schedule and an impl for law objects are
+    refused by name; without warp-lang, impl="warp" says how to install it."""
+    with pytest.raises(ValueError, match="impl must be one of"):
+        sims.load("finger", objects="physics", impl="cuda")
+    with pytest.raises(ValueError, match="pool schedule only"):
+        sims.load("finger", objects="physics", impl="warp", schedule="chunks")
+    with pytest.raises(ValueError, match="unknown platform setting"):
+        sims.load("finger", impl="warp")
+    try:
+        import warp  # noqa: F401
+    except ImportError:
+        with pytest.raises(ValueError, match="pip install warp-lang"):
+            sims.load("finger", objects="physics", impl="warp")

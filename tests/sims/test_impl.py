@@ -1,0 +1,48 @@
+"""sims.impl: the press program stepped by MJX's Warp implementation gives the JAX program's held
+curves, samples and ground truth on the same pin beds, and MuJoCo C (float64) reaches its ground
+truth's force.  Needs warp-lang (``pip install warp-lang``; MuJoCo Warp runs on Warp's CPU
+device): skipped without it."""
+
+import jax
+import numpy as np
+import pytest
+
+import sims
+from sims import cpress, physical
+from stiffjax.sensor import IDEAL
+
+from .support import GRID, TARGET
+
+warp = pytest.importorskip("warp")
+
+TOP = 6.0  # a held press to 6 N in 8 rows, 3 force samples, truth at TARGET
+
+
+def _acquire(plat, objs):
+    return sims.acquire(
+        plat, objs, max_force=TOP, points=8, sensor=IDEAL, sensing="held", batch=len(objs.family)
+    )
+
+
+@pytest.mark.parametrize("name", ["finger", "gripper"])
+def test_warp_press_program_matches_jax_and_mujoco_c(name):
+    """Six beds of the three families (the gripper's pads of different radii: Warp's
+    broadphase box follows each object's pad, sims.impl.pad_aabb).  Both programs float32:
+    every Δθ within 0.5 % of the curve's span (measured: 3e-4 finger, 9e-4 gripper), the same
+    statuses; the C reach of Warp's truth settles at the target force within 1 %."""
+    objs = physical.sample_beds(jax.random.PRNGKey(3), 6, grid=GRID)
+    ref_plat = sims.load(name, objects="physics", grid=GRID, chunk=3)
+    warp_plat = sims.load(name, objects="physics", grid=GRID, chunk=3, impl="warp")
+    ref, got = _acquire(ref_plat, objs), _acquire(warp_plat, objs)
+    np.testing.assert_array_equal(got.status, ref.status)
+    assert np.all(ref.status == 0), ref.status
+    span = ref.curves_dtheta[:, -1:]
+    for field in ("curves_dtheta", "samples_dtheta", "truth_dtheta"):
+        a, b = getattr(got, field), getattr(ref, field)
+        rel = np.abs(a - b) / (span if a.ndim == 2 else span[:, 0])
+        assert np.max(rel) < 5e-3, (field, rel)
+    np.testing.assert_array_equal(got.curves_dF, ref.curves_dF)
+    eng = cpress.Engine(ref_plat, 6, nthread=1)
+    force, status = cpress.c_reach(eng, objs, got.truth_dtheta)
+    assert np.all(status == 0), status
+    np.testing.assert_allclose(force, TARGET, rtol=0.01)
