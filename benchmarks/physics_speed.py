@@ -13,11 +13,11 @@ a run stopped mid-way keeps what it measured):
   MuJoCo C ``mj_step`` through ``mujoco.rollout`` on one thread and on ``--threads``:
   object-steps per second, nothing else in the loop (the ceiling of any press program);
 * ``stages``: ``sims.acquire`` with held sensing on ``--objects`` pin beds of the three
-  families, once per ``--configs`` entry ``schedule:slots:jobs-per-call`` (the press program's
-  ``schedule``, ``chunk`` and ``batch``), timed per stage (contact search, the press, the
-  settled truth; :func:`sims.program.recording`): wall seconds, object-steps needed (each
-  object's own steps), slot-steps run (what the batch stepped, idle slots included) and their
-  ratio, objects/s and object-steps/s;
+  families, once per ``--configs`` entry ``schedule:slots:jobs-per-call[:impl]`` (the press
+  program's ``schedule``, ``chunk``, ``batch`` and MJX ``impl``, :mod:`sims.impl`), timed
+  per stage (contact search, the press, the settled truth; :func:`sims.program.recording`):
+  wall seconds, object-steps needed (each object's own steps), slot-steps run (what the
+  batch stepped, idle slots included) and their ratio, objects/s and object-steps/s;
 * ``c``: the MuJoCo C twin (``sims.cpress.c_acquire``) doing the same work on the same
   objects on one thread and on ``--threads``, its steps per object against MJX's, and the
   C floor: the objects/s that C's raw step rate and those steps per object imply.
@@ -71,7 +71,9 @@ def build_parser():
     p.add_argument("--raw-steps", type=int, default=None, help="timed steps per call")
     p.add_argument("--objects", type=int, default=None, help="stages: pin beds acquired")
     p.add_argument(
-        "--configs", default=None, help="stages: schedule:slots:jobs-per-call, comma-separated"
+        "--configs",
+        default=None,
+        help="stages: schedule:slots:jobs-per-call[:impl], comma-separated (impl jax or warp)",
     )
     p.add_argument("--threads", type=int, default=None, help="MuJoCo C threads (0: all)")
     p.add_argument("--c-objects", type=int, default=None, help="c: objects the C twin presses")
@@ -251,10 +253,11 @@ def _stage_config(args, plat, cfg, policy, objs, acquisition, log):
     import sims
     from sims import program
 
-    sched, slots, batch = cfg.split(":")
+    sched, slots, batch, *impl = cfg.split(":")
+    extra = {"impl": impl[0]} if impl and impl[0] != "jax" else {}
     p = sims.load(
         plat.name, objects="physics", grid=plat.grid, schedule=sched, chunk=int(slots),
-        batch=int(batch),
+        batch=int(batch), **extra,
     )  # fmt: skip
     t = time.perf_counter()
     program.precompile(p, int(batch)).result()

@@ -70,6 +70,7 @@ def build_parser() -> argparse.ArgumentParser:
         "targets",
         "train",
         "sensing",
+        "impl",
         "rows",
         "points",
         "plot",
@@ -204,7 +205,7 @@ def run(args) -> list[dict]:
     check_args(args)
     # MJX: every press of the study runs as calls of one program shape.
     plat = rigs.load_rig(
-        args.platform, args.train_fams + args.test_fams, args.sensing
+        args.platform, args.train_fams + args.test_fams, args.sensing, args.impl
     ).one_program()
     common.enable_compilation_cache()
     t0 = time.time()

@@ -531,6 +531,15 @@ SHARED_OPTIONS = {
             "(moving) or settled, stop by stop (held); see sims.learning_curves",
         ),
     ),
+    "impl": (
+        ("--impl",),
+        dict(
+            choices=("jax", "warp"),
+            default="jax",
+            help="physics objects: the MJX implementation that steps the presses (warp: NVIDIA "
+            "Warp's kernels, pip install warp-lang; see sims.impl)",
+        ),
+    ),
     "noise": (("--noise",), dict(type=float, default=0.01, help="sensor noise std [N]")),
     "resolution": (
         ("--resolution",),

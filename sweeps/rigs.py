@@ -300,10 +300,11 @@ def _start_backend():
         pass
 
 
-def load_rig(name: str, families=None, sensing: str = "moving") -> Rig:
+def load_rig(name: str, families=None, sensing: str = "moving", impl: str = "jax") -> Rig:
     """A sweep's platform; ``families`` of the physics source (:data:`common.PHYSICS_FAMILIES`)
     load the MJX robot pressing pin beds (``sims.load(name, objects="physics")``);
-    ``sensing`` (``--sensing``): how their presses are read (``"held"`` needs them)."""
+    ``sensing`` (``--sensing``): how their presses are read (``"held"`` needs them);
+    ``impl`` (``--impl``): the MJX implementation stepping them (:mod:`sims.impl`)."""
     if name not in SWEEP_PLATFORMS:
         raise SystemExit(
             f"error: unknown platform {name!r}; choose from {', '.join(SWEEP_PLATFORMS)}"
@@ -318,6 +319,13 @@ def load_rig(name: str, families=None, sensing: str = "moving") -> Rig:
             "error: --sensing held reads settled presses of physics objects: use it with "
             "--families foam,layered,viscoelastic on --platform gripper or finger"
         )
+    if impl not in ("jax", "warp"):
+        raise SystemExit(f"error: --impl must be jax or warp, got {impl!r}")
+    if impl != "jax" and source != "physics":
+        raise SystemExit(
+            f"error: --impl {impl} steps physics objects: use it with --families "
+            "foam,layered,viscoelastic on --platform gripper or finger"
+        )
     if name == "analytic":
         return Rig("analytic", "mm")
     # JAX's backend start and first transfer (C++) overlap with importing
@@ -331,7 +339,10 @@ def load_rig(name: str, families=None, sensing: str = "moving") -> Rig:
             f"error: platform {name!r} needs MuJoCo MJX ({e}); install with pip install -e "
             "'.[sims]'"
         ) from None
-    plat = sims.load(name, objects=source)
+    try:
+        plat = sims.load(name, objects=source, **({"impl": impl} if impl != "jax" else {}))
+    except ValueError as e:
+        raise SystemExit(f"error: {e}") from None
     return Rig(name, getattr(plat, "unit", "joint units"), plat, sensing=sensing)
 
 

@@ -77,6 +77,7 @@ def build_parser() -> argparse.ArgumentParser:
         "train",
         "families",
         "sensing",
+        "impl",
         "rows",
         "points",
         "fresh",
@@ -152,7 +153,9 @@ def run(args) -> list[dict]:
     # MJX: every press of the sweep (training objects, acquisition chunks,
     # reaches) runs as calls of one shape, so the press program is traced,
     # compiled (or loaded from the persistent cache) once.
-    plat = rigs.load_rig(args.platform, tuple(args.families.split(",")), args.sensing).one_program()
+    plat = rigs.load_rig(
+        args.platform, tuple(args.families.split(",")), args.sensing, args.impl
+    ).one_program()
     umbrals = np.asarray(common.parse_floats(args.umbrals), np.float32)
     sensor = rigs.sensor_from(args.noise, args.resolution, args.saturation)
     families = tuple(args.families.split(","))
