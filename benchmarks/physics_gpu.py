@@ -87,6 +87,9 @@ def build_parser():
         "--sensing", default="held,moving", help="sensing modes of fig6, throughput and speed"
     )
     p.add_argument("--baseline-sensing", default="held", choices=("held", "moving"))
+    p.add_argument(
+        "--impl", default="jax", choices=("jax", "warp"), help="fig6: the MJX implementation"
+    )
     p.add_argument("--tiny", action="store_true", help="CPU smoke sizes for every part")
     p.add_argument(
         "--by-family", default=None, metavar="FOLDER",
@@ -139,7 +142,8 @@ def part_fig6(args, work, log):
             folder = os.path.join(work, f"fig6_{p}_{sensing}")
             argv = ["--platform", p, "--families", FAMILIES, "--objects", str(args.objects)]
             argv += ["--seeds", str(args.seeds), "--u-batch", "0", "--chunk", str(args.objects)]
-            argv += ["--sensing", sensing, "--out", folder, "--no-progress", "--fresh"]
+            argv += ["--sensing", sensing, "--impl", args.impl]
+            argv += ["--out", folder, "--no-progress", "--fresh"]
             log(f"[fig6] python -m sweeps.umbral {' '.join(argv)}")
             t = time.time()
             rows = umbral.run(umbral.build_parser().parse_args(argv))
