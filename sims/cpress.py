@@ -33,7 +33,7 @@ import numpy as np
 from . import program, scene
 from .objects import fail
 from .platforms import Platform
-from .press import STOP_GROWTH, STOP_MAX, STOP_MIN, stop_wait_steps
+from .press import SPIKE_RATIO, STOP_GROWTH, STOP_MAX, STOP_MIN, settle_update, stop_wait_steps
 from .settled import object_keys, search_contacts, settled_truth
 from .types import PhysicsObjects
 
@@ -196,6 +196,7 @@ def c_run(
     ps_i, ps_target = np.zeros(n, int), z.copy()
     ps_dF, ps_dth = np.full((n, program.N_POS), np.nan), np.full((n, program.N_POS), np.nan)
     held, settle, stall = np.zeros(n, int), np.zeros(n, int), np.zeros(n, int)
+    spike = np.zeros(n, bool)
     f_acc, fm_acc = z.copy(), z.copy()
     f_end, th_end, delta_end = nan.copy(), nan.copy(), nan.copy()
     goal_h, step_h, pt_dth, pt_fm = z.copy(), z.copy(), z.copy(), z.copy()
@@ -235,11 +236,15 @@ def c_run(
         # ---- settling
         stopping = ~moving
         on_target = np.abs(a1 - goal_dth) < 1e-3
-        still = on_target & plat.at_rest(qvel[:n], xp=np)
+        rest = plat.at_rest(qvel[:n], xp=np)
+        still = on_target & rest
         held_n = np.where(stopping & on_target, held + 1, 0)
-        settle_n = np.where(stopping & still & (held_n > hold), settle + 1, 0)
-        f_acc_n = np.where(settle_n > 0, f_acc + ft, 0.0)
-        fm_acc_n = np.where(settle_n > 0, fm_acc + fm, 0.0)
+        near = plat.at_rest(qvel[:n], xp=np, limit=SPIKE_RATIO * plat.rest_speed)
+        settle_n, spike_n, counted = settle_update(
+            stopping & on_target & (held_n > hold), rest, near, settle, spike, xp=np
+        )
+        f_acc_n = np.where(counted, f_acc + ft, np.where(spike_n, f_acc, 0.0))
+        fm_acc_n = np.where(counted, fm_acc + fm, np.where(spike_n, fm_acc, 0.0))
         settled = settle_n >= plat.settle_steps
         n_set = np.maximum(settle_n, 1)
         f_set, m_set = f_acc_n / n_set - fc, fm_acc_n / n_set - fc
@@ -354,6 +359,7 @@ def c_run(
         )
         held = sel(np.where(read, 0, held_n), held)
         settle = sel(np.where(reset, 0, settle_n), settle)
+        spike = sel(spike_n & ~reset, spike)
         stall = sel(stall_n, stall)
         f_acc = sel(np.where(reset, 0.0, f_acc_n), f_acc)
         fm_acc = sel(np.where(reset, 0.0, fm_acc_n), fm_acc)

@@ -287,18 +287,20 @@ class Platform:
         tau = self.kp * (ref - q[0]) + self.kd * vref + load[0]
         return finger_tensions(self, tau)
 
-    def at_rest(self, qvel, xp=jnp):
+    def at_rest(self, qvel, xp=jnp, limit=None):
         """Physics: whether the robot's joint and every pin (and the gripper's
         floating object) move slower than ``rest_speed`` [m/s; the finger's
         hinge at its pad, over ``lever``].  The settling rule of every reach
         and held reading: a pin's damper then adds at most ``d_pin ·
         rest_speed`` (0.8 mN on the stiffest pins) to the force it carries.
-        ``qvel``: ``[..., nv]`` (``xp``: ``jax.numpy`` or ``numpy``)."""
+        ``qvel``: ``[..., nv]`` (``xp``: ``jax.numpy`` or ``numpy``); ``limit``: another speed
+        [m/s] than ``rest_speed``."""
+        limit = self.rest_speed if limit is None else limit
         lay = self.layout
         bed = xp.abs(qvel[..., np.asarray(lay.pin_dof + lay.obj_dof)])
         arm = self.lever if self.name == "finger" else 1.0
         act = xp.abs(qvel[..., np.asarray(self.dof_act)]) * arm
-        return (xp.max(bed, axis=-1) <= self.rest_speed) & (xp.max(act, axis=-1) <= self.rest_speed)
+        return (xp.max(bed, axis=-1) <= limit) & (xp.max(act, axis=-1) <= limit)
 
     def saturated(self, ctrl):
         """Whether an actuator command is at (within 1 % of) its limit.

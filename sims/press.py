@@ -129,6 +129,7 @@ def _init_rec(dtype=jnp.float32):
         ps_dth=jnp.full((N_POS,), jnp.nan, dtype),
         held=jnp.zeros((), jnp.int32),
         settle=jnp.zeros((), jnp.int32),
+        spike=jnp.zeros((), bool),
         stall=jnp.zeros((), jnp.int32),
         f_acc=z,
         f_end=nan,
@@ -302,6 +303,33 @@ STOP_MIN, STOP_MAX, STOP_GROWTH = 2e-4, 0.05, 1.5
 NO_WAIT = 2**30
 
 
+# A stop's settling window: ``plat.settle_steps`` steps at rest (Platform.at_rest), counted once
+# the joint has been on its goal for the job's hold.  One step whose speeds exceed rest_speed by
+# at most SPIKE_RATIO, between steps at rest, neither counts nor restarts the window: some beds'
+# pins chatter against the pad in a float32 limit cycle (one step in every 5 or 10 at 1.2-3x
+# rest_speed, ~1 µm, the force steady to 1 mN), and a window of 10 consecutive steps at rest
+# then never completed (on an H100 1 % of 12,288 held presses ran out their budget so with
+# impl="jax", none with Warp).  Two such steps in a row, or a faster one, restart it.
+SPIKE_RATIO = 4.0
+
+
+def settle_update(counting, rest, near, settle, spike, xp=jnp):
+    """One step of a settling window (MJX and the C twin, ``xp`` ``jax.numpy`` or ``numpy``).
+
+    Args:
+      counting: the joint on its goal past the hold (the window may run).
+      rest: every speed at most ``rest_speed``; ``near``: at most SPIKE_RATIO times it.
+      settle: steps counted so far; ``spike``: whether the last step was forgiven.
+
+    Returns:
+      ``(settle, spike, counted)``: the new count, whether this step was forgiven, and whether
+      it counts (its readings enter the window's means).
+    """
+    counted = counting & rest
+    forgiven = counting & ~rest & near & (settle > 0) & ~spike
+    return xp.where(counted, settle + 1, xp.where(forgiven, settle, 0)), forgiven, counted
+
+
 def stop_wait_steps(plat: Platform) -> int:
     """``plat.stop_wait`` [s] in steps of ``plat.dt`` (no limit when it is 0)."""
     wait = float(getattr(plat, "stop_wait", 0.0))
@@ -361,11 +389,18 @@ def _step_physics(
     # job's hold, then at rest for settle_steps; the readings' means over those
     stopping = ~moving
     on_target = jnp.abs(a1 - goal_dth) < 1e-3
-    still = on_target & plat.at_rest(d.qvel)
+    rest = plat.at_rest(d.qvel)
+    still = on_target & rest
     held = jnp.where(stopping & on_target, rec.held + 1, 0)
-    settle = jnp.where(stopping & still & (held > job.hold), rec.settle + 1, 0)
-    f_acc = jnp.where(settle > 0, rec.f_acc + ft, 0.0)
-    fm_acc = jnp.where(settle > 0, rec.fm_acc + fm, 0.0)
+    settle, spike, counted = settle_update(
+        stopping & on_target & (held > job.hold),
+        rest,
+        plat.at_rest(d.qvel, limit=SPIKE_RATIO * plat.rest_speed),
+        rec.settle,
+        rec.spike,
+    )
+    f_acc = jnp.where(counted, rec.f_acc + ft, jnp.where(spike, rec.f_acc, 0.0))
+    fm_acc = jnp.where(counted, rec.fm_acc + fm, jnp.where(spike, rec.fm_acc, 0.0))
     settled = settle >= plat.settle_steps
     n_set = jnp.maximum(settle, 1)
     f_set, m_set = f_acc / n_set - fc, fm_acc / n_set - fc  # settled true / read ΔF
@@ -485,6 +520,7 @@ def _step_physics(
         ps_dth=ps_dth,
         held=jnp.where(read, 0, held),
         settle=jnp.where(read | touch, 0, settle),
+        spike=spike & ~(read | touch),
         stall=stall,
         f_acc=jnp.where(read | touch, 0.0, f_acc),
         f_end=jnp.where(end, f_acc / n_set, rec.f_end),

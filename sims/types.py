@@ -149,7 +149,8 @@ class PressRecorder(NamedTuple):
     ps_dF: jax.Array  # [N_POS]
     ps_dth: jax.Array  # [N_POS]
     held: jax.Array  # consecutive steps on target (reach)
-    settle: jax.Array  # consecutive settled steps (reach)
+    settle: jax.Array  # settled steps counted in the window (reach, stops: press.settle_update)
+    spike: jax.Array  # the last step was a forgiven one (press.settle_update)
     stall: jax.Array  # consecutive steps off target at the actuators' limit (reach)
     f_acc: jax.Array  # sum of the true force over those steps
     f_end: jax.Array  # reach: true force when settled [N]

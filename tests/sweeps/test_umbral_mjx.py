@@ -41,8 +41,8 @@ def small_calls():
 
     load = rigs.load_rig
 
-    def small(name, families=None, sensing="moving"):
-        rig = load(name, families, sensing)
+    def small(name, families=None, sensing="moving", impl="jax"):
+        rig = load(name, families, sensing, impl)
         return (
             rig if rig.sim is None else rigs.Rig(rig.name, rig.units, sims.load(name, chunk=CALL))
         )

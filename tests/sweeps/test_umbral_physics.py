@@ -21,7 +21,7 @@ def test_fig6_sweep_runs_on_physics_objects(tmp_path, monkeypatch):
 
     sim = sims.load("finger", objects="physics", chunk=N, grid=GRID)
 
-    def rig(name, families=None, sensing="moving"):
+    def rig(name, families=None, sensing="moving", impl="jax"):
         return SP.Rig(name, sim.unit, sim)
 
     monkeypatch.setattr(SP, "load_rig", rig)
