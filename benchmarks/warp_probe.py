@@ -117,17 +117,11 @@ def run_jax(plat, objs, ctrl, n, steps, loop, budgets, chunks=0):
 # ----------------------------------------------------------------------------- Warp
 
 
-def pad_aabb(plat, base_aabb, r):
-    """geom_aabb with the pad's box = the sphere of radius r (centre 0, half-sizes r)."""
-    g = plat.layout.pad_geom
-    row = jnp.stack([jnp.zeros(3, base_aabb.dtype), jnp.full((3,), r, base_aabb.dtype)])
-    return base_aabb.at[g].set(row.reshape(base_aabb[g].shape))
-
-
 def run_warp(plat, objs, ctrl, n, steps, loop, budgets, args):
     from mujoco import mjx
     from mujoco.mjx.warp import types as mjxw_types
 
+    from sims.impl import pad_aabb
     from sims.scene import MODEL_FIELDS, base_fields, model_fields
 
     mj = plat.mj_model
@@ -160,7 +154,7 @@ def run_warp(plat, objs, ctrl, n, steps, loop, budgets, args):
     def fields_of(base, o):
         f = model_fields(plat.layout, base, o, jnp)
         if not args.no_aabb:
-            f["geom_aabb"] = pad_aabb(plat, base_aabb, o.pad_radius)
+            f["geom_aabb"] = pad_aabb(base_aabb, plat.layout.pad_geom, o.pad_radius)
         return f
 
     if args.fields == "batch_sizes":
@@ -207,20 +201,6 @@ def run_warp(plat, objs, ctrl, n, steps, loop, budgets, args):
 # ----------------------------------------------------------------------------- common
 
 
-def _shared_mask(d):
-    """Per leaf of d: True where MJX-Warp shares the leaf by all worlds (contact__*, nacon, ...:
-    not batched under vmap). All False for a JAX Data."""
-    from mujoco.mjx._src.types import tree_path_to_attr_str
-
-    if d.impl.value != "warp":
-        return [False] * len(jax.tree_util.tree_leaves(d))
-    from mujoco.mjx.warp import types as mjxw_types
-
-    bd = mjxw_types._BATCH_DIM["Data"]  # noqa: SLF001
-    paths = jax.tree_util.tree_flatten_with_path(d)[0]
-    return [not bd.get(tree_path_to_attr_str(p), True) for p, _ in paths]
-
-
 def _loop(step, d, steps, loop, budget):
     """S steps: one lax.scan ("scan"), or a lax.while_loop over 4 scan blocks with a per-object
     stop (budget: this object's steps, a multiple of the block), as sims.press.run_one does:
@@ -231,6 +211,8 @@ def _loop(step, d, steps, loop, budget):
       rebuilt by every step's collision) come from the loop's input each block.
     ("while_outer" is built in _outer_while: the while outside the vmap.)
     """
+    from sims.impl import shared_mask
+
     block = max(1, steps // 4)
 
     def run_block(d):
@@ -247,7 +229,7 @@ def _loop(step, d, steps, loop, budget):
         return jax.lax.while_loop(lambda s: s[1] < budget, body, (d, jnp.zeros((), jnp.int32)))[0]
     assert loop == "while_strip", loop
     leaves, tdef = jax.tree_util.tree_flatten(d)
-    shared = _shared_mask(d)
+    shared = shared_mask(d)
     split = lambda d: [x for x, sh in zip(jax.tree_util.tree_leaves(d), shared) if not sh]  # noqa: E731
 
     def join(own):
