@@ -308,8 +308,9 @@ NO_WAIT = 2**30
 # at most SPIKE_RATIO, between steps at rest, neither counts nor restarts the window: some beds'
 # pins chatter against the pad in a float32 limit cycle (one step in every 5 or 10 at 1.2-3x
 # rest_speed, ~1 µm, the force steady to 1 mN), and a window of 10 consecutive steps at rest
-# then never completed (on an H100 1 % of 12,288 held presses ran out their budget so with
-# impl="jax", none with Warp).  Two such steps in a row, or a faster one, restart it.
+# then never completed: the press ran out its budget (4 of 24 beds of a CPU seed; on an H100,
+# 122 of 12,288 held presses with impl="jax" were not pressed through, 3 with Warp).  Two such
+# steps in a row, or a faster one, restart it.
 SPIKE_RATIO = 4.0
 
 
