@@ -65,7 +65,17 @@ from .checks import (  # noqa: F401 -- the checks every acquisition makes
 )
 from .objects import fail
 from .platforms import Platform
-from .settled import TRUTH_REACHES, object_keys, search_contacts, settled_truth
+from .search import SearchSpec
+from .settled import (
+    CONTACT_REACHES,
+    CONTACT_RTOL,
+    CONTACT_XTOL,
+    TRUTH_REACHES,
+    TRUTH_RTOL,
+    object_keys,
+    search_contacts,
+    settled_truth,
+)
 from .types import Acquisition
 
 DEFAULT_SENSOR = SensorModel()
@@ -97,9 +107,18 @@ def contact_points(plat: Platform, objs, *, chunk=None, batch=None):
     if missing:
         idx = np.array([first[r] for r in missing])
         sub = jax.tree_util.tree_map(lambda a: np.asarray(a)[idx], objs)
-        x = search_contacts(
-            plat, sub, lambda o, x: _reach(plat, o, x, chunk, batch, theta0=np.zeros(len(x)))
-        )
+        if plat.schedule == "pool":  # the search in the slots (sims.search)
+            k = len(idx)
+            x, _ = _search(
+                plat, sub, np.full(k, float(plat.contact_force)), np.full(k, 1e-3 * plat.stroke),
+                np.ones(k, bool), CONTACT_REACHES, theta0=np.zeros(k),
+                offset=float(plat.contact_force), rtol=CONTACT_RTOL, bisect_every=2,
+                xtol=CONTACT_XTOL * plat.stroke, chunk=chunk, batch=batch,
+            )  # fmt: skip
+        else:
+            x = search_contacts(
+                plat, sub, lambda o, x: _reach(plat, o, x, chunk, batch, theta0=np.zeros(len(x)))
+            )
         if len(_CONTACTS) > 200_000:
             _CONTACTS.clear()
         _CONTACTS.update(zip(missing, x))
@@ -140,7 +159,8 @@ def learning_curves(
       max_force: top ΔF of the press [N].
       points: points per curve (2..64).
       sensor: the tactile sensor model.
-      key: ``jax.random`` key for the sensor noise.
+      key: ``jax.random`` key for the sensor noise, or one key per object
+        (:func:`sims.program.object_keys`).
       on_unreachable: ``"nan"`` (default: NaN rows, and a warning that counts
         them, for objects the platform cannot press to ``max_force``) or
         ``"raise"``.
@@ -360,9 +380,7 @@ def ground_truth(
     dth = np.array(res.truth_dtheta[:, 0], np.float64)
     if plat.physics:
         reaches = TRUTH_REACHES if refine is None else int(refine)
-        dth, ok = settled_truth(
-            plat, objs, target, dth, ok, reaches, reach_fn=_reach_fn(plat, chunk, batch)
-        )
+        dth, ok = _truth(plat, objs, target, dth, ok, reaches, chunk, batch)
         return dth.astype(np.float32), ok
     slope = (target - lo) / np.maximum(dth - np.asarray(res.truth_dtheta[:, 1]), 1e-9)
     for _ in range(1 if refine is None else int(refine)):
@@ -503,9 +521,7 @@ def acquire(
         )
     truth = np.array(res.truth_dtheta[:, 0], np.float64)
     if plat.physics:  # the press's crossing starts the search on settled reaches
-        truth, found = settled_truth(
-            plat, objs, target, truth, ok, reach_fn=_reach_fn(plat, chunk, batch)
-        )
+        truth, found = _truth(plat, objs, target, truth, ok, TRUTH_REACHES, chunk, batch)
         status = np.where(ok & ~found, program.NOT_SETTLED, status)
         ok = ok & found
     for a in (cdF, cdt, sdF, sdt):
@@ -533,6 +549,65 @@ def to_stream(acq: Acquisition, target_dF) -> Stream:
 def _reach_fn(plat, chunk, batch):
     """The settled MJX reach :func:`sims.settled.settled_truth` searches with."""
     return lambda o, x: _reach(plat, o, x, chunk, batch)
+
+
+def _truth(plat, objs, target, guess, ok, reaches, chunk, batch):
+    """The settled truth search (:func:`sims.settled.settled_truth`'s): in the slots on the
+    pool schedule (:func:`_search`), else in host rounds of reaches."""
+    if plat.schedule != "pool":
+        return settled_truth(
+            plat, objs, target, guess, ok, reaches, reach_fn=_reach_fn(plat, chunk, batch)
+        )
+    theta0 = contact_points(plat, objs, chunk=chunk, batch=batch)
+    return _search(
+        plat, objs, target, guess, ok, reaches, theta0=theta0, offset=0.0, rtol=TRUTH_RTOL,
+        chunk=chunk, batch=batch,
+    )  # fmt: skip
+
+
+def _search(
+    plat, objs, target, guess, ok, reaches, *, theta0, offset, rtol, bisect_every=0, xtol=0.0,
+    chunk=None, batch=None,
+):  # fmt: skip
+    """:func:`sims.settled.settled_truth`'s search run in the press program's slots
+    (:func:`sims.program.run_search`): the same arguments (``offset`` added to each reach's
+    ΔF, ``theta0`` the reaches' zero) and results, ``(dtheta [n] float64, converged [n])``."""
+    target = np.asarray(target, np.float64)
+    n = target.shape[0]
+    ok = np.asarray(ok, bool)
+    out, conv = np.full(n, np.nan), np.zeros(n, bool)
+    idx = np.flatnonzero(ok)
+    if idx.size == 0:
+        return out, conv
+    guess = np.asarray(guess, np.float64)[idx]
+    first = np.where(np.isfinite(guess) & (guess > 0), guess, 0.1 * plat.stroke)
+    first = np.minimum(first, plat.stroke).astype(np.float32)
+    k = idx.size
+    f32 = lambda v: np.full(k, v, np.float32)  # noqa: E731
+    spec = SearchSpec(
+        target=target[idx].astype(np.float32),
+        offset=f32(offset),
+        first=first,
+        rtol=f32(rtol),
+        xtol=f32(xtol),
+        reaches=np.full(k, int(reaches), np.int32),
+        bisect_every=np.full(k, int(bisect_every), np.int32),
+    )
+    sub = jax.tree_util.tree_map(lambda a: np.asarray(a)[idx], objs)
+    jobs = program.make_jobs(
+        sub,
+        jax.random.PRNGKey(0),
+        mode=program.REACH,
+        target=first,
+        theta0=np.asarray(theta0)[idx],
+    )
+    _, found = program.run_search(
+        plat, jobs, spec, program.make_shared(None, IDEAL, plat.contact_force), chunk=chunk,
+        batch=batch,
+    )  # fmt: skip
+    conv[idx] = np.asarray(found.ok, bool)
+    out[idx] = np.where(conv[idx], np.asarray(found.dtheta, np.float64), np.nan)
+    return out, conv
 
 
 def _reach(plat, objs, dtheta, chunk, batch=None, theta0=None):

@@ -14,7 +14,10 @@ of up to ``J`` jobs at no cost for the padding.
 
 A job's steps are those of :func:`sims.press.run_one` (the same functions, the same budget
 checks every block), so every result is the one a chunk gives; only when a slot starts it
-differs.  :func:`run_pool` is pure and un-jitted; :func:`sims.program.compiled` jits it.
+differs.  A reach job may carry a settled search (:mod:`sims.search`): when its reach is over
+the slot updates the search and, unless the search is over, starts the object's next reach
+itself; the job's results are those of its last reach and the search's answer.
+:func:`run_pool` is pure and un-jitted; :func:`sims.program.compiled` jits it.
 """
 
 from __future__ import annotations
@@ -25,6 +28,7 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
+from . import search as S
 from .impl import make_data, state_split
 from .platforms import Platform, _import_mjx
 from .press import BLOCK, advance, finished, result, start
@@ -61,7 +65,8 @@ def run_pool(
     slots: int,
     jobs: PressJob,
     n_jobs,
-) -> tuple[PressResult, PoolStats]:
+    search: S.SearchSpec | None = None,
+) -> tuple[PressResult, S.SearchResult, PoolStats]:
     """Run the first ``n_jobs`` of ``jobs`` (leading axis ``[J]``) on ``slots`` slots.
 
     Args:
@@ -71,11 +76,17 @@ def run_pool(
       slots: jobs stepped at once (the vmap width).
       jobs: :class:`PressJob` ``[J]``, in the order they are to start.
       n_jobs: how many of them to run (an integer scalar, ``<= J``; traced).
+      search: :class:`sims.search.SearchSpec` ``[J]`` (reach jobs whose ``target`` is the
+        search's ``first``), or ``None``: plain jobs.
 
     Returns:
-      ``(PressResult [J], PoolStats)``; rows past ``n_jobs`` are unspecified.
+      ``(PressResult [J], SearchResult [J], PoolStats)``; rows past ``n_jobs`` are
+      unspecified, and so are the search results of plain jobs.
     """
     n_total = int(jobs.mode.shape[0])
+    if search is None:
+        search = jax.tree_util.tree_map(jnp.asarray, S.no_search(n_total))
+    stroke = jnp.float32(plat.stroke)
     n_jobs = jnp.minimum(jnp.asarray(n_jobs, jnp.int32), n_total)
     starts = jax.vmap(functools.partial(start, plat))
     steps = jax.vmap(functools.partial(advance, plat, shared, n=BLOCK))
@@ -84,61 +95,78 @@ def run_pool(
 
     slot_job = jnp.arange(slots, dtype=jnp.int32)  # the job each slot runs
     job = _take(jobs, jnp.minimum(slot_job, n_total - 1))
+    spec = _take(search, jnp.minimum(slot_job, n_total - 1))
     d, rec = starts(job)
     # the loop carries the slots' per-world state; a Warp Data's contact arrays are shared by
     # the slots (sized for all of them) and rebuilt every step (sims.impl)
     template = make_data(_import_mjx()[1], plat.mj_model, slots) if plat.impl == "warp" else d
     split, join = state_split(template)
     active = slot_job < n_jobs
-    out = jax.tree_util.tree_map(
-        lambda s: jnp.zeros((n_total,) + s.shape[1:], s.dtype),
-        jax.eval_shape(results_of, job, rec),
+    zeros = (
+        lambda t: jax.tree_util.tree_map(  # noqa: E731
+            lambda s: jnp.zeros((n_total,) + s.shape[1:], s.dtype), t
+        )
     )
+    out = zeros(jax.eval_shape(results_of, job, rec))
+    found = zeros(jax.eval_shape(lambda s: S.result(S.init(s)), spec))
     state = (
         job,
         split(d),
         rec,
+        spec,
+        S.init(spec),
         slot_job,
         active,
         jnp.minimum(n_jobs, slots),
         out,
+        found,
         PoolStats(jnp.zeros((), jnp.int32), jnp.zeros((), jnp.int32)),
     )
 
     def cond(state):
-        return jnp.any(state[4])
+        return jnp.any(state[6])
 
     def body(state):
-        job, own, rec, slot_job, active, nxt, out, stats = state
+        job, own, rec, spec, sst, slot_job, active, nxt, out, found, stats = state
         d, rec = steps(job, join(own), rec)
         own = split(d)
         stats = PoolStats(stats.blocks + 1, stats.busy + jnp.sum(active, dtype=jnp.int32))
-        done = active & over(job, rec)
-        # the finished slots' results (the others write past the end: dropped)
-        where_to = jnp.where(done, slot_job, n_total)
+        done = active & over(job, rec)  # the slot's run (a reach of a search) is over
         res = results_of(job, rec)
-        out = jax.tree_util.tree_map(lambda o, r: o.at[where_to].set(r, mode="drop"), out, res)
-        # each finished slot takes the next job not yet taken, in slot order
-        new_job = nxt + jnp.cumsum(done, dtype=jnp.int32) - 1
-        take = done & (new_job < n_jobs)
+        moved = S.update(sst, spec, res.force_end, res.status, res.steps, stroke)
+        sst = _where(done, moved, sst)
+        retry = done & ~sst.over  # the search goes on: the object's next reach
+        ended = done & sst.over  # the job is over: its results (the others write past the end)
+        where_to = jnp.where(ended, slot_job, n_total)
+        put = lambda o, r: o.at[where_to].set(r, mode="drop")  # noqa: E731
+        out = jax.tree_util.tree_map(put, out, res)
+        found = jax.tree_util.tree_map(put, found, S.result(sst))
+        # each slot whose job is over takes the next job not yet taken, in slot order
+        new_job = nxt + jnp.cumsum(ended, dtype=jnp.int32) - 1
+        take = ended & (new_job < n_jobs)
 
         def refill(args):
-            job, own, rec, slot_job = args
-            job_n = _take(jobs, jnp.clip(new_job, 0, n_total - 1))
+            job, own, rec, spec, sst, slot_job = args
+            idx = jnp.clip(new_job, 0, n_total - 1)
+            job_n = _where(take, _take(jobs, idx), job._replace(target=sst.x))
+            spec_n = _where(take, _take(search, idx), spec)
             d_n, rec_n = starts(job_n)
+            renew = take | retry
             return (
-                _where(take, job_n, job),
-                _where(take, split(d_n), own),
-                _where(take, rec_n, rec),
+                _where(renew, job_n, job),
+                _where(renew, split(d_n), own),
+                _where(renew, rec_n, rec),
+                spec_n,
+                _where(take, S.init(spec_n), sst),
                 jnp.where(take, new_job, slot_job),
             )
 
-        job, own, rec, slot_job = jax.lax.cond(
-            jnp.any(take), refill, lambda a: a, (job, own, rec, slot_job)
+        job, own, rec, spec, sst, slot_job = jax.lax.cond(
+            jnp.any(take | retry), refill, lambda a: a, (job, own, rec, spec, sst, slot_job)
         )
-        active = (active & ~done) | take
-        nxt = nxt + jnp.sum(done, dtype=jnp.int32)
-        return job, own, rec, slot_job, active, nxt, out, stats
+        active = (active & ~ended) | take
+        nxt = nxt + jnp.sum(ended, dtype=jnp.int32)
+        return job, own, rec, spec, sst, slot_job, active, nxt, out, found, stats
 
     state = jax.lax.while_loop(cond, body, state)
-    return state[6], state[7]
+    return state[8], state[9], state[10]

@@ -10,7 +10,8 @@ the platform's program (:func:`run`), one ``jit`` over
   predicted length so a chunk's jobs are alike);
 * ``"pool"`` (physics objects, whose held presses differ ~4x in steps):
   :func:`sims.pool.run_pool`, ``plat.chunk`` slots, a finished slot taking
-  the next job.
+  the next job; :func:`run_search` runs settled searches (:mod:`sims.search`)
+  there, a slot reaching one object until its search is over.
 
 Level vectors are padded to fixed sizes, so a program's only shape is its
 batch; with ``run(..., batch=B)`` every call of a platform, whatever its
@@ -49,6 +50,7 @@ from .press import (
     run_one,
 )
 from .scene import HOLD_S
+from .search import SearchResult, SearchSpec, no_search
 from .trace_cache import TracedProgram, platform_key
 from .types import (
     HELD,
@@ -93,16 +95,21 @@ __all__ = [
     "job_spec",
     "make_jobs",
     "make_shared",
+    "object_keys",
     "precompile",
     "predicted_steps",
     "run",
+    "run_search",
     "shared_spec",
 ]
 
 
-# What a pool program returns: the results and how many blocks it ran (pool.PoolStats),
-# flat for sims.trace_cache.
-PooledResult = collections.namedtuple("PooledResult", PressResult._fields + PoolStats._fields)
+# What a pool program returns: the results, the searches' (sims.search) and how many blocks
+# it ran (pool.PoolStats), flat for sims.trace_cache.
+PooledResult = collections.namedtuple(
+    "PooledResult",
+    PressResult._fields + tuple(f"search_{f}" for f in SearchResult._fields) + PoolStats._fields,
+)
 
 
 @functools.cache
@@ -111,13 +118,14 @@ def compiled(plat: Platform, chunk: int, max_blocks: int, schedule: str = "chunk
 
     ``schedule="chunks"``: ``program(shared, jobs)``, ``lax.map`` over vmapped chunks of
     ``chunk`` jobs, each until its slowest job is over.  ``"pool"``: ``program(shared,
-    jobs, n_jobs)``, :func:`sims.pool.run_pool` on ``chunk`` slots, returning a
-    :data:`PooledResult`."""
+    jobs, n_jobs, search)``, :func:`sims.pool.run_pool` on ``chunk`` slots (``search``: a
+    :class:`sims.search.SearchSpec` per job, :func:`sims.search.no_search` for plain jobs),
+    returning a :data:`PooledResult`."""
     if schedule == "pool":
 
-        def run(shared: PressShared, jobs: PressJob, n_jobs):
-            res, stats = run_pool(plat, shared, max_blocks, chunk, jobs, n_jobs)
-            return PooledResult(*res, *stats)
+        def run(shared: PressShared, jobs: PressJob, n_jobs, search: SearchSpec):
+            res, found, stats = run_pool(plat, shared, max_blocks, chunk, jobs, n_jobs, search)
+            return PooledResult(*res, *found, *stats)
 
         result_type = PooledResult
     else:
@@ -195,18 +203,52 @@ def run(
     Returns:
       :class:`PressResult` with a leading axis ``[n]``, NumPy arrays.
     """
+    return _execute(plat, jobs, shared, chunk, max_steps, batch, schedule, None)[0]
+
+
+def run_search(
+    plat: Platform,
+    jobs: PressJob,
+    search: SearchSpec,
+    shared: PressShared,
+    chunk=None,
+    max_steps=None,
+    batch=None,
+) -> tuple[PressResult, SearchResult]:
+    """Run a batch of settled searches (:mod:`sims.search`) on the slot pool: as :func:`run`,
+    each job a reach whose ``target`` is its search's ``first``; a slot runs an object's
+    reaches one after another until its search is over, then takes the next object.
+
+    Returns:
+      ``(PressResult, SearchResult)`` ``[n]`` (NumPy): the last reach's results and the
+      searches'.
+    """
+    n = int(np.shape(jobs.mode)[0])
+    if np.any(np.asarray(jobs.mode) != REACH):
+        raise ValueError("run_search runs reach jobs (make_jobs(..., mode=REACH)).")
+    if not np.array_equal(np.asarray(jobs.target), np.asarray(search.first, np.float32)):
+        raise ValueError("each search job's target must be its search's first reach.")
+    if int(np.shape(search.target)[0]) != n:
+        raise ValueError(f"{n} jobs but {int(np.shape(search.target)[0])} search specs.")
+    return _execute(plat, jobs, shared, chunk, max_steps, batch, "pool", search)
+
+
+def _execute(plat, jobs, shared, chunk, max_steps, batch, schedule, search):
     t0 = time.perf_counter()
     n = int(np.shape(jobs.mode)[0])
     if plat.physics:  # make_jobs' -1s: the job's budget and the family's hold
         jobs = bind_jobs(plat, jobs)
     schedule = _schedule(plat, jobs, schedule)
+    if search is not None and schedule != "pool":
+        raise ValueError("settled searches run on one device's slot pool (schedule='pool').")
     chunk, per_call, max_blocks = call_shape(plat, n, chunk, max_steps, batch)
 
     def pred():  # the schedule's sort key, computed only where it orders anything
         return np.asarray(predicted_steps(plat, jobs))
 
+    found = None
     if schedule == "pool":
-        out, info = _run_pool(plat, jobs, shared, chunk, per_call, max_blocks, pred)
+        out, found, info = _run_pool(plat, jobs, shared, chunk, per_call, max_blocks, pred, search)
     else:
         out, info = _run_chunks(plat, jobs, shared, chunk, per_call, max_blocks, pred)
     if _RECORDERS:
@@ -217,11 +259,12 @@ def run(
             schedule=schedule,
             slots=chunk,
             wall_s=time.perf_counter() - t0,
-            steps=int(np.sum(out.steps)),
+            search=search is not None,
+            steps=int(np.sum(found.steps if search is not None else out.steps)),
         )
         for r in _RECORDERS:
             r.calls.append(dict(info))
-    return out
+    return out, (found if search is not None else None)
 
 
 SCHEDULES = ("chunks", "pool")
@@ -278,11 +321,14 @@ def _run_chunks(plat, jobs, shared, chunk, per_call, max_blocks, pred):
     return out, dict(calls=len(outs), slot_steps=int(slot_blocks) * BLOCK)
 
 
-def _run_pool(plat, jobs, shared, slots, per_call, max_blocks, pred):
+def _run_pool(plat, jobs, shared, slots, per_call, max_blocks, pred, search=None):
     n = int(np.shape(jobs.mode)[0])
     n_calls = -(-n // per_call)
+    if search is None:
+        search = no_search(n)
     # Longest first (the last blocks then run few idle slots); with several calls each
     # takes every n_calls-th job of that order, so every call gets long and short ones.
+    # (A search's length is its reaches': the first one's stands for them.)
     order = np.argsort(-pred(), kind="stable") if n > 1 else np.arange(n)
     parts = [order[k::n_calls] for k in range(n_calls)]
     program = compiled(plat, slots, max_blocks, "pool")
@@ -290,19 +336,28 @@ def _run_pool(plat, jobs, shared, slots, per_call, max_blocks, pred):
     for part in parts:
         take = np.concatenate([part, np.repeat(part[-1:], per_call - part.size)])
         sub = jax.tree_util.tree_map(lambda x: _host(x)[take], jobs)
-        outs.append(program(shared, sub, np.int32(part.size)))
+        spec = jax.tree_util.tree_map(lambda x: np.asarray(x)[take], search)
+        outs.append(program(shared, sub, np.int32(part.size), spec))
+    k_res, k_found = len(PressResult._fields), len(SearchResult._fields)
     res = [
-        (PressResult(*(np.asarray(x)[: p.size] for x in o[: len(PressResult._fields)])), o)
+        (
+            PressResult(*(np.asarray(x)[: p.size] for x in o[:k_res])),
+            SearchResult(*(np.asarray(x)[: p.size] for x in o[k_res : k_res + k_found])),
+            o,
+        )
         for o, p in zip(outs, parts)
     ]
-    out = jax.tree_util.tree_map(lambda *xs: np.concatenate(xs), *[r for r, _ in res])
+    out = jax.tree_util.tree_map(lambda *xs: np.concatenate(xs), *[r for r, _, _ in res])
+    found = jax.tree_util.tree_map(lambda *xs: np.concatenate(xs), *[f for _, f, _ in res])
     taken = np.concatenate(parts)
     inverse = np.empty(n, np.int64)
     inverse[taken] = np.arange(n)
     out = jax.tree_util.tree_map(lambda x: x[inverse], out)
-    blocks = sum(int(o.blocks) for _, o in res)
-    busy = sum(int(o.busy) for _, o in res)
-    return out, dict(calls=n_calls, slot_steps=blocks * slots * BLOCK, busy_steps=busy * BLOCK)
+    found = jax.tree_util.tree_map(lambda x: x[inverse], found)
+    blocks = sum(int(o.blocks) for _, _, o in res)
+    busy = sum(int(o.busy) for _, _, o in res)
+    info = dict(calls=n_calls, slot_steps=blocks * slots * BLOCK, busy_steps=busy * BLOCK)
+    return out, found, info
 
 
 # A held press's step budget (held_budget): its stops, each its hold plus SETTLE_S to come to
@@ -384,7 +439,10 @@ def precompile(plat: Platform, batch: int, chunk=None, max_steps=None):
     specs = (shared_spec(), job_spec(per_call, plat))
     if plat.schedule == "pool":
         n_jobs = jax.ShapeDtypeStruct((), np.int32)
-        return compiled(plat, chunk, max_blocks, "pool").precompile(*specs, n_jobs)
+        search = jax.tree_util.tree_map(
+            lambda x: jax.ShapeDtypeStruct(x.shape, x.dtype), no_search(per_call)
+        )
+        return compiled(plat, chunk, max_blocks, "pool").precompile(*specs, n_jobs, search)
     return compiled(plat, chunk, max_blocks).precompile(*specs)
 
 
@@ -530,6 +588,20 @@ def _split(key, n: int):
     return np.asarray(jax.random.split(key, bucket(n)))[:n]  # host slice: no compile per n
 
 
+def object_keys(key, n: int):
+    """The ``n`` objects' sensor-noise keys of a request keyed by ``key``: ``split(key, n)``
+    (:func:`_split`), or ``key`` itself when it already holds one key per object (raw
+    ``[n, 2]`` uint32 or typed ``[n]``: several requests acquired in one call, each object
+    keeping the key its own request gives it)."""
+    raw = not jax.dtypes.issubdtype(jnp.asarray(key).dtype, jax.dtypes.prng_key)
+    per_object = np.ndim(key) == (2 if raw else 1)
+    if not per_object:
+        return _split(key, n)
+    if np.shape(key)[0] != n:
+        raise ValueError(f"{np.shape(key)[0]} per-object keys for {n} objects.")
+    return _host(key) if not raw else np.asarray(key)
+
+
 def make_jobs(
     objs,
     key,
@@ -574,7 +646,7 @@ def make_jobs(
             raise ValueError(f"at most {size} {what} per call, got {x.shape[-1]}.")
         return np.concatenate([x, np.full((n, size - x.shape[-1]), np.inf, np.float32)], axis=1)
 
-    keys = _split(key, n)
+    keys = object_keys(key, n)
     target = (
         np.zeros(n, np.float32)
         if target is None

@@ -232,32 +232,36 @@ def run(args) -> list[dict]:
     work = [(s, c) for s in range(args.seeds) for c in range(n_chunks)]
     t_sim = time.time()
 
-    def sim_unit(s, c):  # (name, compute) of one chunk's simulation
-        seed_key = jax.random.fold_in(base, s)
+    def sim_inputs(s, c):  # one chunk's objects, targets and sensor-noise key
         objs, targets = seed_objects(s)
         sl = slice(c * chunk, min((c + 1) * chunk, args.objects))
-        part = jax.tree_util.tree_map(lambda x: x[sl], objs)
+        k = jax.random.fold_in(jax.random.fold_in(jax.random.fold_in(base, s), 1), c)
+        return jax.tree_util.tree_map(lambda x: x[sl], objs), targets[sl], k
 
-        def sim_chunk_of(objs_c, targets_c):
-            k = jax.random.fold_in(jax.random.fold_in(seed_key, 1), c)
-            return plat.acquire(
-                objs_c,
-                targets_c,
-                mode=args.mode,
-                n=args.samples,
-                policy=policy,
-                levels=levels,
-                max_force=args.max_force,
-                points=args.points,
-                sensor=sensor,
-                key=k,
-            )
+    def sim_chunk_of(objs_c, targets_c, k):
+        return plat.acquire(
+            objs_c,
+            targets_c,
+            mode=args.mode,
+            n=args.samples,
+            policy=policy,
+            levels=levels,
+            max_force=args.max_force,
+            points=args.points,
+            sensor=sensor,
+            key=k,
+        )
 
+    def sim_unit(s, c):  # (name, compute) of one chunk's simulation
+        part, targets_c, k = sim_inputs(s, c)
         if args.devices != "1":  # split the chunk's objects over the (process's) devices
             return f"sim_s{s}_c{c}", lambda: sharding.sharded_map(
-                lambda tree: sim_chunk_of(*tree), (part, targets[sl]), args.devices
+                lambda tree: sim_chunk_of(*tree, k), (part, targets_c), args.devices
             )
-        return f"sim_s{s}_c{c}", lambda: sim_chunk_of(part, targets[sl])
+        return f"sim_s{s}_c{c}", lambda: sim_chunk_of(part, targets_c, k)
+
+    if plat.physics and args.devices == "1" and isinstance(folder, common.RunFolder):
+        _acquire_together(folder, work, sim_inputs, sim_chunk_of, plat.batch, show)
 
     # (several processes: each simulates its share of the chunks, see sharding.ProcessFolder)
     sims = sharding.units(
@@ -331,6 +335,9 @@ def run(args) -> list[dict]:
         objs, e = seed_out(s)
         return f"reach_s{s}", lambda: {"force": plat.reach(objs, jnp.asarray(e["dtheta"]))}
 
+    if plat.physics and args.devices == "1" and isinstance(folder, common.RunFolder):
+        _reach_together(folder, plat, [s for s in range(args.seeds)], seed_out)
+
     # (several processes: each reaches its share of the seeds)
     reaches = sharding.units(folder, [reach_unit(s) for s in range(args.seeds)])
     if not sharding.is_writer():  # a multi-process run: process 0 writes and reports
@@ -355,6 +362,54 @@ def run(args) -> list[dict]:
     )
     summary(rows, args, wall)
     return rows
+
+
+def _acquire_together(folder, work, sim_inputs, sim_chunk_of, call_size, show):
+    """Physics objects on one device: the chunks ``work`` not yet saved, acquired together
+    while their objects fit one call of the press program (``call_size``), so its slot pool
+    runs the seeds' objects as one queue instead of one tail per chunk.  Each object keeps
+    its own chunk's sensor-noise key (:func:`sims.program.object_keys`), so every unit holds
+    what acquiring it alone gives; each is saved as it would be alone."""
+    from sims import program
+
+    todo = [(s, c) for s, c in work if not folder.has(f"sim_s{s}_c{c}")]
+    groups, size = [], 0
+    for s, c in todo:
+        n = int(np.shape(sim_inputs(s, c)[1])[0])
+        if not groups or size + n > call_size:
+            groups.append([])
+            size = 0
+        groups[-1].append((s, c))
+        size += n
+    groups = [g for g in groups if len(g) > 1]
+    for g in common.progress(groups, desc="simulate (chunks together)", enable=show):
+        ins = [sim_inputs(s, c) for s, c in g]
+        sizes = [int(np.shape(t)[0]) for _, t, _ in ins]
+        objs = jax.tree_util.tree_map(lambda *xs: np.concatenate(xs), *[o for o, _, _ in ins])
+        targets = np.concatenate([np.asarray(t) for _, t, _ in ins])
+        keys = np.concatenate([program.object_keys(k, n) for (_, _, k), n in zip(ins, sizes)])
+        out = sim_chunk_of(objs, targets, keys)
+        edges = np.cumsum([0] + sizes)
+        for (s, c), a, b in zip(g, edges[:-1], edges[1:]):
+            part = {k: np.asarray(v)[a:b] for k, v in out.items()}
+            folder.unit(f"sim_s{s}_c{c}", lambda part=part: part)
+
+
+def _reach_together(folder, plat, seeds, seed_out):
+    """Physics objects on one device: every seed's reaches not yet saved in one batched
+    ``plat.reach`` (its distinct (object, Δθ) pairs in calls of the press program), each
+    seed's forces saved as its own unit."""
+    todo = [s for s in seeds if not folder.has(f"reach_s{s}")]
+    if len(todo) < 2:
+        return
+    outs = [seed_out(s) for s in todo]
+    sizes = [int(np.shape(e["dtheta"])[-1]) for _, e in outs]
+    objs = jax.tree_util.tree_map(lambda *xs: np.concatenate(xs), *[o for o, _ in outs])
+    dtheta = np.concatenate([np.asarray(e["dtheta"]) for _, e in outs], axis=-1)
+    force = np.asarray(plat.reach(objs, dtheta))
+    edges = np.cumsum([0] + sizes)
+    for s, a, b in zip(todo, edges[:-1], edges[1:]):
+        folder.unit(f"reach_s{s}", lambda part=force[..., a:b]: {"force": part})
 
 
 def ahead_specs(args, umbrals):

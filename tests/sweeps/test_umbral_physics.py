@@ -25,17 +25,35 @@ def test_fig6_sweep_runs_on_physics_objects(tmp_path, monkeypatch):
         return SP.Rig(name, sim.unit, sim)
 
     monkeypatch.setattr(SP, "load_rig", rig)
-    argv = [
-        "--platform", "finger", "--families", "foam,layered,viscoelastic", "--objects", "6",
-        "--seeds", "1", "--train", "3", "--umbrals", "0,1e6", "--points", "16", "--rows", "16",
-        "--no-plot", "--no-progress", "--out", str(tmp_path / "fig6"),
-    ]  # fmt: skip
-    rows = umbral.run(umbral.build_parser().parse_args(argv))
-    assert [r["umbral_percent"] for r in rows] == [0.0, 1e6]
+
+    def sweep(out):
+        argv = [
+            "--platform", "finger", "--families", "foam,layered,viscoelastic", "--objects", "6",
+            "--seeds", "2", "--train", "3", "--umbrals", "0,1e6", "--points", "16", "--rows",
+            "16", "--no-plot", "--no-progress", "--out", str(out),
+        ]  # fmt: skip
+        return umbral.run(umbral.build_parser().parse_args(argv))
+
+    from sims import program
+
+    with program.recording() as rec:
+        rows = sweep(tmp_path / "fig6")
+    assert any(c["mode"] == program.PRESS and c["jobs"] == 12 for c in rec.calls)
+    assert [r["umbral_percent"] for r in rows] == [0.0, 1e6, 0.0, 1e6]
     assert all(r["objects"] >= 5 for r in rows)  # at most one dropped (flagged, counted)
     assert all(np.isfinite(r["error_percent_median"]) for r in rows)
     assert rows[0]["map_size"] == 3 + rows[0]["objects"]  # U = 0 learns every object
     assert rows[1]["map_size"] == 3
+    # The two seeds' chunks (12 objects, one call of 48) were acquired together, and their
+    # reaches too: each unit is what acquiring it alone gives.
+    monkeypatch.setattr(umbral, "_acquire_together", lambda *a, **k: None)
+    monkeypatch.setattr(umbral, "_reach_together", lambda *a, **k: None)
+    assert sweep(tmp_path / "alone") == rows
+    for name in ("sim_s0_c0", "sim_s1_c0", "reach_s0", "reach_s1"):
+        together = np.load(tmp_path / "fig6" / "units" / f"{name}.npz")
+        alone = np.load(tmp_path / "alone" / "units" / f"{name}.npz")
+        for k in alone.files:
+            np.testing.assert_array_equal(together[k], alone[k], err_msg=f"{name}: {k}")
 
 
 def test_sweeps_refuse_physics_families_without_mjx():
