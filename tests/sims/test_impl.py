@@ -15,13 +15,18 @@ from .support import GRID, TARGET
 
 warp = pytest.importorskip("warp")
 
-TOP = 6.0  # a held press to 6 N in 8 rows, 3 force samples, truth at TARGET
+# A held press to 6 N in 16 rows, 3 force samples, truth at TARGET.  (In 8 rows the first stop
+# of the gripper's layered bed 0, sized from the slope up to contact, lies at 1.25 mm, ~3.5 N
+# settled, and the approach overshoots to the press's safe force, 7.75 N: whether a float32 run
+# stops there at FORCE_LIMIT turned on 1e-6 of its contact point.)
+TOP, ROWS = 6.0, 16
 
 
 def _acquire(plat, objs):
     return sims.acquire(
-        plat, objs, max_force=TOP, points=8, sensor=IDEAL, sensing="held", batch=len(objs.family)
-    )
+        plat, objs, max_force=TOP, points=ROWS, sensor=IDEAL, sensing="held",
+        batch=len(objs.family),
+    )  # fmt: skip
 
 
 @pytest.mark.parametrize("name", ["finger", "gripper"])
