@@ -116,6 +116,14 @@ class Rig:
         return self.sim is not None and self.sim.physics
 
     # -- physics ---------------------------------------------------------
+    def contact_points(self, objs):
+        """Physics objects: their contact points (:func:`sims.acquire.contact_points`, kept
+        for every later press of the same objects on this platform)."""
+        import importlib
+
+        acquisition = importlib.import_module("sims.acquire")
+        return acquisition.contact_points(self.sim, objs, batch=self.batch)
+
     # on_unreachable (MJX only, see sims.learning_curves): "raise", or "nan" (sims' default)
     # rows for objects the platform cannot press through.
     def learning_curves(self, objs, max_force, points, sensor, key, on_unreachable="raise"):

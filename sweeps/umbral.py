@@ -219,6 +219,8 @@ def run(args) -> list[dict]:
         )  # fmt: skip
         return {"curves_dF": cdF, "curves_dtheta": cdt}
 
+    if plat.physics and args.devices == "1" and isinstance(folder, common.RunFolder):
+        _contacts_together(folder, plat, args, families, n_chunks, chunk, seed_objects)
     tr = folder.unit("train", learn)
     # the checks learn_map makes on concrete curves (NumPy), without running it eagerly op by op
     sj.check_curves(tr["curves_dF"], tr["curves_dtheta"])
@@ -362,6 +364,23 @@ def run(args) -> list[dict]:
     )
     summary(rows, args, wall)
     return rows
+
+
+def _contacts_together(folder, plat, args, families, n_chunks, chunk, seed_objects):
+    """Physics objects on one device: the contact point of every object the sweep has yet to
+    press (training objects and chunks not saved), searched in one queue of the pool before
+    the first press, so that every press finds its objects' points known: the training press
+    no longer waits on its own few searches, each a string of settled reaches."""
+    parts = [] if folder.has("train") else [plat.training_objects(args.train, families)]
+    for s in range(args.seeds):
+        for c in range(n_chunks):
+            if not folder.has(f"sim_s{s}_c{c}"):
+                sl = slice(c * chunk, min((c + 1) * chunk, args.objects))
+                parts.append(
+                    jax.tree_util.tree_map(lambda x: np.asarray(x)[sl], seed_objects(s)[0])
+                )
+    if parts:
+        plat.contact_points(jax.tree_util.tree_map(lambda *xs: np.concatenate(xs), *parts))
 
 
 def _acquire_together(folder, work, sim_inputs, sim_chunk_of, call_size, show):

@@ -39,15 +39,20 @@ def test_fig6_sweep_runs_on_physics_objects(tmp_path, monkeypatch):
     with program.recording() as rec:
         rows = sweep(tmp_path / "fig6")
     assert any(c["mode"] == program.PRESS and c["jobs"] == 12 for c in rec.calls)
+    assert rec.calls[0]["search"] and rec.calls[0]["jobs"] == 15  # the contact points
     assert [r["umbral_percent"] for r in rows] == [0.0, 1e6, 0.0, 1e6]
     assert all(r["objects"] >= 5 for r in rows)  # at most one dropped (flagged, counted)
     assert all(np.isfinite(r["error_percent_median"]) for r in rows)
     assert rows[0]["map_size"] == 3 + rows[0]["objects"]  # U = 0 learns every object
     assert rows[1]["map_size"] == 3
-    # The two seeds' chunks (12 objects, one call of 48) were acquired together, and their
-    # reaches too: each unit is what acquiring it alone gives.
-    monkeypatch.setattr(umbral, "_acquire_together", lambda *a, **k: None)
-    monkeypatch.setattr(umbral, "_reach_together", lambda *a, **k: None)
+    # The contact points of the training objects and both seeds (15 objects), the two seeds'
+    # chunks (12 objects, one call of 48) and their reaches were each run together: every unit
+    # is what running it alone gives (contact points searched again, request by request).
+    import importlib
+
+    for name in ("_contacts_together", "_acquire_together", "_reach_together"):
+        monkeypatch.setattr(umbral, name, lambda *a, **k: None)
+    importlib.import_module("sims.acquire")._CONTACTS.clear()
     assert sweep(tmp_path / "alone") == rows
     for name in ("sim_s0_c0", "sim_s1_c0", "reach_s0", "reach_s1"):
         together = np.load(tmp_path / "fig6" / "units" / f"{name}.npz")
