@@ -51,10 +51,10 @@ SIZES = {
     "gpu": dict(
         raw_sizes="1024,4096,16384,65536",
         raw_steps=200,
-        objects=4096,
+        objects=12288,  # a Fig. 6 sweep's three seeds of 4,096, one queue
         threads=16,
         c_objects=128,
-        configs="chunks:4096:4096,pool:2048:4096,pool:4096:4096",
+        configs="pool:2048:16384,pool:2048:4096,chunks:4096:4096",
     ),
 }
 
