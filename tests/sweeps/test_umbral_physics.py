@@ -34,8 +34,12 @@ def test_fig6_sweep_runs_on_physics_objects(tmp_path, monkeypatch):
         ]  # fmt: skip
         return umbral.run(umbral.build_parser().parse_args(argv))
 
+    import importlib
+
     from sims import program
 
+    acquisition = importlib.import_module("sims.acquire")
+    acquisition._CONTACTS.clear()  # (other tests of the worker found some of these objects')
     with program.recording() as rec:
         rows = sweep(tmp_path / "fig6")
     assert any(c["mode"] == program.PRESS and c["jobs"] == 12 for c in rec.calls)
@@ -48,11 +52,9 @@ def test_fig6_sweep_runs_on_physics_objects(tmp_path, monkeypatch):
     # The contact points of the training objects and both seeds (15 objects), the two seeds'
     # chunks (12 objects, one call of 48) and their reaches were each run together: every unit
     # is what running it alone gives (contact points searched again, request by request).
-    import importlib
-
     for name in ("_contacts_together", "_acquire_together", "_reach_together"):
         monkeypatch.setattr(umbral, name, lambda *a, **k: None)
-    importlib.import_module("sims.acquire")._CONTACTS.clear()
+    acquisition._CONTACTS.clear()
     assert sweep(tmp_path / "alone") == rows
     for name in ("sim_s0_c0", "sim_s1_c0", "reach_s0", "reach_s1"):
         together = np.load(tmp_path / "fig6" / "units" / f"{name}.npz")
