@@ -67,11 +67,9 @@ from .objects import fail
 from .platforms import Platform
 from .search import SearchSpec
 from .settled import (
-    CONTACT_REACHES,
-    CONTACT_RTOL,
-    CONTACT_XTOL,
     TRUTH_REACHES,
     TRUTH_RTOL,
+    contact_search,
     object_keys,
     search_contacts,
     settled_truth,
@@ -108,12 +106,9 @@ def contact_points(plat: Platform, objs, *, chunk=None, batch=None):
         idx = np.array([first[r] for r in missing])
         sub = jax.tree_util.tree_map(lambda a: np.asarray(a)[idx], objs)
         if plat.schedule == "pool":  # the search in the slots (sims.search)
-            k = len(idx)
             x, _ = _search(
-                plat, sub, np.full(k, float(plat.contact_force)), np.full(k, 1e-3 * plat.stroke),
-                np.ones(k, bool), CONTACT_REACHES, theta0=np.zeros(k),
-                offset=float(plat.contact_force), rtol=CONTACT_RTOL, bisect_every=2,
-                xtol=CONTACT_XTOL * plat.stroke, chunk=chunk, batch=batch,
+                plat, sub, theta0=np.zeros(len(idx)), offset=float(plat.contact_force),
+                chunk=chunk, batch=batch, **contact_search(plat, len(idx)),
             )  # fmt: skip
         else:
             x = search_contacts(

@@ -28,6 +28,21 @@ def object_keys(objs) -> list[bytes]:
     return [b"".join(np.asarray(f)[i].tobytes() for f in objs) for i in range(n)]
 
 
+def contact_search(plat: Platform, n: int) -> dict:
+    """The contact search's arguments of :func:`settled_truth` for ``n`` objects: the absolute
+    settled force F_0 from the start pose (a reach's ΔF plus F_0), from a first reach at a
+    thousandth of the stroke, to :data:`CONTACT_RTOL` or a bracket of :data:`CONTACT_XTOL`."""
+    return dict(
+        target=np.full(n, float(plat.contact_force)),
+        guess=np.full(n, 1e-3 * plat.stroke),
+        ok=np.ones(n, bool),
+        reaches=CONTACT_REACHES,
+        rtol=CONTACT_RTOL,
+        bisect_every=2,
+        xtol=CONTACT_XTOL * plat.stroke,
+    )
+
+
 def search_contacts(plat: Platform, objs, reach_fn):
     """The contact search of :func:`sims.acquire.contact_points` on any engine:
     ``reach_fn(objs, x)`` gives the settled ΔF at ``x`` past the start pose and the
@@ -39,18 +54,7 @@ def search_contacts(plat: Platform, objs, reach_fn):
         f, st = reach_fn(o, x)
         return f + fc, st
 
-    x, ok = settled_truth(
-        plat,
-        objs,
-        np.full(n, fc),
-        np.full(n, 1e-3 * plat.stroke),
-        np.ones(n, bool),
-        CONTACT_REACHES,
-        rtol=CONTACT_RTOL,
-        reach_fn=absolute,
-        bisect_every=2,
-        xtol=CONTACT_XTOL * plat.stroke,
-    )
+    x, ok = settled_truth(plat, objs, reach_fn=absolute, **contact_search(plat, n))
     return np.where(ok, x, np.nan)
 
 
