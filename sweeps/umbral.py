@@ -391,18 +391,18 @@ def _acquire_together(folder, work, sim_inputs, sim_chunk_of, call_size, show):
     what acquiring it alone gives; each is saved as it would be alone."""
     from sims import program
 
-    todo = [(s, c) for s, c in work if not folder.has(f"sim_s{s}_c{c}")]
+    todo = [((s, c), sim_inputs(s, c)) for s, c in work if not folder.has(f"sim_s{s}_c{c}")]
     groups, size = [], 0
-    for s, c in todo:
-        n = int(np.shape(sim_inputs(s, c)[1])[0])
+    for unit in todo:
+        n = int(np.shape(unit[1][1])[0])
         if not groups or size + n > call_size:
             groups.append([])
             size = 0
-        groups[-1].append((s, c))
+        groups[-1].append(unit)
         size += n
     groups = [g for g in groups if len(g) > 1]
-    for g in common.progress(groups, desc="simulate (chunks together)", enable=show):
-        ins = [sim_inputs(s, c) for s, c in g]
+    for group in common.progress(groups, desc="simulate (chunks together)", enable=show):
+        g, ins = [sc for sc, _ in group], [i for _, i in group]
         sizes = [int(np.shape(t)[0]) for _, t, _ in ins]
         objs = jax.tree_util.tree_map(lambda *xs: np.concatenate(xs), *[o for o, _, _ in ins])
         targets = np.concatenate([np.asarray(t) for _, t, _ in ins])
