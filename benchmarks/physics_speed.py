@@ -14,7 +14,8 @@ a run stopped mid-way keeps what it measured):
   object-steps per second, nothing else in the loop (the ceiling of any press program);
 * ``stages``: ``sims.acquire`` with held sensing on ``--objects`` pin beds of the three
   families, once per ``--configs`` entry ``schedule:slots:jobs-per-call[:impl]`` (the press
-  program's ``schedule``, ``chunk``, ``batch`` and MJX ``impl``, :mod:`sims.impl`), timed
+  program's ``schedule``, ``chunk``, ``batch`` and MJX ``impl``, :mod:`sims.impl`; slots
+  ``4096/1024/128``: a pool that narrows, ``narrow=(1024, 128)``), timed
   per stage (contact search, the press, the settled truth; :func:`sims.program.recording`):
   wall seconds, object-steps needed (each object's own steps), slot-steps run (what the
   batch stepped, idle slots included) and their ratio, objects/s and object-steps/s;
@@ -255,9 +256,10 @@ def _stage_config(args, plat, cfg, policy, objs, acquisition, log):
 
     sched, slots, batch, *impl = cfg.split(":")
     extra = {"impl": impl[0]} if impl and impl[0] != "jax" else {}
+    widths = [int(w) for w in slots.split("/")]  # "4096/1024/128": a pool that narrows
     p = sims.load(
-        plat.name, objects="physics", grid=plat.grid, schedule=sched, chunk=int(slots),
-        batch=int(batch), **extra,
+        plat.name, objects="physics", grid=plat.grid, schedule=sched, chunk=widths[0],
+        batch=int(batch), narrow=tuple(widths[1:]), **extra,
     )  # fmt: skip
     t = time.perf_counter()
     program.precompile(p, int(batch)).result()

@@ -222,6 +222,9 @@ class Platform:
     stop_wait: float = 0.0
     # physics: the MJX implementation the press program steps ("jax" or "warp": sims.impl)
     impl: str = "jax"
+    # pool schedule: the narrower widths the slot pool moves to as its queue drains, after
+    # ``chunk`` slots (sims.pool.run_pool; () : one width)
+    narrow: tuple = ()
 
     @property
     def physics(self) -> bool:
@@ -473,7 +476,7 @@ def load(name: str, objects: str = "law", grid=(5, 5), **overrides) -> Platform:
         fail(f"objects must be 'law' or 'physics', got {objects!r}.")
     grid = check_grid(grid) if objects == "physics" else ()
     allowed = set(_DEFAULTS[name]) - {"joints_act", "joints_obj", "obj_gain"}
-    allowed |= {"schedule", "batch"}
+    allowed |= {"schedule", "batch", "narrow"}
     if objects == "physics":
         allowed |= {"timestep", "rest_speed", "stop_wait", "impl"}
     bad = set(overrides) - allowed
@@ -489,8 +492,19 @@ def load(name: str, objects: str = "law", grid=(5, 5), **overrides) -> Platform:
             fail(f"impl must be one of {IMPLS}, got {overrides['impl']!r}.")
         if overrides["impl"] == "warp" and overrides.get("schedule", "pool") != "pool":
             fail("impl='warp' runs the pool schedule only (sims.impl): drop schedule='chunks'.")
+    if "narrow" in overrides:
+        try:
+            ws = tuple(int(w) for w in overrides["narrow"])
+        except (TypeError, ValueError):
+            ws = None
+        if ws is None or any(w < 1 for w in ws) or any(a <= b for a, b in zip(ws, ws[1:])):
+            fail(
+                "narrow must be strictly decreasing positive pool widths, e.g. (512, 128), got "
+                f"{overrides['narrow']!r}."
+            )
+        overrides = {**overrides, "narrow": ws}
     for k, v in overrides.items():
-        if k in ("schedule", "impl"):
+        if k in ("schedule", "impl", "narrow"):
             continue
         if not np.isfinite(v) or v <= 0 and k not in ("co_contraction",):
             fail(f"platform setting {k} must be finite and positive, got {v!r}.")

@@ -12,11 +12,21 @@ puts the longest first, so the last blocks run few idle slots); ``n_jobs`` of th
 are real, the rest padding that never runs, so one compiled program serves every request
 of up to ``J`` jobs at no cost for the padding.
 
+A pool may narrow as its queue drains (``slots`` a descending tuple of widths): the first
+width steps while jobs are left to take; once none is left and the jobs still running fit the
+next width, they move to the first slots of that many (the same program, no host round trip)
+and step on there.  A step of Warp's pipeline costs ~0.48 ms at any width plus ~0.29 us a
+world (H200: 0.49 ms at 16 worlds, 1.11 ms at 2,048, 5.0 ms at 16,384), so a queue's last
+jobs (its tail: the longest search strings, the slowest held presses, a request of 8 jobs
+on a wide pool) step ~2x faster on 128 slots than on 2,048, and a wide first width pays
+for its tail.
+
 A job's steps are those of :func:`sims.press.run_one` (the same functions, the same budget
-checks every block), so every result is the one a chunk gives; only when a slot starts it
-differs.  A reach job may carry a settled search (:mod:`sims.search`): when its reach is over
-the slot updates the search and, unless the search is over, starts the object's next reach
-itself; the job's results are those of its last reach and the search's answer.
+checks every block), so every result is the one a chunk gives; only when (and in which
+slot) it starts differs.  A reach job may carry a settled search (:mod:`sims.search`): when
+its reach is over the slot updates the search and, unless the search is over, starts the
+object's next reach itself; the job's results are those of its last reach and the search's
+answer.
 :func:`run_pool` is pure and un-jitted; :func:`sims.program.compiled` jits it.
 """
 
@@ -27,6 +37,7 @@ from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from . import search as S
 from .impl import make_data, state_split
@@ -34,15 +45,27 @@ from .platforms import Platform, _import_mjx
 from .press import BLOCK, advance, finished, result, start
 from .types import PressJob, PressResult, PressShared
 
-__all__ = ["PoolStats", "run_pool"]
+__all__ = ["PoolStats", "run_pool", "widths_of"]
 
 
 class PoolStats(NamedTuple):
     """What a pool run stepped: ``blocks`` loop iterations (each :data:`BLOCK` steps of every
-    slot) and ``busy`` slot-blocks that stepped a job not yet over."""
+    slot), ``busy`` slot-blocks that stepped a job not yet over and ``slot_blocks`` the
+    slot-blocks stepped (each iteration's width: idle slots included)."""
 
     blocks: jax.Array
     busy: jax.Array
+    slot_blocks: jax.Array
+
+
+def widths_of(slots) -> tuple[int, ...]:
+    """A pool's widths: ``slots`` an integer (one width) or a strictly decreasing tuple."""
+    ws = (int(slots),) if isinstance(slots, (int, np.integer)) else tuple(int(w) for w in slots)
+    if not ws or any(w < 1 for w in ws) or any(a <= b for a, b in zip(ws, ws[1:])):
+        raise ValueError(
+            f"a pool's slots are a positive integer or strictly decreasing widths, got {slots!r}."
+        )
+    return ws
 
 
 def _take(tree, idx):
@@ -62,7 +85,7 @@ def run_pool(
     plat: Platform,
     shared: PressShared,
     max_blocks: int,
-    slots: int,
+    slots,
     jobs: PressJob,
     n_jobs,
     search: S.SearchSpec | None = None,
@@ -73,7 +96,8 @@ def run_pool(
       plat: the platform.
       shared: :class:`PressShared` inputs.
       max_blocks: a job's cap in blocks of :data:`BLOCK` steps (besides its own budget).
-      slots: jobs stepped at once (the vmap width).
+      slots: jobs stepped at once (the vmap width), or strictly decreasing widths: the pool
+        narrows to the next once no job is left to take and the running ones fit it.
       jobs: :class:`PressJob` ``[J]``, in the order they are to start.
       n_jobs: how many of them to run (an integer scalar, ``<= J``; traced).
       search: :class:`sims.search.SearchSpec` ``[J]`` (reach jobs whose ``target`` is the
@@ -83,6 +107,7 @@ def run_pool(
       ``(PressResult [J], SearchResult [J], PoolStats)``; rows past ``n_jobs`` are
       unspecified, and so are the search results of plain jobs.
     """
+    widths = widths_of(slots)
     n_total = int(jobs.mode.shape[0])
     if search is None:
         search = jax.tree_util.tree_map(jnp.asarray, S.no_search(n_total))
@@ -93,15 +118,22 @@ def run_pool(
     over = jax.vmap(functools.partial(finished, max_blocks=max_blocks))
     results_of = jax.vmap(functools.partial(result, shared))
 
-    slot_job = jnp.arange(slots, dtype=jnp.int32)  # the job each slot runs
+    slot_job = jnp.arange(widths[0], dtype=jnp.int32)  # the job each slot runs
     job = _take(jobs, jnp.minimum(slot_job, n_total - 1))
     spec = _take(search, jnp.minimum(slot_job, n_total - 1))
     d, rec = starts(job)
+
     # the loop carries the slots' per-world state; a Warp Data's contact arrays are shared by
     # the slots (sized for all of them) and rebuilt every step (sims.impl)
-    template = make_data(_import_mjx()[1], plat.mj_model, slots) if plat.impl == "warp" else d
-    split, join = state_split(template)
-    active = slot_job < n_jobs
+    @functools.cache
+    def split_join(width):
+        if plat.impl != "warp":
+            return state_split(d)
+        with jax.ensure_compile_time_eval():  # concrete arrays, not the trace's constants
+            template = make_data(_import_mjx()[1], plat.mj_model, width)
+        return state_split(template)
+
+    split, _ = split_join(widths[0])
     zeros = (
         lambda t: jax.tree_util.tree_map(  # noqa: E731
             lambda s: jnp.zeros((n_total,) + s.shape[1:], s.dtype), t
@@ -109,64 +141,72 @@ def run_pool(
     )
     out = zeros(jax.eval_shape(results_of, job, rec))
     found = zeros(jax.eval_shape(lambda s: S.result(S.init(s)), spec))
-    state = (
-        job,
-        split(d),
-        rec,
-        spec,
-        S.init(spec),
-        slot_job,
-        active,
-        jnp.minimum(n_jobs, slots),
-        out,
-        found,
-        PoolStats(jnp.zeros((), jnp.int32), jnp.zeros((), jnp.int32)),
-    )
+    zero = jnp.zeros((), jnp.int32)
+    # per slot: (job, own, rec, spec, search state, job index, active); then the queue's
+    # next job, the results and the counts
+    per_slot = (job, split(d), rec, spec, S.init(spec), slot_job, slot_job < n_jobs)
+    state = (*per_slot, jnp.minimum(n_jobs, widths[0]), out, found, PoolStats(zero, zero, zero))
 
-    def cond(state):
-        return jnp.any(state[6])
-
-    def body(state):
-        job, own, rec, spec, sst, slot_job, active, nxt, out, found, stats = state
-        d, rec = steps(job, join(own), rec)
-        own = split(d)
-        stats = PoolStats(stats.blocks + 1, stats.busy + jnp.sum(active, dtype=jnp.int32))
-        done = active & over(job, rec)  # the slot's run (a reach of a search) is over
-        res = results_of(job, rec)
-        moved = S.update(sst, spec, res.force_end, res.status, res.steps, stroke)
-        sst = _where(done, moved, sst)
-        retry = done & ~sst.over  # the search goes on: the object's next reach
-        ended = done & sst.over  # the job is over: its results (the others write past the end)
-        where_to = jnp.where(ended, slot_job, n_total)
-        put = lambda o, r: o.at[where_to].set(r, mode="drop")  # noqa: E731
-        out = jax.tree_util.tree_map(put, out, res)
-        found = jax.tree_util.tree_map(put, found, S.result(sst))
-        # each slot whose job is over takes the next job not yet taken, in slot order
-        new_job = nxt + jnp.cumsum(ended, dtype=jnp.int32) - 1
-        take = ended & (new_job < n_jobs)
-
-        def refill(args):
-            job, own, rec, spec, sst, slot_job = args
-            idx = jnp.clip(new_job, 0, n_total - 1)
-            job_n = _where(take, _take(jobs, idx), job._replace(target=sst.x))
-            spec_n = _where(take, _take(search, idx), spec)
-            d_n, rec_n = starts(job_n)
-            renew = take | retry
-            return (
-                _where(renew, job_n, job),
-                _where(renew, split(d_n), own),
-                _where(renew, rec_n, rec),
-                spec_n,
-                _where(take, S.init(spec_n), sst),
-                jnp.where(take, new_job, slot_job),
+    def body_of(width, split, join):
+        def body(state):
+            job, own, rec, spec, sst, slot_job, active, nxt, out, found, stats = state
+            d, rec = steps(job, join(own), rec)
+            own = split(d)
+            stats = PoolStats(
+                stats.blocks + 1,
+                stats.busy + jnp.sum(active, dtype=jnp.int32),
+                stats.slot_blocks + width,
             )
+            done = active & over(job, rec)  # the slot's run (a reach of a search) is over
+            res = results_of(job, rec)
+            moved = S.update(sst, spec, res.force_end, res.status, res.steps, stroke)
+            sst = _where(done, moved, sst)
+            retry = done & ~sst.over  # the search goes on: the object's next reach
+            ended = done & sst.over  # the job is over: its results (the others write past the end)
+            where_to = jnp.where(ended, slot_job, n_total)
+            put = lambda o, r: o.at[where_to].set(r, mode="drop")  # noqa: E731
+            out = jax.tree_util.tree_map(put, out, res)
+            found = jax.tree_util.tree_map(put, found, S.result(sst))
+            # each slot whose job is over takes the next job not yet taken, in slot order
+            new_job = nxt + jnp.cumsum(ended, dtype=jnp.int32) - 1
+            take = ended & (new_job < n_jobs)
 
-        job, own, rec, spec, sst, slot_job = jax.lax.cond(
-            jnp.any(take | retry), refill, lambda a: a, (job, own, rec, spec, sst, slot_job)
-        )
-        active = (active & ~ended) | take
-        nxt = nxt + jnp.sum(ended, dtype=jnp.int32)
-        return job, own, rec, spec, sst, slot_job, active, nxt, out, found, stats
+            def refill(args):
+                job, own, rec, spec, sst, slot_job = args
+                idx = jnp.clip(new_job, 0, n_total - 1)
+                job_n = _where(take, _take(jobs, idx), job._replace(target=sst.x))
+                spec_n = _where(take, _take(search, idx), spec)
+                d_n, rec_n = starts(job_n)
+                renew = take | retry
+                return (
+                    _where(renew, job_n, job),
+                    _where(renew, split(d_n), own),
+                    _where(renew, rec_n, rec),
+                    spec_n,
+                    _where(take, S.init(spec_n), sst),
+                    jnp.where(take, new_job, slot_job),
+                )
 
-    state = jax.lax.while_loop(cond, body, state)
+            job, own, rec, spec, sst, slot_job = jax.lax.cond(
+                jnp.any(take | retry), refill, lambda a: a, (job, own, rec, spec, sst, slot_job)
+            )
+            active = (active & ~ended) | take
+            nxt = nxt + jnp.sum(ended, dtype=jnp.int32)
+            return job, own, rec, spec, sst, slot_job, active, nxt, out, found, stats
+
+        return body
+
+    for k, width in enumerate(widths):
+        if k:  # the running jobs move to the first slots of the narrower pool
+            active = state[6]
+            keep = jnp.argsort(~active, stable=True)[:width]
+            state = (*_take(state[:7], keep), *state[7:])
+        split, join = split_join(width)
+        after = widths[k + 1] if k + 1 < len(widths) else 0
+
+        def cond(state, after=after):
+            running = jnp.sum(state[6], dtype=jnp.int32)
+            return (running > 0) & ((state[7] < n_jobs) | (running > after))
+
+        state = jax.lax.while_loop(cond, body_of(width, split, join), state)
     return state[8], state[9], state[10]

@@ -96,6 +96,7 @@ __all__ = [
     "make_jobs",
     "make_shared",
     "object_keys",
+    "pool_widths",
     "precompile",
     "predicted_steps",
     "run",
@@ -113,12 +114,13 @@ PooledResult = collections.namedtuple(
 
 
 @functools.cache
-def compiled(plat: Platform, chunk: int, max_blocks: int, schedule: str = "chunks"):
+def compiled(plat: Platform, chunk, max_blocks: int, schedule: str = "chunks"):
     """The jitted batch program of a platform (cached; jax.jit caches per shape).
 
     ``schedule="chunks"``: ``program(shared, jobs)``, ``lax.map`` over vmapped chunks of
     ``chunk`` jobs, each until its slowest job is over.  ``"pool"``: ``program(shared,
-    jobs, n_jobs, search)``, :func:`sims.pool.run_pool` on ``chunk`` slots (``search``: a
+    jobs, n_jobs, search)``, :func:`sims.pool.run_pool` on ``chunk`` slots (an integer, or
+    the pool's decreasing widths: :func:`pool_widths`; ``search``: a
     :class:`sims.search.SearchSpec` per job, :func:`sims.search.no_search` for plain jobs),
     returning a :data:`PooledResult`."""
     if schedule == "pool":
@@ -248,7 +250,8 @@ def _execute(plat, jobs, shared, chunk, max_steps, batch, schedule, search):
 
     found = None
     if schedule == "pool":
-        out, found, info = _run_pool(plat, jobs, shared, chunk, per_call, max_blocks, pred, search)
+        slots = pool_widths(plat, chunk)
+        out, found, info = _run_pool(plat, jobs, shared, slots, per_call, max_blocks, pred, search)
     else:
         out, info = _run_chunks(plat, jobs, shared, chunk, per_call, max_blocks, pred)
     if _RECORDERS:
@@ -354,9 +357,9 @@ def _run_pool(plat, jobs, shared, slots, per_call, max_blocks, pred, search=None
     inverse[taken] = np.arange(n)
     out = jax.tree_util.tree_map(lambda x: x[inverse], out)
     found = jax.tree_util.tree_map(lambda x: x[inverse], found)
-    blocks = sum(int(o.blocks) for _, _, o in res)
     busy = sum(int(o.busy) for _, _, o in res)
-    info = dict(calls=n_calls, slot_steps=blocks * slots * BLOCK, busy_steps=busy * BLOCK)
+    stepped = sum(int(o.slot_blocks) for _, _, o in res)
+    info = dict(calls=n_calls, slot_steps=stepped * BLOCK, busy_steps=busy * BLOCK)
     return out, found, info
 
 
@@ -413,6 +416,14 @@ def call_shape(plat: Platform, n: int, chunk, max_steps, batch):
     return chunk, per_call, -(-int(max_steps or plat.max_steps) // BLOCK)
 
 
+def pool_widths(plat: Platform, chunk: int):
+    """The slot pool's widths for a call of ``chunk`` slots: ``chunk``, then the platform's
+    narrower widths (``plat.narrow``) below it (:func:`sims.pool.run_pool`); an integer when
+    the pool does not narrow."""
+    later = tuple(int(w) for w in plat.narrow if w < chunk)
+    return (int(chunk), *later) if later else int(chunk)
+
+
 def precompile(plat: Platform, batch: int, chunk=None, max_steps=None):
     """Trace the program ``run(..., batch=batch)`` calls now, and compile it in the background.
 
@@ -442,7 +453,8 @@ def precompile(plat: Platform, batch: int, chunk=None, max_steps=None):
         search = jax.tree_util.tree_map(
             lambda x: jax.ShapeDtypeStruct(x.shape, x.dtype), no_search(per_call)
         )
-        return compiled(plat, chunk, max_blocks, "pool").precompile(*specs, n_jobs, search)
+        slots = pool_widths(plat, chunk)
+        return compiled(plat, slots, max_blocks, "pool").precompile(*specs, n_jobs, search)
     return compiled(plat, chunk, max_blocks).precompile(*specs)
 
 

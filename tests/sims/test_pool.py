@@ -61,6 +61,34 @@ def test_pool_padding_never_runs_and_order_does_not_matter(gripper, law_jobs):
     assert rec.calls[0]["busy_steps"] == program.BLOCK * int(blocks.sum())
 
 
+def test_a_narrowing_pool_gives_every_job_the_same_result(gripper, law_jobs):
+    """12 jobs on a pool of 4 slots that narrows to 2 and then 1 once its queue is empty:
+    every job's result is the chunked program's, bit for bit, and the pool steps fewer
+    slot-steps than 4 slots to the end, never fewer than the jobs' own blocks."""
+    shared = program.make_shared(None, IDEAL, FC)
+    ref = program.run(gripper, law_jobs, shared, batch=N)
+    wide = sims.load("gripper", schedule="pool", chunk=4)
+    narrow = sims.load("gripper", schedule="pool", chunk=4, narrow=(2, 1))
+    assert program.pool_widths(narrow, 4) == (4, 2, 1)
+    assert program.pool_widths(narrow, 2) == (2, 1) and program.pool_widths(wide, 4) == 4
+    with program.recording() as rec:
+        got_wide = program.run(wide, law_jobs, shared, batch=12)
+        got = program.run(narrow, law_jobs, shared, batch=12)
+    _equal(got, ref)
+    _equal(got_wide, ref)
+    blocks = -(-np.asarray(ref.steps) // program.BLOCK)
+    w, n = rec.calls
+    assert n["busy_steps"] == w["busy_steps"] == program.BLOCK * int(blocks.sum())
+    assert program.BLOCK * blocks.sum() <= n["slot_steps"] < w["slot_steps"]
+
+
+def test_pool_widths_are_checked():
+    with pytest.raises(ValueError, match="strictly decreasing"):
+        sims.load("finger", objects="physics", grid=GRID, narrow=(128, 512))
+    with pytest.raises(ValueError, match="strictly decreasing"):
+        sims.load("finger", objects="physics", grid=GRID, narrow=(64, 0))
+
+
 def test_held_budget_follows_from_the_job_by_hand():
     """A held 32-point press to 10 N (stop_dF = 10/32 N) with 3 position samples, at 1 ms:
     ceil(1.25 * 32) + 3 + 8 + 1 = 52 stops, each its hold plus 100 steps, times 1.5: foam
