@@ -102,21 +102,40 @@ def state_split(template):
 
     ``split(d)``: the list of ``d``'s per-world leaves; ``join(own)``: a Data of those leaves
     and ``template``'s shared ones (Warp's contact scratch, rebuilt by every step).  For a
-    JAX Data every leaf is per world: ``join(split(d))`` is ``d``.
+    JAX Data every leaf is per world: ``join(split(d))`` is ``d``.  A shared leaf whose
+    elements are all one value (all of Warp's, at ~3.9 kB a world) is made inside the
+    program (``jnp.full``) rather than captured: a captured array is a constant of the
+    compiled program, 16 MB of them at 4,096 worlds, compiled, hashed and cached with it.
     """
     leaves, tree = jax.tree_util.tree_flatten(template)
     shared = shared_mask(template)
+    made = [_uniform(x) if sh else None for x, sh in zip(leaves, shared)]
 
     def split(d):
         return [x for x, sh in zip(jax.tree_util.tree_leaves(d), shared) if not sh]
 
     def join(own):
         it = iter(own)
-        return jax.tree_util.tree_unflatten(
-            tree, [x if sh else next(it) for x, sh in zip(leaves, shared)]
-        )
+        out = []
+        for x, sh, fill in zip(leaves, shared, made):
+            if not sh:
+                out.append(next(it))
+            else:
+                out.append(x if fill is None else jnp.full(x.shape, fill, x.dtype))
+        return jax.tree_util.tree_unflatten(tree, out)
 
     return split, join
+
+
+def _uniform(x):
+    """The one value of a concrete array's elements (0 for an empty one), else ``None``."""
+    if isinstance(x, jax.core.Tracer):
+        return None
+    a = np.asarray(x)
+    if a.size == 0:
+        return a.dtype.type(0)
+    first = a.reshape(-1)[0]
+    return first if np.all(a == first) else None
 
 
 def pad_aabb(base_aabb, pad_geom: int, radius):

@@ -51,3 +51,29 @@ def test_warp_press_program_matches_jax_and_mujoco_c(name):
     force, status = cpress.c_reach(eng, objs, got.truth_dtheta)
     assert np.all(status == 0), status
     np.testing.assert_allclose(force, TARGET, rtol=0.01)
+
+
+def test_warp_pool_program_holds_no_constant_sized_by_its_slots():
+    """The pool's Warp Data template (its shared contact scratch, ~3.9 kB a world) is made
+    inside the program, not captured: the traced pool program's constants are the same set
+    whatever its width (every captured array is a constant compiled, hashed and cached with
+    the program: 16 MB of them at 4,096 slots), for one width and for a narrowing pool."""
+    from sims import pool, program
+
+    def consts(slots, narrow=()):
+        p = sims.load("finger", objects="physics", grid=GRID, impl="warp", narrow=narrow)
+        per_call = 2 * (slots if isinstance(slots, int) else slots[0])
+        _, _, blocks = program.call_shape(p, per_call, None, None, per_call)
+        spec = lambda x: jax.ShapeDtypeStruct(x.shape, x.dtype)  # noqa: E731
+        traced = jax.jit(
+            lambda sh, jobs, n, search: pool.run_pool(p, sh, blocks, slots, jobs, n, search)
+        ).trace(
+            program.shared_spec(),
+            program.job_spec(per_call, p),
+            jax.ShapeDtypeStruct((), np.int32),
+            jax.tree_util.tree_map(spec, program.no_search(per_call)),
+        )
+        return sorted(np.shape(c) for c in traced.jaxpr.consts)
+
+    assert consts(16) == consts(2)
+    assert consts((32, 8)) == consts((16, 4))
