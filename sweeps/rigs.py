@@ -288,8 +288,12 @@ class Rig:
         # Pad the pair count: to a multiple of the fixed call size when set
         # (the press program then runs as ceil(m / batch) calls of its one
         # shape), else to a power of two (one compile per bucket).  Fewer
-        # distinct m also means fewer small compiles of the key split.
-        if self.batch:
+        # distinct m also means fewer small compiles of the key split.  A
+        # pool (physics) pads its calls itself and never runs the padding,
+        # where these copies of the last pair would be reaches run.
+        if self.sim.schedule == "pool":
+            m = len(uniq)
+        elif self.batch:
             m = -(-len(uniq) // self.batch) * self.batch
         else:
             m = max(64, 1 << int(np.ceil(np.log2(len(uniq)))))
