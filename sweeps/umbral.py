@@ -150,6 +150,11 @@ def run(args) -> list[dict]:
     sharding.init_distributed(args.devices)  # (JAX_COORDINATOR_ADDRESS set: before any JAX call)
     common.enable_compilation_cache()
     t_start = time.time()
+    marks = [("start", t_start)]  # (phase, when it ended): timing.json's phases_s
+
+    def mark(phase):
+        marks.append((phase, time.time()))
+
     # MJX: every press of the sweep (training objects, acquisition chunks,
     # reaches) runs as calls of one shape, so the press program is traced,
     # compiled (or loaded from the persistent cache) once.
@@ -219,8 +224,10 @@ def run(args) -> list[dict]:
         )  # fmt: skip
         return {"curves_dF": cdF, "curves_dtheta": cdt}
 
+    mark("setup")
     if plat.physics and args.devices == "1" and isinstance(folder, common.RunFolder):
         _contacts_together(folder, plat, args, families, n_chunks, chunk, seed_objects)
+        mark("contacts")
     tr = folder.unit("train", learn)
     # the checks learn_map makes on concrete curves (NumPy), without running it eagerly op by op
     sj.check_curves(tr["curves_dF"], tr["curves_dtheta"])
@@ -231,6 +238,7 @@ def run(args) -> list[dict]:
     # force-control levels (position control chooses its own displacements)
     levels = sj.force_levels(tmap0.row_dF[-1], args.samples) if args.mode == "force" else None
 
+    mark("train")
     work = [(s, c) for s in range(args.seeds) for c in range(n_chunks)]
     t_sim = time.time()
 
@@ -273,6 +281,7 @@ def run(args) -> list[dict]:
     )
     sims_per_seed = [sims[s * n_chunks : (s + 1) * n_chunks] for s in range(args.seeds)]
     t_sim = time.time() - t_sim
+    mark("simulate")
 
     # The cheap part: every seed's stream and a group of U values in one
     # call (vmap over U and seeds of the scan); groups give progress + resume.
@@ -327,6 +336,7 @@ def run(args) -> list[dict]:
         e = folder.unit(f"est_g{g}_of{n_groups}", est)
         parts.append({k: v[: len(us)] for k, v in e.items()})
     e_all = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}  # [U, S, ...]
+    mark("estimate")
 
     def seed_out(s):  # seed s's objects in stream order, and their estimates
         objs, _ = seed_objects(s)
@@ -342,6 +352,7 @@ def run(args) -> list[dict]:
 
     # (several processes: each reaches its share of the seeds)
     reaches = sharding.units(folder, [reach_unit(s) for s in range(args.seeds)])
+    mark("reach")
     if not sharding.is_writer():  # a multi-process run: process 0 writes and reports
         return []
     rows = []
@@ -359,6 +370,9 @@ def run(args) -> list[dict]:
             "wall_s": wall,
             "simulate_s": t_sim,
             "estimate_s": t_est,
+            # seconds per phase: setup (platform, folder, compiles started, draws), the
+            # contact searches (physics, one device), training, simulate, estimate, reach
+            "phases_s": {b[0]: b[1] - a[1] for a, b in zip(marks, marks[1:])},
             "device": common.versions()["device_kind"],
         },
     )
