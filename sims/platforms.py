@@ -423,12 +423,16 @@ def _load_cached(name: str, overrides: tuple, objects: str = "law", grid: tuple 
         cfg["chunk"] = 6
         cfg["batch"] = 48  # 8 jobs per slot of the pool
     if jax.default_backend() != "cpu":  # one big vmap per chunk on an accelerator
-        # physics: 2,048 slots of the pool (benchmarks.physics_speed: the raw step rate
-        # against the slots) and up to 16,384 jobs a call: a pool never runs its padding,
-        # and the more jobs one queue holds the less its last blocks' idle slots weigh
-        # (a Fig. 6 sweep's three seeds of 4,096 objects run as one queue)
-        cfg["chunk"] = 16384 if objects == "law" else 2048
+        # physics: a pool of 4,096 slots narrowing to 256 as its queue drains (sims.pool: a
+        # step costs ~0.5 ms at any width plus ~0.3 us a world, so the queue's tail steps
+        # ~3x cheaper on 256 slots; benchmarks.physics_speed measures the widths)
+        # and up to 16,384 jobs a call: a pool never runs its padding, and the more jobs one
+        # queue holds the less its tail weighs (a Fig. 6 sweep's three seeds of 4,096
+        # objects run as one queue)
+        cfg["chunk"] = 16384 if objects == "law" else 4096
         cfg["batch"] = 0 if objects == "law" else 16384
+        if objects == "physics":
+            cfg["narrow"] = (256,)
     cfg.update(over)
     ja, jo = cfg.pop("joints_act"), cfg.pop("joints_obj")
     kd = float(mj.dof_damping[int(mj.joint(ja[0]).dofadr[0])])
