@@ -35,6 +35,7 @@ from stiffjax.laws import Objects
 from . import physical as PH
 from .objects import check_objects, fail
 from .platforms import Platform, _import_mjx, physics_step
+from .press import SPIKE_RATIO
 from .scene import object_model
 
 
@@ -54,6 +55,9 @@ class FingerObs(NamedTuple):
         ``plat.rest_speed`` at the start of the step (:meth:`Platform.at_rest`,
         the settling rule of every settled reading); law platforms, which
         have no such rule: False.
+      near_rest: physics platforms: slower than :data:`sims.press.SPIKE_RATIO` times
+        ``rest_speed`` (a step the settling window forgives between steps at rest,
+        :func:`sims.press.settle_update`); law platforms: False.
     """
 
     theta: jax.Array
@@ -64,6 +68,7 @@ class FingerObs(NamedTuple):
     delta: jax.Array
     torque: jax.Array
     at_rest: jax.Array
+    near_rest: jax.Array
 
 
 @functools.cache
@@ -141,9 +146,16 @@ def finger_step(plat: Platform, data, obj: Objects, tensions, model=None):
     jac = jnp.asarray(_tendon_jacobian(plat))
     length, velocity = jac @ data.qpos, jac @ data.qvel  # at the step's start, as theta
     rest = plat.at_rest(data.qvel) if plat.physics else jnp.asarray(False)
+    near = (
+        plat.at_rest(data.qvel, limit=SPIKE_RATIO * plat.rest_speed)
+        if plat.physics
+        else jnp.asarray(False)
+    )
     new, out = physics_step(plat, data, obj, tensions, model)
     torque = plat.moment_arm * (tensions[0] - tensions[1])
-    return new, FingerObs(out.theta, omega, length, velocity, out.force, out.delta, torque, rest)
+    return new, FingerObs(
+        out.theta, omega, length, velocity, out.force, out.delta, torque, rest, near
+    )
 
 
 @functools.cache
@@ -189,9 +201,8 @@ def _closed_loop_fn(plat: Platform, controller: Callable, steps: int):
         jac = jnp.asarray(_tendon_jacobian(plat))
         m = object_model(plat, obj) if plat.physics else None
         zero = jnp.asarray(0.0)
-        obs0 = FingerObs(
-            zero, zero, jac @ d0.qpos, jac @ d0.qvel, zero, zero, zero, jnp.asarray(False)
-        )
+        no = jnp.asarray(False)
+        obs0 = FingerObs(zero, zero, jac @ d0.qpos, jac @ d0.qvel, zero, zero, zero, no, no)
         obs0 = obs0._replace(theta=d0.qpos[plat.qpos_act[0]] * plat.scale)
 
         def body(carry, _):

@@ -25,11 +25,12 @@ whose stiffness comes from MuJoCo's contact solver on
 and reads the reached force: law objects, the touch sensor's mean over the
 run's last :data:`sims.finger_control.TAIL` steps; physics objects, the
 settled reading of their ground truth (the hinge's constraint load over the
-lever; the mean over ``plat.settle_steps`` consecutive steps at rest by
-:meth:`sims.platforms.Platform.at_rest`, the run's last such window once GO
-is done, :func:`settled_window`; a grasp with none is flagged
-``NOT_SETTLED``).  The error is ``|ΔF - F_T| / F_T``
-(:class:`stiffjax.grasp_metrics.GraspOut`).
+lever; the mean over the ``plat.settle_steps`` steps at rest by
+:meth:`sims.platforms.Platform.at_rest` of a settling window, the press's
+rule (:func:`sims.press.settle_update`: one step just above rest between
+steps at rest forgiven), the run's last such window once GO is done,
+:func:`settled_window`; a grasp with none is flagged ``NOT_SETTLED``).  The
+error is ``|ΔF - F_T| / F_T`` (:class:`stiffjax.grasp_metrics.GraspOut`).
 
 Units: Δθ in degrees (the finger's API unit) outside, joint angles in rad
 inside the muscle model, forces in N above the contact force F_0 = 0.05 N
@@ -64,6 +65,7 @@ from .finger_control import MJX_PARAMS, STEPS, TAIL, loop_state, run_chunks
 from .force_channel import ForceChannel, default_channel, virtual_angle
 from .objects import fail, stiffness
 from .platforms import Platform
+from .press import settle_update
 
 # The MJX loop's settings when none are given: GO done at ~0.27 s, 800 steps
 # of the platform's 1 ms, the robot's tactile sensor, every step recorded
@@ -338,12 +340,13 @@ def grasp_mjx(
     # the reading: physics objects, their truth's settled reading; law objects, the touch
     # sensor's mean over the last TAIL steps
     if plat.physics:
-        end, settled = settled_window(tr.at_rest, prog[0, :, 0], plat.settle_steps)
-        window = plat.settle_steps
+        _, settled, win = settled_window(
+            tr.at_rest, prog[0, :, 0], plat.settle_steps, near_rest=tr.near_rest
+        )
     else:
-        end, settled, window = np.full(n, steps), np.ones(n, bool), TAIL
+        settled = np.ones(n, bool)
+        win = np.broadcast_to(steps - TAIL + np.arange(TAIL), (n, TAIL))
     rows = np.arange(n)[:, None]
-    win = end[:, None] - window + np.arange(window)[None, :]
     force = dF[rows, win].mean(axis=1)
     theta_end = tr.theta[rows, win].mean(axis=1) / plat.scale
     st_F, ok_F = (np.asarray(x) for x in settle_time(dF, t, o.settle_tol))
@@ -407,29 +410,42 @@ def _estimates(order: int, generator: str):
 GO_DONE = 0.999  # GO progress from which a physics grasp may read its settled state
 
 
-def settled_window(at_rest, progress, window: int):
-    """Where a physics grasp reads its settled state: the end (exclusive) of the run's last
-    ``window`` consecutive at-rest steps after GO has reached :data:`GO_DONE`.
+def settled_window(at_rest, progress, window: int, near_rest=None):
+    """Where a physics grasp reads its settled state: the run's last settling window of
+    ``window`` steps at rest once GO has reached :data:`GO_DONE`.
 
     The settling rule of the objects' ground truth and of every held reading
-    (:meth:`sims.platforms.Platform.at_rest` for ``plat.settle_steps`` steps,
-    the reading the mean over them), applied to the closed loop's run.
+    (:func:`sims.press.settle_update`: steps at rest by
+    :meth:`sims.platforms.Platform.at_rest` counted, one step just above rest, at most
+    :data:`sims.press.SPIKE_RATIO` times ``rest_speed``, between them forgiven, anything
+    else restarting the count; the reading the mean over the counted steps), applied to the
+    closed loop's run.
 
     Args:
       at_rest: ``[n, T]`` bool, :attr:`sims.finger.FingerObs.at_rest` of each step.
       progress: ``[T]`` GO progress of each step.
       window: steps the reading averages (``plat.settle_steps``).
+      near_rest: ``[n, T]`` bool, :attr:`sims.finger.FingerObs.near_rest` (``None``: no step
+        is forgiven).
 
     Returns:
-      ``(end [n] int, settled [n] bool)``: ``end`` is ``T`` where no window
-      settled (``settled`` False).
+      ``(end [n] int, settled [n] bool, steps [n, window] int)``: ``end`` is one past the
+      window's last step (``T`` where no window settled, ``settled`` False), ``steps`` the
+      steps it counted (the run's last ``window`` steps where none settled).
     """
     r = np.asarray(at_rest, bool)
     n, T = r.shape
-    c = np.concatenate([np.zeros((n, 1), np.int64), np.cumsum(r, axis=1)], axis=1)
-    ends = np.arange(window, T + 1)  # a window r[e - window : e]
-    full = (c[:, ends] - c[:, ends - window]) == window
-    full &= np.asarray(progress)[ends - window] >= GO_DONE
-    settled = full.any(axis=1)
-    last = ends[full.shape[1] - 1 - np.argmax(full[:, ::-1], axis=1)]
-    return np.where(settled, last, T), settled
+    near = np.zeros_like(r) if near_rest is None else np.asarray(near_rest, bool)
+    going = np.asarray(progress) >= GO_DONE
+    settle, spike = np.zeros(n, np.int64), np.zeros(n, bool)
+    ring = np.zeros((n, window), np.int64)  # the current run's last counted steps
+    steps = np.broadcast_to(T - window + np.arange(window), (n, window)).copy()
+    end, settled = np.full(n, T), np.zeros(n, bool)
+    rows = np.arange(n)
+    for t in range(T):
+        settle, spike, counted = settle_update(going[t], r[:, t], near[:, t], settle, spike, np)
+        ring[rows[counted], (settle[counted] - 1) % window] = t
+        full = counted & (settle >= window)
+        steps[full] = ring[full]
+        end[full], settled[full] = t + 1, True
+    return end, settled, steps

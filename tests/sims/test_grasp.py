@@ -223,9 +223,40 @@ def test_settled_window_is_the_last_at_rest_window_after_go(
     from sims.grasp import settled_window
 
     r = np.asarray([at_rest, [0] * len(at_rest)], bool)
-    e, s = settled_window(r, np.asarray(progress, float), window)
+    e, s, steps = settled_window(r, np.asarray(progress, float), window)
     assert e.tolist() == [end, len(at_rest)]
     assert s.tolist() == [settled, False]
+    assert sorted(steps[0].tolist()) == list(range(end - window, end))
+    # the same run with every step near rest only where it is at rest: the same window
+    e2, s2, steps2 = settled_window(r, np.asarray(progress, float), window, near_rest=r)
+    assert e2.tolist() == e.tolist() and s2.tolist() == s.tolist()
+    np.testing.assert_array_equal(np.sort(steps2, axis=1), np.sort(steps, axis=1))
+
+
+@pytest.mark.parametrize(
+    "at_rest, near, window, end, counted",
+    [
+        # one step just above rest between steps at rest: forgiven, not counted
+        ([1, 1, 0, 1, 1, 0, 0], [1, 1, 1, 1, 1, 0, 0], 4, 5, [0, 1, 3, 4]),
+        # two in a row restart the count
+        ([1, 1, 0, 0, 1, 1, 1], [1] * 7, 3, 7, [4, 5, 6]),
+        # a faster step (not near rest) restarts it too
+        ([1, 1, 0, 1, 1, 1], [1, 1, 0, 1, 1, 1], 3, 6, [3, 4, 5]),
+        # a step above rest before any step at rest is not forgiven
+        ([0, 1, 1, 0, 1], [1] * 5, 3, 5, [1, 2, 4]),
+    ],
+)
+def test_settled_window_forgives_what_the_press_forgives(at_rest, near, window, end, counted):
+    """sims.grasp.settled_window reads the press's settling rule (sims.press.settle_update)
+    on hand-worked runs: the window's steps are the counted ones, the forgiven step left
+    out."""
+    from sims.grasp import settled_window
+
+    e, s, steps = settled_window(
+        np.asarray([at_rest], bool), np.ones(len(at_rest)), window, near_rest=[near]
+    )
+    assert e.tolist() == [end] and s.tolist() == [True]
+    assert sorted(steps[0].tolist()) == counted
 
 
 def test_physics_grasp_reads_the_settled_truth_of_mujoco_c(pin_beds):
