@@ -148,8 +148,8 @@ class Recorder:
     """Per call of :func:`run` while :func:`recording`: what it ran (a dict per call):
     ``mode``, ``sensing``, ``jobs``, ``schedule``, ``slots``, ``calls`` (compiled calls),
     ``wall_s``, ``steps`` (the jobs' own steps: what they needed), ``slot_steps`` (what the
-    slots stepped, idle slots included) and ``busy_steps`` (pool: slot-steps of jobs not yet
-    over)."""
+    slots stepped, idle slots included), ``busy_steps`` (pool: slot-steps of jobs not yet
+    over) and ``blocks`` (pool: loop iterations, each :data:`BLOCK` steps of every slot)."""
 
     def __init__(self):
         self.calls = []
@@ -359,7 +359,8 @@ def _run_pool(plat, jobs, shared, slots, per_call, max_blocks, pred, search=None
     found = jax.tree_util.tree_map(lambda x: x[inverse], found)
     busy = sum(int(o.busy) for _, _, o in res)
     stepped = sum(int(o.slot_blocks) for _, _, o in res)
-    info = dict(calls=n_calls, slot_steps=stepped * BLOCK, busy_steps=busy * BLOCK)
+    blocks = sum(int(o.blocks) for _, _, o in res)
+    info = dict(calls=n_calls, slot_steps=stepped * BLOCK, busy_steps=busy * BLOCK, blocks=blocks)
     return out, found, info
 
 

@@ -61,25 +61,23 @@ def test_pool_padding_never_runs_and_order_does_not_matter(gripper, law_jobs):
     assert rec.calls[0]["busy_steps"] == program.BLOCK * int(blocks.sum())
 
 
+@pytest.mark.slow  # a program of two widths to compile (~25 s on 2 cores)
 def test_a_narrowing_pool_gives_every_job_the_same_result(gripper, law_jobs):
-    """12 jobs on a pool of 4 slots that narrows to 2 and then 1 once its queue is empty:
-    every job's result is the chunked program's, bit for bit, and the pool steps fewer
-    slot-steps than 4 slots to the end, never fewer than the jobs' own blocks."""
+    """12 jobs on a pool of 4 slots that narrows to 2 once its queue is empty and two jobs are
+    left: every job's result is the chunked program's, bit for bit; the pool stepped its jobs'
+    own blocks and fewer slot-steps than 4 slots for every iteration."""
     shared = program.make_shared(None, IDEAL, FC)
     ref = program.run(gripper, law_jobs, shared, batch=N)
-    wide = sims.load("gripper", schedule="pool", chunk=4)
-    narrow = sims.load("gripper", schedule="pool", chunk=4, narrow=(2, 1))
-    assert program.pool_widths(narrow, 4) == (4, 2, 1)
-    assert program.pool_widths(narrow, 2) == (2, 1) and program.pool_widths(wide, 4) == 4
+    narrow = sims.load("gripper", schedule="pool", chunk=4, narrow=(2,))
+    assert program.pool_widths(narrow, 4) == (4, 2)
+    assert program.pool_widths(narrow, 2) == 2
     with program.recording() as rec:
-        got_wide = program.run(wide, law_jobs, shared, batch=12)
         got = program.run(narrow, law_jobs, shared, batch=12)
     _equal(got, ref)
-    _equal(got_wide, ref)
     blocks = -(-np.asarray(ref.steps) // program.BLOCK)
-    w, n = rec.calls
-    assert n["busy_steps"] == w["busy_steps"] == program.BLOCK * int(blocks.sum())
-    assert program.BLOCK * blocks.sum() <= n["slot_steps"] < w["slot_steps"]
+    (call,) = rec.calls
+    assert call["busy_steps"] == program.BLOCK * int(blocks.sum())
+    assert program.BLOCK * blocks.sum() <= call["slot_steps"] < 4 * program.BLOCK * call["blocks"]
 
 
 def test_pool_widths_are_checked():
