@@ -497,13 +497,11 @@ def load(name: str, objects: str = "law", grid=(5, 5), **overrides) -> Platform:
         if overrides["impl"] == "warp" and overrides.get("schedule", "pool") != "pool":
             fail("impl='warp' runs the pool schedule only (sims.impl): drop schedule='chunks'.")
     if "narrow" in overrides:
-        from .pool import widths_of  # (sims.pool imports this module)
-
         try:
-            ws = widths_of(tuple(overrides["narrow"])) if len(overrides["narrow"]) else ()
+            ws = tuple(int(w) for w in overrides["narrow"])
         except (TypeError, ValueError):
             ws = None
-        if ws is None:
+        if ws is None or any(w < 1 for w in ws) or any(a <= b for a, b in zip(ws, ws[1:])):
             fail(
                 "narrow must be strictly decreasing positive pool widths, e.g. (512, 128), got "
                 f"{overrides['narrow']!r}."
