@@ -451,6 +451,17 @@ def _load_cached(name: str, overrides: tuple, objects: str = "law", grid: tuple 
     )
 
 
+def widths_of(slots) -> tuple[int, ...]:
+    """A slot pool's widths (:func:`sims.pool.run_pool`, :attr:`Platform.narrow`): ``slots``
+    an integer (one width) or a strictly decreasing tuple of positive integers."""
+    ws = (int(slots),) if isinstance(slots, (int, np.integer)) else tuple(int(w) for w in slots)
+    if not ws or any(w < 1 for w in ws) or any(a <= b for a, b in zip(ws, ws[1:])):
+        raise ValueError(
+            f"a pool's slots are a positive integer or strictly decreasing widths, got {slots!r}."
+        )
+    return ws
+
+
 def load(name: str, objects: str = "law", grid=(5, 5), **overrides) -> Platform:
     """Load a platform by name.
 
@@ -498,10 +509,10 @@ def load(name: str, objects: str = "law", grid=(5, 5), **overrides) -> Platform:
             fail("impl='warp' runs the pool schedule only (sims.impl): drop schedule='chunks'.")
     if "narrow" in overrides:
         try:
-            ws = tuple(int(w) for w in overrides["narrow"])
+            ws = widths_of(tuple(overrides["narrow"])) if len(overrides["narrow"]) else ()
         except (TypeError, ValueError):
             ws = None
-        if ws is None or any(w < 1 for w in ws) or any(a <= b for a, b in zip(ws, ws[1:])):
+        if ws is None:
             fail(
                 "narrow must be strictly decreasing positive pool widths, e.g. (512, 128), got "
                 f"{overrides['narrow']!r}."

@@ -37,15 +37,14 @@ from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 
 from . import search as S
 from .impl import make_data, state_split
-from .platforms import Platform, _import_mjx
+from .platforms import Platform, _import_mjx, widths_of
 from .press import BLOCK, advance, finished, result, start
 from .types import PressJob, PressResult, PressShared
 
-__all__ = ["PoolStats", "run_pool", "widths_of"]
+__all__ = ["PoolStats", "run_pool"]
 
 
 class PoolStats(NamedTuple):
@@ -56,16 +55,6 @@ class PoolStats(NamedTuple):
     blocks: jax.Array
     busy: jax.Array
     slot_blocks: jax.Array
-
-
-def widths_of(slots) -> tuple[int, ...]:
-    """A pool's widths: ``slots`` an integer (one width) or a strictly decreasing tuple."""
-    ws = (int(slots),) if isinstance(slots, (int, np.integer)) else tuple(int(w) for w in slots)
-    if not ws or any(w < 1 for w in ws) or any(a <= b for a, b in zip(ws, ws[1:])):
-        raise ValueError(
-            f"a pool's slots are a positive integer or strictly decreasing widths, got {slots!r}."
-        )
-    return ws
 
 
 def _take(tree, idx):
