@@ -65,7 +65,7 @@ from .checks import (  # noqa: F401 -- the checks every acquisition makes
 )
 from .objects import fail
 from .platforms import Platform
-from .search import SearchSpec
+from .search import ALONE, JOB_FIRST, SEARCH_FIRST, SearchSpec, first_from
 from .settled import (
     TRUTH_REACHES,
     TRUTH_RTOL,
@@ -97,13 +97,8 @@ def contact_points(plat: Platform, objs, *, chunk=None, batch=None):
       ``[n]`` float64 contact points (NaN where the search did not converge).
     """
     _check_objects_for(plat, objs)
-    rows = [(id(plat), k) for k in object_keys(objs)]
-    first: dict = {}
-    for i, r in enumerate(rows):
-        first.setdefault(r, i)
-    missing = [r for r in first if r not in _CONTACTS]
+    rows, missing, idx = _missing_contacts(plat, objs)
     if missing:
-        idx = np.array([first[r] for r in missing])
         sub = jax.tree_util.tree_map(lambda a: np.asarray(a)[idx], objs)
         if plat.schedule == "pool":  # the search in the slots (sims.search)
             x, _ = _search(
@@ -114,10 +109,97 @@ def contact_points(plat: Platform, objs, *, chunk=None, batch=None):
             x = search_contacts(
                 plat, sub, lambda o, x: _reach(plat, o, x, chunk, batch, theta0=np.zeros(len(x)))
             )
-        if len(_CONTACTS) > 200_000:
-            _CONTACTS.clear()
-        _CONTACTS.update(zip(missing, x))
+        _keep_contacts(missing, x)
     return np.array([_CONTACTS[r] for r in rows], np.float64)
+
+
+def _missing_contacts(plat: Platform, objs):
+    """``(rows, missing, idx)``: each object's cache key, the distinct keys not cached yet and
+    the first object of each."""
+    rows = [(id(plat), k) for k in object_keys(objs)]
+    first: dict = {}
+    for i, r in enumerate(rows):
+        first.setdefault(r, i)
+    missing = [r for r in first if r not in _CONTACTS]
+    return rows, missing, np.array([first[r] for r in missing], np.int64)
+
+
+def _keep_contacts(keys, x):
+    if len(_CONTACTS) > 200_000:
+        _CONTACTS.clear()
+    _CONTACTS.update(zip(keys, np.asarray(x, np.float64)))
+
+
+def _presses(plat: Platform, objs, key, shared, *, chunk, batch, contacts_for=None, **job_kw):
+    """``program.run`` of ``make_jobs(objs, key, **job_kw)`` from each object's contact point.
+
+    On a physics platform's slot pool, an object whose contact point is not known yet
+    searches it in the slot of its press, first (:data:`sims.search.SEARCH_FIRST`), and the
+    contact searches of ``contacts_for`` (objects not known yet) run as more jobs of the same
+    call; every point found is kept (:func:`contact_points`).  Elsewhere: the contact points
+    first (:func:`contact_points`), then the presses.
+    """
+    physics = plat.physics
+    if not (physics and plat.schedule == "pool"):
+        if physics and contacts_for is not None:
+            contact_points(plat, contacts_for, chunk=chunk, batch=batch)
+        jobs = program.make_jobs(objs, key, **job_kw, **_contact_jobs(plat, objs, chunk, batch))
+        return program.run(plat, jobs, shared, chunk=chunk, batch=batch)
+    rows, missing, _ = _missing_contacts(plat, objs)
+    n = len(rows)
+    search_first = np.array([r not in _CONTACTS for r in rows], bool)
+    theta0 = np.array([_CONTACTS.get(r, 0.0) for r in rows], np.float64)
+    jobs = program.make_jobs(objs, key, theta0=theta0, **job_kw)
+    cs = contact_search(plat, n)
+    spec = _spec(plat, cs, offset=float(plat.contact_force), n=n)
+    spec = spec._replace(
+        reaches=np.where(search_first, spec.reaches, 0).astype(np.int32),
+        order=np.where(search_first, SEARCH_FIRST, ALONE).astype(np.int32),
+    )
+    keys = [r for r, s in zip(rows, search_first) if s]
+    at = [i for i, s in enumerate(search_first) if s]
+    if contacts_for is not None:  # the other objects' contact searches, as jobs of this call
+        more_rows, more, more_idx = _missing_contacts(plat, contacts_for)
+        pressed = set(rows)
+        sel = [i for r, i in zip(more, more_idx) if r not in pressed]
+        if sel:
+            sub = jax.tree_util.tree_map(lambda a: np.asarray(a)[np.asarray(sel)], contacts_for)
+            m = len(sel)
+            cm = _spec(plat, contact_search(plat, m), offset=float(plat.contact_force), n=m)
+            reach = program.make_jobs(
+                sub, jax.random.PRNGKey(0), mode=program.REACH, target=cm.first,
+                theta0=np.zeros(m),
+            )  # fmt: skip
+            jobs = jax.tree_util.tree_map(lambda a, b: np.concatenate([a, b]), jobs, reach)
+            spec = jax.tree_util.tree_map(lambda a, b: np.concatenate([a, b]), spec, cm)
+            keys += [more_rows[i] for i in sel]
+            at += list(range(n, n + m))
+    if not keys:  # every contact point known
+        return program.run(plat, jobs, shared, chunk=chunk, batch=batch)
+    res, found = program.run_search(plat, jobs, spec, shared, chunk=chunk, batch=batch)
+    if keys:
+        at = np.asarray(at)
+        ok = np.asarray(found.ok, bool)[at]
+        _keep_contacts(keys, np.where(ok, np.asarray(found.dtheta, np.float64)[at], np.nan))
+    return jax.tree_util.tree_map(lambda a: np.asarray(a)[:n], res)
+
+
+def _spec(plat: Platform, search: dict, *, offset: float, n: int, order=ALONE) -> SearchSpec:
+    """The :class:`SearchSpec` of ``n`` settled searches with :func:`sims.settled.settled_truth`'s
+    arguments ``search`` (``target``, ``guess``, ``reaches``, ``rtol``, ``bisect_every``,
+    ``xtol``; ``guess`` as the first reach, :func:`sims.search.first_from`)."""
+    f32 = lambda v: np.full(n, v, np.float32)  # noqa: E731
+    guess = np.broadcast_to(np.asarray(search.get("guess", np.nan), np.float64), (n,))
+    return SearchSpec(
+        target=np.asarray(search["target"], np.float32),
+        offset=f32(offset),
+        first=first_from(guess, plat.stroke, np),
+        rtol=f32(search.get("rtol", TRUTH_RTOL)),
+        xtol=f32(search.get("xtol", 0.0)),
+        reaches=np.full(n, int(search["reaches"]), np.int32),
+        bisect_every=np.full(n, int(search.get("bisect_every", 0)), np.int32),
+        order=np.full(n, order, np.int32),
+    )
 
 
 def _contact_jobs(plat: Platform, objs, chunk, batch) -> dict:
@@ -140,6 +222,7 @@ def learning_curves(
     sensing: str = "moving",
     chunk: int | None = None,
     batch: int | None = None,
+    contacts_for=None,
 ):
     """Learning phase (Fig. 2): press each object from first contact up to ``max_force``.
 
@@ -164,6 +247,10 @@ def learning_curves(
         see :func:`sims.press._step_physics`).
       chunk, batch: objects per vmap chunk and per compiled call
         (:func:`sims.program.run`; results do not depend on them).
+      contacts_for: physics objects: more objects whose contact points
+        (:func:`contact_points`) the call also finds, so that their searches
+        share the presses' slots (a sweep's acquisitions, while its few
+        training presses run); their later presses find them known.
 
     Returns:
       ``(curves_dF, curves_dtheta)``, NumPy ``[n, points]`` arrays ready for
@@ -179,17 +266,19 @@ def learning_curves(
     _check_force_top(plat, max_force, sensor, "max_force")
     _check_stiffness(plat, objs, max_force)
     levels = float(max_force) * np.arange(1, points + 1, dtype=np.float32) / points
-    contact = _contact_jobs(plat, objs, chunk, batch)
-    jobs = program.make_jobs(
+    if contacts_for is not None:
+        _check_objects_for(plat, contacts_for)
+    res = _presses(
+        plat,
         objs,
         _key(key),
+        program.make_shared(None, sensor, plat.contact_force),
+        chunk=chunk,
+        batch=batch,
+        contacts_for=contacts_for,
         levels=levels,
         f_safe=safe_force(plat, max_force, sensor),
         sensing=code,
-        **contact,
-    )
-    res = program.run(
-        plat, jobs, program.make_shared(None, sensor, plat.contact_force), chunk=chunk, batch=batch
     )
     bad = _unreachable(res, f"learning press to {max_force:g} N", on_unreachable)
     dth = np.array(res.levels_dtheta[:, :points], np.float64)
@@ -500,7 +589,20 @@ def acquire(
         stop_dF=float(max_force) / points,
         **contact,
     )
-    res = program.run(plat, jobs, shared, chunk=chunk, max_steps=max_steps, batch=batch)
+    chained = plat.physics and plat.schedule == "pool"
+    if chained:  # the press, then its settled truth in the same slot (sims.search.JOB_FIRST)
+        truth_spec = _spec(
+            plat,
+            dict(target=target, reaches=TRUTH_REACHES, rtol=TRUTH_RTOL),
+            offset=0.0,
+            n=n_obj,
+            order=JOB_FIRST,
+        )
+        res, found = program.run_search(
+            plat, jobs, truth_spec, shared, chunk=chunk, max_steps=max_steps, batch=batch
+        )
+    else:
+        res = program.run(plat, jobs, shared, chunk=chunk, max_steps=max_steps, batch=batch)
     status = np.asarray(res.status)
     ok = status == 0
     lev = np.array(res.levels_dtheta, np.float64)
@@ -515,8 +617,12 @@ def acquire(
             np.array(res.pos_dtheta[:, :n_pos], np.float64),
         )
     truth = np.array(res.truth_dtheta[:, 0], np.float64)
-    if plat.physics:  # the press's crossing starts the search on settled reaches
+    if chained:  # the search started from the press's crossing, once the press was over
+        truth = np.where(found.ok, np.asarray(found.dtheta, np.float64), np.nan)
+        found = ok & np.asarray(found.ok, bool)
+    elif plat.physics:  # the press's crossing starts the search on settled reaches
         truth, found = _truth(plat, objs, target, truth, ok, TRUTH_REACHES, chunk, batch)
+    if plat.physics:
         status = np.where(ok & ~found, program.NOT_SETTLED, status)
         ok = ok & found
     for a in (cdF, cdt, sdF, sdt):
@@ -574,20 +680,17 @@ def _search(
     idx = np.flatnonzero(ok)
     if idx.size == 0:
         return out, conv
-    guess = np.asarray(guess, np.float64)[idx]
-    first = np.where(np.isfinite(guess) & (guess > 0), guess, 0.1 * plat.stroke)
-    first = np.minimum(first, plat.stroke).astype(np.float32)
     k = idx.size
-    f32 = lambda v: np.full(k, v, np.float32)  # noqa: E731
-    spec = SearchSpec(
-        target=target[idx].astype(np.float32),
-        offset=f32(offset),
-        first=first,
-        rtol=f32(rtol),
-        xtol=f32(xtol),
-        reaches=np.full(k, int(reaches), np.int32),
-        bisect_every=np.full(k, int(bisect_every), np.int32),
-    )
+    spec = _spec(
+        plat,
+        dict(
+            target=target[idx], guess=np.asarray(guess, np.float64)[idx], reaches=reaches,
+            rtol=rtol, xtol=xtol, bisect_every=bisect_every,
+        ),
+        offset=offset,
+        n=k,
+    )  # fmt: skip
+    first = spec.first
     sub = jax.tree_util.tree_map(lambda a: np.asarray(a)[idx], objs)
     jobs = program.make_jobs(
         sub,

@@ -42,7 +42,7 @@ from . import search as S
 from .impl import make_data, state_split
 from .platforms import Platform, _import_mjx, widths_of
 from .press import BLOCK, advance, finished, result, start
-from .types import PressJob, PressResult, PressShared
+from .types import REACH, PressJob, PressResult, PressShared
 
 __all__ = ["PoolStats", "run_pool"]
 
@@ -101,15 +101,31 @@ def run_pool(
     if search is None:
         search = jax.tree_util.tree_map(jnp.asarray, S.no_search(n_total))
     stroke = jnp.float32(plat.stroke)
+    reach_budget = jnp.int32(min(int(plat.moving_steps), int(plat.max_steps)))
     n_jobs = jnp.minimum(jnp.asarray(n_jobs, jnp.int32), n_total)
     starts = jax.vmap(functools.partial(start, plat))
     steps = jax.vmap(functools.partial(advance, plat, shared, n=BLOCK))
     over = jax.vmap(functools.partial(finished, max_blocks=max_blocks))
     results_of = jax.vmap(functools.partial(result, shared))
 
+    def reach_of(job, target):  # a reach of the job's object from its theta0 (a search's)
+        return job._replace(
+            mode=jnp.full_like(job.mode, REACH),
+            target=target,
+            budget=jnp.full_like(job.budget, reach_budget),
+        )
+
+    def opening(job, spec):  # a row's first stage: its job, or its search's first reach
+        first = spec.order == S.SEARCH_FIRST
+        run = _where(first, reach_of(job, spec.first), job)
+        # a job first runs as a plain job: its search starts after it (JOB_FIRST)
+        sst = S.init(spec._replace(reaches=jnp.where(spec.order == S.JOB_FIRST, 0, spec.reaches)))
+        return run, sst
+
     slot_job = jnp.arange(widths[0], dtype=jnp.int32)  # the job each slot runs
     job = _take(jobs, jnp.minimum(slot_job, n_total - 1))
     spec = _take(search, jnp.minimum(slot_job, n_total - 1))
+    job, sst0 = opening(job, spec)
     d, rec = starts(job)
 
     # the loop carries the slots' per-world state; a Warp Data's contact arrays are shared by
@@ -131,14 +147,18 @@ def run_pool(
     out = zeros(jax.eval_shape(results_of, job, rec))
     found = zeros(jax.eval_shape(lambda s: S.result(S.init(s)), spec))
     zero = jnp.zeros((), jnp.int32)
-    # per slot: (job, own, rec, spec, search state, job index, active); then the queue's
-    # next job, the results and the counts
-    per_slot = (job, split(d), rec, spec, S.init(spec), slot_job, slot_job < n_jobs)
+    # per slot: (job, own, rec, spec, search state, job index, active, second stage); then the
+    # queue's next job, the results and the counts
+    per_slot = (
+        job, split(d), rec, spec, sst0, slot_job, slot_job < n_jobs, jnp.zeros_like(slot_job, bool)
+    )  # fmt: skip
     state = (*per_slot, jnp.minimum(n_jobs, widths[0]), out, found, PoolStats(zero, zero, zero))
+    K = len(per_slot)
 
     def body_of(width, split, join):
         def body(state):
-            job, own, rec, spec, sst, slot_job, active, nxt, out, found, stats = state
+            job, own, rec, spec, sst, slot_job, active, second = state[:K]
+            nxt, out, found, stats = state[K:]
             d, rec = steps(job, join(own), rec)
             own = split(d)
             stats = PoolStats(
@@ -151,37 +171,73 @@ def run_pool(
             moved = S.update(sst, spec, res.force_end, res.status, res.steps, stroke)
             sst = _where(done, moved, sst)
             retry = done & ~sst.over  # the search goes on: the object's next reach
-            ended = done & sst.over  # the job is over: its results (the others write past the end)
-            where_to = jnp.where(ended, slot_job, n_total)
-            put = lambda o, r: o.at[where_to].set(r, mode="drop")  # noqa: E731
-            out = jax.tree_util.tree_map(put, out, res)
-            found = jax.tree_util.tree_map(put, found, S.result(sst))
-            # each slot whose job is over takes the next job not yet taken, in slot order
-            new_job = nxt + jnp.cumsum(ended, dtype=jnp.int32) - 1
-            take = ended & (new_job < n_jobs)
+            ended = done & sst.over  # this stage is over
+            # the stage a slot runs: its row's search, or its row's job
+            searching = (spec.reaches > 0) & jnp.where(
+                spec.order == S.SEARCH_FIRST,
+                ~second,
+                jnp.where(spec.order == S.JOB_FIRST, second, True),
+            )
+            # the row's second stage: the job after its search, the search after its job
+            to_job = ended & ~second & (spec.order == S.SEARCH_FIRST)
+            to_search = (
+                ended & ~second & (spec.order == S.JOB_FIRST) & (spec.reaches > 0)
+                & (res.status == 0)
+            )  # fmt: skip
+            onward = to_job | to_search
+            free = ended & ~onward  # the row is over: the slot takes the next job
+            # the results (the others write past the end): a run's, unless it was a reach of
+            # a search chained to a job (the job's are the row's); a search's once it is over
+            put_to = lambda m: jnp.where(m, slot_job, n_total)  # noqa: E731
+            res_at = put_to(ended & ~(searching & (spec.order != S.ALONE)))
+            found_at = put_to(ended & searching)
+            put = lambda at: lambda o, r: o.at[at].set(r, mode="drop")  # noqa: E731
+            out = jax.tree_util.tree_map(put(res_at), out, res)
+            found = jax.tree_util.tree_map(put(found_at), found, S.result(sst))
+            # each free slot takes the next job not yet taken, in slot order
+            new_job = nxt + jnp.cumsum(free, dtype=jnp.int32) - 1
+            take = free & (new_job < n_jobs)
 
             def refill(args):
-                job, own, rec, spec, sst, slot_job = args
+                job, own, rec, spec, sst, slot_job, second = args
                 idx = jnp.clip(new_job, 0, n_total - 1)
-                job_n = _where(take, _take(jobs, idx), job._replace(target=sst.x))
-                spec_n = _where(take, _take(search, idx), spec)
+                row_job, row_spec = _take(jobs, idx), _take(search, idx)
+                opened, sst_t = opening(row_job, row_spec)
+                # onward: the row's own job from the contact point found, or its search's
+                # first reach from the job's first truth crossing
+                row_own = _take(jobs, slot_job)
+                answer = S.result(sst).dtheta
+                after = row_own._replace(theta0=row_own.theta0 + answer)
+                first = S.first_from(res.truth_dtheta[:, 0], plat.stroke)
+                spec_s = spec._replace(first=first)
+                onward_job = _where(to_job, after, reach_of(job, first))
+                job_n = _where(take, opened, _where(onward, onward_job, job._replace(target=sst.x)))
+                spec_n = _where(take, row_spec, _where(to_search, spec_s, spec))
+                plain = S.init(spec._replace(reaches=jnp.zeros_like(spec.reaches)))
+                sst_n = _where(
+                    take, sst_t, _where(to_search, S.init(spec_s), _where(to_job, plain, sst))
+                )
                 d_n, rec_n = starts(job_n)
-                renew = take | retry
+                renew = take | retry | onward
                 return (
                     _where(renew, job_n, job),
                     _where(renew, split(d_n), own),
                     _where(renew, rec_n, rec),
                     spec_n,
-                    _where(take, S.init(spec_n), sst),
+                    sst_n,
                     jnp.where(take, new_job, slot_job),
+                    jnp.where(take, False, second | onward),
                 )
 
-            job, own, rec, spec, sst, slot_job = jax.lax.cond(
-                jnp.any(take | retry), refill, lambda a: a, (job, own, rec, spec, sst, slot_job)
+            job, own, rec, spec, sst, slot_job, second = jax.lax.cond(
+                jnp.any(take | retry | onward),
+                refill,
+                lambda a: a,
+                (job, own, rec, spec, sst, slot_job, second),
             )
-            active = (active & ~ended) | take
-            nxt = nxt + jnp.sum(ended, dtype=jnp.int32)
-            return job, own, rec, spec, sst, slot_job, active, nxt, out, found, stats
+            active = (active & ~free) | take
+            nxt = nxt + jnp.sum(free, dtype=jnp.int32)
+            return job, own, rec, spec, sst, slot_job, active, second, nxt, out, found, stats
 
         return body
 
@@ -189,13 +245,13 @@ def run_pool(
         if k:  # the running jobs move to the first slots of the narrower pool
             active = state[6]
             keep = jnp.argsort(~active, stable=True)[:width]
-            state = (*_take(state[:7], keep), *state[7:])
+            state = (*_take(state[:K], keep), *state[K:])
         split, join = split_join(width)
         after = widths[k + 1] if k + 1 < len(widths) else 0
 
         def cond(state, after=after):
             running = jnp.sum(state[6], dtype=jnp.int32)
-            return (running > 0) & ((state[7] < n_jobs) | (running > after))
+            return (running > 0) & ((state[K] < n_jobs) | (running > after))
 
         state = jax.lax.while_loop(cond, body_of(width, split, join), state)
-    return state[8], state[9], state[10]
+    return state[K + 1], state[K + 2], state[K + 3]

@@ -50,7 +50,7 @@ from .press import (
     run_one,
 )
 from .scene import HOLD_S
-from .search import SearchResult, SearchSpec, no_search
+from .search import ALONE, JOB_FIRST, SEARCH_FIRST, SearchResult, SearchSpec, no_search
 from .trace_cache import TracedProgram, platform_key
 from .types import (
     HELD,
@@ -221,17 +221,33 @@ def run_search(
     each job a reach whose ``target`` is its search's ``first``; a slot runs an object's
     reaches one after another until its search is over, then takes the next object.
 
+    A row whose ``search.order`` is :data:`sims.search.SEARCH_FIRST` or
+    :data:`sims.search.JOB_FIRST` chains its search to its job (any job) in one slot: the
+    search's reaches from the job's ``theta0``, then the job from ``theta0`` plus the
+    answer (a contact search, then the press); or the job, then (if its status is 0) the
+    search from the job's first truth crossing (a press, then its settled truth).  Such a
+    row's ``PressResult`` is its job's.
+
     Returns:
-      ``(PressResult, SearchResult)`` ``[n]`` (NumPy): the last reach's results and the
-      searches'.
+      ``(PressResult, SearchResult)`` ``[n]`` (NumPy): the last reach's results (a chained
+      row: its job's) and the searches'.
     """
     n = int(np.shape(jobs.mode)[0])
-    if np.any(np.asarray(jobs.mode) != REACH):
-        raise ValueError("run_search runs reach jobs (make_jobs(..., mode=REACH)).")
-    if not np.array_equal(np.asarray(jobs.target), np.asarray(search.first, np.float32)):
-        raise ValueError("each search job's target must be its search's first reach.")
     if int(np.shape(search.target)[0]) != n:
         raise ValueError(f"{n} jobs but {int(np.shape(search.target)[0])} search specs.")
+    order = np.asarray(search.order)
+    if not np.all(np.isin(order, (ALONE, SEARCH_FIRST, JOB_FIRST))):
+        raise ValueError(
+            "search.order must be sims.search.ALONE, SEARCH_FIRST or JOB_FIRST, got "
+            f"{sorted(set(order.tolist()))}."
+        )
+    alone = (order == ALONE) & (np.asarray(search.reaches) > 0)  # a plain job: reaches 0
+    if np.any(np.asarray(jobs.mode)[alone] != REACH):
+        raise ValueError("run_search runs reach jobs (make_jobs(..., mode=REACH)).")
+    if not np.array_equal(
+        np.asarray(jobs.target)[alone], np.asarray(search.first, np.float32)[alone]
+    ):
+        raise ValueError("each search job's target must be its search's first reach.")
     return _execute(plat, jobs, shared, chunk, max_steps, batch, "pool", search)
 
 
@@ -263,11 +279,22 @@ def _execute(plat, jobs, shared, chunk, max_steps, batch, schedule, search):
             slots=chunk,
             wall_s=time.perf_counter() - t0,
             search=search is not None,
-            steps=int(np.sum(found.steps if search is not None else out.steps)),
+            chained=0 if search is None else int(np.sum(np.asarray(search.order) != ALONE)),
+            steps=_steps_needed(out, found, search),
         )
         for r in _RECORDERS:
             r.calls.append(dict(info))
     return out, (found if search is not None else None)
+
+
+def _steps_needed(out, found, search) -> int:
+    """The steps a call's rows took: their runs', a search's reaches' (its row's last reach
+    is one of them) and a chained row's job's and search's."""
+    if search is None:
+        return int(np.sum(out.steps))
+    order, reaches = np.asarray(search.order), np.asarray(search.reaches)
+    own_run = ~((order == ALONE) & (reaches > 0))  # not a reach counted by its search
+    return int(np.sum(found.steps) + np.sum(np.where(own_run, out.steps, 0)))
 
 
 SCHEDULES = ("chunks", "pool")

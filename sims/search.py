@@ -25,7 +25,24 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-__all__ = ["SearchResult", "SearchSpec", "SearchState", "init", "no_search", "result", "update"]
+__all__ = [
+    "ALONE",
+    "JOB_FIRST",
+    "SEARCH_FIRST",
+    "SearchResult",
+    "SearchSpec",
+    "SearchState",
+    "first_from",
+    "init",
+    "no_search",
+    "result",
+    "update",
+]
+
+# SearchSpec.order: how a pool row's search and its job follow each other (sims.pool)
+ALONE = 0  # the job is the search's reaches (or a plain job when reaches = 0)
+SEARCH_FIRST = 1  # the search's reaches from the job's theta0, then the job from theta0 + answer
+JOB_FIRST = 2  # the job, then (if it ended with status 0) the search from its truth crossing
 
 
 class SearchSpec(NamedTuple):
@@ -40,6 +57,10 @@ class SearchSpec(NamedTuple):
       xtol: or when the bracket is this narrow (0: never) [API units].
       reaches: at most this many reaches (0: no search, the job is one plain run).
       bisect_every: once bracketed, bisect every k-th round (0: never).
+      order: :data:`ALONE`, :data:`SEARCH_FIRST` or :data:`JOB_FIRST`: whether the row's
+        job is the search's reaches, follows the search (a contact search, then the press
+        from the contact point found) or precedes it (a press, then its settled truth, whose
+        ``first`` is then the press's first truth crossing, :func:`first_from`).
     """
 
     target: jax.Array
@@ -49,6 +70,7 @@ class SearchSpec(NamedTuple):
     xtol: jax.Array
     reaches: jax.Array
     bisect_every: jax.Array
+    order: jax.Array
 
 
 class SearchState(NamedTuple):
@@ -82,8 +104,16 @@ class SearchResult(NamedTuple):
 
 def no_search(n: int) -> SearchSpec:
     """``n`` specs of plain jobs (``reaches = 0``: a job is over when its run is), NumPy."""
-    z = np.zeros(n, np.float32)
-    return SearchSpec(z, z, z, z, z, np.zeros(n, np.int32), np.zeros(n, np.int32))
+    z, i = np.zeros(n, np.float32), np.zeros(n, np.int32)
+    return SearchSpec(z, z, z, z, z, i, i, i)
+
+
+def first_from(guess, stroke, xp=jnp):
+    """A search's first reach from a guess (a press's crossing): the guess where it is
+    finite and positive, else a tenth of the stroke; at most the stroke (float32)."""
+    g = xp.asarray(guess, xp.float32)
+    ok = xp.isfinite(g) & (g > 0)
+    return xp.minimum(xp.where(ok, g, xp.float32(0.1 * stroke)), xp.float32(stroke))
 
 
 def init(spec: SearchSpec) -> SearchState:
