@@ -426,11 +426,11 @@ def _load_cached(name: str, overrides: tuple, objects: str = "law", grid: tuple 
         # physics: a pool of 4,096 slots narrowing to 256 as its queue drains (sims.pool: a
         # step costs ~0.5 ms at any width plus ~0.3 us a world, so the queue's tail steps
         # ~3x cheaper on 256 slots; benchmarks.physics_speed measures the widths)
-        # and up to 16,384 jobs a call: a pool never runs its padding, and the more jobs one
+        # and up to 131,072 jobs a call: a pool never runs its padding, and the more jobs one
         # queue holds the less its tail weighs (a Fig. 6 sweep's three seeds of 4,096
-        # objects run as one queue)
+        # objects run as one queue, and so do its ~68,000 force reaches)
         cfg["chunk"] = 16384 if objects == "law" else 4096
-        cfg["batch"] = 0 if objects == "law" else 16384
+        cfg["batch"] = 0 if objects == "law" else 131072
         if objects == "physics":
             cfg["narrow"] = (256,)
     cfg.update(over)

@@ -126,7 +126,11 @@ class Rig:
 
     # on_unreachable (MJX only, see sims.learning_curves): "raise", or "nan" (sims' default)
     # rows for objects the platform cannot press through.
-    def learning_curves(self, objs, max_force, points, sensor, key, on_unreachable="raise"):
+    def learning_curves(
+        self, objs, max_force, points, sensor, key, on_unreachable="raise", contacts_for=None
+    ):
+        """``contacts_for`` (physics): more objects whose contact points the same call finds
+        (:func:`sims.learning_curves`)."""
         if self.sim is None:
             return _learning_curves(objs, max_force, points, sensor=sensor, key=key)
         import sims
@@ -140,11 +144,15 @@ class Rig:
             key=key,
             on_unreachable=on_unreachable,
             batch=self.batch,
+            **({"contacts_for": contacts_for} if contacts_for is not None else {}),
             **self._sensing(),
         )
 
-    def training_curves(self, objs, max_force, points, sensor, key, strict=False):
-        """The learning curves of a map's training objects.
+    def training_curves(
+        self, objs, max_force, points, sensor, key, strict=False, contacts_for=None
+    ):
+        """The learning curves of a map's training objects (``contacts_for``: as
+        :meth:`learning_curves`).
 
         A press that cannot finish (MJX: out of stroke, force or steps) is named on stderr
         with why and left out, and the note says how many curves the map holds;
@@ -156,8 +164,9 @@ class Rig:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             cdF, cdt = self.learning_curves(
-                objs, max_force, points, sensor, key, on_unreachable="nan"
-            )
+                objs, max_force, points, sensor, key, on_unreachable="nan",
+                contacts_for=contacts_for,
+            )  # fmt: skip
         cdF, cdt = np.asarray(cdF), np.asarray(cdt)
         ok = np.isfinite(cdF).all(1) & np.isfinite(cdt).all(1)
         if ok.all():

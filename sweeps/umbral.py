@@ -161,6 +161,7 @@ def run(args) -> list[dict]:
     plat = rigs.load_rig(
         args.platform, tuple(args.families.split(",")), args.sensing, args.impl
     ).one_program()
+    mark("platform")
     umbrals = np.asarray(common.parse_floats(args.umbrals), np.float32)
     sensor = rigs.sensor_from(args.noise, args.resolution, args.saturation)
     families = tuple(args.families.split(","))
@@ -203,6 +204,7 @@ def run(args) -> list[dict]:
             common.compile_ahead(jitted, *a, **kw)
         if args.plot:
             common.in_background(common.import_pyplot)
+    mark("program")
     base = jax.random.PRNGKey(args.seed)
 
     drawn = {}  # seed -> its objects and targets, drawn once
@@ -215,18 +217,24 @@ def run(args) -> list[dict]:
     for s in range(args.seeds):  # before the first press, which may still be compiling
         seed_objects(s)
 
-    # Learning phase: training objects pressed on the same platform.
+    # Learning phase: training objects pressed on the same platform.  Physics objects on one
+    # device: the contact points of every object the sweep has yet to press are searched in
+    # the training presses' call (their slots' queue), so the few training presses run while
+    # those searches fill the pool, and every later press finds its objects' points known.
+    together = plat.physics and args.devices == "1" and isinstance(folder, common.RunFolder)
+    pending = _pending_objects(folder, args, n_chunks, chunk, seed_objects) if together else None
+
     def learn():
         tobj = plat.training_objects(args.train, families)
         cdF, cdt = plat.training_curves(
             tobj, args.max_force, args.points, sensor, jax.random.fold_in(base, 10_000),
-            strict=args.strict,
+            strict=args.strict, contacts_for=pending,
         )  # fmt: skip
         return {"curves_dF": cdF, "curves_dtheta": cdt}
 
     mark("setup")
-    if plat.physics and args.devices == "1" and isinstance(folder, common.RunFolder):
-        _contacts_together(folder, plat, args, families, n_chunks, chunk, seed_objects)
+    if pending is not None and folder.has("train"):  # (a resumed sweep: the searches alone)
+        plat.contact_points(pending)
         mark("contacts")
     tr = folder.unit("train", learn)
     # the checks learn_map makes on concrete curves (NumPy), without running it eagerly op by op
@@ -370,8 +378,11 @@ def run(args) -> list[dict]:
             "wall_s": wall,
             "simulate_s": t_sim,
             "estimate_s": t_est,
-            # seconds per phase: setup (platform, folder, compiles started, draws), the
-            # contact searches (physics, one device), training, simulate, estimate, reach
+            # seconds per phase: platform (its load: MuJoCo, MJX), program (the press
+            # program traced, its compile started), setup (folder, small compiles, draws),
+            # contacts (a resumed physics sweep's contact searches alone), train (the
+            # training presses; physics, one device: with the acquisitions' contact
+            # searches), simulate, estimate, reach
             "phases_s": {b[0]: b[1] - a[1] for a, b in zip(marks, marks[1:])},
             "device": common.versions()["device_kind"],
         },
@@ -380,12 +391,9 @@ def run(args) -> list[dict]:
     return rows
 
 
-def _contacts_together(folder, plat, args, families, n_chunks, chunk, seed_objects):
-    """Physics objects on one device: the contact point of every object the sweep has yet to
-    press (training objects and chunks not saved), searched in one queue of the pool before
-    the first press, so that every press finds its objects' points known: the training press
-    no longer waits on its own few searches, each a string of settled reaches."""
-    parts = [] if folder.has("train") else [plat.training_objects(args.train, families)]
+def _pending_objects(folder, args, n_chunks, chunk, seed_objects):
+    """The objects of every chunk not saved yet (physics, one device), or ``None``."""
+    parts = []
     for s in range(args.seeds):
         for c in range(n_chunks):
             if not folder.has(f"sim_s{s}_c{c}"):
@@ -393,8 +401,9 @@ def _contacts_together(folder, plat, args, families, n_chunks, chunk, seed_objec
                 parts.append(
                     jax.tree_util.tree_map(lambda x: np.asarray(x)[sl], seed_objects(s)[0])
                 )
-    if parts:
-        plat.contact_points(jax.tree_util.tree_map(lambda *xs: np.concatenate(xs), *parts))
+    if not parts:
+        return None
+    return jax.tree_util.tree_map(lambda *xs: np.concatenate(xs), *parts)
 
 
 def _acquire_together(folder, work, sim_inputs, sim_chunk_of, call_size, show):

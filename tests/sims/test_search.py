@@ -146,9 +146,42 @@ def test_pool_contact_points_match_the_host_search(pressed, phys_plat, beds):
     np.testing.assert_allclose(pressed["theta0"], host, rtol=1e-4)
 
 
+def test_a_press_then_its_truth_in_one_slot_matches_the_host_search(pressed, phys_plat, beds):
+    """sims.acquire runs each physics press and then its settled truth in the press's slot
+    (sims.search.JOB_FIRST): one call of the press program.  The truth matches the host's
+    rounds of reaches (sims.settled, NumPy) started from the same press's crossing (conftest's
+    `pressed`: a press's trajectory does not depend on its levels), to the search's tolerance."""
+    with program.recording() as rec:
+        acq = sims.acquire(
+            phys_plat, beds, max_force=TARGET, points=8, target_force=TARGET, sensor=IDEAL,
+            batch=N,
+        )  # fmt: skip
+    assert len(rec.calls) == 1 and rec.calls[0]["chained"] == N
+    assert np.all(acq.reachable) and np.all(pressed["ok"])
+    np.testing.assert_allclose(acq.truth_dtheta, pressed["truth"], rtol=2e-3)
+
+
+def test_a_contact_search_then_its_press_in_one_slot(pressed, phys_plat, beds, monkeypatch):
+    """An object whose contact point is not known searches it in its press's slot first
+    (sims.search.SEARCH_FIRST), and ``contacts_for``'s searches run as more jobs of the same
+    call: one call.  The points are the pool's search of the same reaches (conftest's
+    `pressed`, which the host's rounds check) and the curves those pressed from them."""
+    monkeypatch.setattr(acquisition, "_CONTACTS", {})
+    first = jax.tree_util.tree_map(lambda a: np.asarray(a)[:3], beds)
+    rest = jax.tree_util.tree_map(lambda a: np.asarray(a)[3:], beds)
+    with program.recording() as rec:
+        _, cdt = sims.learning_curves(
+            phys_plat, first, 10.0, 32, sensor=IDEAL, batch=N, contacts_for=rest
+        )
+        theta0 = acquisition.contact_points(phys_plat, beds, batch=N)  # all known: no call
+    assert len(rec.calls) == 1 and rec.calls[0]["chained"] == 3
+    np.testing.assert_allclose(theta0, pressed["theta0"], rtol=1e-6)
+    np.testing.assert_allclose(cdt, pressed["cdt"][:3], rtol=1e-6)
+
+
 def test_run_search_refuses_what_it_cannot_run(phys_plat, beds):
     jobs = program.make_jobs(beds, jax.random.PRNGKey(0), theta0=np.zeros(N))
-    spec = S.no_search(N)
+    spec = S.no_search(N)._replace(reaches=np.full(N, 3, np.int32))  # searches of their own
     shared = program.make_shared(None, IDEAL, phys_plat.contact_force)
     with pytest.raises(ValueError, match="reach jobs"):
         program.run_search(phys_plat, jobs, spec, shared, batch=N)
@@ -157,3 +190,5 @@ def test_run_search_refuses_what_it_cannot_run(phys_plat, beds):
     )
     with pytest.raises(ValueError, match="first reach"):
         program.run_search(phys_plat, jobs, spec, shared, batch=N)
+    with pytest.raises(ValueError, match="search.order"):
+        program.run_search(phys_plat, jobs, spec._replace(order=np.full(N, 7)), shared, batch=N)
