@@ -211,7 +211,7 @@ def run(args) -> list[dict]:
     t0 = time.time()
     os.makedirs(args.out, exist_ok=True)
     info = {
-        "options": _options(args),
+        "options": {**_options(args), "impl": getattr(plat.sim, "impl", "jax")},
         "versions": common.versions(),
         "argv": sys.argv,
         "methods": method_names(args.umbral_values),

@@ -534,10 +534,11 @@ SHARED_OPTIONS = {
     "impl": (
         ("--impl",),
         dict(
-            choices=("jax", "warp"),
-            default="jax",
+            choices=("auto", "jax", "warp"),
+            default="auto",
             help="physics objects: the MJX implementation that steps the presses (warp: NVIDIA "
-            "Warp's kernels, pip install warp-lang; see sims.impl)",
+            "Warp's kernels, pip install warp-lang; see sims.impl; auto: warp on a GPU where "
+            "Warp is installed, else jax)",
         ),
     ),
     "noise": (("--noise",), dict(type=float, default=0.01, help="sensor noise std [N]")),

@@ -325,7 +325,8 @@ def load_rig(name: str, families=None, sensing: str = "moving", impl: str = "jax
     """A sweep's platform; ``families`` of the physics source (:data:`common.PHYSICS_FAMILIES`)
     load the MJX robot pressing pin beds (``sims.load(name, objects="physics")``);
     ``sensing`` (``--sensing``): how their presses are read (``"held"`` needs them);
-    ``impl`` (``--impl``): the MJX implementation stepping them (:mod:`sims.impl`)."""
+    ``impl`` (``--impl``): the MJX implementation stepping them (:mod:`sims.impl`;
+    ``"auto"``: :func:`resolve_impl`)."""
     if name not in SWEEP_PLATFORMS:
         raise SystemExit(
             f"error: unknown platform {name!r}; choose from {', '.join(SWEEP_PLATFORMS)}"
@@ -340,8 +341,10 @@ def load_rig(name: str, families=None, sensing: str = "moving", impl: str = "jax
             "error: --sensing held reads settled presses of physics objects: use it with "
             "--families foam,layered,viscoelastic on --platform gripper or finger"
         )
-    if impl not in ("jax", "warp"):
-        raise SystemExit(f"error: --impl must be jax or warp, got {impl!r}")
+    if impl not in ("auto", "jax", "warp"):
+        raise SystemExit(f"error: --impl must be auto, jax or warp, got {impl!r}")
+    if impl == "auto":
+        impl = resolve_impl(source)
     if impl != "jax" and source != "physics":
         raise SystemExit(
             f"error: --impl {impl} steps physics objects: use it with --families "
@@ -365,6 +368,18 @@ def load_rig(name: str, families=None, sensing: str = "moving", impl: str = "jax
     except ValueError as e:
         raise SystemExit(f"error: {e}") from None
     return Rig(name, getattr(plat, "unit", "joint units"), plat, sensing=sensing)
+
+
+def resolve_impl(source: str) -> str:
+    """``--impl auto``: ``"warp"`` for physics objects on an accelerator where NVIDIA Warp is
+    installed (MuJoCo Warp's kernels: 5-10x the JAX step there, the held Fig. 6's results
+    within float32 noise of JAX's, benchmarks/PHYSICS.md), else ``"jax"`` (law objects, a
+    CPU, no Warp)."""
+    import importlib.util
+
+    if source != "physics" or importlib.util.find_spec("warp") is None:
+        return "jax"
+    return "jax" if jax.default_backend() == "cpu" else "warp"
 
 
 def sensor_from(noise: float, resolution: float, saturation: float) -> sj.SensorModel:

@@ -161,6 +161,8 @@ def run(args) -> list[dict]:
     plat = rigs.load_rig(
         args.platform, tuple(args.families.split(",")), args.sensing, args.impl
     ).one_program()
+    # the implementation --impl auto chose, in the run's config (a resume must use the same)
+    args = argparse.Namespace(**{**vars(args), "impl": getattr(plat.sim, "impl", "jax")})
     mark("platform")
     umbrals = np.asarray(common.parse_floats(args.umbrals), np.float32)
     sensor = rigs.sensor_from(args.noise, args.resolution, args.saturation)
