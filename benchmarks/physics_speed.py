@@ -191,18 +191,21 @@ def section_raw(args, plat, out, log):
     return res
 
 
-STAGES = ("contact", "press", "truth")
+STAGES = ("contact", "press", "press+truth", "truth")
 
 
 def _stage_rows(calls):
     """Per stage: the recorded program calls summed (contact search: the reaches before the
-    press; truth: those after it)."""
+    press; truth: those after it; press+truth: presses each followed by its truth search in
+    its slot, :data:`sims.search.JOB_FIRST`)."""
     from sims import program
 
     first = next((i for i, c in enumerate(calls) if c["mode"] == program.PRESS), len(calls))
     rows = {}
     for i, c in enumerate(calls):
         stage = "press" if c["mode"] == program.PRESS else ("contact" if i < first else "truth")
+        if stage == "press" and c.get("chained"):  # each press then its truth, in its slot
+            stage = "press+truth"
         r = rows.setdefault(stage, dict(calls=0, programs=0, wall_s=0.0, steps=0, slot_steps=0))
         r["calls"] += 1
         r["programs"] += c["calls"]

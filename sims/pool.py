@@ -26,7 +26,12 @@ checks every block), so every result is the one a chunk gives; only when (and in
 slot) it starts differs.  A reach job may carry a settled search (:mod:`sims.search`): when
 its reach is over the slot updates the search and, unless the search is over, starts the
 object's next reach itself; the job's results are those of its last reach and the search's
-answer.
+answer.  A row may chain its search to its job (:attr:`sims.search.SearchSpec.order`): the
+search first, then the job from the point it found (a contact search, then the press), or
+the job first, then the search from the job's first truth crossing (a press, then its
+settled truth).  The second stage starts in the slot the first ended in, so no stage waits
+for the whole queue's previous stage, and no queue has a tail of its own for it; the row's
+results are its job's and its search's.
 :func:`run_pool` is pure and un-jitted; :func:`sims.program.compiled` jits it.
 """
 
@@ -90,11 +95,13 @@ def run_pool(
       jobs: :class:`PressJob` ``[J]``, in the order they are to start.
       n_jobs: how many of them to run (an integer scalar, ``<= J``; traced).
       search: :class:`sims.search.SearchSpec` ``[J]`` (reach jobs whose ``target`` is the
-        search's ``first``), or ``None``: plain jobs.
+        search's ``first``, or any job its search is chained to: ``order``), or ``None``:
+        plain jobs.
 
     Returns:
       ``(PressResult [J], SearchResult [J], PoolStats)``; rows past ``n_jobs`` are
-      unspecified, and so are the search results of plain jobs.
+      unspecified, and so are the search results of plain jobs (and of a job first whose
+      run did not end with status 0: its search never ran).
     """
     widths = widths_of(slots)
     n_total = int(jobs.mode.shape[0])

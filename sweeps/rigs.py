@@ -163,10 +163,10 @@ class Rig:
         n = int(np.shape(objs.family)[0])
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
+            more = {} if contacts_for is None else {"contacts_for": contacts_for}
             cdF, cdt = self.learning_curves(
-                objs, max_force, points, sensor, key, on_unreachable="nan",
-                contacts_for=contacts_for,
-            )  # fmt: skip
+                objs, max_force, points, sensor, key, on_unreachable="nan", **more
+            )
         cdF, cdt = np.asarray(cdF), np.asarray(cdt)
         ok = np.isfinite(cdF).all(1) & np.isfinite(cdt).all(1)
         if ok.all():

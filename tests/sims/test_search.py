@@ -43,6 +43,7 @@ def _device(curve, target, first, rtol, xtol, reaches, bisect_every, offset=0.0)
         xtol=jnp.full(n, xtol, jnp.float32),
         reaches=jnp.full(n, reaches, jnp.int32),
         bisect_every=jnp.full(n, bisect_every, jnp.int32),
+        order=jnp.full(n, S.ALONE, jnp.int32),
     )
     s = S.init(spec)
     idx = np.arange(n)

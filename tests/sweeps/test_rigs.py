@@ -39,7 +39,7 @@ def test_analytic_rig_reaches_the_laws_truth_at_any_leading_axes():
         ("analytic", {"sensing": "sideways"}, "--sensing must be moving or held"),
         ("analytic", {"sensing": "held"}, "--sensing held reads settled presses"),
         ("analytic", {"impl": "warp"}, "--impl warp steps physics objects"),
-        ("finger", {"impl": "torch"}, "--impl must be jax or warp"),
+        ("finger", {"impl": "torch"}, "--impl must be auto, jax or warp"),
     ],
 )
 def test_load_rig_refuses_unknown_platforms_and_sensing(name, kw, match):
