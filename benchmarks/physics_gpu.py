@@ -88,7 +88,10 @@ def build_parser():
     )
     p.add_argument("--baseline-sensing", default="held", choices=("held", "moving"))
     p.add_argument(
-        "--impl", default="jax", choices=("jax", "warp"), help="fig6: the MJX implementation"
+        "--impl",
+        default="auto",
+        choices=("auto", "jax", "warp"),
+        help="fig6: the MJX implementation (auto: Warp on a GPU where it is installed)",
     )
     p.add_argument("--tiny", action="store_true", help="CPU smoke sizes for every part")
     p.add_argument(

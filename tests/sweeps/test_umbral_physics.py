@@ -43,7 +43,9 @@ def test_fig6_sweep_runs_on_physics_objects(tmp_path, monkeypatch):
     with program.recording() as rec:
         rows = sweep(tmp_path / "fig6")
     assert any(c["mode"] == program.PRESS and c["jobs"] == 12 for c in rec.calls)
-    assert rec.calls[0]["search"] and rec.calls[0]["jobs"] == 15  # the contact points
+    # the training presses, each after its contact search in its slot, and the two seeds'
+    # contact searches: one call of 15 rows
+    assert rec.calls[0]["search"] and rec.calls[0]["jobs"] == 15 and rec.calls[0]["chained"] == 3
     assert [r["umbral_percent"] for r in rows] == [0.0, 1e6, 0.0, 1e6]
     assert all(r["objects"] >= 5 for r in rows)  # at most one dropped (flagged, counted)
     assert all(np.isfinite(r["error_percent_median"]) for r in rows)
@@ -52,7 +54,7 @@ def test_fig6_sweep_runs_on_physics_objects(tmp_path, monkeypatch):
     # The contact points of the training objects and both seeds (15 objects), the two seeds'
     # chunks (12 objects, one call of 48) and their reaches were each run together: every unit
     # is what running it alone gives (contact points searched again, request by request).
-    for name in ("_contacts_together", "_acquire_together", "_reach_together"):
+    for name in ("_pending_objects", "_acquire_together", "_reach_together"):
         monkeypatch.setattr(umbral, name, lambda *a, **k: None)
     acquisition._CONTACTS.clear()
     assert sweep(tmp_path / "alone") == rows
