@@ -84,3 +84,19 @@ def test_a_training_press_that_cannot_finish_is_named_and_left_out(monkeypatch, 
     curves[1][:] = np.nan
     with pytest.raises(SystemExit, match="No training curve left"):
         rig.training_curves(objs, 10.0, 4, IDEAL, None)
+
+
+def test_impl_auto_steps_physics_objects_with_warp_only_on_an_accelerator(monkeypatch):
+    """``--impl auto``: JAX for law objects and on a CPU; Warp for physics objects on a GPU
+    where Warp is installed (the backend and the installed package stubbed)."""
+    import importlib.util
+
+    assert rigs.resolve_impl("law") == "jax"
+    monkeypatch.setattr(importlib.util, "find_spec", lambda name: object())  # Warp "installed"
+    monkeypatch.setattr(rigs.jax, "default_backend", lambda: "cpu")
+    assert rigs.resolve_impl("physics") == "jax"
+    monkeypatch.setattr(rigs.jax, "default_backend", lambda: "gpu")
+    assert rigs.resolve_impl("physics") == "warp"
+    assert rigs.resolve_impl("law") == "jax"
+    monkeypatch.setattr(importlib.util, "find_spec", lambda name: None)  # no Warp
+    assert rigs.resolve_impl("physics") == "jax"
