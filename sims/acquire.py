@@ -145,7 +145,7 @@ def _presses(plat: Platform, objs, key, shared, *, chunk, batch, contacts_for=No
             contact_points(plat, contacts_for, chunk=chunk, batch=batch)
         jobs = program.make_jobs(objs, key, **job_kw, **_contact_jobs(plat, objs, chunk, batch))
         return program.run(plat, jobs, shared, chunk=chunk, batch=batch)
-    rows, missing, _ = _missing_contacts(plat, objs)
+    rows, _, _ = _missing_contacts(plat, objs)
     n = len(rows)
     search_first = np.array([r not in _CONTACTS for r in rows], bool)
     theta0 = np.array([_CONTACTS.get(r, 0.0) for r in rows], np.float64)
@@ -156,8 +156,12 @@ def _presses(plat: Platform, objs, key, shared, *, chunk, batch, contacts_for=No
         reaches=np.where(search_first, spec.reaches, 0).astype(np.int32),
         order=np.where(search_first, SEARCH_FIRST, ALONE).astype(np.int32),
     )
-    keys = [r for r, s in zip(rows, search_first) if s]
-    at = [i for i, s in enumerate(search_first) if s]
+    keys, at, seen = [], [], set()  # the point each object's first row finds is the one kept
+    for i, (r, s) in enumerate(zip(rows, search_first)):
+        if s and r not in seen:
+            seen.add(r)
+            keys.append(r)
+            at.append(i)
     if contacts_for is not None:  # the other objects' contact searches, as jobs of this call
         more_rows, more, more_idx = _missing_contacts(plat, contacts_for)
         pressed = set(rows)
@@ -177,10 +181,9 @@ def _presses(plat: Platform, objs, key, shared, *, chunk, batch, contacts_for=No
     if not keys:  # every contact point known
         return program.run(plat, jobs, shared, chunk=chunk, batch=batch)
     res, found = program.run_search(plat, jobs, spec, shared, chunk=chunk, batch=batch)
-    if keys:
-        at = np.asarray(at)
-        ok = np.asarray(found.ok, bool)[at]
-        _keep_contacts(keys, np.where(ok, np.asarray(found.dtheta, np.float64)[at], np.nan))
+    at = np.asarray(at)
+    ok = np.asarray(found.ok, bool)[at]
+    _keep_contacts(keys, np.where(ok, np.asarray(found.dtheta, np.float64)[at], np.nan))
     return jax.tree_util.tree_map(lambda a: np.asarray(a)[:n], res)
 
 
@@ -535,6 +538,7 @@ def acquire(
     chunk: int | None = None,
     max_steps: int | None = None,
     batch: int | None = None,
+    chain: bool | None = None,
 ) -> Acquisition:
     """Everything a sweep needs from each object, in one press per object.
 
@@ -545,6 +549,11 @@ def acquire(
     an object costs one press of a few hundred steps at most (``sensing``:
     as in :func:`learning_curves`; the truth is settled either way).
     ``chunk``, ``batch`` and ``max_steps`` are passed to :func:`sims.program.run`.
+    ``chain`` (physics objects on the pool schedule): each press's settled truth searched in
+    the press's slot as soon as it is over (:data:`sims.search.JOB_FIRST`) rather than in a
+    second call; default: where the pool narrows (``plat.narrow``, a GPU's), whose queue
+    tails it removes (on a one-width CPU pool the chained call took ~14 % longer,
+    benchmarks/PHYSICS.md §2).  Results are the same either way.
 
     Returns:
       :class:`Acquisition` (NumPy arrays, NaN where an object did not finish).
@@ -589,7 +598,9 @@ def acquire(
         stop_dF=float(max_force) / points,
         **contact,
     )
-    chained = plat.physics and plat.schedule == "pool"
+    if chain is None:
+        chain = bool(plat.narrow)
+    chained = bool(chain) and plat.physics and plat.schedule == "pool"
     if chained:  # the press, then its settled truth in the same slot (sims.search.JOB_FIRST)
         truth_spec = _spec(
             plat,

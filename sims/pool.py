@@ -123,7 +123,7 @@ def run_pool(
         )
 
     def opening(job, spec):  # a row's first stage: its job, or its search's first reach
-        first = spec.order == S.SEARCH_FIRST
+        first = (spec.order == S.SEARCH_FIRST) & (spec.reaches > 0)
         run = _where(first, reach_of(job, spec.first), job)
         # a job first runs as a plain job: its search starts after it (JOB_FIRST)
         sst = S.init(spec._replace(reaches=jnp.where(spec.order == S.JOB_FIRST, 0, spec.reaches)))
@@ -153,6 +153,7 @@ def run_pool(
     )
     out = zeros(jax.eval_shape(results_of, job, rec))
     found = zeros(jax.eval_shape(lambda s: S.result(S.init(s)), spec))
+    found = found._replace(dtheta=found.dtheta + jnp.nan, resid=found.resid + jnp.nan)  # none
     zero = jnp.zeros((), jnp.int32)
     # per slot: (job, own, rec, spec, search state, job index, active, second stage); then the
     # queue's next job, the results and the counts
@@ -186,7 +187,7 @@ def run_pool(
                 jnp.where(spec.order == S.JOB_FIRST, second, True),
             )
             # the row's second stage: the job after its search, the search after its job
-            to_job = ended & ~second & (spec.order == S.SEARCH_FIRST)
+            to_job = ended & ~second & (spec.order == S.SEARCH_FIRST) & (spec.reaches > 0)
             to_search = (
                 ended & ~second & (spec.order == S.JOB_FIRST) & (spec.reaches > 0)
                 & (res.status == 0)

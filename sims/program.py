@@ -241,7 +241,12 @@ def run_search(
             "search.order must be sims.search.ALONE, SEARCH_FIRST or JOB_FIRST, got "
             f"{sorted(set(order.tolist()))}."
         )
-    alone = (order == ALONE) & (np.asarray(search.reaches) > 0)  # a plain job: reaches 0
+    reaches = np.asarray(search.reaches)
+    first = np.asarray(search.first, np.float64)
+    searching_first = order == SEARCH_FIRST
+    if np.any(searching_first & ((reaches <= 0) | ~(first > 0) | (first > plat.stroke))):
+        raise ValueError("a SEARCH_FIRST row needs reaches >= 1 and a first reach in (0, stroke].")
+    alone = (order == ALONE) & (reaches > 0)  # a plain job: reaches 0
     if np.any(np.asarray(jobs.mode)[alone] != REACH):
         raise ValueError("run_search runs reach jobs (make_jobs(..., mode=REACH)).")
     if not np.array_equal(

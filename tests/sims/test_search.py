@@ -155,7 +155,7 @@ def test_a_press_then_its_truth_in_one_slot_matches_the_host_search(pressed, phy
     with program.recording() as rec:
         acq = sims.acquire(
             phys_plat, beds, max_force=TARGET, points=8, target_force=TARGET, sensor=IDEAL,
-            batch=N,
+            batch=N, chain=True,
         )  # fmt: skip
     assert len(rec.calls) == 1 and rec.calls[0]["chained"] == N
     assert np.all(acq.reachable) and np.all(pressed["ok"])
