@@ -552,8 +552,8 @@ def acquire(
     ``chain`` (physics objects on the pool schedule): each press's settled truth searched in
     the press's slot as soon as it is over (:data:`sims.search.JOB_FIRST`) rather than in a
     second call; default: where the pool narrows (``plat.narrow``, a GPU's), whose queue
-    tails it removes (on a one-width CPU pool the chained call took ~14 % longer,
-    benchmarks/PHYSICS.md §2).  Results are the same either way.
+    tails it removes (a one-width CPU pool has no such tail: there the chained call was no
+    faster, benchmarks/PHYSICS.md §2).  Results are the same either way.
 
     Returns:
       :class:`Acquisition` (NumPy arrays, NaN where an object did not finish).
