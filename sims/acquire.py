@@ -170,10 +170,7 @@ def _presses(plat: Platform, objs, key, shared, *, chunk, batch, contacts_for=No
             sub = jax.tree_util.tree_map(lambda a: np.asarray(a)[np.asarray(sel)], contacts_for)
             m = len(sel)
             cm = _spec(plat, contact_search(plat, m), offset=float(plat.contact_force), n=m)
-            reach = program.make_jobs(
-                sub, jax.random.PRNGKey(0), mode=program.REACH, target=cm.first,
-                theta0=np.zeros(m),
-            )  # fmt: skip
+            reach = _reach_jobs(sub, cm, np.zeros(m))
             jobs = jax.tree_util.tree_map(lambda a, b: np.concatenate([a, b]), jobs, reach)
             spec = jax.tree_util.tree_map(lambda a, b: np.concatenate([a, b]), spec, cm)
             keys += [more_rows[i] for i in sel]
@@ -202,6 +199,13 @@ def _spec(plat: Platform, search: dict, *, offset: float, n: int, order=ALONE) -
         reaches=np.full(n, int(search["reaches"]), np.int32),
         bisect_every=np.full(n, int(search.get("bisect_every", 0)), np.int32),
         order=np.full(n, order, np.int32),
+    )
+
+
+def _reach_jobs(objs, spec: SearchSpec, theta0):
+    """The reach jobs of searches ``spec`` (each to its search's first reach) from ``theta0``."""
+    return program.make_jobs(
+        objs, jax.random.PRNGKey(0), mode=program.REACH, target=spec.first, theta0=theta0
     )
 
 
@@ -701,15 +705,8 @@ def _search(
         offset=offset,
         n=k,
     )  # fmt: skip
-    first = spec.first
     sub = jax.tree_util.tree_map(lambda a: np.asarray(a)[idx], objs)
-    jobs = program.make_jobs(
-        sub,
-        jax.random.PRNGKey(0),
-        mode=program.REACH,
-        target=first,
-        theta0=np.asarray(theta0)[idx],
-    )
+    jobs = _reach_jobs(sub, spec, np.asarray(theta0)[idx])
     _, found = program.run_search(
         plat, jobs, spec, program.make_shared(None, IDEAL, plat.contact_force), chunk=chunk,
         batch=batch,

@@ -153,7 +153,8 @@ def run_pool(
     )
     out = zeros(jax.eval_shape(results_of, job, rec))
     found = zeros(jax.eval_shape(lambda s: S.result(S.init(s)), spec))
-    found = found._replace(dtheta=found.dtheta + jnp.nan, resid=found.resid + jnp.nan)  # none
+    nan = jnp.full_like(found.dtheta, jnp.nan)
+    found = found._replace(dtheta=nan, resid=nan)  # a row whose search never ran
     zero = jnp.zeros((), jnp.int32)
     # per slot: (job, own, rec, spec, search state, job index, active, second stage); then the
     # queue's next job, the results and the counts
