@@ -3,25 +3,26 @@
 A physics object is a bed of ``rows x cols`` spring-loaded pins pressed by
 the platform's rounded pad (a sphere of radius ``pad_radius``).  No force
 law is evaluated anywhere while it is pressed: every force is what MuJoCo's
-passive elements and its contact solver (friction on, condim 3; gravity on)
-produce, and the platform reads it from the constraint force on its
-actuated joint (what a joint torque sensor reads).
+passive elements and its contact solver (friction on, condim 3) produce,
+and the platform reads it from the constraint force on its actuated joint
+(what a joint torque sensor reads).
 
 Every pin is a body on a slide joint along the press axis with a sphere head
 (radius 1.2 mm, pitch 3 mm, 1 g) that only the pad touches (explicit contact
 pairs, friction 0.5).  Its passive elements, all plain MuJoCo:
 
 * the pin's joint spring ``k_pin`` and damper ``d_pin`` (``jnt_stiffness``,
-  ``dof_damping``), preloaded to carry the pin's own weight
-  (``qpos_spring = -m g_axis / k_pin``), so the bed rests at q = 0 under
-  gravity;
+  ``dof_damping``), resting at q = 0 (a spring preloaded to carry the pin's
+  weight, ``qpos_spring = -m g_axis / k_pin``, is the same equation; the
+  scene's gravity is off because nothing else would feel it:
+  :func:`sims.scene.scene_xml`);
 * a *layer* tendon on the pin joint alone, stiffness ``k_layer``, with a
   dead band ``[-1 m, gap]`` (``tendon_lengthspring``): a stiffer layer the
   pin meets after travelling ``gap``;
 * an *arm* tendon ``q_pin - q_node`` of stiffness ``k_arm`` to an internal
-  node (a slide joint with damper ``c_arm``, armature 1 g, gravity
-  compensated): a spring and damper in series, in parallel with the pin's
-  spring, i.e. a standard linear solid;
+  node (a slide joint with damper ``c_arm``, armature 1 g, weightless): a
+  spring and damper in series, in parallel with the pin's spring, i.e. a
+  standard linear solid;
 * *coupling* tendons ``q_i - q_j`` of stiffness ``k_couple`` between grid
   neighbours: the shear of a foam, which drags pins next to the pad.
 

@@ -52,9 +52,10 @@ and no force law is evaluated while it is pressed.  Its force channel is the
 constraint force on the actuated joints (what a joint torque sensor reads:
 the gripper's mean finger load; the finger's hinge torque over the 10 cm
 lever), its press runs at ``press_speed`` for every object (there is no law
-to scale the speed by), gravity is on (the robot compensates its own
-weight), and the pad/pin contacts have friction on an elliptic cone with
-their own solref / solimp (:data:`sims.scene.SOLREF`, :data:`sims.scene.SOLIMP`).
+to scale the speed by), the scene's gravity is off (nothing in it would
+feel it: :func:`sims.scene.scene_xml`), and the pad/pin contacts have
+friction on an elliptic cone with their own solref / solimp
+(:data:`sims.scene.SOLREF`, :data:`sims.scene.SOLIMP`).
 
 Controllers (pure JAX, one step at a time):
 

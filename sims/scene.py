@@ -41,16 +41,17 @@ HOLD_S = {FOAM: 0.0, LAYERED: 0.0, VISCOELASTIC: 0.2}
 
 _ROBOT = {
     # Same robot as sims/gripper.xml and sims/finger.xml (masses, damping,
-    # actuators, contact softness), gravity compensated like a real arm.
+    # actuators, contact softness), its weight carried like a real arm's (the
+    # scene's gravity is off: see scene_xml).
     "gripper": """
-    <body name="finger_l" pos="-0.025 0 0" gravcomp="1">
+    <body name="finger_l" pos="-0.025 0 0">
       <joint name="finger_l" type="slide" axis="1 0 0" damping="75"/>
       <inertial pos="0 0 0" mass="0.2" diaginertia="1e-5 1e-5 1e-5"/>
       <geom name="pad" type="sphere" pos="-0.007 0 0" size="0.012" rgba="0.2 0.4 0.8 1"/>
       <geom name="arm_l" type="capsule" fromto="-0.03 0 0 -0.03 0 0.05" size="0.003"
             rgba="0.5 0.5 0.5 1"/>
     </body>
-    <body name="finger_r" pos="0.025 0 0" gravcomp="1">
+    <body name="finger_r" pos="0.025 0 0">
       <joint name="finger_r" type="slide" axis="-1 0 0" damping="75"/>
       <inertial pos="0 0 0" mass="0.2" diaginertia="1e-5 1e-5 1e-5"/>
       <geom name="pad_r" type="sphere" size="0.005" rgba="0.2 0.4 0.8 1"/>
@@ -58,7 +59,7 @@ _ROBOT = {
             rgba="0.5 0.5 0.5 1"/>
     </body>""",
     "finger": """
-    <body name="finger" pos="0 0 0" gravcomp="1">
+    <body name="finger" pos="0 0 0">
       <joint name="hinge" type="hinge" axis="0 1 0" damping="0.75"/>
       <inertial pos="0.1 0 0" mass="0.2" diaginertia="1e-6 1e-6 1e-6"/>
       <geom name="link" type="capsule" fromto="0 0 0 0.092 0 0" size="0.006"
@@ -108,6 +109,18 @@ def scene_xml(platform: str, grid=(5, 5)) -> str:
     slide joint along the closing axis, 20 g) whose rigid back (a 30 mm
     sphere) meets the right pad, so both fingers squeeze it.  Finger: the
     bed lies under the fingertip, fixed to the world, pins sliding down.
+
+    Gravity is switched off (``<flag gravity="disable"/>``) because it would act
+    on nothing it does not cancel: the robot's links are weight-compensated, as
+    a real arm's are; the arm nodes are weightless; each pin's weight along the
+    press axis is a constant force that its spring's preload would carry, so
+    without gravity the preload is zero and the equations are the same.  The
+    gripper's slides are horizontal, so there gravity has no component along
+    any joint.  MuJoCo C (float64) gives the same loads with gravity on
+    (preloaded, compensated) and off to 4·10⁻⁹ N on finger beds pressed to
+    5 N, and the same bits on the gripper; off, no step computes a gravity
+    force (MuJoCo Warp launches its gravity-compensation kernel over every
+    world, body and DoF whenever gravity is on).
     """
     if platform not in _ROBOT:
         fail(f"unknown platform {platform!r}: choose 'gripper' or 'finger'.")
@@ -132,7 +145,7 @@ def scene_xml(platform: str, grid=(5, 5)) -> str:
         )
         npos = " ".join(f"{x:.6g}" for x in p + 0.012 * ax)
         nodes.append(
-            f'<body name="node{i}" pos="{npos}" gravcomp="1">'
+            f'<body name="node{i}" pos="{npos}">'
             f'<joint name="node{i}" type="slide" axis="{axis_s}" damping="1" '
             f'armature="{NODE_ARMATURE}"/>'
             f'<inertial pos="0 0 0" mass="1e-6" diaginertia="1e-12 1e-12 1e-12"/></body>'
@@ -170,7 +183,7 @@ def scene_xml(platform: str, grid=(5, 5)) -> str:
   <compiler angle="radian" autolimits="true"/>
   <option timestep="0.001" integrator="implicitfast" gravity="0 0 -{GRAVITY}" solver="Newton"
           iterations="8" ls_iterations="4" tolerance="1e-8" cone="{CONE}">
-    <flag frictionloss="disable"/>
+    <flag frictionloss="disable" gravity="disable"/>
   </option>
   <default>
     <geom contype="0" conaffinity="0" condim="3"/>
@@ -204,7 +217,10 @@ def layout_of(mj, platform: str, grid) -> Layout:
     jn = [mj.joint(f"pin{i}") for i in range(n)]
     nd = [mj.joint(f"node{i}") for i in range(n)]
     obj = (mj.joint("object"),) if platform == "gripper" else ()
-    g = np.asarray(mj.opt.gravity, np.float64)
+    import mujoco
+
+    off = mj.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_GRAVITY
+    g = np.zeros(3) if off else np.asarray(mj.opt.gravity, np.float64)
     # the finger's pad presses along -z at the start pose, and moves along its
     # body's -z when rotated; the gripper's along +x of its finger body
     pad_axis = (-1.0, 0.0, 0.0) if platform == "gripper" else (0.0, 0.0, 1.0)

@@ -76,7 +76,8 @@ class Layout:
       obj_qpos, obj_dof: the gripper's floating object (empty on the finger).
       layer_ten, arm_ten, couple_ten: tendon ids.
       pad_geom: the pad's geom id.
-      axis_gravity: gravity along the press axis [m/s²] (the pins' preload).
+      axis_gravity: gravity along the press axis [m/s²] (the pins' preload; 0: the scene's
+        gravity is off, :func:`sims.scene.scene_xml`).
       pad_axis: the pad's press axis in its body frame (geom_pos moves along it).
     """
 
