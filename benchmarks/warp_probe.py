@@ -137,8 +137,11 @@ def run_warp(plat, objs, ctrl, n, steps, loop, budgets, args):
         mw = mjx.put_model(mj, impl="warp", graph_mode=gm)
     if not args.warn_overflow:  # Warp's in-kernel printf of solver / contact overflows
         mw = mw.replace(opt=mw.opt.replace(_impl=mw.opt._impl.replace(warn_overflow=0)))
+    if args.no_graph_conditional:  # the solver's fixed loop instead of a conditional node
+        mw = mw.replace(opt=mw.opt.replace(_impl=mw.opt._impl.replace(graph_conditional=False)))
     log(f"[warp] put_model {time.perf_counter() - t:.2f} s; graph_mode "
-        f"{mw.opt._impl.graph_mode}; geom_aabb {tuple(mw.geom_aabb.shape)}")  # fmt: skip
+        f"{mw.opt._impl.graph_mode}; graph_conditional {mw.opt._impl.graph_conditional}; "
+        f"geom_aabb {tuple(mw.geom_aabb.shape)}")  # fmt: skip
 
     nacon_world = len(plat.layout.pin_qpos) + (1 if plat.name == "gripper" else 0)
     naconmax = args.naconmax or n * nacon_world
@@ -350,6 +353,18 @@ def main(argv=None):
         "--loop", choices=("scan", "while", "while_strip", "while_outer"), default="scan"
     )
     p.add_argument("--graph-mode", default=None, help="NONE|JAX|WARP|WARP_STAGED|... (warp)")
+    p.add_argument(
+        "--no-graph-conditional",
+        action="store_true",
+        help="warp: the solver's iterations as a fixed loop, no CUDA conditional node (the "
+        "form a JAX-captured graph needs)",
+    )
+    p.add_argument(
+        "--variants",
+        default="",
+        help="warp: comma-separated GRAPH_MODE[:nocond] run one after the other in this "
+        "process (e.g. WARP,JAX:nocond,WARP:nocond), each compared with the first",
+    )
     p.add_argument("--naconmax", type=int, default=0, help="default: objects x pad pairs")
     p.add_argument("--njmax", type=int, default=0)
     p.add_argument("--no-aabb", action="store_true", help="do not batch the pad's geom_aabb")
@@ -391,6 +406,8 @@ def main(argv=None):
     res = dict(impl=args.impl, platform=args.platform, objects=n, steps=steps,
                fields=args.fields, loop=args.loop, graph_mode=args.graph_mode,
                device=str(jax.devices()[0]), cpus=os.cpu_count())  # fmt: skip
+    if args.impl == "warp" and args.variants:
+        return _variants(plat, objs, ctrl, n, steps, budgets, args, res)
     try:
         if args.impl == "jax":
             r, d1, d2 = run_jax(plat, objs, ctrl, n, steps, args.loop, budgets, args.chunks)
@@ -444,6 +461,51 @@ def main(argv=None):
         log(f"  joint_load warp {np.round(load_w, 5).tolist()}")
         log(f"  joint_load jax  {np.round(load_j, 5).tolist()}")
     _write(args, res)
+    return 0
+
+
+def _variants(plat, objs, ctrl, n, steps, budgets, args, res):
+    """Warp only: each ``GRAPH_MODE[:nocond]`` of ``--variants`` on the same objects from the
+    same start, one after the other in this process; each variant's states after S and 2S
+    steps against the first variant's (Warp on a GPU is not run-to-run deterministic, so the
+    first variant run twice gives the noise floor)."""
+    import copy
+
+    out, ref = [], None
+    for spec in [v for v in args.variants.split(",") if v]:
+        mode, _, flag = spec.partition(":")
+        if flag not in ("", "nocond"):
+            raise SystemExit(f"--variants: {spec!r}: write GRAPH_MODE or GRAPH_MODE:nocond")
+        a = copy.copy(args)
+        a.graph_mode, a.no_graph_conditional = mode, flag == "nocond"
+        row = dict(variant=spec)
+        try:
+            r, d1, d2 = run_warp(plat, objs, ctrl, n, steps, args.loop, budgets, a)
+        except Exception as e:  # noqa: BLE001
+            traceback.print_exc()
+            row["error"] = f"{type(e).__name__}: {str(e)[:2000]}"
+            log(f"[{spec}] FAILED {row['error'][:600]}")
+            out.append(row)
+            res["variants"] = out
+            _write(args, res)
+            continue
+        row.update(r)
+        s1, s2 = state(d1), state(d2)
+        row["finite"] = bool(all(np.all(np.isfinite(v)) for v in s2.values()))
+        if ref is None:
+            ref = (s1, s2)
+        else:
+            row["maxabs_diff_vs_first"] = {
+                f"{k}_{tag}": float(np.max(np.abs(a_[k] - b_[k])))
+                for tag, a_, b_ in (("after_S", s1, ref[0]), ("after_2S", s2, ref[1]))
+                for k in a_
+            }
+        log(f"[{spec}] n={n} S={steps}: {r['object_steps_per_s']:.4g} object-steps/s "
+            f"({r['step_ms']:.3f} ms a step; first call {r['first_call_s']:.1f} s); "
+            f"vs first {row.get('maxabs_diff_vs_first')}")  # fmt: skip
+        out.append(row)
+        res["variants"] = out
+        _write(args, res)
     return 0
 
 
