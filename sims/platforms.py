@@ -424,13 +424,16 @@ def _load_cached(name: str, overrides: tuple, objects: str = "law", grid: tuple 
         cfg["chunk"] = 6
         cfg["batch"] = 48  # 8 jobs per slot of the pool
     if jax.default_backend() != "cpu":  # one big vmap per chunk on an accelerator
-        # physics: a pool of 4,096 slots narrowing to 256 as its queue drains (sims.pool: a
-        # step costs ~0.5 ms at any width plus ~0.3 us a world, so the queue's tail steps
-        # ~3x cheaper on 256 slots; benchmarks.physics_speed measures the widths)
+        # physics: a pool of 4,096 slots (the finger's: 6,144) narrowing to 256 as its queue
+        # drains (sims.pool: a step costs ~0.5 ms at any width plus ~0.3 us a world, so the
+        # queue's tail steps ~3x cheaper on 256 slots; benchmarks.physics_speed measures the
+        # widths; on an H100 the finger's held Fig. 6 ran its acquisitions and force reaches
+        # 7 % faster on 6,144 slots than on 4,096, and slower on 8,192: benchmarks/PHYSICS.md)
         # and up to 131,072 jobs a call: a pool never runs its padding, and the more jobs one
         # queue holds the less its tail weighs (a Fig. 6 sweep's three seeds of 4,096
         # objects run as one queue, and so do its ~68,000 force reaches)
-        cfg["chunk"] = 16384 if objects == "law" else 4096
+        slots = 6144 if name == "finger" else 4096
+        cfg["chunk"] = 16384 if objects == "law" else slots
         cfg["batch"] = 0 if objects == "law" else 131072
         if objects == "physics":
             cfg["narrow"] = (256,)
