@@ -11,7 +11,12 @@ that triggered it, grouped by that line; cache hits and misses; jaxpr
 traces; every ``sims.program.run`` call (jobs, fixed call size, seconds);
 and the sweep's ``timing.json``.  ``--cache DIR`` points the persistent
 compilation cache at DIR and ``--cold`` empties it first, so cold and warm
-starts can be compared on any machine.
+starts can be compared on any machine.  ``--host-profile N`` also runs the
+sweep under ``cProfile`` (its main thread: the imports inside the sweep, the
+platform's load, the traces, the draws, the waits on the device) and reports
+the N functions of most cumulative and of most own time; the profiler slows
+the Python it sees (the host phases), not the device's work, so read its
+shares, not its seconds.
 """
 
 from __future__ import annotations
@@ -40,6 +45,13 @@ def main(argv=None):
     p.add_argument("--cold", action="store_true", help="empty the cache first")
     p.add_argument("--sweep", default="umbral", help="sweeps.<name> to run")
     p.add_argument("--json", default=None, help="also write the report here")
+    p.add_argument(
+        "--host-profile",
+        type=int,
+        default=0,
+        metavar="N",
+        help="run the sweep under cProfile and report its N top functions",
+    )
     a = p.parse_args(own)
     if a.cold:
         shutil.rmtree(a.cache, ignore_errors=True)
@@ -134,7 +146,17 @@ def main(argv=None):
     t_import = time.time() - t0
     args = sweep.build_parser().parse_args(sweep_argv)
     t1 = t_run0[0] = time.time()
-    sweep.run(args)
+    prof = None
+    if a.host_profile:
+        import cProfile
+
+        prof = cProfile.Profile()
+        prof.enable()
+    try:
+        sweep.run(args)
+    finally:
+        if prof is not None:
+            prof.disable()
     t_run = time.time() - t1
 
     rows = [
@@ -164,6 +186,8 @@ def main(argv=None):
             ([k, n, round(t, 2)] for k, (n, t) in by_site.items()), key=lambda x: -x[1]
         ),
     }
+    if prof is not None:
+        report["host_profile"] = _top_functions(prof, a.host_profile, root)
     timing = os.path.join(getattr(args, "out", ""), "timing.json")
     if os.path.exists(timing):
         with open(timing) as f:
@@ -173,6 +197,37 @@ def main(argv=None):
     if a.json:
         with open(a.json, "w") as f:
             f.write(text + "\n")
+
+
+def _top_functions(prof, n: int, root: str) -> dict:
+    """The ``n`` functions of most cumulative and of most own time in ``prof``'s stats, each
+    as ``{"function": "file:line(name)", "calls", "own_s", "cumulative_s"}`` (paths of
+    this project relative to it, others from their ``site-packages``)."""
+    import pstats
+
+    st = pstats.Stats(prof).stats  # {(file, line, name): (cc, nc, tt, ct, callers)}
+
+    def where(key):
+        f, line, name = key
+        if "site-packages" in f:
+            f = f.split("site-packages" + os.sep, 1)[1]
+        elif f.startswith(root):
+            f = os.path.relpath(f, root)
+        return f"{f}:{line}({name})"
+
+    rows = [
+        {
+            "function": where(k),
+            "calls": v[1],
+            "own_s": round(v[2], 3),
+            "cumulative_s": round(v[3], 3),
+        }
+        for k, v in st.items()
+    ]
+    return {
+        "by_cumulative": sorted(rows, key=lambda r: -r["cumulative_s"])[:n],
+        "by_own": sorted(rows, key=lambda r: -r["own_s"])[:n],
+    }
 
 
 if __name__ == "__main__":
