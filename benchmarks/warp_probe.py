@@ -414,9 +414,7 @@ def main(argv=None):
         else:
             r, d1, d2 = run_warp(plat, objs, ctrl, n, steps, args.loop, budgets, args)
     except Exception as e:  # noqa: BLE001
-        traceback.print_exc()
-        res["error"] = f"{type(e).__name__}: {str(e)[:2000]}"
-        log(f"FAILED {res['error'][:600]}")
+        _failed(res, e)
         _write(args, res)
         return 1
     res.update(r)
@@ -464,6 +462,13 @@ def main(argv=None):
     return 0
 
 
+def _failed(res, e, tag=""):
+    """A run that raised: its traceback printed, its error in ``res``."""
+    traceback.print_exc()
+    res["error"] = f"{type(e).__name__}: {str(e)[:2000]}"
+    log(f"{tag}FAILED {res['error'][:600]}")
+
+
 def _variants(plat, objs, ctrl, n, steps, budgets, args, res):
     """Warp only: each ``GRAPH_MODE[:nocond]`` of ``--variants`` on the same objects from the
     same start, one after the other in this process; each variant's states after S and 2S
@@ -482,9 +487,7 @@ def _variants(plat, objs, ctrl, n, steps, budgets, args, res):
         try:
             r, d1, d2 = run_warp(plat, objs, ctrl, n, steps, args.loop, budgets, a)
         except Exception as e:  # noqa: BLE001
-            traceback.print_exc()
-            row["error"] = f"{type(e).__name__}: {str(e)[:2000]}"
-            log(f"[{spec}] FAILED {row['error'][:600]}")
+            _failed(row, e, f"[{spec}] ")
             out.append(row)
             res["variants"] = out
             _write(args, res)
