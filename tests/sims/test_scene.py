@@ -36,11 +36,13 @@ def _press(m, plat, steps=1500):
     d = mujoco.MjData(m)
     d.qpos[list(plat.qpos_act)] = 1e-7
     d.ctrl[:] = ctrl
-    loads = []
-    for _ in range(steps):
+    qfrc = np.empty((steps, m.nv))
+    for t in range(steps):
         mujoco.mj_step(m, d)
-        loads.append(float(plat.joint_load(np.asarray(d.qfrc_constraint))))
-    return np.array(loads), d.qpos.copy()
+        qfrc[t] = d.qfrc_constraint
+    load = -qfrc[:, list(plat.dof_act)]  # Platform.joint_load, in float64
+    load = load.mean(axis=1) if plat.name == "gripper" else load[:, 0] / plat.lever
+    return load, d.qpos.copy()
 
 
 def test_the_scene_without_gravity_is_the_scene_with_it_compensated_and_preloaded():
