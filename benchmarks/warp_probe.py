@@ -476,11 +476,13 @@ def _variants(plat, objs, ctrl, n, steps, budgets, args, res):
     first variant run twice gives the noise floor)."""
     import copy
 
+    specs = [v.partition(":") for v in args.variants.split(",") if v]
+    bad = [m + c + f for m, c, f in specs if f not in ("", "nocond")]
+    if bad:
+        raise SystemExit(f"--variants: {bad}: write GRAPH_MODE or GRAPH_MODE:nocond")
     out, ref = [], None
-    for spec in [v for v in args.variants.split(",") if v]:
-        mode, _, flag = spec.partition(":")
-        if flag not in ("", "nocond"):
-            raise SystemExit(f"--variants: {spec!r}: write GRAPH_MODE or GRAPH_MODE:nocond")
+    for mode, _, flag in specs:
+        spec = mode + (":" + flag if flag else "")
         a = copy.copy(args)
         a.graph_mode, a.no_graph_conditional = mode, flag == "nocond"
         row = dict(variant=spec)
@@ -488,24 +490,21 @@ def _variants(plat, objs, ctrl, n, steps, budgets, args, res):
             r, d1, d2 = run_warp(plat, objs, ctrl, n, steps, args.loop, budgets, a)
         except Exception as e:  # noqa: BLE001
             _failed(row, e, f"[{spec}] ")
-            out.append(row)
-            res["variants"] = out
-            _write(args, res)
-            continue
-        row.update(r)
-        s1, s2 = state(d1), state(d2)
-        row["finite"] = bool(all(np.all(np.isfinite(v)) for v in s2.values()))
-        if ref is None:
-            ref = (s1, s2)
         else:
-            row["maxabs_diff_vs_first"] = {
-                f"{k}_{tag}": float(np.max(np.abs(a_[k] - b_[k])))
-                for tag, a_, b_ in (("after_S", s1, ref[0]), ("after_2S", s2, ref[1]))
-                for k in a_
-            }
-        log(f"[{spec}] n={n} S={steps}: {r['object_steps_per_s']:.4g} object-steps/s "
-            f"({r['step_ms']:.3f} ms a step; first call {r['first_call_s']:.1f} s); "
-            f"vs first {row.get('maxabs_diff_vs_first')}")  # fmt: skip
+            row.update(r)
+            s1, s2 = state(d1), state(d2)
+            row["finite"] = bool(all(np.all(np.isfinite(v)) for v in s2.values()))
+            if ref is None:
+                ref = (s1, s2)
+            else:
+                row["maxabs_diff_vs_first"] = {
+                    f"{k}_{tag}": float(np.max(np.abs(x[k] - y[k])))
+                    for tag, x, y in (("after_S", s1, ref[0]), ("after_2S", s2, ref[1]))
+                    for k in x
+                }
+            log(f"[{spec}] n={n} S={steps}: {r['object_steps_per_s']:.4g} object-steps/s "
+                f"({r['step_ms']:.3f} ms a step; first call {r['first_call_s']:.1f} s); "
+                f"vs first {row.get('maxabs_diff_vs_first')}")  # fmt: skip
         out.append(row)
         res["variants"] = out
         _write(args, res)
