@@ -77,6 +77,7 @@ from .settled import (
 from .types import Acquisition
 
 DEFAULT_SENSOR = SensorModel()
+ENGINES = ("mjx", "c")  # learning_curves(engine=...): the press program, or MuJoCo C
 
 
 _CONTACTS: dict = {}  # (platform, object's parameters) -> contact point
@@ -184,6 +185,15 @@ def _presses(plat: Platform, objs, key, shared, *, chunk, batch, contacts_for=No
     return jax.tree_util.tree_map(lambda a: np.asarray(a)[:n], res)
 
 
+def _c_presses(plat: Platform, objs, key, shared, *, nthread=0, **job_kw):
+    """:func:`_presses` on MuJoCo C (:func:`sims.cpress.c_presses`: the contact points by
+    the same search on C, kept by that call alone, then the jobs from them)."""
+    from . import cpress
+
+    engine = cpress.Engine(plat, int(np.shape(objs.family)[0]), nthread=nthread)
+    return cpress.c_presses(engine, objs, key, shared, **job_kw)
+
+
 def _spec(plat: Platform, search: dict, *, offset: float, n: int, order=ALONE) -> SearchSpec:
     """The :class:`SearchSpec` of ``n`` settled searches with :func:`sims.settled.settled_truth`'s
     arguments ``search`` (``target``, ``guess``, ``reaches``, ``rtol``, ``bisect_every``,
@@ -230,6 +240,8 @@ def learning_curves(
     chunk: int | None = None,
     batch: int | None = None,
     contacts_for=None,
+    engine: str = "mjx",
+    nthread: int = 0,
 ):
     """Learning phase (Fig. 2): press each object from first contact up to ``max_force``.
 
@@ -258,6 +270,13 @@ def learning_curves(
         (:func:`contact_points`) the call also finds, so that their searches
         share the presses' slots (a sweep's acquisitions, while its few
         training presses run); their later presses find them known.
+      engine: ``"mjx"`` (default: the platform's press program) or ``"c"`` (physics
+        objects: the same jobs on MuJoCo C, :mod:`sims.cpress`, float64, on ``nthread``
+        CPU threads, 0: every CPU; each reading drawn from the object's key as MJX
+        draws it, so the curves differ from MJX's by the physics' precision alone).
+        A few long held presses (a map's training objects) are latency-bound: MuJoCo C
+        steps a pin bed in ~40 µs where a GPU step costs ~0.5 ms at any width.
+        ``chunk``, ``batch`` and ``contacts_for`` are MJX's (``contacts_for`` is refused).
 
     Returns:
       ``(curves_dF, curves_dtheta)``, NumPy ``[n, points]`` arrays ready for
@@ -272,21 +291,23 @@ def learning_curves(
         fail(f"points must be an integer in [2, {program.N_LEVELS}], got {points!r}.")
     _check_force_top(plat, max_force, sensor, "max_force")
     _check_stiffness(plat, objs, max_force)
+    _check_choice("engine", engine, ENGINES)
+    if engine == "c" and not plat.physics:
+        fail("engine='c' presses physics objects: load the platform with objects='physics'.")
+    if engine == "c" and contacts_for is not None:
+        fail("contacts_for shares MJX's slots: it has no meaning with engine='c'.")
     levels = float(max_force) * np.arange(1, points + 1, dtype=np.float32) / points
     if contacts_for is not None:
         _check_objects_for(plat, contacts_for)
-    res = _presses(
-        plat,
-        objs,
-        _key(key),
-        program.make_shared(None, sensor, plat.contact_force),
-        chunk=chunk,
-        batch=batch,
-        contacts_for=contacts_for,
-        levels=levels,
-        f_safe=safe_force(plat, max_force, sensor),
-        sensing=code,
-    )
+    shared = program.make_shared(None, sensor, plat.contact_force)
+    job_kw = dict(levels=levels, f_safe=safe_force(plat, max_force, sensor), sensing=code)
+    if engine == "c":
+        res = _c_presses(plat, objs, _key(key), shared, nthread=nthread, **job_kw)
+    else:
+        res = _presses(
+            plat, objs, _key(key), shared, chunk=chunk, batch=batch, contacts_for=contacts_for,
+            **job_kw,
+        )  # fmt: skip
     bad = _unreachable(res, f"learning press to {max_force:g} N", on_unreachable)
     dth = np.array(res.levels_dtheta[:, :points], np.float64)
     dth = _strictly_increasing(dth)

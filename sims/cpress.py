@@ -28,6 +28,10 @@ Its functions are the MuJoCo C counterparts of the MJX ones, named with a
 
 from __future__ import annotations
 
+import functools
+
+import jax
+import jax.numpy as jnp
 import numpy as np
 
 from . import program, scene
@@ -103,8 +107,9 @@ def _saturated(plat: Platform, ctrl):
     return np.any(ctrl >= 0.99 * plat.tension_max, axis=1)
 
 
-def _read(shared, rng, ft):
-    noisy = ft + float(shared.noise_std) * (rng.standard_normal(ft.shape) if rng else 0.0)
+def _read(shared, z, ft):
+    """The sensor's reading of true forces ``ft`` with standard-normal draws ``z`` (or 0.0)."""
+    noisy = ft + float(shared.noise_std) * z
     res = float(shared.resolution)
     q = np.round(noisy / res) * res if res > 0 else noisy
     return np.clip(q, 0.0, float(shared.saturation))
@@ -145,6 +150,40 @@ def _crossings(run, a0, m0, a1, top, levels, crossed):
     return np.where(hit, x, crossed)
 
 
+# steps of sensor noise drawn at a time from the jobs' keys (c_run, seed=None)
+NOISE_BLOCK = 1024
+
+
+@functools.partial(jax.jit, static_argnums=2)
+def _key_normals(keys, t0, steps: int):
+    """``[n, steps]`` standard normals: job ``i``'s draw at step ``t0 + j`` is MJX's
+    (:func:`sims.press._step`: ``read_force(sensor, fold_in(key_i, t), ft)``, a float32
+    scalar from ``fold_in(key_i, t)``)."""
+    ts = t0 + jnp.arange(steps, dtype=jnp.int32)
+
+    def one(k, t):
+        return jax.random.normal(jax.random.fold_in(k, t), (), jnp.float32)
+
+    return jax.vmap(lambda k: jax.vmap(lambda t: one(k, t))(ts))(keys)
+
+
+class _Noise:
+    """Standard-normal draws of a batch's readings, step by step: NumPy's generator
+    (``seed`` an int) or each job's key as MJX draws it (``seed=None``)."""
+
+    def __init__(self, keys, n: int, seed):
+        self.rng = np.random.default_rng(seed) if seed is not None else None
+        self.keys, self.n, self.t0, self.block = keys, n, -1, None
+
+    def at(self, t: int):
+        if self.rng is not None:
+            return self.rng.standard_normal(self.n)
+        if self.block is None or not self.t0 <= t < self.t0 + NOISE_BLOCK:
+            self.t0 = t - t % NOISE_BLOCK
+            self.block = np.asarray(_key_normals(self.keys, self.t0, NOISE_BLOCK), np.float64)
+        return self.block[:, t - self.t0]
+
+
 def c_run(
     engine: Engine, jobs: program.PressJob, shared: program.PressShared, max_steps=None, seed=0
 ) -> program.PressResult:
@@ -156,7 +195,9 @@ def c_run(
       jobs, shared: as for :func:`sims.program.run` (physics objects).
       max_steps: step budget (default ``plat.max_steps``, rounded up to the
         program's blocks as MJX runs it; each job also stops at its ``budget``).
-      seed: NumPy seed of the sensor noise (unused for a noise-free sensor).
+      seed: the sensor noise (unused for a noise-free sensor): an int, NumPy's generator
+        with that seed; ``None``, each job's ``key`` drawn as MJX draws it, step by step
+        (:func:`_key_normals`), so a reading differs from MJX's only by the force it reads.
 
     Returns:
       :class:`sims.program.PressResult` (NumPy arrays, float64).
@@ -184,7 +225,8 @@ def c_run(
     stop_dF, job_budget = _np(jobs.stop_dF).astype(np.float64), _np(jobs.budget)
     policy = shared.policy
     fc = float(shared.contact_force)
-    rng = np.random.default_rng(seed) if float(shared.noise_std) > 0 else None
+    noisy = float(shared.noise_std) > 0
+    noise = _Noise(np.asarray(jobs.key), n, seed) if noisy else None
     nan = np.full(n, np.nan)
     z = np.zeros(n)
     ref = z.copy()
@@ -231,7 +273,7 @@ def c_run(
         con = engine.qfrc_constraint[:n]
         load_new = -con[:, list(plat.dof_act)]
         ft = load_new.mean(1) if plat.name == "gripper" else load_new[:, 0] / plat.lever
-        fm = _read(shared, rng, ft)
+        fm = _read(shared, noise.at(t) if noisy else 0.0, ft)
         a1 = th - th0
         # ---- settling
         stopping = ~moving
@@ -407,7 +449,7 @@ def _chunks(engine, jobs, shared, max_steps=None, seed=0):
                 for x in jobs
             )
         )
-        outs.append(c_run(engine, part, shared, max_steps, seed + i))
+        outs.append(c_run(engine, part, shared, max_steps, None if seed is None else seed + i))
     return program.PressResult(*(np.concatenate(parts) for parts in zip(*outs)))
 
 
@@ -422,6 +464,17 @@ def _reach(engine: Engine, objs, dtheta, theta0):
     )
     res = _chunks(engine, jobs, _shared(None, None, plat))
     return np.asarray(res.force_end, np.float64), np.asarray(res.status)
+
+
+def c_presses(engine: Engine, objs, key, shared, **job_kw) -> program.PressResult:
+    """``program.make_jobs(objs, key, **job_kw)`` from each object's contact point
+    (:func:`c_contact_points`) on this engine, each reading drawn from its job's key as MJX
+    draws it (:func:`c_run` with ``seed=None``): :func:`sims.acquire.learning_curves`'
+    ``engine="c"``.  NumPy results."""
+    theta0 = c_contact_points(engine, objs)
+    jobs = program.make_jobs(objs, key, theta0=theta0, **job_kw)
+    res = _chunks(engine, jobs, jax.tree_util.tree_map(np.asarray, shared), seed=None)
+    return program.PressResult(*(np.asarray(x) for x in res))
 
 
 def c_contact_points(engine: Engine, objs):

@@ -412,6 +412,7 @@ class RunFolder:
 # back (sims.program.run dispatches all its calls first): its PressJob and PressResult, ~0.7 kB,
 # with margin.  The press program's own working set is fixed by its call size, not by the chunk.
 CHUNK_BYTES_PER_OBJECT = 2048
+TRAIN_ENGINES = ("auto", "mjx", "c")  # --train-engine
 CPU_CHUNK = 256  # objects per simulation chunk on a CPU (progress and resume granularity)
 
 
@@ -539,6 +540,17 @@ SHARED_OPTIONS = {
             help="physics objects: the MJX implementation that steps the presses (warp: NVIDIA "
             "Warp's kernels, pip install warp-lang; see sims.impl; auto: warp on a GPU where "
             "Warp is installed, else jax)",
+        ),
+    ),
+    "train_engine": (
+        ("--train-engine",),
+        dict(
+            choices=TRAIN_ENGINES,
+            default="auto",
+            help="physics objects: what presses the map's training objects: mjx (the press "
+            "program), or c (MuJoCo C, float64, in a worker process started first, while the "
+            "accelerator loads: a few long held presses are latency-bound, sims.cworker); "
+            "auto: c for held sensing on an accelerator, else mjx",
         ),
     ),
     "noise": (("--noise",), dict(type=float, default=0.01, help="sensor noise std [N]")),

@@ -149,10 +149,13 @@ class Rig:
         )
 
     def training_curves(
-        self, objs, max_force, points, sensor, key, strict=False, contacts_for=None
-    ):
+        self, objs, max_force, points, sensor, key, strict=False, contacts_for=None,
+        pressing=None,
+    ):  # fmt: skip
         """The learning curves of a map's training objects (``contacts_for``: as
-        :meth:`learning_curves`).
+        :meth:`learning_curves`; ``pressing``: the :class:`TrainingPresses` already pressing
+        them on MuJoCo C, :func:`start_training_presses`: the contact points of
+        ``contacts_for`` are searched on this platform meanwhile, then its curves collected).
 
         A press that cannot finish (MJX: out of stroke, force or steps) is named on stderr
         with why and left out, and the note says how many curves the map holds;
@@ -163,10 +166,15 @@ class Rig:
         n = int(np.shape(objs.family)[0])
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
-            more = {} if contacts_for is None else {"contacts_for": contacts_for}
-            cdF, cdt = self.learning_curves(
-                objs, max_force, points, sensor, key, on_unreachable="nan", **more
-            )
+            if pressing is not None:
+                if contacts_for is not None:
+                    self.contact_points(contacts_for)
+                cdF, cdt = pressing.result(self.sim, objs)
+            else:
+                more = {} if contacts_for is None else {"contacts_for": contacts_for}
+                cdF, cdt = self.learning_curves(
+                    objs, max_force, points, sensor, key, on_unreachable="nan", **more
+                )
         cdF, cdt = np.asarray(cdF), np.asarray(cdt)
         ok = np.isfinite(cdF).all(1) & np.isfinite(cdt).all(1)
         if ok.all():
@@ -380,6 +388,61 @@ def resolve_impl(source: str) -> str:
     if source != "physics" or importlib.util.find_spec("warp") is None:
         return "jax"
     return "jax" if jax.default_backend() == "cpu" else "warp"
+
+
+def resolve_train_engine(engine: str, source: str, sensing: str) -> str:
+    """``--train-engine auto``: ``"c"`` (:func:`start_training_presses`) for held presses of
+    physics objects on an accelerator, where a map's eight training presses (~11,500 steps
+    each) take ~0.5 ms a step whatever the width; else ``"mjx"``."""
+    if engine not in ("auto", "mjx", "c"):
+        raise SystemExit(f"error: --train-engine must be auto, mjx or c, got {engine!r}")
+    if engine == "c" and source != "physics":
+        raise SystemExit(
+            "error: --train-engine c presses physics objects on MuJoCo C: use it with "
+            "--families foam,layered,viscoelastic on --platform gripper or finger"
+        )
+    if engine != "auto":
+        return engine
+    held_on_accelerator = sensing == "held" and jax.default_backend() != "cpu"
+    return "c" if source == "physics" and held_on_accelerator else "mjx"
+
+
+@dataclass
+class TrainingPresses:
+    """A map's training objects being pressed on MuJoCo C (:func:`start_training_presses`)."""
+
+    objs: Any  # the training objects (sims.PhysicsObjects)
+    pending: Any  # their sims.cworker.PendingCurves
+
+    def result(self, plat, objs):
+        """The curves (:meth:`sims.cworker.PendingCurves.result`), once the worker is done;
+        ``objs`` must be the objects it presses, ``plat`` a platform of its constants."""
+        same = all(np.array_equal(np.asarray(a), np.asarray(b)) for a, b in zip(objs, self.objs))
+        if not same:
+            self.cancel()
+            raise ValueError("the training objects differ from those the worker presses")
+        return self.pending.result(plat)
+
+    def cancel(self):
+        self.pending.cancel()
+
+
+def start_training_presses(
+    name: str, families, n: int, max_force, points, sensor, key, sensing, grid=(5, 5)
+) -> TrainingPresses:
+    """Start pressing the map's ``n`` training pin beds of ``families`` on platform ``name``
+    (beds of ``grid``, a sweep's platform's) on MuJoCo C in a worker process
+    (:mod:`sims.cworker`): the same learning press as :meth:`Rig.learning_curves`, each
+    reading drawn from its object's key as MJX draws it.  Returns at once;
+    :meth:`Rig.training_curves` (``pressing=``) collects the curves."""
+    from sims import cworker, physical
+
+    objs = physical.training_objects(n, tuple(families), grid=grid)
+    pending = cworker.start_learning_curves(
+        name, objs, max_force, points, sensor=sensor, key=np.asarray(key), sensing=sensing,
+        grid=grid,
+    )  # fmt: skip
+    return TrainingPresses(objs, pending)
 
 
 def sensor_from(noise: float, resolution: float, saturation: float) -> sj.SensorModel:

@@ -20,6 +20,7 @@ from __future__ import annotations
 import argparse
 import functools
 import math
+import os
 import sys
 import time
 
@@ -52,6 +53,7 @@ CSV_COLUMNS = [
     "e_sensor_percent",
 ]
 # Options that do not change the numbers (compared on resume without them).
+TRAIN_KEY = 10_000  # the training presses' noise key: fold_in(PRNGKey(--seed), TRAIN_KEY)
 NON_RESULT = {"out", "fresh", "no_progress", "devices", "plot", "u_batch"}
 
 
@@ -78,6 +80,7 @@ def build_parser() -> argparse.ArgumentParser:
         "families",
         "sensing",
         "impl",
+        "train_engine",
         "rows",
         "points",
         "fresh",
@@ -155,6 +158,34 @@ def run(args) -> list[dict]:
     def mark(phase):
         marks.append((phase, time.time()))
 
+    families = tuple(args.families.split(","))
+    source = common.check_families(families, args.platform)
+    engine = rigs.resolve_train_engine(args.train_engine, source, args.sensing)
+    args = argparse.Namespace(**{**vars(args), "train_engine": engine})
+    # --train-engine c: the training presses start first, on MuJoCo C in a worker process,
+    # and run while this one loads MJX, traces the press program and draws the objects
+    pressing = _start_training(args, families) if engine == "c" else None
+    try:
+        return _run(args, t_start, marks, mark, families, pressing)
+    finally:
+        if pressing is not None:
+            pressing.cancel()  # (a no-op once its curves are collected)
+
+
+def _start_training(args, families):
+    """The training presses on MuJoCo C (:func:`rigs.start_training_presses`), unless the run
+    folder holds them already (a resumed sweep)."""
+    if not args.fresh and os.path.exists(os.path.join(args.out, "units", "train.npz")):
+        return None
+    sensor = rigs.sensor_from(args.noise, args.resolution, args.saturation)
+    key = jax.random.fold_in(jax.random.PRNGKey(args.seed), TRAIN_KEY)
+    return rigs.start_training_presses(
+        args.platform, families, args.train, args.max_force, args.points, sensor, key,
+        args.sensing,
+    )  # fmt: skip
+
+
+def _run(args, t_start, marks, mark, families, pressing):
     # MJX: every press of the sweep (training objects, acquisition chunks,
     # reaches) runs as calls of one shape, so the press program is traced,
     # compiled (or loaded from the persistent cache) once.
@@ -166,7 +197,6 @@ def run(args) -> list[dict]:
     mark("platform")
     umbrals = np.asarray(common.parse_floats(args.umbrals), np.float32)
     sensor = rigs.sensor_from(args.noise, args.resolution, args.saturation)
-    families = tuple(args.families.split(","))
     show = not args.no_progress and sharding.is_writer()  # (one bar of a multi-process run)
     # (first: a folder of other options is refused before anything compiles)
     previous = None if args.fresh else common.recorded(args.out, _config(args), "chunk_chosen")
@@ -229,8 +259,8 @@ def run(args) -> list[dict]:
     def learn():
         tobj = plat.training_objects(args.train, families)
         cdF, cdt = plat.training_curves(
-            tobj, args.max_force, args.points, sensor, jax.random.fold_in(base, 10_000),
-            strict=args.strict, contacts_for=pending,
+            tobj, args.max_force, args.points, sensor, jax.random.fold_in(base, TRAIN_KEY),
+            strict=args.strict, contacts_for=pending, pressing=pressing,
         )  # fmt: skip
         return {"curves_dF": cdF, "curves_dtheta": cdt}
 

@@ -5,7 +5,7 @@ import numpy as np
 
 from sims import cpress
 
-from .support import TARGET
+from .support import TARGET, N, take
 
 
 def test_learning_curves_match_mujoco_c(case):
@@ -27,3 +27,44 @@ def test_learning_curves_match_mujoco_c(case):
     f, st = cpress.c_reach(eng, objs, case["truth"])
     assert np.all(st == 0)
     np.testing.assert_allclose(f, TARGET, rtol=0.01)
+
+
+def test_c_readings_draw_the_noise_mjx_draws():
+    """``c_run(seed=None)`` reads through the sensor with each job's key as the press program
+    does (``read_force(sensor, fold_in(key, t), ft)``, stiffjax.sensor): the same standard
+    normal at every step, across the draws' block boundary."""
+    import jax
+
+    from sims import program
+    from stiffjax.sensor import SensorModel, read_force
+
+    keys = program.object_keys(jax.random.PRNGKey(11), 5)
+    noise = cpress._Noise(keys, 5, seed=None)
+    unit = SensorModel(noise_std=1.0, resolution=0.0, saturation=float("inf"))
+    for t in (0, 1, 7, cpress.NOISE_BLOCK - 1, cpress.NOISE_BLOCK, 3 * cpress.NOISE_BLOCK + 5):
+        z = noise.at(t)
+        ref = [
+            float(read_force(unit, jax.random.fold_in(k, t), np.float32(100.0))) - 100.0
+            for k in keys
+        ]
+        np.testing.assert_allclose(z, ref, atol=2e-5)  # (float32 rounding of 100 + z)
+    # the NumPy generator of the C twin is another stream
+    assert not np.allclose(cpress._Noise(keys, 5, seed=0).at(0), noise.at(0), atol=1e-3)
+
+
+def test_noisy_held_curves_on_c_are_mjx_s(phys_plat, beds):
+    """``learning_curves(engine="c")`` on the sensor's real noise, held: MuJoCo C reads each
+    stop with MJX's draws, so its curves are MJX's to the physics' precision (float64 against
+    float32): each row within 0.2 % of the curve's span, 0.05 % median (measured: 0.061 % and
+    0.016 %; another key's draws give 0.15 % and 0.033 %)."""
+    import jax
+
+    import sims
+
+    beds = take(beds, slice(0, 3))  # foam, layered, viscoelastic
+    kw = dict(sensing="held", key=jax.random.PRNGKey(5))
+    _, mjx_dt = sims.learning_curves(phys_plat, beds, TARGET, 8, batch=N, **kw)
+    _, c_dt = sims.learning_curves(phys_plat, beds, TARGET, 8, engine="c", nthread=1, **kw)
+    rel = np.abs(c_dt - mjx_dt) / mjx_dt[:, -1:]
+    assert np.all(np.isfinite(rel))
+    assert rel.max() < 2e-3 and np.median(rel) < 5e-4, rel

@@ -47,6 +47,25 @@ def test_load_rig_refuses_unknown_platforms_and_sensing(name, kw, match):
         rigs.load_rig(name, **kw)
 
 
+def test_train_engine_auto_presses_held_physics_on_c_off_the_cpu(monkeypatch):
+    """--train-engine: auto is c for held physics presses on an accelerator only; c refuses
+    law objects; an explicit choice stands."""
+    import jax
+
+    auto = rigs.resolve_train_engine
+    assert jax.default_backend() == "cpu"
+    assert auto("auto", "physics", "held") == "mjx"
+    monkeypatch.setattr(jax, "default_backend", lambda: "gpu")
+    assert auto("auto", "physics", "held") == "c"
+    assert auto("auto", "physics", "moving") == "mjx"
+    assert auto("auto", "law", "moving") == "mjx"
+    assert auto("mjx", "physics", "held") == "mjx" and auto("c", "physics", "moving") == "c"
+    with pytest.raises(SystemExit, match="--train-engine c presses physics objects"):
+        auto("c", "law", "moving")
+    with pytest.raises(SystemExit, match="--train-engine must be auto, mjx or c"):
+        auto("gpu", "physics", "held")
+
+
 def test_sensor_from_the_sweep_options():
     s = rigs.sensor_from(0.02, 0.005, 30.0)
     assert (s.noise_std, s.resolution, s.saturation) == (0.02, 0.005, 30.0)

@@ -12,6 +12,47 @@ N = 6  # tests/sims/conftest.py's N
 GRID = (3, 3)  # tests/sims/support.py's GRID
 
 
+@pytest.mark.xdist_group("physics")
+def test_fig6_sweep_trains_on_mujoco_c(tmp_path, monkeypatch):
+    """--train-engine c: the training beds are pressed on MuJoCo C in a worker process while the
+    sweep loads; the press program runs the acquisitions' contact searches alone first, never
+    the training presses; the map's curves are the press program's to the physics' precision
+    (MJX pressing the same beds with the same key: each row within 2 % of the span, 0.2 %
+    median, tests/sims/test_cpress.py's bounds)."""
+    import functools
+    import importlib
+    import json
+
+    import jax
+
+    from sims import physical, program
+    from sweeps import common, umbral
+    from sweeps import rigs as SP
+
+    sim = sims.load("finger", objects="physics", chunk=N, grid=GRID)
+    monkeypatch.setattr(SP, "load_rig", lambda *a, **k: SP.Rig("finger", sim.unit, sim))
+    start = functools.partial(SP.start_training_presses, grid=GRID)
+    monkeypatch.setattr(SP, "start_training_presses", start)
+    argv = [
+        "--platform", "finger", "--families", "foam,layered,viscoelastic", "--objects", "6",
+        "--seeds", "2", "--train", "3", "--umbrals", "0,1e6", "--points", "16", "--rows",
+        "16", "--no-plot", "--no-progress", "--out", str(tmp_path), "--train-engine", "c",
+    ]  # fmt: skip
+    importlib.import_module("sims.acquire")._CONTACTS.clear()
+    with program.recording() as rec:
+        rows = umbral.run(umbral.build_parser().parse_args(argv))
+    assert json.loads((tmp_path / "config.json").read_text())["options"]["train_engine"] == "c"
+    assert rec.calls[0]["search"] and rec.calls[0]["jobs"] == 12  # the two seeds' contacts
+    assert not any(c["jobs"] in (3, 15) for c in rec.calls)  # no training press on MJX
+    assert all(np.isfinite(r["error_percent_median"]) for r in rows)
+    curves = common.load_unit(str(tmp_path / "units" / "train.npz"))
+    beds = physical.training_objects(3, ("foam", "layered", "viscoelastic"), grid=GRID)
+    key = jax.random.fold_in(jax.random.PRNGKey(0), umbral.TRAIN_KEY)
+    _, mjx_dt = sims.learning_curves(sim, beds, 10.0, 16, key=key, batch=N)
+    rel = np.abs(curves["curves_dtheta"] - mjx_dt) / mjx_dt[:, -1:]
+    assert rel.max() < 0.02 and np.median(rel) < 2e-3, rel
+
+
 @pytest.mark.xdist_group("physics")  # the finger's pin-bed program (tests/sims/conftest.py)
 def test_fig6_sweep_runs_on_physics_objects(tmp_path, monkeypatch):
     """python -m sweeps.umbral --platform finger --families foam,layered,viscoelastic, small:
