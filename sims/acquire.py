@@ -65,7 +65,7 @@ from .checks import (  # noqa: F401 -- the checks every acquisition makes
 )
 from .objects import fail
 from .platforms import Platform
-from .search import ALONE, JOB_FIRST, SEARCH_FIRST, SearchSpec, first_from
+from .search import ALONE, CONTACT_JOB_TRUTH, JOB_FIRST, SEARCH_FIRST, SearchSpec, first_from
 from .settled import (
     TRUTH_REACHES,
     TRUTH_RTOL,
@@ -578,7 +578,10 @@ def acquire(
     the press's slot as soon as it is over (:data:`sims.search.JOB_FIRST`) rather than in a
     second call; default: where the pool narrows (``plat.narrow``, a GPU's), whose queue
     tails it removes (a one-width CPU pool has no such tail: there the chained call was no
-    faster, benchmarks/PHYSICS.md §2).  Results are the same either way.
+    faster, benchmarks/PHYSICS.md §2).  Chained, an object whose contact point is not known
+    yet searches it in the same slot first (:data:`sims.search.CONTACT_JOB_TRUTH`: the
+    contact search, the press, its settled truth) instead of in a call of its own before.
+    Results are the same either way.
 
     Returns:
       :class:`Acquisition` (NumPy arrays, NaN where an object did not finish).
@@ -611,7 +614,15 @@ def acquire(
         policy is not None
     ):  # Eq. 1 may place a sample above the curve's top: allow the sensor's range
         f_safe = max(f_safe, min(sensor.saturation, plat.force_limit))
-    contact = _contact_jobs(plat, objs, chunk, batch)
+    if chain is None:
+        chain = bool(plat.narrow)
+    chained = bool(chain) and plat.physics and plat.schedule == "pool"
+    if chained:  # an unknown contact point is searched in the press's slot, first
+        rows, _, _ = _missing_contacts(plat, objs)
+        unknown = np.array([r not in _CONTACTS for r in rows], bool)
+        contact = {"theta0": np.array([_CONTACTS.get(r, 0.0) for r in rows], np.float64)}
+    else:
+        contact = _contact_jobs(plat, objs, chunk, batch)
     jobs = program.make_jobs(
         objs,
         _key(key),
@@ -623,9 +634,6 @@ def acquire(
         stop_dF=float(max_force) / points,
         **contact,
     )
-    if chain is None:
-        chain = bool(plat.narrow)
-    chained = bool(chain) and plat.physics and plat.schedule == "pool"
     if chained:  # the press, then its settled truth in the same slot (sims.search.JOB_FIRST)
         truth_spec = _spec(
             plat,
@@ -634,9 +642,26 @@ def acquire(
             n=n_obj,
             order=JOB_FIRST,
         )
-        res, found = program.run_search(
-            plat, jobs, truth_spec, shared, chunk=chunk, max_steps=max_steps, batch=batch
+        # an unknown contact point: its search first (CONTACT_JOB_TRUTH), the truth's rule
+        # then the pool's (sims.search: TRUTH_RTOL, TRUTH_REACHES, as above)
+        cs = _spec(plat, contact_search(plat, n_obj), offset=float(plat.contact_force), n=n_obj)
+        cs = cs._replace(order=np.full(n_obj, CONTACT_JOB_TRUTH, np.int32))
+        spec = jax.tree_util.tree_map(
+            lambda c, t: np.where(unknown, c, t).astype(np.asarray(t).dtype), cs, truth_spec
         )
+        res, found = program.run_search(
+            plat, jobs, spec, shared, chunk=chunk, max_steps=max_steps, batch=batch
+        )
+        if unknown.any():  # the contact points found (NaN: none), kept for later presses
+            keys, at, seen = [], [], set()
+            for i, (r, u) in enumerate(zip(rows, unknown)):
+                if u and r not in seen:
+                    seen.add(r)
+                    keys.append(r)
+                    at.append(i)
+            th0 = np.asarray(res.theta0, np.float64)[at]
+            no_contact = (np.asarray(res.status)[at] & program.NO_CONTACT) != 0
+            _keep_contacts(keys, np.where(no_contact, np.nan, th0))
     else:
         res = program.run(plat, jobs, shared, chunk=chunk, max_steps=max_steps, batch=batch)
     status = np.asarray(res.status)

@@ -29,9 +29,10 @@ object's next reach itself; the job's results are those of its last reach and th
 answer.  A row may chain its search to its job (:attr:`sims.search.SearchSpec.order`): the
 search first, then the job from the point it found (a contact search, then the press), or
 the job first, then the search from the job's first truth crossing (a press, then its
-settled truth).  The second stage starts in the slot the first ended in, so no stage waits
-for the whole queue's previous stage, and no queue has a tail of its own for it; the row's
-results are its job's and its search's.
+settled truth), or both (:data:`sims.search.CONTACT_JOB_TRUTH`: a contact search, the press
+from the point found, then its settled truth).  A later stage starts in the slot the previous
+one ended in, so no stage waits for the whole queue's previous stage, and no queue has a tail
+of its own for it; the row's results are its job's and its (last) search's.
 :func:`run_pool` is pure and un-jitted; :func:`sims.program.compiled` jits it.
 """
 
@@ -47,6 +48,7 @@ from . import search as S
 from .impl import make_data, state_split
 from .platforms import Platform, _import_mjx, widths_of
 from .press import BLOCK, advance, finished, result, start
+from .settled import TRUTH_REACHES, TRUTH_RTOL
 from .types import REACH, PressJob, PressResult, PressShared
 
 __all__ = ["PoolStats", "run_pool"]
@@ -122,8 +124,18 @@ def run_pool(
             budget=jnp.full_like(job.budget, reach_budget),
         )
 
+    def truth_of(job, first, order):  # CONTACT_JOB_TRUTH's last search (sims.settled's rule)
+        f32 = lambda v: jnp.full_like(first, v)  # noqa: E731
+        i32 = lambda v: jnp.full_like(order, v)  # noqa: E731
+        return S.SearchSpec(
+            target=job.truth[:, 0].astype(first.dtype), offset=f32(0.0), first=first,
+            rtol=f32(TRUTH_RTOL), xtol=f32(0.0), reaches=i32(TRUTH_REACHES),
+            bisect_every=i32(0), order=order,
+        )  # fmt: skip
+
     def opening(job, spec):  # a row's first stage: its job, or its search's first reach
-        first = (spec.order == S.SEARCH_FIRST) & (spec.reaches > 0)
+        leads = (spec.order == S.SEARCH_FIRST) | (spec.order == S.CONTACT_JOB_TRUTH)
+        first = leads & (spec.reaches > 0)
         run = _where(first, reach_of(job, spec.first), job)
         # a job first runs as a plain job: its search starts after it (JOB_FIRST)
         sst = S.init(spec._replace(reaches=jnp.where(spec.order == S.JOB_FIRST, 0, spec.reaches)))
@@ -156,17 +168,18 @@ def run_pool(
     nan = jnp.full_like(found.dtheta, jnp.nan)
     found = found._replace(dtheta=nan, resid=nan)  # a row whose search never ran
     zero = jnp.zeros((), jnp.int32)
-    # per slot: (job, own, rec, spec, search state, job index, active, second stage); then the
+    # per slot: (job, own, rec, spec, search state, job index, active, stage: 0 the row's
+    # first, 1 its second, 2 its third (CONTACT_JOB_TRUTH's truth search)); then the
     # queue's next job, the results and the counts
     per_slot = (
-        job, split(d), rec, spec, sst0, slot_job, slot_job < n_jobs, jnp.zeros_like(slot_job, bool)
+        job, split(d), rec, spec, sst0, slot_job, slot_job < n_jobs, jnp.zeros_like(slot_job)
     )  # fmt: skip
     state = (*per_slot, jnp.minimum(n_jobs, widths[0]), out, found, PoolStats(zero, zero, zero))
     K = len(per_slot)
 
     def body_of(width, split, join):
         def body(state):
-            job, own, rec, spec, sst, slot_job, active, second = state[:K]
+            job, own, rec, spec, sst, slot_job, active, stage = state[:K]
             nxt, out, found, stats = state[K:]
             d, rec = steps(job, join(own), rec)
             own = split(d)
@@ -181,17 +194,20 @@ def run_pool(
             sst = _where(done, moved, sst)
             retry = done & ~sst.over  # the search goes on: the object's next reach
             ended = done & sst.over  # this stage is over
+            first_search = (spec.order == S.SEARCH_FIRST) | (spec.order == S.CONTACT_JOB_TRUTH)
+            both = spec.order == S.CONTACT_JOB_TRUTH
             # the stage a slot runs: its row's search, or its row's job
             searching = (spec.reaches > 0) & jnp.where(
                 spec.order == S.SEARCH_FIRST,
-                ~second,
-                jnp.where(spec.order == S.JOB_FIRST, second, True),
+                stage == 0,
+                jnp.where(spec.order == S.JOB_FIRST, stage == 1, jnp.where(both, stage != 1, True)),
             )
-            # the row's second stage: the job after its search, the search after its job
-            to_job = ended & ~second & (spec.order == S.SEARCH_FIRST) & (spec.reaches > 0)
+            # the row's next stage: the job after its search, the search after its job
+            to_job = ended & (stage == 0) & first_search & (spec.reaches > 0)
             to_search = (
-                ended & ~second & (spec.order == S.JOB_FIRST) & (spec.reaches > 0)
-                & (res.status == 0)
+                ended & (res.status == 0)
+                & (((stage == 0) & (spec.order == S.JOB_FIRST) & (spec.reaches > 0))
+                   | ((stage == 1) & both))
             )  # fmt: skip
             onward = to_job | to_search
             free = ended & ~onward  # the row is over: the slot takes the next job
@@ -199,7 +215,8 @@ def run_pool(
             # a search chained to a job (the job's are the row's); a search's once it is over
             put_to = lambda m: jnp.where(m, slot_job, n_total)  # noqa: E731
             res_at = put_to(ended & ~(searching & (spec.order != S.ALONE)))
-            found_at = put_to(ended & searching)
+            # (a CONTACT_JOB_TRUTH row's contact point is its job's theta0)
+            found_at = put_to(ended & searching & ~(both & (stage == 0)))
             put = lambda at: lambda o, r: o.at[at].set(r, mode="drop")  # noqa: E731
             out = jax.tree_util.tree_map(put(res_at), out, res)
             found = jax.tree_util.tree_map(put(found_at), found, S.result(sst))
@@ -208,7 +225,7 @@ def run_pool(
             take = free & (new_job < n_jobs)
 
             def refill(args):
-                job, own, rec, spec, sst, slot_job, second = args
+                job, own, rec, spec, sst, slot_job, stage = args
                 idx = jnp.clip(new_job, 0, n_total - 1)
                 row_job, row_spec = _take(jobs, idx), _take(search, idx)
                 opened, sst_t = opening(row_job, row_spec)
@@ -218,7 +235,7 @@ def run_pool(
                 answer = S.result(sst).dtheta
                 after = row_own._replace(theta0=row_own.theta0 + answer)
                 first = S.first_from(res.truth_dtheta[:, 0], plat.stroke)
-                spec_s = spec._replace(first=first)
+                spec_s = _where(both, truth_of(job, first, spec.order), spec._replace(first=first))
                 onward_job = _where(to_job, after, reach_of(job, first))
                 job_n = _where(take, opened, _where(onward, onward_job, job._replace(target=sst.x)))
                 spec_n = _where(take, row_spec, _where(to_search, spec_s, spec))
@@ -235,18 +252,18 @@ def run_pool(
                     spec_n,
                     sst_n,
                     jnp.where(take, new_job, slot_job),
-                    jnp.where(take, False, second | onward),
+                    jnp.where(take, 0, stage + onward.astype(stage.dtype)),
                 )
 
-            job, own, rec, spec, sst, slot_job, second = jax.lax.cond(
+            job, own, rec, spec, sst, slot_job, stage = jax.lax.cond(
                 jnp.any(take | retry | onward),
                 refill,
                 lambda a: a,
-                (job, own, rec, spec, sst, slot_job, second),
+                (job, own, rec, spec, sst, slot_job, stage),
             )
             active = (active & ~free) | take
             nxt = nxt + jnp.sum(free, dtype=jnp.int32)
-            return job, own, rec, spec, sst, slot_job, active, second, nxt, out, found, stats
+            return job, own, rec, spec, sst, slot_job, active, stage, nxt, out, found, stats
 
         return body
 

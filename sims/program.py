@@ -50,7 +50,15 @@ from .press import (
     run_one,
 )
 from .scene import HOLD_S
-from .search import ALONE, JOB_FIRST, SEARCH_FIRST, SearchResult, SearchSpec, no_search
+from .search import (
+    ALONE,
+    CONTACT_JOB_TRUTH,
+    JOB_FIRST,
+    SEARCH_FIRST,
+    SearchResult,
+    SearchSpec,
+    no_search,
+)
 from .trace_cache import TracedProgram, platform_key
 from .types import (
     HELD,
@@ -225,7 +233,10 @@ def run_search(
     :data:`sims.search.JOB_FIRST` chains its search to its job (any job) in one slot: the
     search's reaches from the job's ``theta0``, then the job from ``theta0`` plus the
     answer (a contact search, then the press); or the job, then (if its status is 0) the
-    search from the job's first truth crossing (a press, then its settled truth).  Such a
+    search from the job's first truth crossing (a press, then its settled truth).
+    :data:`sims.search.CONTACT_JOB_TRUTH` does both: the search (a contact search), the job,
+    then its settled truth (its ``SearchResult`` is the truth's; the contact point found is
+    the job's ``theta0``, its steps are not counted in the recorder's ``steps``).  Such a
     row's ``PressResult`` is its job's.
 
     Returns:
@@ -236,14 +247,14 @@ def run_search(
     if int(np.shape(search.target)[0]) != n:
         raise ValueError(f"{n} jobs but {int(np.shape(search.target)[0])} search specs.")
     order = np.asarray(search.order)
-    if not np.all(np.isin(order, (ALONE, SEARCH_FIRST, JOB_FIRST))):
+    if not np.all(np.isin(order, (ALONE, SEARCH_FIRST, JOB_FIRST, CONTACT_JOB_TRUTH))):
         raise ValueError(
-            "search.order must be sims.search.ALONE, SEARCH_FIRST or JOB_FIRST, got "
-            f"{sorted(set(order.tolist()))}."
+            "search.order must be sims.search.ALONE, SEARCH_FIRST, JOB_FIRST or "
+            f"CONTACT_JOB_TRUTH, got {sorted(set(order.tolist()))}."
         )
     reaches = np.asarray(search.reaches)
     first = np.asarray(search.first, np.float64)
-    searching_first = order == SEARCH_FIRST
+    searching_first = (order == SEARCH_FIRST) | (order == CONTACT_JOB_TRUTH)
     if np.any(searching_first & ((reaches <= 0) | ~(first > 0) | (first > plat.stroke))):
         raise ValueError("a SEARCH_FIRST row needs reaches >= 1 and a first reach in (0, stroke].")
     alone = (order == ALONE) & (reaches > 0)  # a plain job: reaches 0

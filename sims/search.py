@@ -27,6 +27,7 @@ import numpy as np
 
 __all__ = [
     "ALONE",
+    "CONTACT_JOB_TRUTH",
     "JOB_FIRST",
     "SEARCH_FIRST",
     "SearchResult",
@@ -43,6 +44,11 @@ __all__ = [
 ALONE = 0  # the job is the search's reaches (or a plain job when reaches = 0)
 SEARCH_FIRST = 1  # the search's reaches from the job's theta0, then the job from theta0 + answer
 JOB_FIRST = 2  # the job, then (if it ended with status 0) the search from its truth crossing
+# the search (a contact search) from the job's theta0, the job from theta0 + answer (NaN:
+# not found), then (status 0) its settled truth from its first truth crossing, at the job's
+# first truth level by sims.settled's rule (TRUTH_RTOL, TRUTH_REACHES): an acquisition whose
+# contact point is not known yet, in one slot
+CONTACT_JOB_TRUTH = 3
 
 
 class SearchSpec(NamedTuple):
@@ -57,10 +63,12 @@ class SearchSpec(NamedTuple):
       xtol: or when the bracket is this narrow (0: never) [API units].
       reaches: at most this many reaches (0: no search, the job is one plain run).
       bisect_every: once bracketed, bisect every k-th round (0: never).
-      order: :data:`ALONE`, :data:`SEARCH_FIRST` or :data:`JOB_FIRST`: whether the row's
-        job is the search's reaches, follows the search (a contact search, then the press
-        from the contact point found) or precedes it (a press, then its settled truth, whose
-        ``first`` is then the press's first truth crossing, :func:`first_from`).
+      order: :data:`ALONE`, :data:`SEARCH_FIRST`, :data:`JOB_FIRST` or
+        :data:`CONTACT_JOB_TRUTH`: whether the row's job is the search's reaches, follows
+        the search (a contact search, then the press from the contact point found),
+        precedes it (a press, then its settled truth, whose ``first`` is then the press's
+        first truth crossing, :func:`first_from`), or both: the contact search, the press,
+        then its settled truth.
     """
 
     target: jax.Array

@@ -180,6 +180,28 @@ def test_a_contact_search_then_its_press_in_one_slot(pressed, phys_plat, beds, m
     np.testing.assert_allclose(cdt, pressed["cdt"][:3], rtol=1e-6)
 
 
+def test_a_contact_search_its_press_and_its_truth_in_one_slot(
+    pressed, phys_plat, beds, monkeypatch
+):
+    """sims.acquire, chained, on objects whose contact points are not known: each row searches
+    its contact point, presses from it and searches its settled truth in one slot
+    (sims.search.CONTACT_JOB_TRUTH): one call, no contact call before it.  The points kept are
+    the pool's own contact search's (conftest's `pressed`), and the acquisition is the one the
+    press then its truth (JOB_FIRST) gives from those points, to float32 noise."""
+    kw = dict(max_force=TARGET, points=8, target_force=TARGET, sensor=IDEAL, batch=N, chain=True)
+    monkeypatch.setattr(acquisition, "_CONTACTS", {})
+    with program.recording() as rec:
+        acq = sims.acquire(phys_plat, beds, **kw)
+    assert len(rec.calls) == 1 and rec.calls[0]["chained"] == N
+    theta0 = acquisition.contact_points(phys_plat, beds, batch=N)  # all kept: no call
+    assert len(rec.calls) == 1
+    np.testing.assert_allclose(theta0, pressed["theta0"], rtol=1e-6)
+    known = sims.acquire(phys_plat, beds, **kw)  # every point known: JOB_FIRST rows
+    assert np.all(acq.reachable) and np.array_equal(acq.reachable, known.reachable)
+    for a, b in zip(acq[:5], known[:5]):  # curves, samples and truth
+        np.testing.assert_allclose(a, b, rtol=1e-6, atol=1e-6)
+
+
 def test_run_search_refuses_what_it_cannot_run(phys_plat, beds):
     jobs = program.make_jobs(beds, jax.random.PRNGKey(0), theta0=np.zeros(N))
     spec = S.no_search(N)._replace(reaches=np.full(N, 3, np.int32))  # searches of their own
