@@ -248,6 +248,8 @@ def c_run(
     smin, smax = STOP_MIN * plat.stroke, STOP_MAX * plat.stroke
     wait = stop_wait_steps(plat)
     growth = STOP_GROWTH
+    # the bookkeeping a batch needs (a learning press has neither samples nor truth levels)
+    has_pos, has_truth = bool(np.any(n_pos > 0)), bool(np.isfinite(truth).any())
     for t in range(budget):
         live = np.flatnonzero(~done & (t < job_budget))
         if live.size == 0:
@@ -307,7 +309,7 @@ def c_run(
         lev_n = _crossings(run_m, a0_m, m0, a1_m, top_m, levels, lev)
         t0 = np.where(cont, max_t, 0.0)
         top_t = np.where(run_m, np.maximum(t0, ft - fc), 0.0)
-        tru_n = _crossings(run_m, a0_m, t0, a1_m, top_t, truth, tru)
+        tru_n = _crossings(run_m, a0_m, t0, a1_m, top_t, truth, tru) if has_truth else tru
         # ---- held press
         read = held_mode & ~seek & settled
         top_mh = np.maximum(max_m, m_set)
@@ -315,33 +317,36 @@ def c_run(
         lev_n = np.where(
             read[:, None], _crossings(read, pt_dth, max_m, goal_h, top_mh, levels, lev), lev_n
         )
-        tru_n = np.where(
-            read[:, None], _crossings(read, pt_dth, max_t, goal_h, top_th, truth, tru), tru_n
-        )
+        if has_truth:
+            tru_n = np.where(
+                read[:, None], _crossings(read, pt_dth, max_t, goal_h, top_th, truth, tru), tru_n
+            )
         max_m_n = np.where(held_mode, np.where(read, top_mh, max_m), top_m)
         max_t_n = np.where(held_mode, np.where(read, top_th, max_t), top_t)
-        # ---- position samples (Eqs. 1-2)
-        psi, pst, psf, psd = ps_i.copy(), ps_target.copy(), ps_dF.copy(), ps_dth.copy()
-        pst = np.where(touch, float(policy.first_step), pst)
-        f0_raw = np.where(cont, prev_fm - fc, 0.0)
-        f1_raw = fm - fc
-        slots = np.arange(program.N_POS)[None, :]
-        for _ in range(2):
-            take = run_m & (psi < n_pos) & (a1_m >= pst) & (a1_m > a0_m)
-            s = np.clip((pst - a0_m) / np.where(a1_m > a0_m, a1_m - a0_m, 1.0), 0.0, 1.0)
-            dF_s = np.maximum(f0_raw + s * (f1_raw - f0_raw), 0.0)
+        # ---- position samples (Eqs. 1-2); none asked: they stay as they are
+        psi, pst, psf, psd = ps_i, ps_target, ps_dF, ps_dth
+        if has_pos:
+            psi, pst, psf, psd = ps_i.copy(), ps_target.copy(), ps_dF.copy(), ps_dth.copy()
+            pst = np.where(touch, float(policy.first_step), pst)
+            f0_raw = np.where(cont, prev_fm - fc, 0.0)
+            f1_raw = fm - fc
+            slots = np.arange(program.N_POS)[None, :]
+            for _ in range(2):
+                take = run_m & (psi < n_pos) & (a1_m >= pst) & (a1_m > a0_m)
+                s = np.clip((pst - a0_m) / np.where(a1_m > a0_m, a1_m - a0_m, 1.0), 0.0, 1.0)
+                dF_s = np.maximum(f0_raw + s * (f1_raw - f0_raw), 0.0)
+                slot = slots == psi[:, None]
+                psf = np.where(take[:, None] & slot, dF_s[:, None], psf)
+                psd = np.where(take[:, None] & slot, pst[:, None], psd)
+                pst = np.where(take, pst + _next_step(policy, dF_s, pst), pst)
+                psi = psi + take.astype(int)
+            take = read & (psi < n_pos) & (goal_h >= pst - 1e-6)
+            dF_s = np.maximum(m_set, 0.0)
             slot = slots == psi[:, None]
             psf = np.where(take[:, None] & slot, dF_s[:, None], psf)
             psd = np.where(take[:, None] & slot, pst[:, None], psd)
             pst = np.where(take, pst + _next_step(policy, dF_s, pst), pst)
             psi = psi + take.astype(int)
-        take = read & (psi < n_pos) & (goal_h >= pst - 1e-6)
-        dF_s = np.maximum(m_set, 0.0)
-        slot = slots == psi[:, None]
-        psf = np.where(take[:, None] & slot, dF_s[:, None], psf)
-        psd = np.where(take[:, None] & slot, pst[:, None], psd)
-        pst = np.where(take, pst + _next_step(policy, dF_s, pst), pst)
-        psi = psi + take.astype(int)
         rise = m_set - pt_fm
         slope = rise / np.maximum(goal_h - pt_dth, 1e-9)
         with np.errstate(divide="ignore", invalid="ignore"):

@@ -10,9 +10,9 @@ process, started before the accelerator's work; the caller collects the
 curves with :meth:`PendingCurves.result` when it needs them.  The child has
 its own interpreter, so its NumPy bookkeeping never holds the caller's GIL.
 
-The child imports ``sims`` with ``JAX_PLATFORMS=cpu`` and without MJX's
-optional Warp backend (it steps MuJoCo C only), loads the platform by name,
-grid and ``overrides``, and reports its constants; :meth:`PendingCurves.result`
+The child imports ``sims`` with ``JAX_PLATFORMS=cpu``, loads the platform by
+name, grid and ``overrides`` without MJX (:func:`sims.platforms.load_for_c`:
+it steps MuJoCo C only), and reports its constants; :meth:`PendingCurves.result`
 refuses curves pressed on a platform whose constants differ from the caller's.
 Inputs and outputs pass through files in a temporary folder, written
 atomically.  Warnings the child raised (unfinished presses) are raised again
@@ -29,6 +29,7 @@ import shutil
 import subprocess
 import sys
 import tempfile
+import time
 import warnings
 
 import jax
@@ -55,9 +56,12 @@ def platform_constants(plat) -> dict:
 class PendingCurves:
     """The learning curves a worker process is pressing (:func:`start_learning_curves`)."""
 
-    def __init__(self, proc: subprocess.Popen, folder: pathlib.Path):
-        self.proc, self.folder = proc, folder
+    def __init__(self, proc: subprocess.Popen, folder: pathlib.Path, started: float):
+        self.proc, self.folder, self.started = proc, folder, started
         self.collected = False
+        # once collected: seconds from the start to the worker's imports, platform, presses
+        # and end (its clock), and how long result() waited for it
+        self.timing: dict = {}
 
     def result(self, plat=None, timeout: float | None = None):
         """``(curves_dF, curves_dtheta)`` as :func:`sims.learning_curves` returns them, once
@@ -71,6 +75,7 @@ class PendingCurves:
         Raises:
           RuntimeError: the worker failed (its error output is quoted).
         """
+        t0 = time.time()
         try:
             _, err = self.proc.communicate(timeout=timeout)
             out = self.folder / "out.npz"
@@ -81,6 +86,10 @@ class PendingCurves:
                     + "\n".join(tail)
                 )
             meta = json.loads((self.folder / "out.json").read_text())
+            self.timing = {
+                **{k: round(v - self.started, 3) for k, v in meta["at"].items()},
+                "waited_s": round(time.time() - t0, 3),
+            }
             with np.load(out) as z:
                 dF, dth = z["dF"], z["dtheta"]
         finally:
@@ -170,6 +179,7 @@ def start_learning_curves(
     np.savez(folder / "in.npz", key=key, **arrays)
     (folder / "in.json").write_text(json.dumps(spec))
     env = {**os.environ, "JAX_PLATFORMS": "cpu"}
+    started = time.time()
     proc = subprocess.Popen(
         [sys.executable, "-m", "sims.cworker", str(folder)],
         env=env,
@@ -177,7 +187,7 @@ def start_learning_curves(
         stderr=subprocess.PIPE,
         cwd=os.getcwd(),
     )
-    return PendingCurves(proc, folder)
+    return PendingCurves(proc, folder, started)
 
 
 def _write_atomic(path: pathlib.Path, write):
@@ -188,13 +198,17 @@ def _write_atomic(path: pathlib.Path, write):
 
 def main(argv=None) -> int:
     """The worker: press the curves its folder asks for, write them there."""
+    at = {"python": time.time()}
     folder = pathlib.Path((argv or sys.argv[1:])[0])
     spec = json.loads((folder / "in.json").read_text())
-    sys.modules.setdefault("warp", None)  # MuJoCo C only: MJX's optional Warp backend stays out
     import sims
     from stiffjax.sensor import SensorModel
 
-    plat = sims.load(spec["name"], objects="physics", grid=tuple(spec["grid"]), **spec["overrides"])
+    from .platforms import load_for_c
+
+    at["imported"] = time.time()
+    plat = load_for_c(spec["name"], grid=tuple(spec["grid"]), **spec["overrides"])
+    at["platform"] = time.time()
     with np.load(folder / "in.npz") as z:
         objs = sims.PhysicsObjects(*(z[f"objs_{f}"] for f in sims.PhysicsObjects._fields))
         key = z["key"]
@@ -204,7 +218,12 @@ def main(argv=None) -> int:
             plat, objs, spec["max_force"], spec["points"], sensor=SensorModel(*spec["sensor"]),
             key=key, sensing=spec["sensing"], engine="c", nthread=spec["nthread"],
         )  # fmt: skip
-    meta = {"constants": platform_constants(plat), "warnings": [str(w.message) for w in caught]}
+    at["pressed"] = time.time()
+    meta = {
+        "constants": platform_constants(plat),
+        "warnings": [str(w.message) for w in caught],
+        "at": at,
+    }
     _write_atomic(folder / "out.json", lambda p: p.write_text(json.dumps(meta)))
 
     def arrays(path):

@@ -395,8 +395,13 @@ _PHYSICS = {"max_steps": 40000, "moving_steps": 1500, "rest_speed": 1e-3, "sched
 
 
 @functools.cache
-def _load_cached(name: str, overrides: tuple, objects: str = "law", grid: tuple = ()) -> Platform:
-    mujoco, mjx = _import_mjx()
+def _load_cached(
+    name: str, overrides: tuple, objects: str = "law", grid: tuple = (), with_mjx: bool = True
+) -> Platform:
+    if with_mjx:
+        mujoco, mjx = _import_mjx()
+    else:
+        import mujoco
     cfg = dict(_DEFAULTS[name])
     extra = {}
     over = dict(overrides)
@@ -443,7 +448,7 @@ def _load_cached(name: str, overrides: tuple, objects: str = "law", grid: tuple 
     return Platform(
         name=name,
         mj_model=mj,
-        model=impl_put_model(mjx, mj, cfg.get("impl", "jax")),
+        model=impl_put_model(mjx, mj, cfg.get("impl", "jax")) if with_mjx else None,
         dt=float(mj.opt.timestep),
         kd=kd,
         qpos_act=tuple(int(mj.joint(j).qposadr[0]) for j in ja),
@@ -489,6 +494,12 @@ def load(name: str, objects: str = "law", grid=(5, 5), **overrides) -> Platform:
     Raises:
       ValueError: unknown platform name, object source, grid or constant.
     """
+    return _load_cached(*_checked(name, objects, grid, overrides))
+
+
+def _checked(name, objects, grid, overrides) -> tuple:
+    """:func:`load`'s arguments validated: ``(name, overrides, objects, grid)`` as
+    :func:`_load_cached` takes them."""
     if name not in PLATFORMS:
         fail(f"unknown platform {name!r}: choose one of {PLATFORMS}.")
     if objects not in ("law", "physics"):
@@ -527,7 +538,15 @@ def load(name: str, objects: str = "law", grid=(5, 5), **overrides) -> Platform:
             continue
         if not np.isfinite(v) or v <= 0 and k not in ("co_contraction",):
             fail(f"platform setting {k} must be finite and positive, got {v!r}.")
-    return _load_cached(name, tuple(sorted(overrides.items())), objects, grid)
+    return name, tuple(sorted(overrides.items())), objects, grid
+
+
+def load_for_c(name: str, grid=(5, 5), **overrides) -> Platform:
+    """The physics platform ``load(name, "physics", grid, **overrides)`` without its MJX
+    model (``model=None``; MJX is not imported): its constants and MuJoCo model, for
+    MuJoCo C alone (:mod:`sims.cpress`, a :mod:`sims.cworker` process).  Validated as
+    :func:`load`; any MJX call on it fails."""
+    return _load_cached(*_checked(name, "physics", grid, overrides), with_mjx=False)
 
 
 def physics_step(plat: Platform, d, objs, ctrl, model=None):

@@ -253,6 +253,8 @@ def _run(args, t_start, marks, mark, families, pressing):
     # device: the contact points of every object the sweep has yet to press are searched in
     # the training presses' call (their slots' queue), so the few training presses run while
     # those searches fill the pool, and every later press finds its objects' points known.
+    # Training presses on MuJoCo C (--train-engine c) need no such company: each acquisition
+    # then searches its object's contact point in its own slot (sims.acquire, chained).
     together = plat.physics and args.devices == "1" and isinstance(folder, common.RunFolder)
     pending = _pending_objects(folder, args, n_chunks, chunk, seed_objects) if together else None
 
@@ -260,7 +262,7 @@ def _run(args, t_start, marks, mark, families, pressing):
         tobj = plat.training_objects(args.train, families)
         cdF, cdt = plat.training_curves(
             tobj, args.max_force, args.points, sensor, jax.random.fold_in(base, TRAIN_KEY),
-            strict=args.strict, contacts_for=pending, pressing=pressing,
+            strict=args.strict, contacts_for=None if pressing else pending, pressing=pressing,
         )  # fmt: skip
         return {"curves_dF": cdF, "curves_dtheta": cdt}
 
@@ -416,6 +418,9 @@ def _run(args, t_start, marks, mark, families, pressing):
             # training presses; physics, one device: with the acquisitions' contact
             # searches), simulate, estimate, reach
             "phases_s": {b[0]: b[1] - a[1] for a, b in zip(marks, marks[1:])},
+            # --train-engine c: seconds from the worker's start to its imports, platform and
+            # presses, and how long the training phase waited for it (sims.cworker)
+            "train_worker_s": pressing.pending.timing if pressing is not None else None,
             "device": common.versions()["device_kind"],
         },
     )
