@@ -82,6 +82,30 @@ def in_background(fn):
     return _ahead().submit(work)
 
 
+def exit_now(code: int = 0):
+    """End a command whose results are written, without the interpreter's teardown.
+
+    Tearing down the accelerator runtime at exit (XLA's client and its device memory,
+    Warp's CUDA context and captured graphs) holds nothing a finished run needs and took
+    ~3.5 s of a held physics Fig. 6 on an H200 host (0.9 s on a CPU).  This waits for the
+    work queued in the background threads (compiles writing the persistent cache, stored
+    traces), flushes stdout and stderr and leaves with ``os._exit(code)``.  One process of
+    several (``jax.process_count() > 1``) exits normally: its distributed runtime's shutdown
+    is a barrier the others wait on.  Call it only from a command's ``__main__``, after its
+    ``main()`` returned (an error exits the usual way)."""
+    import jax
+
+    if jax.process_count() > 1:
+        raise SystemExit(code)
+    traces = sys.modules.get("sims.trace_cache")  # (a sweep of MJX platforms imported it)
+    for pool in (_ahead, *([traces._background] if traces else [])):
+        if pool.cache_info().currsize:  # (created: its queued work finishes first)
+            pool().shutdown(wait=True)
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
+
+
 def import_pyplot():
     """``matplotlib.pyplot`` on the file-only Agg backend (importing it takes ~0.4 s)."""
     import matplotlib

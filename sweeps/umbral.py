@@ -668,3 +668,4 @@ def main(argv=None):
 
 if __name__ == "__main__":
     main()
+    common.exit_now()  # (results written: no teardown of the accelerator runtime)
