@@ -340,3 +340,21 @@ def test_error_percentile_is_infinite_where_its_rank_reaches_an_infinite_error()
     assert np.isnan(common.error_percentile([], 95))
     # finite entries: NumPy's linear percentile (5 entries, p95 at rank 3.8: 4 + 0.8 = 4.8)
     assert common.error_percentile([5.0, 1.0, 3.0, 2.0, 4.0], 95) == pytest.approx(4.8)
+
+
+def test_exit_now_finishes_the_background_work_and_flushes(tmp_path):
+    """common.exit_now: the work queued in the background thread finishes first (a compile
+    writing the persistent cache), stdout is flushed, and the process ends with the code."""
+    done = tmp_path / "done.txt"
+    script = (
+        "import time\n"
+        "from sweeps import common\n"
+        f"common.in_background(lambda: (time.sleep(0.5), open({str(done)!r}, 'w').write('ok')))\n"
+        "print('written', end='')\n"
+        "common.exit_now(3)\n"
+        "print('never')\n"
+    )
+    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True)
+    assert out.returncode == 3, out.stderr
+    assert out.stdout == "written"
+    assert done.read_text() == "ok"
