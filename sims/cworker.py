@@ -178,7 +178,10 @@ def start_learning_curves(
     arrays = {f"objs_{f}": np.asarray(v) for f, v in zip(objs._fields, objs)}
     np.savez(folder / "in.npz", key=key, **arrays)
     (folder / "in.json").write_text(json.dumps(spec))
-    env = {**os.environ, "JAX_PLATFORMS": "cpu"}
+    # (the folder holding this sims package first: the child imports the caller's code)
+    here = str(pathlib.Path(__file__).resolve().parent.parent)
+    path = os.pathsep.join([here, *filter(None, [os.environ.get("PYTHONPATH")])])
+    env = {**os.environ, "JAX_PLATFORMS": "cpu", "PYTHONPATH": path}
     started = time.time()
     proc = subprocess.Popen(
         [sys.executable, "-m", "sims.cworker", str(folder)],
