@@ -215,8 +215,11 @@ def run_pool(
             # a search chained to a job (the job's are the row's); a search's once it is over
             put_to = lambda m: jnp.where(m, slot_job, n_total)  # noqa: E731
             res_at = put_to(ended & ~(searching & (spec.order != S.ALONE)))
-            # (a CONTACT_JOB_TRUTH row's contact point is its job's theta0)
-            found_at = put_to(ended & searching & ~(both & (stage == 0)))
+            # (a CONTACT_JOB_TRUTH row's contact point is its job's theta0; its search result
+            # the truth's, or, when its job ended without one, its contact search's steps)
+            found_at = put_to(
+                ended & ((searching & ~(both & (stage == 0))) | (both & (stage == 1) & ~to_search))
+            )
             put = lambda at: lambda o, r: o.at[at].set(r, mode="drop")  # noqa: E731
             out = jax.tree_util.tree_map(put(res_at), out, res)
             found = jax.tree_util.tree_map(put(found_at), found, S.result(sst))
@@ -239,10 +242,13 @@ def run_pool(
                 onward_job = _where(to_job, after, reach_of(job, first))
                 job_n = _where(take, opened, _where(onward, onward_job, job._replace(target=sst.x)))
                 spec_n = _where(take, row_spec, _where(to_search, spec_s, spec))
+                # a CONTACT_JOB_TRUTH row's search steps carry on: the contact search's
+                # through its job into its truth search (the row's SearchResult.steps)
+                carried = jnp.where(both, sst.steps, 0)
                 plain = S.init(spec._replace(reaches=jnp.zeros_like(spec.reaches)))
-                sst_n = _where(
-                    take, sst_t, _where(to_search, S.init(spec_s), _where(to_job, plain, sst))
-                )
+                plain = plain._replace(steps=carried)
+                truth0 = S.init(spec_s)._replace(steps=carried)
+                sst_n = _where(take, sst_t, _where(to_search, truth0, _where(to_job, plain, sst)))
                 d_n, rec_n = starts(job_n)
                 renew = take | retry | onward
                 return (

@@ -235,8 +235,8 @@ def run_search(
     answer (a contact search, then the press); or the job, then (if its status is 0) the
     search from the job's first truth crossing (a press, then its settled truth).
     :data:`sims.search.CONTACT_JOB_TRUTH` does both: the search (a contact search), the job,
-    then its settled truth (its ``SearchResult`` is the truth's; the contact point found is
-    the job's ``theta0``, its steps are not counted in the recorder's ``steps``).  Such a
+    then its settled truth (its ``SearchResult`` is the truth's, its ``steps`` those of both
+    searches; the contact point found is the job's ``theta0``).  Such a
     row's ``PressResult`` is its job's.
 
     Returns:

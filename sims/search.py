@@ -47,7 +47,8 @@ JOB_FIRST = 2  # the job, then (if it ended with status 0) the search from its t
 # the search (a contact search) from the job's theta0, the job from theta0 + answer (NaN:
 # not found), then (status 0) its settled truth from its first truth crossing, at the job's
 # first truth level by sims.settled's rule (TRUTH_RTOL, TRUTH_REACHES): an acquisition whose
-# contact point is not known yet, in one slot
+# contact point is not known yet, in one slot (its SearchResult: the truth's, with the steps of
+# both searches)
 CONTACT_JOB_TRUTH = 3
 
 

@@ -185,18 +185,24 @@ def test_a_contact_search_its_press_and_its_truth_in_one_slot(
 ):
     """sims.acquire, chained, on objects whose contact points are not known: each row searches
     its contact point, presses from it and searches its settled truth in one slot
-    (sims.search.CONTACT_JOB_TRUTH): one call, no contact call before it.  The points kept are
-    the pool's own contact search's (conftest's `pressed`), and the acquisition is the one the
-    press then its truth (JOB_FIRST) gives from those points, to float32 noise."""
+    (sims.search.CONTACT_JOB_TRUTH): one call, no contact call before it.  Against the
+    separate calls (the contact search, then the press and its truth, JOB_FIRST): the same
+    contact points (conftest's `pressed`), the same acquisition to float32 noise and the same
+    steps needed (the contact search's counted with the truth's)."""
     kw = dict(max_force=TARGET, points=8, target_force=TARGET, sensor=IDEAL, batch=N, chain=True)
+    monkeypatch.setattr(acquisition, "_CONTACTS", {})
+    with program.recording() as apart:
+        theta0 = acquisition.contact_points(phys_plat, beds, batch=N)
+        known = sims.acquire(phys_plat, beds, **kw)  # every point known: JOB_FIRST rows
+    assert len(apart.calls) == 2
     monkeypatch.setattr(acquisition, "_CONTACTS", {})
     with program.recording() as rec:
         acq = sims.acquire(phys_plat, beds, **kw)
+        kept = acquisition.contact_points(phys_plat, beds, batch=N)  # all kept: no call
     assert len(rec.calls) == 1 and rec.calls[0]["chained"] == N
-    theta0 = acquisition.contact_points(phys_plat, beds, batch=N)  # all kept: no call
-    assert len(rec.calls) == 1
     np.testing.assert_allclose(theta0, pressed["theta0"], rtol=1e-6)
-    known = sims.acquire(phys_plat, beds, **kw)  # every point known: JOB_FIRST rows
+    np.testing.assert_allclose(kept, theta0, rtol=1e-6)
+    assert rec.calls[0]["steps"] == sum(c["steps"] for c in apart.calls)
     assert np.all(acq.reachable) and np.array_equal(acq.reachable, known.reachable)
     for a, b in zip(acq[:5], known[:5]):  # curves, samples and truth
         np.testing.assert_allclose(a, b, rtol=1e-6, atol=1e-6)
