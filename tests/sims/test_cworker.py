@@ -1,6 +1,7 @@
 """sims.cworker: learning presses on MuJoCo C in a worker process give the curves the same
 call gives in this process; bad requests and a failed or mismatched worker are refused."""
 
+import json
 import warnings
 
 import jax
@@ -54,33 +55,43 @@ def test_worker_curves_are_the_in_process_ones():
 
 def test_worker_refuses_what_it_cannot_press():
     beds = _beds()
+    key = jax.random.PRNGKey(0)
     with pytest.raises(ValueError, match="pin beds"):
-        cworker.start_learning_curves(
-            "finger",
-            sims.make_objects(jax.random.PRNGKey(0), 2),
-            2.0,
-            4,
-            sensor=SENSOR,
-            key=jax.random.PRNGKey(0),
-        )
+        objs = sims.make_objects(key, 2)
+        cworker.start_learning_curves("finger", objs, 2.0, 4, sensor=SENSOR, key=key)
     with pytest.raises(ValueError, match="raw jax.random key"):
-        cworker.start_learning_curves(
-            "finger", beds, 2.0, 4, sensor=SENSOR, key=jax.random.key(0), grid=GRID
-        )
+        cworker.start_learning_curves("finger", beds, 2.0, 4, sensor=SENSOR, key=jax.random.key(0))
     with pytest.raises(ValueError, match="unknown platform 'thumb'"):
-        cworker.start_learning_curves(
-            "thumb", beds, 2.0, 4, sensor=SENSOR, key=jax.random.PRNGKey(0)
-        )
-    # the worker's own error (learning_curves refusing the force) is quoted
-    pending = cworker.start_learning_curves(
-        "finger", beds, -1.0, 4, sensor=SENSOR, key=jax.random.PRNGKey(0), grid=GRID
-    )
-    with pytest.raises(RuntimeError, match="max_force"):
-        pending.result()
-    # curves pressed on a platform of other constants are refused
-    pending = cworker.start_learning_curves(
-        "finger", beds, 2.0, 4, sensor=SENSOR, key=jax.random.PRNGKey(0), grid=GRID
-    )
-    other = sims.load("finger", objects="physics", grid=GRID, rest_speed=2e-3)
-    with pytest.raises(ValueError, match="rest_speed"):
-        pending.result(other)
+        cworker.start_learning_curves("thumb", beds, 2.0, 4, sensor=SENSOR, key=key)
+    with pytest.raises(ValueError, match="sensing must be"):
+        cworker.start_learning_curves("finger", beds, 2.0, 4, sensor=SENSOR, key=key, sensing="x")
+
+
+def _finished(tmp_path, code, constants=None):
+    """A PendingCurves over a process that has ended with ``code``, its folder holding what a
+    worker of platform ``constants`` writes (none: a worker that failed)."""
+    import subprocess
+    import sys
+
+    folder = tmp_path / "worker"
+    folder.mkdir(parents=True)
+    if constants is not None:
+        np.savez(folder / "out.npz", dF=np.ones((1, 2)), dtheta=np.ones((1, 2)))
+        meta = {"constants": constants, "warnings": [], "at": {"pressed": 0.0}}
+        (folder / "out.json").write_text(json.dumps(meta))
+    script = f"import sys; sys.stderr.write('Traceback ...\\nValueError: boom'); sys.exit({code})"
+    proc = subprocess.Popen([sys.executable, "-c", script], stderr=subprocess.PIPE)
+    return cworker.PendingCurves(proc, folder, 0.0)
+
+
+def test_a_failed_or_mismatched_worker_is_refused(tmp_path):
+    """A worker that failed: its error output quoted; curves pressed on a platform of other
+    constants than the caller's: refused, naming them."""
+    with pytest.raises(RuntimeError, match=r"(?s)exit 1.*ValueError: boom"):
+        _finished(tmp_path / "a", 1).result()
+    plat = sims.load("finger", objects="physics", grid=GRID)
+    other = cworker.platform_constants(sims.load("finger", "physics", GRID, rest_speed=2e-3))
+    with pytest.raises(ValueError, match=r"constants \['rest_speed'\]"):
+        _finished(tmp_path / "b", 0, other).result(plat)
+    dF, _ = _finished(tmp_path / "c", 0, cworker.platform_constants(plat)).result(plat)
+    assert dF.shape == (1, 2)
