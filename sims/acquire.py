@@ -580,8 +580,9 @@ def acquire(
     tails it removes (a one-width CPU pool has no such tail: there the chained call was no
     faster, benchmarks/PHYSICS.md §2).  Chained, an object whose contact point is not known
     yet searches it in the same slot first (:data:`sims.search.CONTACT_JOB_TRUTH`: the
-    contact search, the press, its settled truth) instead of in a call of its own before.
-    Results are the same either way.
+    contact search, the press, its settled truth) instead of in a call of its own before
+    (not with ``max_steps``, which would cap the contact search too).  Results are the same
+    either way.
 
     Returns:
       :class:`Acquisition` (NumPy arrays, NaN where an object did not finish).
@@ -617,7 +618,10 @@ def acquire(
     if chain is None:
         chain = bool(plat.narrow)
     chained = bool(chain) and plat.physics and plat.schedule == "pool"
-    if chained:  # an unknown contact point is searched in the press's slot, first
+    # an unknown contact point is searched in the press's slot, first; not under a step cap
+    # of the caller's (max_steps), which the slot's contact search would run under too
+    in_slot = chained and max_steps is None
+    if in_slot:
         rows, _, _ = _missing_contacts(plat, objs)
         unknown = np.array([r not in _CONTACTS for r in rows], bool)
         contact = {"theta0": np.array([_CONTACTS.get(r, 0.0) for r in rows], np.float64)}
@@ -644,15 +648,17 @@ def acquire(
         )
         # an unknown contact point: its search first (CONTACT_JOB_TRUTH), the truth's rule
         # then the pool's (sims.search: TRUTH_RTOL, TRUTH_REACHES, as above)
-        cs = _spec(plat, contact_search(plat, n_obj), offset=float(plat.contact_force), n=n_obj)
-        cs = cs._replace(order=np.full(n_obj, CONTACT_JOB_TRUTH, np.int32))
-        spec = jax.tree_util.tree_map(
-            lambda c, t: np.where(unknown, c, t).astype(np.asarray(t).dtype), cs, truth_spec
-        )
+        spec = truth_spec
+        if in_slot:
+            cs = _spec(plat, contact_search(plat, n_obj), offset=float(plat.contact_force), n=n_obj)
+            cs = cs._replace(order=np.full(n_obj, CONTACT_JOB_TRUTH, np.int32))
+            spec = jax.tree_util.tree_map(
+                lambda c, t: np.where(unknown, c, t).astype(np.asarray(t).dtype), cs, truth_spec
+            )
         res, found = program.run_search(
             plat, jobs, spec, shared, chunk=chunk, max_steps=max_steps, batch=batch
         )
-        if unknown.any():  # the contact points found (NaN: none), kept for later presses
+        if in_slot and unknown.any():  # the contact points found (NaN: none), kept
             keys, at, seen = [], [], set()
             for i, (r, u) in enumerate(zip(rows, unknown)):
                 if u and r not in seen:

@@ -478,6 +478,8 @@ def c_presses(engine: Engine, objs, key, shared, **job_kw) -> program.PressResul
     ``engine="c"``.  NumPy results."""
     theta0 = c_contact_points(engine, objs)
     jobs = program.make_jobs(objs, key, theta0=theta0, **job_kw)
+    if jax.dtypes.issubdtype(jobs.key.dtype, jax.dtypes.prng_key):  # (typed: its raw bits)
+        jobs = jobs._replace(key=np.asarray(jax.random.key_data(jobs.key)))
     res = _chunks(engine, jobs, jax.tree_util.tree_map(np.asarray, shared), seed=None)
     return program.PressResult(*(np.asarray(x) for x in res))
 

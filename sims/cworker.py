@@ -21,6 +21,7 @@ in the caller.  ``python -m sims.cworker FOLDER`` is the child's entry point.
 
 from __future__ import annotations
 
+import builtins
 import dataclasses
 import json
 import os
@@ -36,6 +37,7 @@ import jax
 import numpy as np
 
 from .objects import fail
+from .types import N_LEVELS
 
 # Platform constants that do not change a MuJoCo C press (how MJX batches its programs).
 _PROGRAM_ONLY = ("chunk", "batch", "narrow", "schedule", "impl")
@@ -77,10 +79,12 @@ class PendingCurves:
         """
         t0 = time.time()
         try:
-            _, err = self.proc.communicate(timeout=timeout)
+            self.proc.wait(timeout=timeout)
             out = self.folder / "out.npz"
             if self.proc.returncode != 0 or not out.exists():
-                tail = (err or b"").decode(errors="replace").strip().splitlines()[-20:]
+                err = self.folder / "stderr.txt"
+                text = err.read_text(errors="replace") if err.exists() else ""
+                tail = text.strip().splitlines()[-20:]
                 raise RuntimeError(
                     f"the MuJoCo C learning-press worker failed (exit {self.proc.returncode}):\n"
                     + "\n".join(tail)
@@ -105,8 +109,10 @@ class PendingCurves:
                     f"the worker pressed on a platform unlike the caller's (constants {diff}): "
                     "pass the caller's platform overrides to start_learning_curves."
                 )
-        for text in meta["warnings"]:
-            warnings.warn(text, stacklevel=2)
+        for text, category in meta["warnings"]:
+            kind = getattr(builtins, category, None)
+            is_warning = isinstance(kind, type) and issubclass(kind, Warning)
+            warnings.warn(text, kind if is_warning else UserWarning, stacklevel=2)
         return dF, dth
 
     def cancel(self):
@@ -116,7 +122,7 @@ class PendingCurves:
             return
         if self.proc.poll() is None:
             self.proc.kill()
-        self.proc.communicate()
+        self.proc.wait()
         self.collected = True
         shutil.rmtree(self.folder, ignore_errors=True)
 
@@ -163,7 +169,20 @@ def start_learning_curves(
         got = "a typed key" if key is None else f"{key.dtype} {key.shape}"
         fail(f"key must be a raw jax.random key (uint32 [2] or [n, 2]), got {got}: pass "
              "jax.random.key_data(key) for a typed one.")  # fmt: skip
+    if not (np.isfinite(max_force) and max_force > 0):
+        fail(f"max_force must be a finite force > 0 [N], got {max_force!r}.")
+    if not isinstance(points, (int, np.integer)) or not 2 <= points <= N_LEVELS:
+        fail(f"points must be an integer in [2, {N_LEVELS}], got {points!r}.")
     folder = pathlib.Path(tempfile.mkdtemp(prefix="stiffjax-cworker-"))
+    try:
+        return _spawn(folder, name, grid, objs, max_force, points, sensor, key, sensing,
+                      overrides, nthread)  # fmt: skip
+    except BaseException:
+        shutil.rmtree(folder, ignore_errors=True)
+        raise
+
+
+def _spawn(folder, name, grid, objs, max_force, points, sensor, key, sensing, overrides, nthread):
     n = int(np.shape(objs.family)[0])
     spec = {
         "name": name,
@@ -183,13 +202,15 @@ def start_learning_curves(
     path = os.pathsep.join([here, *filter(None, [os.environ.get("PYTHONPATH")])])
     env = {**os.environ, "JAX_PLATFORMS": "cpu", "PYTHONPATH": path}
     started = time.time()
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "sims.cworker", str(folder)],
-        env=env,
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.PIPE,
-        cwd=os.getcwd(),
-    )
+    with open(folder / "stderr.txt", "wb") as err:  # (a file: a chatty child never blocks)
+        proc = subprocess.Popen(
+            # -P: the working directory stays off sys.path (another checkout there would
+            # shadow the caller's sims)
+            [sys.executable, "-P", "-m", "sims.cworker", str(folder)],
+            env=env,
+            stdout=subprocess.DEVNULL,
+            stderr=err,
+        )
     return PendingCurves(proc, folder, started)
 
 
@@ -224,7 +245,7 @@ def main(argv=None) -> int:
     at["pressed"] = time.time()
     meta = {
         "constants": platform_constants(plat),
-        "warnings": [str(w.message) for w in caught],
+        "warnings": [[str(w.message), w.category.__name__] for w in caught],
         "at": at,
     }
     _write_atomic(folder / "out.json", lambda p: p.write_text(json.dumps(meta)))

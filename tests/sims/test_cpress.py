@@ -52,6 +52,24 @@ def test_c_readings_draw_the_noise_mjx_draws():
     assert not np.allclose(cpress._Noise(keys, 5, seed=0).at(0), noise.at(0), atol=1e-3)
 
 
+def test_c_curves_take_typed_keys():
+    """``learning_curves(engine="c")`` with a typed key reads the draws of its raw bits (as the
+    press program does with either)."""
+    import jax
+
+    import sims
+    from sims import physical
+    from stiffjax.sensor import SensorModel
+
+    plat = sims.load("finger", objects="physics", grid=(3, 3))
+    beds = physical.training_objects(2, grid=(3, 3))
+    kw = dict(sensor=SensorModel(), engine="c", nthread=1)
+    typed = sims.learning_curves(plat, beds, 1.0, 4, key=jax.random.key(1), **kw)
+    raw = sims.learning_curves(plat, beds, 1.0, 4, key=jax.random.PRNGKey(1), **kw)
+    for a, b in zip(typed, raw):
+        np.testing.assert_array_equal(a, b)
+
+
 def test_noisy_held_curves_on_c_are_mjx_s(phys_plat, beds):
     """``learning_curves(engine="c")`` on the sensor's real noise, held: MuJoCo C reads each
     stop with MJX's draws, so its curves are MJX's to the physics' precision (float64 against

@@ -65,6 +65,10 @@ def test_worker_refuses_what_it_cannot_press():
         cworker.start_learning_curves("thumb", beds, 2.0, 4, sensor=SENSOR, key=key)
     with pytest.raises(ValueError, match="sensing must be"):
         cworker.start_learning_curves("finger", beds, 2.0, 4, sensor=SENSOR, key=key, sensing="x")
+    with pytest.raises(ValueError, match="max_force must be"):
+        cworker.start_learning_curves("finger", beds, -1.0, 4, sensor=SENSOR, key=key)
+    with pytest.raises(ValueError, match="points must be"):
+        cworker.start_learning_curves("finger", beds, 2.0, 1, sensor=SENSOR, key=key)
 
 
 def _finished(tmp_path, code, constants=None):
@@ -77,10 +81,12 @@ def _finished(tmp_path, code, constants=None):
     folder.mkdir(parents=True)
     if constants is not None:
         np.savez(folder / "out.npz", dF=np.ones((1, 2)), dtheta=np.ones((1, 2)))
-        meta = {"constants": constants, "warnings": [], "at": {"pressed": 0.0}}
+        warned = [["a note", "RuntimeWarning"]]
+        meta = {"constants": constants, "warnings": warned, "at": {"pressed": 0.0}}
         (folder / "out.json").write_text(json.dumps(meta))
     script = f"import sys; sys.stderr.write('Traceback ...\\nValueError: boom'); sys.exit({code})"
-    proc = subprocess.Popen([sys.executable, "-c", script], stderr=subprocess.PIPE)
+    with open(folder / "stderr.txt", "wb") as err:
+        proc = subprocess.Popen([sys.executable, "-c", script], stderr=err)
     return cworker.PendingCurves(proc, folder, 0.0)
 
 
@@ -93,5 +99,6 @@ def test_a_failed_or_mismatched_worker_is_refused(tmp_path):
     other = cworker.platform_constants(sims.load("finger", "physics", GRID, rest_speed=2e-3))
     with pytest.raises(ValueError, match=r"constants \['rest_speed'\]"):
         _finished(tmp_path / "b", 0, other).result(plat)
-    dF, _ = _finished(tmp_path / "c", 0, cworker.platform_constants(plat)).result(plat)
+    with pytest.warns(RuntimeWarning, match="a note"):  # (the worker's warning, its kind kept)
+        dF, _ = _finished(tmp_path / "c", 0, cworker.platform_constants(plat)).result(plat)
     assert dF.shape == (1, 2)

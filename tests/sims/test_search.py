@@ -206,6 +206,12 @@ def test_a_contact_search_its_press_and_its_truth_in_one_slot(
     assert np.all(acq.reachable) and np.array_equal(acq.reachable, known.reachable)
     for a, b in zip(acq[:5], known[:5]):  # curves, samples and truth
         np.testing.assert_allclose(a, b, rtol=1e-6, atol=1e-6)
+    # under a step cap of the caller's the contact search keeps its own call (and budget)
+    monkeypatch.setattr(acquisition, "_CONTACTS", {})
+    with program.recording() as capped:
+        sims.acquire(phys_plat, beds, **kw, max_steps=600)
+    assert [c["chained"] for c in capped.calls] == [0, N] and capped.calls[0]["search"]
+    np.testing.assert_allclose(acquisition.contact_points(phys_plat, beds, batch=N), theta0)
 
 
 def test_run_search_refuses_what_it_cannot_run(phys_plat, beds):
