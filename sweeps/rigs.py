@@ -169,7 +169,8 @@ class Rig:
             if pressing is not None:
                 if contacts_for is not None:
                     self.contact_points(contacts_for)
-                cdF, cdt = pressing.result(self.sim, objs)
+                request = (max_force, points, sensor, key, self.sensing)
+                cdF, cdt = pressing.result(self.sim, objs, request)
             else:
                 more = {} if contacts_for is None else {"contacts_for": contacts_for}
                 cdF, cdt = self.learning_curves(
@@ -390,10 +391,11 @@ def resolve_impl(source: str) -> str:
     return "jax" if jax.default_backend() == "cpu" else "warp"
 
 
-def resolve_train_engine(engine: str, source: str, sensing: str) -> str:
+def resolve_train_engine(engine: str, source: str, sensing: str, devices: str = "1") -> str:
     """``--train-engine auto``: ``"c"`` (:func:`start_training_presses`) for held presses of
-    physics objects on an accelerator, where a map's eight training presses (~11,500 steps
-    each) take ~0.5 ms a step whatever the width; else ``"mjx"``."""
+    physics objects on one accelerator (``--devices 1``), where a map's eight training presses
+    (~11,500 steps each) take ~0.5 ms a step whatever the width; else ``"mjx"`` (a sharded
+    run: every process would start a worker of its own)."""
     if engine not in ("auto", "mjx", "c"):
         raise SystemExit(f"error: --train-engine must be auto, mjx or c, got {engine!r}")
     if engine == "c" and source != "physics":
@@ -403,8 +405,9 @@ def resolve_train_engine(engine: str, source: str, sensing: str) -> str:
         )
     if engine != "auto":
         return engine
-    held_on_accelerator = sensing == "held" and jax.default_backend() != "cpu"
-    return "c" if source == "physics" and held_on_accelerator else "mjx"
+    if source != "physics" or sensing != "held" or devices != "1":
+        return "mjx"
+    return "c" if jax.default_backend() != "cpu" else "mjx"
 
 
 @dataclass
@@ -412,15 +415,20 @@ class TrainingPresses:
     """A map's training objects being pressed on MuJoCo C (:func:`start_training_presses`)."""
 
     objs: Any  # the training objects (sims.PhysicsObjects)
+    request: tuple  # (max_force, points, sensor, key, sensing) they are pressed with
     pending: Any  # their sims.cworker.PendingCurves
 
-    def result(self, plat, objs):
+    def result(self, plat, objs, request):
         """The curves (:meth:`sims.cworker.PendingCurves.result`), once the worker is done;
-        ``objs`` must be the objects it presses, ``plat`` a platform of its constants."""
+        ``objs`` and ``request`` must be those it presses with, ``plat`` a platform of its
+        constants."""
         same = all(np.array_equal(np.asarray(a), np.asarray(b)) for a, b in zip(objs, self.objs))
+        same &= _request_key(request) == _request_key(self.request)
         if not same:
             self.cancel()
-            raise ValueError("the training objects differ from those the worker presses")
+            raise ValueError(
+                "the training objects or their press differ from those the worker presses"
+            )
         return self.pending.result(plat)
 
     def cancel(self):
@@ -442,7 +450,14 @@ def start_training_presses(
         name, objs, max_force, points, sensor=sensor, key=np.asarray(key), sensing=sensing,
         grid=grid,
     )  # fmt: skip
-    return TrainingPresses(objs, pending)
+    return TrainingPresses(objs, (max_force, points, sensor, key, sensing), pending)
+
+
+def _request_key(request) -> tuple:
+    """A training press's (max_force, points, sensor, key, sensing), comparable."""
+    max_force, points, sensor, key, sensing = request
+    sensor = (float(sensor.noise_std), float(sensor.resolution), float(sensor.saturation))
+    return float(max_force), int(points), sensor, np.asarray(key).tobytes(), sensing
 
 
 def sensor_from(noise: float, resolution: float, saturation: float) -> sj.SensorModel:

@@ -160,7 +160,7 @@ def run(args) -> list[dict]:
 
     families = tuple(args.families.split(","))
     source = common.check_families(families, args.platform)
-    engine = rigs.resolve_train_engine(args.train_engine, source, args.sensing)
+    engine = rigs.resolve_train_engine(args.train_engine, source, args.sensing, args.devices)
     args = argparse.Namespace(**{**vars(args), "train_engine": engine})
     # --train-engine c: the training presses start first, on MuJoCo C in a worker process,
     # and run while this one loads MJX, traces the press program and draws the objects
@@ -172,10 +172,13 @@ def run(args) -> list[dict]:
             pressing.cancel()  # (a no-op once its curves are collected)
 
 
-def _start_training(args, families):
+def _start_training(args, families, resumed=None):
     """The training presses on MuJoCo C (:func:`rigs.start_training_presses`), unless the run
-    folder holds them already (a resumed sweep)."""
-    if not args.fresh and os.path.exists(os.path.join(args.out, "units", "train.npz")):
+    folder holds them already (``resumed``, default: its ``units/train.npz`` exists and not
+    ``--fresh``; the training phase starts them itself if the folder's claim removed it)."""
+    if resumed is None:
+        resumed = not args.fresh and os.path.exists(os.path.join(args.out, "units", "train.npz"))
+    if resumed:
         return None
     sensor = rigs.sensor_from(args.noise, args.resolution, args.saturation)
     key = jax.random.fold_in(jax.random.PRNGKey(args.seed), TRAIN_KEY)
@@ -254,15 +257,19 @@ def _run(args, t_start, marks, mark, families, pressing):
     # the training presses' call (their slots' queue), so the few training presses run while
     # those searches fill the pool, and every later press finds its objects' points known.
     # Training presses on MuJoCo C (--train-engine c) need no such company: each acquisition
-    # then searches its object's contact point in its own slot (sims.acquire, chained).
+    # then searches its object's contact point in its own slot where sims.acquire chains (a
+    # GPU's narrowing pool), else in a call of its own before the presses.
     together = plat.physics and args.devices == "1" and isinstance(folder, common.RunFolder)
     pending = _pending_objects(folder, args, n_chunks, chunk, seed_objects) if together else None
 
     def learn():
         tobj = plat.training_objects(args.train, families)
+        on_c = pressing
+        if args.train_engine == "c" and on_c is None:  # (started now: see _start_training)
+            on_c = _start_training(args, families, resumed=False)
         cdF, cdt = plat.training_curves(
             tobj, args.max_force, args.points, sensor, jax.random.fold_in(base, TRAIN_KEY),
-            strict=args.strict, contacts_for=None if pressing else pending, pressing=pressing,
+            strict=args.strict, contacts_for=None if on_c else pending, pressing=on_c,
         )  # fmt: skip
         return {"curves_dF": cdF, "curves_dtheta": cdt}
 

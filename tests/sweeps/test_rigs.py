@@ -59,6 +59,7 @@ def test_train_engine_auto_presses_held_physics_on_c_off_the_cpu(monkeypatch):
     assert auto("auto", "physics", "held") == "c"
     assert auto("auto", "physics", "moving") == "mjx"
     assert auto("auto", "law", "moving") == "mjx"
+    assert auto("auto", "physics", "held", devices="all") == "mjx"  # (a worker a process)
     assert auto("mjx", "physics", "held") == "mjx" and auto("c", "physics", "moving") == "c"
     with pytest.raises(SystemExit, match="--train-engine c presses physics objects"):
         auto("c", "law", "moving")

@@ -18,7 +18,7 @@ def test_fig6_sweep_trains_on_mujoco_c(tmp_path, monkeypatch):
     sweep loads; the press program runs the acquisitions' contact searches alone first, never
     the training presses; the map's curves are the press program's to the physics' precision
     (MJX pressing the same beds with the same key: each row within 2 % of the span, 0.2 %
-    median, tests/sims/test_cpress.py's bounds)."""
+    median, the moving-press bounds of tests/sims/test_cpress.py)."""
     import functools
     import importlib
     import json
