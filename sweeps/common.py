@@ -574,7 +574,7 @@ SHARED_OPTIONS = {
             help="physics objects: what presses the map's training objects: mjx (the press "
             "program), or c (MuJoCo C, float64, in a worker process started first, while the "
             "accelerator loads: a few long held presses are latency-bound, sims.cworker); "
-            "auto: c for held sensing on an accelerator, else mjx",
+            "auto: c for held sensing on one accelerator (--devices 1), else mjx",
         ),
     ),
     "noise": (("--noise",), dict(type=float, default=0.01, help="sensor noise std [N]")),
