@@ -125,6 +125,18 @@ def _missing_contacts(plat: Platform, objs):
     return rows, missing, np.array([first[r] for r in missing], np.int64)
 
 
+def _first_rows(rows, searching):
+    """``(keys, at)``: each distinct object key among the rows that search, and the first such
+    row of each (its search's point is the one kept)."""
+    keys, at, seen = [], [], set()
+    for i, (r, s) in enumerate(zip(rows, searching)):
+        if s and r not in seen:
+            seen.add(r)
+            keys.append(r)
+            at.append(i)
+    return keys, at
+
+
 def _keep_contacts(keys, x):
     if len(_CONTACTS) > 200_000:
         _CONTACTS.clear()
@@ -157,12 +169,7 @@ def _presses(plat: Platform, objs, key, shared, *, chunk, batch, contacts_for=No
         reaches=np.where(search_first, spec.reaches, 0).astype(np.int32),
         order=np.where(search_first, SEARCH_FIRST, ALONE).astype(np.int32),
     )
-    keys, at, seen = [], [], set()  # the point each object's first row finds is the one kept
-    for i, (r, s) in enumerate(zip(rows, search_first)):
-        if s and r not in seen:
-            seen.add(r)
-            keys.append(r)
-            at.append(i)
+    keys, at = _first_rows(rows, search_first)  # the point each object's first row finds
     if contacts_for is not None:  # the other objects' contact searches, as jobs of this call
         more_rows, more, more_idx = _missing_contacts(plat, contacts_for)
         pressed = set(rows)
@@ -659,12 +666,7 @@ def acquire(
             plat, jobs, spec, shared, chunk=chunk, max_steps=max_steps, batch=batch
         )
         if in_slot and unknown.any():  # the contact points found (NaN: none), kept
-            keys, at, seen = [], [], set()
-            for i, (r, u) in enumerate(zip(rows, unknown)):
-                if u and r not in seen:
-                    seen.add(r)
-                    keys.append(r)
-                    at.append(i)
+            keys, at = _first_rows(rows, unknown)
             th0 = np.asarray(res.theta0, np.float64)[at]
             no_contact = (np.asarray(res.status)[at] & program.NO_CONTACT) != 0
             _keep_contacts(keys, np.where(no_contact, np.nan, th0))

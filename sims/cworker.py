@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import builtins
 import dataclasses
+import io
 import json
 import os
 import pathlib
@@ -35,6 +36,8 @@ import warnings
 
 import jax
 import numpy as np
+
+from stiffjax.io import atomic_write_bytes
 
 from .objects import fail
 from .types import N_LEVELS
@@ -214,12 +217,6 @@ def _spawn(folder, name, grid, objs, max_force, points, sensor, key, sensing, ov
     return PendingCurves(proc, folder, started)
 
 
-def _write_atomic(path: pathlib.Path, write):
-    tmp = path.with_name(path.name + ".tmp")
-    write(tmp)
-    os.replace(tmp, path)
-
-
 def main(argv=None) -> int:
     """The worker: press the curves its folder asks for, write them there."""
     at = {"python": time.time()}
@@ -248,13 +245,10 @@ def main(argv=None) -> int:
         "warnings": [[str(w.message), w.category.__name__] for w in caught],
         "at": at,
     }
-    _write_atomic(folder / "out.json", lambda p: p.write_text(json.dumps(meta)))
-
-    def arrays(path):
-        with open(path, "wb") as f:
-            np.savez(f, dF=dF, dtheta=dth)
-
-    _write_atomic(folder / "out.npz", arrays)
+    atomic_write_bytes(folder / "out.json", json.dumps(meta).encode())
+    buf = io.BytesIO()
+    np.savez(buf, dF=dF, dtheta=dth)
+    atomic_write_bytes(folder / "out.npz", buf.getvalue())
     return 0
 
 
